@@ -1,0 +1,63 @@
+# SPDX-License-Identifier: MIT
+cmake_minimum_required(VERSION 3.21...3.25)
+
+file(STRINGS include/adapt3r/version.hpp _adapt3r_v REGEX "#define ADAPT3R_VERSION_(MAJOR|MINOR|PATCH) ")
+string(REGEX REPLACE ".*MAJOR ([0-9]+).*MINOR ([0-9]+).*PATCH ([0-9]+).*" "\\1.\\2.\\3" _adapt3r_v "${_adapt3r_v}")
+project(adapt3r VERSION ${_adapt3r_v} LANGUAGES CXX)
+
+option(ADAPT3R_BUILD_TESTS "Build the adapt3r unit tests" ${PROJECT_IS_TOP_LEVEL})
+option(ADAPT3R_BUILD_EXAMPLES "Build the adapt3r examples and tools (adapt3r-run)" ${PROJECT_IS_TOP_LEVEL})
+option(ADAPT3R_BUILD_BENCHMARKS "Build the adapt3r benchmarks (needs Google Benchmark)" ${PROJECT_IS_TOP_LEVEL})
+option(ADAPT3R_INSTALL "Generate adapt3r install rules" ${PROJECT_IS_TOP_LEVEL})
+option(ADAPT3R_NATIVE "Compile adapt3r's own benchmarks and examples with -march=native" OFF)
+option(ADAPT3R_BUILD_FUZZERS "Build the libFuzzer targets (clang; ASan + UBSan)" OFF)
+set(ADAPT3R_SANITIZE "" CACHE STRING "Sanitizers for adapt3r's own targets, e.g. address,undefined")
+
+include(GNUInstallDirs)
+
+if(NOT TARGET Eigen3::Eigen)  # a parent project may provide it
+  find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+endif()
+
+add_library(adapt3r INTERFACE)
+add_library(adapt3r::adapt3r ALIAS adapt3r)
+target_include_directories(adapt3r INTERFACE
+  "$<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>"
+  "$<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>")
+target_compile_features(adapt3r INTERFACE cxx_std_17)
+target_link_libraries(adapt3r INTERFACE Eigen3::Eigen)
+
+# Our own targets only: warnings, sanitizers and (opt-in) native code generation. Never exported.
+if(ADAPT3R_BUILD_TESTS OR ADAPT3R_BUILD_EXAMPLES OR ADAPT3R_BUILD_BENCHMARKS OR ADAPT3R_BUILD_FUZZERS)
+  include(cmake/adapt3rDevelopment.cmake)
+endif()
+
+if(ADAPT3R_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(ADAPT3R_BUILD_FUZZERS)
+  add_subdirectory(tests/fuzz)
+endif()
+if(ADAPT3R_BUILD_EXAMPLES)
+  add_subdirectory(examples)
+endif()
+if(ADAPT3R_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()
+
+if(ADAPT3R_INSTALL)
+  include(CMakePackageConfigHelpers)
+  install(DIRECTORY include/adapt3r DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(TARGETS adapt3r EXPORT adapt3rTargets)
+  install(EXPORT adapt3rTargets NAMESPACE adapt3r:: DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/adapt3r)
+  configure_package_config_file(cmake/adapt3rConfig.cmake.in
+    "${CMAKE_CURRENT_BINARY_DIR}/adapt3rConfig.cmake"
+    INSTALL_DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/adapt3r)
+  write_basic_package_version_file("${CMAKE_CURRENT_BINARY_DIR}/adapt3rConfigVersion.cmake"
+    VERSION ${PROJECT_VERSION} COMPATIBILITY SameMajorVersion ARCH_INDEPENDENT)
+  install(FILES "${CMAKE_CURRENT_BINARY_DIR}/adapt3rConfig.cmake"
+                "${CMAKE_CURRENT_BINARY_DIR}/adapt3rConfigVersion.cmake"
+          DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/adapt3r)
+  install(FILES LICENSE DESTINATION ${CMAKE_INSTALL_DATADIR}/doc/adapt3r)
+endif()

@@ -1,0 +1,43 @@
+// SPDX-License-Identifier: MIT
+// Status: how hot paths (noexcept, allocation-free) report problems with the data they were given.
+#pragma once
+
+#include <cstdint>
+
+namespace adapt3r {
+
+/// Outcome of a hot-path call. Anything but `ok` means the outputs hold finite, documented
+/// fallback values (never NaN); each function documents which statuses it can return.
+enum class Status : std::uint8_t {
+  ok = 0,
+  invalid_argument,      ///< a buffer or size does not match what the call was configured for
+  non_finite_input,      ///< NaN or inf where a finite number is required
+  invalid_intrinsics,    ///< focal length zero, negative or non-finite
+  invalid_pose,          ///< a transform that is not rigid or not finite
+  no_valid_depth,        ///< every depth reading was invalid
+  all_points_masked,     ///< every point was removed by the crops
+  too_few_points,        ///< fewer distinct/valid points than samples requested
+  task_id_out_of_range,  ///< task id outside the rows the model has
+  fully_masked,          ///< a softmax/attention row had every entry masked (output row is zeros)
+  index_out_of_range,    ///< an embedding index outside the table (output row is zeros)
+};
+
+/// Returns the enumerator's name ("ok", "no_valid_depth", ...).
+[[nodiscard]] constexpr const char* to_string(Status s) noexcept {
+  switch (s) {
+    case Status::ok: return "ok";
+    case Status::invalid_argument: return "invalid_argument";
+    case Status::non_finite_input: return "non_finite_input";
+    case Status::invalid_intrinsics: return "invalid_intrinsics";
+    case Status::invalid_pose: return "invalid_pose";
+    case Status::no_valid_depth: return "no_valid_depth";
+    case Status::all_points_masked: return "all_points_masked";
+    case Status::too_few_points: return "too_few_points";
+    case Status::task_id_out_of_range: return "task_id_out_of_range";
+    case Status::fully_masked: return "fully_masked";
+    case Status::index_out_of_range: return "index_out_of_range";
+  }
+  return "unknown";
+}
+
+}  // namespace adapt3r

@@ -1,0 +1,71 @@
+# SPDX-License-Identifier: MIT
+find_package(doctest 2.4 REQUIRED CONFIG)
+
+# One doctest main, compiled once and shared by every test executable (keeps TUs lean).
+add_library(adapt3r_test_main STATIC main.cpp)
+target_link_libraries(adapt3r_test_main PUBLIC adapt3r::adapt3r doctest::doctest)
+target_include_directories(adapt3r_test_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(adapt3r_test_main PUBLIC
+  ADAPT3R_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  ADAPT3R_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  ADAPT3R_TEST_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}")
+# Tests always run with assertions and Eigen's malloc check available, whatever the build type.
+target_compile_options(adapt3r_test_main PUBLIC -UNDEBUG)
+target_compile_definitions(adapt3r_test_main PUBLIC EIGEN_RUNTIME_NO_MALLOC)
+target_link_libraries(adapt3r_test_main PRIVATE adapt3r_dev_flags)
+
+# adapt3r_add_test(<name> <sources...> [LIBS <libs...>])
+# Builds one test executable and registers it with CTest under <name>.
+function(adapt3r_add_test name)
+  cmake_parse_arguments(ARG "" "" "LIBS" ${ARGN})
+  add_executable(${name} ${ARG_UNPARSED_ARGUMENTS})
+  target_link_libraries(${name} PRIVATE adapt3r_test_main adapt3r_dev_flags ${ARG_LIBS})
+  add_test(NAME ${name} COMMAND ${name})
+endfunction()
+
+# Areas register their tests in their own folder, so independent work does not collide here.
+set(ADAPT3R_TEST_AREAS "core;io;camera;geometry;sampling;compute;nn;model;policy;observation"
+    CACHE STRING "Test areas (folders of tests/) to build")
+foreach(area IN LISTS ADAPT3R_TEST_AREAS)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+    add_subdirectory(${area})
+  endif()
+endforeach()
+
+# --- Every public header compiles on its own, with and without exceptions/RTTI --------------
+file(GLOB_RECURSE adapt3r_public_headers CONFIGURE_DEPENDS
+     RELATIVE ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/include/adapt3r/*.hpp)
+set(header_tus "")
+foreach(h IN LISTS adapt3r_public_headers)
+  string(MAKE_C_IDENTIFIER "${h}" id)
+  set(tu "${CMAKE_CURRENT_BINARY_DIR}/self_contained/${id}.cpp")
+  file(CONFIGURE OUTPUT "${tu}" CONTENT "#include \"${h}\"\n#include \"${h}\"\n")
+  list(APPEND header_tus "${tu}")
+endforeach()
+add_library(adapt3r_header_self_contained OBJECT ${header_tus})
+target_link_libraries(adapt3r_header_self_contained PRIVATE adapt3r::adapt3r adapt3r_dev_flags)
+add_library(adapt3r_header_no_exceptions OBJECT ${header_tus})
+target_link_libraries(adapt3r_header_no_exceptions PRIVATE adapt3r::adapt3r adapt3r_dev_flags)
+target_compile_options(adapt3r_header_no_exceptions PRIVATE -fno-exceptions -fno-rtti)
+
+# --- The umbrella includes every public header (and detail/ headers are not public) ----------
+add_test(NAME umbrella_includes_every_public_header
+         COMMAND ${CMAKE_COMMAND} -DINCLUDE_DIR=${PROJECT_SOURCE_DIR}/include
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_umbrella.cmake)
+
+# --- The runtime headers work in a controller built with -fno-exceptions -fno-rtti -----------
+add_executable(no_exceptions_example no_exceptions/no_exceptions_example.cpp)
+target_link_libraries(no_exceptions_example PRIVATE adapt3r::adapt3r adapt3r_dev_flags)
+target_compile_options(no_exceptions_example PRIVATE -fno-exceptions -fno-rtti -UNDEBUG)
+add_test(NAME no_exceptions_example COMMAND no_exceptions_example ${CMAKE_CURRENT_BINARY_DIR}/no_exceptions.safetensors)
+
+# --- Consumers: find_package after cmake --install, and add_subdirectory ---------------------
+add_test(NAME consumer_find_package
+         COMMAND ${CMAKE_COMMAND} -DMODE=find_package -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                 -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_find_package
+                 -DCXX=${CMAKE_CXX_COMPILER} -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
+add_test(NAME consumer_add_subdirectory
+         COMMAND ${CMAKE_COMMAND} -DMODE=add_subdirectory -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                 -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_add_subdirectory
+                 -DCXX=${CMAKE_CXX_COMPILER} -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
+set_tests_properties(consumer_find_package consumer_add_subdirectory PROPERTIES TIMEOUT 600)

@@ -1,0 +1,11 @@
+cmake_minimum_required(VERSION 3.21)
+project(adapt3r_consumer_add_subdirectory LANGUAGES CXX)
+add_subdirectory(${ADAPT3R_SOURCE} adapt3r)
+# As a subproject adapt3r must not build its tests, examples or benchmarks.
+foreach(t adapt3r_test_main adapt3r-run adapt3r_dev_flags)
+  if(TARGET ${t})
+    message(FATAL_ERROR "adapt3r built its own target ${t} as a subproject")
+  endif()
+endforeach()
+add_executable(consumer ../consumer.cpp)
+target_link_libraries(consumer PRIVATE adapt3r::adapt3r)

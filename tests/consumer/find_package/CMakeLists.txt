@@ -1,0 +1,5 @@
+cmake_minimum_required(VERSION 3.21)
+project(adapt3r_consumer_find_package LANGUAGES CXX)
+find_package(adapt3r 0.1 REQUIRED)
+add_executable(consumer ../consumer.cpp)
+target_link_libraries(consumer PRIVATE adapt3r::adapt3r)

@@ -1,0 +1,1 @@
+adapt3r_add_test(test_io test_json.cpp test_safetensors.cpp test_safetensors_malformed.cpp)

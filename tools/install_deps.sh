@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# SPDX-License-Identifier: MIT
+# Installs the Debian packages adapt3r needs for a job, only those that are missing.
+#   tools/install_deps.sh main    build and run the example pipeline
+#   tools/install_deps.sh test    everything the test suite runs (compilers, fuzzers, PyTorch)
+# Idempotent and quiet when everything is present; needs root (or sudo) only to install.
+set -euo pipefail
+
+job=${1:-test}
+main_pkgs=(cmake make g++ libeigen3-dev libnanoflann-dev)
+test_pkgs=("${main_pkgs[@]}" clang libclang-rt-14-dev doctest-dev libbenchmark-dev libopenblas-dev
+           python3 python3-numpy python3-torch)
+case "$job" in
+  main) pkgs=("${main_pkgs[@]}") ;;
+  test) pkgs=("${test_pkgs[@]}") ;;
+  *) echo "usage: $0 main|test" >&2; exit 2 ;;
+esac
+
+missing=()
+for p in "${pkgs[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+[ ${#missing[@]} -eq 0 ] && exit 0
+
+echo "adapt3r: installing missing Debian packages: ${missing[*]}"
+as_root=()
+if [ "$(id -u)" -ne 0 ]; then
+  command -v sudo >/dev/null || { echo "adapt3r: run as root (or install sudo) to install ${missing[*]}" >&2; exit 1; }
+  as_root=(sudo)
+fi
+export DEBIAN_FRONTEND=noninteractive
+"${as_root[@]}" apt-get update -qq
+"${as_root[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null

@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# SPDX-License-Identifier: MIT
+# The main job: installs what is missing, builds the example pipeline (Release) and runs it on
+# the bundled sample data. Re-running only rebuilds what changed.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+tools/install_deps.sh main
+build=${ADAPT3R_BUILD_DIR:-build/release}
+cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DADAPT3R_BUILD_TESTS=OFF \
+      -DADAPT3R_BUILD_BENCHMARKS=OFF -DADAPT3R_BUILD_EXAMPLES=ON >/dev/null
+cmake --build "$build" -j"$(nproc)" --target 01_inspect_safetensors >/dev/null
+"$build/examples/01_inspect_safetensors" tests/data/io/numpy_written.safetensors
