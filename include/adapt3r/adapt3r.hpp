@@ -17,6 +17,10 @@
 #include "adapt3r/io/safetensors.hpp"
 #include "adapt3r/io/safetensors_writer.hpp"
 
+// model files
+#include "adapt3r/model/config_reader.hpp"
+#include "adapt3r/model/weight_store.hpp"
+
 // camera and geometry
 
 // sampling

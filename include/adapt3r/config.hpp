@@ -82,8 +82,12 @@ inline AssertHandler set_assert_handler(AssertHandler handler) noexcept {
 // Floating-point contraction. Where the reference's float32 evaluation order must be reproduced
 // bit for bit (fp16 deprojection, the pinned hand-frame transform, FPS distances), a fused
 // multiply-add would change the result. GCC contracts a*b+c by default in GNU mode and ignores
-// the STDC pragma, so such functions carry ADAPT3R_NO_FP_CONTRACT (a function attribute for GCC)
-// and open their body with ADAPT3R_FP_CONTRACT_OFF_SCOPE (a pragma for clang and MSVC).
+// the STDC pragma, so such functions carry ADAPT3R_NO_FP_CONTRACT (a function attribute for GCC,
+// which also holds under -ffp-contract=fast) and open their body with ADAPT3R_FP_CONTRACT_OFF_SCOPE
+// (a pragma for clang and MSVC). Clang honours the pragma under its default (-ffp-contract=on) and
+// under -ffp-contract=fast-honor-pragmas, but not under -ffp-contract=fast: don't build with that.
+// GCC's attribute keeps such a function from being inlined into callers with other options, so it
+// goes on whole loops, not on per-element helpers.
 #if defined(__clang__)
 #  define ADAPT3R_NO_FP_CONTRACT
 #  define ADAPT3R_FP_CONTRACT_OFF_SCOPE _Pragma("clang fp contract(off)")

@@ -1,0 +1,1 @@
+adapt3r_add_test(test_model test_weight_store.cpp)
