@@ -6,3 +6,5 @@ function(adapt3r_add_example name)
 endfunction()
 
 adapt3r_add_example(01_inspect_safetensors 01_inspect_safetensors.cpp)
+adapt3r_add_example(02_sample_pipeline 02_sample_pipeline.cpp)
+add_test(NAME 02_sample_pipeline COMMAND 02_sample_pipeline ${PROJECT_SOURCE_DIR}/data/sample/observation.safetensors)

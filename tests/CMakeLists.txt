@@ -24,7 +24,7 @@ function(adapt3r_add_test name)
 endfunction()
 
 # Areas register their tests in their own folder, so independent work does not collide here.
-set(ADAPT3R_TEST_AREAS "core;io;camera;geometry;sampling;compute;nn;model;encoder;heads;policy;observation"
+set(ADAPT3R_TEST_AREAS "core;io;camera;geometry;sampling;compute;nn;backbone;model;encoder;heads;policy;observation"
     CACHE STRING "Test areas (folders of tests/) to build")
 foreach(area IN LISTS ADAPT3R_TEST_AREAS)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
@@ -33,6 +33,8 @@ foreach(area IN LISTS ADAPT3R_TEST_AREAS)
 endforeach()
 
 # --- Every public header compiles on its own, with and without exceptions/RTTI --------------
+# (architecture-independent compile checks: host builds only)
+if(NOT CMAKE_CROSSCOMPILING)
 file(GLOB_RECURSE adapt3r_public_headers CONFIGURE_DEPENDS
      RELATIVE ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/include/adapt3r/*.hpp)
 set(header_tus "")
@@ -44,9 +46,14 @@ foreach(h IN LISTS adapt3r_public_headers)
 endforeach()
 add_library(adapt3r_header_self_contained OBJECT ${header_tus})
 target_link_libraries(adapt3r_header_self_contained PRIVATE adapt3r::adapt3r adapt3r_dev_flags)
-add_library(adapt3r_header_no_exceptions OBJECT ${header_tus})
+# Without exceptions and RTTI: one TU through the umbrella (which includes every public header,
+# see the umbrella check below) keeps this check cheap.
+file(CONFIGURE OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/self_contained/umbrella_no_exceptions.cpp"
+     CONTENT "#include \"adapt3r/adapt3r.hpp\"\n")
+add_library(adapt3r_header_no_exceptions OBJECT "${CMAKE_CURRENT_BINARY_DIR}/self_contained/umbrella_no_exceptions.cpp")
 target_link_libraries(adapt3r_header_no_exceptions PRIVATE adapt3r::adapt3r adapt3r_dev_flags)
 target_compile_options(adapt3r_header_no_exceptions PRIVATE -fno-exceptions -fno-rtti)
+endif()
 
 # --- The umbrella includes every public header (and detail/ headers are not public) ----------
 add_test(NAME umbrella_includes_every_public_header
@@ -60,6 +67,8 @@ target_compile_options(no_exceptions_example PRIVATE -fno-exceptions -fno-rtti -
 add_test(NAME no_exceptions_example COMMAND no_exceptions_example ${CMAKE_CURRENT_BINARY_DIR}/no_exceptions.safetensors)
 
 # --- Consumers: find_package after cmake --install, and add_subdirectory ---------------------
+# (host builds only: a cross build cannot run the consumer it compiles without the emulator)
+if(NOT CMAKE_CROSSCOMPILING)
 add_test(NAME consumer_find_package
          COMMAND ${CMAKE_COMMAND} -DMODE=find_package -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_find_package
@@ -69,3 +78,4 @@ add_test(NAME consumer_add_subdirectory
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_add_subdirectory
                  -DCXX=${CMAKE_CXX_COMPILER} -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
 set_tests_properties(consumer_find_package consumer_add_subdirectory PROPERTIES TIMEOUT 600)
+endif()

@@ -22,7 +22,44 @@
 #include "adapt3r/model/weight_store.hpp"
 
 // camera and geometry
+#include "adapt3r/camera/color.hpp"
+#include "adapt3r/camera/depth.hpp"
+#include "adapt3r/camera/distortion.hpp"
+#include "adapt3r/camera/division.hpp"
+#include "adapt3r/camera/pinhole.hpp"
+#include "adapt3r/geometry/crop.hpp"
+#include "adapt3r/geometry/deproject.hpp"
+#include "adapt3r/geometry/fourier.hpp"
+#include "adapt3r/geometry/resize.hpp"
+#include "adapt3r/geometry/rigid_transform.hpp"
+#include "adapt3r/observation/observation.hpp"
 
 // sampling
+#include "adapt3r/sampling/farthest_point_sampler.hpp"
+#include "adapt3r/sampling/fps_batch.hpp"
+#include "adapt3r/sampling/metrics.hpp"
+#include "adapt3r/sampling/point_view.hpp"
+
+// 2D backbone
+#include "adapt3r/backbone/clip_normalize.hpp"
+#include "adapt3r/backbone/clip_resnet.hpp"
+#include "adapt3r/backbone/feature_pyramid.hpp"
+
+// encoder: attention pooling and small parts
+#include "adapt3r/encoder/attention_extractor.hpp"
+#include "adapt3r/encoder/lang_proj.hpp"
+#include "adapt3r/encoder/mlp_proj.hpp"
+#include "adapt3r/encoder/task_encoder.hpp"
 
 // compute and nn
+#include "adapt3r/compute/gemm.hpp"
+#include "adapt3r/compute/thread_pool.hpp"
+#include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/nn/activations.hpp"
+#include "adapt3r/nn/attention.hpp"
+#include "adapt3r/nn/conv.hpp"
+#include "adapt3r/nn/embedding.hpp"
+#include "adapt3r/nn/linear.hpp"
+#include "adapt3r/nn/norms.hpp"
+#include "adapt3r/nn/pooling.hpp"
+#include "adapt3r/nn/softmax.hpp"

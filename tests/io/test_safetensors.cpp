@@ -48,6 +48,10 @@ void round_trip_native(std::initializer_list<T> list) {
   REQUIRE(back.ok());
   CHECK(back.value() == std::vector<Read>(values.begin(), values.end()));
   const T* view = adapt3r::io::zero_copy<T>(*t);
+  if (sizeof(T) > 1 && !adapt3r::io::detail::host_is_little_endian()) {
+    CHECK(view == nullptr);  // big-endian hosts must byte-swap: a copy, never a view
+    return;
+  }
   REQUIRE(view != nullptr);  // the writer aligns every tensor naturally
   for (std::size_t i = 0; i < values.size(); ++i) CHECK(view[i] == values[i]);
 }
@@ -195,8 +199,15 @@ TEST_CASE("safetensors: files are memory-mapped, and metadata with any UTF-8 sur
   REQUIRE(r.value().metadata_value("adapt3r.config"));
   CHECK(*r.value().metadata_value("adapt3r.config") == config);
   const float* x = adapt3r::io::zero_copy<float>(*r.value().find("x"));
-  REQUIRE(x);
-  CHECK(x[2] == 3.0f);
+  if (adapt3r::io::detail::host_is_little_endian()) {
+    REQUIRE(x);
+    CHECK(x[2] == 3.0f);
+  } else {
+    CHECK(x == nullptr);
+  }
+  auto copy = adapt3r::io::read_vector<float>(*r.value().find("x"));
+  REQUIRE(copy.ok());
+  CHECK(copy.value() == f);
 }
 
 TEST_CASE("safetensors: a file written by an independent writer (numpy) reads back every value") {

@@ -63,6 +63,15 @@ class WeightStore {
     return ws;
   }
 
+  /// Wraps a safetensors file that is not a model file (component tests, custom assemblies):
+  /// tensors only, no metadata checks, an empty configuration.
+  [[nodiscard]] static WeightStore tensors_only(io::Safetensors file) {
+    WeightStore ws(std::move(file));
+    auto empty = io::parse_json("{}");
+    ws.config_ = std::move(empty).value();
+    return ws;
+  }
+
   /// The root of `adapt3r.config`.
   [[nodiscard]] ConfigReader config() const { return ConfigReader(config_, ""); }
   [[nodiscard]] const io::Safetensors& file() const noexcept { return file_; }

@@ -1,0 +1,78 @@
+// SPDX-License-Identifier: MIT
+// The 2D backbone per camera at the reference size (128×128 → 256×32×32 → FPN 60×32×32):
+// CLIP RN50 stem + layer1, the FPN, and both, on 1 and 2 threads. Weights: the parity fixture's
+// (random, CLIP-shaped). bench/compare_backbone.py times PyTorch on the same network in the same run.
+#include <benchmark/benchmark.h>
+
+#include <string>
+#include <vector>
+
+#include "adapt3r/backbone/clip_normalize.hpp"
+#include "adapt3r/backbone/clip_resnet.hpp"
+#include "adapt3r/backbone/feature_pyramid.hpp"
+#include "adapt3r/compute/thread_pool.hpp"
+#include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/io/safetensors.hpp"
+#include "adapt3r/model/weight_store.hpp"
+
+namespace {
+
+constexpr std::ptrdiff_t H = 128, W = 128, h = 32, w = 32, hidden = 60;
+
+struct Backbone {
+  adapt3r::backbone::ClipResNetLayer1<float> resnet;
+  adapt3r::backbone::FeaturePyramid<float> fpn;
+};
+
+const Backbone& backbone() {
+  static const Backbone b = [] {
+    auto st = adapt3r::io::Safetensors::open(ADAPT3R_BENCH_DATA_DIR "/backbone/clip_rn50_layer1_fpn.safetensors");
+    if (!st) std::abort();
+    auto ws = adapt3r::model::WeightStore::tensors_only(std::move(st).value());
+    auto r = adapt3r::backbone::ClipResNetLayer1<float>::load(ws, "encoder.backbone.");
+    auto f = adapt3r::backbone::FeaturePyramid<float>::load(ws, "encoder.feature_pyramid.", 256, hidden);
+    if (!r || !f) std::abort();
+    return Backbone{std::move(r).value(), std::move(f).value()};
+  }();
+  return b;
+}
+
+// stage: 0 = stem + layer1, 1 = FPN, 2 = normalisation + stem + layer1 + FPN.
+void BM_backbone(benchmark::State& state) {
+  const int stage = static_cast<int>(state.range(0));
+  const int threads = static_cast<int>(state.range(1));
+  const Backbone& b = backbone();
+  adapt3r::ThreadPool pool(threads);
+  auto workspace = adapt3r::Workspace::create(
+      std::max(b.resnet.workspace_bytes(H, W, threads), b.fpn.workspace_bytes(h, w, threads)));
+  if (!workspace) std::abort();
+  adapt3r::Arena arena(workspace.value().bytes());
+  std::vector<std::uint8_t> rgb(static_cast<std::size_t>(H * W * 3));
+  for (std::size_t i = 0; i < rgb.size(); ++i) rgb[i] = static_cast<std::uint8_t>((i * 2654435761u) >> 24);
+  std::vector<float> x(static_cast<std::size_t>(3 * H * W)), l1(static_cast<std::size_t>(256 * h * w)),
+      out(static_cast<std::size_t>(hidden * h * w));
+  (void)adapt3r::backbone::clip_normalize<float>(adapt3r::Span<const std::uint8_t>(rgb), H, W, adapt3r::Span<float>(x));
+  for (auto _ : state) {
+    if (stage == 2)
+      (void)adapt3r::backbone::clip_normalize<float>(adapt3r::Span<const std::uint8_t>(rgb), H, W,
+                                                     adapt3r::Span<float>(x));
+    if (stage != 1) b.resnet.forward(x.data(), H, W, l1.data(), arena, &pool);
+    if (stage != 0) b.fpn.forward(l1.data(), h, w, out.data(), arena, &pool);
+    benchmark::DoNotOptimize(out.data());
+    benchmark::DoNotOptimize(l1.data());
+    benchmark::ClobberMemory();
+  }
+  double macs = 0;
+  if (stage != 1) macs += adapt3r::backbone::ClipResNetLayer1<float>::macs(H, W);
+  if (stage != 0) macs += b.fpn.macs(h, w);
+  state.counters["GFLOP/s"] = benchmark::Counter(2 * macs, benchmark::Counter::kIsIterationInvariantRate,
+                                                 benchmark::Counter::kIs1000);
+  state.counters["threads"] = threads;
+}
+
+}  // namespace
+
+BENCHMARK(BM_backbone)
+    ->ArgNames({"stage", "threads"})
+    ->Args({0, 1})->Args({1, 1})->Args({2, 1})->Args({0, 2})->Args({1, 2})->Args({2, 2})
+    ->Unit(benchmark::kMillisecond)->UseRealTime();

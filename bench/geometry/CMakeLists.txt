@@ -1,0 +1,2 @@
+# SPDX-License-Identifier: MIT
+adapt3r_add_benchmark(bench_geometry bench_geometry.cpp)

@@ -1,0 +1,45 @@
+// SPDX-License-Identifier: MIT
+// CLIP input normalisation: u8 RGB [H, W, 3] (row 0 = top) → [3, H, W] = (rgb/255 − mean) / std.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "adapt3r/camera/division.hpp"
+#include "adapt3r/config.hpp"
+#include "adapt3r/core/span.hpp"
+#include "adapt3r/core/status.hpp"
+
+namespace adapt3r::backbone {
+
+/// CLIP's preprocessing constants (openai/CLIP `_transform`), per channel R, G, B.
+inline constexpr double kClipMean[3] = {0.48145466, 0.4578275, 0.40821073};
+inline constexpr double kClipStd[3] = {0.26862954, 0.26130258, 0.27577711};
+
+/// Writes out[c, y, x] = (rgb[y, x, c] / 255 − mean[c]) / std[c], evaluated in Scalar in exactly
+/// the reference's order (`image / 255.0`, then torchvision Normalize's subtract and divide), so
+/// float results equal PyTorch's bit for bit. Only 128×128-style resizes are not applied: the
+/// reference feeds the image as is (no 224 resize or crop). `division` selects CPU or GPU `/255`.
+/// @return ok, or invalid_argument if a size does not match H·W·3 (nothing written).
+template <class Scalar>
+[[nodiscard]] Status clip_normalize(Span<const std::uint8_t> rgb_hwc, std::ptrdiff_t H, std::ptrdiff_t W,
+                                    Span<Scalar> out_chw,
+                                    DivisionMode division = DivisionMode::true_division) noexcept {
+  ADAPT3R_FP_CONTRACT_OFF_SCOPE
+  const auto n = static_cast<std::size_t>(H * W);
+  if (H <= 0 || W <= 0 || rgb_hwc.size() != 3 * n || out_chw.size() != 3 * n) return Status::invalid_argument;
+  const Scalar divisor = Scalar(255), reciprocal = Scalar(1) / divisor;
+  for (int c = 0; c < 3; ++c) {
+    const auto mean = static_cast<Scalar>(kClipMean[c]);
+    const auto std_dev = static_cast<Scalar>(kClipStd[c]);
+    Scalar* dst = out_chw.data() + static_cast<std::size_t>(c) * n;
+    for (std::size_t i = 0; i < n; ++i) {
+      const Scalar v = adapt3r::detail::divide(static_cast<Scalar>(rgb_hwc[3 * i + static_cast<std::size_t>(c)]),
+                                               divisor, reciprocal, division);
+      dst[i] = (v - mean) / std_dev;
+    }
+  }
+  return Status::ok;
+}
+
+}  // namespace adapt3r::backbone

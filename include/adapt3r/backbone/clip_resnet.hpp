@@ -1,0 +1,206 @@
+// SPDX-License-Identifier: MIT
+// ClipResNetLayer1: the CLIP ModifiedResNet RN50 stem + layer1 that Adapt3R runs per camera.
+//
+// Architecture (shared/reference/encoder.md §3.2), input [3, H, W] CLIP-normalised, output
+// [256, H/4, W/4]:
+//   stem    conv1 3→32 3×3 stride 2 pad 1, BN, ReLU; conv2 32→32 3×3, BN, ReLU;
+//           conv3 32→64 3×3, BN, ReLU; AvgPool2d(2)
+//   layer1  three bottlenecks (planes 64, expansion 4, stride 1): 1×1 → 3×3 → 1×1 with BN, the
+//           first with a 1×1 + BN downsample on the shortcut; out = relu(bn3(conv3(.)) + identity).
+//           At stride 1 CLIP's anti-aliasing AvgPool2d is the identity, so it is not run.
+// BatchNorm uses the checkpoint's running statistics (they are not CLIP's: encoder.md §3.4) and is
+// folded into the preceding convolution at load; the shortcut add and the final ReLU are fused into
+// conv3's GEMM epilogue. Weights are read under the authors' names (`<prefix>conv1.weight`,
+// `<prefix>layer1.0.downsample.1.running_var`, ...); layers 2–4 and the attention pool of the
+// CLIP checkpoint are marked as ignored.
+//
+// Thread-safety: immutable after load(); forward() may run concurrently with distinct arenas.
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "adapt3r/compute/thread_pool.hpp"
+#include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/core/result.hpp"
+#include "adapt3r/model/weight_store.hpp"
+#include "adapt3r/nn/conv.hpp"
+#include "adapt3r/nn/pooling.hpp"
+
+namespace adapt3r::backbone {
+
+namespace detail {
+
+/// Loads `<name>.weight` [out, in, k, k] (no bias) and the BatchNorm `<bn>.*` that follows it.
+template <class Scalar>
+[[nodiscard]] Result<nn::Conv2d<Scalar>> load_conv_bn(model::WeightStore& ws, const std::string& conv,
+                                                      const std::string& bn, const nn::Conv2dOptions& o) {
+  const auto oc = static_cast<std::uint64_t>(o.out_channels);
+  auto w = ws.load_vector<Scalar>(conv + ".weight", {oc, static_cast<std::uint64_t>(o.in_channels),
+                                                     static_cast<std::uint64_t>(o.kernel_h),
+                                                     static_cast<std::uint64_t>(o.kernel_w)});
+  if (!w) return w.error();
+  std::vector<Scalar> p[4];
+  const char* names[4] = {".weight", ".bias", ".running_mean", ".running_var"};
+  for (int i = 0; i < 4; ++i) {
+    auto v = ws.load_vector<Scalar>(bn + names[i], {oc});
+    if (!v) return v.error();
+    p[i] = std::move(v).value();
+  }
+  (void)ws.tensor(bn + ".num_batches_tracked", {});  // a counter, not used at inference
+  auto c = nn::Conv2d<Scalar>::create_with_batchnorm(Span<const Scalar>(w.value()), Span<const Scalar>(),
+                                                     Span<const Scalar>(p[0]), Span<const Scalar>(p[1]),
+                                                     Span<const Scalar>(p[2]), Span<const Scalar>(p[3]), 1e-5, o);
+  if (!c) {
+    Error e = c.error();
+    e.message = conv + ": " + e.message;
+    return e;
+  }
+  return c;
+}
+
+[[nodiscard]] inline nn::Conv2dOptions conv_options(std::ptrdiff_t in, std::ptrdiff_t out, std::ptrdiff_t k,
+                                                    std::ptrdiff_t stride = 1) {
+  nn::Conv2dOptions o;
+  o.in_channels = in;
+  o.out_channels = out;
+  o.kernel_h = o.kernel_w = k;
+  o.stride_h = o.stride_w = stride;
+  o.pad_h = o.pad_w = k / 2;
+  return o;
+}
+
+}  // namespace detail
+
+template <class Scalar>
+class ClipResNetLayer1 {
+ public:
+  static constexpr std::ptrdiff_t out_channels = 256;
+  static constexpr std::ptrdiff_t stride = 4;
+
+  /// Reads the stem and layer1 under `prefix` (e.g. "encoder.backbone.") and folds BatchNorm.
+  [[nodiscard]] static Result<ClipResNetLayer1> load(model::WeightStore& ws, const std::string& prefix) {
+    using detail::conv_options;
+    using detail::load_conv_bn;
+    ClipResNetLayer1 m;
+    const char* stem[3] = {"1", "2", "3"};
+    const std::ptrdiff_t stem_io[3][2] = {{3, 32}, {32, 32}, {32, 64}};
+    for (int i = 0; i < 3; ++i) {
+      auto c = load_conv_bn<Scalar>(ws, prefix + "conv" + stem[i], prefix + "bn" + stem[i],
+                                    conv_options(stem_io[i][0], stem_io[i][1], 3, i == 0 ? 2 : 1));
+      if (!c) return c.error();
+      m.stem_[i] = std::move(c).value();
+    }
+    for (int b = 0; b < 3; ++b) {
+      const std::string p = prefix + "layer1." + std::to_string(b) + ".";
+      const std::ptrdiff_t in = b == 0 ? 64 : 256;
+      auto c1 = load_conv_bn<Scalar>(ws, p + "conv1", p + "bn1", conv_options(in, 64, 1));
+      auto c2 = load_conv_bn<Scalar>(ws, p + "conv2", p + "bn2", conv_options(64, 64, 3));
+      auto c3 = load_conv_bn<Scalar>(ws, p + "conv3", p + "bn3", conv_options(64, 256, 1));
+      if (!c1) return c1.error();
+      if (!c2) return c2.error();
+      if (!c3) return c3.error();
+      m.blocks_[b].conv1 = std::move(c1).value();
+      m.blocks_[b].conv2 = std::move(c2).value();
+      m.blocks_[b].conv3 = std::move(c3).value();
+      if (b == 0) {
+        auto d = load_conv_bn<Scalar>(ws, p + "downsample.0", p + "downsample.1", conv_options(64, 256, 1));
+        if (!d) return d.error();
+        m.downsample_ = std::move(d).value();
+      }
+    }
+    for (const char* unused : {"layer2.", "layer3.", "layer4.", "attnpool."}) ws.ignore_prefix(prefix + unused);
+    return m;
+  }
+
+  /// Returns the arena bytes forward() needs for an H×W input on `threads` participants.
+  [[nodiscard]] std::size_t workspace_bytes(std::ptrdiff_t H, std::ptrdiff_t W, int threads) const noexcept {
+    const Dims d = dims(H, W);
+    WorkspaceSize s;
+    s.add<Scalar>(scratch_elems(H, W, threads));
+    const auto n2 = static_cast<std::size_t>(d.h2 * d.w2), n4 = static_cast<std::size_t>(d.h4 * d.w4);
+    for (std::size_t n : {32 * n2, 32 * n2, 64 * n2, 64 * n4, 64 * n4, 64 * n4, 256 * n4}) s.add<Scalar>(n);
+    return s.bytes();
+  }
+
+  /// out[256, H/4, W/4] = layer1(stem(x[3, H, W])). @pre H, W multiples of 4, ≥ 8; the arena has
+  /// workspace_bytes(H, W, threads) free (it is rewound on return). No allocation, no exception.
+  void forward(const Scalar* x, std::ptrdiff_t H, std::ptrdiff_t W, Scalar* out, Arena& arena,
+               ThreadPool* pool = nullptr) const noexcept {
+    ADAPT3R_ASSERT(H % 4 == 0 && W % 4 == 0 && H >= 8 && W >= 8,
+                   "ClipResNetLayer1::forward: H and W must be multiples of 4, at least 8");
+    const std::size_t mark = arena.mark();
+    const int threads = pool ? pool->threads() : 1;
+    const Dims d = dims(H, W);
+    const auto n2 = static_cast<std::size_t>(d.h2 * d.w2), n4 = static_cast<std::size_t>(d.h4 * d.w4);
+    Span<Scalar> scratch = arena.allocate<Scalar>(scratch_elems(H, W, threads));
+    Scalar* s1 = arena.allocate<Scalar>(32 * n2).data();
+    Scalar* s2 = arena.allocate<Scalar>(32 * n2).data();
+    Scalar* s3 = arena.allocate<Scalar>(64 * n2).data();
+    Scalar* pooled = arena.allocate<Scalar>(64 * n4).data();
+    Scalar* a = arena.allocate<Scalar>(64 * n4).data();
+    Scalar* b = arena.allocate<Scalar>(64 * n4).data();
+    Scalar* tmp = arena.allocate<Scalar>(256 * n4).data();
+
+    stem_[0].forward(x, 1, H, W, s1, scratch, pool, nn::Activation::relu);
+    stem_[1].forward(s1, 1, d.h2, d.w2, s2, scratch, pool, nn::Activation::relu);
+    stem_[2].forward(s2, 1, d.h2, d.w2, s3, scratch, pool, nn::Activation::relu);
+    nn::AvgPool2dOptions pool2;
+    nn::avg_pool2d<Scalar>(s3, 64, d.h2, d.w2, pool2, pooled);
+
+    // Block outputs alternate between `tmp` and `out` so the last one lands in `out`.
+    Scalar* dst[3] = {out, tmp, out};
+    const Scalar* in = pooled;
+    for (int i = 0; i < 3; ++i) {
+      const Block& blk = blocks_[i];
+      blk.conv1.forward(in, 1, d.h4, d.w4, a, scratch, pool, nn::Activation::relu);
+      blk.conv2.forward(a, 1, d.h4, d.w4, b, scratch, pool, nn::Activation::relu);
+      if (i == 0) {
+        downsample_.forward(in, 1, d.h4, d.w4, dst[i], scratch, pool, nn::Activation::none);
+      } else {
+        std::copy(in, in + 256 * n4, dst[i]);
+      }
+      blk.conv3.forward(b, 1, d.h4, d.w4, dst[i], scratch, pool, nn::Activation::relu, /*accumulate=*/true);
+      in = dst[i];
+    }
+    arena.rewind(mark);
+  }
+
+  /// Multiply-accumulates of one forward pass at H×W (the reference count: every convolution).
+  [[nodiscard]] static double macs(std::ptrdiff_t H, std::ptrdiff_t W) noexcept {
+    const double n2 = static_cast<double>((H / 2) * (W / 2)), n4 = static_cast<double>((H / 4) * (W / 4));
+    const double stem = n2 * (3 * 32 * 9 + 32 * 32 * 9 + 32 * 64 * 9);
+    const double block0 = n4 * (64 * 64 + 64 * 64 * 9 + 64 * 256 + 64 * 256);
+    const double block = n4 * (256 * 64 + 64 * 64 * 9 + 64 * 256);
+    return stem + block0 + 2 * block;
+  }
+
+ private:
+  struct Block {
+    nn::Conv2d<Scalar> conv1, conv2, conv3;
+  };
+  struct Dims {
+    std::ptrdiff_t h2, w2, h4, w4;
+  };
+  static Dims dims(std::ptrdiff_t H, std::ptrdiff_t W) noexcept { return {H / 2, W / 2, H / 4, W / 4}; }
+  [[nodiscard]] std::size_t scratch_elems(std::ptrdiff_t H, std::ptrdiff_t W, int threads) const noexcept {
+    const Dims d = dims(H, W);
+    std::size_t n = stem_[0].scratch_size(H, W, threads);
+    n = std::max(n, stem_[1].scratch_size(d.h2, d.w2, threads));
+    n = std::max(n, stem_[2].scratch_size(d.h2, d.w2, threads));
+    n = std::max(n, downsample_.scratch_size(d.h4, d.w4, threads));
+    for (const Block& b : blocks_) {
+      n = std::max(n, b.conv1.scratch_size(d.h4, d.w4, threads));
+      n = std::max(n, b.conv2.scratch_size(d.h4, d.w4, threads));
+      n = std::max(n, b.conv3.scratch_size(d.h4, d.w4, threads));
+    }
+    return n;
+  }
+
+  nn::Conv2d<Scalar> stem_[3];
+  Block blocks_[3];
+  nn::Conv2d<Scalar> downsample_;
+};
+
+}  // namespace adapt3r::backbone

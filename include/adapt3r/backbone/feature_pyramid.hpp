@@ -1,0 +1,94 @@
+// SPDX-License-Identifier: MIT
+// FeaturePyramid: torchvision's FeaturePyramidNetwork with one level and no extra blocks.
+//
+// out = layer(inner(x)): inner is a 1×1 convolution in → hidden with bias, layer a 3×3 pad-1
+// convolution hidden → hidden with bias; no norm, no activation (encoder.md §3.3). Weights under
+// torchvision ≥ 0.13 names: `<prefix>inner_blocks.0.0.{weight,bias}`,
+// `<prefix>layer_blocks.0.0.{weight,bias}`; the older `inner_blocks.0.weight` form is accepted
+// too (torchvision remaps it the same way at load).
+//
+// Thread-safety: immutable after load(); forward() may run concurrently with distinct arenas.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "adapt3r/compute/thread_pool.hpp"
+#include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/core/result.hpp"
+#include "adapt3r/model/weight_store.hpp"
+#include "adapt3r/nn/conv.hpp"
+
+namespace adapt3r::backbone {
+
+template <class Scalar>
+class FeaturePyramid {
+ public:
+  /// Reads the two convolutions under `prefix` (e.g. "encoder.feature_pyramid.").
+  [[nodiscard]] static Result<FeaturePyramid> load(model::WeightStore& ws, const std::string& prefix,
+                                                   std::ptrdiff_t in_channels, std::ptrdiff_t hidden) {
+    FeaturePyramid f;
+    f.in_ = in_channels;
+    f.hidden_ = hidden;
+    auto inner = load_conv(ws, prefix + "inner_blocks.0", in_channels, hidden, 1);
+    if (!inner) return inner.error();
+    auto layer = load_conv(ws, prefix + "layer_blocks.0", hidden, hidden, 3);
+    if (!layer) return layer.error();
+    f.inner_ = std::move(inner).value();
+    f.layer_ = std::move(layer).value();
+    return f;
+  }
+
+  [[nodiscard]] std::ptrdiff_t in_channels() const noexcept { return in_; }
+  [[nodiscard]] std::ptrdiff_t out_channels() const noexcept { return hidden_; }
+
+  /// Returns the arena bytes forward() needs for h×w inputs on `threads` participants.
+  [[nodiscard]] std::size_t workspace_bytes(std::ptrdiff_t h, std::ptrdiff_t w, int threads) const noexcept {
+    WorkspaceSize s;
+    s.add<Scalar>(std::max(inner_.scratch_size(h, w, threads), layer_.scratch_size(h, w, threads)));
+    s.add<Scalar>(static_cast<std::size_t>(hidden_ * h * w));
+    return s.bytes();
+  }
+
+  /// out[hidden, h, w] = layer(inner(x[in, h, w])). No allocation, no exception; the arena is
+  /// rewound on return.
+  void forward(const Scalar* x, std::ptrdiff_t h, std::ptrdiff_t w, Scalar* out, Arena& arena,
+               ThreadPool* pool = nullptr) const noexcept {
+    const std::size_t mark = arena.mark();
+    const int threads = pool ? pool->threads() : 1;
+    Span<Scalar> scratch = arena.allocate<Scalar>(
+        std::max(inner_.scratch_size(h, w, threads), layer_.scratch_size(h, w, threads)));
+    Scalar* mid = arena.allocate<Scalar>(static_cast<std::size_t>(hidden_ * h * w)).data();
+    inner_.forward(x, 1, h, w, mid, scratch, pool);
+    layer_.forward(mid, 1, h, w, out, scratch, pool);
+    arena.rewind(mark);
+  }
+
+  /// Multiply-accumulates of one forward pass at h×w.
+  [[nodiscard]] double macs(std::ptrdiff_t h, std::ptrdiff_t w) const noexcept {
+    return static_cast<double>(h * w) * static_cast<double>(in_ * hidden_ + hidden_ * hidden_ * 9);
+  }
+
+ private:
+  static Result<nn::Conv2d<Scalar>> load_conv(model::WeightStore& ws, const std::string& base, std::ptrdiff_t in,
+                                              std::ptrdiff_t out, std::ptrdiff_t k) {
+    const std::string name = ws.contains(base + ".0.weight") ? base + ".0" : base;  // torchvision v2 or v1 keys
+    const auto o64 = static_cast<std::uint64_t>(out);
+    auto wt = ws.load_vector<Scalar>(name + ".weight", {o64, static_cast<std::uint64_t>(in),
+                                                        static_cast<std::uint64_t>(k), static_cast<std::uint64_t>(k)});
+    if (!wt) return wt.error();
+    auto b = ws.load_vector<Scalar>(name + ".bias", {o64});
+    if (!b) return b.error();
+    nn::Conv2dOptions o;
+    o.in_channels = in;
+    o.out_channels = out;
+    o.kernel_h = o.kernel_w = k;
+    o.pad_h = o.pad_w = k / 2;
+    return nn::Conv2d<Scalar>::create(Span<const Scalar>(wt.value()), Span<const Scalar>(b.value()), o);
+  }
+
+  nn::Conv2d<Scalar> inner_, layer_;
+  std::ptrdiff_t in_ = 0, hidden_ = 0;
+};
+
+}  // namespace adapt3r::backbone

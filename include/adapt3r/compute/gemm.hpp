@@ -1,0 +1,505 @@
+// SPDX-License-Identifier: MIT
+// Allocation-free, cache-blocked GEMM (C = op(A)·op(B) + epilogue), deterministic for any thread count.
+//
+// Layout: every matrix is row-major with a leading dimension (elements between rows). op(X) is X
+// or Xᵀ (Transpose::yes), so y = x·Wᵀ + b for a PyTorch Linear weight W [out, in] is
+// gemm(x, Transpose::no, W, Transpose::yes) with a column bias.
+//
+// Algorithm: the classic Goto/BLIS blocking. B is packed in KC×NR micro-panels, A in KC×MR
+// micro-panels, and a MR×NR register tile accumulates each product in plain C++ loops that
+// GCC and clang vectorise for the target's widest vectors (SSE/AVX2/AVX-512, NEON): no
+// intrinsics. Operands that do not change (weights) can be packed once at load (PackedMatrix).
+//
+// Determinism: every element of C is accumulated over k in the same order, in KC-sized blocks
+// whose boundaries depend only on K, whatever the thread count or tile position (edge tiles run
+// the same kernel on zero-padded panels). Threads split the rows or columns of C, never K, so
+// the result is bitwise identical for 1, 2, 3, ... threads.
+//
+// ODR note: MR, NR and the packed layout depend on the target's vector width, so all translation
+// units that share a PackedMatrix must be compiled for the same instruction set.
+#pragma once
+
+#include <algorithm>
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+#include <string>
+#include <type_traits>
+
+#include "adapt3r/compute/thread_pool.hpp"
+#include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/config.hpp"
+#include "adapt3r/core/result.hpp"
+#include "adapt3r/core/span.hpp"
+
+namespace adapt3r {
+
+/// Whether an operand is used as stored (no) or transposed (yes).
+enum class Transpose : std::uint8_t { no, yes };
+
+/// Activation applied by the GEMM epilogue, after the biases.
+enum class GemmActivation : std::uint8_t { none, relu };
+
+/// What the GEMM does with each finished element v = Σ_k op(A)[m,k]·op(B)[k,n]:
+/// C[m,n] = act((accumulate ? C[m,n] + v : v) + row_bias[m] + col_bias[n]), biases optional.
+template <class Scalar>
+struct GemmEpilogue {
+  bool accumulate = false;            ///< add to C instead of overwriting it (residuals, beta = 1)
+  const Scalar* row_bias = nullptr;   ///< M values, one per row of C (a convolution's bias)
+  const Scalar* col_bias = nullptr;   ///< N values, one per column of C (a Linear layer's bias)
+  GemmActivation activation = GemmActivation::none;
+};
+
+namespace detail {
+using gidx = std::ptrdiff_t;
+
+#if defined(__AVX512F__)
+inline constexpr int gemm_vector_bytes = 64;
+#elif defined(__AVX__)
+inline constexpr int gemm_vector_bytes = 32;
+#else
+inline constexpr int gemm_vector_bytes = 16;  // SSE2, NEON, and the scalar fallback
+#endif
+}  // namespace detail
+
+/// Compile-time blocking of the GEMM for Scalar on the current target.
+/// MR×NR is the register tile (NR two vectors wide); KC the reduction block (a KC×NR panel of B
+/// stays in L1); MC×KC of A and KC×NC of B stay in L2 (NC was tuned on the backbone convolutions).
+template <class Scalar>
+struct GemmBlocking {
+  static constexpr int lanes = detail::gemm_vector_bytes / static_cast<int>(sizeof(Scalar));
+  static constexpr int NR = 2 * lanes;
+  static constexpr int MR = detail::gemm_vector_bytes >= 64 ? 8 : 6;
+  static constexpr int KC = 256;
+  static constexpr int MC = MR * 16;
+  static constexpr int NC = NR * 8 < 256 ? 256 : NR * 8;  // a KC×NC block of B stays in L2
+};
+
+/// An operand of a GEMM packed once (at load) into the micro-kernel's layout: A panels (MR rows)
+/// or B panels (NR columns), per KC block of the reduction, zero-padded at the edges.
+template <class Scalar>
+class PackedMatrix {
+ public:
+  enum class Role : std::uint8_t { a, b };
+  using Index = std::ptrdiff_t;
+
+  PackedMatrix() = default;
+
+  /// Packs the left operand op(A) [M, K]: A[m,k] = src[m*ld + k] (no) or src[k*ld + m] (yes).
+  [[nodiscard]] static Result<PackedMatrix> pack_a(const Scalar* src, Index M, Index K, Index ld,
+                                                   Transpose t) {
+    return make(Role::a, src, M, K, ld, t == Transpose::no);
+  }
+  /// Packs the right operand op(B) [K, N]: B[k,n] = src[k*ld + n] (no) or src[n*ld + k] (yes);
+  /// a PyTorch Linear weight [out, in] is pack_b(W, in, out, in, Transpose::yes).
+  [[nodiscard]] static Result<PackedMatrix> pack_b(const Scalar* src, Index K, Index N, Index ld,
+                                                   Transpose t) {
+    return make(Role::b, src, N, K, ld, t == Transpose::yes);
+  }
+
+  [[nodiscard]] Role role() const noexcept { return role_; }
+  /// Returns M (role a) or N (role b): the non-reduction extent.
+  [[nodiscard]] Index extent() const noexcept { return extent_; }
+  /// Returns K, the reduction extent.
+  [[nodiscard]] Index depth() const noexcept { return depth_; }
+  [[nodiscard]] const Scalar* data() const noexcept {
+    return reinterpret_cast<const Scalar*>(storage_.data());
+  }
+  [[nodiscard]] bool empty() const noexcept { return extent_ == 0 || depth_ == 0; }
+
+ private:
+  // `x_major`: element (x, k) is at src[x*ld + k] (else at src[k*ld + x]).
+  static Result<PackedMatrix> make(Role role, const Scalar* src, Index X, Index K, Index ld,
+                                   bool x_major) {
+    using B = GemmBlocking<Scalar>;
+    const int R = role == Role::a ? B::MR : B::NR;
+    if (X < 0 || K < 0 || ld < (x_major ? K : X) || (X > 0 && K > 0 && src == nullptr)) {
+      return make_error(ErrorCode::invalid_argument,
+                        "PackedMatrix: bad shape or leading dimension (extent " +
+                            std::to_string(X) + ", depth " + std::to_string(K) + ", ld " +
+                            std::to_string(ld) + ")");
+    }
+    PackedMatrix p;
+    p.role_ = role;
+    p.extent_ = X;
+    p.depth_ = K;
+    const Index x_pad = (X + R - 1) / R * R;
+    auto ws = Workspace::create(static_cast<std::size_t>(x_pad * K) * sizeof(Scalar));
+    if (!ws) return ws.error();
+    p.storage_ = std::move(ws).value();
+    Scalar* dst = reinterpret_cast<Scalar*>(p.storage_.data());
+    for (Index k0 = 0; k0 < K; k0 += B::KC) {
+      const Index kc = std::min<Index>(B::KC, K - k0);
+      Scalar* block = dst + k0 * x_pad;
+      for (Index x0 = 0; x0 < X; x0 += R) {
+        pack_panel(block + (x0 / R) * kc * R, src, R, x0, X, k0, kc, x_major ? ld : 1,
+                    x_major ? 1 : ld);
+      }
+    }
+    return p;
+  }
+
+  static void pack_panel(Scalar* dst, const Scalar* src, int R, Index x0, Index X, Index k0,
+                          Index kc, Index sx, Index sk) noexcept {
+    for (Index k = 0; k < kc; ++k) {
+      for (int r = 0; r < R; ++r) {
+        const Index x = x0 + r;
+        dst[k * R + r] = x < X ? src[x * sx + (k0 + k) * sk] : Scalar(0);
+      }
+    }
+  }
+
+  Workspace storage_;
+  Index extent_ = 0;
+  Index depth_ = 0;
+  Role role_ = Role::a;
+};
+
+namespace detail {
+
+/// Packs rows/columns [x0, x0 + xn) × reduction [k0, k0 + kc) of a strided operand into
+/// consecutive R-wide panels ([kc][R] each, zero-padded past `X`).
+template <class Scalar, int R>
+void pack_strided(Scalar* ADAPT3R_RESTRICT dst, const Scalar* ADAPT3R_RESTRICT src, gidx sx,
+                  gidx sk, gidx X, gidx k0, gidx kc, gidx x0, gidx xn) noexcept {
+  for (gidx p0 = x0; p0 < x0 + xn; p0 += R) {
+    const int valid = static_cast<int>(std::min<gidx>(R, X - p0));
+    if (sx == 1) {  // the R values of one k are contiguous: copy rows of the panel
+      for (gidx k = 0; k < kc; ++k) {
+        const Scalar* s = src + p0 + (k0 + k) * sk;
+        Scalar* d = dst + k * R;
+        if (valid == R) {
+          for (int r = 0; r < R; ++r) d[r] = s[r];
+        } else {
+          for (int r = 0; r < R; ++r) d[r] = r < valid ? s[r] : Scalar(0);
+        }
+      }
+    } else {  // each x is a contiguous run over k (sk == 1 in practice): scatter it
+      for (int r = 0; r < R; ++r) {
+        if (r < valid) {
+          const Scalar* s = src + (p0 + r) * sx + k0 * sk;
+          for (gidx k = 0; k < kc; ++k) dst[k * R + r] = s[k * sk];
+        } else {
+          for (gidx k = 0; k < kc; ++k) dst[k * R + r] = Scalar(0);
+        }
+      }
+    }
+    dst += kc * R;
+  }
+}
+
+/// A strided operand packed on the fly into the scratch buffer.
+template <class Scalar, int R>
+struct StridedOperand {
+  static constexpr bool needs_scratch = true;
+  static constexpr int width = R;
+  const Scalar* src;
+  gidx sx, sk, X;
+  const Scalar* block(Scalar* scratch, gidx k0, gidx kc, gidx x0, gidx xn) const noexcept {
+    pack_strided<Scalar, R>(scratch, src, sx, sk, X, k0, kc, x0, xn);
+    return scratch;
+  }
+};
+
+/// A PackedMatrix: blocks are read in place.
+template <class Scalar, int R>
+struct PrepackedOperand {
+  static constexpr bool needs_scratch = false;
+  static constexpr int width = R;
+  const Scalar* data;
+  gidx x_pad;
+  const Scalar* block(Scalar*, gidx k0, gidx kc, gidx x0, gidx) const noexcept {
+    return data + k0 * x_pad + (x0 / R) * kc * R;
+  }
+};
+
+template <class Scalar, int R>
+PrepackedOperand<Scalar, R> prepacked(const PackedMatrix<Scalar>& p) noexcept {
+  return {p.data(), (p.extent() + R - 1) / R * R};
+}
+
+/// acc = Σ_k a[k][:] ⊗ b[k][:] over one MR×kc and kc×NR micro-panel pair.
+///
+/// GCC and clang get the tile as generic vectors (vector_size: portable to every target they
+/// support, no intrinsics), so each a[k][i] is a broadcast feeding NR/lanes FMAs; left to
+/// itself GCC 12 loads the MR values of a[k] as one vector and shuffles each lane out, which
+/// costs a shuffle per broadcast. Other compilers run the plain loops.
+template <class Scalar, int MR, int NR>
+inline void micro_kernel(gidx kc, const Scalar* ADAPT3R_RESTRICT a,
+                         const Scalar* ADAPT3R_RESTRICT b, Scalar (&acc)[MR][NR]) noexcept {
+#if defined(__GNUC__) || defined(__clang__)
+  // Narrow tiles (short outputs, see gemm_narrow_width) use one narrower vector.
+  constexpr int bytes = NR * static_cast<int>(sizeof(Scalar)) < gemm_vector_bytes
+                            ? NR * static_cast<int>(sizeof(Scalar))
+                            : gemm_vector_bytes;
+  constexpr int L = bytes / static_cast<int>(sizeof(Scalar));
+  constexpr int NV = NR / L;
+  static_assert(NR % L == 0 && (bytes & (bytes - 1)) == 0,
+                "gemm: NR must be a power-of-two multiple of the vector width");
+  typedef Scalar V __attribute__((vector_size(bytes)));
+  V c[MR][NV];
+#  pragma GCC unroll 16
+  for (int i = 0; i < MR; ++i) {
+#  pragma GCC unroll 8
+    for (int v = 0; v < NV; ++v) c[i][v] = V{};
+  }
+  for (gidx k = 0; k < kc; ++k) {
+    V bv[NV];
+#  pragma GCC unroll 8
+    for (int v = 0; v < NV; ++v) std::memcpy(&bv[v], b + k * NR + v * L, sizeof(V));
+#  pragma GCC unroll 16
+    for (int i = 0; i < MR; ++i) {
+      const V ai = V{} + a[k * MR + i];
+#  pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) c[i][v] += ai * bv[v];
+    }
+  }
+#  pragma GCC unroll 16
+  for (int i = 0; i < MR; ++i) {
+#  pragma GCC unroll 8
+    for (int v = 0; v < NV; ++v) std::memcpy(&acc[i][v * L], &c[i][v], sizeof(V));
+  }
+#else
+  for (int i = 0; i < MR; ++i) {
+    for (int j = 0; j < NR; ++j) acc[i][j] = Scalar(0);
+  }
+  for (gidx k = 0; k < kc; ++k) {
+    const Scalar* ak = a + k * MR;
+    const Scalar* bk = b + k * NR;
+    for (int i = 0; i < MR; ++i) {
+      const Scalar ai = ak[i];
+      for (int j = 0; j < NR; ++j) acc[i][j] += ai * bk[j];
+    }
+  }
+#endif
+}
+
+/// Writes the valid rows × cols of a tile through the epilogue; the same arithmetic for every
+/// tile, full or partial.
+template <class Scalar, int MR, int NR>
+inline void store_tile(Scalar* c, gidx ldc, int rows, int cols, const Scalar (&acc)[MR][NR],
+                       bool first, bool last, const GemmEpilogue<Scalar>& epi, gidx m0,
+                       gidx n0) noexcept {
+  const bool add_c = !first || epi.accumulate;
+  for (int i = 0; i < rows; ++i) {
+    Scalar* ci = c + i * ldc;
+    const Scalar* ai = acc[i];
+    if (add_c) {
+      for (int j = 0; j < cols; ++j) ci[j] = ci[j] + ai[j];
+    } else {
+      for (int j = 0; j < cols; ++j) ci[j] = ai[j];
+    }
+    if (last) {
+      if (epi.row_bias) {
+        const Scalar rb = epi.row_bias[m0 + i];
+        for (int j = 0; j < cols; ++j) ci[j] = ci[j] + rb;
+      }
+      if (epi.col_bias) {
+        const Scalar* cb = epi.col_bias + n0;
+        for (int j = 0; j < cols; ++j) ci[j] = ci[j] + cb[j];
+      }
+      if (epi.activation == GemmActivation::relu) {
+        for (int j = 0; j < cols; ++j) ci[j] = ci[j] > Scalar(0) ? ci[j] : Scalar(0);
+      }
+    }
+  }
+}
+
+/// Elements of scratch one participant needs for an M×N×K product (0 for prepacked operands).
+template <class Scalar>
+constexpr std::size_t gemm_scratch_per_thread(gidx M, gidx N, gidx K, bool a_needs,
+                                              bool b_needs) noexcept {
+  using B = GemmBlocking<Scalar>;
+  const gidx kc = std::min<gidx>(B::KC, K);
+  const gidx mc = std::min<gidx>(B::MC, (M + B::MR - 1) / B::MR * B::MR);
+  const gidx nc = std::min<gidx>(B::NC, (N + B::NR - 1) / B::NR * B::NR);
+  const gidx elems = (a_needs ? mc * kc : 0) + (b_needs ? kc * nc : 0);
+  const gidx align = static_cast<gidx>(workspace_alignment / sizeof(Scalar));
+  return static_cast<std::size_t>((elems + align - 1) / align * align);
+}
+
+/// Computes the C block [m0, m1) × [n0, n1). m0 and n0 must be multiples of MR and the B
+/// operand's panel width.
+template <class Scalar, class AOp, class BOp>
+void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const BOp& b,
+                 Scalar* C, gidx ldc, const GemmEpilogue<Scalar>& epi, Scalar* scratch) noexcept {
+  using B = GemmBlocking<Scalar>;
+  constexpr int MR = B::MR, NR = BOp::width;
+  static_assert(AOp::width == MR, "gemm: the A operand must be packed in MR-row panels");
+  static_assert(B::NC % NR == 0, "gemm: NC must be a multiple of the B panel width");
+  const gidx kc_max = std::min<gidx>(B::KC, K);
+  Scalar* sa = scratch;
+  Scalar* sb = scratch + (AOp::needs_scratch
+                              ? std::min<gidx>(B::MC, (m1 - m0 + MR - 1) / MR * MR) * kc_max
+                              : 0);
+  alignas(64) Scalar acc[MR][NR];
+  for (gidx jc = n0; jc < n1; jc += B::NC) {
+    const gidx nc = std::min<gidx>(B::NC, n1 - jc);
+    for (gidx pc = 0; pc < K; pc += B::KC) {
+      const gidx kc = std::min<gidx>(B::KC, K - pc);
+      const bool first = pc == 0, last = pc + kc == K;
+      const Scalar* bp = b.block(sb, pc, kc, jc, nc);
+      for (gidx ic = m0; ic < m1; ic += B::MC) {
+        const gidx mc = std::min<gidx>(B::MC, m1 - ic);
+        const Scalar* ap = a.block(sa, pc, kc, ic, mc);
+        for (gidx jr = 0; jr < nc; jr += NR) {
+          const int cols = static_cast<int>(std::min<gidx>(NR, nc - jr));
+          const Scalar* bpanel = bp + (jr / NR) * kc * NR;
+          for (gidx ir = 0; ir < mc; ir += MR) {
+            const int rows = static_cast<int>(std::min<gidx>(MR, mc - ir));
+            micro_kernel<Scalar, MR, NR>(kc, ap + (ir / MR) * kc * MR, bpanel, acc);
+            store_tile<Scalar, MR, NR>(C + (ic + ir) * ldc + jc + jr, ldc, rows, cols, acc, first,
+                                       last, epi, ic + ir, jc + jr);
+          }
+        }
+      }
+    }
+  }
+}
+
+/// C = epilogue(0) for an empty reduction (K == 0).
+template <class Scalar>
+void gemm_empty_reduction(gidx M, gidx N, Scalar* C, gidx ldc,
+                          const GemmEpilogue<Scalar>& epi) noexcept {
+  for (gidx m = 0; m < M; ++m) {
+    for (gidx n = 0; n < N; ++n) {
+      Scalar v = epi.accumulate ? C[m * ldc + n] : Scalar(0);
+      if (epi.row_bias) v = v + epi.row_bias[m];
+      if (epi.col_bias) v = v + epi.col_bias[n];
+      if (epi.activation == GemmActivation::relu) v = v > Scalar(0) ? v : Scalar(0);
+      C[m * ldc + n] = v;
+    }
+  }
+}
+
+/// Splits C into at most pool->threads() blocks of whole tiles along its longer tile dimension
+/// and runs gemm_region on each. Any operand type with `block()` and `needs_scratch` works (the
+/// convolutions pass an implicit im2col operand).
+template <class Scalar, class AOp, class BOp>
+void gemm_run(gidx M, gidx N, gidx K, const AOp& a, const BOp& b, Scalar* C, gidx ldc,
+              const GemmEpilogue<Scalar>& epi, Span<Scalar> scratch, ThreadPool* pool) noexcept {
+  using B = GemmBlocking<Scalar>;
+  if (M <= 0 || N <= 0) return;
+  if (K <= 0) {
+    gemm_empty_reduction(M, N, C, ldc, epi);
+    return;
+  }
+  constexpr gidx NR = BOp::width;
+  const gidx pm = (M + B::MR - 1) / B::MR, pn = (N + NR - 1) / NR;
+  const bool split_n = pn >= pm;
+  const gidx tiles = split_n ? pn : pm;
+  const gidx threads = pool ? pool->threads() : 1;
+  const gidx parts = std::min<gidx>(threads, tiles);
+  const std::size_t per = gemm_scratch_per_thread<Scalar>(M, N, K, AOp::needs_scratch,
+                                                          BOp::needs_scratch);
+  ADAPT3R_ASSERT(scratch.size() >= per * static_cast<std::size_t>(parts),
+                 "gemm: scratch smaller than gemm_scratch_size()");
+  auto region = [&](std::size_t begin, std::size_t end) {
+    for (std::size_t p = begin; p < end; ++p) {
+      const auto [t0, t1] = ThreadPool::partition(static_cast<std::size_t>(tiles),
+                                                  static_cast<std::size_t>(parts), p);
+      Scalar* s = scratch.data() + per * p;
+      const gidx a0 = static_cast<gidx>(t0), a1 = static_cast<gidx>(t1);
+      if (split_n) {
+        gemm_region(0, M, a0 * NR, std::min<gidx>(N, a1 * NR), K, a, b, C, ldc, epi, s);
+      } else {
+        gemm_region(a0 * B::MR, std::min<gidx>(M, a1 * B::MR), 0, N, K, a, b, C, ldc, epi, s);
+      }
+    }
+  };
+  if (parts == 1) {
+    region(0, 1);
+  } else {
+    pool->parallel_for(static_cast<std::size_t>(parts), region);
+  }
+}
+
+/// Calls f(std::integral_constant<int, R>{}) with the B panel width for an N-column product:
+/// NR, or NR/2 or NR/4 when N is that short (DP's Conv1d at T = 4…16), so a register tile does
+/// not compute mostly padding. Every width runs the same per-element arithmetic, so the choice
+/// never changes a result.
+template <class Scalar, class F>
+void with_panel_width(gidx N, F&& f) noexcept {
+  constexpr int NR = GemmBlocking<Scalar>::NR;
+  constexpr int min_width = 16 / static_cast<int>(sizeof(Scalar));  // one 16-byte vector
+  if constexpr (NR / 4 >= min_width) {
+    if (N <= NR / 4) return f(std::integral_constant<int, NR / 4>{});
+  }
+  if constexpr (NR / 2 >= min_width) {
+    if (N <= NR / 2) return f(std::integral_constant<int, NR / 2>{});
+  }
+  f(std::integral_constant<int, NR>{});
+}
+
+template <class Scalar, int R>
+StridedOperand<Scalar, R> strided_a(const Scalar* A, gidx M, gidx lda, Transpose t) noexcept {
+  return t == Transpose::no ? StridedOperand<Scalar, R>{A, lda, 1, M}
+                            : StridedOperand<Scalar, R>{A, 1, lda, M};
+}
+template <class Scalar, int R>
+StridedOperand<Scalar, R> strided_b(const Scalar* B, gidx N, gidx ldb, Transpose t) noexcept {
+  return t == Transpose::no ? StridedOperand<Scalar, R>{B, 1, ldb, N}
+                            : StridedOperand<Scalar, R>{B, ldb, 1, N};
+}
+
+}  // namespace detail
+
+/// Returns the scratch elements gemm() needs for an M×N×K product on `threads` participants.
+/// Pass a_packed / b_packed when that operand is a PackedMatrix (it needs no packing buffer).
+template <class Scalar>
+[[nodiscard]] constexpr std::size_t gemm_scratch_size(std::ptrdiff_t M, std::ptrdiff_t N,
+                                                      std::ptrdiff_t K, int threads,
+                                                      bool a_packed = false,
+                                                      bool b_packed = false) noexcept {
+  return detail::gemm_scratch_per_thread<Scalar>(M, N, K, !a_packed, !b_packed) *
+         static_cast<std::size_t>(threads < 1 ? 1 : threads);
+}
+
+/// C[M,N] = epilogue(op(A)[M,K] · op(B)[K,N]); all row-major with leading dimensions.
+/// @param scratch at least gemm_scratch_size<Scalar>(M, N, K, pool ? pool->threads() : 1)
+/// @param pool    nullptr or a pool; results do not depend on its thread count.
+/// @pre C does not alias A or B. Never allocates, never throws.
+template <class Scalar>
+void gemm(std::ptrdiff_t M, std::ptrdiff_t N, std::ptrdiff_t K, const Scalar* A,
+          std::ptrdiff_t lda, Transpose ta, const Scalar* B, std::ptrdiff_t ldb, Transpose tb,
+          Scalar* C, std::ptrdiff_t ldc, const GemmEpilogue<Scalar>& epi, Span<Scalar> scratch,
+          ThreadPool* pool = nullptr) noexcept {
+  using Bk = GemmBlocking<Scalar>;
+  ADAPT3R_ASSERT(M >= 0 && N >= 0 && K >= 0 && ldc >= N, "gemm: bad shape");
+  ADAPT3R_ASSERT(lda >= (ta == Transpose::no ? K : M) && ldb >= (tb == Transpose::no ? N : K),
+                 "gemm: leading dimension too small");
+  detail::gemm_run(M, N, K, detail::strided_a<Scalar, Bk::MR>(A, M, lda, ta),
+                   detail::strided_b<Scalar, Bk::NR>(B, N, ldb, tb), C, ldc, epi, scratch, pool);
+}
+
+/// C[M,N] = epilogue(op(A)[M,K] · B) with B a PackedMatrix of role b (K = B.depth(), N = B.extent()).
+template <class Scalar>
+void gemm(std::ptrdiff_t M, const Scalar* A, std::ptrdiff_t lda, Transpose ta,
+          const PackedMatrix<Scalar>& B, Scalar* C, std::ptrdiff_t ldc,
+          const GemmEpilogue<Scalar>& epi, Span<Scalar> scratch,
+          ThreadPool* pool = nullptr) noexcept {
+  using Bk = GemmBlocking<Scalar>;
+  const std::ptrdiff_t K = B.depth(), N = B.extent();
+  ADAPT3R_ASSERT(B.role() == PackedMatrix<Scalar>::Role::b, "gemm: B must be packed with pack_b");
+  ADAPT3R_ASSERT(M >= 0 && ldc >= N && lda >= (ta == Transpose::no ? K : M), "gemm: bad shape");
+  detail::gemm_run(M, N, K, detail::strided_a<Scalar, Bk::MR>(A, M, lda, ta),
+                   detail::prepacked<Scalar, Bk::NR>(B), C, ldc, epi, scratch, pool);
+}
+
+/// C[M,N] = epilogue(A · op(B)[K,N]) with A a PackedMatrix of role a (M = A.extent(), K = A.depth()).
+template <class Scalar>
+void gemm(const PackedMatrix<Scalar>& A, std::ptrdiff_t N, const Scalar* B, std::ptrdiff_t ldb,
+          Transpose tb, Scalar* C, std::ptrdiff_t ldc, const GemmEpilogue<Scalar>& epi,
+          Span<Scalar> scratch, ThreadPool* pool = nullptr) noexcept {
+  using Bk = GemmBlocking<Scalar>;
+  const std::ptrdiff_t M = A.extent(), K = A.depth();
+  ADAPT3R_ASSERT(A.role() == PackedMatrix<Scalar>::Role::a, "gemm: A must be packed with pack_a");
+  ADAPT3R_ASSERT(N >= 0 && ldc >= N && ldb >= (tb == Transpose::no ? N : K), "gemm: bad shape");
+  detail::with_panel_width<Scalar>(N, [&](auto width) {
+    detail::gemm_run(M, N, K, detail::prepacked<Scalar, Bk::MR>(A),
+                     detail::strided_b<Scalar, decltype(width)::value>(B, N, ldb, tb), C, ldc, epi,
+                     scratch, pool);
+  });
+}
+
+}  // namespace adapt3r

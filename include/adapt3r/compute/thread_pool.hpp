@@ -1,0 +1,203 @@
+// SPDX-License-Identifier: MIT
+// ThreadPool: a persistent pool with a static-partition parallel_for that never allocates.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <cstddef>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <type_traits>
+#include <utility>
+#include <vector>
+
+#include "adapt3r/config.hpp"
+
+namespace adapt3r {
+
+/// A fixed set of worker threads that run `parallel_for` jobs; the calling thread takes part.
+///
+/// Partition: `parallel_for(n_tasks, fn)` gives participant p (0 = the caller) the contiguous task
+/// range [p·n/T, (p+1)·n/T) with T = min(threads(), n_tasks). The partition depends only on
+/// n_tasks and the thread count, never on timing, so work that writes disjoint outputs per task
+/// gives bitwise identical results for any thread count.
+///
+/// threads() == 1 creates no thread at all: jobs run inline on the caller.
+///
+/// Thread-safety: one parallel_for at a time per pool (calls from several threads are
+/// serialised by an internal lock; a task must not call parallel_for on its own pool).
+/// Lifetime: the destructor joins the workers; no job may be running.
+class ThreadPool {
+ public:
+  /// Creates a pool of `n_threads` participants (the caller plus n_threads - 1 workers).
+  /// `n_threads` <= 0 means std::thread::hardware_concurrency(). If the system refuses to create
+  /// a thread, the pool keeps the ones it got: threads() reports the count actually available.
+  explicit ThreadPool(int n_threads = 1) : state_(std::make_unique<State>()) {
+    if (n_threads <= 0) n_threads = static_cast<int>(std::thread::hardware_concurrency());
+    if (n_threads <= 0) n_threads = 1;
+    workers_.reserve(static_cast<std::size_t>(n_threads - 1));
+    for (int w = 1; w < n_threads; ++w) {
+      if (!spawn(w)) break;
+    }
+    state_->n_participants = static_cast<int>(workers_.size()) + 1;
+  }
+
+  ThreadPool(const ThreadPool&) = delete;
+  ThreadPool& operator=(const ThreadPool&) = delete;
+  ThreadPool(ThreadPool&&) noexcept = default;
+  ThreadPool& operator=(ThreadPool&& other) noexcept {
+    if (this != &other) {
+      shutdown();
+      state_ = std::move(other.state_);
+      workers_ = std::move(other.workers_);
+    }
+    return *this;
+  }
+  ~ThreadPool() { shutdown(); }
+
+  /// Returns the number of participants (caller included); 1 means "no threads".
+  [[nodiscard]] int threads() const noexcept { return state_ ? state_->n_participants : 1; }
+
+  /// Calls fn(begin, end) once per participant with its static task range (empty ranges are
+  /// skipped) and returns when all are done. `fn` must be noexcept in spirit: it must not throw.
+  /// Never allocates: `fn` is passed by reference through a function pointer.
+  template <class Fn>
+  void parallel_for(std::size_t n_tasks, Fn&& fn) noexcept {
+    using F = std::remove_reference_t<Fn>;
+    run(n_tasks, &trampoline<F>, const_cast<void*>(static_cast<const void*>(&fn)));
+  }
+
+  /// Calls fn(task) for every task in [0, n_tasks), statically partitioned as parallel_for.
+  template <class Fn>
+  void for_each_task(std::size_t n_tasks, Fn&& fn) noexcept {
+    parallel_for(n_tasks, [&fn](std::size_t begin, std::size_t end) {
+      for (std::size_t t = begin; t < end; ++t) fn(t);
+    });
+  }
+
+  /// Returns participant p's range [first, second) of n_tasks split over n_parts (the rule above).
+  [[nodiscard]] static std::pair<std::size_t, std::size_t> partition(std::size_t n_tasks,
+                                                                     std::size_t n_parts,
+                                                                     std::size_t p) noexcept {
+    return {n_tasks * p / n_parts, n_tasks * (p + 1) / n_parts};
+  }
+
+ private:
+  using JobFn = void (*)(void* ctx, std::size_t begin, std::size_t end);
+
+  template <class F>
+  static void trampoline(void* ctx, std::size_t begin, std::size_t end) {
+    (*static_cast<F*>(ctx))(begin, end);
+  }
+
+  struct State {
+    std::mutex dispatch;  // serialises concurrent parallel_for callers
+    std::mutex mutex;
+    std::condition_variable wake;
+    std::condition_variable done;
+    JobFn fn = nullptr;
+    void* ctx = nullptr;
+    std::size_t n_tasks = 0;
+    int n_active = 0;  // participants in the current job (<= n_participants)
+    int n_participants = 1;
+    std::atomic<unsigned> generation{0};
+    std::atomic<int> remaining{0};
+    bool stop = false;
+  };
+
+  bool spawn(int index) {
+#if ADAPT3R_HAS_EXCEPTIONS
+    try {
+      workers_.emplace_back(&ThreadPool::worker_loop, state_.get(), index);
+    } catch (...) {
+      return false;
+    }
+#else
+    workers_.emplace_back(&ThreadPool::worker_loop, state_.get(), index);
+#endif
+    return true;
+  }
+
+  static void run_share(State* s, int p) noexcept {
+    const auto [b, e] = partition(s->n_tasks, static_cast<std::size_t>(s->n_active),
+                                  static_cast<std::size_t>(p));
+    if (b < e) s->fn(s->ctx, b, e);
+  }
+
+  static void worker_loop(State* s, int index) noexcept {
+    unsigned seen = 0;
+    for (;;) {
+      // Spin briefly: consecutive layers dispatch within microseconds, and a condition-variable
+      // wake-up costs tens of them. Then block, so idle pools do not burn a core.
+      unsigned gen = s->generation.load(std::memory_order_acquire);
+      for (int spin = 0; gen == seen && spin < 4000; ++spin) {
+        std::this_thread::yield();
+        gen = s->generation.load(std::memory_order_acquire);
+      }
+      if (gen == seen) {
+        std::unique_lock<std::mutex> lock(s->mutex);
+        s->wake.wait(lock, [&] {
+          return s->stop || s->generation.load(std::memory_order_acquire) != seen;
+        });
+        if (s->stop) return;
+        gen = s->generation.load(std::memory_order_acquire);
+      }
+      seen = gen;
+      if (index < s->n_active) run_share(s, index);
+      if (s->remaining.fetch_sub(1, std::memory_order_acq_rel) == 1) {
+        std::lock_guard<std::mutex> lock(s->mutex);
+        s->done.notify_one();
+      }
+    }
+  }
+
+  void run(std::size_t n_tasks, JobFn fn, void* ctx) noexcept {
+    if (n_tasks == 0) return;
+    State* s = state_.get();
+    const int n_part = threads();
+    if (n_part == 1 || n_tasks == 1) {
+      fn(ctx, 0, n_tasks);
+      return;
+    }
+    std::lock_guard<std::mutex> serial(s->dispatch);
+    {
+      std::lock_guard<std::mutex> lock(s->mutex);
+      s->fn = fn;
+      s->ctx = ctx;
+      s->n_tasks = n_tasks;
+      s->n_active = n_tasks < static_cast<std::size_t>(n_part) ? static_cast<int>(n_tasks) : n_part;
+      // Every worker checks in, even the idle ones, so a job's state is never overwritten while
+      // a slow worker is still reading it.
+      s->remaining.store(n_part - 1, std::memory_order_relaxed);
+      s->generation.fetch_add(1, std::memory_order_release);
+    }
+    s->wake.notify_all();
+    run_share(s, 0);
+    for (int spin = 0; spin < 4000 && s->remaining.load(std::memory_order_acquire) != 0; ++spin) {
+      std::this_thread::yield();
+    }
+    if (s->remaining.load(std::memory_order_acquire) != 0) {
+      std::unique_lock<std::mutex> lock(s->mutex);
+      s->done.wait(lock, [&] { return s->remaining.load(std::memory_order_acquire) == 0; });
+    }
+  }
+
+  void shutdown() noexcept {
+    if (!state_) return;
+    {
+      std::lock_guard<std::mutex> lock(state_->mutex);
+      state_->stop = true;
+    }
+    state_->wake.notify_all();
+    for (auto& t : workers_) {
+      if (t.joinable()) t.join();
+    }
+    workers_.clear();
+  }
+
+  std::unique_ptr<State> state_;
+  std::vector<std::thread> workers_;
+};
+
+}  // namespace adapt3r

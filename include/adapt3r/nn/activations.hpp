@@ -1,0 +1,97 @@
+// SPDX-License-Identifier: MIT
+// Element-wise activations with PyTorch's definitions: ReLU, GELU (erf and tanh), Mish, SiLU.
+#pragma once
+
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+
+#include "adapt3r/core/span.hpp"
+
+namespace adapt3r::nn {
+
+/// The activations the supported models use.
+enum class Activation : std::uint8_t {
+  none,
+  relu,       ///< max(x, 0)
+  gelu_erf,   ///< x·½(1 + erf(x/√2)): torch.nn.GELU() (approximate='none'), the exact form
+  gelu_tanh,  ///< ½x(1 + tanh(√(2/π)(x + 0.044715x³))): GELU(approximate='tanh'), BAKU's GPT
+  mish,       ///< x·tanh(log1p(eˣ)): torch.nn.Mish (no softplus threshold, as PyTorch's kernel)
+  silu,       ///< x/(1 + e⁻ˣ): torch.nn.SiLU
+};
+
+/// Returns max(x, 0) (NaN stays NaN, as torch.relu).
+template <class Scalar>
+[[nodiscard]] inline Scalar relu(Scalar x) noexcept {
+  return x < Scalar(0) ? Scalar(0) : x;
+}
+
+/// Returns x·½(1 + erf(x·(1/√2))), PyTorch's evaluation order.
+template <class Scalar>
+[[nodiscard]] inline Scalar gelu_erf(Scalar x) noexcept {
+  const Scalar inv_sqrt2 = static_cast<Scalar>(0.70710678118654752440);
+  return x * Scalar(0.5) * (Scalar(1) + std::erf(x * inv_sqrt2));
+}
+
+/// Returns ½x(1 + tanh(β(x + κx³))), β = √2·(2/√π)·½ = √(2/π), κ = 0.044715 (PyTorch's constants).
+template <class Scalar>
+[[nodiscard]] inline Scalar gelu_tanh(Scalar x) noexcept {
+  const Scalar beta = static_cast<Scalar>(1.41421356237309504880 * 1.12837916709551257390 * 0.5);
+  const Scalar kappa = static_cast<Scalar>(0.044715);
+  const Scalar inner = beta * (x + kappa * x * x * x);
+  return Scalar(0.5) * x * (Scalar(1) + std::tanh(inner));
+}
+
+/// Returns x·tanh(log1p(eˣ)); finite for every finite x (eˣ = inf gives tanh(inf) = 1).
+template <class Scalar>
+[[nodiscard]] inline Scalar mish(Scalar x) noexcept {
+  return x * std::tanh(std::log1p(std::exp(x)));
+}
+
+/// Returns x/(1 + e⁻ˣ); -0 for very negative x, never NaN for finite x.
+template <class Scalar>
+[[nodiscard]] inline Scalar silu(Scalar x) noexcept {
+  return x / (Scalar(1) + std::exp(-x));
+}
+
+/// Returns f(x) for the activation `a`.
+template <class Scalar>
+[[nodiscard]] inline Scalar activate(Activation a, Scalar x) noexcept {
+  switch (a) {
+    case Activation::none: return x;
+    case Activation::relu: return relu(x);
+    case Activation::gelu_erf: return gelu_erf(x);
+    case Activation::gelu_tanh: return gelu_tanh(x);
+    case Activation::mish: return mish(x);
+    case Activation::silu: return silu(x);
+  }
+  return x;
+}
+
+/// Applies `a` to every element of x in place. Never allocates.
+template <class Scalar>
+inline void apply_activation(Activation a, Span<Scalar> x) noexcept {
+  Scalar* p = x.data();
+  const std::size_t n = x.size();
+  // One loop per case so each is a tight, vectorisable (relu) or call-only (others) loop.
+  switch (a) {
+    case Activation::none: return;
+    case Activation::relu:
+      for (std::size_t i = 0; i < n; ++i) p[i] = relu(p[i]);
+      return;
+    case Activation::gelu_erf:
+      for (std::size_t i = 0; i < n; ++i) p[i] = gelu_erf(p[i]);
+      return;
+    case Activation::gelu_tanh:
+      for (std::size_t i = 0; i < n; ++i) p[i] = gelu_tanh(p[i]);
+      return;
+    case Activation::mish:
+      for (std::size_t i = 0; i < n; ++i) p[i] = mish(p[i]);
+      return;
+    case Activation::silu:
+      for (std::size_t i = 0; i < n; ++i) p[i] = silu(p[i]);
+      return;
+  }
+}
+
+}  // namespace adapt3r::nn

@@ -1,0 +1,313 @@
+// SPDX-License-Identifier: MIT
+// Conv2d, Conv1d and ConvTranspose1d (PyTorch semantics, NCHW / NCT), via our packed GEMM.
+//
+// Conv2d and Conv1d run as GEMMs: y_g[Cout_g, Ho·Wo] = W_g[Cout_g, Cin_g·kh·kw] · patches, with
+// the weights packed once at load and the patch matrix packed on the fly from the image
+// (implicit im2col, nn/detail/im2col.hpp): no im2col buffer. 1×1 stride-1 convolutions read
+// the image directly as the B operand. The bias, an optional ReLU and an optional residual
+// (accumulate into y) are fused into the GEMM's epilogue, so a CLIP bottleneck's
+// relu(bn3(conv3(x)) + identity) is one call with BatchNorm folded at load.
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "adapt3r/compute/gemm.hpp"
+#include "adapt3r/config.hpp"
+#include "adapt3r/core/result.hpp"
+#include "adapt3r/core/span.hpp"
+#include "adapt3r/nn/activations.hpp"
+#include "adapt3r/nn/detail/im2col.hpp"
+#include "adapt3r/nn/norms.hpp"
+
+namespace adapt3r::nn {
+
+/// torch.nn.Conv2d hyper-parameters (zero padding, padding_mode='zeros').
+struct Conv2dOptions {
+  std::ptrdiff_t in_channels = 1, out_channels = 1;
+  std::ptrdiff_t kernel_h = 1, kernel_w = 1;
+  std::ptrdiff_t stride_h = 1, stride_w = 1;
+  std::ptrdiff_t pad_h = 0, pad_w = 0;
+  std::ptrdiff_t dilation_h = 1, dilation_w = 1;
+  std::ptrdiff_t groups = 1;
+
+  /// Returns the output height/width for an input height/width (PyTorch's floor formula).
+  [[nodiscard]] std::ptrdiff_t out_h(std::ptrdiff_t H) const noexcept {
+    return (H + 2 * pad_h - dilation_h * (kernel_h - 1) - 1) / stride_h + 1;
+  }
+  [[nodiscard]] std::ptrdiff_t out_w(std::ptrdiff_t W) const noexcept {
+    return (W + 2 * pad_w - dilation_w * (kernel_w - 1) - 1) / stride_w + 1;
+  }
+  /// Returns the weight's element count, [out, in/groups, kh, kw].
+  [[nodiscard]] std::ptrdiff_t weight_size() const noexcept {
+    return out_channels * (in_channels / groups) * kernel_h * kernel_w;
+  }
+};
+
+/// A 2-D convolution with weights (and folded BatchNorm) packed at load.
+/// Thread-safety: forward is const; concurrent calls need distinct scratch buffers.
+template <class Scalar>
+class Conv2d {
+ public:
+  Conv2d() = default;
+
+  /// weight [out, in/groups, kh, kw] row-major; bias [out] or empty.
+  [[nodiscard]] static Result<Conv2d> create(Span<const Scalar> weight, Span<const Scalar> bias,
+                                             const Conv2dOptions& o) {
+    const auto& g = o.groups;
+    if (o.in_channels <= 0 || o.out_channels <= 0 || g <= 0 || o.in_channels % g != 0 ||
+        o.out_channels % g != 0 || o.kernel_h <= 0 || o.kernel_w <= 0 || o.stride_h <= 0 ||
+        o.stride_w <= 0 || o.pad_h < 0 || o.pad_w < 0 || o.dilation_h <= 0 || o.dilation_w <= 0) {
+      return make_error(ErrorCode::invalid_config, "nn::Conv2d: invalid options");
+    }
+    if (weight.size() != static_cast<std::size_t>(o.weight_size())) {
+      return make_error(ErrorCode::shape_mismatch,
+                        "nn::Conv2d: weight has " + std::to_string(weight.size()) +
+                            " values, expected " + std::to_string(o.weight_size()));
+    }
+    if (!bias.empty() && bias.size() != static_cast<std::size_t>(o.out_channels)) {
+      return make_error(ErrorCode::shape_mismatch,
+                        "nn::Conv2d: bias has " + std::to_string(bias.size()) +
+                            " values, expected " + std::to_string(o.out_channels));
+    }
+    Conv2d c;
+    c.opt_ = o;
+    const std::ptrdiff_t cout_g = o.out_channels / g, K = c.depth();
+    c.groups_.reserve(static_cast<std::size_t>(g));
+    for (std::ptrdiff_t gi = 0; gi < g; ++gi) {
+      auto p = PackedMatrix<Scalar>::pack_a(weight.data() + gi * cout_g * K, cout_g, K, K,
+                                            Transpose::no);
+      if (!p) return p.error();
+      c.groups_.push_back(std::move(p).value());
+    }
+    c.bias_.assign(bias.begin(), bias.end());
+    return c;
+  }
+
+  /// As create(), with an eval-mode BatchNorm that follows the convolution folded into it.
+  [[nodiscard]] static Result<Conv2d> create_with_batchnorm(
+      Span<const Scalar> weight, Span<const Scalar> bias, Span<const Scalar> bn_weight,
+      Span<const Scalar> bn_bias, Span<const Scalar> running_mean, Span<const Scalar> running_var,
+      double eps, const Conv2dOptions& o) {
+    std::vector<Scalar> w(weight.begin(), weight.end());
+    std::vector<Scalar> b(static_cast<std::size_t>(o.out_channels > 0 ? o.out_channels : 0),
+                          Scalar(0));
+    if (!bias.empty()) {
+      if (bias.size() != b.size()) {
+        return make_error(ErrorCode::shape_mismatch, "nn::Conv2d: bias size is not out_channels");
+      }
+      b.assign(bias.begin(), bias.end());
+    }
+    auto folded = fold_batchnorm<Scalar>(Span<Scalar>(w), Span<Scalar>(b), bn_weight, bn_bias,
+                                         running_mean, running_var, eps);
+    if (!folded) return folded.error();
+    return create(Span<const Scalar>(w), Span<const Scalar>(b), o);
+  }
+
+  [[nodiscard]] const Conv2dOptions& options() const noexcept { return opt_; }
+
+  /// Returns the scratch elements forward() needs for H×W inputs on `threads` participants.
+  [[nodiscard]] std::size_t scratch_size(std::ptrdiff_t H, std::ptrdiff_t W, int threads) const noexcept {
+    return gemm_scratch_size<Scalar>(opt_.out_channels / opt_.groups, opt_.out_h(H) * opt_.out_w(W),
+                                     depth(), threads, true, false);
+  }
+
+  /// y[batch, out, Ho, Wo] = act(conv(x[batch, in, H, W]) + bias (+ y if accumulate)).
+  /// ReLU is fused; other activations run as a second pass over y.
+  /// @pre y does not alias x; scratch.size() >= scratch_size(H, W, threads). No allocation.
+  void forward(const Scalar* x, std::ptrdiff_t batch, std::ptrdiff_t H, std::ptrdiff_t W,
+               Scalar* y, Span<Scalar> scratch, ThreadPool* pool = nullptr,
+               Activation act = Activation::none, bool accumulate = false) const noexcept {
+    using B = GemmBlocking<Scalar>;
+    const std::ptrdiff_t g = opt_.groups, cin_g = opt_.in_channels / g,
+                         cout_g = opt_.out_channels / g;
+    const std::ptrdiff_t Ho = opt_.out_h(H), Wo = opt_.out_w(W), K = depth();
+    ADAPT3R_ASSERT(Ho >= 1 && Wo >= 1, "nn::Conv2d::forward: input smaller than the kernel");
+    GemmEpilogue<Scalar> epi;
+    epi.accumulate = accumulate;
+    epi.activation = act == Activation::relu ? GemmActivation::relu : GemmActivation::none;
+    for (std::ptrdiff_t b = 0; b < batch; ++b) {
+      for (std::ptrdiff_t gi = 0; gi < g; ++gi) {
+        const Scalar* xg = x + (b * opt_.in_channels + gi * cin_g) * H * W;
+        Scalar* yg = y + (b * opt_.out_channels + gi * cout_g) * Ho * Wo;
+        epi.row_bias = bias_.empty() ? nullptr : bias_.data() + gi * cout_g;
+        const auto a = adapt3r::detail::prepacked<Scalar, B::MR>(groups_[static_cast<std::size_t>(gi)]);
+        adapt3r::detail::with_panel_width<Scalar>(Ho * Wo, [&](auto width) {
+          constexpr int R = decltype(width)::value;
+          if (is_pointwise()) {
+            const adapt3r::detail::StridedOperand<Scalar, R> bop{xg, 1, H * W, H * W};
+            adapt3r::detail::gemm_run(cout_g, Ho * Wo, K, a, bop, yg, Ho * Wo, epi, scratch, pool);
+          } else {
+            const detail::Im2colOperand<Scalar, R> bop{
+                xg, H, W, opt_.kernel_h, opt_.kernel_w, opt_.stride_h, opt_.stride_w,
+                opt_.pad_h, opt_.pad_w, opt_.dilation_h, opt_.dilation_w, Ho, Wo};
+            adapt3r::detail::gemm_run(cout_g, Ho * Wo, K, a, bop, yg, Ho * Wo, epi, scratch, pool);
+          }
+        });
+      }
+    }
+    if (act != Activation::none && act != Activation::relu) {
+      apply_activation(act, Span<Scalar>(y, static_cast<std::size_t>(batch * opt_.out_channels * Ho * Wo)));
+    }
+  }
+
+ private:
+  [[nodiscard]] std::ptrdiff_t depth() const noexcept {
+    return opt_.in_channels / opt_.groups * opt_.kernel_h * opt_.kernel_w;
+  }
+  [[nodiscard]] bool is_pointwise() const noexcept {
+    return opt_.kernel_h == 1 && opt_.kernel_w == 1 && opt_.stride_h == 1 && opt_.stride_w == 1 &&
+           opt_.pad_h == 0 && opt_.pad_w == 0;
+  }
+
+  Conv2dOptions opt_;
+  std::vector<PackedMatrix<Scalar>> groups_;
+  std::vector<Scalar> bias_;
+};
+
+/// torch.nn.Conv1d hyper-parameters.
+struct Conv1dOptions {
+  std::ptrdiff_t in_channels = 1, out_channels = 1, kernel = 1, stride = 1, padding = 0,
+                 dilation = 1, groups = 1;
+  [[nodiscard]] std::ptrdiff_t out_length(std::ptrdiff_t T) const noexcept {
+    return (T + 2 * padding - dilation * (kernel - 1) - 1) / stride + 1;
+  }
+  [[nodiscard]] Conv2dOptions as_2d() const noexcept {
+    Conv2dOptions o;
+    o.in_channels = in_channels;
+    o.out_channels = out_channels;
+    o.kernel_w = kernel;
+    o.stride_w = stride;
+    o.pad_w = padding;
+    o.dilation_w = dilation;
+    o.groups = groups;
+    return o;
+  }
+};
+
+/// A 1-D convolution on [batch, channels, T]: a Conv2d with a 1×k kernel on a 1×T image.
+template <class Scalar>
+class Conv1d {
+ public:
+  Conv1d() = default;
+
+  /// weight [out, in/groups, k] row-major; bias [out] or empty.
+  [[nodiscard]] static Result<Conv1d> create(Span<const Scalar> weight, Span<const Scalar> bias,
+                                             const Conv1dOptions& o) {
+    auto c = Conv2d<Scalar>::create(weight, bias, o.as_2d());
+    if (!c) return c.error();
+    Conv1d r;
+    r.conv_ = std::move(c).value();
+    r.opt_ = o;
+    return r;
+  }
+
+  [[nodiscard]] const Conv1dOptions& options() const noexcept { return opt_; }
+  [[nodiscard]] std::size_t scratch_size(std::ptrdiff_t T, int threads) const noexcept {
+    return conv_.scratch_size(1, T, threads);
+  }
+  /// y[batch, out, T_out] = act(conv1d(x[batch, in, T]) + bias (+ y if accumulate)).
+  void forward(const Scalar* x, std::ptrdiff_t batch, std::ptrdiff_t T, Scalar* y,
+               Span<Scalar> scratch, ThreadPool* pool = nullptr, Activation act = Activation::none,
+               bool accumulate = false) const noexcept {
+    conv_.forward(x, batch, 1, T, y, scratch, pool, act, accumulate);
+  }
+
+ private:
+  Conv2d<Scalar> conv_;
+  Conv1dOptions opt_;
+};
+
+/// torch.nn.ConvTranspose1d hyper-parameters (groups = 1, dilation 1).
+struct ConvTranspose1dOptions {
+  std::ptrdiff_t in_channels = 1, out_channels = 1, kernel = 1, stride = 1, padding = 0,
+                 output_padding = 0;
+  /// Returns (T - 1)·stride - 2·padding + kernel + output_padding (PyTorch's formula).
+  [[nodiscard]] std::ptrdiff_t out_length(std::ptrdiff_t T) const noexcept {
+    return (T - 1) * stride - 2 * padding + kernel + output_padding;
+  }
+};
+
+/// A transposed 1-D convolution (DP's Upsample1d: [Cin, Cout, 4], stride 2, padding 1):
+/// y[o, t·s + k - p] += Σ_i w[i, o, k]·x[i, t], plus bias. Computed as one GEMM into a
+/// [Cout·k, T] column buffer (in the scratch) and a deterministic scatter over (o, k, t).
+template <class Scalar>
+class ConvTranspose1d {
+ public:
+  ConvTranspose1d() = default;
+
+  /// weight [in, out, k] row-major (PyTorch's layout for transposed convolutions); bias [out] or empty.
+  [[nodiscard]] static Result<ConvTranspose1d> create(Span<const Scalar> weight,
+                                                      Span<const Scalar> bias,
+                                                      const ConvTranspose1dOptions& o) {
+    if (o.in_channels <= 0 || o.out_channels <= 0 || o.kernel <= 0 || o.stride <= 0 ||
+        o.padding < 0 || o.output_padding < 0 || o.output_padding >= o.stride) {
+      return make_error(ErrorCode::invalid_config, "nn::ConvTranspose1d: invalid options");
+    }
+    const std::ptrdiff_t M = o.out_channels * o.kernel;
+    if (weight.size() != static_cast<std::size_t>(o.in_channels * M)) {
+      return make_error(ErrorCode::shape_mismatch,
+                        "nn::ConvTranspose1d: weight has " + std::to_string(weight.size()) +
+                            " values, expected " + std::to_string(o.in_channels * M));
+    }
+    if (!bias.empty() && bias.size() != static_cast<std::size_t>(o.out_channels)) {
+      return make_error(ErrorCode::shape_mismatch, "nn::ConvTranspose1d: bias size is not out_channels");
+    }
+    // A[(o, k), i] = w[i, o, k]: the stored [in, out·k] matrix, transposed.
+    auto p = PackedMatrix<Scalar>::pack_a(weight.data(), M, o.in_channels, M, Transpose::yes);
+    if (!p) return p.error();
+    ConvTranspose1d c;
+    c.weight_ = std::move(p).value();
+    c.bias_.assign(bias.begin(), bias.end());
+    c.opt_ = o;
+    return c;
+  }
+
+  [[nodiscard]] const ConvTranspose1dOptions& options() const noexcept { return opt_; }
+
+  /// Returns the scratch elements forward() needs for length-T inputs on `threads` participants.
+  [[nodiscard]] std::size_t scratch_size(std::ptrdiff_t T, int threads) const noexcept {
+    return cols_size(T) + gemm_scratch_size<Scalar>(opt_.out_channels * opt_.kernel, T,
+                                                    opt_.in_channels, threads, true, false);
+  }
+
+  /// y[batch, out, T_out] = convtranspose1d(x[batch, in, T]) + bias. No allocation.
+  void forward(const Scalar* x, std::ptrdiff_t batch, std::ptrdiff_t T, Scalar* y,
+               Span<Scalar> scratch, ThreadPool* pool = nullptr) const noexcept {
+    const std::ptrdiff_t Co = opt_.out_channels, k = opt_.kernel, To = opt_.out_length(T);
+    ADAPT3R_ASSERT(scratch.size() >= scratch_size(T, pool ? pool->threads() : 1),
+                   "nn::ConvTranspose1d::forward: scratch too small");
+    Scalar* cols = scratch.data();
+    const Span<Scalar> gemm_scratch = scratch.subspan(cols_size(T), scratch.size() - cols_size(T));
+    const GemmEpilogue<Scalar> epi;
+    for (std::ptrdiff_t b = 0; b < batch; ++b) {
+      gemm<Scalar>(weight_, T, x + b * opt_.in_channels * T, T, Transpose::no, cols, T, epi,
+                   gemm_scratch, pool);
+      Scalar* yb = y + b * Co * To;
+      for (std::ptrdiff_t o = 0; o < Co; ++o) {
+        const Scalar bo = bias_.empty() ? Scalar(0) : bias_[static_cast<std::size_t>(o)];
+        for (std::ptrdiff_t t = 0; t < To; ++t) yb[o * To + t] = bo;
+        for (std::ptrdiff_t kk = 0; kk < k; ++kk) {
+          const Scalar* c = cols + (o * k + kk) * T;
+          for (std::ptrdiff_t t = 0; t < T; ++t) {
+            const std::ptrdiff_t to = t * opt_.stride + kk - opt_.padding;
+            if (to >= 0 && to < To) yb[o * To + to] += c[t];
+          }
+        }
+      }
+    }
+  }
+
+ private:
+  [[nodiscard]] std::size_t cols_size(std::ptrdiff_t T) const noexcept {
+    return align_workspace(static_cast<std::size_t>(opt_.out_channels * opt_.kernel * T) *
+                           sizeof(Scalar)) / sizeof(Scalar);
+  }
+
+  PackedMatrix<Scalar> weight_;
+  std::vector<Scalar> bias_;
+  ConvTranspose1dOptions opt_;
+};
+
+}  // namespace adapt3r::nn

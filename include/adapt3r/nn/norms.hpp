@@ -1,0 +1,187 @@
+// SPDX-License-Identifier: MIT
+// LayerNorm and GroupNorm (forward, biased variance), and BatchNorm folded into a convolution.
+#pragma once
+
+#include <cmath>
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "adapt3r/config.hpp"
+#include "adapt3r/core/result.hpp"
+#include "adapt3r/core/span.hpp"
+
+namespace adapt3r::nn {
+
+namespace detail {
+/// Mean and 1/sqrt(var + eps) of n values (two passes: the mean first, then the centred squares,
+/// which keeps float error at ~1e-7 where a one-pass Σx² would cancel).
+template <class Scalar>
+inline void moments(const Scalar* x, std::size_t n, std::size_t stride_runs, std::size_t run,
+                    std::size_t run_stride, Scalar eps, Scalar& mean, Scalar& rstd) noexcept {
+  Scalar sum = 0;
+  for (std::size_t r = 0; r < stride_runs; ++r) {
+    const Scalar* p = x + r * run_stride;
+    for (std::size_t i = 0; i < run; ++i) sum += p[i];
+  }
+  mean = sum / static_cast<Scalar>(n);
+  Scalar sq = 0;
+  for (std::size_t r = 0; r < stride_runs; ++r) {
+    const Scalar* p = x + r * run_stride;
+    for (std::size_t i = 0; i < run; ++i) {
+      const Scalar d = p[i] - mean;
+      sq += d * d;
+    }
+  }
+  rstd = Scalar(1) / std::sqrt(sq / static_cast<Scalar>(n) + eps);
+}
+}  // namespace detail
+
+/// torch.nn.LayerNorm over the last dimension: y = (x - μ)/√(σ² + eps)·γ + β, biased σ².
+template <class Scalar>
+class LayerNorm {
+ public:
+  LayerNorm() = default;
+
+  /// gamma/beta: `features` values each (empty spans = elementwise_affine=False).
+  [[nodiscard]] static Result<LayerNorm> create(std::ptrdiff_t features, Span<const Scalar> gamma,
+                                                Span<const Scalar> beta, Scalar eps = Scalar(1e-5)) {
+    const auto f = static_cast<std::size_t>(features);
+    if (features <= 0 || (!gamma.empty() && gamma.size() != f) || (!beta.empty() && beta.size() != f)) {
+      return make_error(ErrorCode::shape_mismatch,
+                        "nn::LayerNorm: gamma/beta must have " + std::to_string(features) + " values");
+    }
+    LayerNorm n;
+    n.features_ = features;
+    n.gamma_.assign(f, Scalar(1));
+    n.beta_.assign(f, Scalar(0));
+    if (!gamma.empty()) n.gamma_.assign(gamma.begin(), gamma.end());
+    if (!beta.empty()) n.beta_.assign(beta.begin(), beta.end());
+    n.eps_ = eps;
+    return n;
+  }
+
+  [[nodiscard]] std::ptrdiff_t features() const noexcept { return features_; }
+
+  /// Normalises each of `rows` rows of x [rows, features] into y (y == x allowed). No allocation.
+  void forward(const Scalar* x, std::ptrdiff_t rows, Scalar* y) const noexcept {
+    const auto f = static_cast<std::size_t>(features_);
+    for (std::ptrdiff_t r = 0; r < rows; ++r) {
+      const Scalar* xr = x + static_cast<std::size_t>(r) * f;
+      Scalar* yr = y + static_cast<std::size_t>(r) * f;
+      Scalar mean, rstd;
+      detail::moments(xr, f, 1, f, 0, eps_, mean, rstd);
+      for (std::size_t i = 0; i < f; ++i) yr[i] = (xr[i] - mean) * rstd * gamma_[i] + beta_[i];
+    }
+  }
+
+ private:
+  std::vector<Scalar> gamma_, beta_;
+  std::ptrdiff_t features_ = 0;
+  Scalar eps_ = Scalar(1e-5);
+};
+
+/// torch.nn.GroupNorm(groups, channels) on one sample [channels, spatial] (channels-first):
+/// group g normalises channels [g·C/G, (g+1)·C/G) over all positions, then a per-channel affine.
+template <class Scalar>
+class GroupNorm {
+ public:
+  GroupNorm() = default;
+
+  [[nodiscard]] static Result<GroupNorm> create(std::ptrdiff_t groups, std::ptrdiff_t channels,
+                                                Span<const Scalar> gamma, Span<const Scalar> beta,
+                                                Scalar eps = Scalar(1e-5)) {
+    const auto c = static_cast<std::size_t>(channels);
+    if (groups <= 0 || channels <= 0 || channels % groups != 0) {
+      return make_error(ErrorCode::invalid_config,
+                        "nn::GroupNorm: " + std::to_string(channels) +
+                            " channels do not split into " + std::to_string(groups) + " groups");
+    }
+    if ((!gamma.empty() && gamma.size() != c) || (!beta.empty() && beta.size() != c)) {
+      return make_error(ErrorCode::shape_mismatch,
+                        "nn::GroupNorm: gamma/beta must have " + std::to_string(channels) + " values");
+    }
+    GroupNorm n;
+    n.groups_ = groups;
+    n.channels_ = channels;
+    n.gamma_.assign(c, Scalar(1));
+    n.beta_.assign(c, Scalar(0));
+    if (!gamma.empty()) n.gamma_.assign(gamma.begin(), gamma.end());
+    if (!beta.empty()) n.beta_.assign(beta.begin(), beta.end());
+    n.eps_ = eps;
+    return n;
+  }
+
+  /// Normalises x [batch, channels, spatial] into y (y == x allowed). No allocation.
+  void forward(const Scalar* x, std::ptrdiff_t batch, std::ptrdiff_t spatial, Scalar* y) const noexcept {
+    const auto cg = static_cast<std::size_t>(channels_ / groups_);
+    const auto t = static_cast<std::size_t>(spatial);
+    for (std::ptrdiff_t b = 0; b < batch; ++b) {
+      for (std::ptrdiff_t g = 0; g < groups_; ++g) {
+        const std::size_t c0 = static_cast<std::size_t>(g) * cg;
+        const std::size_t off = (static_cast<std::size_t>(b) * static_cast<std::size_t>(channels_) + c0) * t;
+        Scalar mean, rstd;
+        // The group's channels are contiguous, so its cg·t values are one run.
+        detail::moments(x + off, cg * t, 1, cg * t, 0, eps_, mean, rstd);
+        for (std::size_t c = 0; c < cg; ++c) {
+          const Scalar a = gamma_[c0 + c], bta = beta_[c0 + c];
+          const Scalar* xc = x + off + c * t;
+          Scalar* yc = y + off + c * t;
+          for (std::size_t i = 0; i < t; ++i) yc[i] = (xc[i] - mean) * rstd * a + bta;
+        }
+      }
+    }
+  }
+
+ private:
+  std::vector<Scalar> gamma_, beta_;
+  std::ptrdiff_t groups_ = 1, channels_ = 0;
+  Scalar eps_ = Scalar(1e-5);
+};
+
+namespace detail {
+[[nodiscard]] inline VoidResult fold_batchnorm_check(std::size_t weight_size, std::size_t out_channels,
+                                                     std::size_t bias_size, std::size_t gamma_size,
+                                                     std::size_t beta_size, std::size_t mean_size,
+                                                     std::size_t var_size) {
+  if (out_channels == 0 || weight_size % out_channels != 0 || bias_size != out_channels ||
+      gamma_size != out_channels || beta_size != out_channels || mean_size != out_channels ||
+      var_size != out_channels) {
+    return make_error(ErrorCode::shape_mismatch,
+                      "nn::fold_batchnorm: BatchNorm parameters must have " +
+                          std::to_string(out_channels) + " values each and divide the weight");
+  }
+  return Ok{};
+}
+
+}  // namespace detail
+
+/// Folds an eval-mode BatchNorm that follows a convolution into that convolution, in place:
+/// s = γ/√(var + eps), w'[o, ...] = w[o, ...]·s[o], b'[o] = (b[o] - mean[o])·s[o] + β[o]
+/// (b = 0 for a bias-free convolution). Computed in double and rounded once, so the folded
+/// weights are as close to the exact product as Scalar allows.
+/// @param weight  [out_channels, per_channel] (any trailing shape, flattened)
+/// @param bias    out_channels values, overwritten with b' (pass the conv's bias, or zeros)
+template <class Scalar>
+[[nodiscard]] VoidResult fold_batchnorm(Span<Scalar> weight, Span<Scalar> bias,
+                                        Span<const Scalar> gamma, Span<const Scalar> beta,
+                                        Span<const Scalar> running_mean,
+                                        Span<const Scalar> running_var, double eps = 1e-5) {
+  const std::size_t oc = bias.size();
+  auto ok = detail::fold_batchnorm_check(weight.size(), oc, bias.size(), gamma.size(), beta.size(),
+                                 running_mean.size(), running_var.size());
+  if (!ok) return ok;
+  const std::size_t per = weight.size() / oc;
+  for (std::size_t o = 0; o < oc; ++o) {
+    const double s = static_cast<double>(gamma[o]) /
+                     std::sqrt(static_cast<double>(running_var[o]) + eps);
+    for (std::size_t i = 0; i < per; ++i) {
+      weight[o * per + i] = static_cast<Scalar>(static_cast<double>(weight[o * per + i]) * s);
+    }
+    bias[o] = static_cast<Scalar>((static_cast<double>(bias[o]) - static_cast<double>(running_mean[o])) * s +
+                                  static_cast<double>(beta[o]));
+  }
+  return Ok{};
+}
+
+}  // namespace adapt3r::nn

@@ -1,0 +1,393 @@
+// SPDX-License-Identifier: MIT
+// Observation: the typed, non-owning view of one time step (images, cameras, hand pose, proprio,
+// task) and its validated reading from a safetensors file or buffer.
+//
+// Tensor names, dtypes and shapes (n = cameras, H x W = image size, row 0 = top):
+//   rgb            U8  [n, H, W, 3]
+//   depth          U16 [n, H, W] millimetres (0 = no reading)  or  F32 [n, H, W] metres
+//   intrinsics     F32 [n, 3, 3]  K in pixels
+//   extrinsics     F32 [n, 4, 4]  T_world_camera (OpenCV camera axes)
+//   hand_mat_inv   F32 [4, 4]     T_hand_world
+//   <proprio key>  F32 [d]        raw, un-normalised, named as in the checkpoint
+//                                 (robot0_eef_pos [3], robot0_gripper_qpos [2], ...)
+//   task_emb       F32 [512]      CLIP text embedding of the instruction (LIBERO checkpoints)
+//   task_id        I64 [1]        row of encoder.boundaries (and of the task Embedding)
+//   noise          F32 [chunk, action_dim]  optional: Diffusion Policy's initial sample
+//   features       F32 [n, hidden, h, w]    optional: FPN output from the user's own backbone
+//   fps_indices    I64 [p]                  optional: injected sampling
+//
+// Lifetime: an Observation only points at memory it does not own (a file's mapping, a caller's
+// buffers); LoadedObservation bundles the file with its view. Thread-safety: immutable views.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include "adapt3r/core/result.hpp"
+#include "adapt3r/core/span.hpp"
+#include "adapt3r/core/status.hpp"
+#include "adapt3r/geometry/deproject.hpp"
+#include "adapt3r/io/safetensors.hpp"
+#include "adapt3r/io/safetensors_writer.hpp"
+
+namespace adapt3r {
+
+/// A non-owning view of a dense row-major tensor of rank <= 4.
+template <class T>
+struct TensorView {
+  const T* data = nullptr;
+  std::array<std::size_t, 4> shape{};
+  int rank = 0;
+
+  [[nodiscard]] bool empty() const noexcept { return data == nullptr; }
+  [[nodiscard]] std::size_t size() const noexcept {
+    if (data == nullptr) return 0;
+    std::size_t n = 1;
+    for (int i = 0; i < rank; ++i) n *= shape[static_cast<std::size_t>(i)];
+    return n;
+  }
+  [[nodiscard]] Span<const T> span() const noexcept { return Span<const T>(data, size()); }
+};
+
+/// One named proprioception vector (float32, raw).
+struct ProprioView {
+  std::string_view name;
+  Span<const float> values;
+};
+
+/// How the depth image is stored.
+enum class DepthFormat : std::uint8_t { u16_millimetres, f32_metres };
+
+/// One observation, as views. Fill it from read_observation() or point it at your own buffers.
+struct Observation {
+  static constexpr std::size_t kMaxProprio = 8;
+
+  std::size_t n_cam = 0, height = 0, width = 0;
+  Span<const std::uint8_t> rgb;                ///< [n_cam, H, W, 3]
+  DepthFormat depth_format = DepthFormat::u16_millimetres;
+  Span<const std::uint16_t> depth_mm;          ///< [n_cam, H, W] when u16_millimetres
+  Span<const float> depth_m;                   ///< [n_cam, H, W] when f32_metres
+  Span<const float> intrinsics;                ///< [n_cam, 3, 3], row-major K
+  Span<const float> extrinsics;                ///< [n_cam, 4, 4], row-major T_world_camera
+  Span<const float> hand_mat_inv;              ///< [4, 4], row-major T_hand_world
+  std::array<ProprioView, kMaxProprio> proprio{};
+  std::size_t n_proprio = 0;
+  Span<const float> task_emb;                  ///< [task_emb_dim], may be empty
+  std::int64_t task_id = 0;
+  TensorView<float> noise;                     ///< optional [chunk, action_dim]
+  TensorView<float> features;                  ///< optional [n_cam, hidden, h, w]
+  Span<const std::int64_t> fps_indices;        ///< optional [p]
+
+  /// Returns the proprio vector named `name`, or an empty span.
+  [[nodiscard]] Span<const float> find_proprio(std::string_view name) const noexcept {
+    for (std::size_t i = 0; i < n_proprio; ++i)
+      if (proprio[i].name == name) return proprio[i].values;
+    return {};
+  }
+
+  /// Writes camera c's setup (K, no lens, T_world_camera) as Scalar. @pre c < n_cam
+  template <class Scalar>
+  [[nodiscard]] CameraSetup<Scalar> camera(std::size_t c,
+                                           PixelCentre centre = PixelCentre::integer_index) const noexcept {
+    ADAPT3R_ASSERT(c < n_cam, "Observation::camera: camera index out of range");
+    Scalar k[9], e[16];
+    for (std::size_t i = 0; i < 9; ++i) k[i] = static_cast<Scalar>(intrinsics[9 * c + i]);
+    for (std::size_t i = 0; i < 16; ++i) e[i] = static_cast<Scalar>(extrinsics[16 * c + i]);
+    CameraSetup<Scalar> cam;
+    cam.intrinsics = Pinhole<Scalar>::from_matrix(k, centre);
+    cam.T_world_camera = RigidTransform<Scalar>::from_matrix(e);
+    return cam;
+  }
+
+  /// Returns T_hand_world as Scalar.
+  template <class Scalar>
+  [[nodiscard]] RigidTransform<Scalar> T_hand_world() const noexcept {
+    ADAPT3R_ASSERT(hand_mat_inv.size() == 16, "Observation::T_hand_world: hand_mat_inv not set");
+    Scalar m[16];
+    for (std::size_t i = 0; i < 16; ++i) m[i] = static_cast<Scalar>(hand_mat_inv[i]);
+    return RigidTransform<Scalar>::from_matrix(m);
+  }
+};
+
+/// A proprio key a model requires, with its length.
+struct ProprioSpec {
+  std::string name;
+  std::size_t dim = 0;
+};
+
+/// What read_observation requires. Zero sizes mean "whatever the file says" (then checked for
+/// consistency across tensors).
+struct ObservationSpec {
+  std::size_t n_cam = 0, height = 0, width = 0;
+  /// Required proprio keys. If empty, every other rank-1 F32 tensor is taken as proprio.
+  std::vector<ProprioSpec> proprio;
+  bool require_task_emb = false;
+  std::size_t task_emb_dim = 512;
+  /// Reject tensors that are neither known nor listed proprio keys (unexpected_tensor).
+  bool reject_unknown = true;
+
+  /// The LIBERO-style spec of the reference checkpoints: two 128x128 cameras, robot0_eef_pos [3],
+  /// robot0_gripper_qpos [2], task_emb [512].
+  [[nodiscard]] static ObservationSpec libero() {
+    ObservationSpec s;
+    s.n_cam = 2;
+    s.height = s.width = 128;
+    s.proprio = {{"robot0_eef_pos", 3}, {"robot0_gripper_qpos", 2}};
+    s.require_task_emb = true;
+    return s;
+  }
+};
+
+namespace detail {
+inline Error obs_error(ErrorCode code, const std::string& tensor, const std::string& what) {
+  return make_error(code, "observation tensor '" + tensor + "': " + what);
+}
+
+template <class T>
+Result<const T*> obs_view(const io::TensorInfo& t) {
+  if (t.dtype != io::dtype_of_v<T>)
+    return obs_error(ErrorCode::dtype_mismatch, t.name,
+                     "expected dtype " + std::string(io::dtype_name(io::dtype_of_v<T>)) + ", got " +
+                         std::string(io::dtype_name(t.dtype)));
+  const T* p = io::zero_copy<T>(t);
+  if (p == nullptr && t.numel > 0)
+    return obs_error(ErrorCode::unsupported, t.name,
+                     "data not aligned for a zero-copy view (write the file with an aligning writer)");
+  return p;
+}
+
+// Checks t's shape against `expected`, where 0 entries are wildcards bound on first use.
+inline VoidResult obs_shape(const io::TensorInfo& t, std::vector<std::size_t*> dims,
+                            std::vector<std::size_t> fixed = {}) {
+  std::vector<std::uint64_t> expected;
+  bool ok = t.shape.size() == dims.size() + fixed.size();
+  for (std::size_t i = 0; ok && i < dims.size(); ++i) {
+    const std::uint64_t actual = t.shape[i];
+    if (*dims[i] == 0 && actual > 0) *dims[i] = static_cast<std::size_t>(actual);
+    ok = actual == *dims[i];
+  }
+  for (std::size_t i = 0; ok && i < fixed.size(); ++i) ok = t.shape[dims.size() + i] == fixed[i];
+  if (ok) return Ok{};
+  std::string e = "[";
+  for (std::size_t i = 0; i < dims.size() + fixed.size(); ++i) {
+    if (i) e += ", ";
+    const std::size_t v = i < dims.size() ? *dims[i] : fixed[i - dims.size()];
+    e += v == 0 ? std::string("?") : std::to_string(v);
+  }
+  e += "]";
+  return obs_error(ErrorCode::shape_mismatch, t.name, "expected shape " + e + ", got " + io::shape_to_string(t.shape));
+}
+
+inline bool obs_known_name(std::string_view n) {
+  for (const char* k : {"rgb", "depth", "intrinsics", "extrinsics", "hand_mat_inv", "task_emb", "task_id", "noise",
+                        "features", "fps_indices"})
+    if (n == k) return true;
+  return false;
+}
+}  // namespace detail
+
+/// Builds a validated Observation viewing the tensors of `file` (which must outlive it).
+/// Errors name the tensor with expected and actual dtype/shape: tensor_not_found for a missing
+/// required tensor, dtype_mismatch, shape_mismatch, unexpected_tensor (reject_unknown),
+/// invalid_argument for a task_id < 0, unsupported for data a view cannot alias.
+[[nodiscard]] inline Result<Observation> read_observation(const io::Safetensors& file,
+                                                          const ObservationSpec& spec = {}) {
+  Observation obs;
+  obs.n_cam = spec.n_cam;
+  obs.height = spec.height;
+  obs.width = spec.width;
+  const auto missing = [](const std::string& name) {
+    return detail::obs_error(ErrorCode::tensor_not_found, name, "required but missing");
+  };
+  // A float tensor's view after its shape check; dims with value 0 bind to the file's size.
+  const auto read_f32 = [](const io::TensorInfo& t, std::vector<std::size_t*> dims,
+                           std::vector<std::size_t> fixed) -> Result<Span<const float>> {
+    if (auto s = detail::obs_shape(t, std::move(dims), std::move(fixed)); !s) return s.error();
+    auto p = detail::obs_view<float>(t);
+    if (!p) return p.error();
+    return Span<const float>(p.value(), t.numel);
+  };
+
+  // rgb binds n_cam, H, W; every other image-shaped tensor must agree.
+  const io::TensorInfo* rgb = file.find("rgb");
+  if (rgb == nullptr) return missing("rgb");
+  if (auto s = detail::obs_shape(*rgb, {&obs.n_cam, &obs.height, &obs.width}, {3}); !s) return s.error();
+  auto rgb_p = detail::obs_view<std::uint8_t>(*rgb);
+  if (!rgb_p) return rgb_p.error();
+  obs.rgb = Span<const std::uint8_t>(rgb_p.value(), rgb->numel);
+
+  const io::TensorInfo* depth = file.find("depth");
+  if (depth == nullptr) return missing("depth");
+  if (auto s = detail::obs_shape(*depth, {&obs.n_cam, &obs.height, &obs.width}); !s) return s.error();
+  if (depth->dtype == io::DType::U16) {
+    obs.depth_format = DepthFormat::u16_millimetres;
+    auto p = detail::obs_view<std::uint16_t>(*depth);
+    if (!p) return p.error();
+    obs.depth_mm = Span<const std::uint16_t>(p.value(), depth->numel);
+  } else if (depth->dtype == io::DType::F32) {
+    obs.depth_format = DepthFormat::f32_metres;
+    auto p = detail::obs_view<float>(*depth);
+    if (!p) return p.error();
+    obs.depth_m = Span<const float>(p.value(), depth->numel);
+  } else {
+    return detail::obs_error(ErrorCode::dtype_mismatch, "depth",
+                             "expected dtype U16 (millimetres) or F32 (metres), got " +
+                                 std::string(io::dtype_name(depth->dtype)));
+  }
+
+  struct Required {
+    const char* name;
+    Span<const float>* out;
+    bool per_camera;
+    std::vector<std::size_t> fixed;
+  };
+  for (const Required& r : {Required{"intrinsics", &obs.intrinsics, true, {3, 3}},
+                            Required{"extrinsics", &obs.extrinsics, true, {4, 4}},
+                            Required{"hand_mat_inv", &obs.hand_mat_inv, false, {4, 4}}}) {
+    const io::TensorInfo* t = file.find(r.name);
+    if (t == nullptr) return missing(r.name);
+    std::vector<std::size_t*> dims;
+    if (r.per_camera) dims.push_back(&obs.n_cam);
+    auto v = read_f32(*t, dims, r.fixed);
+    if (!v) return v.error();
+    *r.out = v.value();
+  }
+
+  const io::TensorInfo* task_id = file.find("task_id");
+  if (task_id == nullptr) return missing("task_id");
+  if (auto s = detail::obs_shape(*task_id, {}, {1}); !s) return s.error();
+  auto id = detail::obs_view<std::int64_t>(*task_id);
+  if (!id) return id.error();
+  if (id.value()[0] < 0)
+    return detail::obs_error(ErrorCode::invalid_argument, "task_id",
+                             "must be >= 0, got " + std::to_string(id.value()[0]));
+  obs.task_id = id.value()[0];
+
+  if (const io::TensorInfo* t = file.find("task_emb")) {
+    std::size_t dim = spec.task_emb_dim;
+    auto v = read_f32(*t, {&dim}, {});
+    if (!v) return v.error();
+    obs.task_emb = v.value();
+  } else if (spec.require_task_emb) {
+    return missing("task_emb");
+  }
+  if (const io::TensorInfo* t = file.find("noise")) {
+    std::size_t chunk = 0, action_dim = 0;
+    auto v = read_f32(*t, {&chunk, &action_dim}, {});
+    if (!v) return v.error();
+    obs.noise = TensorView<float>{v.value().data(), {chunk, action_dim, 0, 0}, 2};
+  }
+  if (const io::TensorInfo* t = file.find("features")) {
+    std::size_t hidden = 0, h = 0, w = 0;
+    auto v = read_f32(*t, {&obs.n_cam, &hidden, &h, &w}, {});
+    if (!v) return v.error();
+    obs.features = TensorView<float>{v.value().data(), {obs.n_cam, hidden, h, w}, 4};
+  }
+  if (const io::TensorInfo* t = file.find("fps_indices")) {
+    std::size_t count = 0;
+    if (auto s = detail::obs_shape(*t, {&count}); !s) return s.error();
+    auto p = detail::obs_view<std::int64_t>(*t);
+    if (!p) return p.error();
+    obs.fps_indices = Span<const std::int64_t>(p.value(), t->numel);
+  }
+
+  // Proprio: the listed keys, or (no list) every remaining rank-1 F32 tensor.
+  const auto add_proprio = [&](const io::TensorInfo& t, std::size_t dim) -> VoidResult {
+    if (obs.n_proprio == Observation::kMaxProprio)
+      return detail::obs_error(ErrorCode::unsupported, t.name,
+                               "more than " + std::to_string(Observation::kMaxProprio) + " proprio tensors");
+    auto v = read_f32(t, {&dim}, {});
+    if (!v) return v.error();
+    obs.proprio[obs.n_proprio++] = ProprioView{t.name, v.value()};
+    return Ok{};
+  };
+  for (const ProprioSpec& p : spec.proprio) {
+    const io::TensorInfo* t = file.find(p.name);
+    if (t == nullptr) return detail::obs_error(ErrorCode::tensor_not_found, p.name, "required proprio key missing");
+    if (auto r = add_proprio(*t, p.dim); !r) return r.error();
+  }
+  for (const io::TensorInfo& t : file.tensors()) {
+    if (detail::obs_known_name(t.name)) continue;
+    bool listed = false;
+    for (const ProprioSpec& p : spec.proprio) listed = listed || p.name == t.name;
+    if (listed) continue;
+    if (spec.proprio.empty() && t.dtype == io::DType::F32 && t.shape.size() == 1) {
+      if (auto r = add_proprio(t, 0); !r) return r.error();
+    } else if (spec.reject_unknown) {
+      return detail::obs_error(ErrorCode::unexpected_tensor, t.name,
+                               "not an observation tensor (dtype " + std::string(io::dtype_name(t.dtype)) +
+                                   ", shape " + io::shape_to_string(t.shape) + ")");
+    }
+  }
+  return obs;
+}
+
+/// A file and the Observation viewing it. Move-only (the views stay valid when moved).
+struct LoadedObservation {
+  io::Safetensors file;
+  Observation view;
+};
+
+/// Opens `path` and reads it with read_observation; errors as read_observation's, or the
+/// reader's for a malformed file.
+[[nodiscard]] inline Result<LoadedObservation> load_observation(const std::string& path,
+                                                                const ObservationSpec& spec = {}) {
+  auto file = io::Safetensors::open(path);
+  if (!file) return file.error();
+  LoadedObservation out{std::move(file).value(), {}};
+  auto view = read_observation(out.file, spec);
+  if (!view) return view.error();
+  out.view = view.value();
+  return out;
+}
+
+/// Adds every tensor of `obs` to `writer` under the format's names (copies; the writer owns them),
+/// so an observation assembled from the caller's buffers can be recorded and read back.
+/// @returns the writer's error (duplicate name, size mismatch) or invalid_argument if a required
+///          view's size does not match n_cam, height and width.
+[[nodiscard]] inline VoidResult add_observation(io::SafetensorsWriter& writer, const Observation& obs) {
+  using Shape = std::vector<std::uint64_t>;
+  const std::uint64_t n = obs.n_cam, h = obs.height, w = obs.width;
+  const auto sized = [](const char* name, std::size_t actual, std::uint64_t expected) -> VoidResult {
+    if (actual == expected) return Ok{};
+    return detail::obs_error(ErrorCode::invalid_argument, name,
+                             "view holds " + std::to_string(actual) + " values, the sizes need " + std::to_string(expected));
+  };
+  const bool u16 = obs.depth_format == DepthFormat::u16_millimetres;
+  for (const VoidResult& r : {sized("rgb", obs.rgb.size(), n * h * w * 3),
+                              sized("depth", u16 ? obs.depth_mm.size() : obs.depth_m.size(), n * h * w),
+                              sized("intrinsics", obs.intrinsics.size(), n * 9),
+                              sized("extrinsics", obs.extrinsics.size(), n * 16),
+                              sized("hand_mat_inv", obs.hand_mat_inv.size(), 16)})
+    if (!r) return r;
+  std::vector<VoidResult> results;
+  results.push_back(writer.add<std::uint8_t>("rgb", Shape{n, h, w, 3}, obs.rgb));
+  results.push_back(u16 ? writer.add<std::uint16_t>("depth", Shape{n, h, w}, obs.depth_mm)
+                        : writer.add<float>("depth", Shape{n, h, w}, obs.depth_m));
+  results.push_back(writer.add<float>("intrinsics", Shape{n, 3, 3}, obs.intrinsics));
+  results.push_back(writer.add<float>("extrinsics", Shape{n, 4, 4}, obs.extrinsics));
+  results.push_back(writer.add<float>("hand_mat_inv", Shape{4, 4}, obs.hand_mat_inv));
+  results.push_back(writer.add<std::int64_t>("task_id", Shape{1}, Span<const std::int64_t>(&obs.task_id, 1)));
+  if (!obs.task_emb.empty()) results.push_back(writer.add<float>("task_emb", Shape{obs.task_emb.size()}, obs.task_emb));
+  for (std::size_t i = 0; i < obs.n_proprio; ++i)
+    results.push_back(writer.add<float>(std::string(obs.proprio[i].name), Shape{obs.proprio[i].values.size()},
+                                        obs.proprio[i].values));
+  if (!obs.noise.empty())
+    results.push_back(writer.add<float>("noise", Shape{obs.noise.shape[0], obs.noise.shape[1]}, obs.noise.span()));
+  if (!obs.features.empty())
+    results.push_back(writer.add<float>(
+        "features", Shape{obs.features.shape[0], obs.features.shape[1], obs.features.shape[2], obs.features.shape[3]},
+        obs.features.span()));
+  if (!obs.fps_indices.empty())
+    results.push_back(writer.add<std::int64_t>("fps_indices", Shape{obs.fps_indices.size()}, obs.fps_indices));
+  for (const VoidResult& r : results)
+    if (!r) return r;
+  return Ok{};
+}
+
+}  // namespace adapt3r

@@ -1,0 +1,167 @@
+// SPDX-License-Identifier: MIT
+// FPS inner loops: the fused min-update + argmax over a structure-of-arrays range, and helpers.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <type_traits>
+
+#include "adapt3r/config.hpp"
+
+namespace adapt3r::sampling::detail {
+
+/// Largest distance of a range and where it is; pos == -1 when no distance beat -1 (DGL's
+/// initial best), i.e. every distance in the range is NaN, excluded or negative.
+template <class Scalar>
+struct RangeMax {
+  Scalar value;
+  std::ptrdiff_t pos;
+};
+
+/// Bytes of one "vector" of the kernel; the compiler maps it onto 1, 2 or 4 machine registers.
+/// Measured on this project's x86 machine (docs/sampling.md): 64 with AVX/AVX2/AVX-512, where
+/// wider blocks hide more latency; 32 for SSE2-only and other targets (NEON), where 64-byte
+/// vectors over-subscribe the 16-byte register file. Only speed depends on it, never results.
+#if defined(__AVX__)
+inline constexpr std::size_t kVectorBytes = 64;
+#else
+inline constexpr std::size_t kVectorBytes = 32;
+#endif
+
+/// Lane count of one kernel vector.
+template <class Scalar>
+inline constexpr std::ptrdiff_t kLanes = static_cast<std::ptrdiff_t>(kVectorBytes / sizeof(Scalar));
+
+/// Elements of padding that buffers passed to update_range need past their last position: the
+/// final partial block is processed as a whole block, masked.
+template <class Scalar>
+inline constexpr std::ptrdiff_t kRangePadding = 8 * kLanes<Scalar>;
+
+/// For every position j in [begin, end) of a structure-of-arrays block (coordinate k of
+/// position j at soa[k * ld + j]):
+///   d = Metric::accumulate over k = 0..dims-1 of (soa[k][j] - sample[k]), k ascending;
+///   First:  dist[j] = d, except where dist[j] is NaN (the mark of an excluded row);
+///   !First: if (dist[j] > d) dist[j] = d      (DGL's running minimum; NaN d never replaces);
+/// and returns the argmax of the updated dist over the range with strict `>` (lowest position
+/// wins ties) or, if HighestWins, `>=` (highest position wins).
+///
+/// Vectorisation is across j: each lane sums its own point's coordinates in ascending k, so the
+/// per-point rounding is exactly the scalar loop's. Lane b keeps the best value of positions
+/// begin + b (mod B) and the block where it was first (or last) reached; a pairwise merge of
+/// the lanes by (value, position) then gives the same answer as one sequential scan. The last,
+/// partial block is computed whole and masked: positions past `end` are read (soa and dist
+/// need kRangePadding elements of slack after position end - 1) and rewritten with their own
+/// value, never selected. `Dims` > 0 fixes the coordinate count at compile time.
+template <class Metric, int Dims, bool First, bool HighestWins, int BlockVectors = 4, class Scalar>
+ADAPT3R_NO_FP_CONTRACT RangeMax<Scalar> update_range(const Scalar* ADAPT3R_RESTRICT soa,
+                                                     std::ptrdiff_t ld, std::ptrdiff_t dims,
+                                                     const Scalar* ADAPT3R_RESTRICT sample,
+                                                     Scalar* ADAPT3R_RESTRICT dist,
+                                                     std::ptrdiff_t begin,
+                                                     std::ptrdiff_t end) noexcept {
+  ADAPT3R_FP_CONTRACT_OFF_SCOPE
+  // Same-width integers keep the float compare masks and the blends in matching vector shapes.
+  using Int = std::conditional_t<sizeof(Scalar) == 4, std::int32_t, std::int64_t>;
+  // Several vectors per block: independent accumulator chains hide the add latency.
+  constexpr std::ptrdiff_t B = BlockVectors * kLanes<Scalar>;
+  constexpr auto kB = static_cast<std::size_t>(B);  // array bounds are unsigned
+  static_assert(B <= kRangePadding<Scalar>, "update_range: block larger than the padding");
+  const std::ptrdiff_t n_dims = Dims > 0 ? Dims : dims;
+
+  Scalar lane_best[kB];
+  Int lane_blk[kB];
+  for (std::ptrdiff_t b = 0; b < B; ++b) {
+    lane_best[b] = Scalar(-1);
+    lane_blk[b] = Int(-1);
+  }
+
+  Int blk = 0;
+  for (std::ptrdiff_t j0 = begin; j0 < end; j0 += B, ++blk) {
+    const std::ptrdiff_t len = end - j0;  // >= B except in the last block
+    Scalar acc[kB];
+    for (std::ptrdiff_t b = 0; b < B; ++b) acc[b] = Scalar(0);
+    for (std::ptrdiff_t k = 0; k < n_dims; ++k) {
+      const Scalar* x = soa + k * ld + j0;
+      const Scalar s = sample[k];
+      for (std::ptrdiff_t b = 0; b < B; ++b) acc[b] = Metric::accumulate(acc[b], x[b] - s);
+    }
+    Scalar* dj = dist + j0;
+    // The selects go to fresh arrays and are copied back: written as `x = c ? v : x`, GCC turns
+    // them into conditional stores, which only targets with masked stores (AVX2, AVX-512) can
+    // vectorise; this way SSE2 and NEON get branch-free code too.
+    Scalar new_best[kB];
+    Int new_blk[kB];
+    if (ADAPT3R_LIKELY(len >= B)) {
+      for (std::ptrdiff_t b = 0; b < B; ++b) {
+        const Scalar old = dj[b];
+        const Scalar v = First ? ((old == old) ? acc[b] : old) : ((old > acc[b]) ? acc[b] : old);
+        dj[b] = v;
+        const bool take = HighestWins ? (v >= lane_best[b]) : (v > lane_best[b]);
+        new_best[b] = take ? v : lane_best[b];
+        new_blk[b] = take ? blk : lane_blk[b];
+      }
+    } else {
+      for (std::ptrdiff_t b = 0; b < B; ++b) {
+        const Scalar old = dj[b];
+        const bool inside = b < len;
+        Scalar v = First ? ((old == old) ? acc[b] : old) : ((old > acc[b]) ? acc[b] : old);
+        v = inside ? v : old;
+        dj[b] = v;
+        const bool take = inside & (HighestWins ? (v >= lane_best[b]) : (v > lane_best[b]));
+        new_best[b] = take ? v : lane_best[b];
+        new_blk[b] = take ? blk : lane_blk[b];
+      }
+    }
+    for (std::ptrdiff_t b = 0; b < B; ++b) {
+      lane_best[b] = new_best[b];
+      lane_blk[b] = new_blk[b];
+    }
+  }
+
+  // Pairwise merge; a lane that never took anything has no position and loses every pair.
+  constexpr Int kNone = HighestWins ? Int(-1) : std::numeric_limits<Int>::max();
+  Int lane_pos[kB];
+  for (std::ptrdiff_t b = 0; b < B; ++b) {
+    lane_pos[b] = lane_blk[b] < 0 ? kNone : static_cast<Int>(lane_blk[b] * Int(B) + Int(b));
+  }
+  for (std::ptrdiff_t w = B / 2; w >= 1; w /= 2) {
+    for (std::ptrdiff_t b = 0; b < w; ++b) {
+      const Scalar vl = lane_best[b], vr = lane_best[b + w];
+      const Int pl = lane_pos[b], pr = lane_pos[b + w];
+      const bool right = vr > vl || (vr == vl && (HighestWins ? pr > pl : pr < pl));
+      lane_best[b] = right ? vr : vl;
+      lane_pos[b] = right ? pr : pl;
+    }
+  }
+  if (lane_pos[0] == kNone) return {Scalar(-1), -1};
+  return {lane_best[0], begin + static_cast<std::ptrdiff_t>(lane_pos[0])};
+}
+
+/// Lower bound, in the metric's own Scalar arithmetic, of the distance from `sample` to any
+/// point of the axis-aligned box [lo, hi]. Exact, not approximate: per coordinate the gap
+/// g = fl(lo - s) (or fl(s - hi)) is <= |fl(p - s)| because rounding is monotone, and
+/// Metric::accumulate is non-decreasing in both arguments, so summing the gaps in the same
+/// order gives a value <= the distance the kernel computes for every p in the box.
+template <class Metric, int Dims, class Scalar>
+ADAPT3R_NO_FP_CONTRACT Scalar box_lower_bound(const Scalar* ADAPT3R_RESTRICT lo,
+                                              const Scalar* ADAPT3R_RESTRICT hi,
+                                              const Scalar* ADAPT3R_RESTRICT sample,
+                                              std::ptrdiff_t dims) noexcept {
+  ADAPT3R_FP_CONTRACT_OFF_SCOPE
+  const std::ptrdiff_t n_dims = Dims > 0 ? Dims : dims;
+  Scalar d = Scalar(0);
+  for (std::ptrdiff_t k = 0; k < n_dims; ++k) {
+    const Scalar s = sample[k];
+    Scalar g = Scalar(0);
+    if (s < lo[k]) {
+      g = lo[k] - s;
+    } else if (s > hi[k]) {
+      g = s - hi[k];
+    }
+    d = Metric::accumulate(d, g);
+  }
+  return d;
+}
+
+}  // namespace adapt3r::sampling::detail

@@ -1,0 +1,504 @@
+// SPDX-License-Identifier: MIT
+// FarthestPointSampler: exact, allocation-free farthest point sampling over any metric.
+//
+// Usage (the reference's `feat` mode: FPS on the first 30 of 60 feature channels):
+//
+//     using namespace adapt3r::sampling;
+//     FarthestPointSampler<float, SquaredL2> fps(/*max_points=*/2048, /*max_dims=*/30);  //
+//     allocates std::array<std::int64_t, 512> idx;
+//     // features: const float*, row-major [2048, 60]; the view takes its first 30 columns, no
+//     copy. const FpsResult r = fps.sample(PointsView<float>(features, 2048, 30, 60), 512,
+//                                    adapt3r::Span<std::int64_t>(idx.data(), idx.size()));
+//     if (!r.ok()) { /* only bad arguments, see FpsResult */ }
+//
+// (tests/sampling/test_farthest_point_sampler.cpp compiles this snippet.)
+//
+// Semantics (defaults = DGL's CPU kernel `farthest_point_sampler`, reference/encoder.md §6.2):
+//  * idx[0] = start_index (0), or the given seed indices in order.
+//  * dist[j] = min over selected s of metric(point_j, point_s); the first selected point assigns
+//    dist (so a NaN distance sticks), later ones replace it only when `dist[j] > d` (strict).
+//    For SquaredL2, d is summed over columns in ascending order in Scalar precision with no fused
+//    multiply-add, whatever the compiler flags: the indices are those of DGL's CPU loop built
+//    without FMA (DGL's own build flags are unverified, reference/encoder.md §6.2).
+//  * idx[i + 1] = argmax_j dist[j], strict `>` from -1 scanning j upwards: the lowest index wins
+//    ties (TieRule). Selected points are not excluded: their dist is simply 0.
+//  * When only zero distances remain (fewer distinct points than requested), DGL keeps returning
+//    the lowest index at distance 0, which is index 0 in the reference (Exhaustion::repeat).
+//    FpsResult::distinct_found says how many samples were taken before that.
+//  * Rows whose distances are NaN are never selected (NaN compares false), as in DGL; a NaN start
+//    row makes every distance NaN, and index 0 then repeats as in DGL. NonFinite::exclude drops
+//    rows with a NaN/inf coordinate instead, NonFinite::reject refuses the cloud.
+//
+// Paths (FpsPath, chosen by `automatic` from the metric, dimension and size; all exact):
+//  * brute_force — separable metrics (SquaredL2, SquaredL2Prefix, L1, ...): the cloud is copied
+//    once per call into a structure-of-arrays workspace, then one fused pass per sample updates
+//    the distances and finds the argmax, vectorised across points by the compiler (no intrinsics).
+//  * pruned — separable metrics at D <= 4 (automatic from 2048 points): a grid split into
+//    buckets with bounding boxes; a bucket whose largest distance cannot shrink (its box lower
+//    bound, computed in the same arithmetic, is >= that distance) is skipped. Indices identical
+//    to brute_force (detail/fps_buckets.hpp).
+//  * generic — any metric functor (e.g. CosineDistance), a row-by-row scalar loop.
+//
+// Allocation, errors, threads: the constructor allocates the workspace for at most `max_points`
+// rows of at most `max_dims` used columns; sample() never allocates and never throws, and
+// reports bad arguments as Status::invalid_argument (writing pad values). One sampler per
+// thread: sample() mutates the workspace. See fps_batch.hpp for several clouds on several threads.
+#pragma once
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <type_traits>
+#include <utility>
+#include <vector>
+
+#include "adapt3r/config.hpp"
+#include "adapt3r/core/span.hpp"
+#include "adapt3r/core/status.hpp"
+#include "adapt3r/sampling/detail/fps_buckets.hpp"
+#include "adapt3r/sampling/detail/fps_kernels.hpp"
+#include "adapt3r/sampling/metrics.hpp"
+#include "adapt3r/sampling/point_view.hpp"
+
+namespace adapt3r::sampling {
+
+/// Which of several points at the same maximal distance is selected.
+enum class TieRule : std::uint8_t {
+  lowest_index,   ///< DGL CPU (default): strict `>` scan, the smallest index wins
+  highest_index,  ///< `>=` scan, the largest index wins (fpsample >= 1.0.1)
+  cuda_blocks,    ///< DGL CUDA: the smallest (index mod cuda_threads) wins, then the smallest index
+};
+
+/// What fills the output once every remaining distance is 0 (or no point is selectable).
+enum class Exhaustion : std::uint8_t {
+  repeat,  ///< DGL: keep going; the argmax then always returns the same point (index 0 in the
+           ///< reference). If no point has a usable distance at all, index 0 as DGL does, or
+           ///< the first sample when index 0 is excluded.
+  pad,     ///< fill the remaining outputs with FpsOptions::pad_value (pytorch3d uses -1)
+  stop,    ///< stop: only FpsResult::written entries are written, the rest are left untouched
+};
+
+/// How rows with a NaN or infinite coordinate (among the metric's columns) are treated.
+enum class NonFinite : std::uint8_t {
+  as_dgl,   ///< no check: IEEE arithmetic decides, so NaN rows are never picked (DGL)
+  exclude,  ///< such rows are treated as excluded (never selected)
+  reject,   ///< sample() returns Status::non_finite_input and writes pad values
+};
+
+/// Implementation choice; every path returns the same indices where it applies.
+enum class FpsPath : std::uint8_t { automatic, brute_force, pruned, generic };
+
+/// Options of FarthestPointSampler::sample. The defaults reproduce DGL's CPU kernel.
+struct FpsOptions {
+  /// First sample (ignored when `seeds` is non-empty). @pre 0 <= start_index < N
+  std::ptrdiff_t start_index = 0;
+  /// Optional set of initial samples, output first and in this order; the sampling continues
+  /// from their combined distance field. They count as distinct. @pre seeds.size() <= count
+  Span<const std::int64_t> seeds{};
+  TieRule tie_rule = TieRule::lowest_index;
+  /// Threads per block of DGL's CUDA kernel (TieRule::cuda_blocks only).
+  std::ptrdiff_t cuda_threads = 1024;
+  Exhaustion on_exhausted = Exhaustion::repeat;
+  /// Index written for padding (Exhaustion::pad) and for every output on a failed call.
+  std::int64_t pad_value = -1;
+  /// Optional per-point flags, empty or exactly N long: nonzero = never select this point. The
+  /// reference does not exclude its zeroed (cropped) points, hence off by default. Start and
+  /// seed points must not be excluded.
+  Span<const std::uint8_t> exclude{};
+  NonFinite non_finite = NonFinite::as_dgl;
+  FpsPath path = FpsPath::automatic;
+  /// Pruned path tuning: grid cells of about this many points (at least 16) ...
+  std::ptrdiff_t bucket_target = 128;
+  /// ... and cells above this many points are split again. Indices never depend on either.
+  std::ptrdiff_t bucket_max = 384;
+};
+
+/// Optional outputs of FarthestPointSampler::sample; leave a span empty to skip it.
+template <class Scalar>
+struct FpsOutputs {
+  /// count entries: the distance of each selected point to the samples before it at the moment
+  /// it was selected (its "radius", torch_cluster #84). +inf for the start and the seeds, 0 for
+  /// repeated or padded entries.
+  Span<Scalar> radii{};
+  /// N entries: each point's final distance to the selected set; -1 for points that can never
+  /// be selected (excluded, or a NaN distance).
+  Span<Scalar> distances{};
+};
+
+/// Outcome of FarthestPointSampler::sample.
+struct [[nodiscard]] FpsResult {
+  /// ok; invalid_argument (sizes, start/seed index, capacity or a path that cannot serve the
+  /// options); non_finite_input (NonFinite::reject); too_few_points (N == 0 and count > 0).
+  /// On any non-ok status every output index is pad_value.
+  Status status = Status::ok;
+  /// Samples taken before the distances ran out (start and seeds included); == count when the
+  /// cloud has enough distinct points.
+  std::ptrdiff_t distinct_found = 0;
+  /// Output entries written: count, or distinct_found with Exhaustion::stop.
+  std::ptrdiff_t written = 0;
+  /// The path that ran (never automatic on success).
+  FpsPath path = FpsPath::automatic;
+  [[nodiscard]] bool ok() const noexcept { return status == Status::ok; }
+};
+
+/// Farthest point sampling with a reusable workspace. `Metric` is one of metrics.hpp or a user
+/// functor meeting the contract documented there. Not thread-safe: use one sampler per thread.
+template <class Scalar, class Metric = SquaredL2>
+class FarthestPointSampler {
+  static_assert(std::is_floating_point_v<Scalar>,
+                "adapt3r::sampling::FarthestPointSampler: Scalar must be float or double");
+  static_assert(
+      std::is_nothrow_invocable_r_v<Scalar, const Metric&, RowView<Scalar>, RowView<Scalar>>,
+      "adapt3r::sampling::FarthestPointSampler: Metric must provide `Scalar "
+      "operator()(RowView<Scalar>, RowView<Scalar>) const noexcept`");
+
+ public:
+  static constexpr bool kSeparable = is_separable_metric_v<Metric>;
+  /// The pruned path serves up to this many columns; automatic picks it for separable metrics
+  /// at up to this many columns ...
+  static constexpr std::ptrdiff_t kPrunedMaxDims = 4;
+  /// ... and at least this many points (measured crossover on uniform, clustered, planar and
+  /// zero-masked clouds, bench/RESULTS.md; below it brute force is as fast or faster).
+  static constexpr std::ptrdiff_t kPrunedMinPoints = 2048;
+
+  /// Allocates the workspace for clouds of up to `max_points` rows with up to `max_dims` columns
+  /// used by the metric. Allocation failure behaves as std::vector's.
+  explicit FarthestPointSampler(std::ptrdiff_t max_points, std::ptrdiff_t max_dims,
+                                Metric metric = Metric{})
+      : metric_(std::move(metric)),
+        max_points_(max_points < 0 ? 0 : max_points),
+        max_dims_(max_dims < 0 ? 0 : max_dims) {
+    const auto n = static_cast<std::size_t>(max_points_);
+    const auto d = static_cast<std::size_t>(max_dims_);
+    const auto pad = static_cast<std::size_t>(detail::kRangePadding<Scalar>);
+    dist_.resize(n + pad);
+    if constexpr (kSeparable) {
+      soa_.resize(n * d + pad);
+      sample_.resize(d);
+      buckets_.reserve(max_points_, std::min(max_dims_, kPrunedMaxDims));
+    }
+  }
+
+  [[nodiscard]] std::ptrdiff_t max_points() const noexcept { return max_points_; }
+  [[nodiscard]] std::ptrdiff_t max_dims() const noexcept { return max_dims_; }
+  [[nodiscard]] const Metric& metric() const noexcept { return metric_; }
+
+  /// Selects `count` points of `points` by farthest point sampling and writes their row indices
+  /// to out_indices[0, count). See the header comment for the exact semantics.
+  /// @param points rows = points; the metric sees RowViews of them.
+  /// @param count samples wanted; may exceed N (the extra entries follow `on_exhausted`).
+  /// @param out_indices at least `count` entries.
+  FpsResult sample(PointsView<Scalar> points, std::ptrdiff_t count, Span<std::int64_t> out_indices,
+                   const FpsOptions& options = {}, FpsOutputs<Scalar> outputs = {}) noexcept {
+    FpsResult result;
+    const std::ptrdiff_t n = points.rows();
+    const auto fail = [&](Status s) noexcept {
+      const std::size_t m =
+          std::min(out_indices.size(), static_cast<std::size_t>(count < 0 ? 0 : count));
+      for (std::size_t i = 0; i < m; ++i) out_indices[i] = options.pad_value;
+      result.status = s;
+      result.distinct_found = 0;
+      result.written = static_cast<std::ptrdiff_t>(m);
+      return result;
+    };
+    if (count < 0 || out_indices.size() < static_cast<std::size_t>(count) || n < 0 ||
+        n > max_points_ || points.cols() < 0) {
+      return fail(Status::invalid_argument);
+    }
+    if (count == 0) return result;
+    if (n == 0) return fail(Status::too_few_points);
+    if (!options.exclude.empty() && options.exclude.size() != static_cast<std::size_t>(n)) {
+      return fail(Status::invalid_argument);
+    }
+    if (!outputs.radii.empty() && outputs.radii.size() < static_cast<std::size_t>(count)) {
+      return fail(Status::invalid_argument);
+    }
+    if (!outputs.distances.empty() && outputs.distances.size() < static_cast<std::size_t>(n)) {
+      return fail(Status::invalid_argument);
+    }
+    if (options.tie_rule == TieRule::cuda_blocks && options.cuda_threads <= 0) {
+      return fail(Status::invalid_argument);
+    }
+
+    std::ptrdiff_t dims = points.cols();
+    if constexpr (kSeparable) dims = metric_.columns(points.cols());
+    if (dims < 0 || dims > points.cols()) return fail(Status::invalid_argument);
+
+    // Initial samples: start or seeds. They must be selectable.
+    const std::ptrdiff_t n_initial =
+        options.seeds.empty() ? 1 : static_cast<std::ptrdiff_t>(options.seeds.size());
+    if (n_initial > count) return fail(Status::invalid_argument);
+    const auto initial = [&](std::ptrdiff_t q) noexcept -> std::ptrdiff_t {
+      return options.seeds.empty()
+                 ? options.start_index
+                 : static_cast<std::ptrdiff_t>(options.seeds[static_cast<std::size_t>(q)]);
+    };
+    for (std::ptrdiff_t q = 0; q < n_initial; ++q) {
+      const std::ptrdiff_t s = initial(q);
+      if (s < 0 || s >= n) return fail(Status::invalid_argument);
+      if (!options.exclude.empty() && options.exclude[static_cast<std::size_t>(s)] != 0) {
+        return fail(Status::invalid_argument);
+      }
+    }
+
+    // Rows with non-finite coordinates, when the options care.
+    const bool check_finite = options.non_finite != NonFinite::as_dgl;
+    if (check_finite) {
+      for (std::ptrdiff_t j = 0; j < n; ++j) {
+        if (row_is_finite(points, j, dims)) continue;
+        if (options.non_finite == NonFinite::reject) return fail(Status::non_finite_input);
+        for (std::ptrdiff_t q = 0; q < n_initial; ++q) {
+          if (initial(q) == j) return fail(Status::invalid_argument);
+        }
+      }
+    }
+
+    // Path selection.
+    FpsPath path = options.path;
+    if (path == FpsPath::automatic) {
+      if (!kSeparable) {
+        path = FpsPath::generic;
+      } else if (options.tie_rule != TieRule::cuda_blocks && dims <= kPrunedMaxDims &&
+                 n >= kPrunedMinPoints) {
+        path = FpsPath::pruned;
+      } else {
+        path = FpsPath::brute_force;
+      }
+    }
+    if (path != FpsPath::generic) {
+      if (!kSeparable || dims > max_dims_) return fail(Status::invalid_argument);
+      if (path == FpsPath::pruned &&
+          (options.tie_rule == TieRule::cuda_blocks || dims > kPrunedMaxDims)) {
+        return fail(Status::invalid_argument);
+      }
+    }
+    if constexpr (kSeparable) {
+      if (path == FpsPath::pruned) {
+        // The pruned path needs finite boxes; as_dgl with non-finite rows falls back, exactly.
+        if (!buckets_.build(points, dims, options.exclude, check_finite, options.bucket_target,
+                            options.bucket_max)) {
+          path = FpsPath::brute_force;
+        }
+      }
+    }
+    if (path != FpsPath::pruned) mark_excluded(points, dims, options, check_finite);
+    if constexpr (kSeparable) {
+      if (path == FpsPath::brute_force) fill_soa_identity(points, dims);
+    }
+    result.path = path;
+
+    // The sampling loop, shared by the paths through apply().
+    const Scalar inf = std::numeric_limits<Scalar>::infinity();
+    detail::RangeMax<Scalar> best{Scalar(-1), -1};
+    std::ptrdiff_t i = 0;
+    for (; i < n_initial; ++i) {
+      const std::ptrdiff_t s = initial(i);
+      out_indices[static_cast<std::size_t>(i)] = static_cast<std::int64_t>(s);
+      if (!outputs.radii.empty()) outputs.radii[static_cast<std::size_t>(i)] = inf;
+      if (i + 1 < count || !outputs.distances.empty()) {
+        best = apply(path, points, dims, s, i == 0, options);
+      }
+    }
+    bool exhausted = false;
+    while (i < count) {
+      if (best.pos < 0 || !(best.value > Scalar(0))) {
+        exhausted = true;
+        break;
+      }
+      out_indices[static_cast<std::size_t>(i)] = static_cast<std::int64_t>(best.pos);
+      if (!outputs.radii.empty()) outputs.radii[static_cast<std::size_t>(i)] = best.value;
+      ++i;
+      // The last sample only matters for the final distance field.
+      if (i < count || !outputs.distances.empty()) {
+        best = apply(path, points, dims, best.pos, false, options);
+      }
+    }
+    result.distinct_found = i;
+    result.written = count;
+    if (exhausted) {
+      if (options.on_exhausted == Exhaustion::stop) {
+        result.written = i;
+      } else {
+        std::int64_t fill = options.pad_value;
+        if (options.on_exhausted == Exhaustion::repeat) {
+          if (best.pos >= 0) {
+            fill = static_cast<std::int64_t>(best.pos);
+          } else {
+            const bool zero_excluded = (!options.exclude.empty() && options.exclude[0] != 0) ||
+                                       (check_finite && !row_is_finite(points, 0, dims));
+            fill = zero_excluded ? out_indices[0] : 0;
+          }
+        }
+        for (std::ptrdiff_t q = i; q < count; ++q) {
+          out_indices[static_cast<std::size_t>(q)] = fill;
+          if (!outputs.radii.empty()) outputs.radii[static_cast<std::size_t>(q)] = Scalar(0);
+        }
+      }
+    }
+    if (!outputs.distances.empty()) write_distances(path, n, outputs.distances);
+    return result;
+  }
+
+  /// sample() on any Eigen expression with direct access (see view_of): rows are points.
+  template <class Derived>
+  FpsResult sample(const Eigen::DenseBase<Derived>& points, std::ptrdiff_t count,
+                   Span<std::int64_t> out_indices, const FpsOptions& options = {},
+                   FpsOutputs<Scalar> outputs = {}) noexcept {
+    static_assert(std::is_same_v<typename Derived::Scalar, Scalar>,
+                  "adapt3r::sampling::FarthestPointSampler::sample: the matrix Scalar must match");
+    return sample(view_of(points), count, out_indices, options, outputs);
+  }
+
+ private:
+  [[nodiscard]] static bool row_is_finite(const PointsView<Scalar>& p, std::ptrdiff_t j,
+                                          std::ptrdiff_t dims) noexcept {
+    for (std::ptrdiff_t k = 0; k < dims; ++k) {
+      if (!std::isfinite(p(j, k))) return false;
+    }
+    return true;
+  }
+
+  [[nodiscard]] bool selectable(const PointsView<Scalar>& p, std::ptrdiff_t j, std::ptrdiff_t dims,
+                                const FpsOptions& o, bool check_finite) const noexcept {
+    if (!o.exclude.empty() && o.exclude[static_cast<std::size_t>(j)] != 0) return false;
+    return !check_finite || row_is_finite(p, j, dims);
+  }
+
+  // NaN in dist marks a row that is never assigned and never wins (brute_force and generic).
+  void mark_excluded(const PointsView<Scalar>& p, std::ptrdiff_t dims, const FpsOptions& o,
+                     bool check_finite) noexcept {
+    const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+    for (std::ptrdiff_t j = 0; j < p.rows(); ++j) {
+      dist_[static_cast<std::size_t>(j)] =
+          selectable(p, j, dims, o, check_finite) ? Scalar(0) : nan;
+    }
+  }
+
+  void fill_soa_identity(const PointsView<Scalar>& p, std::ptrdiff_t dims) noexcept {
+    const std::ptrdiff_t n = p.rows();
+    Scalar* soa = soa_.data();
+    for (std::ptrdiff_t k = 0; k < dims; ++k) {
+      for (std::ptrdiff_t j = 0; j < n; ++j) soa[k * max_points_ + j] = p(j, k);
+    }
+  }
+
+  void load_sample(const PointsView<Scalar>& p, std::ptrdiff_t s, std::ptrdiff_t dims) noexcept {
+    for (std::ptrdiff_t k = 0; k < dims; ++k) sample_[static_cast<std::size_t>(k)] = p(s, k);
+  }
+
+  // Returns the argmax (value, original index) after applying sample s.
+  detail::RangeMax<Scalar> apply(FpsPath path, const PointsView<Scalar>& p, std::ptrdiff_t dims,
+                                 std::ptrdiff_t s, bool first, const FpsOptions& o) noexcept {
+    if constexpr (kSeparable) {
+      if (path == FpsPath::brute_force) return apply_brute(p, dims, s, first, o);
+      if (path == FpsPath::pruned) return apply_pruned(p, dims, s, first, o);
+    }
+    return apply_generic(p, s, first, o);
+  }
+
+  template <int Dims, bool First, bool Highest>
+  detail::RangeMax<Scalar> run_range(std::ptrdiff_t dims, std::ptrdiff_t begin,
+                                     std::ptrdiff_t end) noexcept {
+    // Wide rows keep more accumulator chains busy per loaded sample coordinate; measured on
+    // AVX-512 (docs/sampling.md): 8 vectors per block at D = 30, 4 at D = 3.
+    if (Dims < 0 && dims >= 8) {
+      return detail::update_range<Metric, Dims, First, Highest, 8>(
+          soa_.data(), max_points_, dims, sample_.data(), dist_.data(), begin, end);
+    }
+    return detail::update_range<Metric, Dims, First, Highest, 4>(
+        soa_.data(), max_points_, dims, sample_.data(), dist_.data(), begin, end);
+  }
+
+  detail::RangeMax<Scalar> update_dispatch(std::ptrdiff_t dims, std::ptrdiff_t begin,
+                                           std::ptrdiff_t end, bool first, bool highest) noexcept {
+    if (dims == 3) {
+      if (first)
+        return highest ? run_range<3, true, true>(dims, begin, end)
+                       : run_range<3, true, false>(dims, begin, end);
+      return highest ? run_range<3, false, true>(dims, begin, end)
+                     : run_range<3, false, false>(dims, begin, end);
+    }
+    if (first)
+      return highest ? run_range<-1, true, true>(dims, begin, end)
+                     : run_range<-1, true, false>(dims, begin, end);
+    return highest ? run_range<-1, false, true>(dims, begin, end)
+                   : run_range<-1, false, false>(dims, begin, end);
+  }
+
+  detail::RangeMax<Scalar> apply_brute(const PointsView<Scalar>& p, std::ptrdiff_t dims,
+                                       std::ptrdiff_t s, bool first, const FpsOptions& o) noexcept {
+    load_sample(p, s, dims);
+    const std::ptrdiff_t n = p.rows();
+    detail::RangeMax<Scalar> best =
+        update_dispatch(dims, 0, n, first, o.tie_rule == TieRule::highest_index);
+    if (o.tie_rule == TieRule::cuda_blocks && best.pos >= 0) best.pos = cuda_pick(best.value, n, o);
+    return best;
+  }
+
+  // DGL CUDA: thread t scans j = t, t + T, ... keeping its first maximum; thread 0 then reduces
+  // threads in order with a strict `>`. Among the maxima: smallest j mod T, then smallest j.
+  [[nodiscard]] std::ptrdiff_t cuda_pick(Scalar max_value, std::ptrdiff_t n,
+                                         const FpsOptions& o) const noexcept {
+    std::ptrdiff_t pick = -1;
+    for (std::ptrdiff_t j = 0; j < n; ++j) {
+      if (!(dist_[static_cast<std::size_t>(j)] == max_value)) continue;
+      if (pick < 0 || j % o.cuda_threads < pick % o.cuda_threads) pick = j;
+      if (pick % o.cuda_threads == 0) break;  // nothing later can beat residue 0
+    }
+    return pick;
+  }
+
+  detail::RangeMax<Scalar> apply_generic(const PointsView<Scalar>& p, std::ptrdiff_t s, bool first,
+                                         const FpsOptions& o) noexcept {
+    const RowView<Scalar> sample_row = p.row(s);
+    detail::RangeMax<Scalar> best{Scalar(-1), -1};
+    const bool highest = o.tie_rule == TieRule::highest_index;
+    for (std::ptrdiff_t j = 0; j < p.rows(); ++j) {
+      const Scalar d = metric_(p.row(j), sample_row);
+      Scalar& dj = dist_[static_cast<std::size_t>(j)];
+      if (first) {
+        if (dj == dj) dj = d;
+      } else if (dj > d) {
+        dj = d;
+      }
+      if (highest ? (dj >= best.value) : (dj > best.value)) best = {dj, j};
+    }
+    if (o.tie_rule == TieRule::cuda_blocks && best.pos >= 0)
+      best.pos = cuda_pick(best.value, p.rows(), o);
+    return best;
+  }
+
+  detail::RangeMax<Scalar> apply_pruned(const PointsView<Scalar>& p, std::ptrdiff_t dims,
+                                        std::ptrdiff_t s, bool first,
+                                        const FpsOptions& o) noexcept {
+    load_sample(p, s, dims);
+    return buckets_.apply(sample_.data(), first, o.tie_rule == TieRule::highest_index);
+  }
+
+  void write_distances(FpsPath path, std::ptrdiff_t n, Span<Scalar> out) const noexcept {
+    const auto valid = [](Scalar v) noexcept { return v == v ? v : Scalar(-1); };
+    if constexpr (kSeparable) {
+      if (path == FpsPath::pruned) {
+        buckets_.write_distances(n, out);
+        return;
+      }
+    }
+    for (std::ptrdiff_t j = 0; j < n; ++j) {
+      out[static_cast<std::size_t>(j)] = valid(dist_[static_cast<std::size_t>(j)]);
+    }
+  }
+
+  Metric metric_;
+  std::ptrdiff_t max_points_;
+  std::ptrdiff_t max_dims_;
+  std::vector<Scalar> dist_;
+  std::vector<Scalar> soa_;     // coordinate k of position j at soa_[k * max_points_ + j]
+  std::vector<Scalar> sample_;  // the current sample's coordinates
+  struct NoBuckets {};
+  std::conditional_t<kSeparable, detail::BucketIndex<Scalar, Metric>, NoBuckets> buckets_;
+};
+
+}  // namespace adapt3r::sampling

@@ -1,0 +1,1 @@
+adapt3r_add_test(test_backbone test_backbone.cpp)

@@ -1,0 +1,148 @@
+// SPDX-License-Identifier: MIT
+// backbone/: CLIP RN50 stem + layer1 and the one-level FPN match PyTorch (tools/fixtures/backbone.py).
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "adapt3r/backbone/clip_normalize.hpp"
+#include "adapt3r/backbone/clip_resnet.hpp"
+#include "adapt3r/backbone/feature_pyramid.hpp"
+#include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/io/safetensors.hpp"
+#include "adapt3r/model/weight_store.hpp"
+#include "support/allocation_counter.hpp"
+
+using adapt3r::Span;
+
+namespace {
+
+const char* kFixture = ADAPT3R_TEST_DATA_DIR "/backbone/clip_rn50_layer1_fpn.safetensors";
+
+adapt3r::model::WeightStore fixture() {
+  auto st = adapt3r::io::Safetensors::open(kFixture);
+  REQUIRE_MESSAGE(st.ok(), (st.ok() ? "" : st.error().what()));
+  return adapt3r::model::WeightStore::tensors_only(std::move(st).value());
+}
+
+template <class T>
+std::vector<T> tensor(const adapt3r::model::WeightStore& ws, const std::string& name) {
+  const auto* t = ws.file().find(name);
+  REQUIRE_MESSAGE(t, name);
+  auto v = adapt3r::io::read_vector<T>(*t);
+  REQUIRE(v.ok());
+  return std::move(v).value();
+}
+
+// Max |a - b| relative to max |b| (the output's scale).
+template <class A, class B>
+double rel_error(const std::vector<A>& a, const std::vector<B>& b) {
+  REQUIRE(a.size() == b.size());
+  double err = 0, scale = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    err = std::max(err, std::abs(static_cast<double>(a[i]) - static_cast<double>(b[i])));
+    scale = std::max(scale, std::abs(static_cast<double>(b[i])));
+  }
+  return err / scale;
+}
+
+struct Net {
+  adapt3r::backbone::ClipResNetLayer1<float> resnet;
+  adapt3r::backbone::FeaturePyramid<float> fpn;
+};
+
+template <class Scalar>
+void run_case(adapt3r::model::WeightStore& ws, const std::string& prefix, std::ptrdiff_t H, std::ptrdiff_t W,
+              std::ptrdiff_t cameras, std::vector<Scalar>& layer1, std::vector<Scalar>& fpn_out,
+              adapt3r::ThreadPool* pool = nullptr) {
+  auto resnet = adapt3r::backbone::ClipResNetLayer1<Scalar>::load(ws, "encoder.backbone.");
+  REQUIRE_MESSAGE(resnet.ok(), (resnet.ok() ? "" : resnet.error().what()));
+  auto fpn = adapt3r::backbone::FeaturePyramid<Scalar>::load(ws, "encoder.feature_pyramid.", 256, 60);
+  REQUIRE_MESSAGE(fpn.ok(), (fpn.ok() ? "" : fpn.error().what()));
+  const int threads = pool ? pool->threads() : 1;
+  const std::ptrdiff_t h = H / 4, w = W / 4;
+  auto workspace = adapt3r::Workspace::create(
+      std::max(resnet.value().workspace_bytes(H, W, threads), fpn.value().workspace_bytes(h, w, threads)));
+  REQUIRE(workspace.ok());
+  adapt3r::Arena arena(workspace.value().bytes());
+  const auto rgb = tensor<std::uint8_t>(ws, prefix + ".rgb");
+  std::vector<Scalar> x(static_cast<std::size_t>(3 * H * W));
+  layer1.assign(static_cast<std::size_t>(cameras * 256 * h * w), Scalar(0));
+  fpn_out.assign(static_cast<std::size_t>(cameras * 60 * h * w), Scalar(0));
+  for (std::ptrdiff_t c = 0; c < cameras; ++c) {
+    const auto n = static_cast<std::size_t>(3 * H * W);
+    REQUIRE(adapt3r::backbone::clip_normalize<Scalar>(Span<const std::uint8_t>(rgb.data() + c * n, n), H, W,
+                                                      Span<Scalar>(x.data(), x.size())) == adapt3r::Status::ok);
+    Scalar* l1 = layer1.data() + c * 256 * h * w;
+    const long allocations = adapt3r::test::allocation_count();
+    resnet.value().forward(x.data(), H, W, l1, arena, pool);
+    fpn.value().forward(l1, h, w, fpn_out.data() + c * 60 * h * w, arena, pool);
+    CHECK(adapt3r::test::allocation_count() == allocations);  // the forward passes allocate nothing
+    CHECK(arena.used_bytes() == 0);
+  }
+}
+
+}  // namespace
+
+TEST_CASE("clip_normalize: equals PyTorch's (u8/255 - mean)/std bit for bit") {
+  auto ws = fixture();
+  const auto rgb = tensor<std::uint8_t>(ws, "small.rgb");
+  const auto expected = tensor<float>(ws, "small.input_normalized");
+  const std::size_t per = rgb.size() / 2;
+  std::vector<float> x(per);
+  std::size_t mismatches = 0;
+  for (std::size_t c = 0; c < 2; ++c) {
+    REQUIRE(adapt3r::backbone::clip_normalize<float>(Span<const std::uint8_t>(rgb.data() + c * per, per), 32, 32,
+                                                     Span<float>(x.data(), x.size())) == adapt3r::Status::ok);
+    for (std::size_t i = 0; i < per; ++i) mismatches += x[i] != expected[c * per + i];
+  }
+  CHECK(mismatches == 0);
+  std::vector<float> wrong(5);
+  CHECK(adapt3r::backbone::clip_normalize<float>(Span<const std::uint8_t>(rgb.data(), per), 32, 32,
+                                                 Span<float>(wrong.data(), wrong.size())) ==
+        adapt3r::Status::invalid_argument);
+}
+
+TEST_CASE("backbone: stem + layer1 + FPN match PyTorch in float32 and float64 (two 32x32 cameras)") {
+  auto ws = fixture();
+  std::vector<float> l1, out;
+  run_case<float>(ws, "small", 32, 32, 2, l1, out);
+  const double e_l1 = rel_error(l1, tensor<float>(ws, "small.layer1"));
+  const double e_fpn = rel_error(out, tensor<float>(ws, "small.fpn"));
+  MESSAGE("float32 max abs error / max abs: layer1 " << e_l1 << ", fpn " << e_fpn);
+  CHECK(e_l1 <= 1e-5);
+  CHECK(e_fpn <= 1e-5);
+  std::vector<double> l1d, outd;
+  run_case<double>(ws, "small", 32, 32, 2, l1d, outd);
+  const double d_l1 = rel_error(l1d, tensor<double>(ws, "small.layer1_f64"));
+  const double d_fpn = rel_error(outd, tensor<double>(ws, "small.fpn_f64"));
+  MESSAGE("float64 max abs error / max abs: layer1 " << d_l1 << ", fpn " << d_fpn);
+  CHECK(d_l1 <= 1e-12);
+  CHECK(d_fpn <= 1e-12);
+}
+
+TEST_CASE("backbone: the reference size 128x128 matches PyTorch, on 1 and 2 threads identically") {
+  auto ws = fixture();
+  std::vector<float> l1, out, l1_2, out_2;
+  run_case<float>(ws, "large", 128, 128, 1, l1, out);
+  const double e = rel_error(out, tensor<float>(ws, "large.fpn"));
+  MESSAGE("float32 128x128 fpn max abs error / max abs: " << e);
+  CHECK(e <= 1e-5);
+  adapt3r::ThreadPool pool(2);
+  run_case<float>(ws, "large", 128, 128, 1, l1_2, out_2, &pool);
+  CHECK(out_2 == out);  // bitwise: the work split does not change any reduction order
+}
+
+TEST_CASE("backbone: a checkpoint with a misshaped or missing tensor is rejected naming it") {
+  auto ws = fixture();
+  auto fpn = adapt3r::backbone::FeaturePyramid<float>::load(ws, "encoder.feature_pyramid.", 256, 120);
+  REQUIRE_FALSE(fpn.ok());
+  CHECK(fpn.error().message ==
+        "tensor 'encoder.feature_pyramid.inner_blocks.0.0.weight': expected shape [120, 256, 1, 1], got [60, 256, 1, 1]");
+  auto resnet = adapt3r::backbone::ClipResNetLayer1<float>::load(ws, "encoder.other.");
+  REQUIRE_FALSE(resnet.ok());
+  CHECK(resnet.error().code == adapt3r::ErrorCode::tensor_not_found);
+  CHECK(resnet.error().message.find("encoder.other.conv1.weight") != std::string::npos);
+}

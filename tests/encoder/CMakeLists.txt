@@ -1,0 +1,17 @@
+# SPDX-License-Identifier: MIT
+find_package(Threads REQUIRED)
+adapt3r_add_test(test_encoder test_encoder_fixtures.cpp test_encoder_model_files.cpp LIBS Threads::Threads)
+# Its own executable: it replaces the global operator new/delete to count allocations.
+adapt3r_add_test(test_encoder_no_alloc test_encoder_no_alloc.cpp LIBS Threads::Threads)
+
+# The exporter's own tests (rejections, EMA mapping, CLI) need Debian's python3-torch; registered
+# only when it is importable. The C++ tests above never need Python.
+execute_process(COMMAND /usr/bin/python3 -c "import torch" RESULT_VARIABLE adapt3r_no_torch OUTPUT_QUIET ERROR_QUIET)
+if(adapt3r_no_torch EQUAL 0)
+  add_test(NAME test_export_checkpoint
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_export_checkpoint.py)
+  set_tests_properties(test_export_checkpoint PROPERTIES TIMEOUT 600)
+endif()
+# GCC 12 flags free() in the replaced operator delete as mismatched with new[] once both are
+# inlined; they are a matched malloc/free pair by construction.
+target_compile_options(test_encoder_no_alloc PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-mismatched-new-delete>)

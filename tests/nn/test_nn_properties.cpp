@@ -1,0 +1,231 @@
+// SPDX-License-Identifier: MIT
+// nn primitives beyond the fixtures: a brute-force convolution oracle over many configurations,
+// bitwise thread-count independence, masked/out-of-range inputs, and load-time validation.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <cstring>
+#include <random>
+#include <vector>
+
+#include "adapt3r/nn/attention.hpp"
+#include "adapt3r/nn/conv.hpp"
+#include "adapt3r/nn/embedding.hpp"
+#include "adapt3r/nn/linear.hpp"
+#include "adapt3r/nn/norms.hpp"
+#include "adapt3r/nn/softmax.hpp"
+
+using namespace adapt3r;
+using Index = std::ptrdiff_t;
+
+namespace {
+template <class Scalar>
+std::vector<Scalar> rand_vec(std::size_t n, std::mt19937& rng) {
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::vector<Scalar> v(n);
+  for (auto& x : v) x = static_cast<Scalar>(u(rng));
+  return v;
+}
+template <class T>
+Span<const T> cspan(const std::vector<T>& v) {
+  return {v.data(), v.size()};
+}
+template <class T>
+Span<T> span(std::vector<T>& v) {
+  return {v.data(), v.size()};
+}
+
+// Direct convolution in long double: the textbook sum over (ci, ky, kx), zero padding.
+template <class Scalar>
+std::vector<long double> conv_oracle(const std::vector<Scalar>& x, const std::vector<Scalar>& w,
+                                     const std::vector<Scalar>& b, const nn::Conv2dOptions& o,
+                                     Index H, Index W) {
+  const Index Ho = o.out_h(H), Wo = o.out_w(W), cin_g = o.in_channels / o.groups,
+              cout_g = o.out_channels / o.groups;
+  std::vector<long double> y(static_cast<std::size_t>(o.out_channels * Ho * Wo));
+  for (Index co = 0; co < o.out_channels; ++co) {
+    const Index g = co / cout_g;
+    for (Index oy = 0; oy < Ho; ++oy) {
+      for (Index ox = 0; ox < Wo; ++ox) {
+        long double s = b.empty() ? 0 : b[static_cast<std::size_t>(co)];
+        for (Index ci = 0; ci < cin_g; ++ci) {
+          for (Index ky = 0; ky < o.kernel_h; ++ky) {
+            for (Index kx = 0; kx < o.kernel_w; ++kx) {
+              const Index iy = oy * o.stride_h - o.pad_h + ky * o.dilation_h;
+              const Index ix = ox * o.stride_w - o.pad_w + kx * o.dilation_w;
+              if (iy < 0 || iy >= H || ix < 0 || ix >= W) continue;
+              s += static_cast<long double>(x[static_cast<std::size_t>(((g * cin_g + ci) * H + iy) * W + ix)]) *
+                   w[static_cast<std::size_t>(((co * cin_g + ci) * o.kernel_h + ky) * o.kernel_w + kx)];
+            }
+          }
+        }
+        y[static_cast<std::size_t>((co * Ho + oy) * Wo + ox)] = s;
+      }
+    }
+  }
+  return y;
+}
+}  // namespace
+
+TEST_CASE_TEMPLATE("conv2d: matches a direct long-double convolution over random configurations",
+                   Scalar, float, double) {
+  std::mt19937 rng(2024);
+  std::uniform_int_distribution<int> pick(0, 1 << 20);
+  for (int trial = 0; trial < 40; ++trial) {
+    CAPTURE(trial);
+    nn::Conv2dOptions o;
+    o.groups = 1 + pick(rng) % 3;
+    o.in_channels = o.groups * (1 + pick(rng) % 5);
+    o.out_channels = o.groups * (1 + pick(rng) % 7);
+    o.kernel_h = 1 + pick(rng) % 3;
+    o.kernel_w = 1 + pick(rng) % 3;
+    o.stride_h = 1 + pick(rng) % 2;
+    o.stride_w = 1 + pick(rng) % 2;
+    o.dilation_h = 1 + pick(rng) % 2;
+    o.dilation_w = 1 + pick(rng) % 2;
+    o.pad_h = pick(rng) % 3;
+    o.pad_w = pick(rng) % 3;
+    const Index H = 5 + pick(rng) % 30, W = 5 + pick(rng) % 70;  // wide rows exercise one-row panels
+    const auto x = rand_vec<Scalar>(static_cast<std::size_t>(o.in_channels * H * W), rng);
+    const auto w = rand_vec<Scalar>(static_cast<std::size_t>(o.weight_size()), rng);
+    const auto b = trial % 2 ? rand_vec<Scalar>(static_cast<std::size_t>(o.out_channels), rng)
+                             : std::vector<Scalar>{};
+    auto conv = nn::Conv2d<Scalar>::create(cspan(w), cspan(b), o);
+    REQUIRE(conv.ok());
+    const auto ref = conv_oracle(x, w, b, o, H, W);
+    std::vector<Scalar> y(ref.size()), scratch(conv.value().scratch_size(H, W, 1));
+    conv.value().forward(x.data(), 1, H, W, y.data(), span(scratch));
+    const long double eps = std::numeric_limits<Scalar>::epsilon();
+    const long double K = static_cast<long double>(o.in_channels / o.groups * o.kernel_h * o.kernel_w);
+    for (std::size_t i = 0; i < ref.size(); ++i) {
+      if (std::fabs(static_cast<long double>(y[i]) - ref[i]) > 4 * eps * (K + 1)) {
+        CAPTURE(i);
+        CHECK(static_cast<double>(y[i]) == doctest::Approx(static_cast<double>(ref[i])));
+        break;
+      }
+    }
+  }
+}
+
+TEST_CASE_TEMPLATE("conv2d: the CLIP stem and layer1 convolutions are bitwise identical on 1-4 threads",
+                   Scalar, float, double) {
+  std::mt19937 rng(5);
+  struct Shape {
+    Index cin, cout, k, stride, pad, hw;
+  };
+  // encoder.md §3.2 at reduced resolution: conv1 3->32 s2, conv2 32->32, layer1 1x1 64->256.
+  for (const Shape& s : {Shape{3, 32, 3, 2, 1, 40}, Shape{32, 32, 3, 1, 1, 20}, Shape{64, 256, 1, 1, 0, 16}}) {
+    nn::Conv2dOptions o;
+    o.in_channels = s.cin;
+    o.out_channels = s.cout;
+    o.kernel_h = o.kernel_w = s.k;
+    o.stride_h = o.stride_w = s.stride;
+    o.pad_h = o.pad_w = s.pad;
+    const auto x = rand_vec<Scalar>(static_cast<std::size_t>(s.cin * s.hw * s.hw), rng);
+    const auto w = rand_vec<Scalar>(static_cast<std::size_t>(o.weight_size()), rng);
+    const auto b = rand_vec<Scalar>(static_cast<std::size_t>(s.cout), rng);
+    auto conv = nn::Conv2d<Scalar>::create(cspan(w), cspan(b), o);
+    REQUIRE(conv.ok());
+    std::vector<Scalar> ref;
+    for (int threads = 1; threads <= 4; ++threads) {
+      CAPTURE(threads);
+      ThreadPool pool(threads);
+      std::vector<Scalar> y(static_cast<std::size_t>(s.cout * o.out_h(s.hw) * o.out_w(s.hw)));
+      std::vector<Scalar> scratch(conv.value().scratch_size(s.hw, s.hw, threads));
+      conv.value().forward(x.data(), 1, s.hw, s.hw, y.data(), span(scratch), &pool, nn::Activation::relu);
+      if (threads == 1) {
+        ref = y;
+      } else {
+        CHECK(std::memcmp(ref.data(), y.data(), y.size() * sizeof(Scalar)) == 0);
+      }
+    }
+  }
+}
+
+TEST_CASE_TEMPLATE("batchnorm folding: conv + folded BN equals conv followed by the BN formula", Scalar,
+                   float, double) {
+  std::mt19937 rng(9);
+  nn::Conv2dOptions o;
+  o.in_channels = 4;
+  o.out_channels = 6;
+  o.kernel_h = o.kernel_w = 3;
+  o.pad_h = o.pad_w = 1;
+  const Index H = 7, W = 9;
+  const auto x = rand_vec<Scalar>(static_cast<std::size_t>(4 * H * W), rng);
+  const auto w = rand_vec<Scalar>(static_cast<std::size_t>(o.weight_size()), rng);
+  const auto gamma = rand_vec<Scalar>(6, rng), beta = rand_vec<Scalar>(6, rng), mean = rand_vec<Scalar>(6, rng);
+  auto var = rand_vec<Scalar>(6, rng);
+  for (auto& v : var) v = std::fabs(v) + Scalar(0.1);
+  auto folded = nn::Conv2d<Scalar>::create_with_batchnorm(cspan(w), {}, cspan(gamma), cspan(beta), cspan(mean),
+                                                          cspan(var), 1e-5, o);
+  REQUIRE(folded.ok());
+  const auto plain = conv_oracle(x, w, std::vector<Scalar>{}, o, H, W);
+  std::vector<Scalar> y(plain.size()), scratch(folded.value().scratch_size(H, W, 1));
+  folded.value().forward(x.data(), 1, H, W, y.data(), span(scratch));
+  const double tol = std::is_same_v<Scalar, float> ? 2e-5 : 1e-12;
+  for (Index c = 0; c < 6; ++c) {
+    const long double a = gamma[static_cast<std::size_t>(c)] / std::sqrt(static_cast<long double>(var[static_cast<std::size_t>(c)]) + 1e-5L);
+    for (Index i = 0; i < H * W; ++i) {
+      const auto k = static_cast<std::size_t>(c * H * W + i);
+      const long double want = (plain[k] - mean[static_cast<std::size_t>(c)]) * a + beta[static_cast<std::size_t>(c)];
+      CHECK(std::fabs(static_cast<long double>(y[k]) - want) <= tol * (1 + std::fabs(want)));
+    }
+  }
+}
+
+TEST_CASE_TEMPLATE("attention: a query with every key masked gives zeros and Status::fully_masked, never NaN",
+                   Scalar, float, double) {
+  std::mt19937 rng(3);
+  const Index E = 16, H = 2, L = 3, S = 4;
+  const auto w_in = rand_vec<Scalar>(3 * E * E, rng), b_in = rand_vec<Scalar>(3 * E, rng);
+  const auto w_out = rand_vec<Scalar>(E * E, rng), b_out = rand_vec<Scalar>(E, rng);
+  auto mha = nn::MultiheadAttention<Scalar>::create(cspan(w_in), cspan(b_in), cspan(w_out), cspan(b_out), E, H);
+  REQUIRE(mha.ok());
+  const auto q = rand_vec<Scalar>(L * E, rng), kv = rand_vec<Scalar>(S * E, rng);
+  bool attn[L * S] = {};
+  for (Index s = 0; s < S; ++s) attn[1 * S + s] = true;  // query 1 may attend nothing
+  nn::AttentionMasks masks;
+  masks.attn = attn;
+  std::vector<Scalar> y(L * E), scratch(mha.value().scratch_size(L, S, 1));
+  CHECK(mha.value().forward(q.data(), L, kv.data(), kv.data(), S, y.data(), masks, span(scratch)) ==
+        Status::fully_masked);
+  for (const Scalar v : y) CHECK(std::isfinite(v));
+  // Its attention output is zero, so its row is out_proj's bias.
+  for (Index e = 0; e < E; ++e) CHECK(y[static_cast<std::size_t>(E + e)] == b_out[static_cast<std::size_t>(e)]);
+}
+
+TEST_CASE_TEMPLATE("softmax: shift invariance, an empty row, and in-place use", Scalar, float, double) {
+  std::vector<Scalar> x = {1, 2, 3, 4}, y(4), z = {1001, 1002, 1003, 1004};
+  CHECK(nn::softmax(cspan(x), span(y)) == Status::ok);
+  CHECK(nn::softmax(cspan(z), span(z)) == Status::ok);
+  for (std::size_t i = 0; i < 4; ++i) CHECK(static_cast<double>(y[i]) == doctest::Approx(static_cast<double>(z[i])));
+  CHECK(nn::softmax(Span<const Scalar>(), Span<Scalar>()) == Status::ok);
+}
+
+TEST_CASE_TEMPLATE("embedding: an out-of-range index gives a zero row and index_out_of_range", Scalar,
+                   float, double) {
+  const std::vector<Scalar> table = {1, 2, 3, 4, 5, 6};
+  auto e = nn::Embedding<Scalar>::create(cspan(table), 3, 2);
+  REQUIRE(e.ok());
+  const std::vector<std::int64_t> idx = {2, 3, -1, 0};
+  std::vector<Scalar> y(8, Scalar(7));
+  CHECK(e.value().forward(cspan(idx), span(y)) == Status::index_out_of_range);
+  CHECK(y == std::vector<Scalar>{5, 6, 0, 0, 0, 0, 1, 2});
+}
+
+TEST_CASE("nn: loading rejects inconsistent shapes with a message naming them") {
+  const std::vector<float> w(12), b(5);
+  auto lin = nn::Linear<float>::create(cspan(w), cspan(b), 3, 4);
+  REQUIRE_FALSE(lin.ok());
+  CHECK(lin.error().code == ErrorCode::shape_mismatch);
+  auto gn = nn::GroupNorm<float>::create(3, 8, {}, {});
+  REQUIRE_FALSE(gn.ok());
+  CHECK(gn.error().code == ErrorCode::invalid_config);
+  auto mha = nn::MultiheadAttention<float>::create(cspan(w), {}, cspan(w), {}, 6, 4);
+  REQUIRE_FALSE(mha.ok());
+  nn::Conv2dOptions o;
+  o.in_channels = 3;
+  o.out_channels = 2;
+  o.groups = 2;
+  CHECK_FALSE(nn::Conv2d<float>::create(cspan(w), {}, o).ok());
+}

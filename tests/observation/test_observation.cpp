@@ -1,0 +1,337 @@
+// SPDX-License-Identifier: MIT
+// Tests for observation/: reading validates names, dtypes and shapes with errors naming the
+// tensor; the bundled sample runs end to end and matches the numpy summary in its metadata.
+#include <doctest/doctest.h>
+
+#include <cstdint>
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "adapt3r/camera/depth.hpp"
+#include "adapt3r/geometry/crop.hpp"
+#include "adapt3r/geometry/deproject.hpp"
+#include "adapt3r/geometry/fourier.hpp"
+#include "adapt3r/io/safetensors_writer.hpp"
+#include "adapt3r/observation/observation.hpp"
+
+using namespace adapt3r;
+
+namespace {
+const std::string kSample = std::string(ADAPT3R_SOURCE_DIR) + "/data/sample/observation.safetensors";
+
+// A minimal valid observation (2 cameras, 4x6), with one tensor replaced or dropped on request.
+struct Builder {
+  std::size_t C = 2, H = 4, W = 6;
+  std::string drop;
+  io::SafetensorsWriter w;
+
+  template <class T>
+  void add(const std::string& name, std::vector<std::uint64_t> shape) {
+    if (name == drop) return;
+    std::uint64_t n = 1;
+    for (auto d : shape) n *= d;
+    std::vector<T> v(n, T(1));
+    REQUIRE(w.add<T>(name, std::move(shape), Span<const T>(v.data(), v.size())).ok());
+  }
+  void base(bool skip_depth = false) {
+    add<std::uint8_t>("rgb", {C, H, W, 3});
+    if (!skip_depth) add<std::uint16_t>("depth", {C, H, W});
+    add<float>("intrinsics", {C, 3, 3});
+    add<float>("extrinsics", {C, 4, 4});
+    add<float>("hand_mat_inv", {4, 4});
+    add<float>("robot0_eef_pos", {3});
+    add<float>("robot0_gripper_qpos", {2});
+    add<float>("task_emb", {512});
+    add<std::int64_t>("task_id", {1});
+  }
+  std::vector<std::byte> bytes() const { return w.serialize(); }
+};
+
+// The file owns a copy of the bytes, so the views stay valid as long as `keep_alive`.
+Result<Observation> read(const std::vector<std::byte>& bytes, std::optional<io::Safetensors>& keep_alive,
+                         const ObservationSpec& spec = {}) {
+  auto f = io::Safetensors::parse_copy(Span<const std::byte>(bytes.data(), bytes.size()));
+  REQUIRE(f.ok());
+  keep_alive.emplace(std::move(f).value());
+  return read_observation(*keep_alive, spec);
+}
+
+void check_error(const Result<Observation>& r, ErrorCode code, const std::vector<std::string>& words) {
+  REQUIRE_FALSE(r.ok());
+  CHECK(r.error().code == code);
+  const std::string msg = r.error().what();
+  CAPTURE(msg);
+  for (const auto& word : words) CHECK(msg.find(word) != std::string::npos);
+}
+
+std::vector<float> floats_meta(const io::Safetensors& f, const char* key) {
+  const std::string* s = f.metadata_value(key);
+  REQUIRE(s != nullptr);
+  std::vector<float> v;
+  const char* p = s->c_str();
+  for (int i = 0; i < 3; ++i, ++p) v.push_back(static_cast<float>(std::strtod(p, const_cast<char**>(&p))));
+  return v;
+}
+std::size_t int_meta(const io::Safetensors& f, const char* key) {
+  const std::string* s = f.metadata_value(key);
+  REQUIRE(s != nullptr);
+  return std::stoul(*s);
+}
+}  // namespace
+
+TEST_CASE("observation: a valid file gives views with the file's sizes and proprio keys") {
+  Builder b;
+  b.base();
+  std::optional<io::Safetensors> f;
+  auto r = read(b.bytes(), f);
+  REQUIRE(r.ok());
+  const Observation& o = r.value();
+  CHECK(o.n_cam == 2);
+  CHECK(o.height == 4);
+  CHECK(o.width == 6);
+  CHECK(o.depth_format == DepthFormat::u16_millimetres);
+  CHECK(o.depth_mm.size() == 48);
+  CHECK(o.rgb.size() == 144);
+  CHECK(o.n_proprio == 2);
+  CHECK(o.find_proprio("robot0_eef_pos").size() == 3);
+  CHECK(o.find_proprio("robot0_gripper_qpos").size() == 2);
+  CHECK(o.task_emb.size() == 512);
+  CHECK(o.task_id == 1);
+  CHECK(o.noise.empty());
+  // Views, not copies: the rgb view points into the file's buffer.
+  CHECK(static_cast<const void*>(o.rgb.data()) == static_cast<const void*>(f->find("rgb")->bytes.data()));
+}
+
+TEST_CASE("observation: float metre depth and the optional tensors are accepted") {
+  Builder b;
+  b.base(true);
+  b.add<float>("depth", {2, 4, 6});
+  b.add<float>("noise", {16, 7});
+  b.add<float>("features", {2, 60, 2, 3});
+  b.add<std::int64_t>("fps_indices", {5});
+  std::optional<io::Safetensors> f;
+  ObservationSpec spec = ObservationSpec::libero();
+  spec.height = 4;
+  spec.width = 6;
+  auto r = read(b.bytes(), f, spec);
+  REQUIRE(r.ok());
+  CHECK(r.value().depth_format == DepthFormat::f32_metres);
+  CHECK(r.value().depth_m.size() == 48);
+  CHECK(r.value().noise.shape[0] == 16);
+  CHECK(r.value().noise.shape[1] == 7);
+  CHECK(r.value().features.size() == 2 * 60 * 6);
+  CHECK(r.value().fps_indices.size() == 5);
+}
+
+TEST_CASE("observation: missing tensors are named") {
+  for (const char* name : {"rgb", "depth", "intrinsics", "extrinsics", "hand_mat_inv", "task_id"}) {
+    Builder b;
+    b.drop = name;
+    b.base();
+    std::optional<io::Safetensors> f;
+    CAPTURE(name);
+    check_error(read(b.bytes(), f), ErrorCode::tensor_not_found, {std::string("'") + name + "'", "missing"});
+  }
+  Builder b;
+  b.drop = "robot0_gripper_qpos";
+  b.base();
+  std::optional<io::Safetensors> f;
+  ObservationSpec spec;
+  spec.proprio = ObservationSpec::libero().proprio;
+  check_error(read(b.bytes(), f, spec), ErrorCode::tensor_not_found, {"'robot0_gripper_qpos'", "proprio"});
+}
+
+TEST_CASE("observation: wrong dtypes are reported with expected and actual") {
+  {
+    Builder b;
+    b.base(true);
+    b.add<std::int32_t>("depth", {2, 4, 6});
+    std::optional<io::Safetensors> f;
+    check_error(read(b.bytes(), f), ErrorCode::dtype_mismatch, {"'depth'", "U16", "F32", "I32"});
+  }
+  {
+    Builder b;
+    b.drop = "intrinsics";
+    b.base();
+    b.drop.clear();
+    b.add<double>("intrinsics", {2, 3, 3});
+    std::optional<io::Safetensors> f;
+    check_error(read(b.bytes(), f), ErrorCode::dtype_mismatch, {"'intrinsics'", "expected dtype F32", "got F64"});
+  }
+}
+
+TEST_CASE("observation: wrong or inconsistent shapes are reported with expected and actual") {
+  {
+    Builder b;
+    b.drop = "intrinsics";
+    b.base();
+    b.drop.clear();
+    b.add<float>("intrinsics", {2, 3, 4});
+    std::optional<io::Safetensors> f;
+    check_error(read(b.bytes(), f), ErrorCode::shape_mismatch, {"'intrinsics'", "[2, 3, 3]", "[2, 3, 4]"});
+  }
+  {
+    Builder b;  // three extrinsics for two cameras
+    b.drop = "extrinsics";
+    b.base();
+    b.drop.clear();
+    b.add<float>("extrinsics", {3, 4, 4});
+    std::optional<io::Safetensors> f;
+    check_error(read(b.bytes(), f), ErrorCode::shape_mismatch, {"'extrinsics'", "[2, 4, 4]", "[3, 4, 4]"});
+  }
+  {
+    Builder b;  // depth of another image size than rgb
+    b.base(true);
+    b.add<std::uint16_t>("depth", {2, 4, 5});
+    std::optional<io::Safetensors> f;
+    check_error(read(b.bytes(), f), ErrorCode::shape_mismatch, {"'depth'", "[2, 4, 6]", "[2, 4, 5]"});
+  }
+  {
+    Builder b;  // the LIBERO spec wants 128x128
+    b.base();
+    std::optional<io::Safetensors> f;
+    check_error(read(b.bytes(), f, ObservationSpec::libero()), ErrorCode::shape_mismatch,
+                {"'rgb'", "[2, 128, 128, 3]", "[2, 4, 6, 3]"});
+  }
+  {
+    Builder b;
+    b.drop = "robot0_eef_pos";
+    b.base();
+    b.drop.clear();
+    b.add<float>("robot0_eef_pos", {4});
+    ObservationSpec spec;
+    spec.proprio = {{"robot0_eef_pos", 3}, {"robot0_gripper_qpos", 2}};
+    std::optional<io::Safetensors> f;
+    check_error(read(b.bytes(), f, spec), ErrorCode::shape_mismatch, {"'robot0_eef_pos'", "[3]", "[4]"});
+  }
+}
+
+TEST_CASE("observation: unknown tensors are rejected unless allowed, and task_id must be >= 0") {
+  {
+    Builder b;
+    b.base();
+    b.add<std::int32_t>("mystery", {2, 2});
+    std::optional<io::Safetensors> f;
+    check_error(read(b.bytes(), f), ErrorCode::unexpected_tensor, {"'mystery'", "I32", "[2, 2]"});
+    ObservationSpec lenient;
+    lenient.reject_unknown = false;
+    std::optional<io::Safetensors> g;
+    CHECK(read(b.bytes(), g, lenient).ok());
+  }
+  {
+    Builder b;
+    b.drop = "task_id";
+    b.base();
+    const std::int64_t minus_one = -1;
+    REQUIRE(b.w.add<std::int64_t>("task_id", {1}, Span<const std::int64_t>(&minus_one, 1)).ok());
+    std::optional<io::Safetensors> f;
+    check_error(read(b.bytes(), f), ErrorCode::invalid_argument, {"'task_id'", "-1"});
+  }
+}
+
+TEST_CASE("observation: writing an observation and reading it back gives the same tensors") {
+  auto loaded = load_observation(kSample, ObservationSpec::libero());
+  REQUIRE(loaded.ok());
+  const Observation& a = loaded.value().view;
+  io::SafetensorsWriter w;
+  REQUIRE(add_observation(w, a).ok());
+  std::optional<io::Safetensors> f;
+  auto r = read(w.serialize(), f, ObservationSpec::libero());
+  REQUIRE(r.ok());
+  const Observation& b = r.value();
+  CHECK(std::equal(a.rgb.begin(), a.rgb.end(), b.rgb.begin(), b.rgb.end()));
+  CHECK(std::equal(a.depth_mm.begin(), a.depth_mm.end(), b.depth_mm.begin(), b.depth_mm.end()));
+  CHECK(std::equal(a.extrinsics.begin(), a.extrinsics.end(), b.extrinsics.begin(), b.extrinsics.end()));
+  CHECK(std::equal(a.hand_mat_inv.begin(), a.hand_mat_inv.end(), b.hand_mat_inv.begin(), b.hand_mat_inv.end()));
+  CHECK(std::equal(a.task_emb.begin(), a.task_emb.end(), b.task_emb.begin(), b.task_emb.end()));
+  CHECK(b.task_id == a.task_id);
+  CHECK(b.n_proprio == a.n_proprio);
+  const auto eef = b.find_proprio("robot0_eef_pos");
+  CHECK(std::equal(eef.begin(), eef.end(), a.find_proprio("robot0_eef_pos").begin()));
+  Observation bad = a;
+  bad.height = 64;  // views no longer match the sizes
+  io::SafetensorsWriter w2;
+  const auto e = add_observation(w2, bad);
+  REQUIRE_FALSE(e.ok());
+  CHECK(e.error().message.find("'rgb'") != std::string::npos);
+}
+
+TEST_CASE("observation: a missing file is an io error, not a crash") {
+  auto r = load_observation("/nonexistent/observation.safetensors");
+  REQUIRE_FALSE(r.ok());
+  CHECK(r.error().code == ErrorCode::io_error);
+}
+
+TEST_CASE("sample: the bundled observation runs end to end and matches the numpy summary") {
+  auto loaded = load_observation(kSample, ObservationSpec::libero());
+  REQUIRE_MESSAGE(loaded.ok(), (loaded.ok() ? std::string() : loaded.error().what()));
+  const io::Safetensors& file = loaded.value().file;
+  const Observation& obs = loaded.value().view;
+  REQUIRE(obs.depth_format == DepthFormat::u16_millimetres);
+  const std::size_t C = 2, H = 128, W = 128, N = C * 32 * 32;
+
+  for (std::size_t c = 0; c < C; ++c) {
+    std::size_t with_depth = 0;
+    for (std::size_t i = 0; i < H * W; ++i) with_depth += obs.depth_mm[c * H * W + i] != 0;
+    const std::string key = "expected_valid_pixels_cam" + std::to_string(c);
+    CHECK(with_depth == int_meta(file, key.c_str()));
+  }
+  std::vector<float> depth(C * H * W), world(N * 3), hand(N * 3), emb(N * 60);
+  REQUIRE(decode_depth<float>(obs.depth_mm, Span<float>(depth), {}) == Status::ok);
+  std::vector<CameraSetup<float>> cams = {obs.camera<float>(0), obs.camera<float>(1)};
+  REQUIRE(deproject_to_world_resized(Span<const CameraSetup<float>>(cams.data(), C), H, W,
+                                     Span<const float>(depth.data(), depth.size()), 32, 32, Span<float>(world),
+                                     NearestRule::floor, DeprojectPrecision::reference_fp16) == Status::ok);
+  Box3<float> box;
+  const auto lo = floats_meta(file, "world_box_lo"), hi = floats_meta(file, "world_box_hi");
+  box.lo = {lo[0], lo[1], lo[2]};
+  box.hi = {hi[0], hi[1], hi[2]};
+  std::vector<std::uint8_t> keep_world(N, 1), keep_hand(N, 1);
+  const Span<const float> ws(world.data(), world.size());
+  REQUIRE(crop_box(ws, box, Span<std::uint8_t>(keep_world)) == Status::ok);
+  REQUIRE(crop_hand_box(ws, obs.T_hand_world<float>(), default_hand_box<float>(), Span<std::uint8_t>(keep_hand)) ==
+          Status::ok);
+  std::vector<std::uint8_t> keep(N);
+  std::size_t n_world = 0, n_hand = 0, n_both = 0;
+  Eigen::Vector3f bb_lo = Eigen::Vector3f::Constant(1e30f), bb_hi = -bb_lo;
+  for (std::size_t k = 0; k < N; ++k) {
+    keep[k] = keep_world[k] && keep_hand[k];
+    n_world += keep_world[k];
+    n_hand += keep_hand[k];
+    n_both += keep[k];
+    if (keep[k]) {
+      const Eigen::Vector3f p(world[3 * k], world[3 * k + 1], world[3 * k + 2]);
+      bb_lo = bb_lo.cwiseMin(p);
+      bb_hi = bb_hi.cwiseMax(p);
+      CHECK(box.contains(p.x(), p.y(), p.z()));
+    }
+  }
+  CHECK(n_world == int_meta(file, "expected_kept_world_box"));
+  CHECK(n_hand == int_meta(file, "expected_kept_hand_box"));
+  CHECK(n_both == int_meta(file, "expected_kept_both"));
+  CHECK(n_both > 0);
+  CHECK(n_both < n_world);  // the hand box removes something the world box keeps
+  const auto e_lo = floats_meta(file, "expected_kept_world_min"), e_hi = floats_meta(file, "expected_kept_world_max");
+  for (int i = 0; i < 3; ++i) {
+    CHECK(bb_lo[i] == e_lo[std::size_t(i)]);  // fp16 lattice values: exact
+    CHECK(bb_hi[i] == e_hi[std::size_t(i)]);
+  }
+  REQUIRE(zero_masked(Span<float>(world), Span<const std::uint8_t>(keep.data(), N)) == Status::ok);
+  const auto T = obs.T_hand_world<float>();
+  REQUIRE(transform_points(T, ws, Span<float>(hand)) == Status::ok);
+  REQUIRE(fourier_encode(Span<const float>(hand.data(), hand.size()), Span<float>(emb)) == Status::ok);
+  for (std::size_t k = 0; k < N; ++k) {
+    if (keep[k]) continue;
+    CHECK(hand[3 * k] == T.t.x());  // masked points sit at the world origin seen from the hand
+    CHECK(hand[3 * k + 2] == T.t.z());
+  }
+  std::size_t finite = 0;
+  for (float e : emb) finite += std::isfinite(e);
+  CHECK(finite == emb.size());
+  MESSAGE("sample: kept " << n_world << " (world box), " << n_hand << " (hand box), " << n_both
+                          << " (both) of " << N << " points, as numpy");
+}

@@ -1,0 +1,70 @@
+// SPDX-License-Identifier: MIT
+// Test support: replaces the global operator new/delete to count heap allocations.
+//
+// Include this header in exactly ONE translation unit of a test executable (the replacement is
+// program-wide). Then:   const long before = adapt3r::test::allocation_count();
+//                        hot_path();
+//                        CHECK(adapt3r::test::allocation_count() == before);
+// It also sees allocations Eigen's EIGEN_RUNTIME_NO_MALLOC check cannot (std containers, our own).
+#pragma once
+
+#include <atomic>
+#include <cstddef>
+#include <cstdlib>
+#include <new>
+
+namespace adapt3r::test {
+inline std::atomic<long>& allocation_counter() noexcept {
+  static std::atomic<long> n{0};
+  return n;
+}
+/// Number of operator new calls since the program started.
+inline long allocation_count() noexcept { return allocation_counter().load(std::memory_order_relaxed); }
+}  // namespace adapt3r::test
+
+// Out of line (noinline) so GCC does not pair an inlined malloc/free with new/delete expressions
+// it sees and warn about a mismatch.
+#if defined(__GNUC__)
+#  define ADAPT3R_TEST_NOINLINE __attribute__((noinline))
+#else
+#  define ADAPT3R_TEST_NOINLINE
+#endif
+
+namespace adapt3r::test::detail {
+inline void* counted_alloc(std::size_t n, std::size_t align) noexcept {
+  allocation_counter().fetch_add(1, std::memory_order_relaxed);
+  if (align <= alignof(std::max_align_t)) return std::malloc(n ? n : 1);
+  return std::aligned_alloc(align, (n + align - 1) / align * align);
+}
+}  // namespace adapt3r::test::detail
+
+ADAPT3R_TEST_NOINLINE void* operator new(std::size_t n) {
+  if (void* p = adapt3r::test::detail::counted_alloc(n, 0)) return p;
+  throw std::bad_alloc();
+}
+ADAPT3R_TEST_NOINLINE void* operator new[](std::size_t n) {
+  if (void* p = adapt3r::test::detail::counted_alloc(n, 0)) return p;
+  throw std::bad_alloc();
+}
+ADAPT3R_TEST_NOINLINE void* operator new(std::size_t n, std::align_val_t a) {
+  if (void* p = adapt3r::test::detail::counted_alloc(n, static_cast<std::size_t>(a))) return p;
+  throw std::bad_alloc();
+}
+ADAPT3R_TEST_NOINLINE void* operator new[](std::size_t n, std::align_val_t a) {
+  if (void* p = adapt3r::test::detail::counted_alloc(n, static_cast<std::size_t>(a))) return p;
+  throw std::bad_alloc();
+}
+ADAPT3R_TEST_NOINLINE void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
+  return adapt3r::test::detail::counted_alloc(n, 0);
+}
+ADAPT3R_TEST_NOINLINE void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
+  return adapt3r::test::detail::counted_alloc(n, 0);
+}
+ADAPT3R_TEST_NOINLINE void operator delete(void* p) noexcept { std::free(p); }
+ADAPT3R_TEST_NOINLINE void operator delete[](void* p) noexcept { std::free(p); }
+ADAPT3R_TEST_NOINLINE void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+ADAPT3R_TEST_NOINLINE void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+ADAPT3R_TEST_NOINLINE void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
+ADAPT3R_TEST_NOINLINE void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
+ADAPT3R_TEST_NOINLINE void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+ADAPT3R_TEST_NOINLINE void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
