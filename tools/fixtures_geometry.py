@@ -183,7 +183,8 @@ def main():
     tensors["fourier_p"] = p
     tensors["fourier_ref"] = emb.numpy().astype(f32)
 
-    out_dir = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "data", "geometry")
+    # argv[1]: another output folder (the test command regenerates there and compares).
+    out_dir = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "data", "geometry")
     os.makedirs(out_dir, exist_ok=True)
     path = os.path.join(out_dir, "geometry_fixture.safetensors")
     meta["generator"] = "tools/fixtures_geometry.py"

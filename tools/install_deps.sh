@@ -3,6 +3,7 @@
 # Installs the Debian packages adapt3r needs for a job, only those that are missing.
 #   tools/install_deps.sh main    build and run the example pipeline
 #   tools/install_deps.sh test    everything the test suite runs (compilers, fuzzers, PyTorch)
+#   tools/install_deps.sh bench   the test set plus the benchmark peers (Open3D, PCL)
 # Idempotent and quiet when everything is present; needs root (or sudo) only to install.
 set -euo pipefail
 
@@ -13,7 +14,8 @@ test_pkgs=("${main_pkgs[@]}" clang libclang-rt-14-dev doctest-dev libbenchmark-d
 case "$job" in
   main) pkgs=("${main_pkgs[@]}") ;;
   test) pkgs=("${test_pkgs[@]}") ;;
-  *) echo "usage: $0 main|test" >&2; exit 2 ;;
+  bench) pkgs=("${test_pkgs[@]}" python3-open3d libpcl-dev) ;;
+  *) echo "usage: $0 main|test|bench" >&2; exit 2 ;;
 esac
 
 missing=()

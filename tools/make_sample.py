@@ -206,7 +206,8 @@ def main():
         "task_emb_note": "random normal vector, not a real CLIP text embedding",
     }
     meta.update({k: str(v) for k, v in expected_summary(depth_mm, K, E, hand_inv).items()})
-    out_dir = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data", "sample")
+    # argv[1]: another output folder (the test command regenerates there and compares).
+    out_dir = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data", "sample")
     os.makedirs(out_dir, exist_ok=True)
     path = os.path.join(out_dir, "observation.safetensors")
     st_io.save(path, tensors, meta)

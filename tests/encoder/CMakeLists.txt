@@ -12,6 +12,3 @@ if(adapt3r_no_torch EQUAL 0)
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_export_checkpoint.py)
   set_tests_properties(test_export_checkpoint PROPERTIES TIMEOUT 600)
 endif()
-# GCC 12 flags free() in the replaced operator delete as mismatched with new[] once both are
-# inlined; they are a matched malloc/free pair by construction.
-target_compile_options(test_encoder_no_alloc PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-mismatched-new-delete>)

@@ -4,7 +4,6 @@
 // operator new/delete replacement for this executable.
 #include <doctest/doctest.h>
 
-#include <atomic>
 #include <cstdint>
 #include <cstdlib>
 #include <new>
@@ -19,26 +18,7 @@
 #include "adapt3r/geometry/resize.hpp"
 #include "adapt3r/geometry/rigid_transform.hpp"
 
-namespace {
-std::atomic<long> g_news{0};
-}  // namespace
-
-void* operator new(std::size_t n) {
-  g_news.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-// GCC 12 pairs the replaced operator new with the free() inside operator delete once both are
-// inlined into a caller and warns (-Wmismatched-new-delete); they are a matched pair here.
-#if defined(__GNUC__) && !defined(__clang__)
-#  pragma GCC diagnostic push
-#  pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-#endif
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-#if defined(__GNUC__) && !defined(__clang__)
-#  pragma GCC diagnostic pop
-#endif
+#include "support/allocation_counter.hpp"
 
 using namespace adapt3r;
 
@@ -72,7 +52,7 @@ TEST_CASE_TEMPLATE("no allocation: one frame of decode, deproject, resize, crop,
 
   int failures = 0;
   const auto ok = [&failures](Status s) { failures += (s != Status::ok && s != Status::non_finite_input); };
-  const long news_before = g_news.load();
+  const long news_before = adapt3r::test::allocation_count();
   Eigen::internal::set_is_malloc_allowed(false);
   for (int frame = 0; frame < 3; ++frame) {
     ok(decode_rgb<Scalar>(cs(rgb), Span<Scalar>(rgb_f)));
@@ -95,14 +75,14 @@ TEST_CASE_TEMPLATE("no allocation: one frame of decode, deproject, resize, crop,
     ok(fourier_encode(cs(hand), Span<Scalar>(emb)));
   }
   Eigen::internal::set_is_malloc_allowed(true);
-  const long news = g_news.load() - news_before;
+  const long news = adapt3r::test::allocation_count() - news_before;
   CHECK(failures == 0);
   CHECK(news == 0);
 }
 
 TEST_CASE("no allocation: the counting operator new does count (the check can fail)") {
-  const long before = g_news.load();
-  auto* p = new std::vector<int>(3);
+  const long before = adapt3r::test::allocation_count();
+  std::vector<int>* volatile p = new std::vector<int>(3);  // volatile: the allocation cannot be elided
   delete p;
-  CHECK(g_news.load() - before >= 2);
+  CHECK(adapt3r::test::allocation_count() - before >= 1);
 }

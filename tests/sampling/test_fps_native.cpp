@@ -15,25 +15,7 @@
 #include "adapt3r/sampling/farthest_point_sampler.hpp"
 #include "fps_oracle.hpp"
 
-// ---- allocation counter: every operator new in this executable goes through here -------------
-#if defined(__GNUC__) && !defined(__clang__)
-// GCC flags free() in a replaced operator delete as mismatched; the pairing here is by design.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-#endif
-namespace {
-std::atomic<long> g_allocations{0};
-}  // namespace
-
-void* operator new(std::size_t size) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t size) { return operator new(size); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+#include "support/allocation_counter.hpp"
 
 using adapt3r::Span;
 using namespace adapt3r::sampling;
@@ -125,12 +107,12 @@ TEST_CASE_TEMPLATE("fps native: sample() allocates nothing on any path", Scalar,
   out.distances = Span<Scalar>(dist.data(), dist.size());
 
   {  // the counter sees allocations, so a silent pass below means none happened
-    const long start = g_allocations.load();
+    const long start = adapt3r::test::allocation_count();
     std::vector<int> probe(10);
-    CHECK(g_allocations.load() > start);
+    CHECK(adapt3r::test::allocation_count() > start);
     (void)probe;
   }
-  const long before = g_allocations.load();
+  const long before = adapt3r::test::allocation_count();
   Eigen::internal::set_is_malloc_allowed(false);
   bool all_ok = true;
   for (FpsPath path : {FpsPath::brute_force, FpsPath::pruned, FpsPath::generic}) {
@@ -150,7 +132,7 @@ TEST_CASE_TEMPLATE("fps native: sample() allocates nothing on any path", Scalar,
       cosine.sample(PointsView<Scalar>(c30.data.data(), 2048, 30, 60), 64, Span<std::int64_t>(idx))
           .ok();
   Eigen::internal::set_is_malloc_allowed(true);
-  const long after = g_allocations.load();
+  const long after = adapt3r::test::allocation_count();
   CHECK(all_ok);
   CHECK(after == before);
 }

@@ -60,6 +60,18 @@ ADAPT3R_TEST_NOINLINE void* operator new(std::size_t n, const std::nothrow_t&) n
 ADAPT3R_TEST_NOINLINE void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
   return adapt3r::test::detail::counted_alloc(n, 0);
 }
+ADAPT3R_TEST_NOINLINE void* operator new(std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
+  return adapt3r::test::detail::counted_alloc(n, static_cast<std::size_t>(a));
+}
+ADAPT3R_TEST_NOINLINE void* operator new[](std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
+  return adapt3r::test::detail::counted_alloc(n, static_cast<std::size_t>(a));
+}
+// GCC 12 pairs the replaced new with the free() below once both are visible and warns
+// (-Wmismatched-new-delete); they are a matched pair by construction.
+#if defined(__GNUC__) && !defined(__clang__)
+#  pragma GCC diagnostic push
+#  pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+#endif
 ADAPT3R_TEST_NOINLINE void operator delete(void* p) noexcept { std::free(p); }
 ADAPT3R_TEST_NOINLINE void operator delete[](void* p) noexcept { std::free(p); }
 ADAPT3R_TEST_NOINLINE void operator delete(void* p, std::size_t) noexcept { std::free(p); }
@@ -68,3 +80,6 @@ ADAPT3R_TEST_NOINLINE void operator delete(void* p, std::align_val_t) noexcept {
 ADAPT3R_TEST_NOINLINE void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
 ADAPT3R_TEST_NOINLINE void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
 ADAPT3R_TEST_NOINLINE void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+#if defined(__GNUC__) && !defined(__clang__)
+#  pragma GCC diagnostic pop
+#endif

@@ -25,6 +25,10 @@ namespace adapt3r {
 ///
 /// threads() == 1 creates no thread at all: jobs run inline on the caller.
 ///
+/// Waiting: after a job, workers poll (yielding) for about 4000 yields — ~1–4 ms on an idle
+/// core — before blocking on a condition variable, so the dispatches of consecutive layers do
+/// not pay a wake-up each; an idle pool sleeps.
+///
 /// Thread-safety: one parallel_for at a time per pool (calls from several threads are
 /// serialised by an internal lock; a task must not call parallel_for on its own pool).
 /// Lifetime: the destructor joins the workers; no job may be running.
