@@ -60,7 +60,7 @@ def run_torch(threads, reps=30):
     net = ClipStemLayer1()
     sd = {k[len("encoder.backbone."):]: torch.from_numpy(v.astype("float32") if v.dtype.kind == "f" else v)
           for k, v in tensors.items() if k.startswith("encoder.backbone.")}
-    net.load_state_dict(sd)
+    net.load_state_dict(sd, strict=False)  # the fixture holds the stem and layer1 only
     fpn = FeaturePyramidNetwork([256], 60)
     fpn.load_state_dict({k[len("encoder.feature_pyramid."):]: torch.from_numpy(v)
                          for k, v in tensors.items() if k.startswith("encoder.feature_pyramid.")})

@@ -119,6 +119,13 @@ class _Bottleneck(nn.Module):
                 ("0", nn.Conv2d(inplanes, planes * 4, 1, bias=False)),
                 ("1", nn.BatchNorm2d(planes * 4))]))
 
+    def forward(self, x):
+        out = torch.relu(self.bn1(self.conv1(x)))
+        out = torch.relu(self.bn2(self.conv2(out)))
+        out = self.bn3(self.conv3(self.avgpool(out)))
+        identity = x if self.downsample is None else self.downsample(x)
+        return torch.relu(out + identity)
+
 
 class _AttentionPool2d(nn.Module):
     def __init__(self, spacial_dim, embed_dim, output_dim):
@@ -131,8 +138,9 @@ class _AttentionPool2d(nn.Module):
 
 
 class ClipModifiedResNet(nn.Module):
-    """The CLIP RN50 visual tree (stem, layer1-4, attnpool): names and shapes only (no forward:
-    the backbone issue adds stem + layer1). layers [3, 4, 6, 3], width 64, output 1024."""
+    """The CLIP RN50 visual tree (stem, layer1-4, attnpool), layers [3, 4, 6, 3], width 64, output
+    1024. forward() runs what Adapt3R runs (encoder.md §3.2): the stem and layer1 only; layers 2-4
+    and the attention pool exist for their state_dict names."""
 
     def __init__(self, layers=(3, 4, 6, 3), width=64, output_dim=1024, input_resolution=224):
         super().__init__()
@@ -149,6 +157,12 @@ class ClipModifiedResNet(nn.Module):
         self.layer3 = self._make_layer(width * 4, layers[2], stride=2)
         self.layer4 = self._make_layer(width * 8, layers[3], stride=2)
         self.attnpool = _AttentionPool2d(input_resolution // 32, width * 32, output_dim)
+
+    def forward(self, x):
+        x = torch.relu(self.bn1(self.conv1(x)))
+        x = torch.relu(self.bn2(self.conv2(x)))
+        x = torch.relu(self.bn3(self.conv3(x)))
+        return self.layer1(self.avgpool(x))
 
     def _make_layer(self, planes, blocks, stride=1):
         layers = [_Bottleneck(self._inplanes, planes, stride)]
