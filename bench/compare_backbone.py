@@ -40,17 +40,18 @@ def run_ours(build):
 
 
 def gemm_peak(build):
+    """Best GFLOP/s at 1024³ per thread count over bench_gemm's variants (ours, Eigen, OpenBLAS)."""
     exe = os.path.join(build, "bench", "compute", "bench_gemm")
     if not os.path.exists(exe):
         return {}
-    out = subprocess.run([exe, "--benchmark_format=json", "--benchmark_filter=float>/1024/1024/1024/"],
+    out = subprocess.run([exe, "--benchmark_format=json", "--benchmark_filter=<float>/M:1024/N:1024/K:1024/"],
                          check=True, capture_output=True, text=True)
     peak = {}
     for b in json.loads(out.stdout)["benchmarks"]:
-        name = b["name"]
-        threads = int(name.rstrip("/").split("/")[-1].split(":")[-1]) if "/" in name else 1
-        gf = 2 * 1024 ** 3 / (b["real_time"] * {"ns": 1e-9, "us": 1e-6, "ms": 1e-3}[b["time_unit"]]) / 1e9
-        peak[threads] = max(peak.get(threads, 0.0), gf)
+        fields = dict(part.split(":") for part in b["run_name"].split("/") if ":" in part)
+        threads = int(fields.get("t", 1))
+        seconds = b["real_time"] * {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}[b["time_unit"]]
+        peak[threads] = max(peak.get(threads, 0.0), 2 * 1024 ** 3 / seconds / 1e9)
     return peak
 
 

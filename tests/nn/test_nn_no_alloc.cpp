@@ -1,12 +1,10 @@
 // SPDX-License-Identifier: MIT
-// Forward passes allocate nothing: a counting global operator new (this TU replaces it for the
-// whole executable) and Eigen's malloc check, around every hot-path call, on 1 and 2 threads.
+// Forward passes allocate nothing: a counting global operator new (tests/support, replaced for
+// this whole executable) and Eigen's malloc check, around every hot-path call, on 1 and 2 threads.
 #include <doctest/doctest.h>
 
 #include <Eigen/Core>
-#include <atomic>
 #include <cstddef>
-#include <cstdlib>
 #include <new>
 #include <random>
 #include <vector>
@@ -20,63 +18,7 @@
 #include "adapt3r/nn/norms.hpp"
 #include "adapt3r/nn/pooling.hpp"
 #include "adapt3r/nn/softmax.hpp"
-
-namespace {
-std::atomic<long> g_allocations{0};
-}
-
-// The replacements are out of line (noinline) so GCC does not pair the inlined malloc/free with
-// the new/delete expressions it sees and warn about a mismatch.
-#if defined(__GNUC__)
-#  define ADAPT3R_TEST_NOINLINE __attribute__((noinline))
-#else
-#  define ADAPT3R_TEST_NOINLINE
-#endif
-
-namespace {
-void* counted_alloc(std::size_t n, std::size_t align) noexcept {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (align <= alignof(std::max_align_t)) return std::malloc(n ? n : 1);
-  return std::aligned_alloc(align, (n + align - 1) / align * align);
-}
-}  // namespace
-
-ADAPT3R_TEST_NOINLINE void* operator new(std::size_t n) {
-  if (void* p = counted_alloc(n, 0)) return p;
-  throw std::bad_alloc();
-}
-ADAPT3R_TEST_NOINLINE void* operator new[](std::size_t n) {
-  if (void* p = counted_alloc(n, 0)) return p;
-  throw std::bad_alloc();
-}
-ADAPT3R_TEST_NOINLINE void* operator new(std::size_t n, std::align_val_t a) {
-  if (void* p = counted_alloc(n, static_cast<std::size_t>(a))) return p;
-  throw std::bad_alloc();
-}
-ADAPT3R_TEST_NOINLINE void* operator new[](std::size_t n, std::align_val_t a) {
-  if (void* p = counted_alloc(n, static_cast<std::size_t>(a))) return p;
-  throw std::bad_alloc();
-}
-ADAPT3R_TEST_NOINLINE void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  return counted_alloc(n, 0);
-}
-ADAPT3R_TEST_NOINLINE void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
-  return counted_alloc(n, 0);
-}
-ADAPT3R_TEST_NOINLINE void* operator new(std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
-  return counted_alloc(n, static_cast<std::size_t>(a));
-}
-ADAPT3R_TEST_NOINLINE void* operator new[](std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
-  return counted_alloc(n, static_cast<std::size_t>(a));
-}
-ADAPT3R_TEST_NOINLINE void operator delete(void* p) noexcept { std::free(p); }
-ADAPT3R_TEST_NOINLINE void operator delete[](void* p) noexcept { std::free(p); }
-ADAPT3R_TEST_NOINLINE void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-ADAPT3R_TEST_NOINLINE void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-ADAPT3R_TEST_NOINLINE void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-ADAPT3R_TEST_NOINLINE void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-ADAPT3R_TEST_NOINLINE void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-ADAPT3R_TEST_NOINLINE void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+#include "support/allocation_counter.hpp"  // replaces operator new/delete for this executable
 
 using namespace adapt3r;
 using Index = std::ptrdiff_t;
@@ -85,11 +27,11 @@ namespace {
 // Counts heap allocations (ours and Eigen's) made by f, with Eigen's check armed as well.
 template <class F>
 long allocations_during(F&& f) {
-  const long before = g_allocations.load();
+  const long before = adapt3r::test::allocation_count();
   Eigen::internal::set_is_malloc_allowed(false);
   f();
   Eigen::internal::set_is_malloc_allowed(true);
-  return g_allocations.load() - before;
+  return adapt3r::test::allocation_count() - before;
 }
 void* volatile g_sink = nullptr;
 template <class Scalar>

@@ -229,3 +229,138 @@ TEST_CASE("nn: loading rejects inconsistent shapes with a message naming them") 
   o.groups = 2;
   CHECK_FALSE(nn::Conv2d<float>::create(cspan(w), {}, o).ok());
 }
+
+TEST_CASE_TEMPLATE("conv_transpose1d: matches the scatter definition for random kernel/stride/padding",
+                   Scalar, float, double) {
+  std::mt19937 rng(77);
+  std::uniform_int_distribution<int> pick(0, 1 << 20);
+  for (int trial = 0; trial < 20; ++trial) {
+    CAPTURE(trial);
+    nn::ConvTranspose1dOptions o;
+    o.in_channels = 1 + pick(rng) % 6;
+    o.out_channels = 1 + pick(rng) % 6;
+    o.kernel = 1 + pick(rng) % 5;
+    o.stride = 1 + pick(rng) % 3;
+    o.padding = pick(rng) % o.kernel;
+    o.output_padding = pick(rng) % o.stride;
+    const Index T = 1 + pick(rng) % 9;
+    if (o.out_length(T) <= 0) continue;
+    const auto x = rand_vec<Scalar>(static_cast<std::size_t>(o.in_channels * T), rng);
+    const auto w = rand_vec<Scalar>(static_cast<std::size_t>(o.in_channels * o.out_channels * o.kernel), rng);
+    const auto b = rand_vec<Scalar>(static_cast<std::size_t>(o.out_channels), rng);
+    auto conv = nn::ConvTranspose1d<Scalar>::create(cspan(w), cspan(b), o);
+    REQUIRE(conv.ok());
+    const Index To = o.out_length(T);
+    std::vector<long double> ref(static_cast<std::size_t>(o.out_channels * To));
+    for (Index oc = 0; oc < o.out_channels; ++oc) {
+      for (Index t = 0; t < To; ++t) ref[static_cast<std::size_t>(oc * To + t)] = b[static_cast<std::size_t>(oc)];
+    }
+    for (Index i = 0; i < o.in_channels; ++i) {
+      for (Index oc = 0; oc < o.out_channels; ++oc) {
+        for (Index k = 0; k < o.kernel; ++k) {
+          for (Index t = 0; t < T; ++t) {
+            const Index to = t * o.stride + k - o.padding;
+            if (to < 0 || to >= To) continue;
+            ref[static_cast<std::size_t>(oc * To + to)] +=
+                static_cast<long double>(w[static_cast<std::size_t>((i * o.out_channels + oc) * o.kernel + k)]) *
+                x[static_cast<std::size_t>(i * T + t)];
+          }
+        }
+      }
+    }
+    std::vector<Scalar> y(ref.size()), scratch(conv.value().scratch_size(T, 1));
+    conv.value().forward(x.data(), 1, T, y.data(), span(scratch));
+    const long double tol = 8.0L * std::numeric_limits<Scalar>::epsilon() *
+                            static_cast<long double>(o.in_channels * o.kernel + 1);
+    for (std::size_t i = 0; i < ref.size(); ++i) CHECK(std::fabs(static_cast<long double>(y[i]) - ref[i]) <= tol);
+  }
+}
+
+TEST_CASE_TEMPLATE("linear: strided input rows, accumulate and a second-pass activation follow the formula",
+                   Scalar, float, double) {
+  std::mt19937 rng(31);
+  const Index in = 37, out = 45, rows = 11, ldx = in + 5;
+  const auto x = rand_vec<Scalar>(static_cast<std::size_t>(rows * ldx), rng);
+  const auto w = rand_vec<Scalar>(static_cast<std::size_t>(out * in), rng);
+  const auto b = rand_vec<Scalar>(static_cast<std::size_t>(out), rng);
+  const auto y0 = rand_vec<Scalar>(static_cast<std::size_t>(rows * out), rng);
+  auto lin = nn::Linear<Scalar>::create(cspan(w), cspan(b), in, out);
+  REQUIRE(lin.ok());
+  ThreadPool pool(2);
+  std::vector<Scalar> y = y0, scratch(lin.value().scratch_size(rows, 2));
+  lin.value().forward(x.data(), rows, y.data(), span(scratch), &pool, nn::Activation::gelu_tanh, true, ldx);
+  for (Index r = 0; r < rows; ++r) {
+    for (Index o = 0; o < out; ++o) {
+      long double s = y0[static_cast<std::size_t>(r * out + o)] + static_cast<long double>(b[static_cast<std::size_t>(o)]);
+      for (Index i = 0; i < in; ++i) {
+        s += static_cast<long double>(x[static_cast<std::size_t>(r * ldx + i)]) * w[static_cast<std::size_t>(o * in + i)];
+      }
+      const double want = static_cast<double>(nn::gelu_tanh(static_cast<long double>(s)));
+      CHECK(static_cast<double>(y[static_cast<std::size_t>(r * out + o)]) ==
+            doctest::Approx(want).epsilon(std::is_same_v<Scalar, float> ? 1e-5 : 1e-12));
+    }
+  }
+}
+
+TEST_CASE_TEMPLATE("conv1d: dilation and groups map onto the 2-D convolution as PyTorch's Conv1d",
+                   Scalar, float, double) {
+  std::mt19937 rng(41);
+  nn::Conv1dOptions o;
+  o.in_channels = 6;
+  o.out_channels = 9;
+  o.kernel = 3;
+  o.stride = 2;
+  o.padding = 2;
+  o.dilation = 2;
+  o.groups = 3;
+  const Index T = 13;
+  const auto x = rand_vec<Scalar>(static_cast<std::size_t>(6 * T), rng);
+  const auto w = rand_vec<Scalar>(static_cast<std::size_t>(9 * 2 * 3), rng);
+  const auto b = rand_vec<Scalar>(9, rng);
+  auto conv = nn::Conv1d<Scalar>::create(cspan(w), cspan(b), o);
+  REQUIRE(conv.ok());
+  const Index To = o.out_length(T);
+  std::vector<Scalar> y(static_cast<std::size_t>(9 * To)), scratch(conv.value().scratch_size(T, 1));
+  conv.value().forward(x.data(), 1, T, y.data(), span(scratch));
+  for (Index oc = 0; oc < 9; ++oc) {
+    const Index g = oc / 3;
+    for (Index t = 0; t < To; ++t) {
+      long double s = b[static_cast<std::size_t>(oc)];
+      for (Index ci = 0; ci < 2; ++ci) {
+        for (Index k = 0; k < 3; ++k) {
+          const Index ti = t * 2 - 2 + k * 2;
+          if (ti < 0 || ti >= T) continue;
+          s += static_cast<long double>(w[static_cast<std::size_t>((oc * 2 + ci) * 3 + k)]) *
+               x[static_cast<std::size_t>((g * 2 + ci) * T + ti)];
+        }
+      }
+      CHECK(static_cast<double>(y[static_cast<std::size_t>(oc * To + t)]) ==
+            doctest::Approx(static_cast<double>(s)).epsilon(std::is_same_v<Scalar, float> ? 1e-5 : 1e-12));
+    }
+  }
+}
+
+TEST_CASE_TEMPLATE("conv2d: a batch of two images equals two single-image calls, bit for bit", Scalar,
+                   float, double) {
+  std::mt19937 rng(53);
+  nn::Conv2dOptions o;
+  o.in_channels = 4;
+  o.out_channels = 10;
+  o.kernel_h = o.kernel_w = 3;
+  o.pad_h = o.pad_w = 1;
+  o.groups = 2;
+  const Index H = 9, W = 40;
+  const auto x = rand_vec<Scalar>(static_cast<std::size_t>(2 * 4 * H * W), rng);
+  const auto w = rand_vec<Scalar>(static_cast<std::size_t>(o.weight_size()), rng);
+  const auto b = rand_vec<Scalar>(10, rng);
+  auto conv = nn::Conv2d<Scalar>::create(cspan(w), cspan(b), o);
+  REQUIRE(conv.ok());
+  const std::size_t per = static_cast<std::size_t>(10 * H * W);
+  std::vector<Scalar> both(2 * per), one(2 * per), scratch(conv.value().scratch_size(H, W, 1));
+  conv.value().forward(x.data(), 2, H, W, both.data(), span(scratch), nullptr, nn::Activation::silu);
+  for (std::size_t i = 0; i < 2; ++i) {
+    conv.value().forward(x.data() + i * 4 * H * W, 1, H, W, one.data() + i * per, span(scratch), nullptr,
+                         nn::Activation::silu);
+  }
+  CHECK(std::memcmp(both.data(), one.data(), both.size() * sizeof(Scalar)) == 0);
+}

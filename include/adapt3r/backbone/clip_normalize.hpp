@@ -32,11 +32,13 @@ template <class Scalar>
   for (int c = 0; c < 3; ++c) {
     const auto mean = static_cast<Scalar>(kClipMean[c]);
     const auto std_dev = static_cast<Scalar>(kClipStd[c]);
-    Scalar* dst = out_chw.data() + static_cast<std::size_t>(c) * n;
-    for (std::size_t i = 0; i < n; ++i) {
-      const Scalar v = adapt3r::detail::divide(static_cast<Scalar>(rgb_hwc[3 * i + static_cast<std::size_t>(c)]),
-                                               divisor, reciprocal, division);
-      dst[i] = (v - mean) / std_dev;
+    Scalar* ADAPT3R_RESTRICT dst = out_chw.data() + static_cast<std::size_t>(c) * n;
+    const std::uint8_t* ADAPT3R_RESTRICT src = rgb_hwc.data() + c;
+    // The mode is hoisted out of the loops so each one vectorises.
+    if (division == DivisionMode::true_division) {
+      for (std::size_t i = 0; i < n; ++i) dst[i] = (static_cast<Scalar>(src[3 * i]) / divisor - mean) / std_dev;
+    } else {
+      for (std::size_t i = 0; i < n; ++i) dst[i] = (static_cast<Scalar>(src[3 * i]) * reciprocal - mean) / std_dev;
     }
   }
   return Status::ok;

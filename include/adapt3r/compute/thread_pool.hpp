@@ -3,6 +3,7 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <cstddef>
 #include <memory>
@@ -25,9 +26,9 @@ namespace adapt3r {
 ///
 /// threads() == 1 creates no thread at all: jobs run inline on the caller.
 ///
-/// Waiting: after a job, workers poll (yielding) for about 4000 yields — ~1–4 ms on an idle
-/// core — before blocking on a condition variable, so the dispatches of consecutive layers do
-/// not pay a wake-up each; an idle pool sleeps.
+/// Waiting: after a job, workers poll (yielding the core) for up to spin_time (200 µs) before
+/// blocking on a condition variable, so the dispatches of consecutive layers do not each pay
+/// a wake-up; an idle pool sleeps. The caller waits for the workers the same way.
 ///
 /// Thread-safety: one parallel_for at a time per pool (calls from several threads are
 /// serialised by an internal lock; a task must not call parallel_for on its own pool).
@@ -79,6 +80,9 @@ class ThreadPool {
       for (std::size_t t = begin; t < end; ++t) fn(t);
     });
   }
+
+  /// How long a waiting thread polls before it blocks.
+  static constexpr std::chrono::microseconds spin_time{200};
 
   /// Returns participant p's range [first, second) of n_tasks split over n_parts (the rule above).
   [[nodiscard]] static std::pair<std::size_t, std::size_t> partition(std::size_t n_tasks,
@@ -135,9 +139,12 @@ class ThreadPool {
       // Spin briefly: consecutive layers dispatch within microseconds, and a condition-variable
       // wake-up costs tens of them. Then block, so idle pools do not burn a core.
       unsigned gen = s->generation.load(std::memory_order_acquire);
-      for (int spin = 0; gen == seen && spin < 4000; ++spin) {
-        std::this_thread::yield();
-        gen = s->generation.load(std::memory_order_acquire);
+      if (gen == seen) {
+        const auto deadline = std::chrono::steady_clock::now() + spin_time;
+        do {
+          std::this_thread::yield();
+          gen = s->generation.load(std::memory_order_acquire);
+        } while (gen == seen && std::chrono::steady_clock::now() < deadline);
       }
       if (gen == seen) {
         std::unique_lock<std::mutex> lock(s->mutex);
@@ -178,7 +185,9 @@ class ThreadPool {
     }
     s->wake.notify_all();
     run_share(s, 0);
-    for (int spin = 0; spin < 4000 && s->remaining.load(std::memory_order_acquire) != 0; ++spin) {
+    const auto deadline = std::chrono::steady_clock::now() + spin_time;
+    while (s->remaining.load(std::memory_order_acquire) != 0 &&
+           std::chrono::steady_clock::now() < deadline) {
       std::this_thread::yield();
     }
     if (s->remaining.load(std::memory_order_acquire) != 0) {
