@@ -6,7 +6,7 @@
   /usr/bin/python3 tools/gen_fixtures.py --check         # regenerate into a temp dir, compare
   /usr/bin/python3 tools/gen_fixtures.py --area nn       # only one area
 
-Needs Debian's python3-torch and numpy, nothing else. Areas are the modules in tools/fixtures/
+Needs Debian's python3-torch, numpy and (for the backbone area's FPN) python3-torchvision, nothing else. Areas are the modules in tools/fixtures/
 listed in AREAS; each exposes FIXTURES = {relative path: fn() -> (tensors, metadata)}. Later
 issues add a module and one line here.
 
