@@ -25,14 +25,7 @@ using namespace encoder_test;
 namespace {
 std::vector<int>* volatile g_sink = nullptr;
 
-template <class F>
-long allocations_during(F&& f) {
-  const long before = adapt3r::test::allocation_count();
-  Eigen::internal::set_is_malloc_allowed(false);
-  f();
-  Eigen::internal::set_is_malloc_allowed(true);
-  return adapt3r::test::allocation_count() - before;
-}
+using adapt3r::test::allocations_during;
 }  // namespace
 
 TEST_CASE("the allocation counter sees a heap allocation (so a zero below means none happened)") {

@@ -24,15 +24,7 @@ using namespace adapt3r;
 using Index = std::ptrdiff_t;
 
 namespace {
-// Counts heap allocations (ours and Eigen's) made by f, with Eigen's check armed as well.
-template <class F>
-long allocations_during(F&& f) {
-  const long before = adapt3r::test::allocation_count();
-  Eigen::internal::set_is_malloc_allowed(false);
-  f();
-  Eigen::internal::set_is_malloc_allowed(true);
-  return adapt3r::test::allocation_count() - before;
-}
+using adapt3r::test::allocations_during;
 void* volatile g_sink = nullptr;
 template <class Scalar>
 std::vector<Scalar> rand_vec(std::size_t n) {

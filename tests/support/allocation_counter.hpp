@@ -8,6 +8,7 @@
 // It also sees allocations Eigen's EIGEN_RUNTIME_NO_MALLOC check cannot (std containers, our own).
 #pragma once
 
+#include <Eigen/Core>
 #include <atomic>
 #include <cstddef>
 #include <cstdlib>
@@ -20,6 +21,17 @@ inline std::atomic<long>& allocation_counter() noexcept {
 }
 /// Number of operator new calls since the program started.
 inline long allocation_count() noexcept { return allocation_counter().load(std::memory_order_relaxed); }
+
+/// Returns the heap allocations f() makes, counted here, with Eigen's malloc check armed too
+/// (tests are built with EIGEN_RUNTIME_NO_MALLOC and without NDEBUG, so an Eigen allocation asserts).
+template <class F>
+long allocations_during(F&& f) {
+  const long before = allocation_count();
+  Eigen::internal::set_is_malloc_allowed(false);
+  f();
+  Eigen::internal::set_is_malloc_allowed(true);
+  return allocation_count() - before;
+}
 }  // namespace adapt3r::test
 
 // Out of line (noinline) so GCC does not pair an inlined malloc/free with new/delete expressions
