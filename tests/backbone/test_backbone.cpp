@@ -73,7 +73,7 @@ void run_case(adapt3r::model::WeightStore& ws, const std::string& prefix, std::p
   fpn_out.assign(static_cast<std::size_t>(cameras * 60 * h * w), Scalar(0));
   for (std::ptrdiff_t c = 0; c < cameras; ++c) {
     const auto n = static_cast<std::size_t>(3 * H * W);
-    REQUIRE(adapt3r::backbone::clip_normalize<Scalar>(Span<const std::uint8_t>(rgb.data() + c * n, n), H, W,
+    REQUIRE(adapt3r::backbone::clip_normalize<Scalar>(Span<const std::uint8_t>(rgb.data() + static_cast<std::size_t>(c) * n, n), H, W,
                                                       Span<Scalar>(x.data(), x.size())) == adapt3r::Status::ok);
     Scalar* l1 = layer1.data() + c * 256 * h * w;
     const long allocations = adapt3r::test::allocation_count();
