@@ -9,19 +9,14 @@
 #include <vector>
 
 #include "adapt3r/compute/gemm.hpp"
+#include "support/vectors.hpp"
 
 using namespace adapt3r;
 using Index = std::ptrdiff_t;
 
 namespace {
 
-template <class Scalar>
-std::vector<Scalar> random_vector(std::size_t n, std::mt19937& rng) {
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  std::vector<Scalar> v(n);
-  for (auto& x : v) x = static_cast<Scalar>(u(rng));
-  return v;
-}
+using adapt3r::test::random_vector;
 
 // op(A)[m,k] for a row-major stored matrix with leading dimension ld.
 template <class Scalar>

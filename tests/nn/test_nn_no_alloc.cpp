@@ -19,6 +19,7 @@
 #include "adapt3r/nn/pooling.hpp"
 #include "adapt3r/nn/softmax.hpp"
 #include "support/allocation_counter.hpp"  // replaces operator new/delete for this executable
+#include "support/vectors.hpp"
 
 using namespace adapt3r;
 using Index = std::ptrdiff_t;
@@ -26,21 +27,12 @@ using Index = std::ptrdiff_t;
 namespace {
 using adapt3r::test::allocations_during;
 void* volatile g_sink = nullptr;
+using adapt3r::test::cspan;
+using adapt3r::test::span;
 template <class Scalar>
 std::vector<Scalar> rand_vec(std::size_t n) {
   std::mt19937 rng(1);
-  std::uniform_real_distribution<double> u(-1, 1);
-  std::vector<Scalar> v(n);
-  for (auto& x : v) x = static_cast<Scalar>(u(rng));
-  return v;
-}
-template <class T>
-Span<const T> cspan(const std::vector<T>& v) {
-  return {v.data(), v.size()};
-}
-template <class T>
-Span<T> span(std::vector<T>& v) {
-  return {v.data(), v.size()};
+  return adapt3r::test::random_vector<Scalar>(n, rng);
 }
 }  // namespace
 

@@ -3,6 +3,8 @@
 // bitwise thread-count independence, masked/out-of-range inputs, and load-time validation.
 #include <doctest/doctest.h>
 
+#include "support/vectors.hpp"
+
 #include <cmath>
 #include <cstring>
 #include <random>
@@ -19,20 +21,11 @@ using namespace adapt3r;
 using Index = std::ptrdiff_t;
 
 namespace {
+using adapt3r::test::cspan;
+using adapt3r::test::span;
 template <class Scalar>
 std::vector<Scalar> rand_vec(std::size_t n, std::mt19937& rng) {
-  std::uniform_real_distribution<double> u(-1, 1);
-  std::vector<Scalar> v(n);
-  for (auto& x : v) x = static_cast<Scalar>(u(rng));
-  return v;
-}
-template <class T>
-Span<const T> cspan(const std::vector<T>& v) {
-  return {v.data(), v.size()};
-}
-template <class T>
-Span<T> span(std::vector<T>& v) {
-  return {v.data(), v.size()};
+  return adapt3r::test::random_vector<Scalar>(n, rng);
 }
 
 // Direct convolution in long double: the textbook sum over (ci, ky, kx), zero padding.
