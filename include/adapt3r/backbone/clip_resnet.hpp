@@ -120,7 +120,7 @@ class ClipResNetLayer1 {
     WorkspaceSize s;
     s.add<Scalar>(scratch_elems(H, W, threads));
     const auto n2 = static_cast<std::size_t>(d.h2 * d.w2), n4 = static_cast<std::size_t>(d.h4 * d.w4);
-    for (std::size_t n : {32 * n2, 32 * n2, 64 * n2, 64 * n4, 64 * n4, 64 * n4, 256 * n4}) s.add<Scalar>(n);
+    for (std::size_t n : {32 * n2, 32 * n2, 64 * n2, 64 * n4, 64 * n4, 64 * n4}) s.add<Scalar>(n);
     return s.bytes();
   }
 
@@ -141,7 +141,6 @@ class ClipResNetLayer1 {
     Scalar* pooled = arena.allocate<Scalar>(64 * n4).data();
     Scalar* a = arena.allocate<Scalar>(64 * n4).data();
     Scalar* b = arena.allocate<Scalar>(64 * n4).data();
-    Scalar* tmp = arena.allocate<Scalar>(256 * n4).data();
 
     stem_[0].forward(x, 1, H, W, s1, scratch, pool, nn::Activation::relu);
     stem_[1].forward(s1, 1, d.h2, d.w2, s2, scratch, pool, nn::Activation::relu);
@@ -149,20 +148,17 @@ class ClipResNetLayer1 {
     nn::AvgPool2dOptions pool2;
     nn::avg_pool2d<Scalar>(s3, 64, d.h2, d.w2, pool2, pooled);
 
-    // Block outputs alternate between `tmp` and `out` so the last one lands in `out`.
-    Scalar* dst[3] = {out, tmp, out};
+    // Every block's output lands in `out`: block 0's shortcut (the downsample) is written there
+    // first; later blocks' shortcut is `out` itself, and conv3 accumulates onto it in place
+    // (its input is `b`, so nothing it reads is overwritten).
     const Scalar* in = pooled;
     for (int i = 0; i < 3; ++i) {
       const Block& blk = blocks_[i];
       blk.conv1.forward(in, 1, d.h4, d.w4, a, scratch, pool, nn::Activation::relu);
       blk.conv2.forward(a, 1, d.h4, d.w4, b, scratch, pool, nn::Activation::relu);
-      if (i == 0) {
-        downsample_.forward(in, 1, d.h4, d.w4, dst[i], scratch, pool, nn::Activation::none);
-      } else {
-        std::copy(in, in + 256 * n4, dst[i]);
-      }
-      blk.conv3.forward(b, 1, d.h4, d.w4, dst[i], scratch, pool, nn::Activation::relu, /*accumulate=*/true);
-      in = dst[i];
+      if (i == 0) downsample_.forward(in, 1, d.h4, d.w4, out, scratch, pool, nn::Activation::none);
+      blk.conv3.forward(b, 1, d.h4, d.w4, out, scratch, pool, nn::Activation::relu, /*accumulate=*/true);
+      in = out;
     }
     arena.rewind(mark);
   }
