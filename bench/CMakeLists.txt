@@ -18,7 +18,7 @@ function(adapt3r_add_benchmark name)
   target_link_libraries(${name} PRIVATE adapt3r_bench_main adapt3r_dev_flags adapt3r_native_flags ${ARG_LIBS})
 endfunction()
 
-foreach(area io geometry sampling compute nn backbone model encoder heads policy)
+foreach(area io geometry sampling compute nn backbone model encoder heads diffusion policy)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

@@ -1,117 +1,138 @@
 // SPDX-License-Identifier: MIT
-// Loads the bundled sample observation, deprojects both cameras (the reference fp16 path), resizes
-// to 32x32, crops (world box and end-effector box), moves to the hand frame, Fourier-encodes, and
-// prints a summary. Usage: 02_sample_pipeline [observation.safetensors]
+// The main job: runs a whole Adapt3R policy (encoder + action head) on the bundled sample
+// observation and prints what each stage produced, the action chunk and the latency.
+//
+//   02_sample_pipeline [--head act|baku|diffusion_policy] [--model M.safetensors]
+//                      [--demo-dir DIR] [--threads T] [observation.safetensors]
+//
+// Without --model it uses UNTRAINED demo weights (deterministic random values written by our
+// own code into DIR/demo_<head>.safetensors on first use; no Python, no checkpoint): the numbers
+// show the pipeline works and how fast it is, the actions mean nothing.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+#include <sys/stat.h>
 #include <vector>
 
-#include "adapt3r/camera/depth.hpp"
-#include "adapt3r/geometry/crop.hpp"
-#include "adapt3r/geometry/deproject.hpp"
-#include "adapt3r/geometry/fourier.hpp"
-#include "adapt3r/geometry/resize.hpp"
+#include "adapt3r/model/demo_model.hpp"
 #include "adapt3r/observation/observation.hpp"
+#include "adapt3r/policy/policy.hpp"
 
 using namespace adapt3r;
 
 namespace {
-// Parses "x,y,z" metadata; keeps `fallback` when the key is absent.
-Eigen::Vector3f vec3_meta(const io::Safetensors& file, const char* key, Eigen::Vector3f fallback) {
-  const std::string* s = file.metadata_value(key);
-  if (s == nullptr) return fallback;
-  const char* p = s->c_str();
-  for (int i = 0; i < 3; ++i, ++p) fallback[i] = std::strtof(p, const_cast<char**>(&p));
-  return fallback;
-}
-void print_bbox(const char* label, const std::vector<float>& pts, const std::vector<std::uint8_t>& keep) {
-  Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = -lo;
-  for (std::size_t k = 0; k < keep.size(); ++k)
-    if (keep[k]) {
-      lo = lo.cwiseMin(Eigen::Vector3f(pts[3 * k], pts[3 * k + 1], pts[3 * k + 2]));
-      hi = hi.cwiseMax(Eigen::Vector3f(pts[3 * k], pts[3 * k + 1], pts[3 * k + 2]));
-    }
-  std::printf("  bounding box (%s): min (%.4f, %.4f, %.4f)  max (%.4f, %.4f, %.4f) m\n", label, lo.x(), lo.y(),
-              lo.z(), hi.x(), hi.y(), hi.z());
-}
+
 int fail(const std::string& what) {
   std::fprintf(stderr, "02_sample_pipeline: %s\n", what.c_str());
   return 1;
 }
+
+bool exists(const std::string& path) {
+  struct stat st {};
+  return ::stat(path.c_str(), &st) == 0;
+}
+
+double median_ms(const policy::Policy<float>& p, const Observation& obs, policy::PolicyWorkspace<float>& w, int runs) {
+  std::vector<float> chunk(static_cast<std::size_t>(p.chunk_size() * p.action_dim()));
+  for (int i = 0; i < 3; ++i) (void)p.predict_chunk(obs, w, Span<float>(chunk.data(), chunk.size()));
+  std::vector<double> ms;
+  for (int i = 0; i < runs; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    (void)p.predict_chunk(obs, w, Span<float>(chunk.data(), chunk.size()));
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(ms.begin(), ms.end());
+  return ms[ms.size() / 2];
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  const std::string path = argc > 1 ? argv[1] : "data/sample/observation.safetensors";
-  auto loaded = load_observation(path, ObservationSpec::libero());
-  if (!loaded) return fail(loaded.error().what());
-  const Observation& obs = loaded.value().view;
-  const std::size_t C = obs.n_cam, H = obs.height, W = obs.width, h = 32, w = 32, N = C * h * w;
-  std::printf("%s: %zu cameras, %zux%zu, task_id %lld\n", path.c_str(), C, H, W, static_cast<long long>(obs.task_id));
+  std::string head = "act", model, demo_dir = ".", obs_path = "data/sample/observation.safetensors";
+  int threads = 2;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    const bool has_value = i + 1 < argc;
+    if (a == "--head" && has_value) head = argv[++i];
+    else if (a == "--model" && has_value) model = argv[++i];
+    else if (a == "--demo-dir" && has_value) demo_dir = argv[++i];
+    else if (a == "--threads" && has_value) threads = std::max(1, std::atoi(argv[++i]));
+    else if (a.rfind("--", 0) == 0) return fail("unknown or incomplete option '" + a + "'");
+    else obs_path = a;
+  }
+  if (head != "act" && head != "baku" && head != "diffusion_policy")
+    return fail("--head must be act, baku or diffusion_policy");
 
-  // Depth: u16 mm -> metres by float division. Reference policy: 0 mm stays a point at the camera
-  // centre, and only the crops remove it (every reading is "valid", so `valid` is all ones).
-  std::vector<float> depth_m(C * H * W);
-  std::vector<std::uint8_t> valid(C * H * W);
-  if (obs.depth_format != DepthFormat::u16_millimetres) return fail("this example expects u16 depth");
-  if (decode_depth<float>(obs.depth_mm, Span<float>(depth_m), Span<std::uint8_t>(valid)) != Status::ok)
-    return fail("depth decoding failed");
-  std::vector<CameraSetup<float>> cams;
-  std::vector<std::uint8_t> has_reading(C * H * W);
-  for (std::size_t c = 0; c < C; ++c) {
-    cams.push_back(obs.camera<float>(c));
-    std::size_t with_depth = 0;
-    for (std::size_t i = 0; i < H * W; ++i) {
-      has_reading[c * H * W + i] = obs.depth_mm[c * H * W + i] != 0;
-      with_depth += has_reading[c * H * W + i];
+  if (model.empty()) {
+    model = demo_dir + "/demo_" + head + ".safetensors";
+    if (!exists(model)) {
+      std::printf("writing UNTRAINED demo weights (deterministic, seed 1) to %s ...\n", model.c_str());
+      auto r = model::write_demo_model(model, model::demo_config(head), 1, [](model::WeightStore& ws) -> VoidResult {
+        auto p = policy::Policy<float>::load(ws);
+        if (!p) return p.error();
+        return Ok{};
+      });
+      if (!r) return fail(r.error().what());
     }
-    std::printf("  camera %zu: %zu points, %zu with a depth reading\n", c, H * W, with_depth);
   }
+  auto loaded = policy::Policy<float>::load(model);
+  if (!loaded) return fail(model + ": " + loaded.error().what());
+  const policy::Policy<float>& p = loaded.value();
+  const auto& cfg = p.encoder().config();
+  auto obs_file = load_observation(obs_path, encoder::observation_spec(cfg));
+  if (!obs_file) return fail(obs_path + ": " + obs_file.error().what());
+  const Observation& obs = obs_file.value().view;
+  std::printf("model %s (%s head, chunk %td x %td)%s\n", model.c_str(), head.c_str(), p.chunk_size(), p.action_dim(),
+              model.find("/demo_") != std::string::npos ? "  [UNTRAINED demo weights]" : "");
+  std::printf("observation %s: %zu cameras %zux%zu, task_id %lld\n", obs_path.c_str(), obs.n_cam, obs.height, obs.width,
+              static_cast<long long>(obs.task_id));
 
-  // Deproject only the pixels the 128 -> 32 nearest resize keeps (identical to full + resize).
-  std::vector<float> world(N * 3), hand(N * 3), emb(N * 60);
-  std::vector<std::uint8_t> reading32(N), keep_world(N, 1), keep_hand(N, 1), keep(N);
-  if (deproject_to_world_resized(Span<const CameraSetup<float>>(cams.data(), C), H, W,
-                                 Span<const float>(depth_m.data(), depth_m.size()), h, w, Span<float>(world),
-                                 NearestRule::floor, DeprojectPrecision::reference_fp16) != Status::ok)
-    return fail("deprojection failed");
-  if (resize_nearest(Span<const std::uint8_t>(has_reading.data(), has_reading.size()), C, H, W, 1,
-                     Span<std::uint8_t>(reading32), h, w) != Status::ok)
-    return fail("resize failed");
-  std::size_t valid32 = 0;
-  for (auto v : reading32) valid32 += v;
+  auto ws = p.make_workspace(threads);
+  if (!ws) return fail(ws.error().what());
+  policy::PolicyWorkspace<float>& w = ws.value();
+  w.time_stages(true);
+  std::vector<float> chunk(static_cast<std::size_t>(p.chunk_size() * p.action_dim()));
+  Status s = Status::ok;
+  for (int i = 0; i < 3; ++i) s = p.predict_chunk(obs, w, Span<float>(chunk.data(), chunk.size()));
+  if (!is_usable(s)) return fail(std::string("the observation cannot be encoded: ") + to_string(s));
 
-  Box3<float> world_box;
-  world_box.lo = vec3_meta(loaded.value().file, "world_box_lo", {-0.5f, -0.6f, 0.0f});
-  world_box.hi = vec3_meta(loaded.value().file, "world_box_hi", {0.5f, 0.6f, 2.0f});
-  const auto T_hand_world = obs.T_hand_world<float>();
-  const Span<const float> world_span(world.data(), world.size());
-  (void)crop_box(world_span, world_box, Span<std::uint8_t>(keep_world));
-  (void)crop_hand_box(world_span, T_hand_world, default_hand_box<float>(), Span<std::uint8_t>(keep_hand));
-  std::size_t n_world = 0, n_hand = 0, n_both = 0, n_no_reading = 0;
-  for (std::size_t k = 0; k < N; ++k) {
-    keep[k] = keep_world[k] && keep_hand[k];
-    n_world += keep_world[k];
-    n_hand += keep_hand[k];
-    n_both += keep[k];
-    n_no_reading += keep[k] && !reading32[k];
+  const auto& e = w.encoder();
+  std::printf("\nencoder (status %s)\n", to_string(s));
+  std::printf("  points: %zu (%td cameras x %td x %td feature cells), kept by the crops: %td, sampled: %zu\n",
+              e.mask().size(), cfg.n_cam(), cfg.feature_height(), cfg.feature_width(), e.kept_points(),
+              e.fps_indices().size());
+  const auto z = e.perception();
+  double norm = 0, lo = z[0], hi = z[0];
+  for (float v : z) {
+    norm += static_cast<double>(v) * v;
+    lo = std::min(lo, static_cast<double>(v));
+    hi = std::max(hi, static_cast<double>(v));
   }
-  std::printf("  resized to %zux%zu: %zu points, %zu with a depth reading\n", h, w, N, valid32);
-  std::printf("  kept by the world box (%.2f,%.2f,%.2f)-(%.2f,%.2f,%.2f): %zu\n", world_box.lo.x(), world_box.lo.y(),
-              world_box.lo.z(), world_box.hi.x(), world_box.hi.y(), world_box.hi.z(), n_world);
-  std::printf("  kept by the end-effector box (-1,-1,0)-(1,1,1) in the hand frame: %zu\n", n_hand);
-  std::printf("  kept by both: %zu (of which without a depth reading: %zu)\n", n_both, n_no_reading);
-  if (n_both == 0) return fail("every point was cropped");
-  print_bbox("world, kept", world, keep);
+  std::printf("  z: %zu values, |z| %.4f, min %.4f, max %.4f, first [%.4f %.4f %.4f %.4f]\n", z.size(), std::sqrt(norm),
+              lo, hi, z[0], z[1], z[2], z[3]);
+  const auto& t = e.timings();
+  std::printf("  stage times (ms, %d thread%s): geometry %.3f, backbone+FPN %.3f, sampling %.3f, tokens %.3f, pooling %.3f\n",
+              e.threads(), e.threads() > 1 ? "s" : "", t.geometry, t.backbone, t.sampling, t.tokens, t.pooling);
+  std::printf("  encoder %.3f ms, head %.3f ms\n", w.timings().encode, w.timings().head);
 
-  // Reference order: zero the masked points, then move everything to the hand frame and encode.
-  if (zero_masked(Span<float>(world), Span<const std::uint8_t>(keep.data(), N)) != Status::ok ||
-      transform_points(T_hand_world, world_span, Span<float>(hand)) != Status::ok ||
-      fourier_encode(Span<const float>(hand.data(), hand.size()), Span<float>(emb)) != Status::ok)
-    return fail("transform or encoding failed");
-  print_bbox("hand frame, kept", hand, keep);
-  double sum = 0;
-  for (float e : emb) sum += e;
-  std::printf("  Fourier encoding: %zu x 60 values (L = 10, reference layout), sum %.6f\n", N, sum);
+  std::printf("\naction chunk [%td x %td] (un-normalised, before temporal aggregation):\n", p.chunk_size(), p.action_dim());
+  for (std::ptrdiff_t r = 0; r < p.chunk_size(); ++r) {
+    std::printf("  %2td:", r);
+    for (std::ptrdiff_t a = 0; a < p.action_dim(); ++a) std::printf(" %8.4f", chunk[static_cast<std::size_t>(r * p.action_dim() + a)]);
+    std::printf("\n");
+  }
+  std::vector<float> action(static_cast<std::size_t>(p.action_dim()));
+  p.reset(w);
+  s = p.act(obs, w, Span<float>(action.data(), action.size()));
+  std::printf("first action of an episode (temporal aggregation %s): [", p.temporal_agg() ? "on" : "off");
+  for (float v : action) std::printf(" %.4f", v);
+  std::printf(" ]\n");
+
+  const double ms = median_ms(p, obs, w, 20);
+  std::printf("\nlatency RGB-D -> action chunk, median of 20: %.2f ms (%.1f Hz) on %d thread%s, %.2f GFLOP per query\n", ms,
+              1000.0 / ms, e.threads(), e.threads() > 1 ? "s" : "", p.flops() * 1e-9);
   return 0;
 }

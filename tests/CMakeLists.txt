@@ -24,7 +24,7 @@ function(adapt3r_add_test name)
 endfunction()
 
 # Areas register their tests in their own folder, so independent work does not collide here.
-set(ADAPT3R_TEST_AREAS "core;io;camera;geometry;sampling;compute;nn;backbone;model;encoder;heads;policy;observation"
+set(ADAPT3R_TEST_AREAS "core;io;camera;geometry;sampling;compute;nn;backbone;model;encoder;heads;diffusion;policy;observation;threads"
     CACHE STRING "Test areas (folders of tests/) to build")
 foreach(area IN LISTS ADAPT3R_TEST_AREAS)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)

@@ -19,6 +19,8 @@
 
 // model files
 #include "adapt3r/model/config_reader.hpp"
+#include "adapt3r/model/demo_model.hpp"
+#include "adapt3r/model/normalizer.hpp"
 #include "adapt3r/model/weight_store.hpp"
 
 // camera and geometry
@@ -45,11 +47,24 @@
 #include "adapt3r/backbone/clip_resnet.hpp"
 #include "adapt3r/backbone/feature_pyramid.hpp"
 
-// encoder: attention pooling and small parts
+// encoder: the whole Adapt3R encoder, attention pooling and small parts
+#include "adapt3r/encoder/adapt3r_encoder.hpp"
 #include "adapt3r/encoder/attention_extractor.hpp"
 #include "adapt3r/encoder/lang_proj.hpp"
 #include "adapt3r/encoder/mlp_proj.hpp"
 #include "adapt3r/encoder/task_encoder.hpp"
+
+// action heads (ACT, BAKU) and temporal aggregation
+#include "adapt3r/heads/act.hpp"
+#include "adapt3r/heads/baku.hpp"
+#include "adapt3r/heads/head_inputs.hpp"
+#include "adapt3r/policy/temporal_aggregation.hpp"
+
+// Diffusion Policy head: ConditionalUnet1D, DDIM, seeded noise
+#include "adapt3r/heads/ddim.hpp"
+#include "adapt3r/heads/diffusion_policy.hpp"
+#include "adapt3r/heads/noise.hpp"
+#include "adapt3r/heads/unet1d.hpp"
 
 // compute and nn
 #include "adapt3r/compute/gemm.hpp"

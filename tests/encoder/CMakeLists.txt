@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: MIT
 find_package(Threads REQUIRED)
-adapt3r_add_test(test_encoder test_encoder_fixtures.cpp test_encoder_model_files.cpp LIBS Threads::Threads)
+adapt3r_add_test(test_encoder test_encoder_fixtures.cpp test_encoder_model_files.cpp test_encoder_e2e.cpp LIBS Threads::Threads)
 # Its own executable: it replaces the global operator new/delete to count allocations.
 adapt3r_add_test(test_encoder_no_alloc test_encoder_no_alloc.cpp LIBS Threads::Threads)
 

@@ -20,7 +20,18 @@ enum class Status : std::uint8_t {
   task_id_out_of_range,  ///< task id outside the rows the model has
   fully_masked,          ///< a softmax/attention row had every entry masked (output row is zeros)
   index_out_of_range,    ///< an embedding index outside the table (output row is zeros)
+  observation_mismatch,  ///< the observation's cameras, image size or a tensor's length differ from the model's
+  missing_input,         ///< an input the model needs is absent (a proprio key, task_emb)
+  non_finite_output,     ///< finite inputs overflowed to inf/NaN inside a model (outputs are zeros)
 };
+
+/// True for the statuses whose outputs are finite and meaningful (the call did its job on poor
+/// data): ok, too_few_points, all_points_masked, no_valid_depth, fully_masked. Every other status
+/// means the outputs hold zeros.
+[[nodiscard]] constexpr bool is_usable(Status s) noexcept {
+  return s == Status::ok || s == Status::too_few_points || s == Status::all_points_masked ||
+         s == Status::no_valid_depth || s == Status::fully_masked;
+}
 
 /// Returns the enumerator's name ("ok", "no_valid_depth", ...).
 [[nodiscard]] constexpr const char* to_string(Status s) noexcept {
@@ -36,6 +47,9 @@ enum class Status : std::uint8_t {
     case Status::task_id_out_of_range: return "task_id_out_of_range";
     case Status::fully_masked: return "fully_masked";
     case Status::index_out_of_range: return "index_out_of_range";
+    case Status::observation_mismatch: return "observation_mismatch";
+    case Status::missing_input: return "missing_input";
+    case Status::non_finite_output: return "non_finite_output";
   }
   return "unknown";
 }

@@ -82,7 +82,11 @@ struct RigidTransform {
   [[nodiscard]] Status validate(Scalar tol = Scalar(1e-4)) const noexcept {
     if (!R.allFinite() || !t.allFinite()) return Status::invalid_pose;
     const Matrix3 e = R.transpose() * R - Matrix3::Identity();
-    if (e.cwiseAbs().maxCoeff() > tol || std::abs(R.determinant() - Scalar(1)) > tol)
+    // det R = R.col(0) · (R.col(1) × R.col(2)), written out so only Eigen/Core is needed.
+    const Scalar det = R(0, 0) * (R(1, 1) * R(2, 2) - R(2, 1) * R(1, 2)) -
+                       R(1, 0) * (R(0, 1) * R(2, 2) - R(2, 1) * R(0, 2)) +
+                       R(2, 0) * (R(0, 1) * R(1, 2) - R(1, 1) * R(0, 2));
+    if (e.cwiseAbs().maxCoeff() > tol || std::abs(det - Scalar(1)) > tol)
       return Status::invalid_pose;
     return Status::ok;
   }

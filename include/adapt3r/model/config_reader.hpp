@@ -126,6 +126,10 @@ class ConfigReader {
   [[nodiscard]] Error invalid(std::string_view key, const std::string& what) const {
     return make_error(ErrorCode::invalid_config, source_ + ": '" + full(key) + "' " + what);
   }
+  /// Returns an unsupported error about field `key`: valid, but not implemented by the runtime.
+  [[nodiscard]] Error unsupported(std::string_view key, const std::string& what) const {
+    return make_error(ErrorCode::unsupported, source_ + ": '" + full(key) + "' " + what);
+  }
 
  private:
   [[nodiscard]] std::string full(std::string_view key) const {

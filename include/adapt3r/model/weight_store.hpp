@@ -12,6 +12,8 @@
 #pragma once
 
 #include <cstdint>
+#include <deque>
+#include <functional>
 #include <set>
 #include <string>
 #include <string_view>
@@ -72,6 +74,39 @@ class WeightStore {
     return ws;
   }
 
+  /// Fills a recorded tensor: (name, shape, values out).
+  using RecordFill = std::function<void(std::string_view, const std::vector<std::uint64_t>&, Span<float>)>;
+
+  /// A store with no file that records what a model asks for: every load() succeeds, with the
+  /// values `fill` gives (zeros without one), and adds (name, shape) to recorded(). Used to list a
+  /// configuration's tensors and to build demo weights (model/demo_model.hpp). `config_json`
+  /// becomes config().
+  [[nodiscard]] static Result<WeightStore> recorder(const std::string& config_json, RecordFill fill = {}) {
+    static constexpr unsigned char kEmpty[] = {2, 0, 0, 0, 0, 0, 0, 0, '{', '}'};
+    auto empty = io::Safetensors::parse_copy(Span<const std::byte>(reinterpret_cast<const std::byte*>(kEmpty), sizeof kEmpty));
+    if (!empty) return empty.error();
+    WeightStore ws(std::move(empty).value());
+    auto json = io::parse_json(config_json);
+    if (!json) return json.error();
+    if (!json.value().is_object()) return make_error(ErrorCode::invalid_config, std::string(kConfigKey) + " is not a JSON object");
+    ws.config_ = std::move(json).value();
+    ws.recording_ = true;
+    ws.fill_ = std::move(fill);
+    return ws;
+  }
+
+  /// The values a recorder() served for a recorded tensor (empty for an unknown name).
+  [[nodiscard]] Span<const float> recorded_values(std::string_view name) const noexcept {
+    for (std::size_t i = 0; i < recorded_.size(); ++i)
+      if (recorded_[i].first == name) return {fake_[i].values.data(), fake_[i].values.size()};
+    return {};
+  }
+
+  /// Tensors requested from a recorder(), in request order (each name once).
+  [[nodiscard]] const std::vector<std::pair<std::string, std::vector<std::uint64_t>>>& recorded() const noexcept {
+    return recorded_;
+  }
+
   /// The root of `adapt3r.config`.
   [[nodiscard]] ConfigReader config() const { return ConfigReader(config_, ""); }
   [[nodiscard]] const io::Safetensors& file() const noexcept { return file_; }
@@ -79,6 +114,7 @@ class WeightStore {
 
   /// Returns the tensor `name` after checking its shape; marks it used.
   [[nodiscard]] Result<const io::TensorInfo*> tensor(std::string_view name, const std::vector<std::uint64_t>& shape) {
+    if (recording_) return record(name, shape);
     const io::TensorInfo* t = file_.find(name);
     if (!t)
       return make_error(ErrorCode::tensor_not_found, "tensor '" + std::string(name) + "' (expected shape " +
@@ -92,6 +128,19 @@ class WeightStore {
   template <class Scalar>
   [[nodiscard]] VoidResult load(std::string_view name, const std::vector<std::uint64_t>& shape, Span<Scalar> out) {
     static_assert(std::is_floating_point_v<Scalar>, "WeightStore::load: Scalar must be float or double");
+    if (recording_) {
+      std::uint64_t n = 1;
+      for (auto d : shape) n *= d;
+      if (n != out.size())
+        return make_error(ErrorCode::invalid_argument, "tensor '" + std::string(name) + "': output size mismatch");
+      auto r = record(name, shape);
+      if (!r) return r.error();
+      const Span<const float> values = recorded_values(name);
+      if (values.size() != out.size())
+        return make_error(ErrorCode::shape_mismatch, "tensor '" + std::string(name) + "' requested with two shapes");
+      for (std::size_t i = 0; i < out.size(); ++i) out[i] = static_cast<Scalar>(values[i]);
+      return Ok{};
+    }
     auto t = tensor(name, shape);
     if (!t) return t.error();
     if (!io::is_float_dtype(t.value()->dtype))
@@ -104,9 +153,16 @@ class WeightStore {
   /// Returns tensor `name` of exactly `shape` as a vector of Scalar (float dtypes only).
   template <class Scalar>
   [[nodiscard]] Result<std::vector<Scalar>> load_vector(std::string_view name, const std::vector<std::uint64_t>& shape) {
-    std::uint64_t n = 1;
-    for (auto d : shape) n *= d;
-    std::vector<Scalar> v(static_cast<std::size_t>(n));
+    // Check before allocating: `shape` comes from the configuration, which may claim sizes the
+    // file does not hold (tests/fuzz/regressions/model_file/).
+    std::uint64_t numel = 1;
+    for (auto d : shape) numel *= d;
+    if (!recording_) {
+      auto t = tensor(name, shape);
+      if (!t) return t.error();
+      numel = t.value()->numel;
+    }
+    std::vector<Scalar> v(static_cast<std::size_t>(numel));
     if (auto r = load<Scalar>(name, shape, Span<Scalar>(v.data(), v.size())); !r) return r.error();
     return v;
   }
@@ -141,9 +197,37 @@ class WeightStore {
 
  private:
   explicit WeightStore(io::Safetensors f) : file_(std::move(f)) {}
+
+  // Recorder: notes (name, shape) once and serves an F32 tensor of zeros.
+  Result<const io::TensorInfo*> record(std::string_view name, const std::vector<std::uint64_t>& shape) {
+    for (std::size_t i = 0; i < recorded_.size(); ++i)
+      if (recorded_[i].first == name) return &fake_[i].info;
+    std::uint64_t n = 1;
+    for (auto d : shape) n *= d;
+    recorded_.emplace_back(std::string(name), shape);
+    Fake& f = fake_.emplace_back();
+    f.values.assign(static_cast<std::size_t>(n), 0.0f);
+    if (fill_) fill_(name, shape, Span<float>(f.values.data(), f.values.size()));
+    f.info.name = std::string(name);
+    f.info.dtype = io::DType::F32;
+    f.info.shape = shape;
+    f.info.numel = n;
+    f.info.end = n * 4;
+    // Host byte order: a recorder's data is read through load(), never through the reader.
+    f.info.bytes = Span<const std::byte>(reinterpret_cast<const std::byte*>(f.values.data()), f.values.size() * 4);
+    return &f.info;
+  }
+  struct Fake {
+    io::TensorInfo info;
+    std::vector<float> values;
+  };
   io::Safetensors file_;
   io::JsonValue config_;
   std::set<std::string, std::less<>> used_;
+  bool recording_ = false;
+  std::vector<std::pair<std::string, std::vector<std::uint64_t>>> recorded_;
+  std::deque<Fake> fake_;  // stable addresses for the TensorInfo pointers handed out
+  RecordFill fill_;
 };
 
 }  // namespace adapt3r::model

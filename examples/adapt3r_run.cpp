@@ -1,0 +1,134 @@
+// SPDX-License-Identifier: MIT
+// adapt3r-run: runs an exported Adapt3R policy on one observation file and writes the action chunk.
+//
+//   adapt3r-run --model M.safetensors --obs O.safetensors --out R.safetensors
+//               [--stages] [--repeat N] [--threads T] [--double]
+//
+// Writes `actions` float32 [C, A] (un-normalised, before temporal aggregation) and `z` float32
+// [embed]; with --stages also `points` float32 [N, 3] (world frame after the resize, before
+// zeroing), `mask` uint8 [N], `fps_indices` int64 [p], `attention` float32 [heads, p].
+// With --repeat N, prints latency percentiles over N runs after warm-up.
+// Exit status: 0 ok (a warning for degenerate but finite outputs goes to stderr), 1 a bad file,
+// tensor or observation (one line on stderr naming it), 2 bad usage.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "adapt3r/io/safetensors_writer.hpp"
+#include "adapt3r/observation/observation.hpp"
+#include "adapt3r/policy/policy.hpp"
+
+namespace {
+
+using namespace adapt3r;
+
+int usage(const char* msg) {
+  std::fprintf(stderr,
+               "adapt3r-run: %s\nusage: adapt3r-run --model M.safetensors --obs O.safetensors --out R.safetensors"
+               " [--stages] [--repeat N] [--threads T] [--double]\n",
+               msg);
+  return 2;
+}
+
+int fail(const std::string& what) {
+  std::fprintf(stderr, "adapt3r-run: %s\n", what.c_str());
+  return 1;
+}
+
+template <class Scalar>
+int run(const std::string& model_path, const std::string& obs_path, const std::string& out_path, bool stages,
+        int repeat, int threads) {
+  auto policy = policy::Policy<Scalar>::load(model_path);
+  if (!policy) return fail(model_path + ": " + policy.error().what());
+  const auto& p = policy.value();
+  auto obs = load_observation(obs_path, encoder::observation_spec(p.encoder().config()));
+  if (!obs) return fail(obs_path + ": " + obs.error().what());
+  auto w = p.make_workspace(threads);
+  if (!w) return fail(w.error().what());
+  auto& ws = w.value();
+  ws.encoder().record_attention = stages;
+  const auto C = static_cast<std::uint64_t>(p.chunk_size()), A = static_cast<std::uint64_t>(p.action_dim());
+  std::vector<Scalar> chunk(C * A);
+  const Status s = p.predict_chunk(obs.value().view, ws, Span<Scalar>(chunk.data(), chunk.size()));
+  if (!is_usable(s)) return fail(obs_path + ": the observation cannot be encoded: " + to_string(s));
+  if (s != Status::ok) std::fprintf(stderr, "adapt3r-run: warning: %s (outputs are finite)\n", to_string(s));
+
+  const auto to_f32 = [](Span<const Scalar> v) { return std::vector<float>(v.begin(), v.end()); };
+  io::SafetensorsWriter out;
+  const auto& e = ws.encoder();
+  const auto actions = to_f32(Span<const Scalar>(chunk.data(), chunk.size()));
+  const auto z = to_f32(e.perception());
+  std::vector<VoidResult> r;
+  r.push_back(out.add<float>("actions", {C, A}, Span<const float>(actions.data(), actions.size())));
+  r.push_back(out.add<float>("z", {z.size()}, Span<const float>(z.data(), z.size())));
+  if (stages) {
+    const auto points = to_f32(e.points_world());
+    const auto attention = to_f32(e.attention());
+    const std::uint64_t N = e.mask().size(), P = e.fps_indices().size();
+    r.push_back(out.add<float>("points", {N, 3}, Span<const float>(points.data(), points.size())));
+    r.push_back(out.add<std::uint8_t>("mask", {N}, e.mask()));
+    r.push_back(out.add<std::int64_t>("fps_indices", {P}, e.fps_indices()));
+    r.push_back(out.add<float>("attention", {attention.size() / P, P}, Span<const float>(attention.data(), attention.size())));
+  }
+  r.push_back(out.set_metadata("model", model_path));
+  r.push_back(out.set_metadata("observation", obs_path));
+  r.push_back(out.set_metadata("status", to_string(s)));
+  for (const auto& x : r)
+    if (!x) return fail(x.error().what());
+  if (auto wr = out.write_file(out_path); !wr) return fail(wr.error().what());
+
+  if (repeat > 0) {
+    for (int i = 0; i < 3; ++i) (void)p.predict_chunk(obs.value().view, ws, Span<Scalar>(chunk.data(), chunk.size()));
+    std::vector<double> ms(static_cast<std::size_t>(repeat));
+    for (double& t : ms) {
+      const auto t0 = std::chrono::steady_clock::now();
+      (void)p.predict_chunk(obs.value().view, ws, Span<Scalar>(chunk.data(), chunk.size()));
+      t = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    }
+    std::sort(ms.begin(), ms.end());
+    const auto pct = [&](double q) { return ms[std::min(ms.size() - 1, static_cast<std::size_t>(q * static_cast<double>(ms.size())))]; };
+    std::printf("latency over %d runs, %d thread(s): p50 %.3f ms  p95 %.3f ms  p99 %.3f ms  (%.1f Hz at p50)\n", repeat,
+                ws.encoder().threads(), pct(0.50), pct(0.95), pct(0.99), 1000.0 / pct(0.50));
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string model, obs, out;
+  bool stages = false, use_double = false;
+  int repeat = 0, threads = 1;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    const auto value = [&]() -> const char* { return i + 1 < argc ? argv[++i] : nullptr; };
+    if (a == "--model" || a == "--obs" || a == "--out" || a == "--repeat" || a == "--threads") {
+      const char* v = value();
+      if (!v) return usage((a + " needs a value").c_str());
+      if (a == "--model") model = v;
+      if (a == "--obs") obs = v;
+      if (a == "--out") out = v;
+      if (a == "--repeat" || a == "--threads") {
+        char* end = nullptr;
+        const long n = std::strtol(v, &end, 10);
+        if (end == v || *end != '\0' || n < (a == "--repeat" ? 0 : 1) || n > 1000000)
+          return usage((a + " needs a positive integer").c_str());
+        (a == "--repeat" ? repeat : threads) = static_cast<int>(n);
+      }
+    } else if (a == "--stages") {
+      stages = true;
+    } else if (a == "--double") {
+      use_double = true;
+    } else if (a == "--help" || a == "-h") {
+      return usage("runs an exported Adapt3R policy on one observation");
+    } else {
+      return usage(("unknown argument '" + a + "'").c_str());
+    }
+  }
+  if (model.empty() || obs.empty() || out.empty()) return usage("--model, --obs and --out are required");
+  return use_double ? run<double>(model, obs, out, stages, repeat, threads)
+                    : run<float>(model, obs, out, stages, repeat, threads);
+}

@@ -1,0 +1,299 @@
+// SPDX-License-Identifier: MIT
+// Policy: a whole trained Adapt3R policy (encoder + ACT, BAKU or Diffusion Policy head +
+// normalizer + temporal aggregation) loaded from one adapt3r model file.
+#pragma once
+
+#include <chrono>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <utility>
+#include <variant>
+#include <vector>
+
+#include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/core/result.hpp"
+#include "adapt3r/core/span.hpp"
+#include "adapt3r/core/status.hpp"
+#include "adapt3r/encoder/adapt3r_encoder.hpp"
+#include "adapt3r/heads/act.hpp"
+#include "adapt3r/heads/baku.hpp"
+#include "adapt3r/heads/diffusion_policy.hpp"
+#include "adapt3r/heads/head_inputs.hpp"
+#include "adapt3r/heads/noise.hpp"
+#include "adapt3r/model/weight_store.hpp"
+#include "adapt3r/observation/observation.hpp"
+#include "adapt3r/policy/temporal_aggregation.hpp"
+
+namespace adapt3r::policy {
+
+/// Which action decoder a model file holds (`head.type`).
+enum class HeadType { act, baku, diffusion_policy };
+
+/// Load-time choices the model file does not fix.
+struct PolicyOptions {
+  encoder::EncoderOptions encoder;
+  /// Diffusion Policy: storage of the UNet weights (full = float32, the parity reference).
+  heads::WeightPrecision dp_weights = heads::WeightPrecision::full;
+  /// Diffusion Policy: seed of the initial-noise generator used when the observation carries no
+  /// `noise` (reset() restarts the stream).
+  std::uint64_t noise_seed = 0;
+};
+
+/// Wall time of the last call, milliseconds.
+struct PolicyTimings {
+  double encode = 0, head = 0;
+  [[nodiscard]] double total() const noexcept { return encode + head; }
+};
+
+template <class Scalar>
+class Policy;
+
+/// Everything one controller thread needs: the encoder's workspace (with its ThreadPool), the
+/// head's scratch, the chunk buffers and the episode state (temporal aggregation or the action
+/// queue, the noise generator). Made by Policy::make_workspace(); one per thread; act() and
+/// predict_chunk() never allocate.
+template <class Scalar>
+class PolicyWorkspace {
+ public:
+  /// The encoder's outputs and inspection buffers of the last query.
+  [[nodiscard]] encoder::EncoderWorkspace<Scalar>& encoder() noexcept { return enc_; }
+  [[nodiscard]] const encoder::EncoderWorkspace<Scalar>& encoder() const noexcept { return enc_; }
+  /// The last predicted chunk [C, A], un-normalised / in the normalised space.
+  [[nodiscard]] Span<const Scalar> chunk() const noexcept { return {chunk_.data(), chunk_.size()}; }
+  [[nodiscard]] Span<const Scalar> chunk_normalized() const noexcept { return {chunk_norm_.data(), chunk_norm_.size()}; }
+  [[nodiscard]] const PolicyTimings& timings() const noexcept { return timings_; }
+  /// Fill timings() (and the encoder's stage timings).
+  void time_stages(bool on) noexcept { enc_.time_stages = on; time_ = on; }
+
+ private:
+  friend class Policy<Scalar>;
+  encoder::EncoderWorkspace<Scalar> enc_;
+  Workspace head_;
+  std::vector<Scalar> chunk_norm_, chunk_, noise_;
+  heads::NormalNoise rng_;
+  std::unique_ptr<TemporalAggregator<Scalar>> agg_;
+  std::unique_ptr<ActionQueue<Scalar>> queue_;
+  PolicyTimings timings_;
+  bool time_ = false;
+};
+
+/// A trained Adapt3R policy at inference, as the authors' ChunkPolicy.get_action runs it
+/// (heads.md §1): encode the observation, decode a chunk of C actions in the normalised space,
+/// un-normalise, then either average every still-valid prediction for the current step
+/// (temporal_agg, the default: the model is queried every step) or execute action_horizon
+/// actions of each chunk (the queue).
+///
+/// Thread-safety: immutable after load(). act()/predict_chunk() are const; share one Policy
+/// between threads and give each thread its own PolicyWorkspace (which carries the episode
+/// state). A workspace must not be used by two threads at once.
+template <class Scalar>
+class Policy {
+ public:
+  using Index = std::ptrdiff_t;
+
+  Policy() = default;
+
+  /// Loads a model file written by tools/export_checkpoint.py (or model::write_demo_model).
+  /// Errors name the file's field or tensor, with expected and actual shape; every tensor of the
+  /// file must be used by the configured model.
+  [[nodiscard]] static Result<Policy> load(const std::string& path, const PolicyOptions& options = {}) {
+    auto ws = model::WeightStore::open(path);
+    if (!ws) {
+      Error e = ws.error();
+      e.message = path + ": " + e.message;
+      return e;
+    }
+    return load(ws.value(), options);
+  }
+
+  /// Loads from an opened store (the tensors are copied; the store may be dropped afterwards).
+  [[nodiscard]] static Result<Policy> load(model::WeightStore& ws, const PolicyOptions& options = {}) {
+    Policy p;
+    p.opt_ = options;
+    auto enc = encoder::Adapt3REncoder<Scalar>::load(ws, options.encoder);
+    if (!enc) return enc.error();
+    p.encoder_ = std::move(enc).value();
+    const model::ConfigReader root = ws.config();
+    auto head = root.object("head");
+    if (!head) return head.error();
+    auto type = head.value().choice("type", {"act", "baku", "diffusion_policy"});
+    if (!type) return type.error();
+    Index C = 0, A = 0;
+    if (type.value() == "act") {
+      auto h = heads::ActHead<Scalar>::load(ws, head.value());
+      if (!h) return h.error();
+      C = h.value().chunk_size();
+      A = h.value().action_dim();
+      p.type_ = HeadType::act;
+      p.head_ = std::move(h).value();
+    } else if (type.value() == "baku") {
+      auto h = heads::BakuHead<Scalar>::load(ws, head.value());
+      if (!h) return h.error();
+      C = h.value().chunk_size();
+      A = h.value().action_dim();
+      p.type_ = HeadType::baku;
+      p.head_ = std::move(h).value();
+    } else {
+      typename heads::DiffusionPolicyHead<Scalar>::LoadOptions lo;
+      lo.weights = options.dp_weights;
+      auto h = heads::DiffusionPolicyHead<Scalar>::load(ws, head.value(), lo);
+      if (!h) return h.error();
+      C = h.value().chunk_size();
+      A = h.value().action_dim();
+      p.type_ = HeadType::diffusion_policy;
+      p.head_ = std::move(h).value();
+    }
+    const encoder::EncoderConfig& ec = p.encoder_.config();
+    if (C != ec.chunk_size || A != ec.action_dim)
+      return make_error(ErrorCode::invalid_config, "adapt3r.config: head chunk_size/action_dim (" + std::to_string(C) +
+                                                       ", " + std::to_string(A) + ") differ from policy's (" +
+                                                       std::to_string(ec.chunk_size) + ", " +
+                                                       std::to_string(ec.action_dim) + ")");
+    auto pol = root.object("policy");
+    if (!pol) return pol.error();
+    auto agg = pol.value().boolean_or("temporal_agg", true);
+    if (!agg) return agg.error();
+    auto horizon = pol.value().integer_or("action_horizon", 8, 1, C);
+    if (!horizon) return horizon.error();
+    p.temporal_agg_ = agg.value();
+    p.action_horizon_ = horizon.value();
+    if (auto used = ws.check_all_used(); !used) return used.error();
+    return p;
+  }
+
+  [[nodiscard]] HeadType head_type() const noexcept { return type_; }
+  [[nodiscard]] Index chunk_size() const noexcept { return encoder_.config().chunk_size; }
+  [[nodiscard]] Index action_dim() const noexcept { return encoder_.config().action_dim; }
+  [[nodiscard]] bool temporal_agg() const noexcept { return temporal_agg_; }
+  [[nodiscard]] Index action_horizon() const noexcept { return action_horizon_; }
+  [[nodiscard]] const encoder::Adapt3REncoder<Scalar>& encoder() const noexcept { return encoder_; }
+  /// The head, or nullptr if the policy has another one.
+  [[nodiscard]] const heads::ActHead<Scalar>* act_head() const noexcept { return std::get_if<heads::ActHead<Scalar>>(&head_); }
+  [[nodiscard]] const heads::BakuHead<Scalar>* baku_head() const noexcept { return std::get_if<heads::BakuHead<Scalar>>(&head_); }
+  [[nodiscard]] const heads::DiffusionPolicyHead<Scalar>* dp_head() const noexcept {
+    return std::get_if<heads::DiffusionPolicyHead<Scalar>>(&head_);
+  }
+  /// FLOPs of one query (encoder + head; DP: all denoising steps).
+  [[nodiscard]] double flops() const noexcept {
+    double f = encoder_.flops();
+    if (auto* h = act_head()) f += h->flops();
+    if (auto* h = baku_head()) f += h->flops();
+    if (auto* h = dp_head()) f += h->flops_per_step() * static_cast<double>(h->scheduler().timesteps().size());
+    return f;
+  }
+
+  /// Allocates a workspace for `threads` participants (1 = no threads) and resets its episode.
+  [[nodiscard]] Result<PolicyWorkspace<Scalar>> make_workspace(int threads = 1) const {
+    PolicyWorkspace<Scalar> w;
+    auto e = encoder_.make_workspace(threads);
+    if (!e) return e.error();
+    w.enc_ = std::move(e).value();
+    const int T = w.enc_.threads();
+    WorkspaceSize hs;
+    if (auto* h = act_head()) hs = h->workspace_size(T);
+    if (auto* h = baku_head()) hs = h->workspace_size(T);
+    if (auto* h = dp_head()) hs = h->workspace_size(T);
+    auto head = Workspace::create(hs.bytes());
+    if (!head) return head.error();
+    w.head_ = std::move(head).value();
+    const auto n = static_cast<std::size_t>(chunk_size() * action_dim());
+    w.chunk_norm_.assign(n, Scalar(0));
+    w.chunk_.assign(n, Scalar(0));
+    if (type_ == HeadType::diffusion_policy) w.noise_.assign(n, Scalar(0));
+    w.agg_ = std::make_unique<TemporalAggregator<Scalar>>(chunk_size(), action_dim());
+    w.queue_ = std::make_unique<ActionQueue<Scalar>>(action_horizon_, action_dim());
+    reset(w);
+    return w;
+  }
+
+  /// Starts a new episode on `w` (the reference's policy.reset()): forgets the aggregation
+  /// history / the queued actions and restarts the noise stream.
+  void reset(PolicyWorkspace<Scalar>& w) const noexcept {
+    w.agg_->reset();
+    w.queue_->reset();
+    w.rng_.reseed(opt_.noise_seed);
+  }
+
+  /// Encodes `obs` and decodes one chunk: out [C, A], un-normalised, before aggregation.
+  /// Diffusion Policy starts from the observation's `noise` [C, A] if present, else from the
+  /// workspace's generator.
+  /// @return the encoder's status (see Adapt3REncoder::encode; is_usable() tells whether `out`
+  ///   is meaningful) or the head's; observation_mismatch for a `noise` of the wrong shape.
+  ///   When !is_usable(status), out holds zeros. Never allocates, never throws.
+  [[nodiscard]] Status predict_chunk(const Observation& obs, PolicyWorkspace<Scalar>& w, Span<Scalar> out) const noexcept {
+    using Clock = std::chrono::steady_clock;
+    const auto t0 = Clock::now();
+    const std::size_t n = w.chunk_.size();
+    ADAPT3R_ASSERT(out.size() == n, "Policy::predict_chunk: out must hold chunk_size * action_dim values");
+    const auto fail = [&](Status s) noexcept {
+      std::fill(out.begin(), out.end(), Scalar(0));
+      std::fill(w.chunk_.begin(), w.chunk_.end(), Scalar(0));
+      return s;
+    };
+    const Status se = encoder_.encode(obs, w.enc_);
+    const auto t1 = Clock::now();
+    if (!is_usable(se)) return fail(se);
+    const heads::HeadInputs<Scalar> in{w.enc_.perception().data(), w.enc_.lowdim().data(), w.enc_.task_token().data()};
+    ThreadPool* pool = w.enc_.pool();
+    Status sh = Status::ok;
+    if (auto* h = act_head()) sh = h->forward(in, w.chunk_norm_.data(), w.head_.bytes(), pool);
+    if (auto* h = baku_head()) sh = h->forward(in, w.chunk_norm_.data(), w.head_.bytes(), pool);
+    if (auto* h = dp_head()) {
+      if (!obs.noise.empty()) {
+        if (obs.noise.size() != n) return fail(Status::observation_mismatch);
+        for (std::size_t i = 0; i < n; ++i) w.noise_[i] = static_cast<Scalar>(obs.noise.data[i]);
+      } else {
+        w.rng_.fill(Span<Scalar>(w.noise_.data(), n));
+      }
+      sh = h->forward(in, Span<const Scalar>(w.noise_.data(), n), w.chunk_norm_.data(), w.head_.bytes(), pool);
+    }
+    if (sh != Status::ok) return fail(sh);
+    encoder_.normalizer().unnormalize_actions(w.chunk_norm_.data(), w.chunk_.data());
+    std::copy(w.chunk_.begin(), w.chunk_.end(), out.begin());
+    if (w.time_) {
+      const auto t2 = Clock::now();
+      w.timings_.encode = std::chrono::duration<double, std::milli>(t1 - t0).count();
+      w.timings_.head = std::chrono::duration<double, std::milli>(t2 - t1).count();
+    }
+    return se;
+  }
+
+  /// One environment step: the action [A] to execute now. With temporal aggregation, queries
+  /// the model and returns the mean of every still-valid prediction for this step; otherwise
+  /// queries only when the queue of action_horizon actions is empty.
+  /// @return as predict_chunk. When a query is not usable, nothing is added to the episode
+  ///   state and `action` is zeros (the delta-action "hold still"). Never allocates or throws.
+  [[nodiscard]] Status act(const Observation& obs, PolicyWorkspace<Scalar>& w, Span<Scalar> action) const noexcept {
+    ADAPT3R_ASSERT(action.size() == static_cast<std::size_t>(action_dim()), "Policy::act: action must hold action_dim values");
+    const auto zero = [&](Status s) noexcept {
+      std::fill(action.begin(), action.end(), Scalar(0));
+      return s;
+    };
+    if (temporal_agg_) {
+      const Status s = predict_chunk(obs, w, Span<Scalar>(w.chunk_.data(), w.chunk_.size()));
+      if (!is_usable(s)) return zero(s);
+      const Status a = w.agg_->step(w.chunk_.data(), action.data());
+      return a == Status::ok ? s : zero(a);
+    }
+    Status s = Status::ok;
+    if (w.queue_->empty()) {
+      s = predict_chunk(obs, w, Span<Scalar>(w.chunk_.data(), w.chunk_.size()));
+      if (!is_usable(s)) return zero(s);
+      if (const Status q = w.queue_->refill(w.chunk_.data(), chunk_size()); q != Status::ok) return zero(q);
+    }
+    const Status p = w.queue_->pop(action.data());
+    return p == Status::ok ? s : zero(p);
+  }
+
+ private:
+  PolicyOptions opt_;
+  encoder::Adapt3REncoder<Scalar> encoder_;
+  HeadType type_ = HeadType::act;
+  std::variant<heads::ActHead<Scalar>, heads::BakuHead<Scalar>, heads::DiffusionPolicyHead<Scalar>> head_;
+  bool temporal_agg_ = true;
+  Index action_horizon_ = 8;
+};
+
+}  // namespace adapt3r::policy
