@@ -1,0 +1,212 @@
+// SPDX-License-Identifier: MIT
+// Policy: episode semantics (temporal aggregation, the action queue, reset), threads, demo model
+// files, and bad observations reported as statuses with finite (zero) outputs.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "policy_test_support.hpp"
+
+using namespace adapt3r;
+using policy_test::demo_policy;
+using policy_test::edited_config;
+
+namespace {
+
+bool all_finite(const std::vector<float>& v) {
+  for (float x : v)
+    if (!std::isfinite(x)) return false;
+  return true;
+}
+
+// A second observation: the sample with other proprioception (a different chunk, same scene).
+struct Shifted {
+  std::vector<float> eef;
+  Observation view;
+};
+Shifted shifted(const Observation& obs) {
+  Shifted s{{0.1f, -0.2f, 0.3f}, obs};
+  for (std::size_t i = 0; i < s.view.n_proprio; ++i)
+    if (s.view.proprio[i].name == "robot0_eef_pos") s.view.proprio[i].values = Span<const float>(s.eef.data(), 3);
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("with temporal aggregation, act returns the plain mean of every still-valid prediction for the step") {
+  const auto p = demo_policy<float>(edited_config("act"));
+  const auto obs = policy_test::sample_observation();
+  const Shifted other = shifted(obs.view);
+  auto w = p.make_workspace(1);
+  REQUIRE(w.ok());
+  const std::size_t A = static_cast<std::size_t>(p.action_dim());
+  std::vector<float> a1(A), a2(A), a3(A);
+  REQUIRE(p.act(obs.view, w.value(), Span<float>(a1.data(), A)) == Status::ok);
+  const auto c1 = std::vector<float>(w.value().chunk().begin(), w.value().chunk().end());
+  REQUIRE(p.act(other.view, w.value(), Span<float>(a2.data(), A)) == Status::ok);
+  const auto c2 = std::vector<float>(w.value().chunk().begin(), w.value().chunk().end());
+  REQUIRE(p.act(obs.view, w.value(), Span<float>(a3.data(), A)) == Status::ok);
+  for (std::size_t a = 0; a < A; ++a) {
+    CHECK(a1[a] == c1[a]);  // first step of an episode: the chunk's first row
+    CHECK(a2[a] == static_cast<float>((static_cast<double>(c2[a]) + c1[A + a]) / 2.0));
+    // Step 3 averages this step's row 0, step 2's row 1 and step 1's row 2 (in double).
+    CHECK(a3[a] == static_cast<float>((static_cast<double>(c1[a]) + c2[A + a] + c1[2 * A + a]) / 3.0));
+  }
+  CHECK(c1 != c2);
+  p.reset(w.value());
+  std::vector<float> b(A);
+  REQUIRE(p.act(other.view, w.value(), Span<float>(b.data(), A)) == Status::ok);
+  for (std::size_t a = 0; a < A; ++a) CHECK(b[a] == c2[a]);  // reset forgets the history
+}
+
+TEST_CASE("without temporal aggregation, the model is queried once per action_horizon steps and its rows are executed in order") {
+  const auto p = demo_policy<float>(edited_config("act", "\"temporal_agg\": true", "\"temporal_agg\": false"));
+  REQUIRE_FALSE(p.temporal_agg());
+  REQUIRE(p.action_horizon() == 8);
+  const auto obs = policy_test::sample_observation();
+  const Shifted other = shifted(obs.view);
+  auto w = p.make_workspace(1);
+  REQUIRE(w.ok());
+  const std::size_t A = static_cast<std::size_t>(p.action_dim());
+  std::vector<float> a(A), first_chunk;
+  for (int step = 0; step < 9; ++step) {
+    // From step 1 on the observation changes; only step 8 queries the model again.
+    REQUIRE(p.act(step == 0 ? obs.view : other.view, w.value(), Span<float>(a.data(), A)) == Status::ok);
+    if (step == 0) first_chunk.assign(w.value().chunk().begin(), w.value().chunk().end());
+    const std::vector<float> row(w.value().chunk().begin() + static_cast<std::ptrdiff_t>((step % 8) * A),
+                                 w.value().chunk().begin() + static_cast<std::ptrdiff_t>((step % 8 + 1) * A));
+    CHECK(a == row);
+    if (step < 8) CHECK(std::vector<float>(w.value().chunk().begin(), w.value().chunk().end()) == first_chunk);
+  }
+  CHECK(std::vector<float>(w.value().chunk().begin(), w.value().chunk().end()) != first_chunk);
+}
+
+TEST_CASE("one shared policy gives the same bits on 1 and 2 threads, float and double agree to float rounding") {
+  const auto obs = policy_test::sample_observation();
+  for (const char* head : {"act", "baku"}) {
+    CAPTURE(head);
+    const auto p = demo_policy<float>(edited_config(head));
+    const auto pd = demo_policy<double>(edited_config(head));
+    const std::size_t n = static_cast<std::size_t>(p.chunk_size() * p.action_dim());
+    std::vector<float> c1(n), c2(n);
+    std::vector<double> cd(n);
+    auto w1 = p.make_workspace(1);
+    auto w2 = p.make_workspace(2);
+    auto wd = pd.make_workspace(1);
+    REQUIRE((w1.ok() && w2.ok() && wd.ok()));
+    CHECK(p.predict_chunk(obs.view, w1.value(), Span<float>(c1.data(), n)) == Status::ok);
+    CHECK(p.predict_chunk(obs.view, w2.value(), Span<float>(c2.data(), n)) == Status::ok);
+    CHECK(pd.predict_chunk(obs.view, wd.value(), Span<double>(cd.data(), n)) == Status::ok);
+    CHECK(c1 == c2);
+    double err = 0, scale = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      err = std::max(err, std::abs(c1[i] - cd[i]));
+      scale = std::max(scale, std::abs(cd[i]));
+    }
+    CHECK(err <= 1e-4 * scale);
+  }
+}
+
+TEST_CASE("a demo model file round-trips: written, loaded like an export, marked untrained, same actions as in memory") {
+  const std::string path = std::string(ADAPT3R_TEST_BINARY_DIR) + "/demo_policy_test.safetensors";
+  const std::string cfg = edited_config("baku");
+  const auto r = model::write_demo_model(path, cfg, 1, [](model::WeightStore& ws) -> VoidResult {
+    auto p = policy::Policy<float>::load(ws);
+    if (!p) return p.error();
+    return Ok{};
+  });
+  REQUIRE_MESSAGE(r.ok(), (r.ok() ? std::string() : r.error().what()));
+  auto file = io::Safetensors::open(path);
+  REQUIRE(file.ok());
+  REQUIRE(file.value().metadata_value(model::kDemoKey) != nullptr);
+  CHECK(file.value().metadata_value(model::kDemoKey)->find("UNTRAINED") != std::string::npos);
+  auto from_file = policy::Policy<float>::load(path);
+  REQUIRE(from_file.ok());
+  const auto in_memory = demo_policy<float>(cfg);
+  const auto obs = policy_test::sample_observation();
+  const std::size_t n = static_cast<std::size_t>(in_memory.chunk_size() * in_memory.action_dim());
+  std::vector<float> a(n), b(n);
+  auto wa = from_file.value().make_workspace(1);
+  auto wb = in_memory.make_workspace(1);
+  REQUIRE((wa.ok() && wb.ok()));
+  CHECK(from_file.value().predict_chunk(obs.view, wa.value(), Span<float>(a.data(), n)) == Status::ok);
+  CHECK(in_memory.predict_chunk(obs.view, wb.value(), Span<float>(b.data(), n)) == Status::ok);
+  CHECK(a == b);
+}
+
+TEST_CASE("bad observations give their specific status and zero, finite actions") {
+  const auto p = demo_policy<float>(edited_config("act"));
+  const auto good = policy_test::sample_observation();
+  auto w = p.make_workspace(1);
+  REQUIRE(w.ok());
+  const std::size_t A = static_cast<std::size_t>(p.action_dim());
+  std::vector<float> nan_vec(512, std::nanf("")), bad_k, bad_e, bad_hand, nan_proprio = {0.f, std::nanf(""), 0.f};
+  bad_k.assign(good.view.intrinsics.begin(), good.view.intrinsics.end());
+  bad_k[0] = 0.0f;  // fx = 0
+  bad_e.assign(good.view.extrinsics.begin(), good.view.extrinsics.end());
+  bad_e[0] = 2.0f;  // a scaled, non-rigid rotation
+  bad_hand.assign(good.view.hand_mat_inv.begin(), good.view.hand_mat_inv.end());
+  bad_hand[3] = std::numeric_limits<float>::infinity();
+  std::vector<std::uint16_t> no_depth(good.view.depth_mm.size(), 0);
+  std::vector<std::int64_t> bad_idx(512, 5000);
+  struct Case {
+    const char* what;
+    Status expected;
+    std::function<void(Observation&)> edit;
+  };
+  const std::vector<Case> cases = {
+      {"zero focal length", Status::invalid_intrinsics, [&](Observation& o) { o.intrinsics = Span<const float>(bad_k.data(), bad_k.size()); }},
+      {"non-rigid extrinsic", Status::invalid_pose, [&](Observation& o) { o.extrinsics = Span<const float>(bad_e.data(), bad_e.size()); }},
+      {"non-finite hand pose", Status::invalid_pose, [&](Observation& o) { o.hand_mat_inv = Span<const float>(bad_hand.data(), 16); }},
+      {"one camera instead of two", Status::observation_mismatch, [&](Observation& o) { o.n_cam = 1; }},
+      {"task id beyond the crop boxes", Status::task_id_out_of_range, [&](Observation& o) { o.task_id = 90; }},
+      {"missing task embedding", Status::missing_input, [&](Observation& o) { o.task_emb = {}; }},
+      {"NaN task embedding", Status::non_finite_input, [&](Observation& o) { o.task_emb = Span<const float>(nan_vec.data(), 512); }},
+      {"missing proprio key", Status::missing_input, [&](Observation& o) { o.n_proprio = 1; }},
+      {"NaN proprioception", Status::non_finite_input,
+       [&](Observation& o) {
+         for (std::size_t i = 0; i < o.n_proprio; ++i)
+           if (o.proprio[i].name == "robot0_eef_pos") o.proprio[i].values = Span<const float>(nan_proprio.data(), 3);
+       }},
+      {"proprio of the wrong length", Status::observation_mismatch,
+       [&](Observation& o) {
+         for (std::size_t i = 0; i < o.n_proprio; ++i)
+           if (o.proprio[i].name == "robot0_eef_pos") o.proprio[i].values = Span<const float>(nan_proprio.data(), 2);
+       }},
+      {"injected FPS index out of range", Status::index_out_of_range,
+       [&](Observation& o) { o.fps_indices = Span<const std::int64_t>(bad_idx.data(), bad_idx.size()); }},
+  };
+  for (const Case& c : cases) {
+    CAPTURE(c.what);
+    Observation o = good.view;
+    c.edit(o);
+    std::vector<float> action(A, 1.0f);
+    const Status s = p.act(o, w.value(), Span<float>(action.data(), A));
+    CHECK(s == c.expected);
+    CHECK(action == std::vector<float>(A, 0.0f));
+  }
+  SUBCASE("no valid depth: every point sits at its camera and is cropped; the actions stay finite") {
+    Observation o = good.view;
+    o.depth_mm = Span<const std::uint16_t>(no_depth.data(), no_depth.size());
+    std::vector<float> action(A);
+    p.reset(w.value());
+    CHECK(p.act(o, w.value(), Span<float>(action.data(), A)) == Status::no_valid_depth);
+    CHECK(all_finite(action));
+    CHECK(w.value().encoder().kept_points() == 0);
+  }
+  SUBCASE("every point cropped (an empty box): all_points_masked, finite actions") {
+    Observation o = good.view;
+    std::vector<float> far_hand(good.view.hand_mat_inv.begin(), good.view.hand_mat_inv.end());
+    far_hand[3] += 100.0f;  // the gripper 100 m away: nothing is in front of it
+    o.hand_mat_inv = Span<const float>(far_hand.data(), 16);
+    std::vector<float> action(A);
+    p.reset(w.value());
+    CHECK(p.act(o, w.value(), Span<float>(action.data(), A)) == Status::all_points_masked);
+    CHECK(all_finite(action));
+  }
+}

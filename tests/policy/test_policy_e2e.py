@@ -1,0 +1,215 @@
+#!/usr/bin/env python3
+# SPDX-License-Identifier: MIT
+"""End to end, from authors'-format checkpoints to actions: for each configuration below, build a
+seeded authors'-format policy (tools/authors_format.py), torch.save it as a .pth checkpoint, export
+it with tools/export_checkpoint.py (the CLI), run the C++ `adapt3r-run` on a rendered observation,
+and compare its action chunk and z with PyTorch (tools/reference_encoder.py + the authors' head
+modules + the normalizer, numpy float32).
+
+  /usr/bin/python3 tests/policy/test_policy_e2e.py PATH/TO/adapt3r-run [--keep DIR]
+
+Tolerances (relative to the max |value|): actions and z 1e-5 (Diffusion Policy actions 1e-4 after
+10 DDIM steps). FPS runs free; if its indices differ from the reference's (a near-tie within float
+rounding decided the other way), the case is re-run with the reference's indices injected through
+the observation, and the table says so. Exit status 1 on any failure.
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+import torch
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+TOOLS = os.path.join(ROOT, "tools")
+sys.path.insert(0, TOOLS)
+
+import authors_format as af  # noqa: E402
+import authors_diffusion  # noqa: E402
+import authors_heads  # noqa: E402
+import reference_encoder as ref  # noqa: E402
+import st_io  # noqa: E402
+from fixtures import encoder_e2e as e2e  # noqa: E402
+from fixtures.backbone import _randomize as randomize_cnn  # noqa: E402
+from fixtures.common import generator  # noqa: E402
+
+LIBERO_ROWS = ["KITCHEN", "LIVING_ROOM", "STUDY"]
+# name: algo, task, chunk, resolved_config overrides, scene, task_id, seed, tolerance on actions.
+CASES = {
+    "act_libero": dict(algo="act", task="libero", chunk=10, over=dict(n_tasks=3), task_id=1,
+                       scene=dict(size=128, cameras=2, tilt_deg=40.0, hand_pos=(0.02, -0.02, 0.25), seed=7)),
+    "act_mimicgen_pos_ln": dict(
+        algo="act", task="mimicgen", chunk=10, task_id=0,
+        over=dict(hidden_dim=120, num_points=128, downsample_mode="pos",
+                  extractor=dict(hidden_dim=128, num_heads=4, use_layernorm=True, final_norm="layernorm")),
+        scene=dict(size=64, cameras=2, tilt_deg=25.0, hand_pos=(-0.06, 0.05, 0.22), seed=11)),
+    "baku_libero": dict(algo="baku", task="libero", chunk=15, over=dict(n_tasks=3), task_id=2,
+                        scene=dict(size=128, cameras=2, tilt_deg=40.0, hand_pos=(0.02, -0.02, 0.25), seed=7)),
+    "baku_mimicgen_none": dict(
+        algo="baku", task="mimicgen", chunk=15, task_id=0,
+        over=dict(hidden_dim=36, num_points=256, downsample_mode="none", do_hand_crop=False),
+        scene=dict(size=64, cameras=1, tilt_deg=30.0, hand_pos=(0.05, 0.0, 0.3), seed=13)),
+    "dp_libero_c8": dict(algo="diffusion_policy", task="libero", chunk=8, over=dict(n_tasks=3, down_dims=[32, 64, 128]),
+                         task_id=0, scene=dict(size=128, cameras=2, tilt_deg=40.0, hand_pos=(0.02, -0.02, 0.25), seed=7),
+                         tol=1e-4),
+    "dp_mimicgen_c16_ema": dict(algo="diffusion_policy", task="mimicgen", chunk=16, over=dict(down_dims=[32, 64, 128]),
+                                task_id=0, weights="ema",
+                                scene=dict(size=64, cameras=2, tilt_deg=25.0, hand_pos=(-0.06, 0.05, 0.22), seed=11),
+                                tol=1e-4),
+}
+
+
+def build_checkpoint(name, c, seed):
+    config = af.resolved_config(c["algo"], c["task"], chunk_size=c["chunk"], **dict(c["over"]))
+    size, n_cam = c["scene"]["size"], c["scene"]["cameras"]
+    obs = config["task"]["shape_meta"]["observation"]
+    obs["rgb"] = {f"{n}_image": [3, size, size] for n in e2e.CAMERA_NAMES[:n_cam]}
+    obs["depth"] = {f"{n}_depth": [1, size, size] for n in e2e.CAMERA_NAMES[:n_cam]}
+    config["task"]["img_height"] = config["task"]["img_width"] = size
+    if c["task"] == "libero":
+        config["task"]["_box_rows"] = LIBERO_ROWS
+        config["task"]["n_tasks"] = len(LIBERO_ROWS)
+    torch.manual_seed(seed)
+    policy = af.randomize_(af.Policy(config), seed)
+    g = generator(seed)
+    randomize_cnn(policy.encoder.backbone, g)
+    randomize_cnn(policy.encoder.feature_pyramid, g)
+    with torch.no_grad():  # randomize_ also drew BAKU's causal-mask buffers: restore them
+        for name, buf in policy.named_buffers():
+            if name.endswith(".attn.bias"):
+                buf.copy_(torch.tril(torch.ones_like(buf)))
+    policy.eval()
+    stats = af.norm_stats(config, seed)
+    ema = af.ema_state(policy, seed=seed) if c.get("weights") == "ema" else None
+    return config, policy, stats, af.checkpoint(config, policy, stats, ema)
+
+
+def observation(c, model, chunk, action_dim, seed):
+    rgb, depth_mm, K, E, T_world_hand, rng = e2e._scene(**c["scene"])
+    cfg = json.loads(model[1]["adapt3r.config"])
+    t = {"rgb": rgb, "depth": depth_mm, "intrinsics": K, "extrinsics": E,
+         "hand_mat_inv": np.linalg.inv(T_world_hand).astype(np.float32),
+         "task_id": np.array([c["task_id"]], dtype=np.int64)}
+    for low in cfg["encoder"]["lowdim"]:
+        lo = model[0].get(f"normalizer.{low['key']}.min")
+        hi = model[0].get(f"normalizer.{low['key']}.max")
+        if lo is None:  # identity normalizer (BAKU): raw values in [-1, 1]
+            t[low["key"]] = rng.uniform(-1, 1, low["dim"]).astype(np.float32)
+        else:
+            lo, hi = lo.reshape(-1), hi.reshape(-1)
+            t[low["key"]] = (lo + rng.uniform(-0.1, 1.1, low["dim"]) * (hi - lo)).astype(np.float32)
+    if cfg["encoder"]["task"]["type"] == "vector":
+        t["task_emb"] = rng.normal(size=cfg["encoder"]["task"]["dim"]).astype(np.float32)
+    if c["algo"] == "diffusion_policy":
+        t["noise"] = np.random.default_rng(seed).normal(size=(chunk, action_dim)).astype(np.float32)
+    return t
+
+
+def reference_actions(c, policy, stats, model, obs, chunk):
+    stages = ref.encode(model, (obs, {}))
+    z, z_low, lang = stages["z"][None], stages["z_low"][None], stages["task_token"][None]
+    with torch.no_grad():
+        if c["algo"] == "act":
+            y = authors_heads.act_forward(policy, z[:, None], z_low[:, None], lang)
+        elif c["algo"] == "baku":
+            y = authors_heads.baku_forward(policy, z[:, None], z_low[:, None], lang, chunk)
+        else:
+            if c.get("weights") == "ema":  # the exported EMA weights are what the C++ runs
+                shadow = iter(policy_ema_params(policy))
+                for p in policy.networks.parameters():
+                    p.data.copy_(next(shadow))
+            y = authors_diffusion.dp_forward(policy, z, z_low, lang, torch.from_numpy(obs["noise"])[None])
+    y = y[0].numpy().astype(np.float32)
+    if "actions" in stats and c["algo"] != "baku":
+        lo, hi = stats["actions"]["min"].astype(np.float32), stats["actions"]["max"].astype(np.float32)
+        y = ((y - np.float32(-1)) * (hi - lo)) / np.float32(2) + lo
+    return stages, y
+
+
+_EMA = {}
+
+
+def policy_ema_params(policy):
+    return _EMA[id(policy)]
+
+
+def rel(a, b):
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    return float(np.max(np.abs(a - b)) / max(float(np.max(np.abs(b))), 1e-30))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("adapt3r_run")
+    ap.add_argument("--keep", help="write the generated files here instead of a temporary folder")
+    ap.add_argument("--case", action="append", help="run only these cases")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    failures = []
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        out_dir = args.keep or tmp
+        os.makedirs(out_dir, exist_ok=True)
+        for k, (name, c) in enumerate(CASES.items()):
+            if args.case and name not in args.case:
+                continue
+            seed = 1000 + k
+            config, policy, stats, ckpt = build_checkpoint(name, c, seed)
+            if ckpt["model"].get("ema") is not None:
+                _EMA[id(policy)] = ckpt["model"]["ema"]["shadow_params"]
+            pth = os.path.join(out_dir, f"{name}.pth")
+            model_path = os.path.join(out_dir, f"{name}.safetensors")
+            torch.save(ckpt, pth)
+            cmd = [sys.executable, os.path.join(TOOLS, "export_checkpoint.py"), pth, model_path]
+            if c.get("weights"):
+                cmd += ["--weights", c["weights"]]
+            subprocess.run(cmd, check=True, capture_output=True, text=True)
+            model = st_io.load(model_path)
+            pol = json.loads(model[1]["adapt3r.config"])["policy"]
+            obs = observation(c, model, pol["chunk_size"], pol["action_dim"], seed)
+            stages, expected = reference_actions(c, policy, stats, model, obs, pol["chunk_size"])
+            margin = float(stages["fps_margin"][0]) if "fps_margin" in stages else float("inf")
+            obs_path = os.path.join(out_dir, f"{name}.obs.safetensors")
+            out_path = os.path.join(out_dir, f"{name}.out.safetensors")
+
+            def run_cpp():
+                st_io.save(obs_path, obs, {"description": f"test_policy_e2e {name}"})
+                return subprocess.run([args.adapt3r_run, "--model", model_path, "--obs", obs_path, "--out", out_path,
+                                       "--stages"], capture_output=True, text=True)
+            run = run_cpp()
+            mode = "identical"
+            if run.returncode == 0 and not np.array_equal(st_io.load(out_path)[0]["fps_indices"],
+                                                          stages["fps_indices"].numpy()):
+                # A near-tie decided the other way (margin below float rounding): compare with the
+                # reference's indices injected, and say so.
+                mode = f"injected (free-running differs, margin {margin:.1e})"
+                obs["fps_indices"] = stages["fps_indices"].numpy().astype(np.int64)
+                run = run_cpp()
+            if run.returncode != 0:
+                failures.append(f"{name}: adapt3r-run failed: {run.stderr.strip()}")
+                continue
+            got = st_io.load(out_path)[0]
+            err_a = rel(got["actions"], expected)
+            err_z = rel(got["z"], stages["z"].numpy())
+            tol = c.get("tol", 1e-5)
+            rows.append((name, c["chunk"], err_a, err_z, mode))
+            if not err_a <= tol:
+                failures.append(f"{name}: actions rel err {err_a:.3g} > {tol:g}")
+            if not err_z <= 1e-5:
+                failures.append(f"{name}: z rel err {err_z:.3g} > 1e-5")
+            if got["actions"].shape != expected.shape:
+                failures.append(f"{name}: actions shape {got['actions'].shape} != {expected.shape}")
+    print("| configuration | chunk | actions rel err | z rel err | FPS indices |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r[0]} | {r[1]} | {r[2]:.2e} | {r[3]:.2e} | {r[4]} |")
+    for f in failures:
+        print("FAIL", f)
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
