@@ -57,9 +57,19 @@ void BM_deproject_crop(benchmark::State& state) {
   std::vector<CameraSetup<float>> cams;
   for (std::size_t c = 0; c < C; ++c) cams.push_back(obs.camera<float>(c));
   const RigidTransform<float> T_hand_world = obs.T_hand_world<float>();
-  Box3<float> box, hand_box = default_hand_box<float>();
-  box.lo = Eigen::Vector3f(-0.5f, -0.6f, 0.0f);
-  box.hi = Eigen::Vector3f(0.5f, 0.6f, 2.0f);
+  // The fixture's crop boxes: the world box row of its task_id and the hand box.
+  auto ws = model::WeightStore::open(ADAPT3R_BENCH_DATA_DIR "/encoder/e2e_reference.model.safetensors");
+  if (!ws) std::abort();
+  const auto rows = static_cast<std::uint64_t>(s.encoder.config().boundary_rows);
+  auto boxes = ws.value().load_vector<float>("encoder.boundaries", {rows, 2, 3});
+  auto hand_lim = ws.value().load_vector<float>("encoder.hand_frame_boundaries", {2, 3});
+  if (!boxes || !hand_lim) std::abort();
+  const float* b = boxes.value().data() + 6 * obs.task_id;
+  Box3<float> box, hand_box;
+  box.lo = Eigen::Vector3f(b[0], b[1], b[2]);
+  box.hi = Eigen::Vector3f(b[3], b[4], b[5]);
+  hand_box.lo = Eigen::Vector3f(hand_lim.value()[0], hand_lim.value()[1], hand_lim.value()[2]);
+  hand_box.hi = Eigen::Vector3f(hand_lim.value()[3], hand_lim.value()[4], hand_lim.value()[5]);
   for (auto _ : state) {
     (void)decode_depth<float>(obs.depth_mm, Span<float>(depth), Span<std::uint8_t>());
     (void)deproject_to_world_resized(Span<const CameraSetup<float>>(cams.data(), C), H, W, Span<const float>(depth),

@@ -6,9 +6,12 @@ adapt3r_add_test(test_encoder_no_alloc test_encoder_no_alloc.cpp LIBS Threads::T
 
 # The exporter's own tests (rejections, EMA mapping, CLI) need Debian's python3-torch; registered
 # only when it is importable. The C++ tests above never need Python.
-execute_process(COMMAND /usr/bin/python3 -c "import torch" RESULT_VARIABLE adapt3r_no_torch OUTPUT_QUIET ERROR_QUIET)
+execute_process(COMMAND /usr/bin/python3 -c "import torch, torchvision" RESULT_VARIABLE adapt3r_no_torch OUTPUT_QUIET ERROR_QUIET)
 if(adapt3r_no_torch EQUAL 0)
   add_test(NAME test_export_checkpoint
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_export_checkpoint.py)
   set_tests_properties(test_export_checkpoint PROPERTIES TIMEOUT 600)
+  # The PyTorch reference of the whole encoder checked against independent computations.
+  add_test(NAME test_reference_encoder COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_reference_encoder.py)
+  set_tests_properties(test_reference_encoder PROPERTIES TIMEOUT 600)
 endif()

@@ -41,3 +41,22 @@ TEST_CASE("Policy::act allocates nothing in steady state for every head at paper
     }
   }
 }
+
+TEST_CASE("Adapt3REncoder::encode allocates nothing, with inspection on, on 1 and 2 threads") {
+  const auto obs = policy_test::sample_observation();
+  const auto p = policy_test::demo_policy<float>(policy_test::edited_config("act"));
+  for (int threads : {1, 2}) {
+    CAPTURE(threads);
+    auto w = p.encoder().make_workspace(threads);
+    REQUIRE(w.ok());
+    w.value().record_attention = true;
+    w.value().time_stages = true;
+    REQUIRE(p.encoder().encode(obs.view, w.value()) == Status::ok);
+    Status s = Status::invalid_argument;
+    const long n = allocations_during([&] {
+      for (int i = 0; i < 3; ++i) s = p.encoder().encode(obs.view, w.value());
+    });
+    CHECK(n == 0);
+    CHECK(s == Status::ok);
+  }
+}

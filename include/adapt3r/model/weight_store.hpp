@@ -110,7 +110,8 @@ class WeightStore {
   /// The root of `adapt3r.config`.
   [[nodiscard]] ConfigReader config() const { return ConfigReader(config_, ""); }
   [[nodiscard]] const io::Safetensors& file() const noexcept { return file_; }
-  [[nodiscard]] bool contains(std::string_view name) const noexcept { return file_.find(name) != nullptr; }
+  /// True if the file has tensor `name` (a recorder serves every name: always true).
+  [[nodiscard]] bool contains(std::string_view name) const noexcept { return recording_ || file_.find(name) != nullptr; }
 
   /// Returns the tensor `name` after checking its shape; marks it used.
   [[nodiscard]] Result<const io::TensorInfo*> tensor(std::string_view name, const std::vector<std::uint64_t>& shape) {

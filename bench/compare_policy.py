@@ -1,0 +1,135 @@
+#!/usr/bin/env python3
+# SPDX-License-Identifier: MIT
+"""The whole pipeline, RGB-D observation → action chunk, in adapt3r (bench/policy/bench_policy) and in
+PyTorch CPU (the authors' modules: tools/reference_encoder.py + tools/authors_heads.py /
+tools/authors_diffusion.py, FPS as a vectorised torch loop), with the same weights (the demo model
+files bench_policy writes) on the same observation (data/sample), on 1 and 2 threads, in the same
+run; plus the GEMM peak of that run (bench_gemm at 1024³, best of ours, Eigen and OpenBLAS).
+
+  /usr/bin/python3 bench/compare_policy.py BUILD_DIR [--heads act,baku,diffusion_policy]
+
+BUILD_DIR: a Release -DADAPT3R_NATIVE=ON build with benchmarks. Prints a markdown table.
+"""
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, os.path.join(ROOT, "tools"))
+sys.path.insert(0, HERE)
+
+import torch  # noqa: E402
+
+import authors_diffusion  # noqa: E402
+import authors_format as af  # noqa: E402
+import authors_heads  # noqa: E402
+import reference_encoder as ref  # noqa: E402
+import st_io  # noqa: E402
+from compare_backbone import gemm_peak  # noqa: E402
+
+CHUNK = {"act": 10, "baku": 15, "diffusion_policy": 8}
+
+
+def run_ours(build, demo_dir):
+    exe = os.path.join(build, "bench", "policy", "bench_policy")
+    env = dict(os.environ, ADAPT3R_DEMO_DIR=demo_dir)
+    out = subprocess.run([exe, "--benchmark_format=json", "--benchmark_repetitions=3",
+                          "--benchmark_report_aggregates_only=true"], check=True, capture_output=True, text=True,
+                         env=env)
+    res = {}
+    for b in json.loads(out.stdout)["benchmarks"]:
+        if b.get("aggregate_name") != "median":
+            continue
+        parts = b["run_name"].split("/")
+        head, threads = parts[1], int(parts[2].split(":")[1])
+        res[(head, threads)] = (b["real_time"], b["GFLOP"])
+    return res
+
+
+class TorchPolicy:
+    """The authors' modules loaded with a demo model file's tensors."""
+
+    def __init__(self, head, path):
+        self.head = head
+        self.model = st_io.load(path)
+        self.loaded = ref.LoadedEncoder(self.model)
+        cfg = json.loads(self.model[1]["adapt3r.config"])
+        self.chunk = cfg["policy"]["chunk_size"]
+        config = af.resolved_config(head, "libero", chunk_size=self.chunk)
+        self.policy = af.Policy(config).eval()
+        sd = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in self.model[0].items()
+              if not k.startswith(("encoder.", "normalizer."))}
+        missing, unexpected = self.policy.load_state_dict(sd, strict=False)
+        if unexpected:
+            raise ValueError(f"{path}: tensors the authors' {head} does not have: {unexpected[:5]}")
+        self.limits = None
+        if cfg["normalizer"]["mode"] == "limits":
+            self.limits = (self.model[0]["normalizer.actions.min"], self.model[0]["normalizer.actions.max"])
+        self.noise = torch.from_numpy(np.random.default_rng(0).normal(size=(1, self.chunk, 7)).astype(np.float32))
+
+    def __call__(self, obs):
+        with torch.no_grad():
+            s = ref.encode(self.model, obs, loaded=self.loaded, fps_margin=False)
+            z, z_low, lang = s["z"][None], s["z_low"][None], s["task_token"][None]
+            if self.head == "act":
+                y = authors_heads.act_forward(self.policy, z[:, None], z_low[:, None], lang)
+            elif self.head == "baku":
+                y = authors_heads.baku_forward(self.policy, z[:, None], z_low[:, None], lang, self.chunk)
+            else:
+                y = authors_diffusion.dp_forward(self.policy, z, z_low, lang, self.noise)
+            y = y[0].numpy()
+            if self.limits is not None:
+                lo, hi = self.limits
+                y = ((y - np.float32(-1)) * (hi - lo)) / np.float32(2) + lo
+            return y
+
+
+def median_ms(fn, reps, warmup=2):
+    for _ in range(warmup):
+        fn()
+    t = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        fn()
+        t.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(t)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("build")
+    ap.add_argument("--heads", default="act,baku,diffusion_policy")
+    args = ap.parse_args()
+    heads = args.heads.split(",")
+    demo_dir = os.path.join(args.build, "bench", "policy")
+    ours = run_ours(args.build, demo_dir)
+    peak = gemm_peak(args.build)
+    obs = st_io.load(os.path.join(ROOT, "data", "sample", "observation.safetensors"))
+    rows = []
+    for head in heads:
+        tp = TorchPolicy(head, os.path.join(demo_dir, f"demo_{head}.safetensors"))
+        for threads in (1, 2):
+            torch.set_num_threads(threads)
+            reps = 5 if head == "diffusion_policy" else 20
+            t_torch = median_ms(lambda: tp(obs), reps)
+            t_ours, gflop = ours[(head, threads)]
+            rows.append((head, CHUNK[head], threads, t_ours, t_torch, gflop, peak.get(threads, float("nan"))))
+    print(f"load average at the end: {os.getloadavg()[0]:.2f}; torch {torch.__version__}")
+    print("| pipeline (RGB-D → chunk) | chunk | threads | adapt3r ms | PyTorch ms | speed-up | adapt3r Hz |"
+          " GFLOP/query | adapt3r GFLOP/s | GEMM peak GFLOP/s | fraction of peak |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for head, chunk, t, mo, mt, gflop, pk in rows:
+        rate = gflop / (mo * 1e-3)
+        print(f"| {head} | {chunk} | {t} | {mo:.2f} | {mt:.2f} | {mt / mo:.2f}× | {1e3 / mo:.1f} | {gflop:.3f} |"
+              f" {rate:.1f} | {pk:.1f} | {rate / pk:.0%} |")
+
+
+if __name__ == "__main__":
+    main()
