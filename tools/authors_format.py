@@ -232,44 +232,13 @@ class Adapt3REncoder(nn.Module):
 
 
 # ------------------------------------------------------------------------------ heads (partial)
-class ACTStandIn(nn.Module):
-    """Partial `act_model` tree: query_embed, additional_pos_embed, action_head, is_pad_head,
-    latent_out_proj (exact names/shapes, heads.md §2.4). The ACT issue adds the transformer."""
-
-    def __init__(self, C, D, A, fs=1):
-        super().__init__()
-        self.query_embed = nn.Embedding(C, D)
-        self.additional_pos_embed = nn.Embedding(2 + 2 * fs, D)
-        self.action_head = nn.Linear(D, A)
-        self.is_pad_head = nn.Linear(D, 1)
-        self.latent_out_proj = nn.Linear(32, D)
+# ACT and BAKU: the full module trees live in tools/authors_heads.py (heads.md §2-§3).
+from authors_heads import act_model_from_config as _act_model_from_config  # noqa: E402
+from authors_heads import baku_modules as _baku_modules  # noqa: E402
 
 
-class _GPTTrunkStandIn(nn.Module):
-    def __init__(self, D):
-        super().__init__()
-        self._action_token = nn.Parameter(torch.randn(D))
-
-
-class _DeterministicHead(nn.Module):
-    def __init__(self, D, out, hidden):
-        super().__init__()
-        self.net = nn.Sequential(nn.Linear(D, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
-                                 nn.Linear(hidden, out), nn.Tanh())
-
-
-class _UNetStandIn(nn.Module):
-    """Partial ConditionalUnet1D: only `final_conv` (heads.md §4.6). The DP issue adds the rest."""
-
-    def __init__(self, A, width):
-        super().__init__()
-        self.final_conv = nn.Sequential(nn.Identity(), nn.Conv1d(width, A, 1))
-
-
-class _DiffusionModelStandIn(nn.Module):
-    def __init__(self, A, width):
-        super().__init__()
-        self.net = _UNetStandIn(A, width)
+# Diffusion Policy: the full UNet and DDIM live in tools/authors_diffusion.py (heads.md §4).
+from authors_diffusion import DiffusionModel as _DiffusionModel  # noqa: E402
 
 
 class _DiffusionPolicyNetwork(nn.Module):
@@ -292,14 +261,13 @@ class Policy(nn.Module):
         name = algo["name"]
         C, D, A = pol["chunk_size"], algo["embed_dim"], network_action_dim(pol)
         if name == "act":
-            self.act_model = ACTStandIn(C, D, A)
+            self.act_model = _act_model_from_config(pol, A)
         elif name == "baku":
-            self.trunk = _GPTTrunkStandIn(D)
-            self._action_head = _DeterministicHead(pol["hidden_dim"], A * C, pol["hidden_dim"])
+            self.trunk, self._action_head = _baku_modules(C, A, embed_dim=D, hidden_dim=pol["hidden_dim"])
         elif name == "diffusion_policy":
             obs = self.encoder.pointcloud_extractor.out_channels + (
                 self.encoder.lowdim_encoder.out_channels if self.encoder.lowdim_encoder is not None else 0)
-            self.networks = _DiffusionPolicyNetwork(_DiffusionModelStandIn(A, 16), self.encoder,
+            self.networks = _DiffusionPolicyNetwork(_DiffusionModel.from_policy_config(pol, A), self.encoder,
                                                     nn.Linear(obs, pol["embed_dim"]))
         else:
             raise ValueError(name)
@@ -414,7 +382,7 @@ def resolved_config(algo="act", task="libero", **over):
                 "_target_": "adapt3r.algos.diffusion_policy.DiffusionModel", "_partial_": True,
                 "noise_scheduler": {"_target_": "diffusers.schedulers.scheduling_ddim.DDIMScheduler",
                                     "num_train_timesteps": 100, "beta_schedule": "squaredcos_cap_v2"},
-                "global_cond_dim": embed + embed, "diffusion_step_emb_dim": embed, "down_dims": [256, 512, 1024],
+                "global_cond_dim": embed + embed, "diffusion_step_emb_dim": embed, "down_dims": over.pop("down_dims", [256, 512, 1024]),
                 "chunk_size": chunk, "diffusion_inf_steps": 10, "device": "cuda:0"},
             "ema_factory": {"_target_": "diffusers.training_utils.EMAModel", "_partial_": True, "decay": 0.9999,
                             "use_ema_warmup": False, "inv_gamma": 1.0, "power": 0.75}})

@@ -28,7 +28,7 @@ sys.path.insert(0, HERE)
 
 import st_io  # noqa: E402
 
-AREAS = ["nn", "backbone", "pooling"]
+AREAS = ["nn", "backbone", "pooling", "heads", "encoder_e2e", "diffusion"]
 DATA_DIR = os.path.join(os.path.dirname(HERE), "tests", "data")
 
 

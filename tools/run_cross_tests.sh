@@ -7,15 +7,21 @@
 #   ARCHES  space-separated subset of "aarch64 armhf s390x"   (default: all three)
 #   AREAS   test areas (folders of tests/), ';'-separated       (default: every area)
 # Installs the cross toolchains and qemu-user if missing (root). Results are identical to x86 where
-# the tests demand exactness: the same assertions run, unchanged.
-set -euo pipefail
+# the tests demand exactness: the same assertions run, unchanged. Prints one line per
+# architecture (build and test times); the full output is in $ADAPT3R_BUILD_ROOT/logs/cross-<arch>.log.
+set -uo pipefail
 cd "$(dirname "$0")/.."
 arches=${1:-"aarch64 armhf s390x"}
 areas=${2:-}
 builds=${ADAPT3R_BUILD_ROOT:-build}
+jobs=${ADAPT3R_TEST_JOBS:-$(nproc)}
+mkdir -p "$builds/logs"
 declare -A triple=([aarch64]=aarch64-linux-gnu [armhf]=arm-linux-gnueabihf [s390x]=s390x-linux-gnu)
 need=(qemu-user)
-for a in $arches; do need+=("g++-${triple[$a]}"); done
+for a in $arches; do
+  [ -n "${triple[$a]:-}" ] || { echo "unknown architecture '$a' (aarch64, armhf, s390x)" >&2; exit 2; }
+  need+=("g++-${triple[$a]}")
+done
 missing=()
 for p in "${need[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -25,13 +31,39 @@ if [ ${#missing[@]} -gt 0 ]; then
   sudo_=(); [ "$(id -u)" -ne 0 ] && sudo_=(sudo)
   DEBIAN_FRONTEND=noninteractive "${sudo_[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
+status=0
 for a in $arches; do
-  echo "--- cross: $a (${triple[$a]}, qemu) ---"
+  log="$builds/logs/cross-$a.log"
   extra=()
-  [ -n "$areas" ] && extra+=("-DADAPT3R_TEST_AREAS=$areas")
-  cmake -S . -B "$builds/cross-$a" -DCMAKE_TOOLCHAIN_FILE="$PWD/cmake/toolchains/debian-cross.cmake" -DADAPT3R_CROSS_ARCH="$a" \
-        -DCMAKE_BUILD_TYPE=RelWithDebInfo -DADAPT3R_BUILD_EXAMPLES=OFF -DADAPT3R_BUILD_BENCHMARKS=OFF \
-        -DCMAKE_COMPILE_WARNING_AS_ERROR=ON "${extra[@]}" >/dev/null
-  cmake --build "$builds/cross-$a" -j"$(nproc)" >/dev/null
-  ctest --test-dir "$builds/cross-$a" --output-on-failure --no-tests=error -j"$(nproc)"
+  # An explicit list, also when empty: a re-run with fewer areas must not keep the old cache value.
+  if [ -n "$areas" ]; then extra+=("-DADAPT3R_TEST_AREAS=$areas"); else extra+=(-UADAPT3R_TEST_AREAS); fi
+  t0=$(date +%s)
+  {
+    cmake -S . -B "$builds/cross-$a" -DCMAKE_TOOLCHAIN_FILE="$PWD/cmake/toolchains/debian-cross.cmake" \
+          -DADAPT3R_CROSS_ARCH="$a" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DADAPT3R_BUILD_EXAMPLES=OFF \
+          -DADAPT3R_BUILD_BENCHMARKS=OFF -DCMAKE_COMPILE_WARNING_AS_ERROR=ON "${extra[@]}" &&
+      cmake --build "$builds/cross-$a" -j"$jobs"
+  } >"$log" 2>&1
+  rc=$?
+  t1=$(date +%s)
+  summary="build failed"
+  if [ $rc -eq 0 ]; then
+    # Only the tests that run a cross-compiled binary under qemu: host-side checks (Python fixture
+    # drift, the exporter's tests) already ran in the native stages.
+    emulated=$(ctest --test-dir "$builds/cross-$a" --show-only=json-v1 | /usr/bin/python3 -c '
+import json, re, sys
+tests = json.load(sys.stdin)["tests"]
+print("|".join(re.escape(t["name"]) for t in tests if "qemu-" in " ".join(t.get("command", [])[:1])))')
+    ctest --test-dir "$builds/cross-$a" --output-on-failure --no-tests=error -j"$jobs" -R "^($emulated)\$" >>"$log" 2>&1
+    rc=$?
+    summary=$(grep -E '^[0-9]+% tests passed' "$log" | tail -1)
+  fi
+  t2=$(date +%s)
+  echo "    cross $a (${areas:-all areas}): $summary; build $((t1 - t0)) s, tests under qemu $((t2 - t1)) s"
+  if [ $rc -ne 0 ]; then
+    status=1
+    grep -E 'error|FAILED|Failed|\*\*\*' "$log" | head -30 | sed 's/^/    | /'
+    echo "    (full output: $log)"
+  fi
 done
+exit $status

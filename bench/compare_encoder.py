@@ -1,0 +1,224 @@
+#!/usr/bin/env python3
+# SPDX-License-Identifier: MIT
+"""The whole Adapt3R encoder and its stages: adapt3r's bench_encoder beside the PyTorch reference
+(tools/reference_encoder.py) on the same model and observation files
+(tests/data/encoder/e2e_reference.*: 2 cameras 128x128, hidden 60, 512 points, feat FPS), on 1
+and 2 threads, in the same run, with the GEMM peak measured in that run.
+
+  /usr/bin/python3 bench/compare_encoder.py BUILD_DIR              # BUILD_DIR: Release, -DADAPT3R_NATIVE=ON
+  /usr/bin/python3 bench/compare_encoder.py --torch-only           # PyTorch side only
+  /usr/bin/python3 bench/compare_encoder.py BUILD_DIR --reps 50    # more PyTorch repetitions
+
+Ours: BUILD_DIR/bench/encoder/bench_encoder --benchmark_format=json, benchmarks named
+encoder/<stage>/threads:<t> (median of 5 repetitions, real time). PyTorch: one child process per
+thread count (OMP_NUM_THREADS and torch.set_num_threads set before the first op), float32 CPU,
+no_grad, 5 warm-up calls, then the median of --reps (>= 20) timed calls of each stage; with 2
+threads it runs twice (OMP_WAIT_POLICY active and passive) and keeps the faster per stage:
+
+  deproject_crop   depth mm -> m, deprojection of every pixel of both cameras (fp16 path, as the
+                   authors), nearest resize, world + hand crops, zeroing, hand frame
+  backbone_camera  CLIP normalisation + stem + layer1 for one camera ([1, 3, 128, 128])
+  fpn_camera       the FPN on one camera's layer1 output
+  fps              the vectorised DGL-semantics loop: 512 of 2048 points on 30 channels
+  pooling          the AttentionExtractor on [512, 180] with the mask
+  encode           reference_encoder.encode(): everything, incl. task/lang/proprio maps
+
+GFLOP/s of the whole encoder use the REFERENCE FLOP count (2 x multiply-adds, from the config):
+  per camera  stem  (H/2)(W/2) x 9 x (3*32 + 32*32 + 32*64)
+              layer1 (H/4)(W/4) x [ (64*64 + 9*64*64 + 64*256 + 64*256)          block 0 + shortcut
+                                   + 2 x (256*64 + 9*64*64 + 64*256) ]          blocks 1, 2
+              FPN   (H/4)(W/4) x (256*D + 9*D*D)
+  extractor   M x 2 x (F*h + 3*h*h)   (K and V MLPs; F = per-point width, h = hidden)
+  attention   2 x heads x M x h        (scores and the weighted sum)
+  final       heads*h x out
+BatchNorm, pooling, ReLU, NeRF, FPS (comparisons), the crops and the small task/proprio maps are
+not counted. The GEMM peak is the best of ours / Eigen / OpenBLAS at 1024^3 from
+BUILD_DIR/bench/compute/bench_gemm (bench/compare_backbone.py's definition).
+The 1-minute load average is printed before and after; figures taken at load >= 0.5 are noisy.
+"""
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from collections import OrderedDict
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+MODEL = os.path.join(ROOT, "tests", "data", "encoder", "e2e_reference.model.safetensors")
+OBS = os.path.join(ROOT, "tests", "data", "encoder", "e2e_reference.obs.safetensors")
+STAGES = ("deproject_crop", "backbone_camera", "fpn_camera", "fps", "pooling", "encode")
+THREADS = (1, 2)
+
+
+def reference_flops(cfg):
+    """2 x multiply-adds of the convolutions and the extractor (the formula in the docstring)."""
+    e = cfg["encoder"]
+    H, W = e["image_size"]
+    D, M = e["hidden_dim"], e["num_points"]
+    x = e["extractor"]
+    h, heads, out = x["hidden_dim"], x["num_heads"], x["out_channels"]
+    F = (e["do_image"] + e["do_lang"]) * D + e["do_pos"] * (D if e["xyz_proj_type"] == "nerf" else 3)
+    stem = (H // 2) * (W // 2) * 9 * (3 * 32 + 32 * 32 + 32 * 64)
+    layer1 = (H // 4) * (W // 4) * ((64 * 64 + 9 * 64 * 64 + 64 * 256 + 64 * 256) + 2 * (256 * 64 + 9 * 64 * 64 + 64 * 256))
+    fpn = (H // 4) * (W // 4) * (256 * D + 9 * D * D)
+    macs = len(e["cameras"]) * (stem + layer1 + fpn)
+    macs += M * 2 * (F * h + 3 * h * h) + 2 * heads * M * h + heads * h * out
+    return 2.0 * macs, {"backbone_camera": 2.0 * (stem + layer1), "fpn_camera": 2.0 * fpn}
+
+
+def _median_ms(fn, reps, warmup=5):
+    for _ in range(warmup):
+        fn()
+    ts = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        fn()
+        ts.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(ts)
+
+
+def torch_worker(threads, reps):
+    """Child process: times every stage with `threads` threads, prints one JSON line."""
+    import torch
+    torch.set_num_threads(threads)
+    sys.path.insert(0, os.path.join(ROOT, "tools"))
+    import reference_encoder as ref
+    import st_io
+    model, obs = st_io.load(MODEL), st_io.load(OBS)
+    L = ref.LoadedEncoder(model)
+    e = L.cfg["encoder"]
+    st = ref.encode(model, obs, loaded=L)
+    M = e["num_points"]
+    x1 = ref.rgb_to_unit(obs[0]["rgb"][:1])
+    layer1 = st["layer1"][:1].contiguous()
+    fps_in = (st["features"] * st["mask"].to(torch.float32)[:, None])[:, :ref.FEAT_FPS_CHANNELS].contiguous()
+    pf = st["point_features"][None, None]
+    mk = st["mask"].bool()[st["fps_indices"]][None, None]
+    pe = L.enc.pointcloud_extractor
+
+    def pooling():
+        O, _ = pe.attention(pf, mk)
+        pe.final_projection(O.reshape(1, 1, -1))
+
+    fns = OrderedDict([
+        ("deproject_crop", lambda: ref.points_stage(L, obs)),
+        ("backbone_camera", lambda: L.enc.backbone(ref.clip_normalize(x1))),
+        ("fpn_camera", lambda: L.fpn(OrderedDict([("out", layer1)]))),
+        ("fps", lambda: ref.farthest_point_sample(fps_in, M, with_margin=False)),
+        ("pooling", pooling),
+        ("encode", lambda: ref.encode(model, obs, loaded=L, fps_margin=False)),
+    ])
+    res = {}
+    with torch.no_grad():
+        for name, fn in fns.items():
+            res[name] = _median_ms(fn, reps if name not in ("fps", "encode") else max(20, reps // 2))
+    print(json.dumps({"threads": torch.get_num_threads(), "torch": torch.__version__, "ms": res}))
+
+
+def run_torch(threads, reps):
+    """Per stage, the faster of OpenMP's default (active) waiting and OMP_WAIT_POLICY=PASSIVE
+    (on a loaded 2-core machine active waiting can cost 10x); records which one won."""
+    best = None
+    for policy in (("ACTIVE", "PASSIVE") if threads > 1 else ("ACTIVE",)):
+        env = dict(os.environ, OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads), OMP_WAIT_POLICY=policy)
+        out = subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", str(threads), "--reps", str(reps)],
+                             check=True, capture_output=True, text=True, env=env)
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        r["policy"] = {s: policy for s in r["ms"]}
+        if best is None:
+            best = r
+            continue
+        for s, ms in r["ms"].items():
+            if ms < best["ms"][s]:
+                best["ms"][s], best["policy"][s] = ms, policy
+    return best
+
+
+def run_ours(build):
+    exe = os.path.join(build, "bench", "encoder", "bench_encoder")
+    if not os.path.exists(exe):
+        raise SystemExit(f"{exe} does not exist: build the bench_encoder target (or pass --torch-only)")
+    out = subprocess.run([exe, "--benchmark_format=json", "--benchmark_repetitions=5",
+                          "--benchmark_report_aggregates_only=true"], check=True, capture_output=True, text=True,
+                         cwd=ROOT)
+    unit = {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}
+    res = {}
+    for b in json.loads(out.stdout)["benchmarks"]:
+        if b.get("aggregate_name", "median") != "median":
+            continue
+        parts = b.get("run_name", b["name"]).split("/")
+        if len(parts) < 3 or parts[0] != "encoder":
+            continue
+        fields = dict(p.split(":") for p in parts if ":" in p)
+        res[(parts[1], int(fields["threads"]))] = b["real_time"] * unit[b["time_unit"]]
+    return res
+
+
+def load1():
+    return os.getloadavg()[0]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("build", nargs="?", help="build directory with bench/encoder/bench_encoder and bench/compute/bench_gemm")
+    ap.add_argument("--torch-only", action="store_true", help="time PyTorch only (no C++ build needed)")
+    ap.add_argument("--reps", type=int, default=30, help="timed PyTorch calls per stage (>= 20; FPS and encode: half, >= 20)")
+    ap.add_argument("--worker", type=int, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.reps < 20:
+        ap.error("--reps must be >= 20")
+    if args.worker is not None:
+        torch_worker(args.worker, args.reps)
+        return 0
+    if not args.torch_only and not args.build:
+        ap.error("BUILD_DIR is required unless --torch-only")
+    sys.path.insert(0, os.path.join(ROOT, "tools"))
+    import st_io
+    cfg = json.loads(st_io.load(MODEL)[1]["adapt3r.config"])
+    flops, stage_flops = reference_flops(cfg)
+    before = load1()
+    ours, peak = {}, {}
+    if not args.torch_only:
+        from compare_backbone import gemm_peak
+        ours = run_ours(args.build)
+        peak = gemm_peak(args.build)
+    torch_res = {t: run_torch(t, args.reps) for t in THREADS}
+    after = load1()
+    noisy = " (NOISY: load >= 0.5)" if max(before, after) >= 0.5 else ""
+    print(f"torch {torch_res[1]['torch']}, cpus {os.cpu_count()}, load average (1 min) before {before:.2f}, "
+          f"after {after:.2f}{noisy}")
+    print(f"model {os.path.relpath(MODEL, ROOT)}; reference FLOPs of the encoder: {flops / 1e9:.3f} GFLOP")
+    print()
+    print("| stage | threads | ours ms | torch ms | torch / ours | torch OMP wait |")
+    print("|---|---:|---:|---:|---:|---|")
+    for t in THREADS:
+        for s in STAGES:
+            tm = torch_res[t]["ms"][s]
+            o = ours.get((s, t))
+            ratio = f"{tm / o:.2f}" if o else "n/a"
+            ostr = f"{o:.3f}" if o else "n/a"
+            print(f"| {s} | {t} | {ostr} | {tm:.3f} | {ratio} | {torch_res[t]['policy'][s].lower()} |")
+    print()
+    print("| whole encoder | threads | ms | GFLOP/s | GEMM peak GFLOP/s | of peak |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for t in THREADS:
+        for who, ms in (("ours", ours.get(("encode", t))), ("torch", torch_res[t]["ms"]["encode"])):
+            if ms is None:
+                continue
+            gf = flops / (ms * 1e-3) / 1e9
+            pk = peak.get(t)
+            frac = f"{gf / pk:.0%}" if pk else "n/a"
+            print(f"| {who} | {t} | {ms:.3f} | {gf:.1f} | {pk:.1f} | {frac} |" if pk else
+                  f"| {who} | {t} | {ms:.3f} | {gf:.1f} | n/a | {frac} |")
+    print()
+    for s, f in stage_flops.items():
+        print(f"{s}: reference {f / 1e9:.3f} GFLOP per camera; torch "
+              + ", ".join(f"{t} thr {f / (torch_res[t]['ms'][s] * 1e-3) / 1e9:.1f} GFLOP/s" for t in THREADS))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

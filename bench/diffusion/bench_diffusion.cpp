@@ -1,0 +1,200 @@
+// SPDX-License-Identifier: MIT
+// Diffusion Policy head at paper size (down_dims 256/512/1024, cond 512, step embedding 256,
+// chunk 8): one UNet pass and the 10-step DDIM loop, float32 and bf16/fp16 weights, 1 and 2
+// threads; and the machine's memory read bandwidth (summing a 1 GiB float array), since the loop
+// streams ~1.6 GB of float32 weights per forward. Weights: the lattice of
+// tools/fixtures/diffusion.py::lattice_tensor (names/shapes from tests/data/diffusion/
+// dp_paper_pass.safetensors), the same values bench/compare_diffusion.py gives PyTorch.
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "adapt3r/compute/thread_pool.hpp"
+#include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/heads/diffusion_policy.hpp"
+#include "adapt3r/io/json.hpp"
+#include "adapt3r/io/safetensors.hpp"
+#include "adapt3r/io/safetensors_writer.hpp"
+#include "adapt3r/model/weight_store.hpp"
+
+namespace {
+
+using namespace adapt3r;
+using Head = heads::DiffusionPolicyHead<float>;
+
+std::uint64_t fnv1a32(const std::string& s) {
+  std::uint32_t h = 0x811C9DC5u;
+  for (char c : s) h = (h ^ static_cast<unsigned char>(c)) * 0x01000193u;
+  return h;
+}
+
+// tools/fixtures/diffusion.py::lattice_tensor.
+std::vector<float> lattice(const std::string& name, const std::vector<std::uint64_t>& shape) {
+  std::uint64_t n = 1, fan = 1;
+  for (auto d : shape) n *= d;
+  for (std::size_t i = 1; i < shape.size(); ++i) fan *= shape[i];
+  if (shape.size() <= 1) fan = 16;
+  int s = 0;
+  while ((std::uint64_t(1) << (2 * s)) < fan) ++s;
+  const bool gain = name.size() >= 14 && name.compare(name.size() - 14, 14, "block.1.weight") == 0;
+  const std::uint64_t seed = fnv1a32(name);
+  std::vector<float> v(static_cast<std::size_t>(n));
+  for (std::uint64_t i = 0; i < n; ++i) {
+    const std::uint64_t u = ((i * 2654435761ULL + seed * 97ULL) % (1ULL << 32)) >> 16;
+    const double x = (static_cast<double>(u) - 32768.0) / 32768.0;
+    v[static_cast<std::size_t>(i)] = static_cast<float>(gain ? 1.0 + x / 8.0 : std::ldexp(x, -s));
+  }
+  return v;
+}
+
+// [0] full, [1] bf16, [2] fp16.
+const Head& head(int precision) {
+  static std::unique_ptr<Head> heads_[3];
+  if (!heads_[precision]) {
+    auto f = io::Safetensors::open(ADAPT3R_BENCH_DATA_DIR "/diffusion/dp_paper_pass.safetensors");
+    if (!f) std::abort();
+    const std::string head_json = *f.value().metadata_value("head");
+    auto params = io::parse_json(*f.value().metadata_value("parameters"));
+    if (!params) std::abort();
+    io::SafetensorsWriter w;
+    auto add = [&w](const std::string& name, const std::vector<std::uint64_t>& shape) {
+      const auto v = lattice(name, shape);
+      if (!w.add<float>(name, shape, Span<const float>(v.data(), v.size())).ok()) std::abort();
+    };
+    const io::JsonValue& list = params.value();
+    for (std::size_t k = 0; k < list.size(); ++k) {
+      std::vector<std::uint64_t> shape;
+      for (const auto& d : list.values()[k].items()) shape.push_back(static_cast<std::uint64_t>(d.as_int()));
+      add(list.keys()[k], shape);
+    }
+    add("networks.obs_proj.weight", {256, 384});
+    add("networks.obs_proj.bias", {256});
+    if (!w.set_metadata("adapt3r.format_version", "1").ok()) std::abort();
+    if (!w.set_metadata("adapt3r.config", "{\"head\":" + head_json + "}").ok()) std::abort();
+    const std::vector<std::byte> bytes = w.serialize();
+    auto st = io::Safetensors::parse(Span<const std::byte>(bytes.data(), bytes.size()));
+    if (!st) std::abort();
+    auto ws = model::WeightStore::from(std::move(st).value());
+    if (!ws) std::abort();
+    auto cfg = ws.value().config().object("head");
+    if (!cfg) std::abort();
+    Head::LoadOptions o;
+    o.weights = precision == 0 ? heads::WeightPrecision::full
+                : precision == 1 ? heads::WeightPrecision::bfloat16 : heads::WeightPrecision::float16;
+    auto h = Head::load(ws.value(), cfg.value(), o);
+    if (!h) std::abort();
+    heads_[precision] = std::make_unique<Head>(std::move(h).value());
+  }
+  return *heads_[precision];
+}
+
+// Inputs shared with bench/compare_diffusion.py: lattice("input.<name>") (noise scaled by 4).
+struct Inputs {
+  std::vector<float> perc = lattice("input.z_perc", {256}), low = lattice("input.z_low", {128}),
+                     task = lattice("input.task", {256}), cond = lattice("input.cond", {512}),
+                     noise = lattice("input.noise", {8, 7});
+  Inputs() {
+    for (auto& v : noise) v *= 4;
+    for (auto& v : cond) v *= 4;
+  }
+};
+
+void counters(benchmark::State& state, const Head& h, double flops, double bytes, int threads) {
+  state.counters["GFLOP/s"] = benchmark::Counter(flops, benchmark::Counter::kIsIterationInvariantRate,
+                                                 benchmark::Counter::kIs1000);
+  state.counters["weight_GB/s"] = benchmark::Counter(bytes, benchmark::Counter::kIsIterationInvariantRate,
+                                                     benchmark::Counter::kIs1000);
+  state.counters["Hz"] = benchmark::Counter(1, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["threads"] = threads;
+  state.counters["weight_MB"] = static_cast<double>(h.weight_bytes()) / 1e6;
+}
+
+void BM_unet_pass(benchmark::State& state) {
+  const int precision = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
+  const Head& h = head(precision);
+  ThreadPool pool(threads);
+  auto ws = Workspace::create(h.unet_workspace_size(threads).bytes());
+  if (!ws) std::abort();
+  const Inputs in;
+  std::vector<float> eps(in.noise.size());
+  for (auto _ : state) {
+    if (h.unet_forward(in.noise.data(), 90, in.cond.data(), eps.data(), ws.value().bytes(), &pool) != Status::ok)
+      state.SkipWithError("unet_forward failed");
+    benchmark::DoNotOptimize(eps.data());
+    benchmark::ClobberMemory();
+  }
+  const double bytes = static_cast<double>(h.unet().conv_weight_bytes() + h.unet().film_weight_bytes());
+  counters(state, h, h.flops_per_step(), bytes, threads);
+}
+
+void BM_dp_forward(benchmark::State& state) {
+  const int precision = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
+  const Head& h = head(precision);
+  ThreadPool pool(threads);
+  auto ws = Workspace::create(h.workspace_size(threads).bytes());
+  if (!ws) std::abort();
+  const Inputs in;
+  std::vector<float> actions(in.noise.size());
+  const heads::HeadInputs<float> x{in.perc.data(), in.low.data(), in.task.data()};
+  for (auto _ : state) {
+    if (h.forward(x, Span<const float>(in.noise.data(), in.noise.size()), actions.data(), ws.value().bytes(),
+                  &pool) != Status::ok)
+      state.SkipWithError("forward failed");
+    benchmark::DoNotOptimize(actions.data());
+    benchmark::ClobberMemory();
+  }
+  counters(state, h, 10 * h.flops_per_step(), static_cast<double>(h.streamed_bytes_per_forward()), threads);
+}
+
+// Memory read bandwidth: Σ over a 1 GiB float array, split in contiguous halves per thread
+// (8 independent accumulators so the adds are not latency-bound).
+void BM_read_bandwidth(benchmark::State& state) {
+  const int threads = static_cast<int>(state.range(0));
+  constexpr std::size_t n = (std::size_t(1) << 30) / sizeof(float);
+  static std::unique_ptr<float[]> data = [] {
+    std::unique_ptr<float[]> d(new float[n]);
+    for (std::size_t i = 0; i < n; ++i) d[i] = static_cast<float>(i & 1023) * 1e-3f;
+    return d;
+  }();
+  ThreadPool pool(threads);
+  std::vector<double> partial(static_cast<std::size_t>(threads));
+  for (auto _ : state) {
+    pool.parallel_for(static_cast<std::size_t>(threads), [&](std::size_t begin, std::size_t end) {
+      for (std::size_t p = begin; p < end; ++p) {
+        const auto [a, b] = ThreadPool::partition(n, static_cast<std::size_t>(threads), p);
+        float acc[16] = {};
+        std::size_t i = a;
+        for (; i + 16 <= b; i += 16)
+          for (int k = 0; k < 16; ++k) acc[k] += data[i + static_cast<std::size_t>(k)];
+        float s = 0;
+        for (; i < b; ++i) s += data[i];
+        for (float v : acc) s += v;
+        partial[p] = s;
+      }
+    });
+    benchmark::DoNotOptimize(partial.data());
+    benchmark::ClobberMemory();
+  }
+  state.counters["GB/s"] = benchmark::Counter(static_cast<double>(n * sizeof(float)),
+                                              benchmark::Counter::kIsIterationInvariantRate,
+                                              benchmark::Counter::kIs1000);
+  state.counters["threads"] = threads;
+}
+
+}  // namespace
+
+// precision: 0 = float32, 1 = bf16, 2 = fp16 weights.
+BENCHMARK(BM_unet_pass)
+    ->ArgNames({"precision", "threads"})
+    ->Args({0, 1})->Args({1, 1})->Args({2, 1})->Args({0, 2})->Args({1, 2})->Args({2, 2})
+    ->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_dp_forward)
+    ->ArgNames({"precision", "threads"})
+    ->Args({0, 1})->Args({1, 1})->Args({2, 1})->Args({0, 2})->Args({1, 2})->Args({2, 2})
+    ->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_read_bandwidth)->ArgNames({"threads"})->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();

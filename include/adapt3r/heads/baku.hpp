@@ -1,0 +1,254 @@
+// SPDX-License-Identifier: MIT
+// BakuHead: BAKU's GPT trunk and deterministic action head (heads.md §3) at inference.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "adapt3r/compute/thread_pool.hpp"
+#include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/config.hpp"
+#include "adapt3r/core/result.hpp"
+#include "adapt3r/core/span.hpp"
+#include "adapt3r/core/status.hpp"
+#include "adapt3r/heads/detail/transformer.hpp"
+#include "adapt3r/heads/head_inputs.hpp"
+#include "adapt3r/model/config_reader.hpp"
+#include "adapt3r/model/weight_store.hpp"
+#include "adapt3r/nn/linear.hpp"
+#include "adapt3r/nn/norms.hpp"
+
+namespace adapt3r::heads {
+
+/// The `head` object of adapt3r.config for type "baku" (docs/model_format.md §3.3).
+struct BakuConfig {
+  std::ptrdiff_t chunk_size = 16;       ///< C
+  std::ptrdiff_t action_dim = 7;        ///< A
+  std::ptrdiff_t embed_dim = 256;       ///< width of the input tokens and of _action_token (repr_dim)
+  std::ptrdiff_t hidden_dim = 256;      ///< GPT width n_embd = its output width
+  std::ptrdiff_t n_layer = 8;
+  std::ptrdiff_t n_head = 4;
+  std::ptrdiff_t block_size = 65;       ///< rows of wpe and of the causal-mask buffers
+  std::ptrdiff_t head_hidden_size = 256;
+  std::ptrdiff_t head_num_layers = 2;   ///< Linear+ReLU pairs before the output Linear
+
+  [[nodiscard]] static Result<BakuConfig> read(const model::ConfigReader& head) {
+    BakuConfig c;
+    auto type = head.choice("type", {"baku"});
+    if (!type) return type.error();
+    std::ptrdiff_t* fields[] = {&c.chunk_size, &c.action_dim, &c.embed_dim, &c.hidden_dim, &c.n_layer,
+                                &c.n_head, &c.block_size, &c.head_hidden_size, &c.head_num_layers};
+    const char* names[] = {"chunk_size", "action_dim", "embed_dim", "hidden_dim", "n_layer",
+                           "n_head", "block_size", "head_hidden_size", "head_num_layers"};
+    for (std::size_t i = 0; i < 9; ++i) {
+      auto v = head.integer(names[i], 1, 1 << 16);
+      if (!v) return v.error();
+      *fields[i] = static_cast<std::ptrdiff_t>(v.value());
+    }
+    if (c.hidden_dim % c.n_head != 0)
+      return head.invalid("n_head", "must divide hidden_dim (" + std::to_string(c.hidden_dim) + "), got " +
+                                        std::to_string(c.n_head));
+    if (c.block_size < 4) return head.invalid("block_size", "must hold the 4 tokens, got " + std::to_string(c.block_size));
+    return c;
+  }
+};
+
+/// BAKU's action decoder at inference (heads.md §3.2-3.3), batch 1, frame_stack 1:
+///
+///     tokens   u = [task, perception, lowdim, _action_token]                 [4, embed_dim]
+///     x        = wte(u) + wpe[0..3]                                           [4, hidden]
+///     x        = Block_l(x), l = 0..n_layer-1   (pre-norm, causal, tanh-GELU MLP)
+///     r        = lm_head(ln_f(x[3]))            (the readout is the action token, the last row)
+///     mu       = tanh(net(r)), net = head_num_layers × (Linear, ReLU), Linear to C·A
+///     actions[t·A + d] = clamp(mu[t·A + d], -1, 1)   (time-major: the reshape "(t d)")
+///
+/// The last block, ln_f and lm_head run on row 3 only (the other rows feed it as keys/values).
+/// The identity normaliser means these are raw actions (heads.md §1.2); they always lie in [-1, 1].
+///
+/// Thread-safety: immutable after load(); forward() is const, one workspace per concurrent call.
+template <class Scalar>
+class BakuHead {
+ public:
+  using Index = std::ptrdiff_t;
+  static constexpr Index kTokens = 4;  ///< 2 + 2·frame_stack
+
+  BakuHead() = default;
+
+  /// Loads `trunk.*` and `_action_head.*` (policy-level names, heads.md §3.4). Each block's
+  /// causal-mask buffer `attn.bias` is checked to be the lower-triangular ones matrix and not kept.
+  [[nodiscard]] static Result<BakuHead> load(model::WeightStore& ws, const model::ConfigReader& head) {
+    auto cfg = BakuConfig::read(head);
+    if (!cfg) return cfg.error();
+    const BakuConfig& c = cfg.value();
+    const Index E = c.embed_dim, H = c.hidden_dim;
+    const std::string p = "trunk._policy.transformer.";
+    BakuHead b;
+    b.cfg_ = c;
+    auto tok = ws.load_vector<Scalar>("trunk._action_token", detail::shape(E));
+    if (!tok) return tok.error();
+    b.action_token_ = std::move(tok).value();
+    auto wte = detail::load_linear<Scalar>(ws, p + "wte.", E, H);
+    if (!wte) return wte.error();
+    b.wte_ = std::move(wte).value();
+    auto wpe = ws.load_vector<Scalar>(p + "wpe.weight", detail::shape(c.block_size, H));
+    if (!wpe) return wpe.error();
+    b.wpe_.assign(wpe.value().begin(), wpe.value().begin() + kTokens * H);
+    for (Index l = 0; l < c.n_layer; ++l) {
+      const std::string bp = p + "h." + std::to_string(l) + ".";
+      auto blk = detail::GptBlock<Scalar>::load(ws, bp, H, c.n_head);
+      if (!blk) return blk.error();
+      b.blocks_.push_back(std::move(blk).value());
+      const auto bs = static_cast<std::uint64_t>(c.block_size);
+      auto mask = ws.load_vector<Scalar>(bp + "attn.bias", {1, 1, bs, bs});
+      if (!mask) return mask.error();
+      for (Index i = 0; i < c.block_size; ++i)
+        for (Index j = 0; j < c.block_size; ++j)
+          if (mask.value()[detail::count(i * c.block_size + j)] != (j <= i ? Scalar(1) : Scalar(0)))
+            return make_error(ErrorCode::invalid_config, "tensor '" + bp + "attn.bias' is not the causal mask (lower "
+                                                         "triangle of ones) at [0, 0, " + std::to_string(i) + ", " +
+                                                         std::to_string(j) + "]");
+    }
+    auto lnf = detail::load_layer_norm<Scalar>(ws, p + "ln_f.", H);
+    if (!lnf) return lnf.error();
+    b.ln_f_ = std::move(lnf).value();
+    auto lm = ws.load_vector<Scalar>("trunk._policy.lm_head.weight", detail::shape(H, H));
+    if (!lm) return lm.error();
+    auto lmh = nn::Linear<Scalar>::create(Span<const Scalar>(lm.value().data(), lm.value().size()), Span<const Scalar>(),
+                                          H, H);
+    if (!lmh) return lmh.error();
+    b.lm_head_ = std::move(lmh).value();
+    for (Index i = 0; i <= c.head_num_layers; ++i) {
+      const Index in = i == 0 ? H : c.head_hidden_size;
+      const Index out = i == c.head_num_layers ? c.chunk_size * c.action_dim : c.head_hidden_size;
+      auto l = detail::load_linear<Scalar>(ws, "_action_head.net." + std::to_string(2 * i) + ".", in, out);
+      if (!l) return l.error();
+      b.net_.push_back(std::move(l).value());
+    }
+    return b;
+  }
+
+  [[nodiscard]] const BakuConfig& config() const noexcept { return cfg_; }
+  [[nodiscard]] Index chunk_size() const noexcept { return cfg_.chunk_size; }
+  [[nodiscard]] Index action_dim() const noexcept { return cfg_.action_dim; }
+  /// Width of each of the three input tokens (perception, lowdim, task): embed_dim.
+  [[nodiscard]] Index token_dim() const noexcept { return cfg_.embed_dim; }
+
+  /// Returns the workspace forward() needs on a pool of `threads` participants (1 = no pool).
+  [[nodiscard]] WorkspaceSize workspace_size(int threads = 1) const noexcept {
+    const Index T = kTokens, w = std::max(cfg_.hidden_dim, cfg_.head_hidden_size);
+    WorkspaceSize s;
+    s.add<Scalar>(detail::count(T * cfg_.embed_dim));
+    s.add<Scalar>(detail::count(T * cfg_.hidden_dim));
+    s.add<Scalar>(detail::count(w));
+    s.add<Scalar>(detail::count(w));
+    WorkspaceSize inner;
+    for (const auto& blk : blocks_) inner.max(blk.workspace_size(T, threads));
+    std::size_t g = wte_.scratch_size(T, threads);
+    g = std::max(g, lm_head_.scratch_size(1, threads));
+    for (const auto& l : net_) g = std::max(g, l.scratch_size(1, threads));
+    WorkspaceSize lin;
+    lin.add<Scalar>(g);
+    inner.max(lin);
+    return s.add(inner);
+  }
+
+  /// actions [C·A] row-major (actions[t·A + d]) for `in` (perception, lowdim and task tokens of
+  /// embed_dim values each).
+  /// @return ok; non_finite_input if an input holds NaN/inf, non_finite_output if finite inputs
+  ///         overflowed; in both cases `actions` is all zeros.
+  /// @pre the three input pointers and `actions` are non-null;
+  ///      workspace.size() >= workspace_size(pool threads).bytes(). No allocation, no throw.
+  [[nodiscard]] Status forward(const HeadInputs<Scalar>& in, Scalar* actions, Span<std::byte> workspace,
+                               ThreadPool* pool = nullptr) const noexcept {
+    const Index T = kTokens, E = cfg_.embed_dim, H = cfg_.hidden_dim;
+    const Index w = std::max(H, cfg_.head_hidden_size);
+    const int threads = pool ? pool->threads() : 1;
+    const std::size_t n_out = detail::count(cfg_.chunk_size * cfg_.action_dim);
+    ADAPT3R_ASSERT(in.perception && in.lowdim && in.task && actions, "BakuHead::forward: null input or output");
+    ADAPT3R_ASSERT(workspace.size() >= workspace_size(threads).bytes(), "BakuHead::forward: workspace too small");
+    if (!finite(in.perception, E) || !finite(in.lowdim, E) || !finite(in.task, E)) {
+      std::memset(actions, 0, n_out * sizeof(Scalar));
+      return Status::non_finite_input;
+    }
+    Arena arena(workspace);
+    Scalar* u = arena.allocate<Scalar>(detail::count(T * E)).data();
+    Scalar* x = arena.allocate<Scalar>(detail::count(T * H)).data();
+    Scalar* f[2] = {arena.allocate<Scalar>(detail::count(w)).data(), arena.allocate<Scalar>(detail::count(w)).data()};
+    const std::size_t used = align_workspace(arena.mark());
+    const Span<std::byte> rest = workspace.subspan(used, workspace.size() - used);
+    // Token order: the prompt (task), perception, lowdim, then the action token (heads.md §3.2).
+    const Scalar* tokens[T] = {in.task, in.perception, in.lowdim, action_token_.data()};
+    for (Index t = 0; t < T; ++t) std::memcpy(u + t * E, tokens[t], detail::count(E) * sizeof(Scalar));
+
+    {
+      Arena a(rest);
+      const Span<Scalar> s = a.allocate<Scalar>(wte_.scratch_size(T, threads));
+      wte_.forward(u, T, x, s, pool);
+    }
+    detail::sum_into(x, wpe_.data(), x, detail::count(T * H));
+    const auto L = blocks_.size();
+    // Every query keeps at least its own key under the causal mask: the status is always ok.
+    for (std::size_t l = 0; l < L; ++l) (void)blocks_[l].forward(x, T, l + 1 == L, rest, pool);
+
+    Arena a(rest);
+    std::size_t g = lm_head_.scratch_size(1, threads);
+    for (const auto& lin : net_) g = std::max(g, lin.scratch_size(1, threads));
+    const Span<Scalar> s = a.allocate<Scalar>(g);
+    ln_f_.forward(x + (T - 1) * H, 1, f[0]);
+    lm_head_.forward(f[0], 1, f[1], s, pool);
+    // Checked here, before the head's ReLUs: the GEMM's fused ReLU maps NaN to 0, which would hide it.
+    if (!finite(f[1], H)) {
+      std::memset(actions, 0, n_out * sizeof(Scalar));
+      return Status::non_finite_output;
+    }
+    const Scalar* cur = f[1];
+    for (std::size_t i = 0; i + 1 < net_.size(); ++i) {
+      Scalar* dst = f[i % 2];
+      net_[i].forward(cur, 1, dst, s, pool, nn::Activation::relu);
+      cur = dst;
+    }
+    net_.back().forward(cur, 1, actions, s, pool);
+    bool ok = true;
+    for (std::size_t i = 0; i < n_out; ++i) {
+      ok = ok && std::isfinite(actions[i]);
+      // tanh, then the reference's clamp to [-1, 1] (a no-op after tanh, kept for NaN-free bounds).
+      actions[i] = std::clamp(std::tanh(actions[i]), Scalar(-1), Scalar(1));
+    }
+    if (!ok) {
+      std::memset(actions, 0, n_out * sizeof(Scalar));
+      return Status::non_finite_output;
+    }
+    return Status::ok;
+  }
+
+  /// Floating-point operations of one forward (2 per multiply-add of the GEMMs and attention products).
+  [[nodiscard]] double flops() const noexcept {
+    const double T = kTokens, E = static_cast<double>(cfg_.embed_dim), H = static_cast<double>(cfg_.hidden_dim);
+    double macs = T * E * H + H * H;
+    for (std::size_t l = 0; l < blocks_.size(); ++l) macs += blocks_[l].macs(kTokens, l + 1 == blocks_.size());
+    for (const auto& lin : net_) macs += static_cast<double>(lin.in_features() * lin.out_features());
+    return 2 * macs;
+  }
+
+ private:
+  static bool finite(const Scalar* v, Index n) noexcept {
+    bool ok = true;
+    for (Index i = 0; i < n; ++i) ok = ok && std::isfinite(v[i]);
+    return ok;
+  }
+
+  BakuConfig cfg_;
+  std::vector<Scalar> action_token_;  // trunk._action_token [embed_dim]
+  nn::Linear<Scalar> wte_;
+  std::vector<Scalar> wpe_;           // wpe.weight rows 0..3 [4, hidden]
+  std::vector<detail::GptBlock<Scalar>> blocks_;
+  nn::LayerNorm<Scalar> ln_f_;
+  nn::Linear<Scalar> lm_head_;
+  std::vector<nn::Linear<Scalar>> net_;  // _action_head.net.{0, 2, …, 2·head_num_layers}
+};
+
+}  // namespace adapt3r::heads

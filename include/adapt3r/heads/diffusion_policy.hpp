@@ -1,0 +1,264 @@
+// SPDX-License-Identifier: MIT
+// DiffusionPolicyHead: global conditioning, ConditionalUnet1D and the DDIM loop (heads.md §4).
+#pragma once
+
+#include <cmath>
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "adapt3r/compute/thread_pool.hpp"
+#include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/config.hpp"
+#include "adapt3r/core/result.hpp"
+#include "adapt3r/core/span.hpp"
+#include "adapt3r/core/status.hpp"
+#include "adapt3r/heads/ddim.hpp"
+#include "adapt3r/heads/detail/diffusion_layers.hpp"
+#include "adapt3r/heads/head_inputs.hpp"
+#include "adapt3r/heads/unet1d.hpp"
+#include "adapt3r/model/config_reader.hpp"
+#include "adapt3r/model/weight_store.hpp"
+#include "adapt3r/nn/linear.hpp"
+
+namespace adapt3r::heads {
+
+/// The authors' Diffusion Policy decoder for batch 1, frame_stack 1 (heads.md §4):
+///   cond = [obs_proj([z_perc, z_low]), task]                        (§4.2, obs first)
+///   x = x_T (the caller's noise); for t in timesteps: x = DDIM(UNet(x, t, cond), t, x)
+/// and returns x [C, A] in the normalised action space (always within ±clip_sample_range
+/// after the last step when clip_sample is on).
+///
+/// Weights are read by their policy-level names (`networks.obs_proj.*`,
+/// `networks.diffusion_model.net.*`). The 10 timesteps are known up front, so the FiLM rows of
+/// all steps are computed by one GEMM per forward (their ≈11 M weights are read once, not ten
+/// times); every denoising step then streams the convolution weights once.
+///
+/// Thread-safety: immutable after load(); forward() is const, one workspace per concurrent call.
+template <class Scalar>
+class DiffusionPolicyHead {
+ public:
+  using Index = std::ptrdiff_t;
+
+  /// Options of load().
+  struct LoadOptions {
+    /// Storage of the UNet's convolution and FiLM weights (obs_proj and the step encoder stay
+    /// in Scalar). Reduced formats are opt-in; `full` is the parity reference.
+    WeightPrecision weights = WeightPrecision::full;
+  };
+
+  DiffusionPolicyHead() = default;
+
+  /// Loads the head from the `head` object of adapt3r.config (docs/model_format.md §3.3).
+  /// Rejected with a message naming the field: chunk sizes the UNet cannot run (not a multiple
+  /// of 4 with three down_dims), scheduler settings the DDIM does not implement, inconsistent
+  /// widths. Missing or misshaped tensors are errors naming tensor, expected and actual shape.
+  [[nodiscard]] static Result<DiffusionPolicyHead> load(model::WeightStore& ws, const model::ConfigReader& head,
+                                                        const LoadOptions& options = {}) {
+    auto type = head.string("type");
+    if (!type) return type.error();
+    if (type.value() != "diffusion_policy") return head.invalid("type", "must be \"diffusion_policy\"");
+    Unet1dConfig u;
+    auto chunk = head.integer("chunk_size", 1, 1 << 16);
+    if (!chunk) return chunk.error();
+    auto action = head.integer("action_dim", 1, 1 << 16);
+    if (!action) return action.error();
+    auto embed = head.integer("embed_dim", 1, 1 << 16);
+    if (!embed) return embed.error();
+    auto low = head.integer("lowdim_embed_dim", 1, 1 << 16);
+    if (!low) return low.error();
+    auto dims = head.integers("down_dims", 1, 1 << 16);
+    if (!dims) return dims.error();
+    if (dims.value().empty()) return head.invalid("down_dims", "must not be empty");
+    auto kernel = head.integer_or("kernel_size", 3, 1, 63);
+    if (!kernel) return kernel.error();
+    auto groups = head.integer_or("n_groups", 8, 1, 1 << 16);
+    if (!groups) return groups.error();
+    auto dsed = head.integer("diffusion_step_embed_dim", 4, 1 << 16);
+    if (!dsed) return dsed.error();
+    auto gcd = head.integer("global_cond_dim", 2, 1 << 17);
+    if (!gcd) return gcd.error();
+    if (gcd.value() <= embed.value())
+      return head.invalid("global_cond_dim", "must exceed embed_dim (cond = [obs_emb (embed_dim), task token])");
+    const Index levels = static_cast<Index>(dims.value().size());
+    if (levels <= 16 && chunk.value() % (Index(1) << (levels - 1)))
+      return head.invalid("chunk_size", std::to_string(chunk.value()) + " is not a multiple of " +
+                                            std::to_string(Index(1) << (levels - 1)) +
+                                            ": the authors' UNet only runs such chunk sizes (its skip "
+                                            "connections fail to concatenate otherwise)");
+    auto ddim_cfg = DdimConfig::read(head);
+    if (!ddim_cfg) return ddim_cfg.error();
+    u.input_dim = action.value();
+    u.global_cond_dim = gcd.value();
+    u.step_embed_dim = dsed.value();
+    u.down_dims.assign(dims.value().begin(), dims.value().end());
+    u.kernel_size = kernel.value();
+    u.n_groups = groups.value();
+    u.horizon = chunk.value();
+
+    DiffusionPolicyHead h;
+    h.embed_ = embed.value();
+    h.lowdim_ = low.value();
+    h.task_ = gcd.value() - embed.value();
+    auto sched = DdimScheduler<Scalar>::create(ddim_cfg.value());
+    if (!sched) return sched.error();
+    h.ddim_ = std::move(sched).value();
+    const Index obs_in = h.embed_ + h.lowdim_;
+    auto w = ws.load_vector<Scalar>("networks.obs_proj.weight", {static_cast<std::uint64_t>(h.embed_),
+                                                                  static_cast<std::uint64_t>(obs_in)});
+    if (!w) return w.error();
+    auto b = ws.load_vector<Scalar>("networks.obs_proj.bias", {static_cast<std::uint64_t>(h.embed_)});
+    if (!b) return b.error();
+    auto proj = nn::Linear<Scalar>::create(Span<const Scalar>(w.value().data(), w.value().size()),
+                                           Span<const Scalar>(b.value().data(), b.value().size()), obs_in, h.embed_);
+    if (!proj) return proj.error();
+    h.obs_proj_ = std::move(proj).value();
+    auto unet = ConditionalUnet1D<Scalar>::load(ws, u, options.weights);
+    if (!unet) return unet.error();
+    h.unet_ = std::move(unet).value();
+    h.precision_ = options.weights;
+    return h;
+  }
+
+  [[nodiscard]] Index chunk_size() const noexcept { return unet_.config().horizon; }
+  [[nodiscard]] Index action_dim() const noexcept { return unet_.config().input_dim; }
+  /// Widths of the three inputs: z_perc, z_low, task token.
+  [[nodiscard]] Index perception_dim() const noexcept { return embed_; }
+  [[nodiscard]] Index lowdim_dim() const noexcept { return lowdim_; }
+  [[nodiscard]] Index task_dim() const noexcept { return task_; }
+  [[nodiscard]] WeightPrecision weight_precision() const noexcept { return precision_; }
+  [[nodiscard]] const DdimScheduler<Scalar>& scheduler() const noexcept { return ddim_; }
+  [[nodiscard]] const ConditionalUnet1D<Scalar>& unet() const noexcept { return unet_; }
+
+  /// Workspace of forward() on `threads` participants.
+  [[nodiscard]] WorkspaceSize workspace_size(int threads = 1) const noexcept {
+    const Index S = ddim_.num_steps(), gd = unet_.global_feature_dim();
+    WorkspaceSize s;
+    s.add<Scalar>(static_cast<std::size_t>(embed_ + lowdim_));
+    s.add<Scalar>(static_cast<std::size_t>(unet_.config().global_cond_dim));
+    s.add<Scalar>(static_cast<std::size_t>(S * gd));
+    s.add<Scalar>(static_cast<std::size_t>(unet_.film_size() * S));
+    s.add<Scalar>(static_cast<std::size_t>(chunk_size() * action_dim()));
+    WorkspaceSize inner;
+    inner.add<Scalar>(obs_proj_.scratch_size(1, threads));
+    inner.max(unet_.step_embedding_workspace_size(S, threads))
+        .max(unet_.film_workspace_size(S, threads))
+        .max(unet_.pass_workspace_size(threads));
+    s.add(inner);
+    return s;
+  }
+
+  /// actions [C·A] (row-major [C, A], normalised space) from the encoder tokens and the initial
+  /// sample noise [C·A] (x_T, standard normal; see NormalNoise when none is given).
+  /// @return ok; invalid_argument if noise.size() != C·A; non_finite_input if an input is NaN/inf
+  ///         or the result is not finite (actions are then zeros).
+  /// @pre actions does not alias the inputs; workspace >= workspace_size(pool threads).
+  /// Never allocates, never throws.
+  [[nodiscard]] Status forward(const HeadInputs<Scalar>& in, Span<const Scalar> noise, Scalar* actions,
+                               Span<std::byte> workspace, ThreadPool* pool = nullptr) const noexcept {
+    const Index n = chunk_size() * action_dim();
+    if (noise.size() != static_cast<std::size_t>(n) || !in.perception || !in.lowdim || !in.task) {
+      zero(actions, n);
+      return Status::invalid_argument;
+    }
+    if (!finite(in.perception, embed_) || !finite(in.lowdim, lowdim_) || !finite(in.task, task_) ||
+        !finite(noise.data(), n)) {
+      zero(actions, n);
+      return Status::non_finite_input;
+    }
+    const int threads = pool ? pool->threads() : 1;
+    ADAPT3R_ASSERT(workspace.size() >= workspace_size(threads).bytes(),
+                   "DiffusionPolicyHead::forward: workspace too small");
+    Arena arena(workspace);
+    const Index S = ddim_.num_steps(), gd = unet_.global_feature_dim(), dsed = unet_.config().step_embed_dim;
+    Scalar* obs = arena.allocate<Scalar>(static_cast<std::size_t>(embed_ + lowdim_)).data();
+    Scalar* cond = arena.allocate<Scalar>(static_cast<std::size_t>(unet_.config().global_cond_dim)).data();
+    Scalar* g = arena.allocate<Scalar>(static_cast<std::size_t>(S * gd)).data();
+    Scalar* film_t = arena.allocate<Scalar>(static_cast<std::size_t>(unet_.film_size() * S)).data();
+    Scalar* eps = arena.allocate<Scalar>(static_cast<std::size_t>(n)).data();
+    const std::size_t used = align_workspace(arena.mark());
+    const Span<std::byte> rest = workspace.subspan(used, workspace.size() - used);
+
+    for (Index i = 0; i < embed_; ++i) obs[i] = in.perception[i];
+    for (Index i = 0; i < lowdim_; ++i) obs[embed_ + i] = in.lowdim[i];
+    {
+      Arena inner(rest);
+      obs_proj_.forward(obs, 1, cond, inner.allocate<Scalar>(obs_proj_.scratch_size(1, threads)), pool);
+    }
+    for (Index i = 0; i < task_; ++i) cond[embed_ + i] = in.task[i];
+    unet_.step_embedding(ddim_.timesteps().data(), S, g, gd, rest, pool);
+    for (Index s = 0; s < S; ++s)
+      for (Index i = 0; i < unet_.config().global_cond_dim; ++i) g[s * gd + dsed + i] = cond[i];
+    unet_.film(g, S, film_t, rest, pool);
+
+    for (Index i = 0; i < n; ++i) actions[i] = noise[static_cast<std::size_t>(i)];
+    for (Index s = 0; s < S; ++s) {
+      unet_.forward_with_film(actions, film_t, S, s, eps, rest, pool);
+      ddim_.step(static_cast<int>(s), eps, actions, static_cast<std::size_t>(n));
+    }
+    if (!finite(actions, n)) {
+      zero(actions, n);
+      return Status::non_finite_input;
+    }
+    return Status::ok;
+  }
+
+  /// Workspace of unet_forward().
+  [[nodiscard]] WorkspaceSize unet_workspace_size(int threads = 1) const noexcept {
+    return unet_.workspace_size(threads);
+  }
+
+  /// One denoiser pass: eps [C·A] = UNet(x [C·A], timestep t, cond [global_cond_dim]) (for tests
+  /// and benchmarks; forward() does not call it).
+  /// @return ok, or non_finite_input (eps zeroed) for NaN/inf in x or cond or in the result.
+  [[nodiscard]] Status unet_forward(const Scalar* x, int t, const Scalar* cond, Scalar* eps,
+                                    Span<std::byte> workspace, ThreadPool* pool = nullptr) const noexcept {
+    const Index n = chunk_size() * action_dim();
+    if (!finite(x, n) || !finite(cond, unet_.config().global_cond_dim)) {
+      zero(eps, n);
+      return Status::non_finite_input;
+    }
+    unet_.forward(x, t, cond, eps, workspace, pool);
+    if (!finite(eps, n)) {
+      zero(eps, n);
+      return Status::non_finite_input;
+    }
+    return Status::ok;
+  }
+
+  /// Floating-point operations of one denoising step: 2 × the multiply-accumulates of one
+  /// UNet pass (convolutions, FiLM Linears and step encoder; norms and activations not counted).
+  [[nodiscard]] double flops_per_step() const noexcept { return 2.0 * unet_.macs_per_pass(); }
+
+  /// Bytes of all weights as stored (UNet in its precision, obs_proj in Scalar).
+  [[nodiscard]] std::size_t weight_bytes() const noexcept {
+    const Index dsed = unet_.config().step_embed_dim;
+    const auto small = static_cast<std::size_t>(embed_ * (embed_ + lowdim_) + embed_ + 8 * dsed * dsed + 5 * dsed);
+    return unet_.conv_weight_bytes() + unet_.film_weight_bytes() + small * sizeof(Scalar);
+  }
+
+  /// Bytes of weights one forward() must read from memory: the convolution weights once per
+  /// step plus the FiLM weights once (the figure the memory-bandwidth comparison uses).
+  [[nodiscard]] std::size_t streamed_bytes_per_forward() const noexcept {
+    return unet_.conv_weight_bytes() * static_cast<std::size_t>(ddim_.num_steps()) + unet_.film_weight_bytes();
+  }
+
+ private:
+  static bool finite(const Scalar* x, Index n) noexcept {
+    bool ok = true;
+    for (Index i = 0; i < n; ++i) ok = ok && std::isfinite(x[i]);
+    return ok;
+  }
+  static void zero(Scalar* x, Index n) noexcept {
+    if (x)
+      for (Index i = 0; i < n; ++i) x[i] = Scalar(0);
+  }
+
+  nn::Linear<Scalar> obs_proj_;
+  ConditionalUnet1D<Scalar> unet_;
+  DdimScheduler<Scalar> ddim_;
+  Index embed_ = 0, lowdim_ = 0, task_ = 0;
+  WeightPrecision precision_ = WeightPrecision::full;
+};
+
+}  // namespace adapt3r::heads

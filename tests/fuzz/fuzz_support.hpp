@@ -1,0 +1,33 @@
+// SPDX-License-Identifier: MIT
+// Shared by the libFuzzer targets: an invariant check that aborts (so libFuzzer saves the input).
+#pragma once
+
+#include <cmath>
+#include <cstddef>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+#include "adapt3r/core/result.hpp"
+
+namespace adapt3r_fuzz {
+
+/// Aborts with `what` on stderr when an invariant does not hold (an assert that survives NDEBUG).
+inline void require(bool cond, const char* what) {
+  if (cond) return;
+  std::fprintf(stderr, "fuzz invariant violated: %s\n", what);
+  std::abort();
+}
+
+/// An error must say what went wrong: a non-empty message.
+inline void require_error(const adapt3r::Error& e, const char* what) { require(!e.message.empty(), what); }
+
+/// Every value finite (the library's "no NaN leaks out" rule).
+template <class T>
+[[nodiscard]] bool all_finite(const T* x, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i)
+    if (!std::isfinite(x[i])) return false;
+  return true;
+}
+
+}  // namespace adapt3r_fuzz
