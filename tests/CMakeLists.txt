@@ -64,7 +64,10 @@ add_test(NAME umbrella_includes_every_public_header
 add_executable(no_exceptions_example no_exceptions/no_exceptions_example.cpp)
 target_link_libraries(no_exceptions_example PRIVATE adapt3r::adapt3r adapt3r_dev_flags)
 target_compile_options(no_exceptions_example PRIVATE -fno-exceptions -fno-rtti -UNDEBUG)
-add_test(NAME no_exceptions_example COMMAND no_exceptions_example ${CMAKE_CURRENT_BINARY_DIR}/no_exceptions.safetensors)
+find_package(Threads REQUIRED)
+target_link_libraries(no_exceptions_example PRIVATE Threads::Threads)
+add_test(NAME no_exceptions_example COMMAND no_exceptions_example ${CMAKE_CURRENT_BINARY_DIR}/no_exceptions_demo.safetensors
+                                            ${PROJECT_SOURCE_DIR}/data/sample/observation.safetensors)
 
 # --- Consumers: find_package after cmake --install, and add_subdirectory ---------------------
 # (host builds only: a cross build cannot run the consumer it compiles without the emulator)

@@ -66,6 +66,9 @@
 #include "adapt3r/heads/noise.hpp"
 #include "adapt3r/heads/unet1d.hpp"
 
+// the policy: encoder + head + normalizer + temporal aggregation
+#include "adapt3r/policy/policy.hpp"
+
 // compute and nn
 #include "adapt3r/compute/gemm.hpp"
 #include "adapt3r/compute/thread_pool.hpp"
