@@ -414,12 +414,12 @@ def norm_stats(config, seed=0):
 
 
 def randomize_(module, seed):
-    """Seeded non-trivial values for every parameter and float buffer except the crop boxes
-    (BN running_var kept positive)."""
+    """Seeded non-trivial values for every parameter and float buffer except the crop boxes and
+    BAKU's causal-mask buffers (BN running_var kept positive)."""
     g = torch.Generator().manual_seed(seed)
     with torch.no_grad():
         for name, t in list(module.named_parameters()) + list(module.named_buffers()):
-            if not t.is_floating_point() or name.endswith("boundaries"):
+            if not t.is_floating_point() or name.endswith(("boundaries", ".attn.bias")):  # boxes, causal masks
                 continue
             fan = t.shape[-1] if t.dim() > 1 else max(t.numel(), 1)
             v = torch.randn(t.shape, generator=g) / math.sqrt(fan)

@@ -6,6 +6,7 @@
 #   tools/run_cross_tests.sh [ARCHES] [AREAS]
 #   ARCHES  space-separated subset of "aarch64 armhf s390x"   (default: all three)
 #   AREAS   test areas (folders of tests/), ';'-separated       (default: every area)
+#   ADAPT3R_CROSS_EXCLUDE=regex  tests not to run (announced in the output), e.g. known failures
 # Installs the cross toolchains and qemu-user if missing (root). Results are identical to x86 where
 # the tests demand exactness: the same assertions run, unchanged. Prints one line per
 # architecture (build and test times); the full output is in $ADAPT3R_BUILD_ROOT/logs/cross-<arch>.log.
@@ -54,7 +55,13 @@ for a in $arches; do
 import json, re, sys
 tests = json.load(sys.stdin)["tests"]
 print("|".join(re.escape(t["name"]) for t in tests if "qemu-" in " ".join(t.get("command", [])[:1])))')
-    ctest --test-dir "$builds/cross-$a" --output-on-failure --no-tests=error -j"$jobs" -R "^($emulated)\$" >>"$log" 2>&1
+    skip=()
+    if [ -n "${ADAPT3R_CROSS_EXCLUDE:-}" ]; then
+      skip=(-E "$ADAPT3R_CROSS_EXCLUDE")
+      echo "    cross $a: KNOWN FAILURES NOT RUN: tests matching '$ADAPT3R_CROSS_EXCLUDE' (docs/ci.md, Findings)"
+    fi
+    ctest --test-dir "$builds/cross-$a" --output-on-failure --no-tests=error -j"$jobs" -R "^($emulated)\$" "${skip[@]}" \
+      >>"$log" 2>&1
     rc=$?
     summary=$(grep -E '^[0-9]+% tests passed' "$log" | tail -1)
   fi

@@ -17,9 +17,12 @@ foreach(target IN LISTS ADAPT3R_FUZZ_TARGETS)
   string(REGEX REPLACE "^fuzz_" "" name ${target})
   if(ADAPT3R_BUILD_TESTS)
     foreach(kind regressions corpus)
+      set(dirs ${CMAKE_CURRENT_SOURCE_DIR}/${kind}/${name})
+      if(target STREQUAL "fuzz_observation" AND kind STREQUAL "corpus")
+        list(APPEND dirs ${PROJECT_SOURCE_DIR}/data/sample)  # the LIBERO-size seed, not copied
+      endif()
       if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/${kind}/${name})
-        add_test(NAME ${target}_replays_${kind}
-                 COMMAND ${target} -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/${kind}/${name})
+        add_test(NAME ${target}_replays_${kind} COMMAND ${target} -runs=0 ${dirs})
         set_tests_properties(${target}_replays_${kind} PROPERTIES
                              ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1:abort_on_error=1;UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
       endif()

@@ -77,10 +77,6 @@ def build_checkpoint(name, c, seed):
     g = generator(seed)
     randomize_cnn(policy.encoder.backbone, g)
     randomize_cnn(policy.encoder.feature_pyramid, g)
-    with torch.no_grad():  # randomize_ also drew BAKU's causal-mask buffers: restore them
-        for name, buf in policy.named_buffers():
-            if name.endswith(".attn.bias"):
-                buf.copy_(torch.tril(torch.ones_like(buf)))
     policy.eval()
     stats = af.norm_stats(config, seed)
     ema = af.ema_state(policy, seed=seed) if c.get("weights") == "ema" else None
