@@ -30,7 +30,10 @@
 #include "adapt3r/core/status.hpp"
 #include "adapt3r/encoder/attention_extractor.hpp"
 #include "adapt3r/io/safetensors.hpp"
+#include "adapt3r/model/demo_model.hpp"
 #include "adapt3r/model/weight_store.hpp"
+#include "adapt3r/observation/observation.hpp"
+#include "adapt3r/policy/policy.hpp"
 #include "adapt3r/sampling/farthest_point_sampler.hpp"
 #include "adapt3r/sampling/fps_batch.hpp"
 #include "support/vectors.hpp"
@@ -183,6 +186,35 @@ SharedCase make_fps_case() {
           }};
 }
 
+/// A whole Policy (encoder + `head`, demo weights, 64×64 cameras, 128 points) shared by every
+/// thread; each call makes its own PolicyWorkspace, which owns a 2-thread pool when the harness
+/// gives the thread one (the Policy's pools are per workspace, never shared).
+SharedCase make_policy_case(const std::string& head) {
+  std::string cfg = model::demo_config(head);
+  for (const auto& [from, to] : {std::pair<std::string, std::string>{"\"image_size\": [128, 128]", "\"image_size\": [64, 64]"},
+                                 {"\"num_points\": 512", "\"num_points\": 128"}}) {
+    const auto at = cfg.find(from);
+    REQUIRE(at != std::string::npos);
+    cfg.replace(at, from.size(), to);
+  }
+  auto rec = model::WeightStore::recorder(cfg, [](std::string_view name, const std::vector<std::uint64_t>& shape,
+                                                  Span<float> out) { model::demo_values(name, shape, 1, out); });
+  REQUIRE(rec.ok());
+  auto p = policy::Policy<float>::load(rec.value());
+  REQUIRE(p.ok());
+  auto policy = std::make_shared<const policy::Policy<float>>(std::move(p).value());
+  auto obs = load_observation(std::string(ADAPT3R_TEST_DATA_DIR) + "/encoder/e2e_h120_pos_ln.obs.safetensors");
+  REQUIRE(obs.ok());
+  auto shared_obs = std::make_shared<const LoadedObservation>(std::move(obs).value());
+  return {"policy " + head, [policy, shared_obs](ThreadPool* pool) {
+            auto w = policy->make_workspace(pool ? 2 : 1);
+            REQUIRE(w.ok());
+            std::vector<float> chunk(static_cast<std::size_t>(policy->chunk_size() * policy->action_dim()));
+            const Status s = policy->predict_chunk(shared_obs->view, w.value(), Span<float>(chunk.data(), chunk.size()));
+            return bytes_of(s, chunk);
+          }};
+}
+
 std::vector<SharedCase> shared_cases() {
   std::vector<SharedCase> cases;
   cases.push_back(make_backbone_case());
@@ -190,15 +222,18 @@ std::vector<SharedCase> shared_cases() {
   cases.push_back(make_extractor_case<float>("pooling_heads8_final_ln.safetensors"));
   cases.push_back(make_extractor_case<double>("pooling_heads8_final_ln.safetensors"));
   cases.push_back(make_fps_case());
+  cases.push_back(make_policy_case("act"));
+  cases.push_back(make_policy_case("baku"));
   return cases;
 }
 
 /// How the concurrent threads get their pool.
 enum class Pools { own_pool_of_two, none, one_shared_pool };
 
-/// Runs every case `rounds` times on each of `n_threads` threads at once (thread t runs case
-/// (t + r) % n in round r, so the same model and different models run side by side) and returns
-/// per case the number of results that differ from the single-threaded one.
+/// Runs `rounds` forward passes on each of `n_threads` threads started together (thread t runs
+/// case (t + r) % n in round r: different models side by side, every model on several threads,
+/// overlapping as the threads drift apart) and returns per case the number of results that
+/// differ from the single-threaded one.
 std::vector<int> mismatches_when_shared(const std::vector<SharedCase>& cases, int n_threads, int rounds, Pools pools) {
   std::vector<Bytes> reference;
   for (const SharedCase& c : cases) reference.push_back(c.run(nullptr));
@@ -237,7 +272,7 @@ std::vector<int> mismatches_when_shared(const std::vector<SharedCase>& cases, in
 }
 
 constexpr int kThreads = 4;
-constexpr int kRounds = 5;  // with 5 cases: every case runs on at least two threads at once
+constexpr int kRounds = 7;  // with 7 cases: each thread runs every model once, 4 runs per model
 
 void check_all(Pools pools) {
   const std::vector<SharedCase> cases = shared_cases();
