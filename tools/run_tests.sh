@@ -62,9 +62,12 @@ run_ctest() {
 }
 
 stage_gcc17() {
-  configure "$builds/test" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=g++ \
-    -DCMAKE_COMPILE_WARNING_AS_ERROR=ON -DADAPT3R_BUILD_TESTS=ON -DADAPT3R_BUILD_EXAMPLES=ON \
-    -DADAPT3R_BUILD_BENCHMARKS=ON && build "$builds/test" && run_ctest "$builds/test"
+  # -O2 without -g: the build is most of this stage's time. The fixture checks run in the
+  # fixtures stage (all areas at once), not again here.
+  configure "$builds/test" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 \
+    -DCMAKE_CXX_COMPILER=g++ -DCMAKE_COMPILE_WARNING_AS_ERROR=ON -DADAPT3R_BUILD_TESTS=ON \
+    -DADAPT3R_BUILD_EXAMPLES=ON -DADAPT3R_BUILD_BENCHMARKS=ON && build "$builds/test" &&
+    run_ctest "$builds/test" -E '_fixtures_up_to_date$'
 }
 
 stage_fixtures() {
@@ -89,12 +92,16 @@ stage_fixtures() {
 }
 
 stage_asan() {
-  configure "$builds/asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++ \
+  # -O1 with line tables: sanitizer reports keep file:line, the build is much cheaper than -O2 -g.
+  # Python-driven checks and the soak ran in the g++ stage; here only the C++ tests (and the fuzz
+  # replays).
+  configure "$builds/asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -gline-tables-only" \
+    -DCMAKE_CXX_COMPILER=clang++ \
     -DCMAKE_COMPILE_WARNING_AS_ERROR=ON -DADAPT3R_SANITIZE=address,undefined -DADAPT3R_BUILD_TESTS=ON \
     -DADAPT3R_BUILD_EXAMPLES=OFF -DADAPT3R_BUILD_BENCHMARKS=OFF -DADAPT3R_BUILD_FUZZERS=ON &&
     build "$builds/asan" &&
     ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-      run_ctest "$builds/asan" -E '^consumer_|^test_export_checkpoint$'
+      run_ctest "$builds/asan" -E '^consumer_|^test_export_checkpoint$|^test_reference_encoder$|^soak_policy$|_fixtures_up_to_date$'
 }
 
 # Fuzz targets and their seed directories (the bundled LIBERO-size sample seeds the observation

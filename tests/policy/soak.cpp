@@ -5,7 +5,8 @@
 //
 //   adapt3r_soak [--calls N] [--size reduced|paper] [--head act|baku|diffusion_policy] [--threads T]
 //
-// reduced: 2 cameras 32×32, 64 of 128 points (the sample downsampled 4×); paper: the released sizes at
+// reduced: 2 cameras 16×16, 16 of 32 points (the sample downsampled 8×), pooling width 64, ACT with
+// one encoder and one decoder layer; paper: the released sizes at
 // 128×128 and 512 points. Weights: untrained demo weights (model/demo_model.hpp). Exit 1 on any
 // violated check.
 #include <algorithm>
@@ -107,10 +108,16 @@ int main(int argc, char** argv) {
     else return std::fprintf(stderr, "soak: unknown option %s\n", a.c_str()), 2;
   }
   std::string cfg = model::demo_config(head);
-  const std::size_t step = size == "paper" ? 1 : 4;
-  if (step == 4) {
-    cfg = replace(cfg, "\"image_size\": [128, 128]", "\"image_size\": [32, 32]");
-    cfg = replace(cfg, "\"num_points\": 512", "\"num_points\": 64");
+  const std::size_t step = size == "paper" ? 1 : 8;
+  if (step == 8) {
+    cfg = replace(cfg, "\"image_size\": [128, 128]", "\"image_size\": [16, 16]");
+    cfg = replace(cfg, "\"num_points\": 512", "\"num_points\": 16");
+    cfg = replace(cfg, "\"extractor\": {\"hidden_dim\": 256", "\"extractor\": {\"hidden_dim\": 64");
+    if (head == "act") {  // a one-layer ACT: the soak is about robustness, not the head's width
+      cfg = replace(cfg, "\"enc_layers\": 4", "\"enc_layers\": 1");
+      cfg = replace(cfg, "\"dec_layers\": 7", "\"dec_layers\": 1");
+      cfg = replace(cfg, "\"dim_feedforward\": 1024", "\"dim_feedforward\": 256");
+    }
   }
   auto rec = model::WeightStore::recorder(cfg, [](std::string_view name, const std::vector<std::uint64_t>& shape,
                                                   Span<float> out) { model::demo_values(name, shape, 1, out); });

@@ -94,10 +94,10 @@ struct EncoderConfig {
     if (!type) return type.error();
     auto D = e.integer("hidden_dim", 1, 1 << 14);
     if (!D) return D.error();
-    c.hidden_dim = D.value();
+    c.hidden_dim = static_cast<std::ptrdiff_t>(D.value());
     auto M = e.integer("num_points", 1, 1 << 20);
     if (!M) return M.error();
-    c.num_points = M.value();
+    c.num_points = static_cast<std::ptrdiff_t>(M.value());
     auto mode = e.choice("downsample_mode", {"feat", "pos", "none"});
     if (!mode) return mode.error();
     c.downsample = mode.value() == "feat" ? DownsampleMode::feat
@@ -136,8 +136,8 @@ struct EncoderConfig {
     if (!size) return size.error();
     if (size.value().size() != 2 || size.value()[0] % 4 != 0 || size.value()[1] % 4 != 0)
       return e.invalid("image_size", "must be [H, W], both multiples of 4 and at least 8");
-    c.height = size.value()[0];
-    c.width = size.value()[1];
+    c.height = static_cast<std::ptrdiff_t>(size.value()[0]);
+    c.width = static_cast<std::ptrdiff_t>(size.value()[1]);
     if (c.downsample == DownsampleMode::none && c.num_points != c.cloud_points())
       return e.invalid("num_points", "must equal cameras·(H/4)·(W/4) = " + std::to_string(c.cloud_points()) +
                                          " with downsample_mode none (the reference's broadcast needs it)");
@@ -153,11 +153,11 @@ struct EncoderConfig {
       auto dim = r.integer("dim", 1, 1 << 16);
       if (!dim) return dim.error();
       c.lowdim.emplace_back(key.value(), dim.value());
-      c.lowdim_dim += dim.value();
+      c.lowdim_dim += static_cast<std::ptrdiff_t>(dim.value());
     }
     auto rows = e.integer_or("boundary_rows", 1, 1, 1 << 20);
     if (!rows) return rows.error();
-    c.boundary_rows = rows.value();
+    c.boundary_rows = static_cast<std::ptrdiff_t>(rows.value());
     auto task = TaskEncoderConfig::read(e);
     if (!task) return task.error();
     c.task = task.value();
@@ -173,8 +173,8 @@ struct EncoderConfig {
     if (!chunk) return chunk.error();
     auto adim = pol.value().integer("action_dim", 1, 1 << 12);
     if (!adim) return adim.error();
-    c.chunk_size = chunk.value();
-    c.action_dim = adim.value();
+    c.chunk_size = static_cast<std::ptrdiff_t>(chunk.value());
+    c.action_dim = static_cast<std::ptrdiff_t>(adim.value());
     return c;
   }
 };

@@ -58,7 +58,7 @@ struct AttentionExtractorConfig {
   if (!do_rgb) return do_rgb.error();
   auto proj = encoder.choice("xyz_proj_type", {"nerf", "none"});
   if (!proj) return proj.error();
-  const std::ptrdiff_t D = d.value();
+  const std::ptrdiff_t D = static_cast<std::ptrdiff_t>(d.value());
   return (std::ptrdiff_t(do_image.value()) + std::ptrdiff_t(do_lang.value())) * D +
          (do_pos.value() ? (proj.value() == "nerf" ? D : 3) : 0) + (do_rgb.value() ? 3 : 0);
 }
@@ -85,9 +85,9 @@ inline Result<AttentionExtractorConfig> AttentionExtractorConfig::read(const mod
     return e.invalid("num_heads", "must divide hidden_dim (" + std::to_string(hidden.value()) +
                                       "), as the authors' constructor asserts; got " +
                                       std::to_string(heads.value()));
-  c.hidden_dim = hidden.value();
-  c.num_heads = heads.value();
-  c.out_channels = out.value();
+  c.hidden_dim = static_cast<std::ptrdiff_t>(hidden.value());
+  c.num_heads = static_cast<std::ptrdiff_t>(heads.value());
+  c.out_channels = static_cast<std::ptrdiff_t>(out.value());
   c.use_layernorm = ln.value();
   c.final_norm = fn.value() == "layernorm" ? FinalNorm::layernorm : FinalNorm::none;
   return c;

@@ -44,7 +44,7 @@ struct MLPProjConfig {
       if (!dim) return dim.error();
       auto key = r.string("key");
       if (!key) return key.error();
-      c.input_size += dim.value();
+      c.input_size += static_cast<std::ptrdiff_t>(dim.value());
     }
     auto le = encoder.object("lowdim_encoder");
     if (!le) return le.error();
@@ -53,11 +53,11 @@ struct MLPProjConfig {
     auto out = le.value().integer("output_size", 1, 1 << 16);
     if (!out) return out.error();
     c.num_layers = static_cast<int>(layers.value());
-    c.output_size = out.value();
+    c.output_size = static_cast<std::ptrdiff_t>(out.value());
     if (c.num_layers > 1) {
       auto hidden = le.value().integer("hidden_size", 1, 1 << 16);
       if (!hidden) return hidden.error();
-      c.hidden_size = hidden.value();
+      c.hidden_size = static_cast<std::ptrdiff_t>(hidden.value());
     }
     return c;
   }

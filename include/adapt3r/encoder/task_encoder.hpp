@@ -35,7 +35,7 @@ struct TaskEncoderConfig {
     TaskEncoderConfig c;
     auto d = encoder.integer("lang_embed_dim", 1, 1 << 16);
     if (!d) return d.error();
-    c.embed_dim = d.value();
+    c.embed_dim = static_cast<std::ptrdiff_t>(d.value());
     auto task = encoder.object("task");
     if (!task) return task.error();
     auto type = task.value().choice("type", {"vector", "onehot"});
@@ -43,12 +43,12 @@ struct TaskEncoderConfig {
     if (type.value() == "vector") {
       auto dim = task.value().integer("dim", 1, 1 << 16);
       if (!dim) return dim.error();
-      c.input_dim = dim.value();
+      c.input_dim = static_cast<std::ptrdiff_t>(dim.value());
     } else {
       c.type = TaskInput::onehot;
       auto n = task.value().integer("n_tasks", 1, 1 << 24);
       if (!n) return n.error();
-      c.n_tasks = n.value();
+      c.n_tasks = static_cast<std::ptrdiff_t>(n.value());
     }
     return c;
   }

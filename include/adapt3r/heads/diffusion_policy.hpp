@@ -88,18 +88,18 @@ class DiffusionPolicyHead {
                                             "connections fail to concatenate otherwise)");
     auto ddim_cfg = DdimConfig::read(head);
     if (!ddim_cfg) return ddim_cfg.error();
-    u.input_dim = action.value();
-    u.global_cond_dim = gcd.value();
-    u.step_embed_dim = dsed.value();
+    u.input_dim = static_cast<std::ptrdiff_t>(action.value());
+    u.global_cond_dim = static_cast<std::ptrdiff_t>(gcd.value());
+    u.step_embed_dim = static_cast<std::ptrdiff_t>(dsed.value());
     u.down_dims.assign(dims.value().begin(), dims.value().end());
-    u.kernel_size = kernel.value();
-    u.n_groups = groups.value();
-    u.horizon = chunk.value();
+    u.kernel_size = static_cast<std::ptrdiff_t>(kernel.value());
+    u.n_groups = static_cast<std::ptrdiff_t>(groups.value());
+    u.horizon = static_cast<std::ptrdiff_t>(chunk.value());
 
     DiffusionPolicyHead h;
-    h.embed_ = embed.value();
-    h.lowdim_ = low.value();
-    h.task_ = gcd.value() - embed.value();
+    h.embed_ = static_cast<std::ptrdiff_t>(embed.value());
+    h.lowdim_ = static_cast<std::ptrdiff_t>(low.value());
+    h.task_ = static_cast<std::ptrdiff_t>(gcd.value() - embed.value());
     auto sched = DdimScheduler<Scalar>::create(ddim_cfg.value());
     if (!sched) return sched.error();
     h.ddim_ = std::move(sched).value();

@@ -3,6 +3,7 @@
 // statistics the exporter stores as `normalizer.<key>.{min,max}` (docs/model_format.md §2.3, §3.4).
 #pragma once
 
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -145,6 +146,10 @@ class Normalizer {
       }
       auto v = ws.load_vector<Scalar>(name, shape);
       if (!v) return v.error();
+      for (std::size_t i = 0; i < v.value().size(); ++i)
+        if (!std::isfinite(v.value()[i]))
+          return make_error(ErrorCode::invalid_config, "tensor '" + name + "': limit [" + std::to_string(i) +
+                                                           "] is not finite");
       l.rows = shape.size() == 2 ? static_cast<std::ptrdiff_t>(shape[0]) : 1;
       (is_min ? l.min : l.max) = std::move(v).value();
     }

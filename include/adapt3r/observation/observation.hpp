@@ -210,7 +210,7 @@ inline bool obs_known_name(std::string_view n) {
     if (auto s = detail::obs_shape(t, std::move(dims), std::move(fixed)); !s) return s.error();
     auto p = detail::obs_view<float>(t);
     if (!p) return p.error();
-    return Span<const float>(p.value(), t.numel);
+    return Span<const float>(p.value(), static_cast<std::size_t>(t.numel));
   };
 
   // rgb binds n_cam, H, W; every other image-shaped tensor must agree.
@@ -219,7 +219,7 @@ inline bool obs_known_name(std::string_view n) {
   if (auto s = detail::obs_shape(*rgb, {&obs.n_cam, &obs.height, &obs.width}, {3}); !s) return s.error();
   auto rgb_p = detail::obs_view<std::uint8_t>(*rgb);
   if (!rgb_p) return rgb_p.error();
-  obs.rgb = Span<const std::uint8_t>(rgb_p.value(), rgb->numel);
+  obs.rgb = Span<const std::uint8_t>(rgb_p.value(), static_cast<std::size_t>(rgb->numel));
 
   const io::TensorInfo* depth = file.find("depth");
   if (depth == nullptr) return missing("depth");
@@ -228,12 +228,12 @@ inline bool obs_known_name(std::string_view n) {
     obs.depth_format = DepthFormat::u16_millimetres;
     auto p = detail::obs_view<std::uint16_t>(*depth);
     if (!p) return p.error();
-    obs.depth_mm = Span<const std::uint16_t>(p.value(), depth->numel);
+    obs.depth_mm = Span<const std::uint16_t>(p.value(), static_cast<std::size_t>(depth->numel));
   } else if (depth->dtype == io::DType::F32) {
     obs.depth_format = DepthFormat::f32_metres;
     auto p = detail::obs_view<float>(*depth);
     if (!p) return p.error();
-    obs.depth_m = Span<const float>(p.value(), depth->numel);
+    obs.depth_m = Span<const float>(p.value(), static_cast<std::size_t>(depth->numel));
   } else {
     return detail::obs_error(ErrorCode::dtype_mismatch, "depth",
                              "expected dtype U16 (millimetres) or F32 (metres), got " +
@@ -293,7 +293,7 @@ inline bool obs_known_name(std::string_view n) {
     if (auto s = detail::obs_shape(*t, {&count}); !s) return s.error();
     auto p = detail::obs_view<std::int64_t>(*t);
     if (!p) return p.error();
-    obs.fps_indices = Span<const std::int64_t>(p.value(), t->numel);
+    obs.fps_indices = Span<const std::int64_t>(p.value(), static_cast<std::size_t>(t->numel));
   }
 
   // Proprio: the listed keys, or (no list) every remaining rank-1 F32 tensor.

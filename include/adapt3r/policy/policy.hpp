@@ -158,7 +158,7 @@ class Policy {
     auto horizon = pol.value().integer_or("action_horizon", 8, 1, C);
     if (!horizon) return horizon.error();
     p.temporal_agg_ = agg.value();
-    p.action_horizon_ = horizon.value();
+    p.action_horizon_ = static_cast<std::ptrdiff_t>(horizon.value());
     if (auto used = ws.check_all_used(); !used) return used.error();
     return p;
   }
