@@ -134,14 +134,15 @@ void BM_pooling(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(0));
   auto w = workspace(threads);
   const auto& ex = s.encoder.extractor();
-  const std::ptrdiff_t M = 512;
+  const std::size_t M = 512;
   auto mask = std::make_unique<bool[]>(M);
-  for (std::ptrdiff_t m = 0; m < M; ++m) mask[m] = w.mask()[static_cast<std::size_t>(w.fps_indices()[static_cast<std::size_t>(m)])] != 0;
-  auto scratch = Workspace::create(ex.workspace_size(M, threads).bytes());
+  for (std::size_t m = 0; m < M; ++m) mask[m] = w.mask()[static_cast<std::size_t>(w.fps_indices()[m])] != 0;
+  auto scratch = Workspace::create(ex.workspace_size(static_cast<std::ptrdiff_t>(M), threads).bytes());
   if (!scratch) std::abort();
   std::vector<float> z(256);
   for (auto _ : state) {
-    (void)ex.forward(w.point_features().data(), M, mask.get(), z.data(), scratch.value().bytes(), w.pool());
+    (void)ex.forward(w.point_features().data(), static_cast<std::ptrdiff_t>(M), mask.get(), z.data(),
+                     scratch.value().bytes(), w.pool());
     benchmark::DoNotOptimize(z.data());
   }
 }

@@ -78,8 +78,8 @@ TEST_CASE("without temporal aggregation, the model is queried once per action_ho
     // From step 1 on the observation changes; only step 8 queries the model again.
     REQUIRE(p.act(step == 0 ? obs.view : other.view, w.value(), Span<float>(a.data(), A)) == Status::ok);
     if (step == 0) first_chunk.assign(w.value().chunk().begin(), w.value().chunk().end());
-    const std::vector<float> row(w.value().chunk().begin() + static_cast<std::ptrdiff_t>((step % 8) * A),
-                                 w.value().chunk().begin() + static_cast<std::ptrdiff_t>((step % 8 + 1) * A));
+    const std::vector<float> row(w.value().chunk().begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(step % 8) * A),
+                                 w.value().chunk().begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(step % 8 + 1) * A));
     CHECK(a == row);
     if (step < 8) CHECK(std::vector<float>(w.value().chunk().begin(), w.value().chunk().end()) == first_chunk);
   }
