@@ -9,9 +9,13 @@ adapt3r_add_test(test_heads_no_alloc test_heads_no_alloc.cpp LIBS Threads::Threa
 # with FMA contraction forced on and the widest vectors of this machine.
 include(CheckCXXCompilerFlag)
 check_cxx_compiler_flag("-march=native" ADAPT3R_HAS_MARCH_NATIVE)
-if(ADAPT3R_HAS_MARCH_NATIVE)
+# Not under sanitizers: the g++ stage runs these; the ASan build would only repeat them slower.
+if(ADAPT3R_HAS_MARCH_NATIVE AND NOT ADAPT3R_SANITIZE)
   adapt3r_add_test(test_heads_native test_heads_fixtures.cpp test_temporal_aggregation.cpp LIBS Threads::Threads)
-  target_compile_options(test_heads_native PRIVATE -march=native -ffp-contract=fast)
+  # GCC honours the library's contraction guard under -ffp-contract=fast; clang only under its
+  # default (-ffp-contract=on), as tests/geometry and tests/sampling do (docs/geometry.md).
+  target_compile_options(test_heads_native PRIVATE -march=native
+                         $<IF:$<CXX_COMPILER_ID:GNU>,-ffp-contract=fast,-ffp-contract=on>)
 endif()
 
 # The committed fixtures still match what PyTorch produces (only where Debian's torch exists).
