@@ -223,12 +223,46 @@ class Policy {
   ///   is meaningful) or the head's; observation_mismatch for a `noise` of the wrong shape.
   ///   When !is_usable(status), out holds zeros. Never allocates, never throws.
   [[nodiscard]] Status predict_chunk(const Observation& obs, PolicyWorkspace<Scalar>& w, Span<Scalar> out) const noexcept {
+    ADAPT3R_ASSERT(out.size() == w.chunk_.size(), "Policy::predict_chunk: out must hold chunk_size * action_dim values");
+    const Status s = query(obs, w);
+    std::copy(w.chunk_.begin(), w.chunk_.end(), out.begin());
+    return s;
+  }
+
+  /// One environment step: the action [A] to execute now. With temporal aggregation, queries
+  /// the model and returns the mean of every still-valid prediction for this step; otherwise
+  /// queries only when the queue of action_horizon actions is empty.
+  /// @return as predict_chunk. When a query is not usable, nothing is added to the episode
+  ///   state and `action` is zeros (the delta-action "hold still"). Never allocates or throws.
+  [[nodiscard]] Status act(const Observation& obs, PolicyWorkspace<Scalar>& w, Span<Scalar> action) const noexcept {
+    ADAPT3R_ASSERT(action.size() == static_cast<std::size_t>(action_dim()), "Policy::act: action must hold action_dim values");
+    const auto zero = [&](Status s) noexcept {
+      std::fill(action.begin(), action.end(), Scalar(0));
+      return s;
+    };
+    if (temporal_agg_) {
+      const Status s = query(obs, w);
+      if (!is_usable(s)) return zero(s);
+      const Status a = w.agg_->step(w.chunk_.data(), action.data());
+      return a == Status::ok ? s : zero(a);
+    }
+    Status s = Status::ok;
+    if (w.queue_->empty()) {
+      s = query(obs, w);
+      if (!is_usable(s)) return zero(s);
+      if (const Status q = w.queue_->refill(w.chunk_.data(), chunk_size()); q != Status::ok) return zero(q);
+    }
+    const Status p = w.queue_->pop(action.data());
+    return p == Status::ok ? s : zero(p);
+  }
+
+ private:
+  // Encodes and decodes one chunk into w.chunk_ (un-normalised; zeros when not usable).
+  Status query(const Observation& obs, PolicyWorkspace<Scalar>& w) const noexcept {
     using Clock = std::chrono::steady_clock;
     const auto t0 = Clock::now();
     const std::size_t n = w.chunk_.size();
-    ADAPT3R_ASSERT(out.size() == n, "Policy::predict_chunk: out must hold chunk_size * action_dim values");
     const auto fail = [&](Status s) noexcept {
-      std::fill(out.begin(), out.end(), Scalar(0));
       std::fill(w.chunk_.begin(), w.chunk_.end(), Scalar(0));
       return s;
     };
@@ -251,7 +285,6 @@ class Policy {
     }
     if (sh != Status::ok) return fail(sh);
     encoder_.normalizer().unnormalize_actions(w.chunk_norm_.data(), w.chunk_.data());
-    std::copy(w.chunk_.begin(), w.chunk_.end(), out.begin());
     if (w.time_) {
       const auto t2 = Clock::now();
       w.timings_.encode = std::chrono::duration<double, std::milli>(t1 - t0).count();
@@ -260,34 +293,6 @@ class Policy {
     return se;
   }
 
-  /// One environment step: the action [A] to execute now. With temporal aggregation, queries
-  /// the model and returns the mean of every still-valid prediction for this step; otherwise
-  /// queries only when the queue of action_horizon actions is empty.
-  /// @return as predict_chunk. When a query is not usable, nothing is added to the episode
-  ///   state and `action` is zeros (the delta-action "hold still"). Never allocates or throws.
-  [[nodiscard]] Status act(const Observation& obs, PolicyWorkspace<Scalar>& w, Span<Scalar> action) const noexcept {
-    ADAPT3R_ASSERT(action.size() == static_cast<std::size_t>(action_dim()), "Policy::act: action must hold action_dim values");
-    const auto zero = [&](Status s) noexcept {
-      std::fill(action.begin(), action.end(), Scalar(0));
-      return s;
-    };
-    if (temporal_agg_) {
-      const Status s = predict_chunk(obs, w, Span<Scalar>(w.chunk_.data(), w.chunk_.size()));
-      if (!is_usable(s)) return zero(s);
-      const Status a = w.agg_->step(w.chunk_.data(), action.data());
-      return a == Status::ok ? s : zero(a);
-    }
-    Status s = Status::ok;
-    if (w.queue_->empty()) {
-      s = predict_chunk(obs, w, Span<Scalar>(w.chunk_.data(), w.chunk_.size()));
-      if (!is_usable(s)) return zero(s);
-      if (const Status q = w.queue_->refill(w.chunk_.data(), chunk_size()); q != Status::ok) return zero(q);
-    }
-    const Status p = w.queue_->pop(action.data());
-    return p == Status::ok ? s : zero(p);
-  }
-
- private:
   PolicyOptions opt_;
   encoder::Adapt3REncoder<Scalar> encoder_;
   HeadType type_ = HeadType::act;
