@@ -152,7 +152,8 @@ void BM_dp_forward(benchmark::State& state) {
 }
 
 // Memory read bandwidth: Σ over a 1 GiB float array, split in contiguous halves per thread
-// (8 independent accumulators so the adds are not latency-bound).
+// (64 independent accumulators, four vectors on AVX-512, so neither the adds nor the
+// loads limit the rate).
 void BM_read_bandwidth(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(0));
   constexpr std::size_t n = (std::size_t(1) << 30) / sizeof(float);
@@ -167,10 +168,10 @@ void BM_read_bandwidth(benchmark::State& state) {
     pool.parallel_for(static_cast<std::size_t>(threads), [&](std::size_t begin, std::size_t end) {
       for (std::size_t p = begin; p < end; ++p) {
         const auto [a, b] = ThreadPool::partition(n, static_cast<std::size_t>(threads), p);
-        float acc[16] = {};
+        float acc[64] = {};
         std::size_t i = a;
-        for (; i + 16 <= b; i += 16)
-          for (int k = 0; k < 16; ++k) acc[k] += data[i + static_cast<std::size_t>(k)];
+        for (; i + 64 <= b; i += 64)
+          for (int k = 0; k < 64; ++k) acc[k] += data[i + static_cast<std::size_t>(k)];
         float s = 0;
         for (; i < b; ++i) s += data[i];
         for (float v : acc) s += v;

@@ -182,7 +182,7 @@ TEST_CASE("ddim: scheduler settings the sampler does not implement are rejected 
 TEST_CASE("fp16 weights: the branchless widening equals half_bits_to_float for all 65536 patterns") {
   std::size_t bad = 0;
   for (std::uint32_t h = 0; h < 65536; ++h) {
-    const float a = heads::detail::half_to_float_branchless(static_cast<std::uint16_t>(h));
+    const float a = adapt3r::detail::half_to_float_branchless(static_cast<std::uint16_t>(h));
     const float b = half_bits_to_float(static_cast<std::uint16_t>(h));
     if (std::memcmp(&a, &b, sizeof a) != 0) ++bad;
   }

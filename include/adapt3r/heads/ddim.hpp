@@ -25,14 +25,21 @@ struct DdimConfig {
   bool set_alpha_to_one = true;
   int steps_offset = 0;
 
+  /// Upper bounds of num_train_timesteps and num_inference_steps. The scheduler's tables, the DP
+  /// workspace and the denoising time grow with them, and load builds the scheduler before it reads
+  /// a tensor, so a few-hundred-byte file must not claim millions (the authors: 100 and 10;
+  /// diffusers' default: 1000 training steps).
+  static constexpr int kMaxTrainTimesteps = 1 << 14;
+  static constexpr int kMaxInferenceSteps = 1 << 10;
+
   /// Reads and validates the scheduler fields of the "head" object. Only what the runtime
   /// implements is accepted: beta_schedule "squaredcos_cap_v2", prediction_type "epsilon",
   /// timestep_spacing "leading", eta 0; anything else is an `unsupported` error naming the field.
   [[nodiscard]] static Result<DdimConfig> read(const model::ConfigReader& head) {
     DdimConfig c;
-    auto n_train = head.integer("num_train_timesteps", 1, 1 << 20);
+    auto n_train = head.integer("num_train_timesteps", 1, kMaxTrainTimesteps);
     if (!n_train) return n_train.error();
-    auto n_inf = head.integer("num_inference_steps", 1, 1 << 20);
+    auto n_inf = head.integer("num_inference_steps", 1, kMaxInferenceSteps);
     if (!n_inf) return n_inf.error();
     c.num_train_timesteps = static_cast<int>(n_train.value());
     c.num_inference_steps = static_cast<int>(n_inf.value());
@@ -89,8 +96,10 @@ class DdimScheduler {
   DdimScheduler() = default;
 
   [[nodiscard]] static Result<DdimScheduler> create(const DdimConfig& c) {
-    if (c.num_train_timesteps < 1 || c.num_inference_steps < 1 || c.num_inference_steps > c.num_train_timesteps ||
-        c.steps_offset < 0 || !(c.clip_sample_range > 0.0))
+    if (c.num_train_timesteps < 1 || c.num_train_timesteps > DdimConfig::kMaxTrainTimesteps ||
+        c.num_inference_steps < 1 || c.num_inference_steps > DdimConfig::kMaxInferenceSteps ||
+        c.num_inference_steps > c.num_train_timesteps || c.steps_offset < 0 || !(c.clip_sample_range > 0.0) ||
+        !std::isfinite(c.clip_sample_range))
       return make_error(ErrorCode::invalid_config, "DdimScheduler: invalid settings");
     const int n = c.num_train_timesteps;
     const int ratio = n / c.num_inference_steps;

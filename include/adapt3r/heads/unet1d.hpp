@@ -200,10 +200,9 @@ class ConditionalUnet1D {
   }
 
   /// Workspace of film() for `rows` global features.
-  [[nodiscard]] WorkspaceSize film_workspace_size(Index rows, int threads) const noexcept {
+  [[nodiscard]] WorkspaceSize film_workspace_size(Index rows, int /*threads*/) const noexcept {
     WorkspaceSize s;
-    s.add<Scalar>(static_cast<std::size_t>(rows * global_feature_dim()));
-    s.add<Scalar>(film_.scratch_size(rows, threads));
+    s.add<Scalar>(film_.scratch_size(rows));
     return s;
   }
 
@@ -214,17 +213,13 @@ class ConditionalUnet1D {
     ADAPT3R_ASSERT(workspace.size() >= film_workspace_size(rows, threads).bytes(),
                    "ConditionalUnet1D::film: workspace too small");
     Arena arena(workspace);
-    const Index gd = global_feature_dim();
-    Scalar* mg = arena.allocate<Scalar>(static_cast<std::size_t>(rows * gd)).data();
-    const Span<Scalar> scratch = arena.allocate<Scalar>(film_.scratch_size(rows, threads));
-    for (Index i = 0; i < rows * gd; ++i) mg[i] = nn::mish(g[i]);
+    const Index gd = global_feature_dim(), ld = detail::PackedWeights<Scalar>::ldb(rows);
+    Scalar* b = arena.allocate<Scalar>(film_.scratch_size(rows)).data();  // B[k][r] = Mish(g[r, k])
+    for (Index k = 0; k < gd; ++k)
+      for (Index r = 0; r < ld; ++r) b[k * ld + r] = r < rows ? nn::mish(g[r * gd + k]) : Scalar(0);
     GemmEpilogue<Scalar> epi;
     epi.row_bias = film_bias_.data();
-    adapt3r::detail::with_panel_width<Scalar>(rows, [&](auto width) {
-      constexpr int R = decltype(width)::value;
-      const adapt3r::detail::StridedOperand<Scalar, R> b{mg, gd, 1, rows};  // B[k, r] = mg[r·gd + k]
-      film_.run(rows, b, film_t, rows, epi, scratch, pool);
-    });
+    film_.run(rows, b, film_t, rows, epi, pool);
   }
 
   /// Workspace of forward_with_film().

@@ -42,10 +42,16 @@ template <class Scalar>
   return Scalar(0.5) * x * (Scalar(1) + std::tanh(inner));
 }
 
-/// Returns x·tanh(log1p(eˣ)); finite for every finite x (eˣ = inf gives tanh(inf) = 1).
+/// Returns x·tanh(log1p(eˣ)) with one exponential instead of three transcendental calls (Diffusion
+/// Policy evaluates ~50 000 per UNet pass): tanh(log(1 + u)) = ((1+u)² − 1)/((1+u)² + 1) = n/(n + 2)
+/// with n = u(u + 2), u = eˣ, which has no cancellation for either sign of x. For x > 20 the tanh
+/// is 1 in float and double (and n would overflow float from x ≈ 44). Finite for every finite x.
 template <class Scalar>
 [[nodiscard]] inline Scalar mish(Scalar x) noexcept {
-  return x * std::tanh(std::log1p(std::exp(x)));
+  if (x > Scalar(20)) return x;
+  const Scalar u = std::exp(x);
+  const Scalar n = u * (u + Scalar(2));
+  return x * (n / (n + Scalar(2)));
 }
 
 /// Returns x/(1 + e⁻ˣ); -0 for very negative x, never NaN for finite x.

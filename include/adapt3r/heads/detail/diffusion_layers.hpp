@@ -9,17 +9,18 @@
 #include <vector>
 
 #include "adapt3r/compute/gemm.hpp"
+#include "adapt3r/compute/streamed_gemm.hpp"
+#include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/float16.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
-#include "adapt3r/nn/detail/im2col.hpp"
 
 namespace adapt3r::heads {
 
 /// How the UNet's large weights are stored. Arithmetic is always in Scalar (float32
-/// accumulation for float): reduced formats are widened block by block inside the GEMM.
+/// accumulation for float): reduced formats are widened in registers as they are loaded.
 enum class WeightPrecision : std::uint8_t {
   full,      ///< Scalar, the default and the parity reference
   bfloat16,  ///< round-to-nearest-even bfloat16 (8 mantissa bits)
@@ -30,106 +31,46 @@ namespace detail {
 
 using didx = std::ptrdiff_t;
 
-/// Returns half_bits_to_float(h) without branches, so the widening loop vectorises: the
-/// exponent and mantissa bits shifted into a float and scaled by 2^112 give every finite value
-/// exactly (binary16 subnormals become float subnormals first; exact unless the FPU flushes
-/// subnormals); inf/NaN are selected separately. Tested against half_bits_to_float for all 2^16 inputs.
-[[nodiscard]] inline float half_to_float_branchless(std::uint16_t h) noexcept {
-  const std::uint32_t sign = (static_cast<std::uint32_t>(h) & 0x8000u) << 16;
-  const std::uint32_t em = static_cast<std::uint32_t>(h) & 0x7fffu;
-  const std::uint32_t finite = adapt3r::detail::float_bits(adapt3r::detail::bits_float(em << 13) * 0x1p112f);
-  const std::uint32_t special = 0x7f800000u | ((em & 0x3ffu) << 13);
-  return adapt3r::detail::bits_float((em >= 0x7c00u ? special : finite) | sign);
+[[nodiscard]] constexpr StreamedFormat streamed_format(WeightPrecision p) noexcept {
+  return p == WeightPrecision::bfloat16 ? StreamedFormat::bfloat16
+         : p == WeightPrecision::float16 ? StreamedFormat::float16
+                                         : StreamedFormat::full;
 }
 
-/// A GEMM A operand stored as 16-bit floats in PackedMatrix's layout, widened into the
-/// scratch one MC×KC block at a time (the gemm reads that block from L2 for every column panel).
-template <class Scalar, int MR, bool Brain>
-struct HalfPackedOperand {
-  static constexpr bool needs_scratch = true;
-  static constexpr int width = MR;
-  const std::uint16_t* data;
-  didx x_pad;
-  const Scalar* block(Scalar* scratch, didx k0, didx kc, didx x0, didx xn) const noexcept {
-    const std::uint16_t* src = data + k0 * x_pad + (x0 / MR) * kc * MR;
-    const didx n = (xn + MR - 1) / MR * MR * kc;
-    for (didx i = 0; i < n; ++i) {
-      scratch[i] = static_cast<Scalar>(Brain ? bfloat16_bits_to_float(src[i]) : half_to_float_branchless(src[i]));
-    }
-    return scratch;
-  }
-};
-
-/// Weights W [M, K] packed once as the left GEMM operand, in full or reduced precision.
+/// Weights W [M, K] packed once for the weight-streaming GEMM (compute/streamed_gemm.hpp), with
+/// B packed k-major into the caller's scratch by each layer.
 template <class Scalar>
 class PackedWeights {
  public:
-  using Blocking = GemmBlocking<Scalar>;
-
   /// Packs op(W): W[m,k] = src[m*ld + k] (Transpose::no) or src[k*ld + m] (yes).
   [[nodiscard]] static Result<PackedWeights> create(const Scalar* src, didx M, didx K, didx ld, Transpose t,
                                                     WeightPrecision precision) {
-    auto p = PackedMatrix<Scalar>::pack_a(src, M, K, ld, t);
-    if (!p) return p.error();
+    auto m = StreamedMatrix<Scalar>::create(src, M, K, ld, t, streamed_format(precision));
+    if (!m) return m.error();
     PackedWeights w;
-    w.M_ = M;
-    w.K_ = K;
-    w.precision_ = precision;
-    if (precision == WeightPrecision::full) {
-      w.full_ = std::move(p).value();
-    } else {
-      const didx n = (M + Blocking::MR - 1) / Blocking::MR * Blocking::MR * K;
-      w.half_.resize(static_cast<std::size_t>(n));
-      const Scalar* d = p.value().data();
-      for (didx i = 0; i < n; ++i) {
-        const auto f = static_cast<float>(d[i]);
-        w.half_[static_cast<std::size_t>(i)] =
-            precision == WeightPrecision::bfloat16 ? float_to_bfloat16_bits(f) : float_to_half_bits(f);
-      }
-    }
+    w.m_ = std::move(m).value();
     return w;
   }
 
-  [[nodiscard]] didx rows() const noexcept { return M_; }
-  [[nodiscard]] didx depth() const noexcept { return K_; }
+  [[nodiscard]] didx rows() const noexcept { return m_.rows(); }
+  [[nodiscard]] didx depth() const noexcept { return m_.depth(); }
   /// Bytes the weights occupy (what one product streams from memory).
-  [[nodiscard]] std::size_t bytes() const noexcept {
-    const auto n = static_cast<std::size_t>((M_ + Blocking::MR - 1) / Blocking::MR * Blocking::MR * K_);
-    return precision_ == WeightPrecision::full ? n * sizeof(Scalar) : n * sizeof(std::uint16_t);
+  [[nodiscard]] std::size_t bytes() const noexcept { return m_.bytes(); }
+  /// Row stride of the packed B for N columns.
+  [[nodiscard]] static didx ldb(didx N) noexcept { return StreamedMatrix<Scalar>::padded_columns(N); }
+  /// Scratch elements of the packed B [K, ldb(N)].
+  [[nodiscard]] std::size_t scratch_size(didx N) const noexcept {
+    return align_workspace(static_cast<std::size_t>(m_.depth() * ldb(N)) * sizeof(Scalar)) / sizeof(Scalar);
   }
 
-  /// Scratch elements run() needs for N columns on `threads` participants.
-  [[nodiscard]] std::size_t scratch_size(didx N, int threads) const noexcept {
-    return gemm_scratch_size<Scalar>(M_, N, K_, threads, precision_ == WeightPrecision::full, false);
-  }
-
-  /// C[M, N] = epilogue(W · B) for a B operand of the gemm's operand interface.
-  template <class BOp>
-  void run(didx N, const BOp& b, Scalar* C, didx ldc, const GemmEpilogue<Scalar>& epi, Span<Scalar> scratch,
+  /// C[M, N] = epilogue(W · B) for B packed k-major with row stride ldb(N) (padding zeroed).
+  void run(didx N, const Scalar* b, Scalar* C, didx ldc, const GemmEpilogue<Scalar>& epi,
            ThreadPool* pool) const noexcept {
-    constexpr int MR = Blocking::MR;
-    const didx x_pad = (M_ + MR - 1) / MR * MR;
-    switch (precision_) {
-      case WeightPrecision::full:
-        adapt3r::detail::gemm_run(M_, N, K_, adapt3r::detail::prepacked<Scalar, MR>(full_), b, C, ldc, epi, scratch,
-                                  pool);
-        break;
-      case WeightPrecision::bfloat16:
-        adapt3r::detail::gemm_run(M_, N, K_, HalfPackedOperand<Scalar, MR, true>{half_.data(), x_pad}, b, C, ldc,
-                                  epi, scratch, pool);
-        break;
-      case WeightPrecision::float16:
-        adapt3r::detail::gemm_run(M_, N, K_, HalfPackedOperand<Scalar, MR, false>{half_.data(), x_pad}, b, C, ldc,
-                                  epi, scratch, pool);
-        break;
-    }
+    m_.run(N, b, ldb(N), C, ldc, epi, pool);
   }
 
  private:
-  PackedMatrix<Scalar> full_;
-  std::vector<std::uint16_t> half_;
-  didx M_ = 0, K_ = 0;
-  WeightPrecision precision_ = WeightPrecision::full;
+  StreamedMatrix<Scalar> m_;
 };
 
 /// Conv1d over one sequence x [Cin, T] (PyTorch semantics, zero padding) as W [Cout, Cin·k] ·
@@ -155,8 +96,8 @@ class DiffusionConv1d {
 
   [[nodiscard]] didx out_length(didx T) const noexcept { return (T + 2 * pad_ - k_) / stride_ + 1; }
   [[nodiscard]] didx out_channels() const noexcept { return cout_; }
-  [[nodiscard]] std::size_t scratch_size(didx T, int threads) const noexcept {
-    return w_.scratch_size(out_length(T), threads);
+  [[nodiscard]] std::size_t scratch_size(didx T, int /*threads*/) const noexcept {
+    return w_.scratch_size(out_length(T));
   }
   [[nodiscard]] std::size_t weight_bytes() const noexcept { return w_.bytes() + bias_.size() * sizeof(Scalar); }
   [[nodiscard]] double macs(didx T) const noexcept {
@@ -166,15 +107,23 @@ class DiffusionConv1d {
   /// y [Cout, T_out] = conv(x [Cin, T]) + bias (+ y when accumulate). @pre y does not alias x.
   void forward(const Scalar* x, didx T, Scalar* y, Span<Scalar> scratch, ThreadPool* pool,
                bool accumulate = false) const noexcept {
-    const didx To = out_length(T);
+    const didx To = out_length(T), ld = PackedWeights<Scalar>::ldb(To);
     GemmEpilogue<Scalar> epi;
     epi.accumulate = accumulate;
     epi.row_bias = bias_.data();
-    adapt3r::detail::with_panel_width<Scalar>(To, [&](auto width) {
-      constexpr int R = decltype(width)::value;
-      const nn::detail::Im2colOperand<Scalar, R> b{x, 1, T, 1, k_, 1, stride_, 0, pad_, 1, 1, 1, To};
-      w_.run(To, b, y, To, epi, scratch, pool);
-    });
+    // im2col, k-major: B[ci·k + kk][t] = x[ci, t·stride + kk − pad] (zero outside and in padding).
+    Scalar* b = scratch.data();
+    for (didx ci = 0; ci < cin_; ++ci) {
+      const Scalar* xc = x + ci * T;
+      for (didx kk = 0; kk < k_; ++kk) {
+        Scalar* row = b + (ci * k_ + kk) * ld;
+        for (didx t = 0; t < ld; ++t) {
+          const didx s = t * stride_ + kk - pad_;
+          row[t] = t < To && s >= 0 && s < T ? xc[s] : Scalar(0);
+        }
+      }
+    }
+    w_.run(To, b, y, To, epi, pool);
   }
 
  private:
@@ -209,8 +158,8 @@ class DiffusionConvTranspose1d {
 
   [[nodiscard]] didx out_length(didx T) const noexcept { return (T - 1) * stride_ - 2 * pad_ + k_; }
   /// Scratch elements: the column buffer plus the GEMM's.
-  [[nodiscard]] std::size_t scratch_size(didx T, int threads) const noexcept {
-    return cols_size(T) + w_.scratch_size(T, threads);
+  [[nodiscard]] std::size_t scratch_size(didx T, int /*threads*/) const noexcept {
+    return cols_size(T) + w_.scratch_size(T);
   }
   [[nodiscard]] std::size_t weight_bytes() const noexcept { return w_.bytes() + bias_.size() * sizeof(Scalar); }
   [[nodiscard]] double macs(didx T) const noexcept {
@@ -221,13 +170,12 @@ class DiffusionConvTranspose1d {
   void forward(const Scalar* x, didx T, Scalar* y, Span<Scalar> scratch, ThreadPool* pool) const noexcept {
     const didx To = out_length(T);
     Scalar* cols = scratch.data();
-    const Span<Scalar> gemm_scratch = scratch.subspan(cols_size(T), scratch.size() - cols_size(T));
+    Scalar* b = scratch.data() + cols_size(T);
+    const didx ld = PackedWeights<Scalar>::ldb(T);
+    for (didx i = 0; i < cin_; ++i)
+      for (didx t = 0; t < ld; ++t) b[i * ld + t] = t < T ? x[i * T + t] : Scalar(0);
     const GemmEpilogue<Scalar> epi;
-    adapt3r::detail::with_panel_width<Scalar>(T, [&](auto width) {
-      constexpr int R = decltype(width)::value;
-      const adapt3r::detail::StridedOperand<Scalar, R> b{x, 1, T, T};
-      w_.run(T, b, cols, T, epi, gemm_scratch, pool);
-    });
+    w_.run(T, b, cols, T, epi, pool);
     for (didx o = 0; o < cout_; ++o) {
       Scalar* yo = y + o * To;
       for (didx t = 0; t < To; ++t) yo[t] = bias_[static_cast<std::size_t>(o)];

@@ -1,0 +1,341 @@
+// SPDX-License-Identifier: MIT
+// Weight-streaming GEMM for few columns: C[M, N] = epilogue(W[M, K] · B[K, N]) with N small
+// (Diffusion Policy's convolutions at T = 2…16, its FiLM rows for 10 timesteps).
+//
+// Why not the blocked gemm (gemm.hpp): with N ≤ 16 every weight is used N times at most, so the
+// product is bound by reading W from memory, not by arithmetic. The blocked gemm's MR×NR tile
+// broadcasts one A value per FMA and leaves too little slack for the loads; here W is the vector
+// operand instead: each panel of P = 2 vectors of rows is stored [K][P] (one contiguous stream per
+// panel, read exactly once), B is the broadcast operand (K×N, in L1/L2), and a P×NB register tile
+// accumulates. Reduced-precision W (bfloat16, binary16) is widened in registers as it is loaded,
+// so it moves half the bytes and never touches a buffer.
+//
+// Determinism: every C[m, n] is one running sum over k = 0, 1, …, K−1 in Scalar (float32
+// accumulation for float), whatever N, the column grouping or the thread count: threads split
+// whole panels of rows. Results are bitwise identical for any thread count.
+#pragma once
+
+#include <algorithm>
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+#include <string>
+#include <type_traits>
+
+#include "adapt3r/compute/gemm.hpp"
+#include "adapt3r/compute/thread_pool.hpp"
+#include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/config.hpp"
+#include "adapt3r/core/float16.hpp"
+#include "adapt3r/core/result.hpp"
+#include "adapt3r/core/span.hpp"
+
+namespace adapt3r {
+
+/// How a StreamedMatrix stores its elements; arithmetic is always in Scalar.
+enum class StreamedFormat : std::uint8_t {
+  full,      ///< Scalar
+  bfloat16,  ///< round-to-nearest-even bfloat16 bits (widening is a shift)
+  float16,   ///< IEEE binary16 bits (widened exactly, subnormals included, branch-free)
+};
+
+namespace detail {
+using sidx = std::ptrdiff_t;
+
+/// Returns half_bits_to_float(h) without branches, so widening vectorises: the exponent and
+/// mantissa bits shifted into a float and scaled by 2^112 give every finite value exactly
+/// (binary16 subnormals become float subnormals first; exact unless the FPU flushes
+/// subnormals); inf/NaN are selected separately.
+[[nodiscard]] inline float half_to_float_branchless(std::uint16_t h) noexcept {
+  const std::uint32_t sign = (static_cast<std::uint32_t>(h) & 0x8000u) << 16;
+  const std::uint32_t em = static_cast<std::uint32_t>(h) & 0x7fffu;
+  const std::uint32_t finite = float_bits(bits_float(em << 13) * 0x1p112f);
+  const std::uint32_t special = 0x7f800000u | ((em & 0x3ffu) << 13);
+  return bits_float((em >= 0x7c00u ? special : finite) | sign);
+}
+
+template <class Scalar, StreamedFormat F>
+using streamed_storage_t = std::conditional_t<F == StreamedFormat::full, Scalar, std::uint16_t>;
+
+/// Compile-time shape of the streaming kernel for Scalar on this target.
+template <class Scalar>
+struct StreamedBlocking {
+  static constexpr int lanes = gemm_vector_bytes / static_cast<int>(sizeof(Scalar));
+  static constexpr int P = 2 * lanes;     ///< rows per panel (two vectors)
+  static constexpr int max_group = 8;     ///< columns per register tile (2·8 accumulators)
+  static constexpr int max_columns = 32;  ///< columns per pass over W (more re-stream W)
+  static constexpr sidx KS = 128;         ///< reduction slice between tile spills (W slice in L1)
+};
+
+#if defined(__GNUC__) || defined(__clang__)
+/// A generic vector of Bytes/sizeof(T) lanes; a class template so that GCC treats the vector
+/// type as dependent (a vector_size typedef of a non-template type inside a function template
+/// silently decays to the scalar type in GCC 12).
+template <class T, int Bytes>
+struct simd {
+  typedef T type __attribute__((vector_size(Bytes)));
+};
+
+/// Loads `lanes` consecutive stored elements as one Scalar vector, widening 16-bit formats.
+template <class Scalar, StreamedFormat F, class V>
+inline V streamed_load(const streamed_storage_t<Scalar, F>* p) noexcept {
+  constexpr int L = static_cast<int>(sizeof(V) / sizeof(Scalar));
+  if constexpr (F == StreamedFormat::full) {
+    V v;
+    std::memcpy(&v, p, sizeof(V));
+    return v;
+  } else {
+    using H = typename simd<std::uint16_t, L * 2>::type;
+    using U = typename simd<std::uint32_t, L * 4>::type;
+    using Fv = typename simd<float, L * 4>::type;
+    H h;
+    std::memcpy(&h, p, sizeof(H));
+    U u = __builtin_convertvector(h, U);
+    if constexpr (F == StreamedFormat::bfloat16) {
+      u = u << 16;
+    } else {
+      const U em = u & 0x7fffu;
+      const U sign = (u & 0x8000u) << 16;
+      const U shifted = em << 13;
+      Fv fin;
+      std::memcpy(&fin, &shifted, sizeof(Fv));
+      fin = fin * 0x1p112f;
+      U fin_bits;
+      std::memcpy(&fin_bits, &fin, sizeof(U));
+      const U special = 0x7f800000u | ((em & 0x3ffu) << 13);
+      const U is_special = reinterpret_cast<U>(em >= (U{} + 0x7c00u));  // all-ones lanes
+      u = (special & is_special) | (fin_bits & ~is_special) | sign;
+    }
+    Fv f;
+    std::memcpy(&f, &u, sizeof(Fv));
+    if constexpr (sizeof(Scalar) == sizeof(float)) {
+      V v;
+      std::memcpy(&v, &f, sizeof(V));
+      return v;
+    } else {
+      return __builtin_convertvector(f, V);
+    }
+  }
+}
+#endif
+
+/// Scalar widening of one stored element (the portable path and the tests' oracle).
+template <class Scalar, StreamedFormat F>
+inline Scalar streamed_widen(streamed_storage_t<Scalar, F> e) noexcept {
+  if constexpr (F == StreamedFormat::full) {
+    return e;
+  } else if constexpr (F == StreamedFormat::bfloat16) {
+    return static_cast<Scalar>(bfloat16_bits_to_float(e));
+  } else {
+    return static_cast<Scalar>(half_to_float_branchless(e));
+  }
+}
+
+/// tile[j][0:P] += Σ_{k<kn} a[k][0:P] · b[k·ldb + j] for j < NB (one panel slice).
+template <class Scalar, StreamedFormat F, int NB>
+inline void streamed_slice(const streamed_storage_t<Scalar, F>* ADAPT3R_RESTRICT a, sidx kn,
+                           const Scalar* ADAPT3R_RESTRICT b, sidx ldb, Scalar* ADAPT3R_RESTRICT tile) noexcept {
+  constexpr int P = StreamedBlocking<Scalar>::P;
+#if defined(__GNUC__) || defined(__clang__)
+  constexpr int L = P / 2;
+  typedef Scalar V __attribute__((vector_size(L * sizeof(Scalar))));
+  V acc[NB][2];
+#  pragma GCC unroll 8
+  for (int j = 0; j < NB; ++j) {
+    std::memcpy(&acc[j][0], tile + j * P, sizeof(V));
+    std::memcpy(&acc[j][1], tile + j * P + L, sizeof(V));
+  }
+  for (sidx k = 0; k < kn; ++k) {
+    const V a0 = streamed_load<Scalar, F, V>(a + k * P);
+    const V a1 = streamed_load<Scalar, F, V>(a + k * P + L);
+    const Scalar* bk = b + k * ldb;
+#  pragma GCC unroll 8
+    for (int j = 0; j < NB; ++j) {
+      const V bj = V{} + bk[j];
+      acc[j][0] += a0 * bj;
+      acc[j][1] += a1 * bj;
+    }
+  }
+#  pragma GCC unroll 8
+  for (int j = 0; j < NB; ++j) {
+    std::memcpy(tile + j * P, &acc[j][0], sizeof(V));
+    std::memcpy(tile + j * P + L, &acc[j][1], sizeof(V));
+  }
+#else
+  for (sidx k = 0; k < kn; ++k) {
+    for (int j = 0; j < NB; ++j) {
+      const Scalar bj = b[k * ldb + j];
+      for (int r = 0; r < P; ++r) tile[j * P + r] += streamed_widen<Scalar, F>(a[k * P + r]) * bj;
+    }
+  }
+#endif
+}
+}  // namespace detail
+
+/// A left GEMM operand W [M, K] packed once for streaming (see the file comment), in full or
+/// 16-bit storage. Immutable after create(); run() may be called concurrently.
+template <class Scalar>
+class StreamedMatrix {
+ public:
+  using Index = std::ptrdiff_t;
+  using Blocking = detail::StreamedBlocking<Scalar>;
+
+  StreamedMatrix() = default;
+
+  /// Packs op(W): W[m,k] = src[m*ld + k] (Transpose::no) or src[k*ld + m] (yes), stored in `format`
+  /// (16-bit formats round to nearest even).
+  [[nodiscard]] static Result<StreamedMatrix> create(const Scalar* src, Index M, Index K, Index ld, Transpose t,
+                                                     StreamedFormat format) {
+    if (M < 0 || K < 0 || ld < (t == Transpose::no ? K : M) || (M > 0 && K > 0 && src == nullptr))
+      return make_error(ErrorCode::invalid_argument,
+                        "StreamedMatrix: bad shape or leading dimension (M " + std::to_string(M) + ", K " +
+                            std::to_string(K) + ", ld " + std::to_string(ld) + ")");
+    constexpr int P = Blocking::P;
+    StreamedMatrix w;
+    w.M_ = M;
+    w.K_ = K;
+    w.format_ = format;
+    const Index panels = (M + P - 1) / P;
+    const auto n = static_cast<std::size_t>(panels * P * K);
+    w.elem_bytes_ = format == StreamedFormat::full ? sizeof(Scalar) : sizeof(std::uint16_t);
+    w.count_ = n;
+    auto storage = Workspace::create(n * w.elem_bytes_);  // aligned: panel rows start on cache lines
+    if (!storage) return storage.error();
+    w.storage_ = std::move(storage).value();
+    Scalar* full = reinterpret_cast<Scalar*>(w.storage_.data());
+    auto* half = reinterpret_cast<std::uint16_t*>(w.storage_.data());
+    if (format == StreamedFormat::full)
+      std::fill(full, full + n, Scalar(0));
+    else
+      std::fill(half, half + n, std::uint16_t(0));
+    for (Index p = 0; p < panels; ++p) {
+      for (Index k = 0; k < K; ++k) {
+        for (int r = 0; r < P; ++r) {
+          const Index m = p * P + r;
+          if (m >= M) continue;
+          const Scalar v = t == Transpose::no ? src[m * ld + k] : src[k * ld + m];
+          const auto i = static_cast<std::size_t>((p * K + k) * P + r);
+          if (format == StreamedFormat::full) {
+            full[i] = v;
+          } else {
+            const auto f = static_cast<float>(v);
+            half[i] = format == StreamedFormat::bfloat16 ? float_to_bfloat16_bits(f) : float_to_half_bits(f);
+          }
+        }
+      }
+    }
+    return w;
+  }
+
+  [[nodiscard]] Index rows() const noexcept { return M_; }
+  [[nodiscard]] Index depth() const noexcept { return K_; }
+  [[nodiscard]] StreamedFormat format() const noexcept { return format_; }
+  /// Bytes of the packed elements: what one run() reads from memory (per pass over W).
+  [[nodiscard]] std::size_t bytes() const noexcept {
+    return count_ * elem_bytes_;
+  }
+
+  /// The row stride run() needs in B for N columns: N rounded up to 1, 2, 4, 8, then to a multiple of 8.
+  [[nodiscard]] static constexpr Index padded_columns(Index N) noexcept {
+    constexpr Index g = Blocking::max_group;
+    if (N > g) return (N + g - 1) / g * g;
+    Index p = 1;
+    while (p < N) p *= 2;
+    return p;
+  }
+
+  /// C[M, N] (row stride ldc) = epilogue(W · B) for B [K, N] stored k-major with row stride
+  /// ldb >= padded_columns(N); B's padding columns are read (they must be readable, any value)
+  /// but never reach C. @pre C does not alias B. No allocation; never throws.
+  void run(Index N, const Scalar* B, Index ldb, Scalar* C, Index ldc, const GemmEpilogue<Scalar>& epi,
+           ThreadPool* pool) const noexcept {
+    ADAPT3R_ASSERT(N >= 0 && ldb >= padded_columns(N) && ldc >= N, "StreamedMatrix::run: bad shape");
+    if (M_ == 0 || N == 0) return;
+    switch (format_) {
+      case StreamedFormat::full:
+        dispatch<StreamedFormat::full>(reinterpret_cast<const Scalar*>(storage_.data()), N, B, ldb, C, ldc, epi, pool);
+        break;
+      case StreamedFormat::bfloat16:
+        dispatch<StreamedFormat::bfloat16>(reinterpret_cast<const std::uint16_t*>(storage_.data()), N, B, ldb, C, ldc, epi, pool);
+        break;
+      case StreamedFormat::float16:
+        dispatch<StreamedFormat::float16>(reinterpret_cast<const std::uint16_t*>(storage_.data()), N, B, ldb, C, ldc, epi, pool);
+        break;
+    }
+  }
+
+ private:
+  template <StreamedFormat F>
+  void dispatch(const detail::streamed_storage_t<Scalar, F>* a, Index N, const Scalar* B, Index ldb, Scalar* C,
+                Index ldc, const GemmEpilogue<Scalar>& epi, ThreadPool* pool) const noexcept {
+    constexpr int P = Blocking::P;
+    const Index panels = (M_ + P - 1) / P;
+    const Index threads = pool ? pool->threads() : 1;
+    const Index parts = std::min<Index>(threads, panels);
+    auto region = [&](std::size_t begin, std::size_t end) {
+      for (std::size_t q = begin; q < end; ++q) {
+        const auto [p0, p1] =
+            ThreadPool::partition(static_cast<std::size_t>(panels), static_cast<std::size_t>(parts), q);
+        for (auto p = static_cast<Index>(p0); p < static_cast<Index>(p1); ++p) panel<F>(a, p, N, B, ldb, C, ldc, epi);
+      }
+    };
+    if (parts <= 1 || pool == nullptr)
+      region(0, 1);
+    else
+      pool->parallel_for(static_cast<std::size_t>(parts), region);
+  }
+
+  template <StreamedFormat F, int NB>
+  static void slices(const detail::streamed_storage_t<Scalar, F>* a, Index K, const Scalar* b, Index ldb,
+                     Index groups, Scalar* tile) noexcept {
+    constexpr int P = Blocking::P;
+    for (Index k0 = 0; k0 < K; k0 += Blocking::KS) {
+      const Index kn = std::min<Index>(Blocking::KS, K - k0);
+      for (Index g = 0; g < groups; ++g)
+        detail::streamed_slice<Scalar, F, NB>(a + k0 * P, kn, b + k0 * ldb + g * NB, ldb, tile + g * NB * P);
+    }
+  }
+
+  // Rows [p·P, p·P + P) of C, column block by column block.
+  template <StreamedFormat F>
+  void panel(const detail::streamed_storage_t<Scalar, F>* a_all, Index p, Index N, const Scalar* B, Index ldb,
+             Scalar* C, Index ldc, const GemmEpilogue<Scalar>& epi) const noexcept {
+    constexpr int P = Blocking::P;
+    constexpr Index max_cols = Blocking::max_columns;
+    const auto* a = a_all + p * K_ * P;
+    const Index m0 = p * P;
+    const int rows = static_cast<int>(std::min<Index>(P, M_ - m0));
+    alignas(64) Scalar tile[max_cols * P];
+    for (Index c0 = 0; c0 < N; c0 += max_cols) {
+      const Index nc = std::min<Index>(max_cols, N - c0);
+      const Index width = padded_columns(nc);
+      for (Index i = 0; i < width * P; ++i) tile[i] = Scalar(0);
+      const Scalar* b = B + c0;
+      switch (std::min<Index>(width, Blocking::max_group)) {
+        case 1: slices<F, 1>(a, K_, b, ldb, 1, tile); break;
+        case 2: slices<F, 2>(a, K_, b, ldb, 1, tile); break;
+        case 4: slices<F, 4>(a, K_, b, ldb, 1, tile); break;
+        default: slices<F, 8>(a, K_, b, ldb, width / 8, tile); break;
+      }
+      const bool add_c = epi.accumulate;
+      for (int r = 0; r < rows; ++r) {
+        Scalar* cr = C + (m0 + r) * ldc + c0;
+        for (Index j = 0; j < nc; ++j) {
+          Scalar v = tile[j * P + r];
+          if (add_c) v = cr[j] + v;
+          if (epi.row_bias) v = v + epi.row_bias[m0 + r];
+          if (epi.col_bias) v = v + epi.col_bias[c0 + j];
+          if (epi.activation == GemmActivation::relu) v = v > Scalar(0) ? v : Scalar(0);
+          cr[j] = v;
+        }
+      }
+    }
+  }
+
+  Workspace storage_;
+  std::size_t count_ = 0, elem_bytes_ = sizeof(Scalar);
+  Index M_ = 0, K_ = 0;
+  StreamedFormat format_ = StreamedFormat::full;
+};
+
+}  // namespace adapt3r
