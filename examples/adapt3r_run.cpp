@@ -2,20 +2,30 @@
 // adapt3r-run: runs an exported Adapt3R policy on one observation file and writes the action chunk.
 //
 //   adapt3r-run --model M.safetensors --obs O.safetensors --out R.safetensors
-//               [--stages] [--repeat N] [--threads T] [--double]
+//               [--stages] [--repeat N] [--threads T] [--double] [--memory]
 //
 // Writes `actions` float32 [C, A] (un-normalised, before temporal aggregation) and `z` float32
 // [embed]; with --stages also `points` float32 [N, 3] (world frame after the resize, before
 // zeroing), `mask` uint8 [N], `fps_indices` int64 [p], `attention` float32 [heads, p].
-// With --repeat N, prints latency percentiles over N runs after warm-up.
+// With --repeat N, prints latency percentiles over N runs after warm-up. With --memory, prints the
+// model file's tensor bytes, the heap the loaded Policy holds (glibc only), the workspace's
+// PolicyWorkspace::memory_bytes() and the process's peak RSS (VmHWM, Linux only).
 // Exit status: 0 ok (a warning for degenerate but finite outputs goes to stderr), 1 a bad file,
 // tensor or observation (one line on stderr naming it), 2 bad usage.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <string>
 #include <vector>
+
+#if defined(__GLIBC__) && (__GLIBC__ > 2 || (__GLIBC__ == 2 && __GLIBC_MINOR__ >= 33))
+#  include <malloc.h>
+#  define ADAPT3R_RUN_HAVE_MALLINFO2 1
+#else
+#  define ADAPT3R_RUN_HAVE_MALLINFO2 0
+#endif
 
 #include "adapt3r/io/safetensors_writer.hpp"
 #include "adapt3r/observation/observation.hpp"
@@ -28,7 +38,7 @@ using namespace adapt3r;
 int usage(const char* msg) {
   std::fprintf(stderr,
                "adapt3r-run: %s\nusage: adapt3r-run --model M.safetensors --obs O.safetensors --out R.safetensors"
-               " [--stages] [--repeat N] [--threads T] [--double]\n",
+               " [--stages] [--repeat N] [--threads T] [--double] [--memory]\n",
                msg);
   return 2;
 }
@@ -38,16 +48,56 @@ int fail(const std::string& what) {
   return 1;
 }
 
+// Bytes the allocator has handed out and not taken back (main arena and mmapped chunks), or -1
+// where glibc's mallinfo2 is missing. A difference across a call is what that call keeps.
+long long heap_in_use() {
+#if ADAPT3R_RUN_HAVE_MALLINFO2
+  const struct mallinfo2 m = mallinfo2();
+  return static_cast<long long>(m.uordblks + m.hblkhd);
+#else
+  return -1;
+#endif
+}
+
+// The "VmHWM:" line of /proc/self/status (peak resident set), or "n/a" where there is none.
+std::string peak_rss() {
+  std::ifstream f("/proc/self/status");
+  for (std::string line; std::getline(f, line);)
+    if (line.rfind("VmHWM:", 0) == 0) {
+      const auto b = line.find_first_not_of(" \t", 6);
+      return b == std::string::npos ? "n/a" : line.substr(b);
+    }
+  return "n/a";
+}
+
+std::string heap_delta(long long before, long long after) {
+  return before < 0 || after < 0 ? std::string("n/a") : std::to_string(after - before) + " bytes";
+}
+
+// Sum of the model file's tensor bytes as stored (what load() converts into Scalar buffers).
+std::string file_tensor_bytes(const std::string& path) {
+  auto f = io::Safetensors::open(path);
+  if (!f) return "n/a";
+  std::uint64_t n = 0;
+  for (const io::TensorInfo& t : f.value().tensors()) n += t.end - t.begin;
+  return std::to_string(n) + " bytes in " + std::to_string(f.value().tensors().size()) + " tensors";
+}
+
 template <class Scalar>
 int run(const std::string& model_path, const std::string& obs_path, const std::string& out_path, bool stages,
-        int repeat, int threads) {
+        int repeat, int threads, bool memory) {
+  const long long heap0 = heap_in_use();
   auto policy = policy::Policy<Scalar>::load(model_path);
   if (!policy) return fail(model_path + ": " + policy.error().what());
+  const long long heap1 = heap_in_use();
+  const std::string rss_after_load = peak_rss();
   const auto& p = policy.value();
   auto obs = load_observation(obs_path, encoder::observation_spec(p.encoder().config()));
   if (!obs) return fail(obs_path + ": " + obs.error().what());
+  const long long heap2 = heap_in_use();
   auto w = p.make_workspace(threads);
   if (!w) return fail(w.error().what());
+  const long long heap3 = heap_in_use();
   auto& ws = w.value();
   ws.encoder().record_attention = stages;
   const auto C = static_cast<std::uint64_t>(p.chunk_size()), A = static_cast<std::uint64_t>(p.action_dim());
@@ -80,6 +130,12 @@ int run(const std::string& model_path, const std::string& obs_path, const std::s
     if (!x) return fail(x.error().what());
   if (auto wr = out.write_file(out_path); !wr) return fail(wr.error().what());
 
+  if (memory) {
+    std::printf("memory: model file tensors   %s\n", file_tensor_bytes(model_path).c_str());
+    std::printf("memory: weights (heap held by the loaded Policy)   %s\n", heap_delta(heap0, heap1).c_str());
+    std::printf("memory: workspace, %d thread(s)   %zu bytes (PolicyWorkspace::memory_bytes; heap delta %s)\n",
+                ws.encoder().threads(), ws.memory_bytes(), heap_delta(heap2, heap3).c_str());
+  }
   if (repeat > 0) {
     for (int i = 0; i < 3; ++i) (void)p.predict_chunk(obs.value().view, ws, Span<Scalar>(chunk.data(), chunk.size()));
     std::vector<double> ms(static_cast<std::size_t>(repeat));
@@ -93,6 +149,7 @@ int run(const std::string& model_path, const std::string& obs_path, const std::s
     std::printf("latency over %d runs, %d thread(s): p50 %.3f ms  p95 %.3f ms  p99 %.3f ms  (%.1f Hz at p50)\n", repeat,
                 ws.encoder().threads(), pct(0.50), pct(0.95), pct(0.99), 1000.0 / pct(0.50));
   }
+  if (memory) std::printf("memory: peak RSS (VmHWM)   %s after load, %s at exit\n", rss_after_load.c_str(), peak_rss().c_str());
   return 0;
 }
 
@@ -100,7 +157,7 @@ int run(const std::string& model_path, const std::string& obs_path, const std::s
 
 int main(int argc, char** argv) {
   std::string model, obs, out;
-  bool stages = false, use_double = false;
+  bool stages = false, use_double = false, memory = false;
   int repeat = 0, threads = 1;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -122,6 +179,8 @@ int main(int argc, char** argv) {
       stages = true;
     } else if (a == "--double") {
       use_double = true;
+    } else if (a == "--memory") {
+      memory = true;
     } else if (a == "--help" || a == "-h") {
       return usage("runs an exported Adapt3R policy on one observation");
     } else {
@@ -129,6 +188,6 @@ int main(int argc, char** argv) {
     }
   }
   if (model.empty() || obs.empty() || out.empty()) return usage("--model, --obs and --out are required");
-  return use_double ? run<double>(model, obs, out, stages, repeat, threads)
-                    : run<float>(model, obs, out, stages, repeat, threads);
+  return use_double ? run<double>(model, obs, out, stages, repeat, threads, memory)
+                    : run<float>(model, obs, out, stages, repeat, threads, memory);
 }

@@ -9,7 +9,7 @@
 #   tsan      clang 14, -fsanitize=thread: tests/threads, compute and nn (thread pool users)
 #   cxx20     g++ 12 and clang 14 in C++20, warnings as errors: a subset (--full: everything)
 #   cross     cross builds under qemu-user (aarch64, armhf, s390x): a subset (--full: all areas)
-#             (default: aarch64 numeric areas, s390x core/io/model, armhf core/io/model)
+#             (default: aarch64 numeric areas, s390x core/io/model/observation, armhf core/io/model)
 # Usage: tools/run_tests.sh [--full]    (docs/ci.md: what each stage proves, times, subsets)
 # Environment:
 #   ADAPT3R_TEST_FULL=1        same as --full
@@ -188,8 +188,9 @@ stage_cxx20() {
 # Default (the whole suite on aarch64 does not fit the 30-minute budget next to the other stages,
 # docs/ci.md): aarch64, the controllers we target, on the numeric kernels every model runs and
 # their exactness tests (deprojection, FPS, GEMM/nn); s390x (big-endian) on the areas that read
-# bytes (core, io, model); armhf (32-bit) on core, io and model. ADAPT3R_TEST_CROSS=all (or --full): all three
-# targets, every area (adds backbone, encoder, heads, diffusion, policy, threads on aarch64).
+# bytes (core, io, model, observation); armhf (32-bit) on core, io and model.
+# ADAPT3R_TEST_CROSS=all (or --full): all three targets, every area (adds backbone, encoder, heads,
+# diffusion, policy, threads on aarch64).
 cross_aarch64_areas="core;io;camera;geometry;sampling;compute;nn;model;observation"
 stage_cross() {
   export ADAPT3R_BUILD_ROOT="$builds" ADAPT3R_TEST_JOBS="$jobs"
@@ -198,10 +199,10 @@ stage_cross() {
   else
     local rc=0
     tools/run_cross_tests.sh aarch64 "$cross_aarch64_areas" >&3 || rc=1
-    # Known finding (docs/ci.md): observations are zero-copy views of little-endian data, which a
-    # big-endian host cannot alias, so read_observation rejects every file there; --full runs them.
-    ADAPT3R_CROSS_EXCLUDE='^(test_observation|no_exceptions_example)$' \
-      tools/run_cross_tests.sh s390x "core;io;model" >&3 || rc=1
+    # The whole-policy example takes 150-440 s under qemu-s390x; it runs on aarch64 here and on
+    # s390x with --full (the byte-swapping reads it relies on are test_observation's and test_io's).
+    ADAPT3R_CROSS_EXCLUDE='^no_exceptions_example$' \
+      tools/run_cross_tests.sh s390x "core;io;model;observation" >&3 || rc=1
     tools/run_cross_tests.sh armhf "core;io;model" >&3 || rc=1
     return $rc
   fi

@@ -21,62 +21,24 @@
 #include "adapt3r/io/safetensors.hpp"
 #include "adapt3r/io/safetensors_writer.hpp"
 #include "adapt3r/model/weight_store.hpp"
+#include "support/dp_lattice.hpp"
 
 namespace {
 
 using namespace adapt3r;
 using Head = heads::DiffusionPolicyHead<float>;
 
-std::uint64_t fnv1a32(const std::string& s) {
-  std::uint32_t h = 0x811C9DC5u;
-  for (char c : s) h = (h ^ static_cast<unsigned char>(c)) * 0x01000193u;
-  return h;
-}
-
-// tools/fixtures/diffusion.py::lattice_tensor.
-std::vector<float> lattice(const std::string& name, const std::vector<std::uint64_t>& shape) {
-  std::uint64_t n = 1, fan = 1;
-  for (auto d : shape) n *= d;
-  for (std::size_t i = 1; i < shape.size(); ++i) fan *= shape[i];
-  if (shape.size() <= 1) fan = 16;
-  int s = 0;
-  while ((std::uint64_t(1) << (2 * s)) < fan) ++s;
-  const bool gain = name.size() >= 14 && name.compare(name.size() - 14, 14, "block.1.weight") == 0;
-  const std::uint64_t seed = fnv1a32(name);
-  std::vector<float> v(static_cast<std::size_t>(n));
-  for (std::uint64_t i = 0; i < n; ++i) {
-    const std::uint64_t u = ((i * 2654435761ULL + seed * 97ULL) % (1ULL << 32)) >> 16;
-    const double x = (static_cast<double>(u) - 32768.0) / 32768.0;
-    v[static_cast<std::size_t>(i)] = static_cast<float>(gain ? 1.0 + x / 8.0 : std::ldexp(x, -s));
-  }
-  return v;
-}
+using adapt3r::test::lattice_tensor;
 
 // [0] full, [1] bf16, [2] fp16.
 const Head& head(int precision) {
   static std::unique_ptr<Head> heads_[3];
   if (!heads_[precision]) {
-    auto f = io::Safetensors::open(ADAPT3R_BENCH_DATA_DIR "/diffusion/dp_paper_pass.safetensors");
-    if (!f) std::abort();
-    const std::string head_json = *f.value().metadata_value("head");
-    auto params = io::parse_json(*f.value().metadata_value("parameters"));
-    if (!params) std::abort();
-    io::SafetensorsWriter w;
-    auto add = [&w](const std::string& name, const std::vector<std::uint64_t>& shape) {
-      const auto v = lattice(name, shape);
-      if (!w.add<float>(name, shape, Span<const float>(v.data(), v.size())).ok()) std::abort();
-    };
-    const io::JsonValue& list = params.value();
-    for (std::size_t k = 0; k < list.size(); ++k) {
-      std::vector<std::uint64_t> shape;
-      for (const auto& d : list.values()[k].items()) shape.push_back(static_cast<std::uint64_t>(d.as_int()));
-      add(list.keys()[k], shape);
-    }
-    add("networks.obs_proj.weight", {256, 384});
-    add("networks.obs_proj.bias", {256});
-    if (!w.set_metadata("adapt3r.format_version", "1").ok()) std::abort();
-    if (!w.set_metadata("adapt3r.config", "{\"head\":" + head_json + "}").ok()) std::abort();
-    const std::vector<std::byte> bytes = w.serialize();
+    std::string head_json;
+    auto file = adapt3r::test::paper_dp_model_bytes(ADAPT3R_BENCH_DATA_DIR "/diffusion/dp_paper_pass.safetensors",
+                                                    head_json);
+    if (!file) std::abort();
+    const std::vector<std::byte> bytes = std::move(file).value();
     auto st = io::Safetensors::parse(Span<const std::byte>(bytes.data(), bytes.size()));
     if (!st) std::abort();
     auto ws = model::WeightStore::from(std::move(st).value());
@@ -93,11 +55,11 @@ const Head& head(int precision) {
   return *heads_[precision];
 }
 
-// Inputs shared with bench/compare_diffusion.py: lattice("input.<name>") (noise scaled by 4).
+// Inputs shared with bench/compare_diffusion.py: lattice_tensor("input.<name>") (noise scaled by 4).
 struct Inputs {
-  std::vector<float> perc = lattice("input.z_perc", {256}), low = lattice("input.z_low", {128}),
-                     task = lattice("input.task", {256}), cond = lattice("input.cond", {512}),
-                     noise = lattice("input.noise", {8, 7});
+  std::vector<float> perc = lattice_tensor("input.z_perc", {256}), low = lattice_tensor("input.z_low", {128}),
+                     task = lattice_tensor("input.task", {256}), cond = lattice_tensor("input.cond", {512}),
+                     noise = lattice_tensor("input.noise", {8, 7});
   Inputs() {
     for (auto& v : noise) v *= 4;
     for (auto& v : cond) v *= 4;

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <optional>
 #include <string>
@@ -51,13 +52,19 @@ struct Builder {
   std::vector<std::byte> bytes() const { return w.serialize(); }
 };
 
+// A parsed file and the copies a big-endian host needs; the views live as long as it does.
+struct Held {
+  std::optional<io::Safetensors> file;
+  ObservationStorage storage;
+  const io::Safetensors* operator->() const { return &*file; }
+};
+
 // The file owns a copy of the bytes, so the views stay valid as long as `keep_alive`.
-Result<Observation> read(const std::vector<std::byte>& bytes, std::optional<io::Safetensors>& keep_alive,
-                         const ObservationSpec& spec = {}) {
+Result<Observation> read(const std::vector<std::byte>& bytes, Held& keep_alive, const ObservationSpec& spec = {}) {
   auto f = io::Safetensors::parse_copy(Span<const std::byte>(bytes.data(), bytes.size()));
   REQUIRE(f.ok());
-  keep_alive.emplace(std::move(f).value());
-  return read_observation(*keep_alive, spec);
+  keep_alive.file.emplace(std::move(f).value());
+  return read_observation(*keep_alive.file, spec, &keep_alive.storage);
 }
 
 void check_error(const Result<Observation>& r, ErrorCode code, const std::vector<std::string>& words) {
@@ -86,7 +93,7 @@ std::size_t int_meta(const io::Safetensors& f, const char* key) {
 TEST_CASE("observation: a valid file gives views with the file's sizes and proprio keys") {
   Builder b;
   b.base();
-  std::optional<io::Safetensors> f;
+  Held f;
   auto r = read(b.bytes(), f);
   REQUIRE(r.ok());
   const Observation& o = r.value();
@@ -113,7 +120,7 @@ TEST_CASE("observation: float metre depth and the optional tensors are accepted"
   b.add<float>("noise", {16, 7});
   b.add<float>("features", {2, 60, 2, 3});
   b.add<std::int64_t>("fps_indices", {5});
-  std::optional<io::Safetensors> f;
+  Held f;
   ObservationSpec spec = ObservationSpec::libero();
   spec.height = 4;
   spec.width = 6;
@@ -132,14 +139,14 @@ TEST_CASE("observation: missing tensors are named") {
     Builder b;
     b.drop = name;
     b.base();
-    std::optional<io::Safetensors> f;
+    Held f;
     CAPTURE(name);
     check_error(read(b.bytes(), f), ErrorCode::tensor_not_found, {std::string("'") + name + "'", "missing"});
   }
   Builder b;
   b.drop = "robot0_gripper_qpos";
   b.base();
-  std::optional<io::Safetensors> f;
+  Held f;
   ObservationSpec spec;
   spec.proprio = ObservationSpec::libero().proprio;
   check_error(read(b.bytes(), f, spec), ErrorCode::tensor_not_found, {"'robot0_gripper_qpos'", "proprio"});
@@ -150,7 +157,7 @@ TEST_CASE("observation: wrong dtypes are reported with expected and actual") {
     Builder b;
     b.base(true);
     b.add<std::int32_t>("depth", {2, 4, 6});
-    std::optional<io::Safetensors> f;
+    Held f;
     check_error(read(b.bytes(), f), ErrorCode::dtype_mismatch, {"'depth'", "U16", "F32", "I32"});
   }
   {
@@ -159,7 +166,7 @@ TEST_CASE("observation: wrong dtypes are reported with expected and actual") {
     b.base();
     b.drop.clear();
     b.add<double>("intrinsics", {2, 3, 3});
-    std::optional<io::Safetensors> f;
+    Held f;
     check_error(read(b.bytes(), f), ErrorCode::dtype_mismatch, {"'intrinsics'", "expected dtype F32", "got F64"});
   }
 }
@@ -171,7 +178,7 @@ TEST_CASE("observation: wrong or inconsistent shapes are reported with expected 
     b.base();
     b.drop.clear();
     b.add<float>("intrinsics", {2, 3, 4});
-    std::optional<io::Safetensors> f;
+    Held f;
     check_error(read(b.bytes(), f), ErrorCode::shape_mismatch, {"'intrinsics'", "[2, 3, 3]", "[2, 3, 4]"});
   }
   {
@@ -180,20 +187,20 @@ TEST_CASE("observation: wrong or inconsistent shapes are reported with expected 
     b.base();
     b.drop.clear();
     b.add<float>("extrinsics", {3, 4, 4});
-    std::optional<io::Safetensors> f;
+    Held f;
     check_error(read(b.bytes(), f), ErrorCode::shape_mismatch, {"'extrinsics'", "[2, 4, 4]", "[3, 4, 4]"});
   }
   {
     Builder b;  // depth of another image size than rgb
     b.base(true);
     b.add<std::uint16_t>("depth", {2, 4, 5});
-    std::optional<io::Safetensors> f;
+    Held f;
     check_error(read(b.bytes(), f), ErrorCode::shape_mismatch, {"'depth'", "[2, 4, 6]", "[2, 4, 5]"});
   }
   {
     Builder b;  // the LIBERO spec wants 128x128
     b.base();
-    std::optional<io::Safetensors> f;
+    Held f;
     check_error(read(b.bytes(), f, ObservationSpec::libero()), ErrorCode::shape_mismatch,
                 {"'rgb'", "[2, 128, 128, 3]", "[2, 4, 6, 3]"});
   }
@@ -205,7 +212,7 @@ TEST_CASE("observation: wrong or inconsistent shapes are reported with expected 
     b.add<float>("robot0_eef_pos", {4});
     ObservationSpec spec;
     spec.proprio = {{"robot0_eef_pos", 3}, {"robot0_gripper_qpos", 2}};
-    std::optional<io::Safetensors> f;
+    Held f;
     check_error(read(b.bytes(), f, spec), ErrorCode::shape_mismatch, {"'robot0_eef_pos'", "[3]", "[4]"});
   }
 }
@@ -215,11 +222,11 @@ TEST_CASE("observation: unknown tensors are rejected unless allowed, and task_id
     Builder b;
     b.base();
     b.add<std::int32_t>("mystery", {2, 2});
-    std::optional<io::Safetensors> f;
+    Held f;
     check_error(read(b.bytes(), f), ErrorCode::unexpected_tensor, {"'mystery'", "I32", "[2, 2]"});
     ObservationSpec lenient;
     lenient.reject_unknown = false;
-    std::optional<io::Safetensors> g;
+    Held g;
     CHECK(read(b.bytes(), g, lenient).ok());
   }
   {
@@ -228,7 +235,7 @@ TEST_CASE("observation: unknown tensors are rejected unless allowed, and task_id
     b.base();
     const std::int64_t minus_one = -1;
     REQUIRE(b.w.add<std::int64_t>("task_id", {1}, Span<const std::int64_t>(&minus_one, 1)).ok());
-    std::optional<io::Safetensors> f;
+    Held f;
     check_error(read(b.bytes(), f), ErrorCode::invalid_argument, {"'task_id'", "-1"});
   }
 }
@@ -239,7 +246,7 @@ TEST_CASE("observation: writing an observation and reading it back gives the sam
   const Observation& a = loaded.value().view;
   io::SafetensorsWriter w;
   REQUIRE(add_observation(w, a).ok());
-  std::optional<io::Safetensors> f;
+  Held f;
   auto r = read(w.serialize(), f, ObservationSpec::libero());
   REQUIRE(r.ok());
   const Observation& b = r.value();
@@ -258,6 +265,154 @@ TEST_CASE("observation: writing an observation and reading it back gives the sam
   const auto e = add_observation(w2, bad);
   REQUIRE_FALSE(e.ok());
   CHECK(e.error().message.find("'rgb'") != std::string::npos);
+}
+
+namespace {
+// Distinct values per element, so a byte-swapped or shifted copy cannot pass for the original.
+template <class T>
+std::vector<T> ramp(std::size_t n, double step) {
+  std::vector<T> v(n);
+  for (std::size_t i = 0; i < n; ++i) v[i] = static_cast<T>(1.0 + step * static_cast<double>(i));
+  return v;
+}
+
+// An observation with every multi-byte kind a view can hold: U16 depth, F32 tensors (required,
+// proprio, task_emb, noise, features) and I64 fps_indices.
+struct Varied {
+  std::vector<std::uint8_t> rgb = ramp<std::uint8_t>(2 * 4 * 6 * 3, 1.0);
+  std::vector<std::uint16_t> depth = ramp<std::uint16_t>(2 * 4 * 6, 257.0);
+  std::vector<float> intrinsics = ramp<float>(18, 0.37), extrinsics = ramp<float>(32, -0.11),
+                     hand = ramp<float>(16, 0.013), eef = ramp<float>(3, 0.5), grip = ramp<float>(2, 0.25),
+                     emb = ramp<float>(512, -0.003), noise = ramp<float>(16 * 7, 0.071),
+                     features = ramp<float>(2 * 5 * 2 * 3, 1.7);
+  std::vector<std::int64_t> task_id{3}, fps = {4, 0, 47, 1LL << 40, 9};
+
+  std::vector<std::byte> bytes() const {
+    io::SafetensorsWriter w;
+    const auto f32 = [&](const char* name, std::vector<std::uint64_t> shape, const std::vector<float>& v) {
+      REQUIRE(w.add<float>(name, std::move(shape), Span<const float>(v.data(), v.size())).ok());
+    };
+    REQUIRE(w.add<std::uint8_t>("rgb", {2, 4, 6, 3}, Span<const std::uint8_t>(rgb.data(), rgb.size())).ok());
+    REQUIRE(w.add<std::uint16_t>("depth", {2, 4, 6}, Span<const std::uint16_t>(depth.data(), depth.size())).ok());
+    f32("intrinsics", {2, 3, 3}, intrinsics);
+    f32("extrinsics", {2, 4, 4}, extrinsics);
+    f32("hand_mat_inv", {4, 4}, hand);
+    f32("robot0_eef_pos", {3}, eef);
+    f32("robot0_gripper_qpos", {2}, grip);
+    f32("task_emb", {512}, emb);
+    f32("noise", {16, 7}, noise);
+    f32("features", {2, 5, 2, 3}, features);
+    REQUIRE(w.add<std::int64_t>("task_id", {1}, Span<const std::int64_t>(task_id.data(), 1)).ok());
+    REQUIRE(w.add<std::int64_t>("fps_indices", {5}, Span<const std::int64_t>(fps.data(), fps.size())).ok());
+    return w.serialize();
+  }
+};
+
+template <class T>
+bool same(Span<const T> a, const std::vector<T>& b) {
+  return std::equal(a.begin(), a.end(), b.begin(), b.end());
+}
+
+// Every value of `o` equals the source, whichever path (view or copy) produced it.
+void check_values(const Observation& o, const Varied& v) {
+  CHECK(same(o.rgb, v.rgb));
+  CHECK(same(o.depth_mm, v.depth));
+  CHECK(same(o.intrinsics, v.intrinsics));
+  CHECK(same(o.extrinsics, v.extrinsics));
+  CHECK(same(o.hand_mat_inv, v.hand));
+  CHECK(same(o.find_proprio("robot0_eef_pos"), v.eef));
+  CHECK(same(o.find_proprio("robot0_gripper_qpos"), v.grip));
+  CHECK(same(o.task_emb, v.emb));
+  CHECK(same(o.noise.span(), v.noise));
+  CHECK(same(o.features.span(), v.features));
+  CHECK(same(o.fps_indices, v.fps));
+  CHECK(o.task_id == 3);
+}
+
+// The same file with one trailing space in its JSON header (which the format allows): the data
+// buffer then starts one byte past an aligned address, so no multi-byte tensor can be aliased.
+std::vector<std::byte> misalign(const std::vector<std::byte>& bytes) {
+  std::uint64_t n = 0;
+  for (std::size_t i = 0; i < 8; ++i) n |= std::uint64_t(std::to_integer<unsigned>(bytes[i])) << (8 * i);
+  std::vector<std::byte> out(bytes.begin(), bytes.end());
+  out.insert(out.begin() + static_cast<std::ptrdiff_t>(8 + n), std::byte{' '});
+  for (std::size_t i = 0; i < 8; ++i) out[i] = static_cast<std::byte>(((n + 1) >> (8 * i)) & 0xffu);
+  return out;
+}
+
+const void* address(Span<const float> s) { return s.data(); }
+}  // namespace
+
+TEST_CASE("observation: data a view cannot alias are converted into owned storage with the same values") {
+  const Varied v;
+  const ObservationSpec spec = ObservationSpec::libero();
+  ObservationSpec small = spec;
+  small.height = 4;
+  small.width = 6;
+
+  // The writer's aligned file: zero-copy on a little-endian host, converted on a big-endian one.
+  Held aligned;
+  auto a = read(v.bytes(), aligned, small);
+  REQUIRE_MESSAGE(a.ok(), (a.ok() ? std::string() : a.error().what()));
+  check_values(a.value(), v);
+  if (io::detail::host_is_little_endian()) {
+    CHECK(aligned.storage.bytes() == 0);
+    CHECK(address(a.value().intrinsics) == aligned->find("intrinsics")->bytes.data());
+  } else {
+    CHECK(aligned.storage.bytes() > 0);
+  }
+
+  // The misaligned file forces the conversion on every host.
+  const std::vector<std::byte> odd = misalign(v.bytes());
+  auto borrowed = io::Safetensors::parse(Span<const std::byte>(odd.data(), odd.size()));
+  REQUIRE_MESSAGE(borrowed.ok(), (borrowed.ok() ? std::string() : borrowed.error().what()));
+  const io::TensorInfo* intr = borrowed.value().find("intrinsics");
+  REQUIRE(intr != nullptr);
+  REQUIRE(reinterpret_cast<std::uintptr_t>(intr->bytes.data()) % alignof(float) != 0);
+
+  // Without storage a view is all read_observation can give: the tensor is named, not misread.
+  check_error(read_observation(borrowed.value(), small), ErrorCode::unsupported, {"'depth'", "ObservationStorage"});
+
+  ObservationStorage storage;
+  auto c = read_observation(borrowed.value(), small, &storage);
+  REQUIRE_MESSAGE(c.ok(), (c.ok() ? std::string() : c.error().what()));
+  check_values(c.value(), v);
+  const std::size_t floats = 18 + 32 + 16 + 3 + 2 + 512 + 16 * 7 + 2 * 5 * 2 * 3;
+  CHECK(storage.bytes() == floats * sizeof(float) + 48 * sizeof(std::uint16_t) + 5 * sizeof(std::int64_t));
+  CHECK(address(c.value().intrinsics) != intr->bytes.data());
+  // Single bytes need no copy: rgb still views the caller's buffer.
+  CHECK(static_cast<const void*>(c.value().rgb.data()) ==
+        static_cast<const void*>(borrowed.value().find("rgb")->bytes.data()));
+
+  // Reading again into the same storage replaces the copies instead of accumulating them.
+  auto again = read_observation(borrowed.value(), small, &storage);
+  REQUIRE(again.ok());
+  CHECK(storage.bytes() == floats * sizeof(float) + 48 * sizeof(std::uint16_t) + 5 * sizeof(std::int64_t));
+  check_values(again.value(), v);
+}
+
+TEST_CASE("observation: a loaded misaligned file keeps valid views into its copies when moved") {
+  const Varied v;
+  ObservationSpec small = ObservationSpec::libero();
+  small.height = 4;
+  small.width = 6;
+  const std::string path = std::string(ADAPT3R_TEST_BINARY_DIR) + "/observation_misaligned.safetensors";
+  {
+    const std::vector<std::byte> odd = misalign(v.bytes());
+    std::FILE* out = std::fopen(path.c_str(), "wb");
+    REQUIRE(out != nullptr);
+    CHECK(std::fwrite(odd.data(), 1, odd.size(), out) == odd.size());
+    REQUIRE(std::fclose(out) == 0);
+  }
+  auto loaded = load_observation(path, small);
+  REQUIRE_MESSAGE(loaded.ok(), (loaded.ok() ? std::string() : loaded.error().what()));
+  CHECK(loaded.value().storage.bytes() > 0);
+  const void* before = address(loaded.value().view.task_emb);
+  LoadedObservation moved = std::move(loaded).value();
+  LoadedObservation again = std::move(moved);
+  CHECK(address(again.view.task_emb) == before);
+  CHECK(again.storage.f32.size() > 0);
+  check_values(again.view, v);
 }
 
 TEST_CASE("observation: a missing file is an io error, not a crash") {

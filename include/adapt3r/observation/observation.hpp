@@ -17,14 +17,18 @@
 //   fps_indices    I64 [p]                  optional: injected sampling
 //
 // Lifetime: an Observation only points at memory it does not own (a file's mapping, a caller's
-// buffers); LoadedObservation bundles the file with its view. Thread-safety: immutable views.
+// buffers, or an ObservationStorage holding converted copies where the file's bytes cannot be
+// aliased: a big-endian host, misaligned data); LoadedObservation bundles the file, the storage and
+// the view. Thread-safety: immutable views.
 #pragma once
 
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -143,22 +147,68 @@ struct ObservationSpec {
   }
 };
 
+/// Owned, host-order copies of the tensors a view cannot alias (multi-byte tensors on a big-endian
+/// host, misaligned data). Empty when every tensor was aliased. Moving it keeps the views valid:
+/// each copy is a heap buffer that a move hands over unchanged.
+struct ObservationStorage {
+  std::vector<std::vector<float>> f32;
+  std::vector<std::uint16_t> depth_mm;
+  std::vector<std::int64_t> fps_indices;
+
+  /// Bytes held by the copies (0 on the zero-copy path).
+  [[nodiscard]] std::size_t bytes() const noexcept {
+    std::size_t n = depth_mm.size() * sizeof(std::uint16_t) + fps_indices.size() * sizeof(std::int64_t);
+    for (const auto& v : f32) n += v.size() * sizeof(float);
+    return n;
+  }
+  void clear() noexcept {
+    f32.clear();
+    depth_mm.clear();
+    fps_indices.clear();
+  }
+};
+
 namespace detail {
 inline Error obs_error(ErrorCode code, const std::string& tensor, const std::string& what) {
   return make_error(code, "observation tensor '" + tensor + "': " + what);
 }
 
+inline VoidResult obs_dtype(const io::TensorInfo& t, io::DType expected) {
+  if (t.dtype == expected) return Ok{};
+  return obs_error(ErrorCode::dtype_mismatch, t.name,
+                   "expected dtype " + std::string(io::dtype_name(expected)) + ", got " +
+                       std::string(io::dtype_name(t.dtype)));
+}
+
+// The buffer of `storage` that receives a copy of a tensor of element type T.
 template <class T>
-Result<const T*> obs_view(const io::TensorInfo& t) {
-  if (t.dtype != io::dtype_of_v<T>)
-    return obs_error(ErrorCode::dtype_mismatch, t.name,
-                     "expected dtype " + std::string(io::dtype_name(io::dtype_of_v<T>)) + ", got " +
-                         std::string(io::dtype_name(t.dtype)));
-  const T* p = io::zero_copy<T>(t);
-  if (p == nullptr && t.numel > 0)
+std::vector<T>& obs_slot(ObservationStorage& storage) {
+  if constexpr (std::is_same_v<T, float>) {
+    return storage.f32.emplace_back();
+  } else if constexpr (std::is_same_v<T, std::uint16_t>) {
+    return storage.depth_mm;
+  } else {
+    static_assert(std::is_same_v<T, std::int64_t>, "obs_slot: no storage for this element type");
+    return storage.fps_indices;
+  }
+}
+
+// A view of t's elements: into the file when it can alias them, else into a host-order copy in
+// `storage` (made by the reader's own conversion); without storage that case is unsupported.
+template <class T>
+Result<const T*> obs_view(const io::TensorInfo& t, ObservationStorage* storage) {
+  if (auto s = obs_dtype(t, io::dtype_of_v<T>); !s) return s.error();
+  if (const T* p = io::zero_copy<T>(t); p != nullptr || t.numel == 0) return p;
+  if (storage == nullptr)
     return obs_error(ErrorCode::unsupported, t.name,
-                     "data not aligned for a zero-copy view (write the file with an aligning writer)");
-  return p;
+                     "data cannot be viewed in place on this host (big-endian, or misaligned); "
+                     "read it with load_observation or pass an ObservationStorage to convert it");
+  if (t.numel > std::numeric_limits<std::size_t>::max() / sizeof(T))
+    return obs_error(ErrorCode::validation_overflow, t.name, "too large for this host");
+  std::vector<T>& copy = obs_slot<T>(*storage);
+  copy.resize(static_cast<std::size_t>(t.numel));
+  if (auto r = io::read_into<T>(t, Span<T>(copy.data(), copy.size())); !r) return r.error();
+  return static_cast<const T*>(copy.data());
 }
 
 // Checks t's shape against `expected`, where 0 entries are wildcards bound on first use.
@@ -191,12 +241,15 @@ inline bool obs_known_name(std::string_view n) {
 }
 }  // namespace detail
 
-/// Builds a validated Observation viewing the tensors of `file` (which must outlive it).
-/// Errors name the tensor with expected and actual dtype/shape: tensor_not_found for a missing
-/// required tensor, dtype_mismatch, shape_mismatch, unexpected_tensor (reject_unknown),
-/// invalid_argument for a task_id < 0, unsupported for data a view cannot alias.
-[[nodiscard]] inline Result<Observation> read_observation(const io::Safetensors& file,
-                                                          const ObservationSpec& spec = {}) {
+/// Builds a validated Observation viewing the tensors of `file` (which must outlive it). Tensors
+/// the file cannot lend in host order (big-endian host, misaligned data) are converted into
+/// `storage`, cleared first, which must then outlive the Observation too; with storage == nullptr
+/// they are an `unsupported` error instead. Errors name the tensor with expected and actual
+/// dtype/shape: tensor_not_found for a missing required tensor, dtype_mismatch, shape_mismatch,
+/// unexpected_tensor (reject_unknown), invalid_argument for a task_id < 0.
+[[nodiscard]] inline Result<Observation> read_observation(const io::Safetensors& file, const ObservationSpec& spec,
+                                                          ObservationStorage* storage) {
+  if (storage != nullptr) storage->clear();
   Observation obs;
   obs.n_cam = spec.n_cam;
   obs.height = spec.height;
@@ -205,10 +258,10 @@ inline bool obs_known_name(std::string_view n) {
     return detail::obs_error(ErrorCode::tensor_not_found, name, "required but missing");
   };
   // A float tensor's view after its shape check; dims with value 0 bind to the file's size.
-  const auto read_f32 = [](const io::TensorInfo& t, std::vector<std::size_t*> dims,
-                           std::vector<std::size_t> fixed) -> Result<Span<const float>> {
+  const auto read_f32 = [storage](const io::TensorInfo& t, std::vector<std::size_t*> dims,
+                                  std::vector<std::size_t> fixed) -> Result<Span<const float>> {
     if (auto s = detail::obs_shape(t, std::move(dims), std::move(fixed)); !s) return s.error();
-    auto p = detail::obs_view<float>(t);
+    auto p = detail::obs_view<float>(t, storage);
     if (!p) return p.error();
     return Span<const float>(p.value(), static_cast<std::size_t>(t.numel));
   };
@@ -217,21 +270,21 @@ inline bool obs_known_name(std::string_view n) {
   const io::TensorInfo* rgb = file.find("rgb");
   if (rgb == nullptr) return missing("rgb");
   if (auto s = detail::obs_shape(*rgb, {&obs.n_cam, &obs.height, &obs.width}, {3}); !s) return s.error();
-  auto rgb_p = detail::obs_view<std::uint8_t>(*rgb);
-  if (!rgb_p) return rgb_p.error();
-  obs.rgb = Span<const std::uint8_t>(rgb_p.value(), static_cast<std::size_t>(rgb->numel));
+  if (auto s = detail::obs_dtype(*rgb, io::DType::U8); !s) return s.error();
+  // Single bytes: zero_copy aliases them whatever the host's byte order or the alignment.
+  obs.rgb = Span<const std::uint8_t>(io::zero_copy<std::uint8_t>(*rgb), static_cast<std::size_t>(rgb->numel));
 
   const io::TensorInfo* depth = file.find("depth");
   if (depth == nullptr) return missing("depth");
   if (auto s = detail::obs_shape(*depth, {&obs.n_cam, &obs.height, &obs.width}); !s) return s.error();
   if (depth->dtype == io::DType::U16) {
     obs.depth_format = DepthFormat::u16_millimetres;
-    auto p = detail::obs_view<std::uint16_t>(*depth);
+    auto p = detail::obs_view<std::uint16_t>(*depth, storage);
     if (!p) return p.error();
     obs.depth_mm = Span<const std::uint16_t>(p.value(), static_cast<std::size_t>(depth->numel));
   } else if (depth->dtype == io::DType::F32) {
     obs.depth_format = DepthFormat::f32_metres;
-    auto p = detail::obs_view<float>(*depth);
+    auto p = detail::obs_view<float>(*depth, storage);
     if (!p) return p.error();
     obs.depth_m = Span<const float>(p.value(), static_cast<std::size_t>(depth->numel));
   } else {
@@ -261,12 +314,12 @@ inline bool obs_known_name(std::string_view n) {
   const io::TensorInfo* task_id = file.find("task_id");
   if (task_id == nullptr) return missing("task_id");
   if (auto s = detail::obs_shape(*task_id, {}, {1}); !s) return s.error();
-  auto id = detail::obs_view<std::int64_t>(*task_id);
-  if (!id) return id.error();
-  if (id.value()[0] < 0)
-    return detail::obs_error(ErrorCode::invalid_argument, "task_id",
-                             "must be >= 0, got " + std::to_string(id.value()[0]));
-  obs.task_id = id.value()[0];
+  if (auto s = detail::obs_dtype(*task_id, io::DType::I64); !s) return s.error();
+  // A scalar the Observation holds by value: read it in host order, no view needed.
+  std::int64_t id = 0;
+  if (auto r = io::read_into<std::int64_t>(*task_id, Span<std::int64_t>(&id, 1)); !r) return r.error();
+  if (id < 0) return detail::obs_error(ErrorCode::invalid_argument, "task_id", "must be >= 0, got " + std::to_string(id));
+  obs.task_id = id;
 
   if (const io::TensorInfo* t = file.find("task_emb")) {
     std::size_t dim = spec.task_emb_dim;
@@ -291,7 +344,7 @@ inline bool obs_known_name(std::string_view n) {
   if (const io::TensorInfo* t = file.find("fps_indices")) {
     std::size_t count = 0;
     if (auto s = detail::obs_shape(*t, {&count}); !s) return s.error();
-    auto p = detail::obs_view<std::int64_t>(*t);
+    auto p = detail::obs_view<std::int64_t>(*t, storage);
     if (!p) return p.error();
     obs.fps_indices = Span<const std::int64_t>(p.value(), static_cast<std::size_t>(t->numel));
   }
@@ -327,20 +380,29 @@ inline bool obs_known_name(std::string_view n) {
   return obs;
 }
 
-/// A file and the Observation viewing it. Move-only (the views stay valid when moved).
+/// read_observation without storage: views only, so on a big-endian host (or for misaligned
+/// data) every multi-byte tensor is an `unsupported` error; load_observation converts instead.
+[[nodiscard]] inline Result<Observation> read_observation(const io::Safetensors& file,
+                                                          const ObservationSpec& spec = {}) {
+  return read_observation(file, spec, nullptr);
+}
+
+/// A file, the copies its bytes needed on this host, and the Observation viewing both. Move-only
+/// (the views stay valid when moved: the mapping and the copies' heap buffers do not move).
 struct LoadedObservation {
   io::Safetensors file;
   Observation view;
+  ObservationStorage storage;
 };
 
-/// Opens `path` and reads it with read_observation; errors as read_observation's, or the
-/// reader's for a malformed file.
+/// Opens `path` and reads it with read_observation into the result's own storage, so it works on
+/// every host; errors as read_observation's, or the reader's for a malformed file.
 [[nodiscard]] inline Result<LoadedObservation> load_observation(const std::string& path,
                                                                 const ObservationSpec& spec = {}) {
   auto file = io::Safetensors::open(path);
   if (!file) return file.error();
-  LoadedObservation out{std::move(file).value(), {}};
-  auto view = read_observation(out.file, spec);
+  LoadedObservation out{std::move(file).value(), {}, {}};
+  auto view = read_observation(out.file, spec, &out.storage);
   if (!view) return view.error();
   out.view = view.value();
   return out;

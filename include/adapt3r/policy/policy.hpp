@@ -66,6 +66,18 @@ class PolicyWorkspace {
   [[nodiscard]] const PolicyTimings& timings() const noexcept { return timings_; }
   /// Fill timings() (and the encoder's stage timings).
   void time_stages(bool on) noexcept { enc_.time_stages = on; time_ = on; }
+  /// Bytes of the buffers this workspace holds: the encoder's (EncoderWorkspace::bytes()), the
+  /// head's scratch, the chunk buffers and the episode state (aggregation history of C·C·A
+  /// doubles, action queue). The thread pool's threads and their stacks are not counted.
+  [[nodiscard]] std::size_t memory_bytes() const noexcept {
+    std::size_t n = enc_.bytes() + head_.size_bytes() +
+                    (chunk_norm_.size() + chunk_.size() + noise_.size()) * sizeof(Scalar);
+    if (agg_ && queue_) {  // made by make_workspace; a default-constructed workspace has neither
+      const auto C = static_cast<std::size_t>(agg_->chunk_size()), A = static_cast<std::size_t>(agg_->action_dim());
+      n += C * C * A * sizeof(double) + static_cast<std::size_t>(queue_->action_horizon()) * A * sizeof(Scalar);
+    }
+    return n;
+  }
 
  private:
   friend class Policy<Scalar>;

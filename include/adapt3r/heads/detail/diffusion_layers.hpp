@@ -73,24 +73,47 @@ class PackedWeights {
   StreamedMatrix<Scalar> m_;
 };
 
+/// What both convolutions hold: packed weights, bias and geometry.
+template <class Scalar>
+class DiffusionConvBase {
+ public:
+  [[nodiscard]] std::size_t weight_bytes() const noexcept { return w_.bytes() + bias_.size() * sizeof(Scalar); }
+
+ protected:
+  [[nodiscard]] VoidResult init(Result<PackedWeights<Scalar>> w, std::vector<Scalar> bias, didx cin, didx cout,
+                                didx kernel, didx stride, didx pad) {
+    if (!w) return w.error();
+    w_ = std::move(w).value();
+    bias_ = std::move(bias);
+    cin_ = cin;
+    cout_ = cout;
+    k_ = kernel;
+    stride_ = stride;
+    pad_ = pad;
+    return Ok{};
+  }
+
+  PackedWeights<Scalar> w_;
+  std::vector<Scalar> bias_;
+  didx cin_ = 0, cout_ = 0, k_ = 1, stride_ = 1, pad_ = 0;
+};
+
 /// Conv1d over one sequence x [Cin, T] (PyTorch semantics, zero padding) as W [Cout, Cin·k] ·
 /// implicit im2col; the bias is the GEMM's row bias; `accumulate` adds onto y (a residual).
 template <class Scalar>
-class DiffusionConv1d {
+class DiffusionConv1d : public DiffusionConvBase<Scalar> {
+  using Base = DiffusionConvBase<Scalar>;
+  using Base::w_, Base::bias_, Base::cin_, Base::cout_, Base::k_, Base::stride_, Base::pad_;
+
  public:
   [[nodiscard]] static Result<DiffusionConv1d> create(const std::vector<Scalar>& weight, std::vector<Scalar> bias,
                                                       didx cin, didx cout, didx kernel, didx stride, didx pad,
                                                       WeightPrecision precision) {
-    auto w = PackedWeights<Scalar>::create(weight.data(), cout, cin * kernel, cin * kernel, Transpose::no, precision);
-    if (!w) return w.error();
     DiffusionConv1d c;
-    c.w_ = std::move(w).value();
-    c.bias_ = std::move(bias);
-    c.cin_ = cin;
-    c.cout_ = cout;
-    c.k_ = kernel;
-    c.stride_ = stride;
-    c.pad_ = pad;
+    auto r = c.init(PackedWeights<Scalar>::create(weight.data(), cout, cin * kernel, cin * kernel, Transpose::no,
+                                                  precision),
+                    std::move(bias), cin, cout, kernel, stride, pad);
+    if (!r) return r.error();
     return c;
   }
 
@@ -99,7 +122,6 @@ class DiffusionConv1d {
   [[nodiscard]] std::size_t scratch_size(didx T, int /*threads*/) const noexcept {
     return w_.scratch_size(out_length(T));
   }
-  [[nodiscard]] std::size_t weight_bytes() const noexcept { return w_.bytes() + bias_.size() * sizeof(Scalar); }
   [[nodiscard]] double macs(didx T) const noexcept {
     return static_cast<double>(cout_) * static_cast<double>(cin_ * k_) * static_cast<double>(out_length(T));
   }
@@ -125,34 +147,26 @@ class DiffusionConv1d {
     }
     w_.run(To, b, y, To, epi, pool);
   }
-
- private:
-  PackedWeights<Scalar> w_;
-  std::vector<Scalar> bias_;
-  didx cin_ = 0, cout_ = 0, k_ = 1, stride_ = 1, pad_ = 0;
 };
 
 /// ConvTranspose1d [Cin, Cout, k], stride s, padding p (DP's Upsample1d: k 4, s 2, p 1): one GEMM
 /// into a [Cout·k, T] column buffer, then a scatter over (o, k, t) in a fixed order.
 template <class Scalar>
-class DiffusionConvTranspose1d {
+class DiffusionConvTranspose1d : public DiffusionConvBase<Scalar> {
+  using Base = DiffusionConvBase<Scalar>;
+  using Base::w_, Base::bias_, Base::cin_, Base::cout_, Base::k_, Base::stride_, Base::pad_;
+
  public:
   [[nodiscard]] static Result<DiffusionConvTranspose1d> create(const std::vector<Scalar>& weight,
                                                                std::vector<Scalar> bias, didx cin, didx cout,
                                                                didx kernel, didx stride, didx pad,
                                                                WeightPrecision precision) {
     // A[(o, k), i] = w[i, o, k]: the stored [Cin, Cout·k] matrix, transposed.
-    auto w = PackedWeights<Scalar>::create(weight.data(), cout * kernel, cin, cout * kernel, Transpose::yes,
-                                           precision);
-    if (!w) return w.error();
     DiffusionConvTranspose1d c;
-    c.w_ = std::move(w).value();
-    c.bias_ = std::move(bias);
-    c.cin_ = cin;
-    c.cout_ = cout;
-    c.k_ = kernel;
-    c.stride_ = stride;
-    c.pad_ = pad;
+    auto r = c.init(PackedWeights<Scalar>::create(weight.data(), cout * kernel, cin, cout * kernel, Transpose::yes,
+                                                  precision),
+                    std::move(bias), cin, cout, kernel, stride, pad);
+    if (!r) return r.error();
     return c;
   }
 
@@ -161,7 +175,6 @@ class DiffusionConvTranspose1d {
   [[nodiscard]] std::size_t scratch_size(didx T, int /*threads*/) const noexcept {
     return cols_size(T) + w_.scratch_size(T);
   }
-  [[nodiscard]] std::size_t weight_bytes() const noexcept { return w_.bytes() + bias_.size() * sizeof(Scalar); }
   [[nodiscard]] double macs(didx T) const noexcept {
     return static_cast<double>(cout_ * k_) * static_cast<double>(cin_) * static_cast<double>(T);
   }
@@ -193,10 +206,6 @@ class DiffusionConvTranspose1d {
   [[nodiscard]] std::size_t cols_size(didx T) const noexcept {
     return align_workspace(static_cast<std::size_t>(cout_ * k_ * T) * sizeof(Scalar)) / sizeof(Scalar);
   }
-
-  PackedWeights<Scalar> w_;
-  std::vector<Scalar> bias_;
-  didx cin_ = 0, cout_ = 0, k_ = 1, stride_ = 1, pad_ = 0;
 };
 
 }  // namespace detail
