@@ -23,6 +23,36 @@ function(adapt3r_add_test name)
   add_test(NAME ${name} COMMAND ${name})
 endfunction()
 
+# A copy of a test built with -march=native and FMA contraction forced on, so its exactness and
+# tolerance claims hold with the widest vectors of this machine. GCC honours the library's
+# contraction guard under -ffp-contract=fast; clang only under its default (-ffp-contract=on), as
+# tests/geometry and tests/sampling do (docs/geometry.md). Not under sanitizers: the g++ stage
+# runs these; the ASan build would only repeat them slower.
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag("-march=native" ADAPT3R_HAS_MARCH_NATIVE)
+function(adapt3r_add_native_test name)
+  if(ADAPT3R_HAS_MARCH_NATIVE AND NOT ADAPT3R_SANITIZE)
+    adapt3r_add_test(${name} ${ARGN})
+    target_compile_options(${name} PRIVATE -march=native
+                           $<IF:$<CXX_COMPILER_ID:GNU>,-ffp-contract=fast,-ffp-contract=on>)
+  endif()
+endfunction()
+
+# The committed fixtures of `area` still match what PyTorch produces (only where Debian's torch
+# exists): tools/gen_fixtures.py --check --area <area>.
+find_program(ADAPT3R_SYSTEM_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(ADAPT3R_SYSTEM_PYTHON)
+  execute_process(COMMAND ${ADAPT3R_SYSTEM_PYTHON} -c "import torch, numpy"
+                  RESULT_VARIABLE _adapt3r_no_torch OUTPUT_QUIET ERROR_QUIET)
+endif()
+function(adapt3r_add_fixture_check area)
+  if(ADAPT3R_SYSTEM_PYTHON AND _adapt3r_no_torch EQUAL 0)
+    add_test(NAME ${area}_fixtures_up_to_date
+             COMMAND ${ADAPT3R_SYSTEM_PYTHON} ${PROJECT_SOURCE_DIR}/tools/gen_fixtures.py --check --area ${area})
+    set_tests_properties(${area}_fixtures_up_to_date PROPERTIES TIMEOUT 600)
+  endif()
+endfunction()
+
 # Areas register their tests in their own folder, so independent work does not collide here.
 set(ADAPT3R_TEST_AREAS "core;io;camera;geometry;sampling;compute;nn;backbone;model;encoder;heads;diffusion;policy;observation;threads"
     CACHE STRING "Test areas (folders of tests/) to build")

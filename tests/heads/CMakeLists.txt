@@ -7,25 +7,5 @@ adapt3r_add_test(test_heads_no_alloc test_heads_no_alloc.cpp LIBS Threads::Threa
 
 # The same claims (parity tolerances, bitwise thread-count identity, the aggregation bit for bit)
 # with FMA contraction forced on and the widest vectors of this machine.
-include(CheckCXXCompilerFlag)
-check_cxx_compiler_flag("-march=native" ADAPT3R_HAS_MARCH_NATIVE)
-# Not under sanitizers: the g++ stage runs these; the ASan build would only repeat them slower.
-if(ADAPT3R_HAS_MARCH_NATIVE AND NOT ADAPT3R_SANITIZE)
-  adapt3r_add_test(test_heads_native test_heads_fixtures.cpp test_temporal_aggregation.cpp LIBS Threads::Threads)
-  # GCC honours the library's contraction guard under -ffp-contract=fast; clang only under its
-  # default (-ffp-contract=on), as tests/geometry and tests/sampling do (docs/geometry.md).
-  target_compile_options(test_heads_native PRIVATE -march=native
-                         $<IF:$<CXX_COMPILER_ID:GNU>,-ffp-contract=fast,-ffp-contract=on>)
-endif()
-
-# The committed fixtures still match what PyTorch produces (only where Debian's torch exists).
-find_program(ADAPT3R_SYSTEM_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
-if(ADAPT3R_SYSTEM_PYTHON)
-  execute_process(COMMAND ${ADAPT3R_SYSTEM_PYTHON} -c "import torch, numpy"
-                  RESULT_VARIABLE _adapt3r_no_torch OUTPUT_QUIET ERROR_QUIET)
-  if(_adapt3r_no_torch EQUAL 0)
-    add_test(NAME heads_fixtures_up_to_date
-             COMMAND ${ADAPT3R_SYSTEM_PYTHON} ${PROJECT_SOURCE_DIR}/tools/gen_fixtures.py --check --area heads)
-    set_tests_properties(heads_fixtures_up_to_date PROPERTIES TIMEOUT 600)
-  endif()
-endif()
+adapt3r_add_native_test(test_heads_native test_heads_fixtures.cpp test_temporal_aggregation.cpp LIBS Threads::Threads)
+adapt3r_add_fixture_check(heads)
