@@ -122,7 +122,8 @@ TEST_CASE_TEMPLATE("streamed gemm: results are bitwise independent of threads, o
   for (const Index n : {Index(0), Index(9), Index(36)}) {
     std::vector<Scalar> bn(static_cast<std::size_t>(K));
     for (Index k = 0; k < K; ++k) bn[static_cast<std::size_t>(k)] = b[static_cast<std::size_t>(k * N + n)];
-    const auto cn = run(w.value(), padded_b(bn, K, 1), 1, epi, nullptr, std::vector<Scalar>(static_cast<std::size_t>(M)));
+    const std::vector<Scalar> zero_n(static_cast<std::size_t>(M));
+    const auto cn = run(w.value(), padded_b(bn, K, 1), 1, epi, nullptr, zero_n);
     int differ = 0;
     for (Index m = 0; m < M; ++m)
       if (std::memcmp(&cn[static_cast<std::size_t>(m)], &one[static_cast<std::size_t>(m * N + n)], sizeof(Scalar)) != 0)

@@ -256,15 +256,19 @@ class StreamedMatrix {
         dispatch<StreamedFormat::full>(reinterpret_cast<const Scalar*>(storage_.data()), N, B, ldb, C, ldc, epi, pool);
         break;
       case StreamedFormat::bfloat16:
-        dispatch<StreamedFormat::bfloat16>(reinterpret_cast<const std::uint16_t*>(storage_.data()), N, B, ldb, C, ldc, epi, pool);
+        dispatch<StreamedFormat::bfloat16>(half_data(), N, B, ldb, C, ldc, epi, pool);
         break;
       case StreamedFormat::float16:
-        dispatch<StreamedFormat::float16>(reinterpret_cast<const std::uint16_t*>(storage_.data()), N, B, ldb, C, ldc, epi, pool);
+        dispatch<StreamedFormat::float16>(half_data(), N, B, ldb, C, ldc, epi, pool);
         break;
     }
   }
 
  private:
+  [[nodiscard]] const std::uint16_t* half_data() const noexcept {
+    return reinterpret_cast<const std::uint16_t*>(storage_.data());
+  }
+
   template <StreamedFormat F>
   void dispatch(const detail::streamed_storage_t<Scalar, F>* a, Index N, const Scalar* B, Index ldb, Scalar* C,
                 Index ldc, const GemmEpilogue<Scalar>& epi, ThreadPool* pool) const noexcept {

@@ -146,6 +146,15 @@ class [[nodiscard]] Result {
 struct Ok {};
 using VoidResult = Result<Ok>;
 
+/// Moves r's value into dst, or returns r's error, so a loader of many parts reads
+/// `if (auto e = move_into(part_, load_part()); !e) return e.error();`.
+template <class T>
+[[nodiscard]] VoidResult move_into(T& dst, Result<T> r) {
+  if (!r) return r.error();
+  dst = std::move(r).value();
+  return Ok{};
+}
+
 /// Builds an Error; a small helper so call sites read `return make_error(code, msg);`.
 [[nodiscard]] inline Error make_error(ErrorCode code, std::string message) {
   return Error{code, std::move(message)};

@@ -61,21 +61,11 @@ class PostNormEncoderLayer {
   [[nodiscard]] static Result<PostNormEncoderLayer> load(model::WeightStore& ws, const std::string& prefix, Index D,
                                                          Index heads, Index ffn) {
     PostNormEncoderLayer l;
-    auto a = load_mha<Scalar>(ws, prefix + "self_attn.", D, heads);
-    if (!a) return a.error();
-    l.attn_ = std::move(a).value();
-    auto l1 = load_linear<Scalar>(ws, prefix + "linear1.", D, ffn);
-    if (!l1) return l1.error();
-    l.linear1_ = std::move(l1).value();
-    auto l2 = load_linear<Scalar>(ws, prefix + "linear2.", ffn, D);
-    if (!l2) return l2.error();
-    l.linear2_ = std::move(l2).value();
-    auto n1 = load_layer_norm<Scalar>(ws, prefix + "norm1.", D);
-    if (!n1) return n1.error();
-    l.norm1_ = std::move(n1).value();
-    auto n2 = load_layer_norm<Scalar>(ws, prefix + "norm2.", D);
-    if (!n2) return n2.error();
-    l.norm2_ = std::move(n2).value();
+    if (auto e = move_into(l.attn_, load_mha<Scalar>(ws, prefix + "self_attn.", D, heads)); !e) return e.error();
+    if (auto e = move_into(l.linear1_, load_linear<Scalar>(ws, prefix + "linear1.", D, ffn)); !e) return e.error();
+    if (auto e = move_into(l.linear2_, load_linear<Scalar>(ws, prefix + "linear2.", ffn, D)); !e) return e.error();
+    if (auto e = move_into(l.norm1_, load_layer_norm<Scalar>(ws, prefix + "norm1.", D)); !e) return e.error();
+    if (auto e = move_into(l.norm2_, load_layer_norm<Scalar>(ws, prefix + "norm2.", D)); !e) return e.error();
     l.D_ = D;
     l.F_ = ffn;
     return l;
@@ -139,22 +129,14 @@ class PostNormDecoderLayer {
   [[nodiscard]] static Result<PostNormDecoderLayer> load(model::WeightStore& ws, const std::string& prefix, Index D,
                                                          Index heads, Index ffn) {
     PostNormDecoderLayer l;
-    auto a = load_mha<Scalar>(ws, prefix + "self_attn.", D, heads);
-    if (!a) return a.error();
-    l.self_attn_ = std::move(a).value();
-    auto c = load_mha<Scalar>(ws, prefix + "multihead_attn.", D, heads);
-    if (!c) return c.error();
-    l.cross_attn_ = std::move(c).value();
-    auto l1 = load_linear<Scalar>(ws, prefix + "linear1.", D, ffn);
-    if (!l1) return l1.error();
-    l.linear1_ = std::move(l1).value();
-    auto l2 = load_linear<Scalar>(ws, prefix + "linear2.", ffn, D);
-    if (!l2) return l2.error();
-    l.linear2_ = std::move(l2).value();
+    if (auto e = move_into(l.self_attn_, load_mha<Scalar>(ws, prefix + "self_attn.", D, heads)); !e) return e.error();
+    if (auto e = move_into(l.cross_attn_, load_mha<Scalar>(ws, prefix + "multihead_attn.", D, heads)); !e)
+      return e.error();
+    if (auto e = move_into(l.linear1_, load_linear<Scalar>(ws, prefix + "linear1.", D, ffn)); !e) return e.error();
+    if (auto e = move_into(l.linear2_, load_linear<Scalar>(ws, prefix + "linear2.", ffn, D)); !e) return e.error();
     for (int i = 0; i < 3; ++i) {
-      auto n = load_layer_norm<Scalar>(ws, prefix + "norm" + std::to_string(i + 1) + ".", D);
-      if (!n) return n.error();
-      l.norm_[i] = std::move(n).value();
+      const std::string name = prefix + "norm" + std::to_string(i + 1) + ".";
+      if (auto e = move_into(l.norm_[i], load_layer_norm<Scalar>(ws, name, D)); !e) return e.error();
     }
     l.D_ = D;
     l.F_ = ffn;
