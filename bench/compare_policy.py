@@ -121,13 +121,18 @@ def main():
             t_torch = median_ms(lambda: tp(obs), reps)
             t_ours, gflop = ours[(head, threads)]
             rows.append((head, CHUNK[head], threads, t_ours, t_torch, gflop, peak.get(threads, float("nan"))))
+            if head == "diffusion_policy":  # adapt3r only: PyTorch has no bf16-weight float32 path to compare
+                t_bf16, _ = ours[("diffusion_policy_bf16", threads)]
+                rows.append(("diffusion_policy (bf16 weights)", CHUNK[head], threads, t_bf16, float("nan"), gflop,
+                             peak.get(threads, float("nan"))))
     print(f"load average at the end: {os.getloadavg()[0]:.2f}; torch {torch.__version__}")
     print("| pipeline (RGB-D → chunk) | chunk | threads | adapt3r ms | PyTorch ms | speed-up | adapt3r Hz |"
           " GFLOP/query | adapt3r GFLOP/s | GEMM peak GFLOP/s | fraction of peak |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for head, chunk, t, mo, mt, gflop, pk in rows:
         rate = gflop / (mo * 1e-3)
-        print(f"| {head} | {chunk} | {t} | {mo:.2f} | {mt:.2f} | {mt / mo:.2f}× | {1e3 / mo:.1f} | {gflop:.3f} |"
+        torch_ms, ratio = (f"{mt:.2f}", f"{mt / mo:.2f}×") if mt == mt else ("–", "–")
+        print(f"| {head} | {chunk} | {t} | {mo:.2f} | {torch_ms} | {ratio} | {1e3 / mo:.1f} | {gflop:.3f} |"
               f" {rate:.1f} | {pk:.1f} | {rate / pk:.0%} |")
 
 

@@ -5,7 +5,8 @@
 // demo models (model/demo_model.hpp, seed 1), written on first use to $ADAPT3R_DEMO_DIR (default:
 // this binary's folder) so that bench/compare_policy.py can run PyTorch on the same files.
 //
-// Names: policy/<head>/threads:<t>; counter GFLOP = Policy::flops() per query.
+// Names: policy/<head>/threads:<t> (diffusion_policy_bf16: the same file, bfloat16 UNet weights);
+// counter GFLOP = Policy::flops() per query.
 #include <benchmark/benchmark.h>
 
 #include <cstdlib>
@@ -22,7 +23,9 @@
 namespace {
 
 using namespace adapt3r;
-const char* const kHeads[] = {"act", "baku", "diffusion_policy"};
+// Variant 3 is the Diffusion Policy file loaded with bfloat16 UNet weights (PolicyOptions::dp_weights).
+const char* const kHeads[] = {"act", "baku", "diffusion_policy", "diffusion_policy"};
+const char* const kNames[] = {"act", "baku", "diffusion_policy", "diffusion_policy_bf16"};
 
 std::string demo_dir() {
   const char* d = std::getenv("ADAPT3R_DEMO_DIR");
@@ -44,7 +47,9 @@ const policy::Policy<float>& get_policy(int head) {
       });
       if (!r) std::abort();
     }
-    auto p = policy::Policy<float>::load(path);
+    policy::PolicyOptions options;
+    if (head == 3) options.dp_weights = heads::WeightPrecision::bfloat16;
+    auto p = policy::Policy<float>::load(path, options);
     if (!p) std::abort();
     slot = std::make_unique<policy::Policy<float>>(std::move(p).value());
   }
@@ -75,14 +80,14 @@ void BM_policy(benchmark::State& state) {
 }
 
 void register_all() {
-  for (int h = 0; h < 3; ++h)
+  for (int h = 0; h < 4; ++h)
     for (int t : {1, 2})
-      benchmark::RegisterBenchmark((std::string("policy/") + kHeads[h] + "/threads:" + std::to_string(t)).c_str(),
+      benchmark::RegisterBenchmark((std::string("policy/") + kNames[h] + "/threads:" + std::to_string(t)).c_str(),
                                    BM_policy)
           ->Args({h, t})
           ->Unit(benchmark::kMillisecond)
           ->UseRealTime()
-          ->MinTime(h == 2 ? 2.0 : 0.5);
+          ->MinTime(h >= 2 ? 2.0 : 0.5);
 }
 const int registered = (register_all(), 0);
 
