@@ -35,6 +35,16 @@ double rel_err(const A& a, const std::vector<B>& b) {
   return err / scale;
 }
 
+// max |a - b|
+template <class A, class B>
+double abs_err(const A& a, const std::vector<B>& b) {
+  REQUIRE(a.size() == b.size());
+  double err = 0;
+  for (std::size_t i = 0; i < b.size(); ++i)
+    err = std::max(err, std::abs(static_cast<double>(a[i]) - static_cast<double>(b[i])));
+  return err;
+}
+
 template <class A, class B>
 bool bitwise_equal(const A& a, const std::vector<B>& b) {
   if (a.size() != b.size()) return false;
@@ -115,6 +125,19 @@ TEST_CASE("the float encoder reproduces every stage of the PyTorch reference, ex
       CHECK(rel_err(ws.point_features(), x.get<float>("point_features")) < 1e-5);
       CHECK(rel_err(ws.attention(), x.get<float>("attention")) < 1e-5);
     }
+    const bool same = bitwise_equal(idx, ref_idx);
+    auto g = [](double v) {
+      char b[32];
+      std::snprintf(b, sizeof b, "%.2g", v);
+      return std::string(b);
+    };
+    std::printf("  e2e %-14s float  max abs err: features %.2g, task token %.2g, z_low %.2g, point features %s, "
+                "attention %s, z %.2g\n",
+                cfg, abs_err(ws.features(), masked), abs_err(ws.task_token(), x.get<float>("task_token")),
+                abs_err(ws.lowdim(), x.get<float>("z_low")),
+                same ? g(abs_err(ws.point_features(), x.get<float>("point_features"))).c_str() : "-",
+                same ? g(abs_err(ws.attention(), x.get<float>("attention"))).c_str() : "-",
+                abs_err(ws.perception(), x.get<float>("z")));
     const double err_z = rel_err(ws.perception(), x.get<float>("z"));
     std::printf("  e2e %-14s float  free-running: z rel err %.3g, indices %s (margin %.2g)\n", cfg, err_z,
                 bitwise_equal(idx, ref_idx) ? "identical" : "same set", margin);
