@@ -1,9 +1,14 @@
 // SPDX-License-Identifier: MIT
 // libFuzzer target: arbitrary bytes as the `adapt3r.config` JSON of a model file, through
-// WeightStore::from and every configuration reader of the encoder.
+// WeightStore::from and every configuration reader: the encoder's, the heads' (ACT, BAKU, DP with
+// its UNet and DDIM scheduler), the Normalizer's and the Policy's.
 // Invariants beyond "no crash, no UB": a rejected config is an invalid_config (or unsupported)
 // error with a message; an accepted one holds the values the readers promise (positive sizes in
-// their documented ranges, num_heads | hidden_dim, in_channels = point_feature_channels, ...).
+// their documented ranges, num_heads | hidden_dim, in_channels = point_feature_channels, DP chunk
+// a multiple of 2^(levels-1), ...). Loaders run on a store without tensors, so a config they
+// accept ends in tensor_not_found, never in an allocation of the claimed size.
+#include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -14,11 +19,18 @@
 #include "adapt3r/encoder/attention_extractor.hpp"
 #include "adapt3r/encoder/mlp_proj.hpp"
 #include "adapt3r/encoder/task_encoder.hpp"
+#include "adapt3r/heads/act.hpp"
+#include "adapt3r/heads/baku.hpp"
+#include "adapt3r/heads/ddim.hpp"
+#include "adapt3r/heads/diffusion_policy.hpp"
+#include "adapt3r/heads/unet1d.hpp"
 #include "adapt3r/io/json.hpp"
 #include "adapt3r/io/safetensors.hpp"
 #include "adapt3r/io/safetensors_writer.hpp"
 #include "adapt3r/model/config_reader.hpp"
+#include "adapt3r/model/normalizer.hpp"
 #include "adapt3r/model/weight_store.hpp"
+#include "adapt3r/policy/policy.hpp"
 #include "fuzz_support.hpp"
 
 using namespace adapt3r;
@@ -29,6 +41,147 @@ namespace {
 void require_config_error(const Error& e) {
   require(e.code == ErrorCode::invalid_config || e.code == ErrorCode::unsupported, "config error code");
   require(!e.message.empty(), "config error message");
+}
+
+// A store without tensors and with an empty configuration (the heads' loaders read their config
+// from the reader they are given, the store only serves tensors).
+model::WeightStore& empty_store() {
+  static model::WeightStore* store = [] {
+    io::SafetensorsWriter w;
+    require(w.set_metadata(model::kFormatVersionKey, "1").ok() && w.set_metadata(model::kConfigKey, "{}").ok(),
+            "empty store metadata");
+    static const std::vector<std::byte> file = w.serialize();
+    auto st = io::Safetensors::parse(Span<const std::byte>(file.data(), file.size()));
+    require(st.ok(), "empty store parses");
+    auto ws = model::WeightStore::from(std::move(st).value());
+    require(ws.ok(), "empty store opens");
+    return new model::WeightStore(std::move(ws).value());
+  }();
+  return *store;
+}
+
+// A loader on a store that holds no tensor: past its configuration checks it must ask for a tensor.
+void require_config_or_missing(const Error& e) {
+  if (e.code == ErrorCode::tensor_not_found) return require(!e.message.empty(), "tensor_not_found message");
+  require_config_error(e);
+}
+
+bool in(std::int64_t v, std::int64_t lo, std::int64_t hi) { return v >= lo && v <= hi; }
+
+void check_act(const model::ConfigReader& head) {
+  auto cfg = heads::ActConfig::read(head);
+  if (!cfg) return require_config_error(cfg.error());
+  const auto& c = cfg.value();
+  for (std::ptrdiff_t v : {c.chunk_size, c.action_dim, c.embed_dim, c.n_heads, c.enc_layers, c.dec_layers,
+                           c.dim_feedforward, c.latent_dim})
+    require(in(v, 1, 1 << 16), "ActConfig sizes in [1, 2^16]");
+  require(c.embed_dim % c.n_heads == 0, "ActConfig n_heads divides embed_dim");
+}
+
+void check_baku(const model::ConfigReader& head) {
+  auto cfg = heads::BakuConfig::read(head);
+  if (!cfg) return require_config_error(cfg.error());
+  const auto& c = cfg.value();
+  for (std::ptrdiff_t v : {c.chunk_size, c.action_dim, c.embed_dim, c.hidden_dim, c.n_layer, c.n_head, c.block_size,
+                           c.head_hidden_size, c.head_num_layers})
+    require(in(v, 1, 1 << 16), "BakuConfig sizes in [1, 2^16]");
+  require(c.hidden_dim % c.n_head == 0, "BakuConfig n_head divides hidden_dim");
+  require(c.block_size >= 4, "BakuConfig block_size holds the 4 tokens");
+}
+
+// DdimConfig::read, then DdimScheduler::create on what it accepts (timesteps in range, decreasing).
+void check_ddim(const model::ConfigReader& head) {
+  auto cfg = heads::DdimConfig::read(head);
+  if (!cfg) return require_config_error(cfg.error());
+  const auto& c = cfg.value();
+  // Bounded (literals, so loosening the reader fails here): load builds the scheduler's tables of
+  // num_train_timesteps before it reads a tensor (regressions/config/ddim_2^20_*).
+  require(in(c.num_train_timesteps, 1, 1 << 14), "DdimConfig num_train_timesteps in [1, 2^14]");
+  require(in(c.num_inference_steps, 1, std::min(c.num_train_timesteps, 1 << 10)),
+          "DdimConfig 1 <= num_inference_steps <= min(num_train_timesteps, 2^10)");
+  require(std::isfinite(c.clip_sample_range) && c.clip_sample_range > 0, "DdimConfig clip_sample_range finite, > 0");
+  require(in(c.steps_offset, 0, 1 << 20), "DdimConfig steps_offset in [0, 2^20]");
+  auto s = heads::DdimScheduler<float>::create(c);
+  if (!s) return require_config_error(s.error());
+  const auto t = s.value().timesteps();
+  require(static_cast<int>(t.size()) == c.num_inference_steps, "DdimScheduler has num_inference_steps timesteps");
+  for (std::size_t j = 0; j < t.size(); ++j) {
+    require(t[j] >= 0 && t[j] < c.num_train_timesteps, "DdimScheduler timestep in [0, num_train_timesteps)");
+    require(j == 0 || t[j] < t[j - 1], "DdimScheduler timesteps decrease");
+    require(std::isfinite(s.value().alpha_cumprod(t[j])), "DdimScheduler alpha_cumprod finite");
+  }
+}
+
+// The DP head's loader and, with the same fields, the UNet's own checks (both reach their first
+// tensor only with a configuration the UNet can run).
+void check_dp(model::WeightStore& ws, const model::ConfigReader& head) {
+  auto dp = heads::DiffusionPolicyHead<float>::load(ws, head);
+  require(!dp, "DiffusionPolicyHead::load without tensors fails");
+  require_config_or_missing(dp.error());
+  heads::Unet1dConfig u;
+  auto chunk = head.integer("chunk_size", 1, 1 << 16);
+  auto action = head.integer("action_dim", 1, 1 << 16);
+  auto dims = head.integers("down_dims", 1, 1 << 16);
+  auto kernel = head.integer_or("kernel_size", 3, 1, 63);
+  auto groups = head.integer_or("n_groups", 8, 1, 1 << 16);
+  auto dsed = head.integer("diffusion_step_embed_dim", 4, 1 << 16);
+  auto gcd = head.integer("global_cond_dim", 2, 1 << 17);
+  if (!chunk || !action || !dims || !kernel || !groups || !dsed || !gcd) {
+    require(dp.error().code != ErrorCode::tensor_not_found, "DP loader rejects what its fields' reads reject");
+    return;
+  }
+  u.horizon = static_cast<std::ptrdiff_t>(chunk.value());
+  u.input_dim = static_cast<std::ptrdiff_t>(action.value());
+  u.down_dims.assign(dims.value().begin(), dims.value().end());
+  u.kernel_size = static_cast<std::ptrdiff_t>(kernel.value());
+  u.n_groups = static_cast<std::ptrdiff_t>(groups.value());
+  u.step_embed_dim = static_cast<std::ptrdiff_t>(dsed.value());
+  u.global_cond_dim = static_cast<std::ptrdiff_t>(gcd.value());
+  auto unet = heads::ConditionalUnet1D<float>::load(ws, u);
+  require(!unet, "ConditionalUnet1D::load without tensors fails");
+  require_config_or_missing(unet.error());
+  if (dp.error().code != ErrorCode::tensor_not_found || unet.error().code != ErrorCode::tensor_not_found) return;
+  // Both accepted the configuration: it is one the UNet runs.
+  const auto levels = static_cast<std::ptrdiff_t>(u.down_dims.size());
+  require(levels >= 1 && levels <= 16, "DP down_dims has 1..16 levels");
+  require(u.horizon % (std::ptrdiff_t(1) << (levels - 1)) == 0, "DP chunk_size a multiple of 2^(levels-1)");
+  require(u.kernel_size % 2 == 1 && u.step_embed_dim % 2 == 0, "DP odd kernel, even step embedding");
+  for (std::ptrdiff_t d : u.down_dims) require(d % u.n_groups == 0, "DP n_groups divides every down_dim");
+  auto embed = head.integer("embed_dim", 1, 1 << 16);
+  require(embed.ok() && gcd.value() > embed.value(), "DP global_cond_dim exceeds embed_dim");
+}
+
+void check_normalizer(model::WeightStore& ws, const model::ConfigReader& root) {
+  auto enc = encoder::EncoderConfig::read(root);
+  std::vector<std::pair<std::string, std::ptrdiff_t>> lowdim;
+  std::ptrdiff_t chunk = 4, action_dim = 7;
+  if (enc) {
+    lowdim = enc.value().lowdim;
+    chunk = enc.value().chunk_size;
+    action_dim = enc.value().action_dim;
+  }
+  auto n = model::Normalizer<float>::load(ws, root, lowdim, chunk, action_dim);
+  if (!n) return require_config_or_missing(n.error());
+  // Limits mode needs at least the action limits: without tensors only identity loads.
+  require(n.value().mode() == model::NormalizerMode::identity, "Normalizer without tensors loads only in identity mode");
+}
+
+// `ws` holds no tensor; `policy`: its config is `root`, so Policy::load reads the same fields.
+void check_heads(model::WeightStore& ws, const model::ConfigReader& root, bool policy) {
+  check_normalizer(ws, root);
+  auto head = root.object("head");
+  if (!head) return require_config_error(head.error());
+  auto type = head.value().choice("type", {"act", "baku", "diffusion_policy"});
+  if (!type) require_config_error(type.error());
+  // Every reader on every head object: a reader must reject another head's type, not misread it.
+  check_act(head.value());
+  check_baku(head.value());
+  check_ddim(head.value());
+  check_dp(ws, head.value());
+  if (!policy) return;
+  auto p = policy::Policy<float>::load(ws);
+  require(!p, "Policy::load without tensors fails");
+  require_config_or_missing(p.error());
 }
 
 void check_encoder(const model::ConfigReader& enc) {
@@ -124,8 +277,9 @@ void check_encoder_config(const model::ConfigReader& root) {
   require(c.boundary_rows >= 1, "EncoderConfig boundary_rows >= 1");
 }
 
-void check_root(const model::ConfigReader& root) {
+void check_root(const model::ConfigReader& root, model::WeightStore& ws, bool policy) {
   check_encoder_config(root);
+  check_heads(ws, root, policy);
   auto enc = root.object("encoder");
   if (enc) check_encoder(enc.value());
   else require_config_error(enc.error());
@@ -160,7 +314,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     require(st.ok(), "writer output parses");
     auto ws = model::WeightStore::from(std::move(st).value());
     if (ws) {
-      check_root(ws.value().config());
+      check_root(ws.value().config(), ws.value(), true);
     } else {
       require_config_error(ws.error());
     }
@@ -172,7 +326,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     return 0;
   }
   if (json.value().is_object()) {
-    check_root(model::ConfigReader(json.value(), ""));
+    check_root(model::ConfigReader(json.value(), ""), empty_store(), false);
     // A bare encoder object (the readers' own input) too.
     check_encoder(model::ConfigReader(json.value(), "encoder"));
   }

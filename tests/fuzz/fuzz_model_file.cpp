@@ -1,13 +1,19 @@
 // SPDX-License-Identifier: MIT
 // libFuzzer target: arbitrary bytes as a model file → WeightStore::from → the encoder's small
-// modules (TaskEncoder, MLPProj, AttentionExtractor, LangProj) loaded by their configuration,
-// then, for each module that loads, one forward pass on a finite input.
+// modules (TaskEncoder, MLPProj, AttentionExtractor, LangProj), the Normalizer and the head the
+// config names (ACT, BAKU or Diffusion Policy), each loaded by its configuration, then, for each
+// one that loads at a small size, one forward pass on a finite input.
 // Invariants beyond "no crash, no UB": a missing, misshaped or wrong-dtype tensor is a load
 // error with a message (never a partially built module); forward() of a loaded module returns
 // ok or a documented status, and its output is finite either way (NaN/inf weights give
-// non_finite_input with zeros).
+// non_finite_input with zeros). A head's forward returns ok or its documented non-finite status
+// with zeros; BAKU's actions lie in [-1, 1]; DP's lie within ±clip_sample_range when the last
+// DDIM step returns the clipped x0.
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
+#include <type_traits>
 #include <vector>
 
 #include "adapt3r/compute/workspace.hpp"
@@ -17,6 +23,9 @@
 #include "adapt3r/encoder/lang_proj.hpp"
 #include "adapt3r/encoder/mlp_proj.hpp"
 #include "adapt3r/encoder/task_encoder.hpp"
+#include "adapt3r/heads/act.hpp"
+#include "adapt3r/heads/baku.hpp"
+#include "adapt3r/heads/diffusion_policy.hpp"
 #include "adapt3r/io/safetensors.hpp"
 #include "adapt3r/model/normalizer.hpp"
 #include "adapt3r/model/weight_store.hpp"
@@ -36,6 +45,7 @@ void require_load_error(const Error& e) {
   const bool expected = e.code == ErrorCode::tensor_not_found || e.code == ErrorCode::shape_mismatch ||
                         e.code == ErrorCode::dtype_mismatch || e.code == ErrorCode::invalid_config ||
                         e.code == ErrorCode::unsupported || e.code == ErrorCode::invalid_argument;
+  adapt3r_fuzz::trace("load error", e.message);
   require(expected, "load error has a model-loading code");
   require(!e.message.empty(), "load error has a message");
 }
@@ -155,6 +165,95 @@ void run_normalizer(model::WeightStore& ws) {
   }
 }
 
+// Finite inputs of three widths for a head, a ramp so no two tokens are equal.
+struct Tokens {
+  std::vector<float> perception, lowdim, task;
+  Tokens(Index p, Index l, Index t)
+      : perception(ramp(p, 0.25f)), lowdim(ramp(l, -0.5f)), task(ramp(t, 0.125f)) {}
+  [[nodiscard]] heads::HeadInputs<float> inputs() const { return {perception.data(), lowdim.data(), task.data()}; }
+  static std::vector<float> ramp(Index n, float start) {
+    std::vector<float> v(static_cast<std::size_t>(n));
+    for (std::size_t i = 0; i < v.size(); ++i) v[i] = start + static_cast<float>(i % 5) * 0.125f;
+    return v;
+  }
+};
+
+bool all_zero(const std::vector<float>& v) {
+  for (float x : v)
+    if (x != 0.0f) return false;
+  return true;
+}
+
+// ACT and BAKU share the contract: ok, or non_finite_output with zeros for finite inputs (NaN/inf
+// weights); non_finite_input with zeros when a token holds NaN.
+template <class Head>
+void run_transformer_head(const Head& h, const char* name) {
+  if (h.flops() > 2 * kMaxForwardWork) return;
+  const Index D = h.token_dim();
+  const Tokens tok(D, D, D);
+  std::vector<float> actions(static_cast<std::size_t>(h.chunk_size() * h.action_dim()), 7.0f);
+  auto buf = workspace_for(h.workspace_size(1).bytes());
+  const Status s = h.forward(tok.inputs(), actions.data(), buf.bytes());
+  require(s == Status::ok || s == Status::non_finite_output, name);
+  require(all_finite(actions.data(), actions.size()), "head actions finite");
+  if (s != Status::ok) require(all_zero(actions), "head actions zero after non_finite_output");
+  if constexpr (std::is_same_v<Head, heads::BakuHead<float>>)
+    for (float a : actions) require(a >= -1.0f && a <= 1.0f, "BAKU actions in [-1, 1]");
+  Tokens bad(D, D, D);
+  bad.lowdim[0] = std::numeric_limits<float>::quiet_NaN();
+  const Status n = h.forward(bad.inputs(), actions.data(), buf.bytes());
+  require(n == Status::non_finite_input && all_zero(actions), "head NaN input gives non_finite_input and zeros");
+}
+
+void run_dp(const heads::DiffusionPolicyHead<float>& h) {
+  // A few denoising steps of a small UNet only: each step is a whole UNet pass.
+  const double steps = static_cast<double>(h.scheduler().num_steps());
+  if (steps > 32 || h.flops_per_step() * steps > 2 * kMaxForwardWork) return;
+  const Tokens tok(h.perception_dim(), h.lowdim_dim(), h.task_dim());
+  const auto n = static_cast<std::size_t>(h.chunk_size() * h.action_dim());
+  std::vector<float> noise(n), actions(n, 7.0f);
+  for (std::size_t i = 0; i < n; ++i) noise[i] = static_cast<float>(i % 7) * 0.5f - 1.5f;
+  auto buf = workspace_for(h.workspace_size(1).bytes());
+  const Status s = h.forward(tok.inputs(), Span<const float>(noise.data(), n), actions.data(), buf.bytes());
+  require(s == Status::ok || s == Status::non_finite_input, "DP forward status");
+  require(all_finite(actions.data(), n), "DP actions finite");
+  if (s != Status::ok) require(all_zero(actions), "DP actions zero when not ok");
+  // The last step returns √ᾱ_prev·clip(x0) + √(1−ᾱ_prev)·ε; with ᾱ_prev = 1 that is the clipped x0.
+  const heads::DdimConfig& c = h.scheduler().config();
+  const auto t = h.scheduler().timesteps();
+  const int ratio = c.num_train_timesteps / c.num_inference_steps;
+  if (s == Status::ok && c.clip_sample && c.set_alpha_to_one && t[t.size() - 1] - ratio < 0) {
+    const auto r = static_cast<float>(c.clip_sample_range);
+    for (float a : actions) require(a >= -r && a <= r, "DP actions within clip_sample_range");
+  }
+  const Status wrong = h.forward(tok.inputs(), Span<const float>(noise.data(), n - 1), actions.data(), buf.bytes());
+  require(wrong == Status::invalid_argument, "DP forward with short noise is invalid_argument");
+}
+
+// The head `head.type` names, loaded from the file's tensors.
+void run_head(model::WeightStore& ws) {
+  auto head = ws.config().object("head");
+  if (!head) return;
+  auto type = head.value().choice("type", {"act", "baku", "diffusion_policy"});
+  if (!type) return;
+  if (type.value() == "act") {
+    auto h = heads::ActHead<float>::load(ws, head.value());
+    if (!h) return require_load_error(h.error());
+    adapt3r_fuzz::trace("loaded", "ActHead");
+    run_transformer_head(h.value(), "ActHead::forward status");
+  } else if (type.value() == "baku") {
+    auto h = heads::BakuHead<float>::load(ws, head.value());
+    if (!h) return require_load_error(h.error());
+    adapt3r_fuzz::trace("loaded", "BakuHead");
+    run_transformer_head(h.value(), "BakuHead::forward status");
+  } else {
+    auto h = heads::DiffusionPolicyHead<float>::load(ws, head.value());
+    if (!h) return require_load_error(h.error());
+    adapt3r_fuzz::trace("loaded", "DiffusionPolicyHead");
+    run_dp(h.value());
+  }
+}
+
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
@@ -163,13 +262,17 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (!st) return 0;  // the container itself: fuzz_safetensors' job
   auto ws = model::WeightStore::from(std::move(st).value());
   if (!ws) return require_load_error(ws.error()), 0;
-  auto enc = ws.value().config().object("encoder");
-  if (!enc) return require_load_error(enc.error()), 0;
-  run_task_encoder(ws.value(), enc.value());
-  run_mlp_proj(ws.value(), enc.value());
-  run_extractor(ws.value(), enc.value());
-  run_lang_proj(ws.value(), enc.value());
+  // Head-only files (no encoder section) still exercise the head and the normalizer.
+  if (auto enc = ws.value().config().object("encoder"); enc) {
+    run_task_encoder(ws.value(), enc.value());
+    run_mlp_proj(ws.value(), enc.value());
+    run_extractor(ws.value(), enc.value());
+    run_lang_proj(ws.value(), enc.value());
+  } else {
+    require_load_error(enc.error());
+  }
   run_normalizer(ws.value());
+  run_head(ws.value());
   if (auto used = ws.value().check_all_used(); !used)
     require(used.error().code == ErrorCode::unexpected_tensor, "check_all_used reports unexpected_tensor");
   return 0;

@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: MIT
-// libFuzzer target: arbitrary bytes as an observation file → read_observation with the LIBERO
+// libFuzzer target: arbitrary bytes as an observation file → read_observation (zero-copy and with
+// an ObservationStorage for converted copies) with the LIBERO
 // spec and with a one-camera spec of any size; an accepted observation then goes through the
 // geometry stage that consumes it: depth decoding, deprojection to world of every camera (native
 // at full size, the reference fp16 path resized to H/4 x W/4), world-box and hand-box crops,
@@ -108,13 +109,20 @@ void check_accepted(const Observation& obs, const ObservationSpec& spec) {
 }
 
 void run(const io::Safetensors& file, const ObservationSpec& spec) {
-  auto obs = read_observation(file, spec);
-  if (!obs) {
-    require(!obs.error().message.empty(), "read_observation error message");
+  // With storage, tensors that cannot be aliased (libFuzzer's buffers are often misaligned) are
+  // converted into copies; without it they are `unsupported`. Anything accepted zero-copy must
+  // also be accepted with storage.
+  ObservationStorage storage;
+  auto copied = read_observation(file, spec, &storage);
+  auto viewed = read_observation(file, spec);
+  if (viewed) require(copied.ok(), "accepted zero-copy but rejected with storage");
+  if (!viewed) require(!viewed.error().message.empty(), "read_observation error message");
+  if (!copied) {
+    require(!copied.error().message.empty(), "read_observation error message");
     return;
   }
-  check_accepted(obs.value(), spec);
-  geometry_stage(obs.value());
+  check_accepted(copied.value(), spec);
+  geometry_stage(copied.value());
 }
 
 }  // namespace

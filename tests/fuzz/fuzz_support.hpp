@@ -19,6 +19,13 @@ inline void require(bool cond, const char* what) {
   std::abort();
 }
 
+/// ADAPT3R_FUZZ_TRACE=1 in the environment: the targets print why a module did not load (to check
+/// that a seed reaches the code it was written for, e.g. `fuzz_model_file seed.safetensors`).
+inline void trace(const char* what, const std::string& detail) {
+  static const bool on = std::getenv("ADAPT3R_FUZZ_TRACE") != nullptr;
+  if (on) std::fprintf(stderr, "trace: %s: %s\n", what, detail.c_str());
+}
+
 /// An error must say what went wrong: a non-empty message.
 inline void require_error(const adapt3r::Error& e, const char* what) { require(!e.message.empty(), what); }
 

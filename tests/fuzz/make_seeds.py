@@ -5,8 +5,10 @@
 
 config: every `adapt3r.config` stored in tests/data/**/*.safetensors, the example of
 docs/model_format.md §5, and variants of it (one-hot task, two-layer MLPProj, LayerNorm
-extractor). model_file: tiny model files (widths 4-18) holding the task encoder, MLPProj,
-AttentionExtractor and LangProj tensors their configs ask for, in F32 and F16. observation:
+extractor), and the configs of the head seeds below. model_file: tiny model files (widths 4-18)
+holding the task encoder, MLPProj, AttentionExtractor and LangProj tensors their configs ask for,
+in F32 and F16; tiny head-only files for ACT, BAKU and Diffusion Policy (widths 2-8, one or two
+layers, two DDIM steps), and one encoder + ACT head + normalizer file. observation:
 one-camera observations of 8x8 pixels (u16 millimetres and f32 metres, optional tensors);
 the LIBERO-size seed is the bundled data/sample/observation.safetensors (not copied).
 Deterministic: the same bytes on every run.
@@ -58,6 +60,13 @@ def config_seeds(out):
     deep["encoder"]["xyz_proj_type"] = "none"
     deep["encoder"]["do_rgb"] = True
     write(os.path.join(out, "mlp3_layernorm_xyz.json"), compact(deep).encode("utf-8"))
+    for name, (make, dtype, kw) in HEAD_SEEDS.items():
+        _, meta = head_model(make, dtype, **kw)
+        write(os.path.join(out, name + ".json"), meta["adapt3r.config"].encode("utf-8"))
+    write(os.path.join(out, "tiny_vector_act_head.json"), encoder_act_model()[1]["adapt3r.config"].encode("utf-8"))
+    # Out-of-range literals: the parser gives the largest finite double, not inf.
+    dp = head_model(dp_head)[1]["adapt3r.config"].replace('"clip_sample_range":1.0', '"clip_sample_range":1e999')
+    write(os.path.join(out, "head_dp_clip_range_1e999.json"), dp.encode("utf-8"))
 
 
 def lattice(shape, seed):
@@ -135,6 +144,160 @@ def tiny_model(task="vector", layers=1, layernorm=False, final_norm="none", lang
     return t, {"adapt3r.format_version": "1", "adapt3r.config": compact(config)}
 
 
+class Tensors:
+    """Deterministic lattice tensors by name; norm scales near 1 so forward passes stay tame."""
+
+    def __init__(self, dtype=np.float32, seed=1):
+        self.t, self.seed, self.dtype = {}, seed, dtype
+
+    def add(self, name, *shape, one=False):
+        self.t[name] = (lattice(shape, self.seed) + (1.0 if one else 0.0)).astype(self.dtype)
+        self.seed += 1
+
+    def linear(self, p, fan_in, fan_out):
+        self.add(p + "weight", fan_out, fan_in)
+        self.add(p + "bias", fan_out)
+
+    def norm(self, p, n):
+        self.add(p + "weight", n, one=True)
+        self.add(p + "bias", n)
+
+
+def act_head(t, C=4, A=3, D=4, heads=2, F=8, latent=2, dec_layers=2):
+    """ActHead's tensors (heads/act.hpp): one encoder layer, decoder layer 0, the action head."""
+    p = "act_model.transformer."
+
+    def mha(q):
+        t.add(q + "in_proj_weight", 3 * D, D)
+        t.add(q + "in_proj_bias", 3 * D)
+        t.linear(q + "out_proj.", D, D)
+
+    mha(p + "encoder.layers.0.self_attn.")
+    t.linear(p + "encoder.layers.0.linear1.", D, F)
+    t.linear(p + "encoder.layers.0.linear2.", F, D)
+    for i in (1, 2):
+        t.norm(p + f"encoder.layers.0.norm{i}.", D)
+    d = p + "decoder.layers.0."
+    mha(d + "self_attn.")
+    mha(d + "multihead_attn.")
+    t.linear(d + "linear1.", D, F)
+    t.linear(d + "linear2.", F, D)
+    for i in (1, 2, 3):
+        t.norm(d + f"norm{i}.", D)
+    t.norm(p + "decoder.norm.", D)
+    t.linear("act_model.action_head.", D, A)
+    t.add("act_model.query_embed.weight", C, D)
+    t.add("act_model.additional_pos_embed.weight", 4, D)
+    t.add("act_model.latent_out_proj.weight", D, latent)
+    t.add("act_model.latent_out_proj.bias", D)
+    return {"type": "act", "chunk_size": C, "action_dim": A, "embed_dim": D, "n_heads": heads, "enc_layers": 1,
+            "dec_layers": dec_layers, "dim_feedforward": F, "pre_norm": False, "latent_dim": latent}
+
+
+def baku_head(t, C=2, A=3, E=4, H=4, heads=2, block=4, hidden=4, head_layers=1):
+    """BakuHead's tensors (heads/baku.hpp): one GPT block with its causal mask, a 2-Linear head."""
+    p = "trunk._policy.transformer."
+    t.add("trunk._action_token", E)
+    t.linear(p + "wte.", E, H)
+    t.add(p + "wpe.weight", block, H)
+    b = p + "h.0."
+    t.norm(b + "ln_1.", H)
+    t.linear(b + "attn.c_attn.", H, 3 * H)
+    t.linear(b + "attn.c_proj.", H, H)
+    t.norm(b + "ln_2.", H)
+    t.linear(b + "mlp.c_fc.", H, 4 * H)
+    t.linear(b + "mlp.c_proj.", 4 * H, H)
+    t.t[b + "attn.bias"] = np.tril(np.ones((block, block))).reshape(1, 1, block, block).astype(t.dtype)
+    t.norm(p + "ln_f.", H)
+    t.add("trunk._policy.lm_head.weight", H, H)
+    for i in range(head_layers + 1):
+        t.linear(f"_action_head.net.{2 * i}.", H if i == 0 else hidden, C * A if i == head_layers else hidden)
+    return {"type": "baku", "chunk_size": C, "action_dim": A, "embed_dim": E, "hidden_dim": H, "n_layer": 1,
+            "n_head": heads, "block_size": block, "head_hidden_size": hidden, "head_num_layers": head_layers}
+
+
+def dp_head(t, C=4, A=2, embed=4, low=3, down=(4, 8), k=3, groups=2, dsed=4, task=2, steps=2, train=10,
+            alpha_one=True, offset=0):
+    """DiffusionPolicyHead's tensors (heads/diffusion_policy.hpp, unet1d.hpp) for a two-level UNet."""
+    gcd = embed + task
+    gdim = dsed + gcd
+    t.linear("networks.obs_proj.", embed + low, embed)
+    p = "networks.diffusion_model.net."
+    t.linear(p + "diffusion_step_encoder.1.", dsed, 4 * dsed)
+    t.linear(p + "diffusion_step_encoder.3.", 4 * dsed, dsed)
+
+    def conv(q, cin, cout, kk):
+        t.add(q + "weight", cout, cin, kk)
+        t.add(q + "bias", cout)
+
+    def block(q, cin, cout):
+        conv(q + "blocks.0.block.0.", cin, cout, k)
+        t.norm(q + "blocks.0.block.1.", cout)
+        conv(q + "blocks.1.block.0.", cout, cout, k)
+        t.norm(q + "blocks.1.block.1.", cout)
+        t.linear(q + "cond_encoder.1.", gdim, 2 * cout)
+        if cin != cout:
+            conv(q + "residual_conv.", cin, cout, 1)
+
+    dims = [A] + list(down)
+    L = len(down)
+    for i in range(L):
+        q = p + f"down_modules.{i}."
+        block(q + "0.", dims[i], dims[i + 1])
+        block(q + "1.", dims[i + 1], dims[i + 1])
+        if i + 1 < L:
+            conv(q + "2.conv.", dims[i + 1], dims[i + 1], 3)
+    for m in range(2):
+        block(p + f"mid_modules.{m}.", down[-1], down[-1])
+    for j in range(L - 1):
+        out, cin = dims[L - j], dims[L - 1 - j]
+        q = p + f"up_modules.{j}."
+        block(q + "0.", 2 * out, cin)
+        block(q + "1.", cin, cin)
+        conv(q + "2.conv.", cin, cin, 4)  # ConvTranspose1d: [in, out, 4]
+    conv(p + "final_conv.0.block.0.", down[0], down[0], k)
+    t.norm(p + "final_conv.0.block.1.", down[0])
+    conv(p + "final_conv.1.", down[0], A, 1)
+    return {"type": "diffusion_policy", "chunk_size": C, "action_dim": A, "embed_dim": embed, "lowdim_embed_dim": low,
+            "down_dims": list(down), "kernel_size": k, "n_groups": groups, "diffusion_step_embed_dim": dsed,
+            "global_cond_dim": gcd, "num_train_timesteps": train, "num_inference_steps": steps,
+            "beta_schedule": "squaredcos_cap_v2", "beta_start": 0.0001, "beta_end": 0.02, "clip_sample": True,
+            "clip_sample_range": 1.0, "set_alpha_to_one": alpha_one, "steps_offset": offset,
+            "prediction_type": "epsilon", "timestep_spacing": "leading", "eta": 0.0}
+
+
+def head_model(make, dtype=np.float32, **kw):
+    """A head-only model file: the head's tensors and a config holding just `head`."""
+    t = Tensors(dtype, seed=1000)
+    head = make(t, **kw)
+    return t.t, {"adapt3r.format_version": "1", "adapt3r.config": compact({"head": head})}
+
+
+HEAD_SEEDS = {
+    "head_act_tiny_f32": (act_head, np.float32, {}),
+    "head_act_tiny_f16": (act_head, np.float16, {"C": 3, "heads": 1}),
+    "head_baku_tiny_f32": (baku_head, np.float32, {}),
+    "head_baku_two_layer_head_f32": (baku_head, np.float32, {"C": 1, "block": 5, "head_layers": 2}),
+    "head_dp_one_level_f32": (dp_head, np.float32, {"down": (4,), "C": 3}),
+    "head_dp_two_levels_offset_f32": (dp_head, np.float32, {"down": (2, 4), "alpha_one": False, "offset": 1, "k": 5}),
+    # Edge shapes: one-wide attention heads, chunk 1, a kernel wider than the sequence, one group per channel.
+    "head_act_c1_head_dim1_f32": (act_head, np.float32, {"C": 1, "A": 1, "D": 2, "heads": 2, "F": 1, "latent": 1}),
+    "head_baku_c1_head_dim1_f32": (baku_head, np.float32, {"C": 1, "A": 1, "E": 1, "H": 2, "heads": 2, "hidden": 1}),
+    "head_dp_c1_kernel9_f32": (dp_head, np.float32, {"C": 1, "A": 1, "down": (2,), "k": 9, "groups": 2, "steps": 1,
+                                                     "train": 1, "task": 1, "embed": 1, "low": 1}),
+}
+
+
+def encoder_act_model():
+    """The tiny encoder of tiny_model() with an ACT head of its policy's chunk shape (4 x 7)."""
+    t, meta = tiny_model()
+    config = json.loads(meta["adapt3r.config"])
+    heads = Tensors(seed=2000)
+    config["head"] = act_head(heads, C=config["policy"]["chunk_size"], A=config["policy"]["action_dim"])
+    t.update(heads.t)
+    return t, {"adapt3r.format_version": "1", "adapt3r.config": compact(config)}
+
+
 def model_seeds(out):
     cases = {
         "tiny_vector_f32": {},
@@ -145,6 +308,11 @@ def model_seeds(out):
     for name, kw in cases.items():
         t, meta = tiny_model(**kw)
         st_io.save(os.path.join(out, name + ".safetensors"), t, meta)
+    for name, (make, dtype, kw) in HEAD_SEEDS.items():
+        t, meta = head_model(make, dtype, **kw)
+        st_io.save(os.path.join(out, name + ".safetensors"), t, meta)
+    t, meta = encoder_act_model()
+    st_io.save(os.path.join(out, "tiny_vector_act_head_f32.safetensors"), t, meta)
 
 
 def observation(H=8, W=8, depth="u16", extras=False):
