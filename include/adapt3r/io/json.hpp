@@ -399,7 +399,8 @@ class JsonParser {
     v.exact_ = integral && !overflow;
     v.magnitude_ = v.exact_ ? m : 0;
     const std::string_view lit = text_.substr(start, pos_ - start);
-// Locale-independent and correctly rounded (strtod underneath); out-of-range gives ±HUGE_VAL.
+// Locale-independent and correctly rounded (strtod underneath); out of range gives ±DBL_MAX
+    // (std::num_get's rule), so a literal such as 1e999 is a finite, huge number for the readers to bound.
     std::istringstream is{std::string(lit)};
     is.imbue(std::locale::classic());
     is >> v.number_;
