@@ -40,21 +40,20 @@ struct ActConfig {
     ActConfig c;
     auto type = head.choice("type", {"act"});
     if (!type) return type.error();
-    std::ptrdiff_t* fields[] = {&c.chunk_size, &c.action_dim, &c.embed_dim, &c.n_heads, &c.enc_layers, &c.dec_layers,
-                                &c.dim_feedforward, &c.latent_dim};
-    const char* names[] = {"chunk_size", "action_dim", "embed_dim", "n_heads", "enc_layers", "dec_layers",
-                           "dim_feedforward", "latent_dim"};
-    for (std::size_t i = 0; i < 8; ++i) {
-      auto v = head.integer(names[i], 1, 1 << 16);
-      if (!v) return v.error();
-      *fields[i] = static_cast<std::ptrdiff_t>(v.value());
-    }
+    if (auto r = detail::read_sizes(head, {{"chunk_size", &c.chunk_size},
+                                           {"action_dim", &c.action_dim},
+                                           {"embed_dim", &c.embed_dim},
+                                           {"n_heads", &c.n_heads},
+                                           {"enc_layers", &c.enc_layers},
+                                           {"dec_layers", &c.dec_layers},
+                                           {"dim_feedforward", &c.dim_feedforward},
+                                           {"latent_dim", &c.latent_dim}});
+        !r)
+      return r.error();
     auto pre = head.boolean_or("pre_norm", false);
     if (!pre) return pre.error();
     if (pre.value()) return head.invalid("pre_norm", "is true: only the post-norm DETR layers are implemented");
-    if (c.embed_dim % c.n_heads != 0)
-      return head.invalid("n_heads", "must divide embed_dim (" + std::to_string(c.embed_dim) + "), got " +
-                                         std::to_string(c.n_heads));
+    if (auto r = detail::check_divides(head, "n_heads", c.n_heads, "embed_dim", c.embed_dim); !r) return r.error();
     return c;
   }
 };

@@ -40,18 +40,18 @@ struct BakuConfig {
     BakuConfig c;
     auto type = head.choice("type", {"baku"});
     if (!type) return type.error();
-    std::ptrdiff_t* fields[] = {&c.chunk_size, &c.action_dim, &c.embed_dim, &c.hidden_dim, &c.n_layer,
-                                &c.n_head, &c.block_size, &c.head_hidden_size, &c.head_num_layers};
-    const char* names[] = {"chunk_size", "action_dim", "embed_dim", "hidden_dim", "n_layer",
-                           "n_head", "block_size", "head_hidden_size", "head_num_layers"};
-    for (std::size_t i = 0; i < 9; ++i) {
-      auto v = head.integer(names[i], 1, 1 << 16);
-      if (!v) return v.error();
-      *fields[i] = static_cast<std::ptrdiff_t>(v.value());
-    }
-    if (c.hidden_dim % c.n_head != 0)
-      return head.invalid("n_head", "must divide hidden_dim (" + std::to_string(c.hidden_dim) + "), got " +
-                                        std::to_string(c.n_head));
+    if (auto r = detail::read_sizes(head, {{"chunk_size", &c.chunk_size},
+                                           {"action_dim", &c.action_dim},
+                                           {"embed_dim", &c.embed_dim},
+                                           {"hidden_dim", &c.hidden_dim},
+                                           {"n_layer", &c.n_layer},
+                                           {"n_head", &c.n_head},
+                                           {"block_size", &c.block_size},
+                                           {"head_hidden_size", &c.head_hidden_size},
+                                           {"head_num_layers", &c.head_num_layers}});
+        !r)
+      return r.error();
+    if (auto r = detail::check_divides(head, "n_head", c.n_head, "hidden_dim", c.hidden_dim); !r) return r.error();
     if (c.block_size < 4) return head.invalid("block_size", "must hold the 4 tokens, got " + std::to_string(c.block_size));
     return c;
   }

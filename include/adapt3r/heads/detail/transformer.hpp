@@ -4,7 +4,9 @@
 
 #include <cmath>
 #include <cstddef>
+#include <initializer_list>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "adapt3r/compute/gemm.hpp"
@@ -15,6 +17,7 @@
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
 #include "adapt3r/encoder/detail/load.hpp"
+#include "adapt3r/model/config_reader.hpp"
 #include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/nn/activations.hpp"
 #include "adapt3r/nn/attention.hpp"
@@ -34,6 +37,25 @@ using encoder::detail::shape;
 template <class Scalar>
 inline void sum_into(const Scalar* a, const Scalar* b, Scalar* out, std::size_t n) noexcept {
   for (std::size_t i = 0; i < n; ++i) out[i] = a[i] + b[i];
+}
+
+/// Reads each named size of a transformer head's config as an integer in [1, 2^16].
+[[nodiscard]] inline VoidResult read_sizes(const model::ConfigReader& head,
+                                           std::initializer_list<std::pair<const char*, Index*>> fields) {
+  for (const auto& [name, field] : fields) {
+    auto v = head.integer(name, 1, 1 << 16);
+    if (!v) return v.error();
+    *field = static_cast<Index>(v.value());
+  }
+  return Ok{};
+}
+
+/// An invalid_config error on `divisor_key` unless `divisor` divides `dividend` (attention heads).
+[[nodiscard]] inline VoidResult check_divides(const model::ConfigReader& head, const char* divisor_key, Index divisor,
+                                              const char* dividend_key, Index dividend) {
+  if (dividend % divisor == 0) return Ok{};
+  return head.invalid(divisor_key, std::string("must divide ") + dividend_key + " (" + std::to_string(dividend) +
+                                       "), got " + std::to_string(divisor));
 }
 
 /// torch.nn.MultiheadAttention's four tensors under `prefix` (in_proj_weight [3E, E], ...).
