@@ -71,6 +71,7 @@
 
 // compute and nn
 #include "adapt3r/compute/gemm.hpp"
+#include "adapt3r/compute/streamed_gemm.hpp"
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/nn/activations.hpp"
