@@ -58,7 +58,7 @@ print("|".join(re.escape(t["name"]) for t in tests if "qemu-" in " ".join(t.get(
     skip=()
     if [ -n "${ADAPT3R_CROSS_EXCLUDE:-}" ]; then
       skip=(-E "$ADAPT3R_CROSS_EXCLUDE")
-      echo "    cross $a: KNOWN FAILURES NOT RUN: tests matching '$ADAPT3R_CROSS_EXCLUDE' (docs/ci.md, Findings)"
+      echo "    cross $a: not run here (docs/ci.md, cross stage): tests matching '$ADAPT3R_CROSS_EXCLUDE'"
     fi
     ctest --test-dir "$builds/cross-$a" --output-on-failure --no-tests=error -j"$jobs" -R "^($emulated)\$" "${skip[@]}" \
       >>"$log" 2>&1

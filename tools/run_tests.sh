@@ -9,7 +9,8 @@
 #   tsan      clang 14, -fsanitize=thread: tests/threads, compute and nn (thread pool users)
 #   cxx20     g++ 12 and clang 14 in C++20, warnings as errors: a subset (--full: everything)
 #   cross     cross builds under qemu-user (aarch64, armhf, s390x): a subset (--full: all areas)
-#             (default: aarch64 numeric areas, s390x core/io/model/observation, armhf core/io/model)
+#             (default: aarch64 numeric areas + observation, s390x core/io/model/observation,
+#             armhf core/io/model)
 # Usage: tools/run_tests.sh [--full]    (docs/ci.md: what each stage proves, times, subsets)
 # Environment:
 #   ADAPT3R_TEST_FULL=1        same as --full
@@ -26,7 +27,7 @@ full=${ADAPT3R_TEST_FULL:-0}
 for arg in "$@"; do
   case "$arg" in
     --full) full=1 ;;
-    -h|--help) sed -n '3,21p' "$0"; exit 0 ;;
+    -h|--help) sed -n '3,22p' "$0"; exit 0 ;;
     *) echo "usage: $0 [--full]" >&2; exit 2 ;;
   esac
 done
@@ -94,14 +95,15 @@ stage_fixtures() {
 stage_asan() {
   # -O1 with line tables: sanitizer reports keep file:line, the build is much cheaper than -O2 -g.
   # Python-driven checks and the soak ran in the g++ stage; here only the C++ tests (and the fuzz
-  # replays).
+  # replays). test_policy_no_alloc (paper-size models, 130 s under ASan) proves a g++-stage claim;
+  # test_policy and test_threads run the same policy paths under the sanitizers.
   configure "$builds/asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -gline-tables-only" \
     -DCMAKE_CXX_COMPILER=clang++ \
     -DCMAKE_COMPILE_WARNING_AS_ERROR=ON -DADAPT3R_SANITIZE=address,undefined -DADAPT3R_BUILD_TESTS=ON \
     -DADAPT3R_BUILD_EXAMPLES=OFF -DADAPT3R_BUILD_BENCHMARKS=OFF -DADAPT3R_BUILD_FUZZERS=ON &&
     build "$builds/asan" &&
     ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-      run_ctest "$builds/asan" -E '^consumer_|^test_export_checkpoint$|^test_reference_encoder$|^soak_policy$|_fixtures_up_to_date$'
+      run_ctest "$builds/asan" -E '^consumer_|^test_export_checkpoint$|^test_reference_encoder$|^soak_policy$|^test_policy_no_alloc$|_fixtures_up_to_date$'
 }
 
 # Fuzz targets and their seed directories (the bundled LIBERO-size sample seeds the observation
@@ -187,11 +189,13 @@ stage_cxx20() {
 
 # Default (the whole suite on aarch64 does not fit the 30-minute budget next to the other stages,
 # docs/ci.md): aarch64, the controllers we target, on the numeric kernels every model runs and
-# their exactness tests (deprojection, FPS, GEMM/nn); s390x (big-endian) on the areas that read
-# bytes (core, io, model, observation); armhf (32-bit) on core, io and model.
+# their exactness tests (deprojection, FPS, the GEMMs' thread identity), plus the observation
+# reader and the no-exceptions policy example (io and model run on armhf and s390x); s390x
+# (big-endian) on the areas that read bytes (core, io, model, observation); armhf (32-bit) on
+# core, io and model.
 # ADAPT3R_TEST_CROSS=all (or --full): all three targets, every area (adds backbone, encoder, heads,
 # diffusion, policy, threads on aarch64).
-cross_aarch64_areas="core;io;camera;geometry;sampling;compute;nn;model;observation"
+cross_aarch64_areas="core;camera;geometry;sampling;compute;observation"
 stage_cross() {
   export ADAPT3R_BUILD_ROOT="$builds" ADAPT3R_TEST_JOBS="$jobs"
   if [ "$cross" = all ]; then

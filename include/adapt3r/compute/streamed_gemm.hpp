@@ -314,7 +314,7 @@ class StreamedMatrix {
       const Index nc = std::min<Index>(max_cols, N - c0);
       const Index width = padded_columns(nc);
       for (Index i = 0; i < width * P; ++i) tile[i] = Scalar(0);
-      const Scalar* b = B + c0;
+      const Scalar* b = K_ > 0 ? B + c0 : B;  // K = 0: B may be empty (null)
       switch (std::min<Index>(width, Blocking::max_group)) {
         case 1: slices<F, 1>(a, K_, b, ldb, 1, tile); break;
         case 2: slices<F, 2>(a, K_, b, ldb, 1, tile); break;
