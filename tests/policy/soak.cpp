@@ -137,8 +137,8 @@ int main(int argc, char** argv) {
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
 
   long bad_status = 0, non_finite = 0, nonzero_on_error = 0, invalid = 0, usable_warnings = 0;
-  std::vector<double> ms;
-  ms.reserve(static_cast<std::size_t>(calls));
+  // Touched up front: filling a merely reserved buffer would itself grow the resident set.
+  std::vector<double> ms(static_cast<std::size_t>(calls), 0.0);
   const std::vector<std::uint16_t> zeros(b.depth.size(), 0);
   long rss_start = 0, rss_mid = 0;
   const long warm_up = std::min(calls / 10, 1000L);
@@ -174,7 +174,7 @@ int main(int argc, char** argv) {
     if (i % 500 == 0) p.reset(ws.value());
     const auto t0 = std::chrono::steady_clock::now();
     const Status s = p.act(o, ws.value(), Span<float>(action.data(), action.size()));
-    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    ms[static_cast<std::size_t>(i)] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     for (float a : action) non_finite += !std::isfinite(a);
     if (expected == Status::ok ? !is_usable(s) : s != expected) ++bad_status;
     if (!is_usable(s)) {
