@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstring>
 #include <cstdint>
 #include <memory>
 #include <new>
@@ -64,6 +65,9 @@ class Workspace {
       return make_error(ErrorCode::invalid_argument,
                         "Workspace::create: cannot allocate " + std::to_string(n) + " bytes");
     }
+    // Touch every page now: a first touch in the hot path is a page fault (latency), and the
+    // resident set would keep growing as rarer paths reach new parts of the buffer.
+    std::memset(w.data_.get(), 0, n);
     w.size_ = n;
     return w;
   }
