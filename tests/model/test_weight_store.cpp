@@ -79,6 +79,27 @@ TEST_CASE("weight store: tensors nobody asked for are reported, unless ignored b
   CHECK(w.check_all_used().ok());
 }
 
+TEST_CASE("weight store: ignore_indexed marks numbered layers in [first, last) only") {
+  adapt3r::io::SafetensorsWriter w;
+  const std::vector<float> v(1, 1.0f);
+  for (const char* name : {"dec.layers.0.w", "dec.layers.1.w", "dec.layers.1.b", "dec.layers.6.w", "dec.layers.7.w",
+                           "dec.layers.12.w", "dec.layers.x.w", "dec.layers.3", "dec.norm.w"})
+    REQUIRE(w.add<float>(name, {1}, Span<const float>(v.data(), v.size())).ok());
+  REQUIRE(w.set_metadata("adapt3r.format_version", "1").ok());
+  REQUIRE(w.set_metadata("adapt3r.config", "{}").ok());
+  auto ws = store(w.serialize());
+  REQUIRE(ws.ok());
+  // Layers 1..6 of a 7-layer decoder: not layer 0, 7, 12, a non-number or a name without the dot.
+  CHECK(ws.value().ignore_indexed("dec.layers.", 1, 7) == 3);
+  REQUIRE(ws.value().load_vector<float>("dec.layers.0.w", {1}).ok());
+  REQUIRE(ws.value().load_vector<float>("dec.norm.w", {1}).ok());
+  auto r = ws.value().check_all_used();
+  REQUIRE_FALSE(r.ok());
+  CHECK(r.error().message.find("(and 3 more)") != std::string::npos);
+  // A huge configured count is one pass and still respects the numbers.
+  CHECK(ws.value().ignore_indexed("dec.layers.", 1, std::int64_t(1) << 40) == 5);
+}
+
 TEST_CASE("weight store: files without adapt3r metadata, of another version or with bad JSON are rejected") {
   auto none = store(model_bytes(kConfig, ""));
   REQUIRE_FALSE(none.ok());

@@ -202,12 +202,9 @@ class StreamedMatrix {
     auto storage = Workspace::create(n * w.elem_bytes_);  // aligned: panel rows start on cache lines
     if (!storage) return storage.error();
     w.storage_ = std::move(storage).value();
+    // Workspace::create zero-fills, which is the padding rows' value in both formats.
     Scalar* full = reinterpret_cast<Scalar*>(w.storage_.data());
     auto* half = reinterpret_cast<std::uint16_t*>(w.storage_.data());
-    if (format == StreamedFormat::full)
-      std::fill(full, full + n, Scalar(0));
-    else
-      std::fill(half, half + n, std::uint16_t(0));
     for (Index p = 0; p < panels; ++p) {
       for (Index k = 0; k < K; ++k) {
         for (int r = 0; r < P; ++r) {

@@ -54,7 +54,7 @@ class Workspace {
  public:
   Workspace() = default;
 
-  /// Allocates `bytes` (rounded up to the alignment). Fails with invalid_argument
+  /// Allocates `bytes` (rounded up to the alignment), zero-filled. Fails with invalid_argument
   /// if the system has no memory for it; never throws.
   [[nodiscard]] static Result<Workspace> create(std::size_t bytes) {
     Workspace w;

@@ -2,7 +2,6 @@
 // ActHead: the ACT decoder (DETRVAE at inference: DETR post-norm transformer, zero latent) of heads.md §2.
 #pragma once
 
-#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstring>
@@ -120,21 +119,7 @@ class ActHead {
     if (!lb) return lb.error();
     h.latent_token_ = std::move(lb).value();
 
-    // Decoder layers 1.. that the file holds: one scan of its names, not one per configured layer
-    // (dec_layers may be 2^16 in a tiny file).
-    const std::string dec = p + "transformer.decoder.layers.";
-    std::vector<Index> present;
-    for (const auto& t : ws.file().tensors()) {
-      if (t.name.compare(0, dec.size(), dec) != 0) continue;
-      std::size_t i = dec.size();
-      Index l = 0;
-      for (; i < t.name.size() && t.name[i] >= '0' && t.name[i] <= '9' && l < c.dec_layers; ++i)
-        l = l * 10 + (t.name[i] - '0');
-      if (i > dec.size() && i < t.name.size() && t.name[i] == '.' && l >= 1 && l < c.dec_layers &&
-          std::find(present.begin(), present.end(), l) == present.end())
-        present.push_back(l);
-    }
-    for (Index l : present) ws.ignore_prefix(dec + std::to_string(l) + ".");
+    ws.ignore_indexed(p + "transformer.decoder.layers.", 1, c.dec_layers);
     for (const char* unused : {"encoder.", "cls_embed.", "encoder_action_proj.", "latent_proj.", "is_pad_head.",
                                "pos_table"})
       ws.ignore_prefix(p + unused);

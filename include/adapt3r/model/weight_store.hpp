@@ -180,6 +180,28 @@ class WeightStore {
     return n;
   }
 
+  /// Marks as used every tensor named `prefix` + i + "." + ... with a decimal index i in
+  /// [first, last) (numbered layers a model knows to skip); one pass over the names whatever the
+  /// range, so a huge configured layer count costs nothing. Returns how many there were.
+  std::size_t ignore_indexed(std::string_view prefix, std::int64_t first, std::int64_t last) {
+    constexpr std::int64_t kMaxIndexPrefix = (INT64_MAX - 9) / 10;
+    std::size_t n = 0;
+    for (const auto& t : file_.tensors()) {
+      const std::string_view name(t.name);
+      if (name.substr(0, prefix.size()) != prefix) continue;
+      std::size_t i = prefix.size();
+      std::int64_t index = 0;
+      // Stops once the number reaches `last` (it cannot match then) or could overflow.
+      for (; i < name.size() && name[i] >= '0' && name[i] <= '9' && index < last && index < kMaxIndexPrefix; ++i)
+        index = index * 10 + (name[i] - '0');
+      if (i > prefix.size() && i < name.size() && name[i] == '.' && index >= first && index < last) {
+        used_.insert(t.name);
+        ++n;
+      }
+    }
+    return n;
+  }
+
   /// Returns unexpected_tensor naming the first tensor no layer asked for (and how many there are).
   [[nodiscard]] VoidResult check_all_used() const {
     std::size_t unused = 0;
