@@ -63,8 +63,10 @@ foreach(area IN LISTS ADAPT3R_TEST_AREAS)
 endforeach()
 
 # --- Every public header compiles on its own, with and without exceptions/RTTI --------------
-# (architecture-independent compile checks: host builds only)
+# (architecture-independent compile checks: host builds only; the per-header check once, in the
+# unsanitized build: instrumentation changes no diagnostic and 66 TUs cost a minute and a half)
 if(NOT CMAKE_CROSSCOMPILING)
+if(NOT ADAPT3R_SANITIZE)
 file(GLOB_RECURSE adapt3r_public_headers CONFIGURE_DEPENDS
      RELATIVE ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/include/adapt3r/*.hpp)
 set(header_tus "")
@@ -76,6 +78,7 @@ foreach(h IN LISTS adapt3r_public_headers)
 endforeach()
 add_library(adapt3r_header_self_contained OBJECT ${header_tus})
 target_link_libraries(adapt3r_header_self_contained PRIVATE adapt3r::adapt3r adapt3r_dev_flags)
+endif()
 # Without exceptions and RTTI: one TU through the umbrella (which includes every public header,
 # see the umbrella check below) keeps this check cheap.
 file(CONFIGURE OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/self_contained/umbrella_no_exceptions.cpp"
@@ -110,5 +113,5 @@ add_test(NAME consumer_add_subdirectory
          COMMAND ${CMAKE_COMMAND} -DMODE=add_subdirectory -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_add_subdirectory
                  -DCXX=${CMAKE_CXX_COMPILER} -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
-set_tests_properties(consumer_find_package consumer_add_subdirectory PROPERTIES TIMEOUT 600)
+set_tests_properties(consumer_find_package consumer_add_subdirectory PROPERTIES TIMEOUT 600 COST 15)
 endif()

@@ -39,9 +39,12 @@ for a in $arches; do
   # An explicit list, also when empty: a re-run with fewer areas must not keep the old cache value.
   if [ -n "$areas" ]; then extra+=("-DADAPT3R_TEST_AREAS=$areas"); else extra+=(-UADAPT3R_TEST_AREAS); fi
   t0=$(date +%s)
+  # -O2 without debug info: the build is most of this stage's time, and a failure is reproduced
+  # natively or with this script rather than debugged under qemu.
   {
     cmake -S . -B "$builds/cross-$a" -DCMAKE_TOOLCHAIN_FILE="$PWD/cmake/toolchains/debian-cross.cmake" \
-          -DADAPT3R_CROSS_ARCH="$a" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DADAPT3R_BUILD_EXAMPLES=OFF \
+          -DADAPT3R_CROSS_ARCH="$a" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 \
+          -DADAPT3R_BUILD_EXAMPLES=OFF \
           -DADAPT3R_BUILD_BENCHMARKS=OFF -DCMAKE_COMPILE_WARNING_AS_ERROR=ON "${extra[@]}" &&
       cmake --build "$builds/cross-$a" -j"$jobs"
   } >"$log" 2>&1

@@ -94,16 +94,18 @@ stage_fixtures() {
 
 stage_asan() {
   # -O1 with line tables: sanitizer reports keep file:line, the build is much cheaper than -O2 -g.
-  # Python-driven checks and the soak ran in the g++ stage; here only the C++ tests (and the fuzz
-  # replays). test_policy_no_alloc (paper-size models, 130 s under ASan) proves a g++-stage claim;
-  # test_policy and test_threads run the same policy paths under the sanitizers.
+  # Python-driven checks ran in the g++ stage; here only the C++ tests (and the fuzz replays).
+  # A sanitized tree does not build the per-header compile checks, test_sampling_native,
+  # test_policy_no_alloc or the soak (tests/CMakeLists.txt, tests/policy): they prove g++-stage
+  # claims about the production allocator and code generation, and the same paths run
+  # instrumented in test_sampling, test_policy and test_threads.
   configure "$builds/asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -gline-tables-only" \
     -DCMAKE_CXX_COMPILER=clang++ \
     -DCMAKE_COMPILE_WARNING_AS_ERROR=ON -DADAPT3R_SANITIZE=address,undefined -DADAPT3R_BUILD_TESTS=ON \
     -DADAPT3R_BUILD_EXAMPLES=OFF -DADAPT3R_BUILD_BENCHMARKS=OFF -DADAPT3R_BUILD_FUZZERS=ON &&
     build "$builds/asan" &&
     ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-      run_ctest "$builds/asan" -E '^consumer_|^test_export_checkpoint$|^test_reference_encoder$|^soak_policy$|^test_policy_no_alloc$|_fixtures_up_to_date$'
+      run_ctest "$builds/asan" -E '^consumer_|^test_export_checkpoint$|^test_reference_encoder$|_fixtures_up_to_date$'
 }
 
 # Fuzz targets and their seed directories (the bundled LIBERO-size sample seeds the observation
@@ -155,7 +157,9 @@ stage_fuzz() {
 }
 
 stage_tsan() {
-  configure "$builds/tsan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++ \
+  # Line tables are all a race report needs for file:line; full debug info only costs build time.
+  configure "$builds/tsan" -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 -gline-tables-only" \
+    -DCMAKE_CXX_COMPILER=clang++ \
     -DCMAKE_COMPILE_WARNING_AS_ERROR=ON -DADAPT3R_SANITIZE=thread -DADAPT3R_BUILD_TESTS=ON \
     "-DADAPT3R_TEST_AREAS=threads;compute;nn" -DADAPT3R_BUILD_EXAMPLES=OFF -DADAPT3R_BUILD_BENCHMARKS=OFF &&
     build "$builds/tsan" test_threads test_compute test_nn tsan_canary &&

@@ -10,7 +10,7 @@ execute_process(COMMAND /usr/bin/python3 -c "import torch, torchvision" RESULT_V
 if(adapt3r_no_torch EQUAL 0)
   add_test(NAME test_export_checkpoint
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_export_checkpoint.py)
-  set_tests_properties(test_export_checkpoint PROPERTIES TIMEOUT 600)
+  set_tests_properties(test_export_checkpoint PROPERTIES TIMEOUT 600 COST 24)  # started early by ctest -j
   # The PyTorch reference of the whole encoder checked against independent computations.
   add_test(NAME test_reference_encoder COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_reference_encoder.py)
   set_tests_properties(test_reference_encoder PROPERTIES TIMEOUT 600)

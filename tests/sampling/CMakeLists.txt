@@ -7,6 +7,8 @@ adapt3r_add_test(test_sampling test_farthest_point_sampler.cpp)
 # Clang: its default (-ffp-contract=on: fuse within an expression), which the pragma overrides;
 # clang's -ffp-contract=fast (and -ffast-math) ignores every contraction pragma by design, so
 # it is not a supported way to build code that needs FPS parity (docs/sampling.md).
+# Not under sanitizers (test_sampling runs the same kernels there); cross builds do run it.
+if(NOT ADAPT3R_SANITIZE)
 include(CheckCXXCompilerFlag)
 check_cxx_compiler_flag(-march=native ADAPT3R_HAS_MARCH_NATIVE)
 adapt3r_add_test(test_sampling_native test_fps_native.cpp)
@@ -15,4 +17,5 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
 endif()
 if(ADAPT3R_HAS_MARCH_NATIVE)
   target_compile_options(test_sampling_native PRIVATE -march=native)
+endif()
 endif()
