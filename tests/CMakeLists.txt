@@ -35,7 +35,15 @@ function(adapt3r_add_native_test name)
     adapt3r_add_test(${name} ${ARGN})
     target_compile_options(${name} PRIVATE -march=native
                            $<IF:$<CXX_COMPILER_ID:GNU>,-ffp-contract=fast,-ffp-contract=on>)
+    adapt3r_optimize_like_users(${name})
   endif()
+endfunction()
+
+# Exactness tests compile at -O2 (after the tree's flags, so it wins) whatever the build type:
+# their claim is about vectorised, contracted code as a user's optimised build emits it. The CI
+# g++ tree builds the other tests at -O1, which halves its build time (docs/ci.md).
+function(adapt3r_optimize_like_users target)
+  target_compile_options(${target} PRIVATE -O2)
 endfunction()
 
 # The committed fixtures of `area` still match what PyTorch produces (only where Debian's torch

@@ -16,6 +16,7 @@ endif()
 if(ADAPT3R_HAVE_MARCH_NATIVE)
   target_compile_options(test_geometry_exact PRIVATE -march=native)
 endif()
+adapt3r_optimize_like_users(test_geometry_exact)
 
 # Its own executable: it replaces the global operator new to count allocations.
 adapt3r_add_test(test_geometry_noalloc test_geometry_noalloc.cpp)
