@@ -23,27 +23,27 @@ function(adapt3r_add_test name)
   add_test(NAME ${name} COMMAND ${name})
 endfunction()
 
-# A copy of a test built with -march=native and FMA contraction forced on, so its exactness and
-# tolerance claims hold with the widest vectors of this machine. GCC honours the library's
-# contraction guard under -ffp-contract=fast; clang only under its default (-ffp-contract=on), as
-# tests/geometry and tests/sampling do (docs/geometry.md). Not under sanitizers: the g++ stage
-# runs these; the ASan build would only repeat them slower.
+# The code generation the exactness tests make their claims under, as a user's optimised build
+# may emit it: FMA contraction forced on (GCC honours the library's contraction guard under
+# -ffp-contract=fast; clang only under its default -ffp-contract=on, docs/geometry.md), the widest
+# vectors of this machine where the compiler has -march=native, and -O2 after the tree's flags (so
+# it wins) whatever the build type; the CI g++ tree builds the other tests at -O1 (docs/ci.md).
 include(CheckCXXCompilerFlag)
 check_cxx_compiler_flag("-march=native" ADAPT3R_HAS_MARCH_NATIVE)
-function(adapt3r_add_native_test name)
-  if(ADAPT3R_HAS_MARCH_NATIVE AND NOT ADAPT3R_SANITIZE)
-    adapt3r_add_test(${name} ${ARGN})
-    target_compile_options(${name} PRIVATE -march=native
-                           $<IF:$<CXX_COMPILER_ID:GNU>,-ffp-contract=fast,-ffp-contract=on>)
-    adapt3r_optimize_like_users(${name})
+function(adapt3r_build_like_users target)
+  target_compile_options(${target} PRIVATE $<IF:$<CXX_COMPILER_ID:GNU>,-ffp-contract=fast,-ffp-contract=on> -O2)
+  if(ADAPT3R_HAS_MARCH_NATIVE)
+    target_compile_options(${target} PRIVATE -march=native)
   endif()
 endfunction()
 
-# Exactness tests compile at -O2 (after the tree's flags, so it wins) whatever the build type:
-# their claim is about vectorised, contracted code as a user's optimised build emits it. The CI
-# g++ tree builds the other tests at -O1, which halves its build time (docs/ci.md).
-function(adapt3r_optimize_like_users target)
-  target_compile_options(${target} PRIVATE -O2)
+# A copy of a test built that way, so its exactness and tolerance claims hold there too. Only
+# where -march=native exists, and not under sanitizers: the ASan build would only repeat them slower.
+function(adapt3r_add_native_test name)
+  if(ADAPT3R_HAS_MARCH_NATIVE AND NOT ADAPT3R_SANITIZE)
+    adapt3r_add_test(${name} ${ARGN})
+    adapt3r_build_like_users(${name})
+  endif()
 endfunction()
 
 # The committed fixtures of `area` still match what PyTorch produces (only where Debian's torch

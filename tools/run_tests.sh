@@ -65,7 +65,7 @@ run_ctest() {
 stage_gcc17() {
   # -O1 without -g: the build is most of this stage's time, and -O2 costs 1.7x as much per TU.
   # The exactness tests (native copies, geometry_exact, sampling_native) still compile at -O2
-  # (tests/CMakeLists.txt: adapt3r_optimize_like_users), as does the cxx20 stage's g++ subset.
+  # (tests/CMakeLists.txt: adapt3r_build_like_users), as does the cxx20 stage's g++ subset.
   # The fixture checks run in the fixtures stage (all areas at once), not again here.
   configure "$builds/test" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 \
     -DCMAKE_CXX_COMPILER=g++ -DCMAKE_COMPILE_WARNING_AS_ERROR=ON -DADAPT3R_BUILD_TESTS=ON \
