@@ -122,4 +122,6 @@ add_test(NAME consumer_add_subdirectory
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_add_subdirectory
                  -DCXX=${CMAKE_CXX_COMPILER} -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
 set_tests_properties(consumer_find_package consumer_add_subdirectory PROPERTIES TIMEOUT 600 COST 15)
+# The test command's fuzz stage fails on a finding and reports where its input is (stand-in fuzzers).
+add_test(NAME ci_fuzz_stage_fails_on_a_finding COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ci/test_fuzz_stage.sh)
 endif()

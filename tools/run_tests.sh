@@ -134,9 +134,12 @@ stage_fuzz() {
   for t in $targets; do
     local work="$builds/asan/fuzz-corpus/$t"
     mkdir -p "$work"
+    # -timeout: one input slower than this is a finding too (without it, libFuzzer's 1200 s
+    # default would let a hanging input outlive the stage's budget).
     # shellcheck disable=SC2046
-    ASAN_OPTIONS=detect_leaks=1 "$builds/asan/tests/fuzz/$t" -max_total_time="$fuzz_seconds" -print_final_stats=1 \
-      -artifact_prefix="$builds/asan/$t-" $(fuzz_dict "$t") "$work" $(fuzz_seeds "$t") >"$logs/$t.log" 2>&1 &
+    ASAN_OPTIONS=detect_leaks=1 "$builds/asan/tests/fuzz/$t" -max_total_time="$fuzz_seconds" -timeout=60 \
+      -print_final_stats=1 -artifact_prefix="$builds/asan/$t-" $(fuzz_dict "$t") "$work" $(fuzz_seeds "$t") \
+      >"$logs/$t.log" 2>&1 &
     pids+=($!)
     names+=("$t")
     running=$((running + 1))
@@ -151,11 +154,23 @@ stage_fuzz() {
       note "$t: ${execs:-?} executions in ${fuzz_seconds} s, no finding"
     else
       rc=1
-      note "$t: FINDING (input saved as $builds/asan/$t-*; log $logs/$t.log)"
-      tail -40 "$logs/$t.log"
+      fuzz_report "$t" "$logs/$t.log"
     fi
   done
   return $rc
+}
+
+# A finding, on the summary (fd 3): the saved input, the replay command and the report's first
+# lines (the invariant or sanitizer message and the top of its stack). The input stays in the
+# build tree; tests/fuzz/regressions/<name>/ is where it goes once fixed.
+fuzz_report() {
+  local t=$1 log=$2 unit
+  unit=$(grep -o 'Test unit written to .*' "$log" | tail -1 | sed 's/^Test unit written to //')
+  note "$t: FINDING — input ${unit:-not saved (see $log)}"
+  [ -n "$unit" ] && note "  replay: $builds/asan/tests/fuzz/$t $unit"
+  note "  log: $log; first lines of the report:"
+  grep -m1 -A12 -E '^(==[0-9]+==ERROR|fuzz invariant violated|.*runtime error:|ALARM: working on the last Unit|==[0-9]+== ERROR: libFuzzer)' "$log" |
+    head -14 | sed 's/^/      | /' >&3
 }
 
 stage_tsan() {

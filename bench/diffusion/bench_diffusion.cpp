@@ -102,10 +102,10 @@ void BM_dp_forward(benchmark::State& state) {
   if (!ws) std::abort();
   const Inputs in;
   std::vector<float> actions(in.noise.size());
-  const heads::HeadInputs<float> x{in.perc.data(), in.low.data(), in.task.data()};
+  const heads::HeadInputs<float> x{in.perc.data(), in.low.data(), in.task.data(),
+                                   Span<const float>(in.noise.data(), in.noise.size())};
   for (auto _ : state) {
-    if (h.forward(x, Span<const float>(in.noise.data(), in.noise.size()), actions.data(), ws.value().bytes(),
-                  &pool) != Status::ok)
+    if (h.forward(x, actions.data(), ws.value().bytes(), &pool) != Status::ok)
       state.SkipWithError("forward failed");
     benchmark::DoNotOptimize(actions.data());
     benchmark::ClobberMemory();

@@ -48,7 +48,7 @@ const policy::Policy<float>& get_policy(int head) {
       if (!r) std::abort();
     }
     policy::PolicyOptions options;
-    if (head == 3) options.dp_weights = heads::WeightPrecision::bfloat16;
+    if (head == 3) options.head.weights = heads::WeightPrecision::bfloat16;
     auto p = policy::Policy<float>::load(path, options);
     if (!p) std::abort();
     slot = std::make_unique<policy::Policy<float>>(std::move(p).value());

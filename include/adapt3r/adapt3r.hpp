@@ -6,6 +6,7 @@
 // core
 #include "adapt3r/config.hpp"
 #include "adapt3r/version.hpp"
+#include "adapt3r/core/finite.hpp"
 #include "adapt3r/core/float16.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
@@ -21,6 +22,7 @@
 #include "adapt3r/model/config_reader.hpp"
 #include "adapt3r/model/demo_model.hpp"
 #include "adapt3r/model/normalizer.hpp"
+#include "adapt3r/model/torch_modules.hpp"
 #include "adapt3r/model/weight_store.hpp"
 
 // camera and geometry
@@ -50,6 +52,8 @@
 // encoder: the whole Adapt3R encoder, attention pooling and small parts
 #include "adapt3r/encoder/adapt3r_encoder.hpp"
 #include "adapt3r/encoder/attention_extractor.hpp"
+#include "adapt3r/encoder/encoder_config.hpp"
+#include "adapt3r/encoder/encoder_workspace.hpp"
 #include "adapt3r/encoder/lang_proj.hpp"
 #include "adapt3r/encoder/mlp_proj.hpp"
 #include "adapt3r/encoder/task_encoder.hpp"
@@ -63,10 +67,10 @@
 // Diffusion Policy head: ConditionalUnet1D, DDIM, seeded noise
 #include "adapt3r/heads/ddim.hpp"
 #include "adapt3r/heads/diffusion_policy.hpp"
-#include "adapt3r/heads/noise.hpp"
 #include "adapt3r/heads/unet1d.hpp"
 
 // the policy: encoder + head + normalizer + temporal aggregation
+#include "adapt3r/policy/noise.hpp"
 #include "adapt3r/policy/policy.hpp"
 
 // compute and nn

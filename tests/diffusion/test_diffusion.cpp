@@ -16,7 +16,7 @@
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/heads/ddim.hpp"
 #include "adapt3r/heads/diffusion_policy.hpp"
-#include "adapt3r/heads/noise.hpp"
+#include "adapt3r/policy/noise.hpp"
 #include "diffusion_test_support.hpp"
 
 using namespace adapt3r;
@@ -77,7 +77,9 @@ std::vector<Scalar> run_head(const DiffusionPolicyHead<Scalar>& h, const HeadInp
   auto ws = Workspace::create(h.workspace_size(pool ? pool->threads() : 1).bytes());
   REQUIRE(ws.ok());
   std::vector<Scalar> actions(static_cast<std::size_t>(h.chunk_size() * h.action_dim()), Scalar(7));
-  const Status s = h.forward(in, Span<const Scalar>(noise.data(), noise.size()), actions.data(), ws.value().bytes(), pool);
+  HeadInputs<Scalar> with_noise = in;
+  with_noise.noise = Span<const Scalar>(noise.data(), noise.size());
+  const Status s = h.forward(with_noise, actions.data(), ws.value().bytes(), pool);
   CHECK_MESSAGE(s == expect, to_string(s));
   return actions;
 }
@@ -192,7 +194,7 @@ TEST_CASE("fp16 weights: the branchless widening equals half_bits_to_float for a
 // ------------------------------------------------------------------------------------ noise
 
 TEST_CASE("noise: a seed gives one reproducible stream with standard-normal moments") {
-  heads::NormalNoise a(42), b(42), c(43);
+  policy::NormalNoise a(42), b(42), c(43);
   std::vector<float> fa(100001), fb(100001);
   std::vector<double> dc(16);
   a.fill(Span<float>(fa.data(), fa.size()));
@@ -213,7 +215,7 @@ TEST_CASE("noise: a seed gives one reproducible stream with standard-normal mome
   CHECK(std::fabs(m) < 0.02);      // 6 standard errors of the mean (1/sqrt(1e5) = 0.0032)
   CHECK(std::fabs(v - 1) < 0.03);  // ~7 standard errors (sqrt(2/1e5) = 0.0045)
   CHECK(std::fabs(k4 - 3) < 0.15); // a uniform or a two-point law would be far off (1.8, 1)
-  heads::NormalNoise r(42);
+  policy::NormalNoise r(42);
   r.reseed(42);
   float first = 0;
   r.fill(Span<float>(&first, 1));

@@ -9,7 +9,7 @@
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/heads/diffusion_policy.hpp"
-#include "adapt3r/heads/noise.hpp"
+#include "adapt3r/policy/noise.hpp"
 #include "diffusion_test_support.hpp"
 #include "support/allocation_counter.hpp"  // replaces operator new/delete for this executable
 
@@ -25,8 +25,8 @@ TEST_CASE("no_alloc: the paper-size DP forward and UNet pass allocate nothing on
     const auto n = static_cast<std::size_t>(h.chunk_size() * h.action_dim());
     std::vector<float> perc(256, 0.5f), low(128, -0.25f), task(256, 0.125f), noise(n), actions(n), eps(n);
     std::vector<float> cond(512, 0.1f);
-    heads::NormalNoise gen(7);
-    const heads::HeadInputs<float> in{perc.data(), low.data(), task.data()};
+    policy::NormalNoise gen(7);
+    const heads::HeadInputs<float> in{perc.data(), low.data(), task.data(), Span<const float>(noise.data(), n)};
     for (int threads : {1, 2}) {
       ThreadPool pool(threads);
       auto work = Workspace::create(h.workspace_size(threads).bytes());
@@ -36,7 +36,7 @@ TEST_CASE("no_alloc: the paper-size DP forward and UNet pass allocate nothing on
       Status s = Status::invalid_argument, u = Status::invalid_argument;
       const long allocs = adapt3r::test::allocations_during([&] {
         gen.fill(Span<float>(noise.data(), noise.size()));
-        s = h.forward(in, Span<const float>(noise.data(), n), actions.data(), work.value().bytes(), &pool);
+        s = h.forward(in, actions.data(), work.value().bytes(), &pool);
         u = h.unet_forward(noise.data(), 90, cond.data(), eps.data(), uwork.value().bytes(), &pool);
       });
       CHECK(s == Status::ok);

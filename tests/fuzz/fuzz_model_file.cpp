@@ -1,8 +1,8 @@
 // SPDX-License-Identifier: MIT
 // libFuzzer target: arbitrary bytes as a model file → WeightStore::from → the encoder's small
-// modules (TaskEncoder, MLPProj, AttentionExtractor, LangProj), the Normalizer and the head the
-// config names (ACT, BAKU or Diffusion Policy), each loaded by its configuration, then, for each
-// one that loads at a small size, one forward pass on a finite input.
+// modules (TaskEncoder, MLPProj, AttentionExtractor, LangProj), the whole encoder's load, the
+// Normalizer and the head the config names (ACT, BAKU or Diffusion Policy), each loaded by its
+// configuration, then, for each one that loads at a small size, one forward pass on a finite input.
 // Invariants beyond "no crash, no UB": a missing, misshaped or wrong-dtype tensor is a load
 // error with a message (never a partially built module); forward() of a loaded module returns
 // ok or a documented status, and its output is finite either way (NaN/inf weights give
@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <limits>
 #include <type_traits>
+#include <variant>
 #include <vector>
 
 #include "adapt3r/compute/workspace.hpp"
@@ -26,6 +27,7 @@
 #include "adapt3r/heads/act.hpp"
 #include "adapt3r/heads/baku.hpp"
 #include "adapt3r/heads/diffusion_policy.hpp"
+#include "adapt3r/policy/policy.hpp"
 #include "adapt3r/io/safetensors.hpp"
 #include "adapt3r/model/normalizer.hpp"
 #include "adapt3r/model/weight_store.hpp"
@@ -146,7 +148,15 @@ void run_lang_proj(model::WeightStore& ws, const model::ConfigReader& enc) {
 }
 
 // The normalizer of the encoder's lowdim keys and the actions (model/normalizer.hpp): limits
-// that load must normalise a finite input to a finite output.
+// that load map a finite input to a finite output, or report non_finite_output with zeros when a
+// finite input far outside them overflows.
+void require_mapped(Status s, const std::vector<float>& out, const char* what) {
+  require(s == Status::ok || s == Status::non_finite_output, what);
+  require(all_finite(out.data(), out.size()), "normalizer output finite");
+  if (s != Status::ok)
+    for (float v : out) require(v == 0.0f, "normalizer output zero after non_finite_output");
+}
+
 void run_normalizer(model::WeightStore& ws) {
   auto cfg = encoder::EncoderConfig::read(ws.config());
   if (!cfg) return;
@@ -154,15 +164,25 @@ void run_normalizer(model::WeightStore& ws) {
   if (static_cast<double>(c.chunk_size) * static_cast<double>(c.action_dim) > kMaxForwardWork) return;
   auto n = model::Normalizer<float>::load(ws, ws.config(), c.lowdim, c.chunk_size, c.action_dim);
   if (!n) return require_load_error(n.error());
-  for (std::size_t k = 0; k < c.lowdim.size(); ++k) {
-    if (static_cast<double>(c.lowdim[k].second) > kMaxForwardWork) continue;
-    const std::vector<float> raw(static_cast<std::size_t>(c.lowdim[k].second), 0.5f);
-    std::vector<float> out(raw.size());
-    const Status s = n.value().normalize_lowdim(k, Span<const float>(raw.data(), raw.size()), out.data());
-    require(s == Status::ok || s == Status::non_finite_input || s == Status::invalid_argument,
-            "Normalizer::normalize_lowdim status");
-    if (s == Status::ok) require(all_finite(out.data(), out.size()), "normalised lowdim finite");
+  // In range, and far outside it (which may overflow against narrow limits).
+  for (const float x : {0.5f, -3e38f}) {
+    for (std::size_t k = 0; k < c.lowdim.size(); ++k) {
+      if (static_cast<double>(c.lowdim[k].second) > kMaxForwardWork) continue;
+      const std::vector<float> raw(static_cast<std::size_t>(c.lowdim[k].second), x);
+      std::vector<float> out(raw.size(), 7.0f);
+      const Status s = n.value().normalize_lowdim(k, Span<const float>(raw.data(), raw.size()), out.data());
+      require_mapped(s, out, "Normalizer::normalize_lowdim status");
+    }
+    const std::vector<float> y(static_cast<std::size_t>(c.chunk_size * c.action_dim), x);
+    std::vector<float> actions(y.size(), 7.0f);
+    require_mapped(n.value().unnormalize_actions(y.data(), actions.data()), actions,
+                   "Normalizer::unnormalize_actions status");
   }
+  std::vector<float> y(static_cast<std::size_t>(c.chunk_size * c.action_dim), 0.0f), actions(y.size());
+  if (!y.empty()) y[0] = std::numeric_limits<float>::quiet_NaN();
+  if (!y.empty())
+    require(n.value().unnormalize_actions(y.data(), actions.data()) == Status::non_finite_input,
+            "Normalizer::unnormalize_actions(NaN) is non_finite_input");
 }
 
 // Finite inputs of three widths for a head, a ramp so no two tokens are equal.
@@ -214,7 +234,9 @@ void run_dp(const heads::DiffusionPolicyHead<float>& h) {
   std::vector<float> noise(n), actions(n, 7.0f);
   for (std::size_t i = 0; i < n; ++i) noise[i] = static_cast<float>(i % 7) * 0.5f - 1.5f;
   auto buf = workspace_for(h.workspace_size(1).bytes());
-  const Status s = h.forward(tok.inputs(), Span<const float>(noise.data(), n), actions.data(), buf.bytes());
+  heads::HeadInputs<float> in = tok.inputs();
+  in.noise = Span<const float>(noise.data(), n);
+  const Status s = h.forward(in, actions.data(), buf.bytes());
   require(s == Status::ok || s == Status::non_finite_input, "DP forward status");
   require(all_finite(actions.data(), n), "DP actions finite");
   if (s != Status::ok) require(all_zero(actions), "DP actions zero when not ok");
@@ -226,32 +248,29 @@ void run_dp(const heads::DiffusionPolicyHead<float>& h) {
     const auto r = static_cast<float>(c.clip_sample_range);
     for (float a : actions) require(a >= -r && a <= r, "DP actions within clip_sample_range");
   }
-  const Status wrong = h.forward(tok.inputs(), Span<const float>(noise.data(), n - 1), actions.data(), buf.bytes());
+  in.noise = Span<const float>(noise.data(), n - 1);
+  const Status wrong = h.forward(in, actions.data(), buf.bytes());
   require(wrong == Status::invalid_argument, "DP forward with short noise is invalid_argument");
 }
 
-// The head `head.type` names, loaded from the file's tensors.
+// The head `head.type` names, loaded from the file's tensors through the policy's dispatch.
 void run_head(model::WeightStore& ws) {
   auto head = ws.config().object("head");
   if (!head) return;
-  auto type = head.value().choice("type", {"act", "baku", "diffusion_policy"});
+  auto type = head.value().choice("type", policy::detail::head_types<float>());
   if (!type) return;
-  if (type.value() == "act") {
-    auto h = heads::ActHead<float>::load(ws, head.value());
-    if (!h) return require_load_error(h.error());
-    adapt3r_fuzz::trace("loaded", "ActHead");
-    run_transformer_head(h.value(), "ActHead::forward status");
-  } else if (type.value() == "baku") {
-    auto h = heads::BakuHead<float>::load(ws, head.value());
-    if (!h) return require_load_error(h.error());
-    adapt3r_fuzz::trace("loaded", "BakuHead");
-    run_transformer_head(h.value(), "BakuHead::forward status");
-  } else {
-    auto h = heads::DiffusionPolicyHead<float>::load(ws, head.value());
-    if (!h) return require_load_error(h.error());
-    adapt3r_fuzz::trace("loaded", "DiffusionPolicyHead");
-    run_dp(h.value());
-  }
+  auto h = policy::detail::load_head<float>(type.value(), ws, head.value(), {});
+  if (!h) return require_load_error(h.error());
+  adapt3r_fuzz::trace("loaded", type.value());
+  std::visit(
+      [](const auto& loaded) {
+        using Head = std::decay_t<decltype(loaded)>;
+        if constexpr (std::is_same_v<Head, heads::DiffusionPolicyHead<float>>)
+          run_dp(loaded);
+        else
+          run_transformer_head(loaded, "head forward status");
+      },
+      h.value());
 }
 
 }  // namespace
@@ -268,6 +287,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     run_mlp_proj(ws.value(), enc.value());
     run_extractor(ws.value(), enc.value());
     run_lang_proj(ws.value(), enc.value());
+    // The whole encoder's load: the crop boxes, the backbone's BatchNorm folds, the normalizer.
+    if (auto e = encoder::Adapt3REncoder<float>::load(ws.value()); !e) require_load_error(e.error());
   } else {
     require_load_error(enc.error());
   }

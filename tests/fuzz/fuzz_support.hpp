@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <string>
 
+#include "adapt3r/core/finite.hpp"
 #include "adapt3r/core/result.hpp"
 
 namespace adapt3r_fuzz {
@@ -29,12 +30,7 @@ inline void trace(const char* what, const std::string& detail) {
 /// An error must say what went wrong: a non-empty message.
 inline void require_error(const adapt3r::Error& e, const char* what) { require(!e.message.empty(), what); }
 
-/// Every value finite (the library's "no NaN leaks out" rule).
-template <class T>
-[[nodiscard]] bool all_finite(const T* x, std::size_t n) {
-  for (std::size_t i = 0; i < n; ++i)
-    if (!std::isfinite(x[i])) return false;
-  return true;
-}
+/// Every value finite (the library's "no NaN leaks out" rule): the library's own check.
+using adapt3r::all_finite;
 
 }  // namespace adapt3r_fuzz

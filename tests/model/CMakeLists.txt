@@ -1,1 +1,1 @@
-adapt3r_add_test(test_model test_weight_store.cpp)
+adapt3r_add_test(test_model test_weight_store.cpp test_normalizer.cpp)

@@ -6,6 +6,7 @@
 #include "support/vectors.hpp"
 
 #include <cmath>
+#include <limits>
 #include <cstring>
 #include <random>
 #include <vector>
@@ -164,6 +165,27 @@ TEST_CASE_TEMPLATE("batchnorm folding: conv + folded BN equals conv followed by 
       CHECK(std::fabs(static_cast<long double>(y[k]) - want) <= tol * (1 + std::fabs(want)));
     }
   }
+}
+
+TEST_CASE_TEMPLATE("batchnorm folding refuses a negative variance and a fold that overflows, naming the channel",
+                   Scalar, float, double) {
+  nn::Conv2dOptions o;
+  o.in_channels = 1;
+  o.out_channels = 2;
+  o.kernel_h = o.kernel_w = 1;
+  const std::vector<Scalar> w = {1, 1}, beta = {0, 0}, mean = {0, 0};
+  const std::vector<Scalar> gamma = {1, 1}, var = {1, -0.5};
+  auto neg = nn::Conv2d<Scalar>::create_with_batchnorm(cspan(w), {}, cspan(gamma), cspan(beta), cspan(mean),
+                                                       cspan(var), 1e-5, o);
+  REQUIRE_FALSE(neg.ok());
+  CHECK(neg.error().message == "nn::fold_batchnorm: running_var[1] = -0.5 is negative");
+  // γ / √(0 + 1e-5) = 316·γ: the largest finite γ folds past the scalar's range.
+  const std::vector<Scalar> huge = {std::numeric_limits<Scalar>::max(), 1}, zero_var = {0, 1};
+  auto over = nn::Conv2d<Scalar>::create_with_batchnorm(cspan(w), {}, cspan(huge), cspan(beta), cspan(mean),
+                                                        cspan(zero_var), 1e-5, o);
+  REQUIRE_FALSE(over.ok());
+  CHECK(over.error().message.find("nn::fold_batchnorm: channel 0 (gamma = ") == 0);
+  CHECK(over.error().message.find("folds to a value beyond the range of the scalar type") != std::string::npos);
 }
 
 TEST_CASE_TEMPLATE("attention: a query with every key masked gives zeros and Status::fully_masked, never NaN",

@@ -146,6 +146,7 @@ TEST_CASE("bad observations give their specific status and zero, finite actions"
   REQUIRE(w.ok());
   const std::size_t A = static_cast<std::size_t>(p.action_dim());
   std::vector<float> nan_vec(512, std::nanf("")), bad_k, bad_e, bad_hand, nan_proprio = {0.f, std::nanf(""), 0.f};
+  const std::vector<float> far_proprio = {3e38f, 0.f, 0.f};
   bad_k.assign(good.view.intrinsics.begin(), good.view.intrinsics.end());
   bad_k[0] = 0.0f;  // fx = 0
   bad_e.assign(good.view.extrinsics.begin(), good.view.extrinsics.end());
@@ -178,6 +179,11 @@ TEST_CASE("bad observations give their specific status and zero, finite actions"
          for (std::size_t i = 0; i < o.n_proprio; ++i)
            if (o.proprio[i].name == "robot0_eef_pos") o.proprio[i].values = Span<const float>(nan_proprio.data(), 2);
        }},
+      {"proprioception so far outside the normalizer's limits that normalising overflows", Status::non_finite_output,
+       [&](Observation& o) {
+         for (std::size_t i = 0; i < o.n_proprio; ++i)
+           if (o.proprio[i].name == "robot0_eef_pos") o.proprio[i].values = Span<const float>(far_proprio.data(), 3);
+       }},
       {"injected FPS index out of range", Status::index_out_of_range,
        [&](Observation& o) { o.fps_indices = Span<const std::int64_t>(bad_idx.data(), bad_idx.size()); }},
   };
@@ -208,5 +214,23 @@ TEST_CASE("bad observations give their specific status and zero, finite actions"
     p.reset(w.value());
     CHECK(p.act(o, w.value(), Span<float>(action.data(), A)) == Status::all_points_masked);
     CHECK(all_finite(action));
+  }
+}
+
+TEST_CASE("a crop box that keeps no point (lo >= hi, or not finite) is refused at load, naming the tensor") {
+  for (const char* tensor : {"encoder.boundaries", "encoder.hand_frame_boundaries"}) {
+    CAPTURE(tensor);
+    const std::string name = tensor;
+    auto rec = model::WeightStore::recorder(
+        model::demo_config("act"), [&](std::string_view n, const std::vector<std::uint64_t>& shape, Span<float> out) {
+          model::demo_values(n, shape, 1, out);
+          if (n == name) out[4] = out[1];  // axis 1: hi = lo
+        });
+    REQUIRE(rec.ok());
+    auto p = policy::Policy<float>::load(rec.value());
+    REQUIRE_FALSE(p.ok());
+    CHECK(p.error().code == ErrorCode::invalid_config);
+    CHECK(p.error().message.find("tensor '" + name + "' row 0, axis 1: lo = ") == 0);
+    CHECK(p.error().message.find("(a crop box needs finite lo < hi)") != std::string::npos);
   }
 }

@@ -24,6 +24,7 @@
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/core/result.hpp"
+#include "adapt3r/model/torch_modules.hpp"
 #include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/nn/conv.hpp"
 #include "adapt3r/nn/pooling.hpp"
@@ -37,9 +38,7 @@ template <class Scalar>
 [[nodiscard]] Result<nn::Conv2d<Scalar>> load_conv_bn(model::WeightStore& ws, const std::string& conv,
                                                       const std::string& bn, const nn::Conv2dOptions& o) {
   const auto oc = static_cast<std::uint64_t>(o.out_channels);
-  auto w = ws.load_vector<Scalar>(conv + ".weight", {oc, static_cast<std::uint64_t>(o.in_channels),
-                                                     static_cast<std::uint64_t>(o.kernel_h),
-                                                     static_cast<std::uint64_t>(o.kernel_w)});
+  auto w = ws.load_vector<Scalar>(conv + ".weight", model::conv2d_weight_shape(o));
   if (!w) return w.error();
   std::vector<Scalar> p[4];
   const char* names[4] = {".weight", ".bias", ".running_mean", ".running_var"};

@@ -16,6 +16,7 @@
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/core/result.hpp"
+#include "adapt3r/model/torch_modules.hpp"
 #include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/nn/conv.hpp"
 
@@ -73,18 +74,12 @@ class FeaturePyramid {
   static Result<nn::Conv2d<Scalar>> load_conv(model::WeightStore& ws, const std::string& base, std::ptrdiff_t in,
                                               std::ptrdiff_t out, std::ptrdiff_t k) {
     const std::string name = ws.contains(base + ".0.weight") ? base + ".0" : base;  // torchvision v2 or v1 keys
-    const auto o64 = static_cast<std::uint64_t>(out);
-    auto wt = ws.load_vector<Scalar>(name + ".weight", {o64, static_cast<std::uint64_t>(in),
-                                                        static_cast<std::uint64_t>(k), static_cast<std::uint64_t>(k)});
-    if (!wt) return wt.error();
-    auto b = ws.load_vector<Scalar>(name + ".bias", {o64});
-    if (!b) return b.error();
     nn::Conv2dOptions o;
     o.in_channels = in;
     o.out_channels = out;
     o.kernel_h = o.kernel_w = k;
     o.pad_h = o.pad_w = k / 2;
-    return nn::Conv2d<Scalar>::create(Span<const Scalar>(wt.value()), Span<const Scalar>(b.value()), o);
+    return model::load_conv2d<Scalar>(ws, name + ".", o);
   }
 
   nn::Conv2d<Scalar> inner_, layer_;

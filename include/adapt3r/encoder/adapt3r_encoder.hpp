@@ -23,10 +23,13 @@
 #include "adapt3r/camera/division.hpp"
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/core/finite.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
 #include "adapt3r/encoder/attention_extractor.hpp"
+#include "adapt3r/encoder/encoder_config.hpp"
+#include "adapt3r/encoder/encoder_workspace.hpp"
 #include "adapt3r/encoder/lang_proj.hpp"
 #include "adapt3r/encoder/mlp_proj.hpp"
 #include "adapt3r/encoder/task_encoder.hpp"
@@ -41,248 +44,6 @@
 #include "adapt3r/sampling/farthest_point_sampler.hpp"
 
 namespace adapt3r::encoder {
-
-/// The `source` the exporter writes for checkpoints of the authors' code: it switches on the
-/// fp16 deprojection those checkpoints were trained with (docs/model_format.md §3.1).
-inline constexpr const char* kAuthorsSource = "pairlab/Adapt3R@9563f06";
-
-/// `downsample_mode`: FPS on the first 30 FPN channels, on the (hand-frame) positions, or none.
-enum class DownsampleMode { feat, pos, none };
-
-/// The architecture, read from the `encoder` object of adapt3r.config (docs/model_format.md §3.2).
-struct EncoderConfig {
-  using Index = std::ptrdiff_t;
-  /// FPS in feature space uses this many leading FPN channels (hard-coded in the reference).
-  static constexpr Index kFpsFeatureChannels = 30;
-
-  bool fp16 = true;  ///< the reference's fp16 deprojection (source == kAuthorsSource)
-  Index hidden_dim = 60, num_points = 512;
-  DownsampleMode downsample = DownsampleMode::feat;
-  bool do_crop = true, do_hand_crop = true, hand_frame = true, nerf = true;
-  bool do_image = true, do_lang = true, do_pos = true;
-  std::vector<std::string> cameras;
-  Index height = 128, width = 128;
-  std::vector<std::pair<std::string, Index>> lowdim;  ///< proprio keys and widths, config order
-  Index lowdim_dim = 0;                               ///< Σ widths
-  Index boundary_rows = 1;
-  TaskEncoderConfig task;
-  AttentionExtractorConfig extractor;
-  MLPProjConfig lowdim_encoder;
-  Index chunk_size = 1, action_dim = 7;  ///< from `policy`, for the normalizer's action limits
-
-  [[nodiscard]] Index n_cam() const noexcept { return static_cast<Index>(cameras.size()); }
-  [[nodiscard]] Index feature_height() const noexcept { return height / 4; }
-  [[nodiscard]] Index feature_width() const noexcept { return width / 4; }
-  /// N: points before downsampling (every feature cell of every camera).
-  [[nodiscard]] Index cloud_points() const noexcept { return n_cam() * feature_height() * feature_width(); }
-  [[nodiscard]] Index fps_dims() const noexcept {
-    return downsample == DownsampleMode::feat ? std::min(kFpsFeatureChannels, hidden_dim) : 3;
-  }
-  [[nodiscard]] Index pos_channels() const noexcept { return do_pos ? (nerf ? hidden_dim : 3) : 0; }
-
-  /// Reads the root of adapt3r.config. Errors name the field; configurations the runtime does
-  /// not implement (do_rgb, feature-space FPS without image features) are `unsupported`.
-  [[nodiscard]] static Result<EncoderConfig> read(const model::ConfigReader& root) {
-    EncoderConfig c;
-    auto source = root.string("source");
-    if (!source) return source.error();
-    c.fp16 = source.value() == kAuthorsSource;
-    auto er = root.object("encoder");
-    if (!er) return er.error();
-    const model::ConfigReader& e = er.value();
-    auto type = e.choice("type", {"adapt3r"});
-    if (!type) return type.error();
-    auto D = e.integer("hidden_dim", 1, 1 << 14);
-    if (!D) return D.error();
-    c.hidden_dim = static_cast<std::ptrdiff_t>(D.value());
-    auto M = e.integer("num_points", 1, 1 << 20);
-    if (!M) return M.error();
-    c.num_points = static_cast<std::ptrdiff_t>(M.value());
-    auto mode = e.choice("downsample_mode", {"feat", "pos", "none"});
-    if (!mode) return mode.error();
-    c.downsample = mode.value() == "feat" ? DownsampleMode::feat
-                   : mode.value() == "pos" ? DownsampleMode::pos
-                                           : DownsampleMode::none;
-    for (auto [key, out] : {std::pair<const char*, bool*>{"do_crop", &c.do_crop}, {"do_hand_crop", &c.do_hand_crop},
-                            {"hand_frame", &c.hand_frame}, {"do_image", &c.do_image}, {"do_lang", &c.do_lang},
-                            {"do_pos", &c.do_pos}}) {
-      auto b = e.boolean(key);
-      if (!b) return b.error();
-      *out = b.value();
-    }
-    auto rgb = e.boolean("do_rgb");
-    if (!rgb) return rgb.error();
-    if (rgb.value()) return e.unsupported("do_rgb", "is true: per-point RGB is not implemented");
-    auto proj = e.choice("xyz_proj_type", {"nerf", "none"});
-    if (!proj) return proj.error();
-    c.nerf = proj.value() == "nerf";
-    if (c.do_pos && c.nerf && c.hidden_dim % 6 != 0)
-      return e.invalid("hidden_dim", "must be a multiple of 6 with the NeRF encoding (got " +
-                                         std::to_string(c.hidden_dim) + ")");
-    if (c.downsample == DownsampleMode::feat && !c.do_image)
-      return e.unsupported("downsample_mode", "is feat, which needs image features (do_image is false)");
-
-    const io::JsonValue* cams = e.json().find("cameras");
-    if (cams == nullptr || !cams->is_array() || cams->items().empty())
-      return e.invalid("cameras", "must be a non-empty array of {\"name\", ...} objects");
-    for (std::size_t i = 0; i < cams->items().size(); ++i) {
-      const io::JsonValue& item = cams->items()[i];
-      if (!item.is_object()) return e.invalid("cameras", "[" + std::to_string(i) + "] must be an object");
-      auto name = model::ConfigReader(item, e.path() + ".cameras[" + std::to_string(i) + "]").string("name");
-      if (!name) return name.error();
-      c.cameras.push_back(name.value());
-    }
-    auto size = e.integers("image_size", 8, 1 << 14);
-    if (!size) return size.error();
-    if (size.value().size() != 2 || size.value()[0] % 4 != 0 || size.value()[1] % 4 != 0)
-      return e.invalid("image_size", "must be [H, W], both multiples of 4 and at least 8");
-    c.height = static_cast<std::ptrdiff_t>(size.value()[0]);
-    c.width = static_cast<std::ptrdiff_t>(size.value()[1]);
-    if (c.downsample == DownsampleMode::none && c.num_points != c.cloud_points())
-      return e.invalid("num_points", "must equal cameras·(H/4)·(W/4) = " + std::to_string(c.cloud_points()) +
-                                         " with downsample_mode none (the reference's broadcast needs it)");
-
-    const io::JsonValue* lowdim = e.json().find("lowdim");
-    if (lowdim == nullptr || !lowdim->is_array()) return e.invalid("lowdim", "must be an array of {\"key\", \"dim\"}");
-    for (std::size_t i = 0; i < lowdim->items().size(); ++i) {
-      const io::JsonValue& item = lowdim->items()[i];
-      if (!item.is_object()) return e.invalid("lowdim", "[" + std::to_string(i) + "] must be an object");
-      model::ConfigReader r(item, e.path() + ".lowdim[" + std::to_string(i) + "]");
-      auto key = r.string("key");
-      if (!key) return key.error();
-      auto dim = r.integer("dim", 1, 1 << 16);
-      if (!dim) return dim.error();
-      c.lowdim.emplace_back(key.value(), dim.value());
-      c.lowdim_dim += static_cast<std::ptrdiff_t>(dim.value());
-    }
-    auto rows = e.integer_or("boundary_rows", 1, 1, 1 << 20);
-    if (!rows) return rows.error();
-    c.boundary_rows = static_cast<std::ptrdiff_t>(rows.value());
-    auto task = TaskEncoderConfig::read(e);
-    if (!task) return task.error();
-    c.task = task.value();
-    auto ex = AttentionExtractorConfig::read(e);
-    if (!ex) return ex.error();
-    c.extractor = ex.value();
-    auto le = MLPProjConfig::read(e);
-    if (!le) return le.error();
-    c.lowdim_encoder = le.value();
-    auto pol = root.object("policy");
-    if (!pol) return pol.error();
-    auto chunk = pol.value().integer("chunk_size", 1, 1 << 16);
-    if (!chunk) return chunk.error();
-    auto adim = pol.value().integer("action_dim", 1, 1 << 12);
-    if (!adim) return adim.error();
-    c.chunk_size = static_cast<std::ptrdiff_t>(chunk.value());
-    c.action_dim = static_cast<std::ptrdiff_t>(adim.value());
-    return c;
-  }
-};
-
-/// The observation layout a model needs (its cameras, image size, proprio keys, task input), for
-/// read_observation / load_observation.
-[[nodiscard]] inline ObservationSpec observation_spec(const EncoderConfig& c) {
-  ObservationSpec s;
-  s.n_cam = static_cast<std::size_t>(c.n_cam());
-  s.height = static_cast<std::size_t>(c.height);
-  s.width = static_cast<std::size_t>(c.width);
-  for (const auto& [key, dim] : c.lowdim) s.proprio.push_back({key, static_cast<std::size_t>(dim)});
-  s.require_task_emb = c.task.type == TaskInput::vector;
-  s.task_emb_dim = static_cast<std::size_t>(c.task.input_dim);
-  return s;
-}
-
-/// Conventions the model file does not fix (every default is the reference's CPU behaviour).
-struct EncoderOptions {
-  /// u8 → [0, 1]: true division (PyTorch CPU) or the reciprocal product (CUDA).
-  DivisionMode rgb_division = DivisionMode::true_division;
-  /// mm → m for u16 depth, likewise.
-  DivisionMode depth_division = DivisionMode::true_division;
-  /// Which of equally far points FPS picks: DGL's CPU kernel (default) or its CUDA kernel.
-  sampling::TieRule fps_tie_rule = sampling::TieRule::lowest_index;
-  /// fp16 deprojection: as the model file's `source` says, or forced on / off.
-  enum class Fp16 { from_model, on, off } fp16 = Fp16::from_model;
-  /// Positional encoding: the reference's (no π, default) or the paper's.
-  FourierVariant fourier = FourierVariant::reference;
-};
-
-/// Wall time of encode()'s stages, in milliseconds (filled when EncoderWorkspace::time_stages).
-struct EncoderTimings {
-  double geometry = 0;  ///< depth decoding, deprojection + resize, crops, zeroing, hand frame
-  double backbone = 0;  ///< CLIP normalisation, stem + layer1, FPN, point-major features (all cameras)
-  double sampling = 0;  ///< FPS, gather, positional encoding, per-point concatenation
-  double pooling = 0;   ///< AttentionExtractor
-  double tokens = 0;    ///< task token, language projection, proprioception
-  [[nodiscard]] double total() const noexcept { return geometry + backbone + sampling + pooling + tokens; }
-};
-
-template <class Scalar>
-class Adapt3REncoder;
-
-/// Everything one encode() call writes: its outputs, its inspectable intermediates and its
-/// scratch. Sized once by Adapt3REncoder::make_workspace(); one per thread; encode() never
-/// allocates. The spans stay valid (and keep the last call's values) until the next encode().
-template <class Scalar>
-class EncoderWorkspace {
- public:
-  using Index = std::ptrdiff_t;
-
-  /// Outputs: the perception token z [extractor.out_channels], the proprioception token
-  /// [lowdim_encoder.output_size] and the task token [lang_embed_dim].
-  [[nodiscard]] Span<const Scalar> perception() const noexcept { return cspan(z_); }
-  [[nodiscard]] Span<const Scalar> lowdim() const noexcept { return cspan(z_low_); }
-  [[nodiscard]] Span<const Scalar> task_token() const noexcept { return cspan(task_token_); }
-
-  /// Inspection (free: these are the buffers the stages work in).
-  /// World-frame point map after the nearest resize, before zeroing: [N, 3], camera-major.
-  [[nodiscard]] Span<const Scalar> points_world() const noexcept { return cspan(points_world_); }
-  /// Points after zeroing and the hand-frame transform, [N, 3].
-  [[nodiscard]] Span<const Scalar> points_hand() const noexcept { return cspan(points_hand_); }
-  /// 1 = kept by the crops, [N].
-  [[nodiscard]] Span<const std::uint8_t> mask() const noexcept { return cspan(keep_); }
-  /// FPN features, point-major [N, hidden] (zeroed where masked).
-  [[nodiscard]] Span<const Scalar> features() const noexcept { return cspan(features_); }
-  /// The sampled point indices, [num_points].
-  [[nodiscard]] Span<const std::int64_t> fps_indices() const noexcept { return cspan(fps_idx_); }
-  /// The per-point inputs of the pooling, [num_points, channels].
-  [[nodiscard]] Span<const Scalar> point_features() const noexcept { return cspan(point_feat_); }
-  /// Softmax weights per head, [heads, num_points]; written only when record_attention is set.
-  [[nodiscard]] Span<const Scalar> attention() const noexcept { return cspan(attention_); }
-  /// Points kept by the crops in the last call.
-  [[nodiscard]] Index kept_points() const noexcept { return kept_; }
-  [[nodiscard]] const EncoderTimings& timings() const noexcept { return timings_; }
-  [[nodiscard]] int threads() const noexcept { return pool_ ? pool_->threads() : 1; }
-  [[nodiscard]] ThreadPool* pool() noexcept { return pool_.get(); }
-  /// Bytes this workspace holds (buffers + scratch).
-  [[nodiscard]] std::size_t bytes() const noexcept { return bytes_; }
-
-  bool record_attention = false;  ///< copy the attention weights out (4·M values)
-  bool time_stages = false;       ///< fill timings() (a clock read per stage)
-
- private:
-  friend class Adapt3REncoder<Scalar>;
-  template <class T>
-  static Span<const T> cspan(const std::vector<T>& v) noexcept {
-    return Span<const T>(v.data(), v.size());
-  }
-
-  std::unique_ptr<ThreadPool> pool_;
-  Workspace scratch_;
-  std::size_t camera_scratch_bytes_ = 0;  // per-camera slice of scratch_ when cameras run side by side
-  bool camera_parallel_ = false;
-  std::vector<CameraSetup<Scalar>> cams_;
-  std::vector<Scalar> depth_m_, image_, layer1_, fpn_;
-  std::vector<Scalar> points_world_, pos_, points_hand_, features_;
-  std::vector<std::uint8_t> keep_;
-  std::vector<std::int64_t> fps_idx_;
-  std::vector<Scalar> sel_pos_, nerf_, point_feat_, attention_;
-  std::unique_ptr<bool[]> sel_mask_;
-  std::vector<Scalar> task_in_, task_token_, lang_, lowdim_in_, z_, z_low_;
-  std::unique_ptr<sampling::FarthestPointSampler<Scalar>> sampler_;
-  Index kept_ = 0;
-  EncoderTimings timings_;
-  std::size_t bytes_ = 0;
-};
 
 /// The Adapt3R encoder at inference (encoder.md §18, with the corrections at its top):
 ///
@@ -333,6 +94,22 @@ class Adapt3REncoder {
     if (!hand) return hand.error();
     e.hand_box_.lo = Eigen::Matrix<Scalar, 3, 1>(hand.value()[0], hand.value()[1], hand.value()[2]);
     e.hand_box_.hi = Eigen::Matrix<Scalar, 3, 1>(hand.value()[3], hand.value()[4], hand.value()[5]);
+    // The crops keep lo < p < hi: a box that is not finite or has lo >= hi on an axis keeps no point
+    // on any input, so an enabled crop with one is refused rather than masking every cloud.
+    const auto check_box = [](const char* tensor, const Scalar* b, Index row) -> VoidResult {
+      for (int k = 0; k < 3; ++k)
+        if (!(std::isfinite(b[k]) && std::isfinite(b[3 + k]) && b[k] < b[3 + k]))
+          return make_error(ErrorCode::invalid_config,
+                            std::string("tensor '") + tensor + "' row " + std::to_string(row) + ", axis " +
+                                std::to_string(k) + ": lo = " + exact_text(b[k]) + ", hi = " + exact_text(b[3 + k]) +
+                                " (a crop box needs finite lo < hi)");
+      return Ok{};
+    };
+    if (c.do_crop)
+      for (Index r = 0; r < c.boundary_rows; ++r)
+        if (auto ok = check_box("encoder.boundaries", e.boxes_.data() + 6 * r, r); !ok) return ok.error();
+    if (c.do_hand_crop)
+      if (auto ok = check_box("encoder.hand_frame_boundaries", hand.value().data(), 0); !ok) return ok.error();
     auto ex = AttentionExtractor<Scalar>::load(ws, c.extractor);
     if (!ex) return ex.error();
     e.extractor_ = std::move(ex).value();
@@ -441,7 +218,9 @@ class Adapt3REncoder {
   ///   tensor's length differs from the model's), missing_input (a proprio key or task_emb),
   ///   task_id_out_of_range, index_out_of_range (injected fps_indices outside [0, N)),
   ///   invalid_intrinsics, invalid_pose (non-finite or non-rigid extrinsic / hand pose),
-  ///   non_finite_input (NaN/inf in task_emb, proprioception or features, or reaching z).
+  ///   non_finite_input (NaN/inf in task_emb, proprioception or features, or reaching z),
+  ///   non_finite_output (finite proprioception so far outside the normalizer's limits that
+  ///   normalising it overflows).
   /// Never allocates, never throws.
   [[nodiscard]] Status encode(const Observation& obs, EncoderWorkspace<Scalar>& w) const noexcept {
     using Clock = std::chrono::steady_clock;
@@ -453,144 +232,25 @@ class Adapt3REncoder {
       t0 = t1;
     };
     w.timings_ = EncoderTimings{};
-    const EncoderConfig& c = cfg_;
-    const Index C = c.n_cam(), H = c.height, W = c.width, h = c.feature_height(), wd = c.feature_width();
-    const Index hw = h * wd, N = c.cloud_points(), M = c.num_points, D = c.hidden_dim;
-    const auto n = [](Index v) { return static_cast<std::size_t>(v); };
-    ThreadPool* pool = w.pool_.get();
     w.kept_ = 0;
-
-    Status s = check(obs);
+    Status s = check(obs, w);
     if (s != Status::ok) return fail(w, s);
-    const RigidTransform<Scalar> T_hand_world = obs.T_hand_world<Scalar>();
-
-    // Geometry: depth → metres, world point map of the resized grid, crops, zeroing, hand frame.
-    DepthDecoding<Scalar> dd;
-    dd.division = opt_.depth_division;
-    const Span<Scalar> depth_m(w.depth_m_.data(), w.depth_m_.size());
-    const Status sd = obs.depth_format == DepthFormat::u16_millimetres
-                          ? decode_depth<Scalar>(obs.depth_mm, depth_m, Span<std::uint8_t>(), dd)
-                          : decode_depth<Scalar>(obs.depth_m, depth_m, Span<std::uint8_t>(), dd);
-    if (sd == Status::invalid_argument) return fail(w, Status::observation_mismatch);
     bool any_depth = false;
-    for (Scalar d : w.depth_m_) any_depth = any_depth || d != Scalar(0);
-    for (Index cam = 0; cam < C; ++cam) w.cams_[n(cam)] = obs.camera<Scalar>(n(cam));
-    const Status sg = deproject_to_world_resized(
-        Span<const CameraSetup<Scalar>>(w.cams_.data(), w.cams_.size()), n(H), n(W),
-        Span<const Scalar>(w.depth_m_.data(), w.depth_m_.size()), n(h), n(wd),
-        Span<Scalar>(w.points_world_.data(), w.points_world_.size()), NearestRule::floor,
-        c.fp16 ? DeprojectPrecision::reference_fp16 : DeprojectPrecision::native);
-    if (sg != Status::ok && sg != Status::non_finite_input) return fail(w, sg);
-    const Span<const Scalar> world(w.points_world_.data(), w.points_world_.size());
-    const Span<std::uint8_t> keep(w.keep_.data(), w.keep_.size());
-    std::fill(w.keep_.begin(), w.keep_.end(), std::uint8_t(1));
-    if (c.do_crop) {
-      const Scalar* b = boxes_.data() + obs.task_id * 6;
-      Box3<Scalar> box;
-      box.lo = Eigen::Matrix<Scalar, 3, 1>(b[0], b[1], b[2]);
-      box.hi = Eigen::Matrix<Scalar, 3, 1>(b[3], b[4], b[5]);
-      (void)crop_box(world, box, keep);
-    }
-    if (c.do_hand_crop) (void)crop_hand_box(world, T_hand_world, hand_box_, keep);
-    for (std::uint8_t k : w.keep_) w.kept_ += k;
-    std::copy(w.points_world_.begin(), w.points_world_.end(), w.pos_.begin());
-    (void)zero_masked(Span<Scalar>(w.pos_.data(), w.pos_.size()), Span<const std::uint8_t>(w.keep_.data(), n(N)));
-    if (c.hand_frame)
-      (void)transform_points(T_hand_world, Span<const Scalar>(w.pos_.data(), w.pos_.size()),
-                             Span<Scalar>(w.points_hand_.data(), w.points_hand_.size()));
-    else
-      std::copy(w.pos_.begin(), w.pos_.end(), w.points_hand_.begin());
+    if ((s = geometry(obs, w, any_depth)) != Status::ok) return fail(w, s);
     lap(w.timings_.geometry);
-
-    // Image features, point-major [N, D], zeroed where masked.
-    if (c.do_image) {
-      if (!obs.features.empty()) {
-        for (Index cam = 0; cam < C; ++cam)
-          for (Index d = 0; d < D; ++d)
-            for (Index p = 0; p < hw; ++p)
-              w.features_[n((cam * hw + p) * D + d)] = static_cast<Scalar>(obs.features.data[n((cam * D + d) * hw + p)]);
-      } else {
-        run_backbone(obs, w, pool);
-        to_point_major(w);
-      }
-      for (Index i = 0; i < N; ++i)
-        if (!w.keep_[n(i)]) std::fill_n(w.features_.data() + i * D, n(D), Scalar(0));
-    }
+    features(obs, w);
     lap(w.timings_.backbone);
-
-    // Downsampling.
-    if (!obs.fps_indices.empty()) {
-      std::copy(obs.fps_indices.begin(), obs.fps_indices.end(), w.fps_idx_.begin());
-    } else if (c.downsample == DownsampleMode::none) {
-      for (Index m = 0; m < M; ++m) w.fps_idx_[n(m)] = m;
-    } else {
-      sampling::FpsOptions fo;
-      fo.tie_rule = opt_.fps_tie_rule;
-      const sampling::PointsView<Scalar> pts =
-          c.downsample == DownsampleMode::feat ? sampling::PointsView<Scalar>(w.features_.data(), N, c.fps_dims(), D, 1)
-                                               : sampling::PointsView<Scalar>(w.points_hand_.data(), N, 3, 3, 1);
-      const sampling::FpsResult r = w.sampler_->sample(pts, M, Span<std::int64_t>(w.fps_idx_.data(), n(M)), fo);
-      if (!r.ok()) return fail(w, r.status);
-    }
-    // Gather and the per-point inputs [pos, image, language], language filled below.
-    for (Index m = 0; m < M; ++m) {
-      const auto i = static_cast<std::size_t>(w.fps_idx_[n(m)]);
-      for (std::size_t k = 0; k < 3; ++k) w.sel_pos_[n(m) * 3 + k] = w.points_hand_[3 * i + k];
-      w.sel_mask_[n(m)] = w.keep_[i] != 0;
-    }
-    if (c.do_pos && c.nerf) {
-      FourierEncoding fe;
-      fe.num_frequencies = static_cast<int>(D / 6);
-      fe.variant = opt_.fourier;
-      const Status sf = fourier_encode(Span<const Scalar>(w.sel_pos_.data(), w.sel_pos_.size()),
-                                       Span<Scalar>(w.nerf_.data(), w.nerf_.size()), fe);
-      if (sf != Status::ok) return fail(w, sf);
-    }
-    const Index F = c.extractor.in_channels, P = c.pos_channels();
-    for (Index m = 0; m < M; ++m) {
-      Scalar* row = w.point_feat_.data() + m * F;
-      if (P > 0) std::copy_n(c.nerf ? w.nerf_.data() + m * D : w.sel_pos_.data() + m * 3, n(P), row);
-      if (c.do_image) std::copy_n(w.features_.data() + w.fps_idx_[n(m)] * D, n(D), row + P);
-    }
+    if ((s = sample(obs, w)) != Status::ok) return fail(w, s);
     lap(w.timings_.sampling);
-
-    // Task token and its language projection, tiled onto every point.
-    Span<std::byte> scratch = w.scratch_.bytes();
-    if (c.task.type == TaskInput::vector) {
-      std::transform(obs.task_emb.begin(), obs.task_emb.end(), w.task_in_.begin(),
-                     [](float v) { return static_cast<Scalar>(v); });
-      s = task_.forward(w.task_in_.data(), w.task_token_.data(), scratch, pool);
-    } else {
-      s = task_.forward(obs.task_id, w.task_token_.data());
-    }
-    if (s != Status::ok) return fail(w, s);
-    if (c.do_lang) {
-      s = lang_proj_.forward(w.task_token_.data(), w.lang_.data(), scratch, pool);
-      if (s != Status::ok) return fail(w, s);
-      const Index off = P + (c.do_image ? D : 0);
-      for (Index m = 0; m < M; ++m) std::copy_n(w.lang_.data(), n(D), w.point_feat_.data() + m * F + off);
-    }
-    // Proprioception: normalised per key, concatenated in config order.
-    Index off = 0;
-    for (std::size_t k = 0; k < c.lowdim.size(); ++k) {
-      const Span<const float> raw = obs.find_proprio(c.lowdim[k].first);
-      Scalar* dst = w.lowdim_in_.data() + off;
-      for (std::size_t i = 0; i < raw.size(); ++i) dst[i] = static_cast<Scalar>(raw[i]);
-      (void)normalizer_.normalize_lowdim(k, Span<const Scalar>(dst, raw.size()), dst);
-      off += c.lowdim[k].second;
-    }
-    s = lowdim_.forward(w.lowdim_in_.data(), 1, w.z_low_.data(), scratch, pool);
-    if (s != Status::ok) return fail(w, s);
+    if ((s = tokens(obs, w)) != Status::ok) return fail(w, s);
     lap(w.timings_.tokens);
-
-    s = extractor_.forward(w.point_feat_.data(), M, w.sel_mask_.get(), w.z_.data(), scratch, pool,
-                           w.record_attention ? w.attention_.data() : nullptr);
+    s = pool_points(w);
     if (s != Status::ok && s != Status::fully_masked) return fail(w, s);
     lap(w.timings_.pooling);
 
     if (!any_depth) return Status::no_valid_depth;
     if (w.kept_ == 0) return Status::all_points_masked;
-    if (w.kept_ < M && c.downsample != DownsampleMode::none) return Status::too_few_points;
+    if (w.kept_ < cfg_.num_points && cfg_.downsample != DownsampleMode::none) return Status::too_few_points;
     return Status::ok;
   }
 
@@ -617,7 +277,9 @@ class Adapt3REncoder {
   }
 
  private:
-  Status check(const Observation& obs) const noexcept {
+  // Validates the observation against the model; on ok, w holds its poses in Scalar (the
+  // cameras and T_hand_world), converted once here for every later stage.
+  Status check(const Observation& obs, EncoderWorkspace<Scalar>& w) const noexcept {
     const EncoderConfig& c = cfg_;
     const auto n = [](Index v) { return static_cast<std::size_t>(v); };
     const std::size_t C = n(c.n_cam()), px = n(c.height * c.width);
@@ -626,15 +288,10 @@ class Adapt3REncoder {
     if (obs.rgb.size() != C * px * 3 || depth != C * px || obs.intrinsics.size() != C * 9 ||
         obs.extrinsics.size() != C * 16 || obs.hand_mat_inv.size() != 16)
       return Status::observation_mismatch;
-    const auto finite = [](Span<const float> v) {
-      for (float x : v)
-        if (!std::isfinite(x)) return false;
-      return true;
-    };
     if (c.task.type == TaskInput::vector) {
       if (obs.task_emb.empty()) return Status::missing_input;
       if (obs.task_emb.size() != n(c.task.input_dim)) return Status::observation_mismatch;
-      if (!finite(obs.task_emb)) return Status::non_finite_input;
+      if (!all_finite(obs.task_emb)) return Status::non_finite_input;
     } else if (obs.task_id < 0 || obs.task_id >= c.task.n_tasks) {
       return Status::task_id_out_of_range;
     }
@@ -643,14 +300,14 @@ class Adapt3REncoder {
       const Span<const float> v = obs.find_proprio(key);
       if (v.empty()) return Status::missing_input;
       if (v.size() != n(dim)) return Status::observation_mismatch;
-      if (!finite(v)) return Status::non_finite_input;
+      if (!all_finite(v)) return Status::non_finite_input;
     }
     if (!obs.features.empty()) {
       const auto& sh = obs.features.shape;
       if (obs.features.rank != 4 || sh[0] != C || sh[1] != n(c.hidden_dim) || sh[2] != n(c.feature_height()) ||
           sh[3] != n(c.feature_width()))
         return Status::observation_mismatch;
-      if (!finite(obs.features.span())) return Status::non_finite_input;
+      if (!all_finite(obs.features.span())) return Status::non_finite_input;
     }
     if (!obs.fps_indices.empty()) {
       if (obs.fps_indices.size() != n(c.num_points)) return Status::observation_mismatch;
@@ -659,16 +316,161 @@ class Adapt3REncoder {
     }
     // Poses: finite and rigid (a float32 rotation passes at 1e-3; anything else is a caller bug
     // the reference would silently turn into a distorted cloud).
-    if (!finite(obs.hand_mat_inv) || !finite(obs.extrinsics)) return Status::invalid_pose;
-    if (obs.T_hand_world<Scalar>().validate(Scalar(1e-3)) != Status::ok) return Status::invalid_pose;
+    if (!all_finite(obs.hand_mat_inv) || !all_finite(obs.extrinsics)) return Status::invalid_pose;
+    w.T_hand_world_ = obs.T_hand_world<Scalar>();
+    if (w.T_hand_world_.validate(Scalar(1e-3)) != Status::ok) return Status::invalid_pose;
     for (std::size_t cam = 0; cam < C; ++cam) {
-      const CameraSetup<Scalar> setup = obs.camera<Scalar>(cam);
+      const CameraSetup<Scalar>& setup = w.cams_[cam] = obs.camera<Scalar>(cam);
       if (setup.T_world_camera.validate(Scalar(1e-3)) != Status::ok) return Status::invalid_pose;
-      if (!finite(Span<const float>(obs.intrinsics.data() + 9 * cam, 9)) ||
+      if (!all_finite(Span<const float>(obs.intrinsics.data() + 9 * cam, 9)) ||
           setup.intrinsics.validate() != Status::ok)
         return Status::invalid_intrinsics;
     }
     return Status::ok;
+  }
+
+  // Geometry: depth → metres, world point map of the resized grid, crops, zeroing, hand frame.
+  Status geometry(const Observation& obs, EncoderWorkspace<Scalar>& w, bool& any_depth) const noexcept {
+    const EncoderConfig& c = cfg_;
+    const Index H = c.height, W = c.width, h = c.feature_height(), wd = c.feature_width();
+    const Index N = c.cloud_points();
+    const auto n = [](Index v) { return static_cast<std::size_t>(v); };
+    DepthDecoding<Scalar> dd;
+    dd.division = opt_.depth_division;
+    const Span<Scalar> depth_m(w.depth_m_.data(), w.depth_m_.size());
+    const Status sd = obs.depth_format == DepthFormat::u16_millimetres
+                          ? decode_depth<Scalar>(obs.depth_mm, depth_m, Span<std::uint8_t>(), dd)
+                          : decode_depth<Scalar>(obs.depth_m, depth_m, Span<std::uint8_t>(), dd);
+    if (sd == Status::invalid_argument) return Status::observation_mismatch;
+    for (Scalar d : w.depth_m_) any_depth = any_depth || d != Scalar(0);
+    const Status sg = deproject_to_world_resized(
+        Span<const CameraSetup<Scalar>>(w.cams_.data(), w.cams_.size()), n(H), n(W),
+        Span<const Scalar>(w.depth_m_.data(), w.depth_m_.size()), n(h), n(wd),
+        Span<Scalar>(w.points_world_.data(), w.points_world_.size()), NearestRule::floor,
+        c.fp16 ? DeprojectPrecision::reference_fp16 : DeprojectPrecision::native);
+    if (sg != Status::ok && sg != Status::non_finite_input) return sg;
+    const Span<const Scalar> world(w.points_world_.data(), w.points_world_.size());
+    const Span<std::uint8_t> keep(w.keep_.data(), w.keep_.size());
+    std::fill(w.keep_.begin(), w.keep_.end(), std::uint8_t(1));
+    if (c.do_crop) {
+      const Scalar* b = boxes_.data() + obs.task_id * 6;
+      Box3<Scalar> box;
+      box.lo = Eigen::Matrix<Scalar, 3, 1>(b[0], b[1], b[2]);
+      box.hi = Eigen::Matrix<Scalar, 3, 1>(b[3], b[4], b[5]);
+      (void)crop_box(world, box, keep);
+    }
+    if (c.do_hand_crop) (void)crop_hand_box(world, w.T_hand_world_, hand_box_, keep);
+    for (std::uint8_t k : w.keep_) w.kept_ += k;
+    std::copy(w.points_world_.begin(), w.points_world_.end(), w.pos_.begin());
+    (void)zero_masked(Span<Scalar>(w.pos_.data(), w.pos_.size()), Span<const std::uint8_t>(w.keep_.data(), n(N)));
+    if (c.hand_frame)
+      (void)transform_points(w.T_hand_world_, Span<const Scalar>(w.pos_.data(), w.pos_.size()),
+                             Span<Scalar>(w.points_hand_.data(), w.points_hand_.size()));
+    else
+      std::copy(w.pos_.begin(), w.pos_.end(), w.points_hand_.begin());
+    return Status::ok;
+  }
+
+  // Image features, point-major [N, D], zeroed where masked: the observation's own maps or the
+  // CLIP backbone + FPN.
+  void features(const Observation& obs, EncoderWorkspace<Scalar>& w) const noexcept {
+    const EncoderConfig& c = cfg_;
+    if (!c.do_image) return;
+    const Index C = c.n_cam(), hw = c.feature_height() * c.feature_width(), N = c.cloud_points(), D = c.hidden_dim;
+    const auto n = [](Index v) { return static_cast<std::size_t>(v); };
+    if (!obs.features.empty()) {
+      for (Index cam = 0; cam < C; ++cam)
+        for (Index d = 0; d < D; ++d)
+          for (Index p = 0; p < hw; ++p)
+            w.features_[n((cam * hw + p) * D + d)] = static_cast<Scalar>(obs.features.data[n((cam * D + d) * hw + p)]);
+    } else {
+      run_backbone(obs, w, w.pool_.get());
+      to_point_major(w);
+    }
+    for (Index i = 0; i < N; ++i)
+      if (!w.keep_[n(i)]) std::fill_n(w.features_.data() + i * D, n(D), Scalar(0));
+  }
+
+  // Downsampling (FPS, the identity or injected indices), the gather and the per-point inputs
+  // [pos, image, language]; the language columns are filled by tokens().
+  Status sample(const Observation& obs, EncoderWorkspace<Scalar>& w) const noexcept {
+    const EncoderConfig& c = cfg_;
+    const Index N = c.cloud_points(), M = c.num_points, D = c.hidden_dim;
+    const auto n = [](Index v) { return static_cast<std::size_t>(v); };
+    if (!obs.fps_indices.empty()) {
+      std::copy(obs.fps_indices.begin(), obs.fps_indices.end(), w.fps_idx_.begin());
+    } else if (c.downsample == DownsampleMode::none) {
+      for (Index m = 0; m < M; ++m) w.fps_idx_[n(m)] = m;
+    } else {
+      sampling::FpsOptions fo;
+      fo.tie_rule = opt_.fps_tie_rule;
+      const sampling::PointsView<Scalar> pts =
+          c.downsample == DownsampleMode::feat ? sampling::PointsView<Scalar>(w.features_.data(), N, c.fps_dims(), D, 1)
+                                               : sampling::PointsView<Scalar>(w.points_hand_.data(), N, 3, 3, 1);
+      const sampling::FpsResult r = w.sampler_->sample(pts, M, Span<std::int64_t>(w.fps_idx_.data(), n(M)), fo);
+      if (!r.ok()) return r.status;
+    }
+    for (Index m = 0; m < M; ++m) {
+      const auto i = static_cast<std::size_t>(w.fps_idx_[n(m)]);
+      for (std::size_t k = 0; k < 3; ++k) w.sel_pos_[n(m) * 3 + k] = w.points_hand_[3 * i + k];
+      w.sel_mask_[n(m)] = w.keep_[i] != 0;
+    }
+    if (c.do_pos && c.nerf) {
+      FourierEncoding fe;
+      fe.num_frequencies = static_cast<int>(D / 6);
+      fe.variant = opt_.fourier;
+      const Status sf = fourier_encode(Span<const Scalar>(w.sel_pos_.data(), w.sel_pos_.size()),
+                                       Span<Scalar>(w.nerf_.data(), w.nerf_.size()), fe);
+      if (sf != Status::ok) return sf;
+    }
+    const Index F = c.extractor.in_channels, P = c.pos_channels();
+    for (Index m = 0; m < M; ++m) {
+      Scalar* row = w.point_feat_.data() + m * F;
+      if (P > 0) std::copy_n(c.nerf ? w.nerf_.data() + m * D : w.sel_pos_.data() + m * 3, n(P), row);
+      if (c.do_image) std::copy_n(w.features_.data() + w.fps_idx_[n(m)] * D, n(D), row + P);
+    }
+    return Status::ok;
+  }
+
+  // The task token and its language projection (tiled onto every point), and the proprioception
+  // token: normalised per key, concatenated in config order.
+  Status tokens(const Observation& obs, EncoderWorkspace<Scalar>& w) const noexcept {
+    const EncoderConfig& c = cfg_;
+    const Index M = c.num_points, D = c.hidden_dim, F = c.extractor.in_channels, P = c.pos_channels();
+    const auto n = [](Index v) { return static_cast<std::size_t>(v); };
+    ThreadPool* pool = w.pool_.get();
+    Span<std::byte> scratch = w.scratch_.bytes();
+    Status s = Status::ok;
+    if (c.task.type == TaskInput::vector) {
+      std::transform(obs.task_emb.begin(), obs.task_emb.end(), w.task_in_.begin(),
+                     [](float v) { return static_cast<Scalar>(v); });
+      s = task_.forward(w.task_in_.data(), w.task_token_.data(), scratch, pool);
+    } else {
+      s = task_.forward(obs.task_id, w.task_token_.data());
+    }
+    if (s != Status::ok) return s;
+    if (c.do_lang) {
+      s = lang_proj_.forward(w.task_token_.data(), w.lang_.data(), scratch, pool);
+      if (s != Status::ok) return s;
+      const Index off = P + (c.do_image ? D : 0);
+      for (Index m = 0; m < M; ++m) std::copy_n(w.lang_.data(), n(D), w.point_feat_.data() + m * F + off);
+    }
+    Index off = 0;
+    for (std::size_t k = 0; k < c.lowdim.size(); ++k) {
+      const Span<const float> raw = obs.find_proprio(c.lowdim[k].first);
+      Scalar* dst = w.lowdim_in_.data() + off;
+      for (std::size_t i = 0; i < raw.size(); ++i) dst[i] = static_cast<Scalar>(raw[i]);
+      s = normalizer_.normalize_lowdim(k, Span<const Scalar>(dst, raw.size()), dst);
+      if (s != Status::ok) return s;
+      off += c.lowdim[k].second;
+    }
+    return lowdim_.forward(w.lowdim_in_.data(), 1, w.z_low_.data(), scratch, pool);
+  }
+
+  // Attention pooling of the sampled points into z.
+  Status pool_points(EncoderWorkspace<Scalar>& w) const noexcept {
+    return extractor_.forward(w.point_feat_.data(), cfg_.num_points, w.sel_mask_.get(), w.z_.data(),
+                              w.scratch_.bytes(), w.pool_.get(), w.record_attention ? w.attention_.data() : nullptr);
   }
 
   static Status fail(EncoderWorkspace<Scalar>& w, Status s) noexcept {

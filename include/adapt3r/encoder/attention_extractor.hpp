@@ -13,12 +13,13 @@
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/finite.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
-#include "adapt3r/encoder/detail/load.hpp"
 #include "adapt3r/model/config_reader.hpp"
 #include "adapt3r/model/weight_store.hpp"
+#include "adapt3r/model/torch_modules.hpp"
 #include "adapt3r/nn/activations.hpp"
 #include "adapt3r/nn/linear.hpp"
 #include "adapt3r/nn/norms.hpp"
@@ -129,7 +130,7 @@ class AttentionExtractor {
     AttentionExtractor ex;
     ex.cfg_ = cfg;
 
-    auto q = ws.load_vector<Scalar>(prefix + "queries", detail::shape(nq, h));
+    auto q = ws.load_vector<Scalar>(prefix + "queries", model::tensor_shape(nq, h));
     if (!q) return q.error();
     const double scale = 1.0 / std::sqrt(static_cast<double>(h));
     for (Scalar& v : q.value()) v = static_cast<Scalar>(static_cast<double>(v) * scale);
@@ -138,9 +139,9 @@ class AttentionExtractor {
     ex.queries_ = std::move(qp).value();
 
     // K_mlp.0 and V_mlp.0 read the same x: one GEMM of width 2·hidden computes both.
-    auto k0 = detail::read_linear<Scalar>(ws, prefix + "K_mlp.0.", in, h);
+    auto k0 = model::read_layer<Scalar>(ws, prefix + "K_mlp.0.", model::tensor_shape(h, in));
     if (!k0) return k0.error();
-    auto v0 = detail::read_linear<Scalar>(ws, prefix + "V_mlp.0.", in, h);
+    auto v0 = model::read_layer<Scalar>(ws, prefix + "V_mlp.0.", model::tensor_shape(h, in));
     if (!v0) return v0.error();
     std::vector<Scalar> w01(k0.value().weight), b01(k0.value().bias);
     w01.insert(w01.end(), v0.value().weight.begin(), v0.value().weight.end());
@@ -153,22 +154,22 @@ class AttentionExtractor {
     const char* mlp_names[2] = {"K_mlp.", "V_mlp."};
     for (int m = 0; m < 2; ++m) {
       for (int i = 0; i < 3; ++i) {
-        auto l = detail::load_linear<Scalar>(ws, prefix + mlp_names[m] + std::to_string(3 * (i + 1)) + ".", h, h);
+        auto l = model::load_linear<Scalar>(ws, prefix + mlp_names[m] + std::to_string(3 * (i + 1)) + ".", h, h);
         if (!l) return l.error();
         ex.mlp_[m][i] = std::move(l).value();
         if (cfg.use_layernorm) {
-          auto n = detail::load_layer_norm<Scalar>(ws, prefix + mlp_names[m] + std::to_string(3 * i + 1) + ".", h);
+          auto n = model::load_layer_norm<Scalar>(ws, prefix + mlp_names[m] + std::to_string(3 * i + 1) + ".", h);
           if (!n) return n.error();
           ex.norm_[m][i] = std::move(n).value();
         }
       }
     }
     const std::string fp = prefix + (cfg.final_norm == FinalNorm::layernorm ? "final_projection.0." : "final_projection.");
-    auto fl = detail::load_linear<Scalar>(ws, fp, nq * h, out);
+    auto fl = model::load_linear<Scalar>(ws, fp, nq * h, out);
     if (!fl) return fl.error();
     ex.final_ = std::move(fl).value();
     if (cfg.final_norm == FinalNorm::layernorm) {
-      auto n = detail::load_layer_norm<Scalar>(ws, prefix + "final_projection.1.", out);
+      auto n = model::load_layer_norm<Scalar>(ws, prefix + "final_projection.1.", out);
       if (!n) return n.error();
       ex.final_norm_ = std::move(n).value();
     }
@@ -269,7 +270,7 @@ class AttentionExtractor {
     gemm<Scalar>(nq, h, M, scores, M, Transpose::no, vf, h, Transpose::no, o, h, plain, scratch, pool);
     final_.forward(o, 1, out, scratch, pool);
     if (cfg_.final_norm == FinalNorm::layernorm) final_norm_.forward(out, 1, out);
-    if (!detail::finite_or_zero(out, n(cfg_.out_channels))) return Status::non_finite_input;
+    if (!finite_or_zero(out, n(cfg_.out_channels))) return Status::non_finite_input;
     return status;
   }
 

@@ -9,12 +9,13 @@
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/finite.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
-#include "adapt3r/encoder/detail/load.hpp"
 #include "adapt3r/model/config_reader.hpp"
 #include "adapt3r/model/weight_store.hpp"
+#include "adapt3r/model/torch_modules.hpp"
 #include "adapt3r/nn/linear.hpp"
 
 namespace adapt3r::encoder {
@@ -37,7 +38,7 @@ class LangProj {
     p.in_ = lang_embed_dim;
     p.out_ = hidden_dim;
     if (lang_embed_dim != hidden_dim) {
-      auto l = detail::load_linear<Scalar>(ws, prefix, lang_embed_dim, hidden_dim);
+      auto l = model::load_linear<Scalar>(ws, prefix, lang_embed_dim, hidden_dim);
       if (!l) return l.error();
       p.linear_ = std::move(l).value();
       p.identity_ = false;
@@ -79,7 +80,7 @@ class LangProj {
       Arena arena(workspace);
       linear_.forward(t, 1, out, arena.allocate<Scalar>(linear_.scratch_size(1, threads)), pool);
     }
-    return detail::finite_or_zero(out, d) ? Status::ok : Status::non_finite_input;
+    return finite_or_zero(out, d) ? Status::ok : Status::non_finite_input;
   }
 
  private:

@@ -10,12 +10,13 @@
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/finite.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
-#include "adapt3r/encoder/detail/load.hpp"
 #include "adapt3r/model/config_reader.hpp"
 #include "adapt3r/model/weight_store.hpp"
+#include "adapt3r/model/torch_modules.hpp"
 #include "adapt3r/nn/activations.hpp"
 #include "adapt3r/nn/linear.hpp"
 
@@ -87,7 +88,7 @@ class MLPProj {
     for (int i = 0; i < cfg.num_layers; ++i) {
       const Index in = i == 0 ? cfg.input_size : cfg.hidden_size;
       const Index out = i == cfg.num_layers - 1 ? cfg.output_size : cfg.hidden_size;
-      auto l = detail::load_linear<Scalar>(ws, prefix + std::to_string(3 * i) + ".", in, out);
+      auto l = model::load_linear<Scalar>(ws, prefix + std::to_string(3 * i) + ".", in, out);
       if (!l) return l.error();
       p.layers_.push_back(std::move(l).value());
     }
@@ -133,7 +134,7 @@ class MLPProj {
       layers_[i].forward(in, rows, dst, scratch, pool, last ? nn::Activation::none : nn::Activation::relu);
       in = dst;
     }
-    if (!detail::finite_or_zero(y, static_cast<std::size_t>(rows * cfg_.output_size))) return Status::non_finite_input;
+    if (!finite_or_zero(y, static_cast<std::size_t>(rows * cfg_.output_size))) return Status::non_finite_input;
     return Status::ok;
   }
 

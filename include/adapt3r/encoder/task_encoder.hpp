@@ -9,12 +9,13 @@
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/finite.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
-#include "adapt3r/encoder/detail/load.hpp"
 #include "adapt3r/model/config_reader.hpp"
 #include "adapt3r/model/weight_store.hpp"
+#include "adapt3r/model/torch_modules.hpp"
 #include "adapt3r/nn/embedding.hpp"
 #include "adapt3r/nn/linear.hpp"
 
@@ -72,11 +73,11 @@ class TaskEncoder {
     TaskEncoder t;
     t.cfg_ = cfg;
     if (cfg.type == TaskInput::vector) {
-      auto l = detail::load_linear<Scalar>(ws, prefix, cfg.input_dim, cfg.embed_dim);
+      auto l = model::load_linear<Scalar>(ws, prefix, cfg.input_dim, cfg.embed_dim);
       if (!l) return l.error();
       t.linear_ = std::move(l).value();
     } else {
-      auto w = ws.load_vector<Scalar>(prefix + "weight", detail::shape(cfg.n_tasks, cfg.embed_dim));
+      auto w = ws.load_vector<Scalar>(prefix + "weight", model::tensor_shape(cfg.n_tasks, cfg.embed_dim));
       if (!w) return w.error();
       auto e = nn::Embedding<Scalar>::create(Span<const Scalar>(w.value().data(), w.value().size()), cfg.n_tasks,
                                              cfg.embed_dim);
@@ -110,7 +111,7 @@ class TaskEncoder {
     Arena arena(workspace);
     const Span<Scalar> scratch = arena.allocate<Scalar>(linear_.scratch_size(1, threads));
     linear_.forward(task_emb, 1, out, scratch, pool);
-    return detail::finite_or_zero(out, d) ? Status::ok : Status::non_finite_input;
+    return finite_or_zero(out, d) ? Status::ok : Status::non_finite_input;
   }
 
   /// out [embed_dim] = Embedding row `task_id`.

@@ -11,6 +11,7 @@
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/finite.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -39,7 +40,7 @@ struct ActConfig {
     ActConfig c;
     auto type = head.choice("type", {"act"});
     if (!type) return type.error();
-    if (auto r = detail::read_sizes(head, {{"chunk_size", &c.chunk_size},
+    if (auto r = model::read_sizes(head, {{"chunk_size", &c.chunk_size},
                                            {"action_dim", &c.action_dim},
                                            {"embed_dim", &c.embed_dim},
                                            {"n_heads", &c.n_heads},
@@ -52,7 +53,7 @@ struct ActConfig {
     auto pre = head.boolean_or("pre_norm", false);
     if (!pre) return pre.error();
     if (pre.value()) return head.invalid("pre_norm", "is true: only the post-norm DETR layers are implemented");
-    if (auto r = detail::check_divides(head, "n_heads", c.n_heads, "embed_dim", c.embed_dim); !r) return r.error();
+    if (auto r = model::check_divides(head, "n_heads", c.n_heads, "embed_dim", c.embed_dim); !r) return r.error();
     return c;
   }
 };
@@ -81,7 +82,10 @@ class ActHead {
   /// Loads `act_model.*` (policy-level names, heads.md §2.4) for the "head" object `head`. The
   /// training-only tensors (CVAE encoder, cls_embed, encoder_action_proj, latent_proj, is_pad_head,
   /// pos_table) and decoder layers 1.. are marked used without being read.
-  [[nodiscard]] static Result<ActHead> load(model::WeightStore& ws, const model::ConfigReader& head) {
+  static constexpr const char* kType = "act";
+
+  [[nodiscard]] static Result<ActHead> load(model::WeightStore& ws, const model::ConfigReader& head,
+                                       const HeadLoadOptions& = {}) {
     auto cfg = ActConfig::read(head);
     if (!cfg) return cfg.error();
     const ActConfig& c = cfg.value();
@@ -99,23 +103,23 @@ class ActHead {
                                                         c.dim_feedforward);
     if (!d) return d.error();
     h.decoder0_ = std::move(d).value();
-    auto n = detail::load_layer_norm<Scalar>(ws, p + "transformer.decoder.norm.", D);
+    auto n = model::load_layer_norm<Scalar>(ws, p + "transformer.decoder.norm.", D);
     if (!n) return n.error();
     h.decoder_norm_ = std::move(n).value();
-    auto a = detail::load_linear<Scalar>(ws, p + "action_head.", D, c.action_dim);
+    auto a = model::load_linear<Scalar>(ws, p + "action_head.", D, c.action_dim);
     if (!a) return a.error();
     h.action_head_ = std::move(a).value();
-    auto q = ws.load_vector<Scalar>(p + "query_embed.weight", detail::shape(c.chunk_size, D));
+    auto q = ws.load_vector<Scalar>(p + "query_embed.weight", model::tensor_shape(c.chunk_size, D));
     if (!q) return q.error();
     h.query_pos_ = std::move(q).value();
-    auto pos = ws.load_vector<Scalar>(p + "additional_pos_embed.weight", detail::shape(kMemoryTokens, D));
+    auto pos = ws.load_vector<Scalar>(p + "additional_pos_embed.weight", model::tensor_shape(kMemoryTokens, D));
     if (!pos) return pos.error();
     h.memory_pos_ = std::move(pos).value();
     // The latent is zero at inference, so latent_out_proj(0) is exactly its bias; the weight is
     // only shape-checked.
-    auto lw = ws.tensor(p + "latent_out_proj.weight", detail::shape(D, c.latent_dim));
+    auto lw = ws.tensor(p + "latent_out_proj.weight", model::tensor_shape(D, c.latent_dim));
     if (!lw) return lw.error();
-    auto lb = ws.load_vector<Scalar>(p + "latent_out_proj.bias", detail::shape(D));
+    auto lb = ws.load_vector<Scalar>(p + "latent_out_proj.bias", model::tensor_shape(D));
     if (!lb) return lb.error();
     h.latent_token_ = std::move(lb).value();
 
@@ -131,6 +135,9 @@ class ActHead {
   [[nodiscard]] Index action_dim() const noexcept { return cfg_.action_dim; }
   /// Width of each of the three input tokens (perception, lowdim, task): embed_dim.
   [[nodiscard]] Index token_dim() const noexcept { return cfg_.embed_dim; }
+  [[nodiscard]] Index perception_dim() const noexcept { return cfg_.embed_dim; }
+  [[nodiscard]] Index lowdim_dim() const noexcept { return cfg_.embed_dim; }
+  [[nodiscard]] Index task_dim() const noexcept { return cfg_.embed_dim; }
 
   /// Returns the workspace forward() needs on a pool of `threads` participants (1 = no pool).
   [[nodiscard]] WorkspaceSize workspace_size(int threads = 1) const noexcept {
@@ -160,7 +167,7 @@ class ActHead {
     ADAPT3R_ASSERT(in.perception && in.lowdim && in.task && actions, "ActHead::forward: null input or output");
     ADAPT3R_ASSERT(workspace.size() >= workspace_size(pool ? pool->threads() : 1).bytes(),
                    "ActHead::forward: workspace too small");
-    if (!finite(in.perception, D) || !finite(in.lowdim, D) || !finite(in.task, D)) {
+    if (!all_finite(in.perception, D) || !all_finite(in.lowdim, D) || !all_finite(in.task, D)) {
       std::memset(actions, 0, n_out * sizeof(Scalar));
       return Status::non_finite_input;
     }
@@ -181,7 +188,7 @@ class ActHead {
     Arena head_arena(rest);
     const Span<Scalar> scratch = head_arena.allocate<Scalar>(action_head_.scratch_size(C, pool ? pool->threads() : 1));
     action_head_.forward(t, C, actions, scratch, pool);
-    if (!encoder::detail::finite_or_zero(actions, n_out)) return Status::non_finite_output;
+    if (!finite_or_zero(actions, n_out)) return Status::non_finite_output;
     return Status::ok;
   }
 
@@ -197,11 +204,6 @@ class ActHead {
   }
 
  private:
-  static bool finite(const Scalar* v, Index n) noexcept {
-    bool ok = true;
-    for (Index i = 0; i < n; ++i) ok = ok && std::isfinite(v[i]);
-    return ok;
-  }
 
   ActConfig cfg_;
   std::vector<detail::PostNormEncoderLayer<Scalar>> encoder_;

@@ -12,6 +12,7 @@
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/finite.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -40,7 +41,7 @@ struct BakuConfig {
     BakuConfig c;
     auto type = head.choice("type", {"baku"});
     if (!type) return type.error();
-    if (auto r = detail::read_sizes(head, {{"chunk_size", &c.chunk_size},
+    if (auto r = model::read_sizes(head, {{"chunk_size", &c.chunk_size},
                                            {"action_dim", &c.action_dim},
                                            {"embed_dim", &c.embed_dim},
                                            {"hidden_dim", &c.hidden_dim},
@@ -51,7 +52,7 @@ struct BakuConfig {
                                            {"head_num_layers", &c.head_num_layers}});
         !r)
       return r.error();
-    if (auto r = detail::check_divides(head, "n_head", c.n_head, "hidden_dim", c.hidden_dim); !r) return r.error();
+    if (auto r = model::check_divides(head, "n_head", c.n_head, "hidden_dim", c.hidden_dim); !r) return r.error();
     if (c.block_size < 4) return head.invalid("block_size", "must hold the 4 tokens, got " + std::to_string(c.block_size));
     return c;
   }
@@ -80,7 +81,10 @@ class BakuHead {
 
   /// Loads `trunk.*` and `_action_head.*` (policy-level names, heads.md §3.4). Each block's
   /// causal-mask buffer `attn.bias` is checked to be the lower-triangular ones matrix and not kept.
-  [[nodiscard]] static Result<BakuHead> load(model::WeightStore& ws, const model::ConfigReader& head) {
+  static constexpr const char* kType = "baku";
+
+  [[nodiscard]] static Result<BakuHead> load(model::WeightStore& ws, const model::ConfigReader& head,
+                                       const HeadLoadOptions& = {}) {
     auto cfg = BakuConfig::read(head);
     if (!cfg) return cfg.error();
     const BakuConfig& c = cfg.value();
@@ -88,13 +92,13 @@ class BakuHead {
     const std::string p = "trunk._policy.transformer.";
     BakuHead b;
     b.cfg_ = c;
-    auto tok = ws.load_vector<Scalar>("trunk._action_token", detail::shape(E));
+    auto tok = ws.load_vector<Scalar>("trunk._action_token", model::tensor_shape(E));
     if (!tok) return tok.error();
     b.action_token_ = std::move(tok).value();
-    auto wte = detail::load_linear<Scalar>(ws, p + "wte.", E, H);
+    auto wte = model::load_linear<Scalar>(ws, p + "wte.", E, H);
     if (!wte) return wte.error();
     b.wte_ = std::move(wte).value();
-    auto wpe = ws.load_vector<Scalar>(p + "wpe.weight", detail::shape(c.block_size, H));
+    auto wpe = ws.load_vector<Scalar>(p + "wpe.weight", model::tensor_shape(c.block_size, H));
     if (!wpe) return wpe.error();
     b.wpe_.assign(wpe.value().begin(), wpe.value().begin() + kTokens * H);
     for (Index l = 0; l < c.n_layer; ++l) {
@@ -112,19 +116,15 @@ class BakuHead {
                                                          "triangle of ones) at [0, 0, " + std::to_string(i) + ", " +
                                                          std::to_string(j) + "]");
     }
-    auto lnf = detail::load_layer_norm<Scalar>(ws, p + "ln_f.", H);
+    auto lnf = model::load_layer_norm<Scalar>(ws, p + "ln_f.", H);
     if (!lnf) return lnf.error();
     b.ln_f_ = std::move(lnf).value();
-    auto lm = ws.load_vector<Scalar>("trunk._policy.lm_head.weight", detail::shape(H, H));
-    if (!lm) return lm.error();
-    auto lmh = nn::Linear<Scalar>::create(Span<const Scalar>(lm.value().data(), lm.value().size()), Span<const Scalar>(),
-                                          H, H);
-    if (!lmh) return lmh.error();
-    b.lm_head_ = std::move(lmh).value();
+    if (auto e = move_into(b.lm_head_, model::load_linear<Scalar>(ws, "trunk._policy.lm_head.", H, H, model::Bias::no)); !e)
+      return e.error();
     for (Index i = 0; i <= c.head_num_layers; ++i) {
       const Index in = i == 0 ? H : c.head_hidden_size;
       const Index out = i == c.head_num_layers ? c.chunk_size * c.action_dim : c.head_hidden_size;
-      auto l = detail::load_linear<Scalar>(ws, "_action_head.net." + std::to_string(2 * i) + ".", in, out);
+      auto l = model::load_linear<Scalar>(ws, "_action_head.net." + std::to_string(2 * i) + ".", in, out);
       if (!l) return l.error();
       b.net_.push_back(std::move(l).value());
     }
@@ -136,6 +136,9 @@ class BakuHead {
   [[nodiscard]] Index action_dim() const noexcept { return cfg_.action_dim; }
   /// Width of each of the three input tokens (perception, lowdim, task): embed_dim.
   [[nodiscard]] Index token_dim() const noexcept { return cfg_.embed_dim; }
+  [[nodiscard]] Index perception_dim() const noexcept { return cfg_.embed_dim; }
+  [[nodiscard]] Index lowdim_dim() const noexcept { return cfg_.embed_dim; }
+  [[nodiscard]] Index task_dim() const noexcept { return cfg_.embed_dim; }
 
   /// Returns the workspace forward() needs on a pool of `threads` participants (1 = no pool).
   [[nodiscard]] WorkspaceSize workspace_size(int threads = 1) const noexcept {
@@ -170,7 +173,7 @@ class BakuHead {
     const std::size_t n_out = detail::count(cfg_.chunk_size * cfg_.action_dim);
     ADAPT3R_ASSERT(in.perception && in.lowdim && in.task && actions, "BakuHead::forward: null input or output");
     ADAPT3R_ASSERT(workspace.size() >= workspace_size(threads).bytes(), "BakuHead::forward: workspace too small");
-    if (!finite(in.perception, E) || !finite(in.lowdim, E) || !finite(in.task, E)) {
+    if (!all_finite(in.perception, E) || !all_finite(in.lowdim, E) || !all_finite(in.task, E)) {
       std::memset(actions, 0, n_out * sizeof(Scalar));
       return Status::non_finite_input;
     }
@@ -201,7 +204,7 @@ class BakuHead {
     ln_f_.forward(x + (T - 1) * H, 1, f[0]);
     lm_head_.forward(f[0], 1, f[1], s, pool);
     // Checked here, before the head's ReLUs: the GEMM's fused ReLU maps NaN to 0, which would hide it.
-    if (!finite(f[1], H)) {
+    if (!all_finite(f[1], H)) {
       std::memset(actions, 0, n_out * sizeof(Scalar));
       return Status::non_finite_output;
     }
@@ -235,11 +238,6 @@ class BakuHead {
   }
 
  private:
-  static bool finite(const Scalar* v, Index n) noexcept {
-    bool ok = true;
-    for (Index i = 0; i < n; ++i) ok = ok && std::isfinite(v[i]);
-    return ok;
-  }
 
   BakuConfig cfg_;
   std::vector<Scalar> action_token_;  // trunk._action_token [embed_dim]

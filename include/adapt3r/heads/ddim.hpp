@@ -5,10 +5,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <limits>
 #include <string>
 #include <vector>
 
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/finite.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/model/config_reader.hpp"
@@ -69,7 +71,10 @@ struct DdimConfig {
     c.clip_sample = clip.value();
     auto range = head.number("clip_sample_range");
     if (!range) return range.error();
-    if (!(range.value() > 0.0)) return head.invalid("clip_sample_range", "must be positive");
+    // The step clamps in float32, as the reference does: the range must be a positive float.
+    if (!(range.value() > 0.0) || !(range.value() <= static_cast<double>(std::numeric_limits<float>::max())))
+      return head.invalid("clip_sample_range", "must be positive and at most the largest float32, got " +
+                                                   exact_text(range.value()));
     c.clip_sample_range = range.value();
     auto one = head.boolean("set_alpha_to_one");
     if (!one) return one.error();
@@ -99,7 +104,7 @@ class DdimScheduler {
     if (c.num_train_timesteps < 1 || c.num_train_timesteps > DdimConfig::kMaxTrainTimesteps ||
         c.num_inference_steps < 1 || c.num_inference_steps > DdimConfig::kMaxInferenceSteps ||
         c.num_inference_steps > c.num_train_timesteps || c.steps_offset < 0 || !(c.clip_sample_range > 0.0) ||
-        !std::isfinite(c.clip_sample_range))
+        !(c.clip_sample_range <= static_cast<double>(std::numeric_limits<float>::max())))
       return make_error(ErrorCode::invalid_config, "DdimScheduler: invalid settings");
     const int n = c.num_train_timesteps;
     const int ratio = n / c.num_inference_steps;

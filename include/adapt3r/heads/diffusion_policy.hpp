@@ -10,6 +10,7 @@
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/finite.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -18,6 +19,7 @@
 #include "adapt3r/heads/head_inputs.hpp"
 #include "adapt3r/heads/unet1d.hpp"
 #include "adapt3r/model/config_reader.hpp"
+#include "adapt3r/model/torch_modules.hpp"
 #include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/nn/linear.hpp"
 
@@ -40,12 +42,8 @@ class DiffusionPolicyHead {
  public:
   using Index = std::ptrdiff_t;
 
-  /// Options of load().
-  struct LoadOptions {
-    /// Storage of the UNet's convolution and FiLM weights (obs_proj and the step encoder stay
-    /// in Scalar). Reduced formats are opt-in; `full` is the parity reference.
-    WeightPrecision weights = WeightPrecision::full;
-  };
+  static constexpr const char* kType = "diffusion_policy";
+  using LoadOptions = HeadLoadOptions;
 
   DiffusionPolicyHead() = default;
 
@@ -104,15 +102,8 @@ class DiffusionPolicyHead {
     if (!sched) return sched.error();
     h.ddim_ = std::move(sched).value();
     const Index obs_in = h.embed_ + h.lowdim_;
-    auto w = ws.load_vector<Scalar>("networks.obs_proj.weight", {static_cast<std::uint64_t>(h.embed_),
-                                                                  static_cast<std::uint64_t>(obs_in)});
-    if (!w) return w.error();
-    auto b = ws.load_vector<Scalar>("networks.obs_proj.bias", {static_cast<std::uint64_t>(h.embed_)});
-    if (!b) return b.error();
-    auto proj = nn::Linear<Scalar>::create(Span<const Scalar>(w.value().data(), w.value().size()),
-                                           Span<const Scalar>(b.value().data(), b.value().size()), obs_in, h.embed_);
-    if (!proj) return proj.error();
-    h.obs_proj_ = std::move(proj).value();
+    if (auto e = move_into(h.obs_proj_, model::load_linear<Scalar>(ws, "networks.obs_proj.", obs_in, h.embed_)); !e)
+      return e.error();
     auto unet = ConditionalUnet1D<Scalar>::load(ws, u, options.weights);
     if (!unet) return unet.error();
     h.unet_ = std::move(unet).value();
@@ -149,20 +140,21 @@ class DiffusionPolicyHead {
   }
 
   /// actions [C·A] (row-major [C, A], normalised space) from the encoder tokens and the initial
-  /// sample noise [C·A] (x_T, standard normal; see NormalNoise when none is given).
-  /// @return ok; invalid_argument if noise.size() != C·A; non_finite_input if an input is NaN/inf
+  /// sample in.noise [C·A] (x_T, standard normal; see policy::NormalNoise when none is given).
+  /// @return ok; invalid_argument if in.noise.size() != C·A; non_finite_input if an input is NaN/inf
   ///         or the result is not finite (actions are then zeros).
   /// @pre actions does not alias the inputs; workspace >= workspace_size(pool threads).
   /// Never allocates, never throws.
-  [[nodiscard]] Status forward(const HeadInputs<Scalar>& in, Span<const Scalar> noise, Scalar* actions,
-                               Span<std::byte> workspace, ThreadPool* pool = nullptr) const noexcept {
+  [[nodiscard]] Status forward(const HeadInputs<Scalar>& in, Scalar* actions, Span<std::byte> workspace,
+                               ThreadPool* pool = nullptr) const noexcept {
     const Index n = chunk_size() * action_dim();
+    const Span<const Scalar> noise = in.noise;
     if (noise.size() != static_cast<std::size_t>(n) || !in.perception || !in.lowdim || !in.task) {
       zero(actions, n);
       return Status::invalid_argument;
     }
-    if (!finite(in.perception, embed_) || !finite(in.lowdim, lowdim_) || !finite(in.task, task_) ||
-        !finite(noise.data(), n)) {
+    if (!all_finite(in.perception, embed_) || !all_finite(in.lowdim, lowdim_) || !all_finite(in.task, task_) ||
+        !all_finite(noise.data(), n)) {
       zero(actions, n);
       return Status::non_finite_input;
     }
@@ -196,7 +188,7 @@ class DiffusionPolicyHead {
       unet_.forward_with_film(actions, film_t, S, s, eps, rest, pool);
       ddim_.step(static_cast<int>(s), eps, actions, static_cast<std::size_t>(n));
     }
-    if (!finite(actions, n)) {
+    if (!all_finite(actions, n)) {
       zero(actions, n);
       return Status::non_finite_input;
     }
@@ -214,12 +206,12 @@ class DiffusionPolicyHead {
   [[nodiscard]] Status unet_forward(const Scalar* x, int t, const Scalar* cond, Scalar* eps,
                                     Span<std::byte> workspace, ThreadPool* pool = nullptr) const noexcept {
     const Index n = chunk_size() * action_dim();
-    if (!finite(x, n) || !finite(cond, unet_.config().global_cond_dim)) {
+    if (!all_finite(x, n) || !all_finite(cond, unet_.config().global_cond_dim)) {
       zero(eps, n);
       return Status::non_finite_input;
     }
     unet_.forward(x, t, cond, eps, workspace, pool);
-    if (!finite(eps, n)) {
+    if (!all_finite(eps, n)) {
       zero(eps, n);
       return Status::non_finite_input;
     }
@@ -229,6 +221,8 @@ class DiffusionPolicyHead {
   /// Floating-point operations of one denoising step: 2 × the multiply-accumulates of one
   /// UNet pass (convolutions, FiLM Linears and step encoder; norms and activations not counted).
   [[nodiscard]] double flops_per_step() const noexcept { return 2.0 * unet_.macs_per_pass(); }
+  /// FLOPs of one forward(): every denoising step's UNet pass.
+  [[nodiscard]] double flops() const noexcept { return flops_per_step() * static_cast<double>(ddim_.num_steps()); }
 
   /// Bytes of all weights as stored (UNet in its precision, obs_proj in Scalar).
   [[nodiscard]] std::size_t weight_bytes() const noexcept {
@@ -244,11 +238,6 @@ class DiffusionPolicyHead {
   }
 
  private:
-  static bool finite(const Scalar* x, Index n) noexcept {
-    bool ok = true;
-    for (Index i = 0; i < n; ++i) ok = ok && std::isfinite(x[i]);
-    return ok;
-  }
   static void zero(Scalar* x, Index n) noexcept {
     if (x)
       for (Index i = 0; i < n; ++i) x[i] = Scalar(0);

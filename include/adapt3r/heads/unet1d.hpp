@@ -16,6 +16,7 @@
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/heads/detail/diffusion_layers.hpp"
+#include "adapt3r/model/torch_modules.hpp"
 #include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/nn/activations.hpp"
 #include "adapt3r/nn/linear.hpp"
@@ -85,9 +86,9 @@ class ConditionalUnet1D {
     ConditionalUnet1D u;
     u.cfg_ = cfg;
     const Index dsed = cfg.step_embed_dim, gdim = dsed + cfg.global_cond_dim;
-    auto l1 = load_linear(ws, prefix + "diffusion_step_encoder.1.", dsed, 4 * dsed);
+    auto l1 = model::load_linear<Scalar>(ws, prefix + "diffusion_step_encoder.1.", dsed, 4 * dsed);
     if (!l1) return l1.error();
-    auto l2 = load_linear(ws, prefix + "diffusion_step_encoder.3.", 4 * dsed, dsed);
+    auto l2 = model::load_linear<Scalar>(ws, prefix + "diffusion_step_encoder.3.", 4 * dsed, dsed);
     if (!l2) return l2.error();
     u.step1_ = std::move(l1).value();
     u.step2_ = std::move(l2).value();
@@ -123,12 +124,10 @@ class ConditionalUnet1D {
       const std::string p = prefix + "up_modules." + std::to_string(j) + ".";
       if (auto r = block(p + "0.", 2 * out, in); !r) return r.error();
       if (auto r = block(p + "1.", in, in); !r) return r.error();
-      auto w = ws.load_vector<Scalar>(p + "2.conv.weight", shape(in, in, 4));
-      if (!w) return w.error();
-      auto b = ws.load_vector<Scalar>(p + "2.conv.bias", shape(in));
-      if (!b) return b.error();
-      auto c = detail::DiffusionConvTranspose1d<Scalar>::create(w.value(), std::move(b).value(), in, in, 4, 2, 1,
-                                                                precision);
+      auto l = model::read_layer<Scalar>(ws, p + "2.conv.", model::tensor_shape(in, in, 4));
+      if (!l) return l.error();
+      auto c = detail::DiffusionConvTranspose1d<Scalar>::create(l.value().weight, std::move(l.value().bias), in, in,
+                                                                4, 2, 1, precision);
       if (!c) return c.error();
       u.up_.push_back(std::move(c).value());
     }
@@ -137,7 +136,7 @@ class ConditionalUnet1D {
                         precision);
     if (!fc) return fc.error();
     u.final_conv_ = std::move(fc).value();
-    auto fg = load_group_norm(ws, prefix + "final_conv.0.block.1.", d0, cfg.n_groups);
+    auto fg = model::load_group_norm<Scalar>(ws, prefix + "final_conv.0.block.1.", d0, cfg.n_groups);
     if (!fg) return fg.error();
     u.final_gn_ = std::move(fg).value();
     auto fo = load_conv(ws, prefix + "final_conv.1.", d0, cfg.input_dim, 1, 1, 0, precision);
@@ -369,42 +368,13 @@ class ConditionalUnet1D {
     bool has_residual = false;
   };
 
-  static std::vector<std::uint64_t> shape(Index a) { return {static_cast<std::uint64_t>(a)}; }
-  static std::vector<std::uint64_t> shape(Index a, Index b) {
-    return {static_cast<std::uint64_t>(a), static_cast<std::uint64_t>(b)};
-  }
-  static std::vector<std::uint64_t> shape(Index a, Index b, Index c) {
-    return {static_cast<std::uint64_t>(a), static_cast<std::uint64_t>(b), static_cast<std::uint64_t>(c)};
-  }
-
-  static Result<nn::Linear<Scalar>> load_linear(model::WeightStore& ws, const std::string& p, Index in, Index out) {
-    auto w = ws.load_vector<Scalar>(p + "weight", shape(out, in));
-    if (!w) return w.error();
-    auto b = ws.load_vector<Scalar>(p + "bias", shape(out));
-    if (!b) return b.error();
-    return nn::Linear<Scalar>::create(Span<const Scalar>(w.value().data(), w.value().size()),
-                                      Span<const Scalar>(b.value().data(), b.value().size()), in, out);
-  }
-
   static Result<detail::DiffusionConv1d<Scalar>> load_conv(model::WeightStore& ws, const std::string& p, Index in,
                                                            Index out, Index k, Index stride, Index pad,
                                                            WeightPrecision precision) {
-    auto w = ws.load_vector<Scalar>(p + "weight", shape(out, in, k));
-    if (!w) return w.error();
-    auto b = ws.load_vector<Scalar>(p + "bias", shape(out));
-    if (!b) return b.error();
-    return detail::DiffusionConv1d<Scalar>::create(w.value(), std::move(b).value(), in, out, k, stride, pad,
-                                                   precision);
-  }
-
-  static Result<nn::GroupNorm<Scalar>> load_group_norm(model::WeightStore& ws, const std::string& p, Index ch,
-                                                       Index groups) {
-    auto g = ws.load_vector<Scalar>(p + "weight", shape(ch));
-    if (!g) return g.error();
-    auto b = ws.load_vector<Scalar>(p + "bias", shape(ch));
-    if (!b) return b.error();
-    return nn::GroupNorm<Scalar>::create(groups, ch, Span<const Scalar>(g.value().data(), g.value().size()),
-                                         Span<const Scalar>(b.value().data(), b.value().size()));
+    auto l = model::read_layer<Scalar>(ws, p, model::tensor_shape(out, in, k));
+    if (!l) return l.error();
+    return detail::DiffusionConv1d<Scalar>::create(l.value().weight, std::move(l.value().bias), in, out, k, stride,
+                                                   pad, precision);
   }
 
   static Result<Block> load_block(model::WeightStore& ws, const std::string& p, Index in, Index out,
@@ -417,22 +387,20 @@ class ConditionalUnet1D {
     auto c0 = load_conv(ws, p + "blocks.0.block.0.", in, out, k, 1, k / 2, precision);
     if (!c0) return c0.error();
     b.conv0 = std::move(c0).value();
-    auto g0 = load_group_norm(ws, p + "blocks.0.block.1.", out, cfg.n_groups);
+    auto g0 = model::load_group_norm<Scalar>(ws, p + "blocks.0.block.1.", out, cfg.n_groups);
     if (!g0) return g0.error();
     b.gn0 = std::move(g0).value();
     auto c1 = load_conv(ws, p + "blocks.1.block.0.", out, out, k, 1, k / 2, precision);
     if (!c1) return c1.error();
     b.conv1 = std::move(c1).value();
-    auto g1 = load_group_norm(ws, p + "blocks.1.block.1.", out, cfg.n_groups);
+    auto g1 = model::load_group_norm<Scalar>(ws, p + "blocks.1.block.1.", out, cfg.n_groups);
     if (!g1) return g1.error();
     b.gn1 = std::move(g1).value();
-    auto fw = ws.load_vector<Scalar>(p + "cond_encoder.1.weight", shape(2 * out, gdim));
-    if (!fw) return fw.error();
-    auto fb = ws.load_vector<Scalar>(p + "cond_encoder.1.bias", shape(2 * out));
-    if (!fb) return fb.error();
+    auto film = model::read_layer<Scalar>(ws, p + "cond_encoder.1.", model::tensor_shape(2 * out, gdim));
+    if (!film) return film.error();
     b.film_offset = static_cast<Index>(film_b.size());
-    film_w.insert(film_w.end(), fw.value().begin(), fw.value().end());
-    film_b.insert(film_b.end(), fb.value().begin(), fb.value().end());
+    film_w.insert(film_w.end(), film.value().weight.begin(), film.value().weight.end());
+    film_b.insert(film_b.end(), film.value().bias.begin(), film.value().bias.end());
     if (in != out) {
       auto r = load_conv(ws, p + "residual_conv.", in, out, 1, 1, 0, precision);
       if (!r) return r.error();

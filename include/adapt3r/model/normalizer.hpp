@@ -3,14 +3,17 @@
 // statistics the exporter stores as `normalizer.<key>.{min,max}` (docs/model_format.md §2.3, §3.4).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/finite.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -32,6 +35,13 @@ enum class NormalizerMode { identity, limits };
 /// bit. Identity mode (BAKU) leaves both unchanged. Statistics broadcast numpy-style: lowdim
 /// limits are [1, d] (or [d]); action limits are [chunk, action_dim], one row per chunk position
 /// (or [1, action_dim] / [action_dim], shared by every position).
+///
+/// Limits that load make both maps finite and meaningful: every `min <= max`, every span
+/// `max - min` finite in Scalar, and every non-zero span normal (a subnormal span divides a unit
+/// difference to inf). A file that breaks any of these is refused at load, naming the tensors,
+/// the index and the values; statistics of real data (a min and a max over samples) always meet
+/// them. A finite input far outside the limits can still overflow: both maps then return
+/// `non_finite_output` with zeros, never inf.
 ///
 /// Thread-safety: immutable after load(); the methods are const and allocation-free.
 template <class Scalar>
@@ -88,12 +98,19 @@ class Normalizer {
 
   /// out[d] = normalise(raw[d]) with lowdim key `key_index`'s limits (a copy when that key is
   /// not normalised or in identity mode). @pre key_index < number of lowdim keys; out may alias raw.
+  /// @return ok; invalid_argument (raw's length is not the key's width; out untouched);
+  ///   non_finite_input (a raw value is NaN/inf) or non_finite_output (a finite value so far
+  ///   outside the limits that it overflows), both with every out[d] = 0.
   [[nodiscard]] ADAPT3R_NO_FP_CONTRACT Status normalize_lowdim(std::size_t key_index, Span<const Scalar> raw,
                                                                Scalar* out) const noexcept {
     ADAPT3R_FP_CONTRACT_OFF_SCOPE
     ADAPT3R_ASSERT(key_index < lowdim_.size(), "Normalizer::normalize_lowdim: key index out of range");
     const Limits& l = lowdim_[key_index];
     if (!l.min.empty() && raw.size() != l.min.size()) return Status::invalid_argument;
+    if (!all_finite(raw)) {
+      std::fill_n(out, raw.size(), Scalar(0));
+      return Status::non_finite_input;
+    }
     for (std::size_t i = 0; i < raw.size(); ++i) {
       const Scalar x = raw[i];
       if (l.min.empty()) {
@@ -103,14 +120,20 @@ class Normalizer {
       const Scalar lo = l.min[i], hi = l.max[i];
       out[i] = hi == lo ? Scalar(0) : ((x - lo) * Scalar(2)) / (hi - lo) + Scalar(-1);
     }
-    return Status::ok;
+    return finite_or_zero(out, raw.size()) ? Status::ok : Status::non_finite_output;
   }
 
   /// x [chunk, action_dim] = unnormalise(y), row r with chunk position r's limits.
   /// x may alias y. Identity mode copies.
-  ADAPT3R_NO_FP_CONTRACT void unnormalize_actions(const Scalar* y, Scalar* x) const noexcept {
+  /// @return ok; non_finite_input (a y value is NaN/inf) or non_finite_output (a finite y so
+  ///   large that the affine map overflows), both with every x = 0.
+  [[nodiscard]] ADAPT3R_NO_FP_CONTRACT Status unnormalize_actions(const Scalar* y, Scalar* x) const noexcept {
     ADAPT3R_FP_CONTRACT_OFF_SCOPE
     const auto C = static_cast<std::size_t>(chunk_), A = static_cast<std::size_t>(action_dim_);
+    if (!all_finite(y, C * A)) {
+      std::fill_n(x, C * A, Scalar(0));
+      return Status::non_finite_input;
+    }
     for (std::size_t r = 0; r < C; ++r) {
       for (std::size_t a = 0; a < A; ++a) {
         const std::size_t i = r * A + a;
@@ -123,6 +146,7 @@ class Normalizer {
         x[i] = ((y[i] - Scalar(-1)) * (hi - lo)) / Scalar(2) + lo;
       }
     }
+    return finite_or_zero(x, C * A) ? Status::ok : Status::non_finite_output;
   }
 
  private:
@@ -149,9 +173,26 @@ class Normalizer {
       for (std::size_t i = 0; i < v.value().size(); ++i)
         if (!std::isfinite(v.value()[i]))
           return make_error(ErrorCode::invalid_config, "tensor '" + name + "': limit [" + std::to_string(i) +
-                                                           "] is not finite");
+                                                           "] = " + exact_text(v.value()[i]) + " is not finite");
       l.rows = shape.size() == 2 ? static_cast<std::ptrdiff_t>(shape[0]) : 1;
       (is_min ? l.min : l.max) = std::move(v).value();
+    }
+    // Each may broadcast on its own ([chunk, A] or [1, A]); the maps index both with one offset.
+    if (l.min.size() != l.max.size())
+      return make_error(ErrorCode::shape_mismatch, "tensors 'normalizer." + key + ".min' and '.max' hold " +
+                                                       std::to_string(l.min.size()) + " and " +
+                                                       std::to_string(l.max.size()) + " values (they must match)");
+    for (std::size_t i = 0; i < l.min.size(); ++i) {
+      const Scalar lo = l.min[i], hi = l.max[i], span = hi - lo;
+      const auto refuse = [&](const char* why) {
+        return make_error(ErrorCode::invalid_config, "tensors 'normalizer." + key + ".min/max' [" +
+                                                         std::to_string(i) + "]: min = " + exact_text(lo) +
+                                                         ", max = " + exact_text(hi) + ": " + why);
+      };
+      if (lo > hi) return refuse("min exceeds max");
+      if (!std::isfinite(span)) return refuse("the span max - min overflows");
+      if (span != Scalar(0) && span < std::numeric_limits<Scalar>::min())
+        return refuse("the span max - min is subnormal, so normalising divides by it to inf (equal limits mark a constant)");
     }
     return l;
   }

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/finite.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 
@@ -172,7 +173,18 @@ template <class Scalar>
                                  running_mean.size(), running_var.size());
   if (!ok) return ok;
   const std::size_t per = weight.size() / oc;
+  if (!(eps > 0.0) || !std::isfinite(eps))
+    return make_error(ErrorCode::invalid_config, "nn::fold_batchnorm: eps = " + exact_text(eps) + " must be positive");
   for (std::size_t o = 0; o < oc; ++o) {
+    // A variance below zero makes √(var + eps) NaN or a division by zero: refused, as is a fold
+    // of finite parameters that overflows Scalar (NaN/inf parameters stay the forward pass's
+    // non_finite status, as for any other weight).
+    if (running_var[o] < Scalar(0))
+      return make_error(ErrorCode::invalid_config, "nn::fold_batchnorm: running_var[" + std::to_string(o) +
+                                                       "] = " + exact_text(running_var[o]) + " is negative");
+    const bool finite_in = std::isfinite(gamma[o]) && std::isfinite(beta[o]) && std::isfinite(running_mean[o]) &&
+                           std::isfinite(running_var[o]) && std::isfinite(bias[o]) &&
+                           all_finite(weight.data() + o * per, per);
     const double s = static_cast<double>(gamma[o]) /
                      std::sqrt(static_cast<double>(running_var[o]) + eps);
     for (std::size_t i = 0; i < per; ++i) {
@@ -180,6 +192,11 @@ template <class Scalar>
     }
     bias[o] = static_cast<Scalar>((static_cast<double>(bias[o]) - static_cast<double>(running_mean[o])) * s +
                                   static_cast<double>(beta[o]));
+    if (finite_in && !(std::isfinite(bias[o]) && all_finite(weight.data() + o * per, per)))
+      return make_error(ErrorCode::invalid_config, "nn::fold_batchnorm: channel " + std::to_string(o) + " (gamma = " +
+                                                       exact_text(gamma[o]) + ", running_var = " +
+                                                       exact_text(running_var[o]) +
+                                                       ") folds to a value beyond the range of the scalar type");
   }
   return Ok{};
 }

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <variant>
 #include <vector>
@@ -21,21 +22,54 @@
 #include "adapt3r/heads/baku.hpp"
 #include "adapt3r/heads/diffusion_policy.hpp"
 #include "adapt3r/heads/head_inputs.hpp"
-#include "adapt3r/heads/noise.hpp"
+#include "adapt3r/policy/noise.hpp"
 #include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/observation/observation.hpp"
 #include "adapt3r/policy/temporal_aggregation.hpp"
 
 namespace adapt3r::policy {
 
-/// Which action decoder a model file holds (`head.type`).
-enum class HeadType { act, baku, diffusion_policy };
+/// The action decoders a model file may name. Each alternative has the interface of
+/// heads/head_inputs.hpp and its `head.type` as kType; adding a head is its header plus one entry
+/// here (docs/heads.md, "How to add a head").
+template <class Scalar>
+using AnyHead = std::variant<heads::ActHead<Scalar>, heads::BakuHead<Scalar>, heads::DiffusionPolicyHead<Scalar>>;
+
+namespace detail {
+
+// The `head.type` names of AnyHead's alternatives, in order.
+template <class Scalar, std::size_t... I>
+std::vector<std::string> head_types(std::index_sequence<I...>) {
+  return {std::variant_alternative_t<I, AnyHead<Scalar>>::kType...};
+}
+template <class Scalar>
+std::vector<std::string> head_types() {
+  return head_types<Scalar>(std::make_index_sequence<std::variant_size_v<AnyHead<Scalar>>>{});
+}
+
+// Loads the alternative of AnyHead whose kType is `type` (one of head_types()).
+template <class Scalar, std::size_t I = 0>
+Result<AnyHead<Scalar>> load_head(const std::string& type, model::WeightStore& ws, const model::ConfigReader& head,
+                                  const heads::HeadLoadOptions& options) {
+  if constexpr (I == std::variant_size_v<AnyHead<Scalar>>) {
+    return head.unsupported("type", "= " + type + " is not a head the runtime implements");
+  } else {
+    using Head = std::variant_alternative_t<I, AnyHead<Scalar>>;
+    if (type != Head::kType) return load_head<Scalar, I + 1>(type, ws, head, options);
+    auto h = Head::load(ws, head, options);
+    if (!h) return h.error();
+    return AnyHead<Scalar>(std::in_place_index<I>, std::move(h).value());
+  }
+}
+
+}  // namespace detail
 
 /// Load-time choices the model file does not fix.
 struct PolicyOptions {
   encoder::EncoderOptions encoder;
-  /// Diffusion Policy: storage of the UNet weights (full = float32, the parity reference).
-  heads::WeightPrecision dp_weights = heads::WeightPrecision::full;
+  /// The heads' load options (Diffusion Policy: storage of the UNet weights; full = float32,
+  /// the parity reference).
+  heads::HeadLoadOptions head;
   /// Diffusion Policy: seed of the initial-noise generator used when the observation carries no
   /// `noise` (reset() restarts the stream).
   std::uint64_t noise_seed = 0;
@@ -84,7 +118,7 @@ class PolicyWorkspace {
   encoder::EncoderWorkspace<Scalar> enc_;
   Workspace head_;
   std::vector<Scalar> chunk_norm_, chunk_, noise_;
-  heads::NormalNoise rng_;
+  policy::NormalNoise rng_;
   std::unique_ptr<TemporalAggregator<Scalar>> agg_;
   std::unique_ptr<ActionQueue<Scalar>> queue_;
   PolicyTimings timings_;
@@ -130,33 +164,12 @@ class Policy {
     const model::ConfigReader root = ws.config();
     auto head = root.object("head");
     if (!head) return head.error();
-    auto type = head.value().choice("type", {"act", "baku", "diffusion_policy"});
+    auto type = head.value().choice("type", detail::head_types<Scalar>());
     if (!type) return type.error();
-    Index C = 0, A = 0;
-    if (type.value() == "act") {
-      auto h = heads::ActHead<Scalar>::load(ws, head.value());
-      if (!h) return h.error();
-      C = h.value().chunk_size();
-      A = h.value().action_dim();
-      p.type_ = HeadType::act;
-      p.head_ = std::move(h).value();
-    } else if (type.value() == "baku") {
-      auto h = heads::BakuHead<Scalar>::load(ws, head.value());
-      if (!h) return h.error();
-      C = h.value().chunk_size();
-      A = h.value().action_dim();
-      p.type_ = HeadType::baku;
-      p.head_ = std::move(h).value();
-    } else {
-      typename heads::DiffusionPolicyHead<Scalar>::LoadOptions lo;
-      lo.weights = options.dp_weights;
-      auto h = heads::DiffusionPolicyHead<Scalar>::load(ws, head.value(), lo);
-      if (!h) return h.error();
-      C = h.value().chunk_size();
-      A = h.value().action_dim();
-      p.type_ = HeadType::diffusion_policy;
-      p.head_ = std::move(h).value();
-    }
+    if (auto e = move_into(p.head_, detail::load_head<Scalar>(type.value(), ws, head.value(), options.head)); !e)
+      return e.error();
+    const Index C = p.visit_head([](const auto& h) { return h.chunk_size(); });
+    const Index A = p.visit_head([](const auto& h) { return h.action_dim(); });
     const encoder::EncoderConfig& ec = p.encoder_.config();
     if (C != ec.chunk_size || A != ec.action_dim)
       return make_error(ErrorCode::invalid_config, "adapt3r.config: head chunk_size/action_dim (" + std::to_string(C) +
@@ -175,25 +188,28 @@ class Policy {
     return p;
   }
 
-  [[nodiscard]] HeadType head_type() const noexcept { return type_; }
+  /// The head's `head.type` ("act", "baku", "diffusion_policy").
+  [[nodiscard]] const char* head_type() const noexcept {
+    return visit_head([](const auto& h) { return std::decay_t<decltype(h)>::kType; });
+  }
   [[nodiscard]] Index chunk_size() const noexcept { return encoder_.config().chunk_size; }
   [[nodiscard]] Index action_dim() const noexcept { return encoder_.config().action_dim; }
   [[nodiscard]] bool temporal_agg() const noexcept { return temporal_agg_; }
   [[nodiscard]] Index action_horizon() const noexcept { return action_horizon_; }
   [[nodiscard]] const encoder::Adapt3REncoder<Scalar>& encoder() const noexcept { return encoder_; }
-  /// The head, or nullptr if the policy has another one.
-  [[nodiscard]] const heads::ActHead<Scalar>* act_head() const noexcept { return std::get_if<heads::ActHead<Scalar>>(&head_); }
-  [[nodiscard]] const heads::BakuHead<Scalar>* baku_head() const noexcept { return std::get_if<heads::BakuHead<Scalar>>(&head_); }
-  [[nodiscard]] const heads::DiffusionPolicyHead<Scalar>* dp_head() const noexcept {
-    return std::get_if<heads::DiffusionPolicyHead<Scalar>>(&head_);
+  /// The head, or nullptr if the policy has another one (e.g. head<heads::ActHead<float>>()).
+  template <class Head>
+  [[nodiscard]] const Head* head() const noexcept {
+    return std::get_if<Head>(&head_);
+  }
+  /// Calls f(head) with the loaded head, whichever it is, and returns f's result.
+  template <class F>
+  decltype(auto) visit_head(F&& f) const {
+    return std::visit(std::forward<F>(f), head_);
   }
   /// FLOPs of one query (encoder + head; DP: all denoising steps).
   [[nodiscard]] double flops() const noexcept {
-    double f = encoder_.flops();
-    if (auto* h = act_head()) f += h->flops();
-    if (auto* h = baku_head()) f += h->flops();
-    if (auto* h = dp_head()) f += h->flops_per_step() * static_cast<double>(h->scheduler().timesteps().size());
-    return f;
+    return encoder_.flops() + visit_head([](const auto& h) { return h.flops(); });
   }
 
   /// Allocates a workspace for `threads` participants (1 = no threads) and resets its episode.
@@ -203,17 +219,14 @@ class Policy {
     if (!e) return e.error();
     w.enc_ = std::move(e).value();
     const int T = w.enc_.threads();
-    WorkspaceSize hs;
-    if (auto* h = act_head()) hs = h->workspace_size(T);
-    if (auto* h = baku_head()) hs = h->workspace_size(T);
-    if (auto* h = dp_head()) hs = h->workspace_size(T);
+    const WorkspaceSize hs = visit_head([T](const auto& h) { return h.workspace_size(T); });
     auto head = Workspace::create(hs.bytes());
     if (!head) return head.error();
     w.head_ = std::move(head).value();
     const auto n = static_cast<std::size_t>(chunk_size() * action_dim());
     w.chunk_norm_.assign(n, Scalar(0));
     w.chunk_.assign(n, Scalar(0));
-    if (type_ == HeadType::diffusion_policy) w.noise_.assign(n, Scalar(0));
+    if (this->template head<heads::DiffusionPolicyHead<Scalar>>() != nullptr) w.noise_.assign(n, Scalar(0));
     w.agg_ = std::make_unique<TemporalAggregator<Scalar>>(chunk_size(), action_dim());
     w.queue_ = std::make_unique<ActionQueue<Scalar>>(action_horizon_, action_dim());
     reset(w);
@@ -232,7 +245,8 @@ class Policy {
   /// Diffusion Policy starts from the observation's `noise` [C, A] if present, else from the
   /// workspace's generator.
   /// @return the encoder's status (see Adapt3REncoder::encode; is_usable() tells whether `out`
-  ///   is meaningful) or the head's; observation_mismatch for a `noise` of the wrong shape.
+  ///   is meaningful) or the head's; non_finite_output when un-normalising a finite chunk
+  ///   overflows; observation_mismatch for a `noise` of the wrong shape.
   ///   When !is_usable(status), out holds zeros. Never allocates, never throws.
   [[nodiscard]] Status predict_chunk(const Observation& obs, PolicyWorkspace<Scalar>& w, Span<Scalar> out) const noexcept {
     ADAPT3R_ASSERT(out.size() == w.chunk_.size(), "Policy::predict_chunk: out must hold chunk_size * action_dim values");
@@ -281,22 +295,23 @@ class Policy {
     const Status se = encoder_.encode(obs, w.enc_);
     const auto t1 = Clock::now();
     if (!is_usable(se)) return fail(se);
-    const heads::HeadInputs<Scalar> in{w.enc_.perception().data(), w.enc_.lowdim().data(), w.enc_.task_token().data()};
+    heads::HeadInputs<Scalar> in{w.enc_.perception().data(), w.enc_.lowdim().data(), w.enc_.task_token().data()};
     ThreadPool* pool = w.enc_.pool();
-    Status sh = Status::ok;
-    if (auto* h = act_head()) sh = h->forward(in, w.chunk_norm_.data(), w.head_.bytes(), pool);
-    if (auto* h = baku_head()) sh = h->forward(in, w.chunk_norm_.data(), w.head_.bytes(), pool);
-    if (auto* h = dp_head()) {
+    if (!w.noise_.empty()) {  // the heads that sample (Diffusion Policy) start from x_T
       if (!obs.noise.empty()) {
         if (obs.noise.size() != n) return fail(Status::observation_mismatch);
         for (std::size_t i = 0; i < n; ++i) w.noise_[i] = static_cast<Scalar>(obs.noise.data[i]);
       } else {
         w.rng_.fill(Span<Scalar>(w.noise_.data(), n));
       }
-      sh = h->forward(in, Span<const Scalar>(w.noise_.data(), n), w.chunk_norm_.data(), w.head_.bytes(), pool);
+      in.noise = Span<const Scalar>(w.noise_.data(), n);
     }
+    const Status sh = visit_head(
+        [&](const auto& h) noexcept { return h.forward(in, w.chunk_norm_.data(), w.head_.bytes(), pool); });
     if (sh != Status::ok) return fail(sh);
-    encoder_.normalizer().unnormalize_actions(w.chunk_norm_.data(), w.chunk_.data());
+    if (const Status su = encoder_.normalizer().unnormalize_actions(w.chunk_norm_.data(), w.chunk_.data());
+        su != Status::ok)
+      return fail(su);
     if (w.time_) {
       const auto t2 = Clock::now();
       w.timings_.encode = std::chrono::duration<double, std::milli>(t1 - t0).count();
@@ -307,8 +322,7 @@ class Policy {
 
   PolicyOptions opt_;
   encoder::Adapt3REncoder<Scalar> encoder_;
-  HeadType type_ = HeadType::act;
-  std::variant<heads::ActHead<Scalar>, heads::BakuHead<Scalar>, heads::DiffusionPolicyHead<Scalar>> head_;
+  AnyHead<Scalar> head_;
   bool temporal_agg_ = true;
   Index action_horizon_ = 8;
 };

@@ -16,16 +16,9 @@
 #include "adapt3r/core/float16.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
+#include "adapt3r/heads/head_inputs.hpp"
 
 namespace adapt3r::heads {
-
-/// How the UNet's large weights are stored. Arithmetic is always in Scalar (float32
-/// accumulation for float): reduced formats are widened in registers as they are loaded.
-enum class WeightPrecision : std::uint8_t {
-  full,      ///< Scalar, the default and the parity reference
-  bfloat16,  ///< round-to-nearest-even bfloat16 (8 mantissa bits)
-  float16,   ///< IEEE binary16 (11 mantissa bits; the UNet's weights are far inside its range)
-};
 
 namespace detail {
 

@@ -4,7 +4,6 @@
 
 #include <cmath>
 #include <cstddef>
-#include <initializer_list>
 #include <string>
 #include <utility>
 #include <vector>
@@ -16,8 +15,8 @@
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
-#include "adapt3r/encoder/detail/load.hpp"
 #include "adapt3r/model/config_reader.hpp"
+#include "adapt3r/model/torch_modules.hpp"
 #include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/nn/activations.hpp"
 #include "adapt3r/nn/attention.hpp"
@@ -27,9 +26,9 @@
 namespace adapt3r::heads::detail {
 
 using Index = std::ptrdiff_t;
-using encoder::detail::load_layer_norm;
-using encoder::detail::load_linear;
-using encoder::detail::shape;
+using model::load_layer_norm;
+using model::load_linear;
+using model::tensor_shape;
 
 [[nodiscard]] inline std::size_t count(Index v) noexcept { return static_cast<std::size_t>(v); }
 
@@ -37,42 +36,6 @@ using encoder::detail::shape;
 template <class Scalar>
 inline void sum_into(const Scalar* a, const Scalar* b, Scalar* out, std::size_t n) noexcept {
   for (std::size_t i = 0; i < n; ++i) out[i] = a[i] + b[i];
-}
-
-/// Reads each named size of a transformer head's config as an integer in [1, 2^16].
-[[nodiscard]] inline VoidResult read_sizes(const model::ConfigReader& head,
-                                           std::initializer_list<std::pair<const char*, Index*>> fields) {
-  for (const auto& [name, field] : fields) {
-    auto v = head.integer(name, 1, 1 << 16);
-    if (!v) return v.error();
-    *field = static_cast<Index>(v.value());
-  }
-  return Ok{};
-}
-
-/// An invalid_config error on `divisor_key` unless `divisor` divides `dividend` (attention heads).
-[[nodiscard]] inline VoidResult check_divides(const model::ConfigReader& head, const char* divisor_key, Index divisor,
-                                              const char* dividend_key, Index dividend) {
-  if (dividend % divisor == 0) return Ok{};
-  return head.invalid(divisor_key, std::string("must divide ") + dividend_key + " (" + std::to_string(dividend) +
-                                       "), got " + std::to_string(divisor));
-}
-
-/// torch.nn.MultiheadAttention's four tensors under `prefix` (in_proj_weight [3E, E], ...).
-template <class Scalar>
-[[nodiscard]] Result<nn::MultiheadAttention<Scalar>> load_mha(model::WeightStore& ws, const std::string& prefix,
-                                                              Index E, Index heads) {
-  auto wi = ws.load_vector<Scalar>(prefix + "in_proj_weight", shape(3 * E, E));
-  if (!wi) return wi.error();
-  auto bi = ws.load_vector<Scalar>(prefix + "in_proj_bias", shape(3 * E));
-  if (!bi) return bi.error();
-  auto wo = ws.load_vector<Scalar>(prefix + "out_proj.weight", shape(E, E));
-  if (!wo) return wo.error();
-  auto bo = ws.load_vector<Scalar>(prefix + "out_proj.bias", shape(E));
-  if (!bo) return bo.error();
-  const auto sp = [](const std::vector<Scalar>& v) { return Span<const Scalar>(v.data(), v.size()); };
-  return nn::MultiheadAttention<Scalar>::create(sp(wi.value()), sp(bi.value()), sp(wo.value()), sp(bo.value()), E,
-                                                heads);
 }
 
 /// DETR's post-norm TransformerEncoderLayer (heads.md §2.3), eval mode, no masks:
@@ -83,7 +46,7 @@ class PostNormEncoderLayer {
   [[nodiscard]] static Result<PostNormEncoderLayer> load(model::WeightStore& ws, const std::string& prefix, Index D,
                                                          Index heads, Index ffn) {
     PostNormEncoderLayer l;
-    if (auto e = move_into(l.attn_, load_mha<Scalar>(ws, prefix + "self_attn.", D, heads)); !e) return e.error();
+    if (auto e = move_into(l.attn_, model::load_multihead_attention<Scalar>(ws, prefix + "self_attn.", D, heads)); !e) return e.error();
     if (auto e = move_into(l.linear1_, load_linear<Scalar>(ws, prefix + "linear1.", D, ffn)); !e) return e.error();
     if (auto e = move_into(l.linear2_, load_linear<Scalar>(ws, prefix + "linear2.", ffn, D)); !e) return e.error();
     if (auto e = move_into(l.norm1_, load_layer_norm<Scalar>(ws, prefix + "norm1.", D)); !e) return e.error();
@@ -151,8 +114,8 @@ class PostNormDecoderLayer {
   [[nodiscard]] static Result<PostNormDecoderLayer> load(model::WeightStore& ws, const std::string& prefix, Index D,
                                                          Index heads, Index ffn) {
     PostNormDecoderLayer l;
-    if (auto e = move_into(l.self_attn_, load_mha<Scalar>(ws, prefix + "self_attn.", D, heads)); !e) return e.error();
-    if (auto e = move_into(l.cross_attn_, load_mha<Scalar>(ws, prefix + "multihead_attn.", D, heads)); !e)
+    if (auto e = move_into(l.self_attn_, model::load_multihead_attention<Scalar>(ws, prefix + "self_attn.", D, heads)); !e) return e.error();
+    if (auto e = move_into(l.cross_attn_, model::load_multihead_attention<Scalar>(ws, prefix + "multihead_attn.", D, heads)); !e)
       return e.error();
     if (auto e = move_into(l.linear1_, load_linear<Scalar>(ws, prefix + "linear1.", D, ffn)); !e) return e.error();
     if (auto e = move_into(l.linear2_, load_linear<Scalar>(ws, prefix + "linear2.", ffn, D)); !e) return e.error();

@@ -8,7 +8,7 @@
 
 #include "adapt3r/core/span.hpp"
 
-namespace adapt3r::heads {
+namespace adapt3r::policy {
 
 /// Standard-normal values from a 64-bit seed, allocation-free and reproducible.
 ///
@@ -83,4 +83,4 @@ class NormalNoise {
   bool has_spare_ = false;
 };
 
-}  // namespace adapt3r::heads
+}  // namespace adapt3r::policy

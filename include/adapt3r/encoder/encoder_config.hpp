@@ -1,0 +1,190 @@
+// SPDX-License-Identifier: MIT
+// The encoder's configuration: the architecture read from a model file's adapt3r.config
+// (EncoderConfig), the observation layout it implies (observation_spec) and the conventions the
+// file does not fix (EncoderOptions).
+#pragma once
+
+#include <algorithm>
+#include <cstddef>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "adapt3r/camera/division.hpp"
+#include "adapt3r/core/result.hpp"
+#include "adapt3r/encoder/attention_extractor.hpp"
+#include "adapt3r/encoder/mlp_proj.hpp"
+#include "adapt3r/encoder/task_encoder.hpp"
+#include "adapt3r/geometry/fourier.hpp"
+#include "adapt3r/io/json.hpp"
+#include "adapt3r/model/config_reader.hpp"
+#include "adapt3r/observation/observation.hpp"
+#include "adapt3r/sampling/farthest_point_sampler.hpp"
+
+namespace adapt3r::encoder {
+
+/// The `source` the exporter writes for checkpoints of the authors' code: it switches on the
+/// fp16 deprojection those checkpoints were trained with (docs/model_format.md §3.1).
+inline constexpr const char* kAuthorsSource = "pairlab/Adapt3R@9563f06";
+
+/// `downsample_mode`: FPS on the first 30 FPN channels, on the (hand-frame) positions, or none.
+enum class DownsampleMode { feat, pos, none };
+
+/// The architecture, read from the `encoder` object of adapt3r.config (docs/model_format.md §3.2).
+struct EncoderConfig {
+  using Index = std::ptrdiff_t;
+  /// FPS in feature space uses this many leading FPN channels (hard-coded in the reference).
+  static constexpr Index kFpsFeatureChannels = 30;
+
+  bool fp16 = true;  ///< the reference's fp16 deprojection (source == kAuthorsSource)
+  Index hidden_dim = 60, num_points = 512;
+  DownsampleMode downsample = DownsampleMode::feat;
+  bool do_crop = true, do_hand_crop = true, hand_frame = true, nerf = true;
+  bool do_image = true, do_lang = true, do_pos = true;
+  std::vector<std::string> cameras;
+  Index height = 128, width = 128;
+  std::vector<std::pair<std::string, Index>> lowdim;  ///< proprio keys and widths, config order
+  Index lowdim_dim = 0;                               ///< Σ widths
+  Index boundary_rows = 1;
+  TaskEncoderConfig task;
+  AttentionExtractorConfig extractor;
+  MLPProjConfig lowdim_encoder;
+  Index chunk_size = 1, action_dim = 7;  ///< from `policy`, for the normalizer's action limits
+
+  [[nodiscard]] Index n_cam() const noexcept { return static_cast<Index>(cameras.size()); }
+  [[nodiscard]] Index feature_height() const noexcept { return height / 4; }
+  [[nodiscard]] Index feature_width() const noexcept { return width / 4; }
+  /// N: points before downsampling (every feature cell of every camera).
+  [[nodiscard]] Index cloud_points() const noexcept { return n_cam() * feature_height() * feature_width(); }
+  [[nodiscard]] Index fps_dims() const noexcept {
+    return downsample == DownsampleMode::feat ? std::min(kFpsFeatureChannels, hidden_dim) : 3;
+  }
+  [[nodiscard]] Index pos_channels() const noexcept { return do_pos ? (nerf ? hidden_dim : 3) : 0; }
+
+  /// Reads the root of adapt3r.config. Errors name the field; configurations the runtime does
+  /// not implement (do_rgb, feature-space FPS without image features) are `unsupported`.
+  [[nodiscard]] static Result<EncoderConfig> read(const model::ConfigReader& root) {
+    EncoderConfig c;
+    auto source = root.string("source");
+    if (!source) return source.error();
+    c.fp16 = source.value() == kAuthorsSource;
+    auto er = root.object("encoder");
+    if (!er) return er.error();
+    const model::ConfigReader& e = er.value();
+    auto type = e.choice("type", {"adapt3r"});
+    if (!type) return type.error();
+    auto D = e.integer("hidden_dim", 1, 1 << 14);
+    if (!D) return D.error();
+    c.hidden_dim = static_cast<std::ptrdiff_t>(D.value());
+    auto M = e.integer("num_points", 1, 1 << 20);
+    if (!M) return M.error();
+    c.num_points = static_cast<std::ptrdiff_t>(M.value());
+    auto mode = e.choice("downsample_mode", {"feat", "pos", "none"});
+    if (!mode) return mode.error();
+    c.downsample = mode.value() == "feat" ? DownsampleMode::feat
+                   : mode.value() == "pos" ? DownsampleMode::pos
+                                           : DownsampleMode::none;
+    for (auto [key, out] : {std::pair<const char*, bool*>{"do_crop", &c.do_crop}, {"do_hand_crop", &c.do_hand_crop},
+                            {"hand_frame", &c.hand_frame}, {"do_image", &c.do_image}, {"do_lang", &c.do_lang},
+                            {"do_pos", &c.do_pos}}) {
+      auto b = e.boolean(key);
+      if (!b) return b.error();
+      *out = b.value();
+    }
+    auto rgb = e.boolean("do_rgb");
+    if (!rgb) return rgb.error();
+    if (rgb.value()) return e.unsupported("do_rgb", "is true: per-point RGB is not implemented");
+    auto proj = e.choice("xyz_proj_type", {"nerf", "none"});
+    if (!proj) return proj.error();
+    c.nerf = proj.value() == "nerf";
+    if (c.do_pos && c.nerf && c.hidden_dim % 6 != 0)
+      return e.invalid("hidden_dim", "must be a multiple of 6 with the NeRF encoding (got " +
+                                         std::to_string(c.hidden_dim) + ")");
+    if (c.downsample == DownsampleMode::feat && !c.do_image)
+      return e.unsupported("downsample_mode", "is feat, which needs image features (do_image is false)");
+
+    const io::JsonValue* cams = e.json().find("cameras");
+    if (cams == nullptr || !cams->is_array() || cams->items().empty())
+      return e.invalid("cameras", "must be a non-empty array of {\"name\", ...} objects");
+    for (std::size_t i = 0; i < cams->items().size(); ++i) {
+      const io::JsonValue& item = cams->items()[i];
+      if (!item.is_object()) return e.invalid("cameras", "[" + std::to_string(i) + "] must be an object");
+      auto name = model::ConfigReader(item, e.path() + ".cameras[" + std::to_string(i) + "]").string("name");
+      if (!name) return name.error();
+      c.cameras.push_back(name.value());
+    }
+    auto size = e.integers("image_size", 8, 1 << 14);
+    if (!size) return size.error();
+    if (size.value().size() != 2 || size.value()[0] % 4 != 0 || size.value()[1] % 4 != 0)
+      return e.invalid("image_size", "must be [H, W], both multiples of 4 and at least 8");
+    c.height = static_cast<std::ptrdiff_t>(size.value()[0]);
+    c.width = static_cast<std::ptrdiff_t>(size.value()[1]);
+    if (c.downsample == DownsampleMode::none && c.num_points != c.cloud_points())
+      return e.invalid("num_points", "must equal cameras·(H/4)·(W/4) = " + std::to_string(c.cloud_points()) +
+                                         " with downsample_mode none (the reference's broadcast needs it)");
+
+    const io::JsonValue* lowdim = e.json().find("lowdim");
+    if (lowdim == nullptr || !lowdim->is_array()) return e.invalid("lowdim", "must be an array of {\"key\", \"dim\"}");
+    for (std::size_t i = 0; i < lowdim->items().size(); ++i) {
+      const io::JsonValue& item = lowdim->items()[i];
+      if (!item.is_object()) return e.invalid("lowdim", "[" + std::to_string(i) + "] must be an object");
+      model::ConfigReader r(item, e.path() + ".lowdim[" + std::to_string(i) + "]");
+      auto key = r.string("key");
+      if (!key) return key.error();
+      auto dim = r.integer("dim", 1, 1 << 16);
+      if (!dim) return dim.error();
+      c.lowdim.emplace_back(key.value(), dim.value());
+      c.lowdim_dim += static_cast<std::ptrdiff_t>(dim.value());
+    }
+    auto rows = e.integer_or("boundary_rows", 1, 1, 1 << 20);
+    if (!rows) return rows.error();
+    c.boundary_rows = static_cast<std::ptrdiff_t>(rows.value());
+    auto task = TaskEncoderConfig::read(e);
+    if (!task) return task.error();
+    c.task = task.value();
+    auto ex = AttentionExtractorConfig::read(e);
+    if (!ex) return ex.error();
+    c.extractor = ex.value();
+    auto le = MLPProjConfig::read(e);
+    if (!le) return le.error();
+    c.lowdim_encoder = le.value();
+    auto pol = root.object("policy");
+    if (!pol) return pol.error();
+    auto chunk = pol.value().integer("chunk_size", 1, 1 << 16);
+    if (!chunk) return chunk.error();
+    auto adim = pol.value().integer("action_dim", 1, 1 << 12);
+    if (!adim) return adim.error();
+    c.chunk_size = static_cast<std::ptrdiff_t>(chunk.value());
+    c.action_dim = static_cast<std::ptrdiff_t>(adim.value());
+    return c;
+  }
+};
+
+/// The observation layout a model needs (its cameras, image size, proprio keys, task input), for
+/// read_observation / load_observation.
+[[nodiscard]] inline ObservationSpec observation_spec(const EncoderConfig& c) {
+  ObservationSpec s;
+  s.n_cam = static_cast<std::size_t>(c.n_cam());
+  s.height = static_cast<std::size_t>(c.height);
+  s.width = static_cast<std::size_t>(c.width);
+  for (const auto& [key, dim] : c.lowdim) s.proprio.push_back({key, static_cast<std::size_t>(dim)});
+  s.require_task_emb = c.task.type == TaskInput::vector;
+  s.task_emb_dim = static_cast<std::size_t>(c.task.input_dim);
+  return s;
+}
+
+/// Conventions the model file does not fix (every default is the reference's CPU behaviour).
+struct EncoderOptions {
+  /// u8 → [0, 1]: true division (PyTorch CPU) or the reciprocal product (CUDA).
+  DivisionMode rgb_division = DivisionMode::true_division;
+  /// mm → m for u16 depth, likewise.
+  DivisionMode depth_division = DivisionMode::true_division;
+  /// Which of equally far points FPS picks: DGL's CPU kernel (default) or its CUDA kernel.
+  sampling::TieRule fps_tie_rule = sampling::TieRule::lowest_index;
+  /// fp16 deprojection: as the model file's `source` says, or forced on / off.
+  enum class Fp16 { from_model, on, off } fp16 = Fp16::from_model;
+  /// Positional encoding: the reference's (no π, default) or the paper's.
+  FourierVariant fourier = FourierVariant::reference;
+};
+
+}  // namespace adapt3r::encoder
