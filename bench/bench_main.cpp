@@ -19,7 +19,8 @@ int main(int argc, char** argv) {
 #elif defined(__GNUC__)
   benchmark::AddCustomContext("compiler", std::string("gcc ") + __VERSION__);
 #endif
-  benchmark::AddCustomContext("hardware_threads", std::to_string(std::thread::hardware_concurrency()));
+  benchmark::AddCustomContext("hardware_threads",
+                              std::to_string(std::thread::hardware_concurrency()));
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();

@@ -21,11 +21,14 @@ int main(int argc, char** argv) {
   }
   const auto& st = file.value();
   std::printf("%s: %zu tensors, header %llu bytes, %s\n", argv[1], st.tensors().size(),
-              static_cast<unsigned long long>(st.header_size()), st.memory_mapped() ? "memory-mapped" : "read");
+              static_cast<unsigned long long>(st.header_size()),
+              st.memory_mapped() ? "memory-mapped" : "read");
   for (const auto& [key, value] : st.metadata())
-    std::printf("  metadata %s = %.100s%s\n", key.c_str(), value.c_str(), value.size() > 100 ? "..." : "");
+    std::printf("  metadata %s = %.100s%s\n", key.c_str(), value.c_str(),
+                value.size() > 100 ? "..." : "");
   for (const auto& t : st.tensors()) {
-    std::printf("  %-40s %-5s %-18s", t.name.c_str(), std::string(adapt3r::io::dtype_name(t.dtype)).c_str(),
+    std::printf("  %-40s %-5s %-18s", t.name.c_str(),
+                std::string(adapt3r::io::dtype_name(t.dtype)).c_str(),
                 adapt3r::io::shape_to_string(t.shape).c_str());
     if (adapt3r::io::is_float_dtype(t.dtype) || adapt3r::io::is_integer_dtype(t.dtype)) {
       auto v = adapt3r::io::read_vector<double>(t);

@@ -37,7 +37,8 @@ using namespace adapt3r;
 
 int usage(const char* msg) {
   std::fprintf(stderr,
-               "adapt3r-run: %s\nusage: adapt3r-run --model M.safetensors --obs O.safetensors --out R.safetensors"
+               "adapt3r-run: %s\nusage: adapt3r-run --model M.safetensors --obs O.safetensors "
+               "--out R.safetensors"
                " [--stages] [--repeat N] [--threads T] [--double] [--memory]\n",
                msg);
   return 2;
@@ -84,8 +85,8 @@ std::string file_tensor_bytes(const std::string& path) {
 }
 
 template <class Scalar>
-int run(const std::string& model_path, const std::string& obs_path, const std::string& out_path, bool stages,
-        int repeat, int threads, bool memory) {
+int run(const std::string& model_path, const std::string& obs_path, const std::string& out_path,
+        bool stages, int repeat, int threads, bool memory) {
   const long long heap0 = heap_in_use();
   auto policy = policy::Policy<Scalar>::load(model_path);
   if (!policy) return fail(model_path + ": " + policy.error().what());
@@ -100,11 +101,13 @@ int run(const std::string& model_path, const std::string& obs_path, const std::s
   const long long heap3 = heap_in_use();
   auto& ws = w.value();
   ws.encoder().record_attention = stages;
-  const auto C = static_cast<std::uint64_t>(p.chunk_size()), A = static_cast<std::uint64_t>(p.action_dim());
+  const auto C = static_cast<std::uint64_t>(p.chunk_size()),
+             A = static_cast<std::uint64_t>(p.action_dim());
   std::vector<Scalar> chunk(C * A);
   const Status s = p.predict_chunk(obs.value().view, ws, Span<Scalar>(chunk.data(), chunk.size()));
   if (!is_usable(s)) return fail(obs_path + ": the observation cannot be encoded: " + to_string(s));
-  if (s != Status::ok) std::fprintf(stderr, "adapt3r-run: warning: %s (outputs are finite)\n", to_string(s));
+  if (s != Status::ok)
+    std::fprintf(stderr, "adapt3r-run: warning: %s (outputs are finite)\n", to_string(s));
 
   const auto to_f32 = [](Span<const Scalar> v) { return std::vector<float>(v.begin(), v.end()); };
   io::SafetensorsWriter out;
@@ -121,7 +124,8 @@ int run(const std::string& model_path, const std::string& obs_path, const std::s
     r.push_back(out.add<float>("points", {N, 3}, Span<const float>(points.data(), points.size())));
     r.push_back(out.add<std::uint8_t>("mask", {N}, e.mask()));
     r.push_back(out.add<std::int64_t>("fps_indices", {P}, e.fps_indices()));
-    r.push_back(out.add<float>("attention", {attention.size() / P, P}, Span<const float>(attention.data(), attention.size())));
+    r.push_back(out.add<float>("attention", {attention.size() / P, P},
+                               Span<const float>(attention.data(), attention.size())));
   }
   r.push_back(out.set_metadata("model", model_path));
   r.push_back(out.set_metadata("observation", obs_path));
@@ -132,12 +136,16 @@ int run(const std::string& model_path, const std::string& obs_path, const std::s
 
   if (memory) {
     std::printf("memory: model file tensors   %s\n", file_tensor_bytes(model_path).c_str());
-    std::printf("memory: weights (heap held by the loaded Policy)   %s\n", heap_delta(heap0, heap1).c_str());
-    std::printf("memory: workspace, %d thread(s)   %zu bytes (PolicyWorkspace::memory_bytes; heap delta %s)\n",
-                ws.encoder().threads(), ws.memory_bytes(), heap_delta(heap2, heap3).c_str());
+    std::printf("memory: weights (heap held by the loaded Policy)   %s\n",
+                heap_delta(heap0, heap1).c_str());
+    std::printf(
+        "memory: workspace, %d thread(s)   %zu bytes (PolicyWorkspace::memory_bytes; heap delta "
+        "%s)\n",
+        ws.encoder().threads(), ws.memory_bytes(), heap_delta(heap2, heap3).c_str());
   }
   if (repeat > 0) {
-    for (int i = 0; i < 3; ++i) (void)p.predict_chunk(obs.value().view, ws, Span<Scalar>(chunk.data(), chunk.size()));
+    for (int i = 0; i < 3; ++i)
+      (void)p.predict_chunk(obs.value().view, ws, Span<Scalar>(chunk.data(), chunk.size()));
     std::vector<double> ms(static_cast<std::size_t>(repeat));
     for (double& t : ms) {
       const auto t0 = std::chrono::steady_clock::now();
@@ -145,11 +153,18 @@ int run(const std::string& model_path, const std::string& obs_path, const std::s
       t = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     }
     std::sort(ms.begin(), ms.end());
-    const auto pct = [&](double q) { return ms[std::min(ms.size() - 1, static_cast<std::size_t>(q * static_cast<double>(ms.size())))]; };
-    std::printf("latency over %d runs, %d thread(s): p50 %.3f ms  p95 %.3f ms  p99 %.3f ms  (%.1f Hz at p50)\n", repeat,
-                ws.encoder().threads(), pct(0.50), pct(0.95), pct(0.99), 1000.0 / pct(0.50));
+    const auto pct = [&](double q) {
+      return ms[std::min(ms.size() - 1,
+                         static_cast<std::size_t>(q * static_cast<double>(ms.size())))];
+    };
+    std::printf(
+        "latency over %d runs, %d thread(s): p50 %.3f ms  p95 %.3f ms  p99 %.3f ms  (%.1f Hz at "
+        "p50)\n",
+        repeat, ws.encoder().threads(), pct(0.50), pct(0.95), pct(0.99), 1000.0 / pct(0.50));
   }
-  if (memory) std::printf("memory: peak RSS (VmHWM)   %s after load, %s at exit\n", rss_after_load.c_str(), peak_rss().c_str());
+  if (memory)
+    std::printf("memory: peak RSS (VmHWM)   %s after load, %s at exit\n", rss_after_load.c_str(),
+                peak_rss().c_str());
   return 0;
 }
 
@@ -187,7 +202,8 @@ int main(int argc, char** argv) {
       return usage(("unknown argument '" + a + "'").c_str());
     }
   }
-  if (model.empty() || obs.empty() || out.empty()) return usage("--model, --obs and --out are required");
+  if (model.empty() || obs.empty() || out.empty())
+    return usage("--model, --obs and --out are required");
   return use_double ? run<double>(model, obs, out, stages, repeat, threads, memory)
                     : run<float>(model, obs, out, stages, repeat, threads, memory);
 }

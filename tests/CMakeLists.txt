@@ -124,4 +124,10 @@ add_test(NAME consumer_add_subdirectory
 set_tests_properties(consumer_find_package consumer_add_subdirectory PROPERTIES TIMEOUT 600 COST 15)
 # The test command's fuzz stage fails on a finding and reports where its input is (stand-in fuzzers).
 add_test(NAME ci_fuzz_stage_fails_on_a_finding COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ci/test_fuzz_stage.sh)
+# Every tracked C++ file keeps the committed .clang-format (tools/ci/check_format.sh --fix repairs).
+find_program(ADAPT3R_CLANG_FORMAT NAMES clang-format-14 clang-format)
+find_program(ADAPT3R_GIT git)
+if(ADAPT3R_CLANG_FORMAT AND ADAPT3R_GIT AND EXISTS ${PROJECT_SOURCE_DIR}/.git)
+  add_test(NAME ci_sources_are_formatted COMMAND ${PROJECT_SOURCE_DIR}/tools/ci/check_format.sh)
+endif()
 endif()

@@ -9,7 +9,7 @@ set -euo pipefail
 
 job=${1:-test}
 main_pkgs=(cmake make g++ libeigen3-dev libnanoflann-dev)
-test_pkgs=("${main_pkgs[@]}" clang libclang-rt-14-dev doctest-dev libbenchmark-dev libopenblas-dev qemu-user g++-s390x-linux-gnu
+test_pkgs=("${main_pkgs[@]}" clang clang-format libclang-rt-14-dev doctest-dev libbenchmark-dev libopenblas-dev qemu-user g++-s390x-linux-gnu
            g++-aarch64-linux-gnu g++-arm-linux-gnueabihf
            python3 python3-numpy python3-torch python3-torchvision)
 case "$job" in

@@ -26,11 +26,13 @@ struct Backbone {
 
 const Backbone& backbone() {
   static const Backbone b = [] {
-    auto st = adapt3r::io::Safetensors::open(ADAPT3R_BENCH_DATA_DIR "/backbone/clip_rn50_layer1_fpn.safetensors");
+    auto st = adapt3r::io::Safetensors::open(ADAPT3R_BENCH_DATA_DIR
+                                             "/backbone/clip_rn50_layer1_fpn.safetensors");
     if (!st) std::abort();
     auto ws = adapt3r::model::WeightStore::tensors_only(std::move(st).value());
     auto r = adapt3r::backbone::ClipResNetLayer1<float>::load(ws, "encoder.backbone.");
-    auto f = adapt3r::backbone::FeaturePyramid<float>::load(ws, "encoder.feature_pyramid.", 256, hidden);
+    auto f =
+        adapt3r::backbone::FeaturePyramid<float>::load(ws, "encoder.feature_pyramid.", 256, hidden);
     if (!r || !f) std::abort();
     return Backbone{std::move(r).value(), std::move(f).value()};
   }();
@@ -48,10 +50,12 @@ void BM_backbone(benchmark::State& state) {
   if (!workspace) std::abort();
   adapt3r::Arena arena(workspace.value().bytes());
   std::vector<std::uint8_t> rgb(static_cast<std::size_t>(H * W * 3));
-  for (std::size_t i = 0; i < rgb.size(); ++i) rgb[i] = static_cast<std::uint8_t>((i * 2654435761u) >> 24);
-  std::vector<float> x(static_cast<std::size_t>(3 * H * W)), l1(static_cast<std::size_t>(256 * h * w)),
-      out(static_cast<std::size_t>(hidden * h * w));
-  (void)adapt3r::backbone::clip_normalize<float>(adapt3r::Span<const std::uint8_t>(rgb), H, W, adapt3r::Span<float>(x));
+  for (std::size_t i = 0; i < rgb.size(); ++i)
+    rgb[i] = static_cast<std::uint8_t>((i * 2654435761u) >> 24);
+  std::vector<float> x(static_cast<std::size_t>(3 * H * W)),
+      l1(static_cast<std::size_t>(256 * h * w)), out(static_cast<std::size_t>(hidden * h * w));
+  (void)adapt3r::backbone::clip_normalize<float>(adapt3r::Span<const std::uint8_t>(rgb), H, W,
+                                                 adapt3r::Span<float>(x));
   for (auto _ : state) {
     if (stage == 2)
       (void)adapt3r::backbone::clip_normalize<float>(adapt3r::Span<const std::uint8_t>(rgb), H, W,
@@ -65,8 +69,8 @@ void BM_backbone(benchmark::State& state) {
   double macs = 0;
   if (stage != 1) macs += adapt3r::backbone::ClipResNetLayer1<float>::macs(H, W);
   if (stage != 0) macs += b.fpn.macs(h, w);
-  state.counters["GFLOP/s"] = benchmark::Counter(2 * macs, benchmark::Counter::kIsIterationInvariantRate,
-                                                 benchmark::Counter::kIs1000);
+  state.counters["GFLOP/s"] = benchmark::Counter(
+      2 * macs, benchmark::Counter::kIsIterationInvariantRate, benchmark::Counter::kIs1000);
   state.counters["threads"] = threads;
 }
 
@@ -74,5 +78,11 @@ void BM_backbone(benchmark::State& state) {
 
 BENCHMARK(BM_backbone)
     ->ArgNames({"stage", "threads"})
-    ->Args({0, 1})->Args({1, 1})->Args({2, 1})->Args({0, 2})->Args({1, 2})->Args({2, 2})
-    ->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->Args({0, 1})
+    ->Args({1, 1})
+    ->Args({2, 1})
+    ->Args({0, 2})
+    ->Args({1, 2})
+    ->Args({2, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();

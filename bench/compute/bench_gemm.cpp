@@ -82,7 +82,8 @@ void BM_ours_prepacked_b(benchmark::State& state) {
     return;
   }
   std::vector<Scalar> C(static_cast<std::size_t>(p.M * p.N));
-  std::vector<Scalar> scratch(adapt3r::gemm_scratch_size<Scalar>(p.M, p.N, p.K, threads, false, true));
+  std::vector<Scalar> scratch(
+      adapt3r::gemm_scratch_size<Scalar>(p.M, p.N, p.K, threads, false, true));
   ThreadPool pool(threads);
   const GemmEpilogue<Scalar> epi;
   for (auto _ : state) {
@@ -131,14 +132,15 @@ void BM_openblas(benchmark::State& state) {
   const auto A = random_vector<Scalar>(static_cast<std::size_t>(p.M * p.K));
   const auto B = random_vector<Scalar>(static_cast<std::size_t>(p.K * p.N));
   std::vector<Scalar> C(static_cast<std::size_t>(p.M * p.N));
-  const auto M = static_cast<blasint>(p.M), N = static_cast<blasint>(p.N), K = static_cast<blasint>(p.K);
+  const auto M = static_cast<blasint>(p.M), N = static_cast<blasint>(p.N),
+             K = static_cast<blasint>(p.K);
   for (auto _ : state) {
     if constexpr (std::is_same_v<Scalar, float>) {
-      cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, M, N, K, 1.f, A.data(), K, B.data(), N, 0.f,
-                  C.data(), N);
+      cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, M, N, K, 1.f, A.data(), K, B.data(), N,
+                  0.f, C.data(), N);
     } else {
-      cblas_dgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, M, N, K, 1.0, A.data(), K, B.data(), N, 0.0,
-                  C.data(), N);
+      cblas_dgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, M, N, K, 1.0, A.data(), K, B.data(), N,
+                  0.0, C.data(), N);
     }
     benchmark::DoNotOptimize(C.data());
     benchmark::ClobberMemory();

@@ -14,8 +14,9 @@ void BM_parallel_for_dispatch(benchmark::State& state) {
   adapt3r::ThreadPool pool(static_cast<int>(state.range(0)));
   std::atomic<std::size_t> sink{0};
   for (auto _ : state) {
-    pool.parallel_for(static_cast<std::size_t>(pool.threads()),
-                      [&](std::size_t b, std::size_t e) { sink.fetch_add(e - b, std::memory_order_relaxed); });
+    pool.parallel_for(static_cast<std::size_t>(pool.threads()), [&](std::size_t b, std::size_t e) {
+      sink.fetch_add(e - b, std::memory_order_relaxed);
+    });
   }
   benchmark::DoNotOptimize(sink.load());
   state.counters["threads"] = pool.threads();
@@ -23,4 +24,9 @@ void BM_parallel_for_dispatch(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_parallel_for_dispatch)->Arg(1)->Arg(2)->Arg(3)->UseRealTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_parallel_for_dispatch)
+    ->Arg(1)
+    ->Arg(2)
+    ->Arg(3)
+    ->UseRealTime()
+    ->Unit(benchmark::kMicrosecond);

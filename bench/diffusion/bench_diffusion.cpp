@@ -35,8 +35,8 @@ const Head& head(int precision) {
   static std::unique_ptr<Head> heads_[3];
   if (!heads_[precision]) {
     std::string head_json;
-    auto file = adapt3r::test::paper_dp_model_bytes(ADAPT3R_BENCH_DATA_DIR "/diffusion/dp_paper_pass.safetensors",
-                                                    head_json);
+    auto file = adapt3r::test::paper_dp_model_bytes(
+        ADAPT3R_BENCH_DATA_DIR "/diffusion/dp_paper_pass.safetensors", head_json);
     if (!file) std::abort();
     const std::vector<std::byte> bytes = std::move(file).value();
     auto st = io::Safetensors::parse(Span<const std::byte>(bytes.data(), bytes.size()));
@@ -46,8 +46,9 @@ const Head& head(int precision) {
     auto cfg = ws.value().config().object("head");
     if (!cfg) std::abort();
     Head::LoadOptions o;
-    o.weights = precision == 0 ? heads::WeightPrecision::full
-                : precision == 1 ? heads::WeightPrecision::bfloat16 : heads::WeightPrecision::float16;
+    o.weights = precision == 0   ? heads::WeightPrecision::full
+                : precision == 1 ? heads::WeightPrecision::bfloat16
+                                 : heads::WeightPrecision::float16;
     auto h = Head::load(ws.value(), cfg.value(), o);
     if (!h) std::abort();
     heads_[precision] = std::make_unique<Head>(std::move(h).value());
@@ -57,8 +58,10 @@ const Head& head(int precision) {
 
 // Inputs shared with bench/compare_diffusion.py: lattice_tensor("input.<name>") (noise scaled by 4).
 struct Inputs {
-  std::vector<float> perc = lattice_tensor("input.z_perc", {256}), low = lattice_tensor("input.z_low", {128}),
-                     task = lattice_tensor("input.task", {256}), cond = lattice_tensor("input.cond", {512}),
+  std::vector<float> perc = lattice_tensor("input.z_perc", {256}),
+                     low = lattice_tensor("input.z_low", {128}),
+                     task = lattice_tensor("input.task", {256}),
+                     cond = lattice_tensor("input.cond", {512}),
                      noise = lattice_tensor("input.noise", {8, 7});
   Inputs() {
     for (auto& v : noise) v *= 4;
@@ -67,17 +70,18 @@ struct Inputs {
 };
 
 void counters(benchmark::State& state, const Head& h, double flops, double bytes, int threads) {
-  state.counters["GFLOP/s"] = benchmark::Counter(flops, benchmark::Counter::kIsIterationInvariantRate,
-                                                 benchmark::Counter::kIs1000);
-  state.counters["weight_GB/s"] = benchmark::Counter(bytes, benchmark::Counter::kIsIterationInvariantRate,
-                                                     benchmark::Counter::kIs1000);
+  state.counters["GFLOP/s"] = benchmark::Counter(
+      flops, benchmark::Counter::kIsIterationInvariantRate, benchmark::Counter::kIs1000);
+  state.counters["weight_GB/s"] = benchmark::Counter(
+      bytes, benchmark::Counter::kIsIterationInvariantRate, benchmark::Counter::kIs1000);
   state.counters["Hz"] = benchmark::Counter(1, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["threads"] = threads;
   state.counters["weight_MB"] = static_cast<double>(h.weight_bytes()) / 1e6;
 }
 
 void BM_unet_pass(benchmark::State& state) {
-  const int precision = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
+  const int precision = static_cast<int>(state.range(0)),
+            threads = static_cast<int>(state.range(1));
   const Head& h = head(precision);
   ThreadPool pool(threads);
   auto ws = Workspace::create(h.unet_workspace_size(threads).bytes());
@@ -85,17 +89,20 @@ void BM_unet_pass(benchmark::State& state) {
   const Inputs in;
   std::vector<float> eps(in.noise.size());
   for (auto _ : state) {
-    if (h.unet_forward(in.noise.data(), 90, in.cond.data(), eps.data(), ws.value().bytes(), &pool) != Status::ok)
+    if (h.unet_forward(in.noise.data(), 90, in.cond.data(), eps.data(), ws.value().bytes(),
+                       &pool) != Status::ok)
       state.SkipWithError("unet_forward failed");
     benchmark::DoNotOptimize(eps.data());
     benchmark::ClobberMemory();
   }
-  const double bytes = static_cast<double>(h.unet().conv_weight_bytes() + h.unet().film_weight_bytes());
+  const double bytes =
+      static_cast<double>(h.unet().conv_weight_bytes() + h.unet().film_weight_bytes());
   counters(state, h, h.flops_per_step(), bytes, threads);
 }
 
 void BM_dp_forward(benchmark::State& state) {
-  const int precision = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
+  const int precision = static_cast<int>(state.range(0)),
+            threads = static_cast<int>(state.range(1));
   const Head& h = head(precision);
   ThreadPool pool(threads);
   auto ws = Workspace::create(h.workspace_size(threads).bytes());
@@ -110,7 +117,8 @@ void BM_dp_forward(benchmark::State& state) {
     benchmark::DoNotOptimize(actions.data());
     benchmark::ClobberMemory();
   }
-  counters(state, h, 10 * h.flops_per_step(), static_cast<double>(h.streamed_bytes_per_forward()), threads);
+  counters(state, h, 10 * h.flops_per_step(), static_cast<double>(h.streamed_bytes_per_forward()),
+           threads);
 }
 
 // Memory read bandwidth: Σ over a 1 GiB float array, split in contiguous halves per thread
@@ -154,10 +162,27 @@ void BM_read_bandwidth(benchmark::State& state) {
 // precision: 0 = float32, 1 = bf16, 2 = fp16 weights.
 BENCHMARK(BM_unet_pass)
     ->ArgNames({"precision", "threads"})
-    ->Args({0, 1})->Args({1, 1})->Args({2, 1})->Args({0, 2})->Args({1, 2})->Args({2, 2})
-    ->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->Args({0, 1})
+    ->Args({1, 1})
+    ->Args({2, 1})
+    ->Args({0, 2})
+    ->Args({1, 2})
+    ->Args({2, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK(BM_dp_forward)
     ->ArgNames({"precision", "threads"})
-    ->Args({0, 1})->Args({1, 1})->Args({2, 1})->Args({0, 2})->Args({1, 2})->Args({2, 2})
-    ->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_read_bandwidth)->ArgNames({"threads"})->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->Args({0, 1})
+    ->Args({1, 1})
+    ->Args({2, 1})
+    ->Args({0, 2})
+    ->Args({1, 2})
+    ->Args({2, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_read_bandwidth)
+    ->ArgNames({"threads"})
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();

@@ -31,7 +31,8 @@ struct Setup {
 
 const Setup& setup() {
   static const Setup s = [] {
-    auto ws = model::WeightStore::open(ADAPT3R_BENCH_DATA_DIR "/encoder/e2e_reference.model.safetensors");
+    auto ws =
+        model::WeightStore::open(ADAPT3R_BENCH_DATA_DIR "/encoder/e2e_reference.model.safetensors");
     if (!ws) std::abort();
     auto enc = Encoder::load(ws.value());
     auto obs = load_observation(ADAPT3R_BENCH_DATA_DIR "/encoder/e2e_reference.obs.safetensors");
@@ -58,7 +59,8 @@ void BM_deproject_crop(benchmark::State& state) {
   for (std::size_t c = 0; c < C; ++c) cams.push_back(obs.camera<float>(c));
   const RigidTransform<float> T_hand_world = obs.T_hand_world<float>();
   // The fixture's crop boxes: the world box row of its task_id and the hand box.
-  auto ws = model::WeightStore::open(ADAPT3R_BENCH_DATA_DIR "/encoder/e2e_reference.model.safetensors");
+  auto ws =
+      model::WeightStore::open(ADAPT3R_BENCH_DATA_DIR "/encoder/e2e_reference.model.safetensors");
   if (!ws) std::abort();
   const auto rows = static_cast<std::uint64_t>(s.encoder.config().boundary_rows);
   auto boxes = ws.value().load_vector<float>("encoder.boundaries", {rows, 2, 3});
@@ -72,9 +74,9 @@ void BM_deproject_crop(benchmark::State& state) {
   hand_box.hi = Eigen::Vector3f(hand_lim.value()[3], hand_lim.value()[4], hand_lim.value()[5]);
   for (auto _ : state) {
     (void)decode_depth<float>(obs.depth_mm, Span<float>(depth), Span<std::uint8_t>());
-    (void)deproject_to_world_resized(Span<const CameraSetup<float>>(cams.data(), C), H, W, Span<const float>(depth),
-                                     H / 4, W / 4, Span<float>(world), NearestRule::floor,
-                                     DeprojectPrecision::reference_fp16);
+    (void)deproject_to_world_resized(Span<const CameraSetup<float>>(cams.data(), C), H, W,
+                                     Span<const float>(depth), H / 4, W / 4, Span<float>(world),
+                                     NearestRule::floor, DeprojectPrecision::reference_fp16);
     std::fill(keep.begin(), keep.end(), std::uint8_t(1));
     (void)crop_box(Span<const float>(world), box, Span<std::uint8_t>(keep));
     (void)crop_hand_box(Span<const float>(world), T_hand_world, hand_box, Span<std::uint8_t>(keep));
@@ -95,8 +97,8 @@ void BM_backbone_camera(benchmark::State& state) {
   Arena arena(ws.value().bytes());
   std::vector<float> x(3 * 128 * 128), l1(256 * 32 * 32);
   for (auto _ : state) {
-    (void)backbone::clip_normalize<float>(Span<const std::uint8_t>(s.obs.view.rgb.data(), 3 * 128 * 128), H, W,
-                                          Span<float>(x));
+    (void)backbone::clip_normalize<float>(
+        Span<const std::uint8_t>(s.obs.view.rgb.data(), 3 * 128 * 128), H, W, Span<float>(x));
     bb.forward(x.data(), H, W, l1.data(), arena, &pool);
     benchmark::DoNotOptimize(l1.data());
   }
@@ -124,7 +126,8 @@ void BM_fps(benchmark::State& state) {
   sampling::FarthestPointSampler<float> sampler(N, 30);
   std::vector<std::int64_t> idx(M);
   for (auto _ : state) {
-    auto r = sampler.sample(sampling::PointsView<float>(feats.data(), N, 30, D, 1), M, Span<std::int64_t>(idx));
+    auto r = sampler.sample(sampling::PointsView<float>(feats.data(), N, 30, D, 1), M,
+                            Span<std::int64_t>(idx));
     benchmark::DoNotOptimize(r.written);
   }
 }
@@ -136,13 +139,15 @@ void BM_pooling(benchmark::State& state) {
   const auto& ex = s.encoder.extractor();
   const std::size_t M = 512;
   auto mask = std::make_unique<bool[]>(M);
-  for (std::size_t m = 0; m < M; ++m) mask[m] = w.mask()[static_cast<std::size_t>(w.fps_indices()[m])] != 0;
-  auto scratch = Workspace::create(ex.workspace_size(static_cast<std::ptrdiff_t>(M), threads).bytes());
+  for (std::size_t m = 0; m < M; ++m)
+    mask[m] = w.mask()[static_cast<std::size_t>(w.fps_indices()[m])] != 0;
+  auto scratch =
+      Workspace::create(ex.workspace_size(static_cast<std::ptrdiff_t>(M), threads).bytes());
   if (!scratch) std::abort();
   std::vector<float> z(256);
   for (auto _ : state) {
-    (void)ex.forward(w.point_features().data(), static_cast<std::ptrdiff_t>(M), mask.get(), z.data(),
-                     scratch.value().bytes(), w.pool());
+    (void)ex.forward(w.point_features().data(), static_cast<std::ptrdiff_t>(M), mask.get(),
+                     z.data(), scratch.value().bytes(), w.pool());
     benchmark::DoNotOptimize(z.data());
   }
 }
@@ -154,14 +159,51 @@ void BM_encode(benchmark::State& state) {
     const Status st = s.encoder.encode(s.obs.view, w);
     benchmark::DoNotOptimize(st);
   }
-  state.counters["GFLOP/s"] = benchmark::Counter(s.encoder.flops() * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(s.encoder.flops() * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
 }
 
 }  // namespace
 
-BENCHMARK(BM_deproject_crop)->Name("encoder/deproject_crop")->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_backbone_camera)->Name("encoder/backbone_camera")->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_fpn_camera)->Name("encoder/fpn_camera")->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_fps)->Name("encoder/fps")->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_pooling)->Name("encoder/pooling")->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_encode)->Name("encoder/encode")->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_deproject_crop)
+    ->Name("encoder/deproject_crop")
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_backbone_camera)
+    ->Name("encoder/backbone_camera")
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_fpn_camera)
+    ->Name("encoder/fpn_camera")
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_fps)
+    ->Name("encoder/fps")
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_pooling)
+    ->Name("encoder/pooling")
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_encode)
+    ->Name("encoder/encode")
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();

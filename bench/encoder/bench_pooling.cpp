@@ -28,8 +28,8 @@ constexpr std::int64_t kIn = 180, kHidden = 256, kHeads = 4, kOut = 256, kPoints
 
 /// FLOPs of one forward (2 per multiply-add): K/V MLPs, scores, weighted sum, final projection.
 constexpr double pooling_flops() {
-  return 2.0 * kPoints * (2.0 * kIn * kHidden + 6.0 * kHidden * kHidden) + 2.0 * 2.0 * kHeads * kPoints * kHidden +
-         2.0 * kHeads * kHidden * kOut;
+  return 2.0 * kPoints * (2.0 * kIn * kHidden + 6.0 * kHidden * kHidden) +
+         2.0 * 2.0 * kHeads * kPoints * kHidden + 2.0 * kHeads * kHidden * kOut;
 }
 
 std::vector<float> random_values(std::size_t n, float scale, std::uint32_t seed) {
@@ -49,7 +49,10 @@ model::WeightStore reference_store(std::vector<std::byte>& bytes) {
     for (auto d : shape) n *= d;
     const float scale = shape.size() == 2 ? 1.f / std::sqrt(static_cast<float>(shape[1])) : 0.1f;
     const auto v = random_values(static_cast<std::size_t>(n), scale, seed++);
-    if (!w.add<float>("encoder.pointcloud_extractor." + name, shape, Span<const float>(v.data(), v.size())).ok()) std::abort();
+    if (!w.add<float>("encoder.pointcloud_extractor." + name, shape,
+                      Span<const float>(v.data(), v.size()))
+             .ok())
+      std::abort();
   };
   const auto h = static_cast<std::uint64_t>(kHidden);
   add("queries", {static_cast<std::uint64_t>(kHeads), h});
@@ -61,9 +64,12 @@ model::WeightStore reference_store(std::vector<std::byte>& bytes) {
       add(std::string(m) + i + ".bias", {h});
     }
   }
-  add("final_projection.weight", {static_cast<std::uint64_t>(kOut), static_cast<std::uint64_t>(kHeads) * h});
+  add("final_projection.weight",
+      {static_cast<std::uint64_t>(kOut), static_cast<std::uint64_t>(kHeads) * h});
   add("final_projection.bias", {static_cast<std::uint64_t>(kOut)});
-  if (!w.set_metadata("adapt3r.format_version", "1").ok() || !w.set_metadata("adapt3r.config", "{}").ok()) std::abort();
+  if (!w.set_metadata("adapt3r.format_version", "1").ok() ||
+      !w.set_metadata("adapt3r.config", "{}").ok())
+    std::abort();
   bytes = w.serialize();
   auto st = io::Safetensors::parse(Span<const std::byte>(bytes.data(), bytes.size()));
   if (!st) std::abort();
@@ -88,15 +94,18 @@ void BM_pooling_reference(benchmark::State& state) {
   const auto xf = random_values(static_cast<std::size_t>(kPoints * kIn), 1.f, 7);
   const std::vector<Scalar> x(xf.begin(), xf.end());
   auto mask = std::make_unique<bool[]>(kPoints);
-  for (std::size_t i = 0; i < static_cast<std::size_t>(kPoints); ++i) mask[i] = i % 4 != 0;  // a quarter cropped
+  for (std::size_t i = 0; i < static_cast<std::size_t>(kPoints); ++i)
+    mask[i] = i % 4 != 0;  // a quarter cropped
   std::vector<Scalar> y(kOut);
   for (auto _ : state) {
-    const Status s = ex.value().forward(x.data(), kPoints, mask.get(), y.data(), mem.value().bytes(), &pool);
+    const Status s =
+        ex.value().forward(x.data(), kPoints, mask.get(), y.data(), mem.value().bytes(), &pool);
     benchmark::DoNotOptimize(s);
     benchmark::DoNotOptimize(y.data());
     benchmark::ClobberMemory();
   }
-  state.counters["GFLOP/s"] = benchmark::Counter(pooling_flops() * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(pooling_flops() * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["threads"] = threads;
 }
 
@@ -106,10 +115,12 @@ void BM_lowdim_mlpproj(benchmark::State& state) {
   const auto wv = random_values(256 * 5, 0.4f, 3), bv = random_values(256, 0.1f, 4);
   if (!w.add<float>("p.0.weight", {256, 5}, Span<const float>(wv.data(), wv.size())).ok() ||
       !w.add<float>("p.0.bias", {256}, Span<const float>(bv.data(), bv.size())).ok() ||
-      !w.set_metadata("adapt3r.format_version", "1").ok() || !w.set_metadata("adapt3r.config", "{}").ok())
+      !w.set_metadata("adapt3r.format_version", "1").ok() ||
+      !w.set_metadata("adapt3r.config", "{}").ok())
     std::abort();
   auto bytes = w.serialize();
-  auto ws = model::WeightStore::from(io::Safetensors::parse(Span<const std::byte>(bytes.data(), bytes.size())).value());
+  auto ws = model::WeightStore::from(
+      io::Safetensors::parse(Span<const std::byte>(bytes.data(), bytes.size())).value());
   encoder::MLPProjConfig cfg;
   auto mlp = encoder::MLPProj<float>::load(ws.value(), cfg, "p.");
   if (!mlp) std::abort();
@@ -123,6 +134,14 @@ void BM_lowdim_mlpproj(benchmark::State& state) {
 }
 }  // namespace
 
-BENCHMARK_TEMPLATE(BM_pooling_reference, float)->Arg(1)->Arg(2)->Unit(benchmark::kMicrosecond)->UseRealTime();
-BENCHMARK_TEMPLATE(BM_pooling_reference, double)->Arg(1)->Arg(2)->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK_TEMPLATE(BM_pooling_reference, float)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMicrosecond)
+    ->UseRealTime();
+BENCHMARK_TEMPLATE(BM_pooling_reference, double)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMicrosecond)
+    ->UseRealTime();
 BENCHMARK(BM_lowdim_mlpproj)->Unit(benchmark::kNanosecond);

@@ -34,16 +34,20 @@ struct Frame {
     std::mt19937 rng(11u);
     std::uniform_int_distribution<int> mm(0, 2500);
     for (auto& d : depth_mm) d = static_cast<std::uint16_t>(mm(rng));
-    (void)decode_depth<Scalar>(Span<const std::uint16_t>(depth_mm.data(), depth_mm.size()), Span<Scalar>(depth_m), {});
+    (void)decode_depth<Scalar>(Span<const std::uint16_t>(depth_mm.data(), depth_mm.size()),
+                               Span<Scalar>(depth_m), {});
     for (std::size_t c = 0; c < C; ++c) {
       cams[c].intrinsics = Pinhole<Scalar>{Scalar(154.5), Scalar(154.5), Scalar(64), Scalar(64)};
-      const Eigen::Quaternion<Scalar> q(Eigen::AngleAxis<Scalar>(Scalar(0.3) + Scalar(c), Eigen::Matrix<Scalar, 3, 1>(1, 2, 3).normalized()));
+      const Eigen::Quaternion<Scalar> q(Eigen::AngleAxis<Scalar>(
+          Scalar(0.3) + Scalar(c), Eigen::Matrix<Scalar, 3, 1>(1, 2, 3).normalized()));
       cams[c].T_world_camera.R = q.toRotationMatrix();
       cams[c].T_world_camera.t = {Scalar(0.5), Scalar(-0.2), Scalar(1.0)};
     }
     T_hand_world.t = {Scalar(-0.1), Scalar(0.0), Scalar(0.4)};
   }
-  Span<const CameraSetup<Scalar>> cameras() const { return Span<const CameraSetup<Scalar>>(cams, C); }
+  Span<const CameraSetup<Scalar>> cameras() const {
+    return Span<const CameraSetup<Scalar>>(cams, C);
+  }
   Span<const Scalar> depth() const { return Span<const Scalar>(depth_m.data(), depth_m.size()); }
 };
 
@@ -61,8 +65,9 @@ template <class Scalar>
 void BM_decode_depth_u16(benchmark::State& state) {
   Frame<Scalar> f;
   for (auto _ : state) {
-    benchmark::DoNotOptimize(decode_depth<Scalar>(Span<const std::uint16_t>(f.depth_mm.data(), f.depth_mm.size()),
-                                                  Span<Scalar>(f.depth_m), Span<std::uint8_t>(f.valid)));
+    benchmark::DoNotOptimize(
+        decode_depth<Scalar>(Span<const std::uint16_t>(f.depth_mm.data(), f.depth_mm.size()),
+                             Span<Scalar>(f.depth_m), Span<std::uint8_t>(f.valid)));
     benchmark::ClobberMemory();
   }
   state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(C * H * W));
@@ -74,7 +79,8 @@ void BM_deproject_full(benchmark::State& state) {
   const auto precision = static_cast<DeprojectPrecision>(state.range(0));
   std::vector<Scalar> out(C * H * W * 3);
   for (auto _ : state) {
-    benchmark::DoNotOptimize(deproject_to_world(f.cameras(), H, W, f.depth(), Span<Scalar>(out), precision));
+    benchmark::DoNotOptimize(
+        deproject_to_world(f.cameras(), H, W, f.depth(), Span<Scalar>(out), precision));
     benchmark::DoNotOptimize(out.data());
     benchmark::ClobberMemory();
   }
@@ -88,9 +94,10 @@ void BM_deproject_then_resize(benchmark::State& state) {
   const auto precision = static_cast<DeprojectPrecision>(state.range(0));
   std::vector<Scalar> full(C * H * W * 3), out(C * h * w * 3);
   for (auto _ : state) {
-    benchmark::DoNotOptimize(deproject_to_world(f.cameras(), H, W, f.depth(), Span<Scalar>(full), precision));
-    benchmark::DoNotOptimize(resize_nearest(Span<const Scalar>(full.data(), full.size()), C, H, W, 3,
-                                            Span<Scalar>(out), h, w));
+    benchmark::DoNotOptimize(
+        deproject_to_world(f.cameras(), H, W, f.depth(), Span<Scalar>(full), precision));
+    benchmark::DoNotOptimize(resize_nearest(Span<const Scalar>(full.data(), full.size()), C, H, W,
+                                            3, Span<Scalar>(out), h, w));
     benchmark::DoNotOptimize(out.data());
     benchmark::ClobberMemory();
   }
@@ -104,8 +111,8 @@ void BM_deproject_resized(benchmark::State& state) {
   const auto precision = static_cast<DeprojectPrecision>(state.range(0));
   std::vector<Scalar> out(C * h * w * 3);
   for (auto _ : state) {
-    benchmark::DoNotOptimize(
-        deproject_to_world_resized(f.cameras(), H, W, f.depth(), h, w, Span<Scalar>(out), NearestRule::floor, precision));
+    benchmark::DoNotOptimize(deproject_to_world_resized(
+        f.cameras(), H, W, f.depth(), h, w, Span<Scalar>(out), NearestRule::floor, precision));
     benchmark::DoNotOptimize(out.data());
     benchmark::ClobberMemory();
   }
@@ -121,15 +128,18 @@ void BM_naive_eigen_deproject_full(benchmark::State& state) {
   for (auto _ : state) {
     for (std::size_t c = 0; c < C; ++c) {
       Eigen::Matrix<Scalar, 3, 3> K;
-      K << f.cams[c].intrinsics.fx, 0, f.cams[c].intrinsics.cx, 0, f.cams[c].intrinsics.fy, f.cams[c].intrinsics.cy, 0, 0, 1;
+      K << f.cams[c].intrinsics.fx, 0, f.cams[c].intrinsics.cx, 0, f.cams[c].intrinsics.fy,
+          f.cams[c].intrinsics.cy, 0, 0, 1;
       const Eigen::Matrix<Scalar, 3, 3> K_inv = K.inverse();
-      Eigen::Transform<Scalar, 3, Eigen::Isometry> T = Eigen::Transform<Scalar, 3, Eigen::Isometry>::Identity();
+      Eigen::Transform<Scalar, 3, Eigen::Isometry> T =
+          Eigen::Transform<Scalar, 3, Eigen::Isometry>::Identity();
       T.linear() = f.cams[c].T_world_camera.R;
       T.translation() = f.cams[c].T_world_camera.t;
       for (std::size_t v = 0; v < H; ++v)
         for (std::size_t u = 0; u < W; ++u) {
           const Scalar d = f.depth_m[(c * H + v) * W + u];
-          const Eigen::Matrix<Scalar, 3, 1> p = T * (K_inv * Eigen::Matrix<Scalar, 3, 1>(Scalar(u), Scalar(v), 1) * d);
+          const Eigen::Matrix<Scalar, 3, 1> p =
+              T * (K_inv * Eigen::Matrix<Scalar, 3, 1>(Scalar(u), Scalar(v), 1) * d);
           Eigen::Map<Eigen::Matrix<Scalar, 3, 1>> dst(&out[((c * H + v) * W + u) * 3]);
           dst = p;
         }
@@ -147,7 +157,8 @@ void BM_transform_points(benchmark::State& state) {
   std::vector<Scalar> out(p.size());
   Frame<Scalar> f;
   for (auto _ : state) {
-    benchmark::DoNotOptimize(transform_points(f.cams[0].T_world_camera, Span<const Scalar>(p.data(), p.size()), Span<Scalar>(out)));
+    benchmark::DoNotOptimize(transform_points(
+        f.cams[0].T_world_camera, Span<const Scalar>(p.data(), p.size()), Span<Scalar>(out)));
     benchmark::DoNotOptimize(out.data());
     benchmark::ClobberMemory();
   }
@@ -181,7 +192,8 @@ void BM_fourier_encode_L10(benchmark::State& state) {
   const auto p = random_points<Scalar>(n);
   std::vector<Scalar> out(n * 60);
   for (auto _ : state) {
-    benchmark::DoNotOptimize(fourier_encode(Span<const Scalar>(p.data(), p.size()), Span<Scalar>(out)));
+    benchmark::DoNotOptimize(
+        fourier_encode(Span<const Scalar>(p.data(), p.size()), Span<Scalar>(out)));
     benchmark::DoNotOptimize(out.data());
     benchmark::ClobberMemory();
   }
@@ -201,17 +213,21 @@ void BM_frame_reference_pipeline(benchmark::State& state) {
   box.hi = {Scalar(0.5), Scalar(0.6), Scalar(2)};
   const auto hand_box = default_hand_box<Scalar>();
   for (auto _ : state) {
-    benchmark::DoNotOptimize(decode_depth<Scalar>(Span<const std::uint16_t>(f.depth_mm.data(), f.depth_mm.size()),
-                                                  Span<Scalar>(f.depth_m), {}));
-    benchmark::DoNotOptimize(deproject_to_world_resized(f.cameras(), H, W, f.depth(), h, w, Span<Scalar>(pts),
-                                                        NearestRule::floor, DeprojectPrecision::reference_fp16));
+    benchmark::DoNotOptimize(
+        decode_depth<Scalar>(Span<const std::uint16_t>(f.depth_mm.data(), f.depth_mm.size()),
+                             Span<Scalar>(f.depth_m), {}));
+    benchmark::DoNotOptimize(deproject_to_world_resized(f.cameras(), H, W, f.depth(), h, w,
+                                                        Span<Scalar>(pts), NearestRule::floor,
+                                                        DeprojectPrecision::reference_fp16));
     std::fill(keep.begin(), keep.end(), std::uint8_t{1});
     const Span<const Scalar> ps(pts.data(), pts.size());
     benchmark::DoNotOptimize(crop_box(ps, box, Span<std::uint8_t>(keep)));
     benchmark::DoNotOptimize(crop_hand_box(ps, f.T_hand_world, hand_box, Span<std::uint8_t>(keep)));
-    benchmark::DoNotOptimize(zero_masked(Span<Scalar>(pts), Span<const std::uint8_t>(keep.data(), N)));
+    benchmark::DoNotOptimize(
+        zero_masked(Span<Scalar>(pts), Span<const std::uint8_t>(keep.data(), N)));
     benchmark::DoNotOptimize(transform_points(f.T_hand_world, ps, Span<Scalar>(hand)));
-    benchmark::DoNotOptimize(fourier_encode(Span<const Scalar>(hand.data(), hand.size()), Span<Scalar>(emb)));
+    benchmark::DoNotOptimize(
+        fourier_encode(Span<const Scalar>(hand.data(), hand.size()), Span<Scalar>(emb)));
     benchmark::DoNotOptimize(emb.data());
     benchmark::ClobberMemory();
   }

@@ -54,22 +54,36 @@ void run(benchmark::State& state, const char* fixture) {
   std::vector<float> actions(static_cast<std::size_t>(l.head.chunk_size() * l.head.action_dim()));
   const adapt3r::heads::HeadInputs<float> in{l.z_perc.data(), l.z_low.data(), l.lang.data()};
   for (auto _ : state) {
-    if (l.head.forward(in, actions.data(), workspace.value().bytes(), threads > 1 ? &pool : nullptr) !=
-        adapt3r::Status::ok)
+    if (l.head.forward(in, actions.data(), workspace.value().bytes(),
+                       threads > 1 ? &pool : nullptr) != adapt3r::Status::ok)
       state.SkipWithError("forward failed");
     benchmark::DoNotOptimize(actions.data());
     benchmark::ClobberMemory();
   }
-  state.counters["GFLOP/s"] = benchmark::Counter(l.head.flops(), benchmark::Counter::kIsIterationInvariantRate,
-                                                 benchmark::Counter::kIs1000);
+  state.counters["GFLOP/s"] = benchmark::Counter(
+      l.head.flops(), benchmark::Counter::kIsIterationInvariantRate, benchmark::Counter::kIs1000);
   state.counters["MFLOP"] = l.head.flops() / 1e6;
   state.counters["threads"] = threads;
 }
 
-void BM_act_c10(benchmark::State& state) { run<adapt3r::heads::ActHead<float>>(state, "act_c10.safetensors"); }
-void BM_baku_c15(benchmark::State& state) { run<adapt3r::heads::BakuHead<float>>(state, "baku_c15.safetensors"); }
+void BM_act_c10(benchmark::State& state) {
+  run<adapt3r::heads::ActHead<float>>(state, "act_c10.safetensors");
+}
+void BM_baku_c15(benchmark::State& state) {
+  run<adapt3r::heads::BakuHead<float>>(state, "baku_c15.safetensors");
+}
 
 }  // namespace
 
-BENCHMARK(BM_act_c10)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMicrosecond)->UseRealTime();
-BENCHMARK(BM_baku_c15)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_act_c10)
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMicrosecond)
+    ->UseRealTime();
+BENCHMARK(BM_baku_c15)
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMicrosecond)
+    ->UseRealTime();

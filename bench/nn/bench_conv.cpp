@@ -20,9 +20,9 @@ struct ConvShape {
 
 // encoder.md §3.2 (stem, layer1) and §3.3 (FPN) at the 128×128 input.
 const ConvShape kShapes[] = {
-    {"stem.conv1", 3, 32, 3, 2, 1, 128},     {"stem.conv2", 32, 32, 3, 1, 1, 64},
-    {"stem.conv3", 32, 64, 3, 1, 1, 64},     {"layer1.0.conv1", 64, 64, 1, 1, 0, 32},
-    {"layer1.conv2", 64, 64, 3, 1, 1, 32},   {"layer1.conv3", 64, 256, 1, 1, 0, 32},
+    {"stem.conv1", 3, 32, 3, 2, 1, 128},      {"stem.conv2", 32, 32, 3, 1, 1, 64},
+    {"stem.conv3", 32, 64, 3, 1, 1, 64},      {"layer1.0.conv1", 64, 64, 1, 1, 0, 32},
+    {"layer1.conv2", 64, 64, 3, 1, 1, 32},    {"layer1.conv3", 64, 256, 1, 1, 0, 32},
     {"layer1.1.conv1", 256, 64, 1, 1, 0, 32}, {"fpn.inner", 256, 60, 1, 1, 0, 32},
     {"fpn.layer", 60, 60, 3, 1, 1, 32},
 };
@@ -45,10 +45,12 @@ adapt3r::nn::Conv2dOptions options(const ConvShape& s) {
   return o;
 }
 
-void set_counters(benchmark::State& state, const ConvShape& s, const adapt3r::nn::Conv2dOptions& o) {
+void set_counters(benchmark::State& state, const ConvShape& s,
+                  const adapt3r::nn::Conv2dOptions& o) {
   const double ho = static_cast<double>(o.out_h(s.hw)), wo = static_cast<double>(o.out_w(s.hw));
   const double flops = 2.0 * s.cout * s.cin * s.k * s.k * ho * wo;
-  state.counters["GFLOPS"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["GFLOPS"] =
+      benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["cin"] = s.cin;
   state.counters["cout"] = s.cout;
   state.counters["k"] = s.k;
@@ -76,8 +78,8 @@ void BM_conv2d(benchmark::State& state) {
   std::vector<float> scratch(conv.value().scratch_size(s.hw, s.hw, threads));
   adapt3r::ThreadPool pool(threads);
   for (auto _ : state) {
-    conv.value().forward(x.data(), 1, s.hw, s.hw, y.data(), adapt3r::Span<float>(scratch.data(), scratch.size()),
-                         &pool);
+    conv.value().forward(x.data(), 1, s.hw, s.hw, y.data(),
+                         adapt3r::Span<float>(scratch.data(), scratch.size()), &pool);
     benchmark::DoNotOptimize(y.data());
     benchmark::ClobberMemory();
   }
@@ -91,7 +93,8 @@ void BM_conv2d_explicit_im2col(benchmark::State& state) {
   const auto o = options(s);
   const std::ptrdiff_t Ho = o.out_h(s.hw), Wo = o.out_w(s.hw), K = s.cin * s.k * s.k, N = Ho * Wo;
   const auto w = random_vector(static_cast<std::size_t>(o.weight_size()));
-  auto packed = adapt3r::PackedMatrix<float>::pack_a(w.data(), s.cout, K, K, adapt3r::Transpose::no);
+  auto packed =
+      adapt3r::PackedMatrix<float>::pack_a(w.data(), s.cout, K, K, adapt3r::Transpose::no);
   const auto x = random_vector(static_cast<std::size_t>(s.cin * s.hw * s.hw));
   std::vector<float> cols(static_cast<std::size_t>(K * N)), y(static_cast<std::size_t>(s.cout * N));
   std::vector<float> scratch(adapt3r::gemm_scratch_size<float>(s.cout, N, K, threads, true, false));
@@ -114,8 +117,8 @@ void BM_conv2d_explicit_im2col(benchmark::State& state) {
         }
       }
     }
-    adapt3r::gemm<float>(packed.value(), N, cols.data(), N, adapt3r::Transpose::no, y.data(), N, epi,
-                         adapt3r::Span<float>(scratch.data(), scratch.size()), &pool);
+    adapt3r::gemm<float>(packed.value(), N, cols.data(), N, adapt3r::Transpose::no, y.data(), N,
+                         epi, adapt3r::Span<float>(scratch.data(), scratch.size()), &pool);
     benchmark::DoNotOptimize(y.data());
     benchmark::ClobberMemory();
   }
@@ -124,7 +127,8 @@ void BM_conv2d_explicit_im2col(benchmark::State& state) {
 
 void all_shapes(benchmark::internal::Benchmark* b) {
   for (int threads : {1, 2}) {
-    for (int i = 0; i < static_cast<int>(sizeof(kShapes) / sizeof(kShapes[0])); ++i) b->Args({i, threads});
+    for (int i = 0; i < static_cast<int>(sizeof(kShapes) / sizeof(kShapes[0])); ++i)
+      b->Args({i, threads});
   }
   b->ArgNames({"shape", "t"})->UseRealTime()->Unit(benchmark::kMicrosecond);
 }
@@ -158,11 +162,13 @@ void BM_conv1d(benchmark::State& state) {
     o.stride = 2;
     o.padding = 1;
     const auto w = random_vector(static_cast<std::size_t>(s.cin * s.cout * 4));
-    auto conv = adapt3r::nn::ConvTranspose1d<float>::create(adapt3r::Span<const float>(w.data(), w.size()), {}, o);
+    auto conv = adapt3r::nn::ConvTranspose1d<float>::create(
+        adapt3r::Span<const float>(w.data(), w.size()), {}, o);
     std::vector<float> y(static_cast<std::size_t>(s.cout * o.out_length(s.T)));
     std::vector<float> scratch(conv.value().scratch_size(s.T, threads));
     for (auto _ : state) {
-      conv.value().forward(x.data(), 1, s.T, y.data(), adapt3r::Span<float>(scratch.data(), scratch.size()), &pool);
+      conv.value().forward(x.data(), 1, s.T, y.data(),
+                           adapt3r::Span<float>(scratch.data(), scratch.size()), &pool);
       benchmark::DoNotOptimize(y.data());
       benchmark::ClobberMemory();
     }
@@ -174,24 +180,28 @@ void BM_conv1d(benchmark::State& state) {
     o.kernel = 3;
     o.padding = 1;
     const auto w = random_vector(static_cast<std::size_t>(s.cin * s.cout * 3));
-    auto conv = adapt3r::nn::Conv1d<float>::create(adapt3r::Span<const float>(w.data(), w.size()), {}, o);
+    auto conv =
+        adapt3r::nn::Conv1d<float>::create(adapt3r::Span<const float>(w.data(), w.size()), {}, o);
     std::vector<float> y(static_cast<std::size_t>(s.cout * s.T));
     std::vector<float> scratch(conv.value().scratch_size(s.T, threads));
     for (auto _ : state) {
-      conv.value().forward(x.data(), 1, s.T, y.data(), adapt3r::Span<float>(scratch.data(), scratch.size()), &pool);
+      conv.value().forward(x.data(), 1, s.T, y.data(),
+                           adapt3r::Span<float>(scratch.data(), scratch.size()), &pool);
       benchmark::DoNotOptimize(y.data());
       benchmark::ClobberMemory();
     }
     flops = 2.0 * s.cin * s.cout * 3 * s.T;
   }
-  state.counters["GFLOPS"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["GFLOPS"] =
+      benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["threads"] = threads;
   state.SetLabel(s.name);
 }
 
 void seq_shapes(benchmark::internal::Benchmark* b) {
   for (int threads : {1, 2}) {
-    for (int i = 0; i < static_cast<int>(sizeof(kSeqShapes) / sizeof(kSeqShapes[0])); ++i) b->Args({i, threads});
+    for (int i = 0; i < static_cast<int>(sizeof(kSeqShapes) / sizeof(kSeqShapes[0])); ++i)
+      b->Args({i, threads});
   }
   b->ArgNames({"shape", "t"})->UseRealTime()->Unit(benchmark::kMicrosecond);
 }

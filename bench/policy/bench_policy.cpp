@@ -9,11 +9,11 @@
 // counter GFLOP = Policy::flops() per query.
 #include <benchmark/benchmark.h>
 
+#include <sys/stat.h>
 #include <cstdlib>
 #include <map>
 #include <memory>
 #include <string>
-#include <sys/stat.h>
 #include <vector>
 
 #include "adapt3r/model/demo_model.hpp"
@@ -40,11 +40,12 @@ const policy::Policy<float>& get_policy(int head) {
     const std::string path = demo_dir() + "/demo_" + name + ".safetensors";
     struct stat st {};
     if (::stat(path.c_str(), &st) != 0) {
-      auto r = model::write_demo_model(path, model::demo_config(name), 1, [](model::WeightStore& ws) -> VoidResult {
-        auto p = policy::Policy<float>::load(ws);
-        if (!p) return p.error();
-        return Ok{};
-      });
+      auto r = model::write_demo_model(path, model::demo_config(name), 1,
+                                       [](model::WeightStore& ws) -> VoidResult {
+                                         auto p = policy::Policy<float>::load(ws);
+                                         if (!p) return p.error();
+                                         return Ok{};
+                                       });
       if (!r) std::abort();
     }
     policy::PolicyOptions options;
@@ -58,7 +59,8 @@ const policy::Policy<float>& get_policy(int head) {
 
 const LoadedObservation& sample() {
   static const LoadedObservation obs = [] {
-    auto o = load_observation(ADAPT3R_BENCH_SOURCE_DIR "/data/sample/observation.safetensors", ObservationSpec::libero());
+    auto o = load_observation(ADAPT3R_BENCH_SOURCE_DIR "/data/sample/observation.safetensors",
+                              ObservationSpec::libero());
     if (!o) std::abort();
     return std::move(o).value();
   }();
@@ -70,9 +72,12 @@ void BM_policy(benchmark::State& state) {
   auto w = p.make_workspace(static_cast<int>(state.range(1)));
   if (!w) std::abort();
   std::vector<float> chunk(static_cast<std::size_t>(p.chunk_size() * p.action_dim()));
-  if (p.predict_chunk(sample().view, w.value(), Span<float>(chunk.data(), chunk.size())) != Status::ok) std::abort();
+  if (p.predict_chunk(sample().view, w.value(), Span<float>(chunk.data(), chunk.size())) !=
+      Status::ok)
+    std::abort();
   for (auto _ : state) {
-    const Status s = p.predict_chunk(sample().view, w.value(), Span<float>(chunk.data(), chunk.size()));
+    const Status s =
+        p.predict_chunk(sample().view, w.value(), Span<float>(chunk.data(), chunk.size()));
     benchmark::DoNotOptimize(s);
   }
   state.counters["GFLOP"] = p.flops() * 1e-9;
@@ -82,8 +87,8 @@ void BM_policy(benchmark::State& state) {
 void register_all() {
   for (int h = 0; h < 4; ++h)
     for (int t : {1, 2})
-      benchmark::RegisterBenchmark((std::string("policy/") + kNames[h] + "/threads:" + std::to_string(t)).c_str(),
-                                   BM_policy)
+      benchmark::RegisterBenchmark(
+          (std::string("policy/") + kNames[h] + "/threads:" + std::to_string(t)).c_str(), BM_policy)
           ->Args({h, t})
           ->Unit(benchmark::kMillisecond)
           ->UseRealTime()

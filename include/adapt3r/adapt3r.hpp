@@ -5,12 +5,12 @@
 
 // core
 #include "adapt3r/config.hpp"
-#include "adapt3r/version.hpp"
 #include "adapt3r/core/finite.hpp"
 #include "adapt3r/core/float16.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
+#include "adapt3r/version.hpp"
 
 // io
 #include "adapt3r/io/dtype.hpp"
@@ -56,6 +56,7 @@
 #include "adapt3r/encoder/encoder_workspace.hpp"
 #include "adapt3r/encoder/lang_proj.hpp"
 #include "adapt3r/encoder/mlp_proj.hpp"
+#include "adapt3r/encoder/proprio_normalizer.hpp"
 #include "adapt3r/encoder/task_encoder.hpp"
 
 // action heads (ACT, BAKU) and temporal aggregation
@@ -70,8 +71,10 @@
 #include "adapt3r/heads/unet1d.hpp"
 
 // the policy: encoder + head + normalizer + temporal aggregation
+#include "adapt3r/policy/action_normalizer.hpp"
 #include "adapt3r/policy/noise.hpp"
 #include "adapt3r/policy/policy.hpp"
+#include "adapt3r/policy/policy_config.hpp"
 
 // compute and nn
 #include "adapt3r/compute/gemm.hpp"

@@ -66,9 +66,9 @@ inline AssertHandler set_assert_handler(AssertHandler handler) noexcept {
 
 #ifndef ADAPT3R_ASSERT
 #  if ADAPT3R_ENABLE_ASSERTS
-#    define ADAPT3R_ASSERT(cond, msg)                                                      \
-      do {                                                                                 \
-        if (!(cond)) ::adapt3r::detail::assert_fail(#cond, msg, __FILE__, __LINE__);       \
+#    define ADAPT3R_ASSERT(cond, msg)                                                \
+      do {                                                                           \
+        if (!(cond)) ::adapt3r::detail::assert_fail(#cond, msg, __FILE__, __LINE__); \
       } while (false)
 #  else
 #    define ADAPT3R_ASSERT(cond, msg) \

@@ -54,17 +54,18 @@ struct Net {
 };
 
 template <class Scalar>
-void run_case(adapt3r::model::WeightStore& ws, const std::string& prefix, std::ptrdiff_t H, std::ptrdiff_t W,
-              std::ptrdiff_t cameras, std::vector<Scalar>& layer1, std::vector<Scalar>& fpn_out,
-              adapt3r::ThreadPool* pool = nullptr) {
+void run_case(adapt3r::model::WeightStore& ws, const std::string& prefix, std::ptrdiff_t H,
+              std::ptrdiff_t W, std::ptrdiff_t cameras, std::vector<Scalar>& layer1,
+              std::vector<Scalar>& fpn_out, adapt3r::ThreadPool* pool = nullptr) {
   auto resnet = adapt3r::backbone::ClipResNetLayer1<Scalar>::load(ws, "encoder.backbone.");
   REQUIRE_MESSAGE(resnet.ok(), (resnet.ok() ? "" : resnet.error().what()));
-  auto fpn = adapt3r::backbone::FeaturePyramid<Scalar>::load(ws, "encoder.feature_pyramid.", 256, 60);
+  auto fpn =
+      adapt3r::backbone::FeaturePyramid<Scalar>::load(ws, "encoder.feature_pyramid.", 256, 60);
   REQUIRE_MESSAGE(fpn.ok(), (fpn.ok() ? "" : fpn.error().what()));
   const int threads = pool ? pool->threads() : 1;
   const std::ptrdiff_t h = H / 4, w = W / 4;
-  auto workspace = adapt3r::Workspace::create(
-      std::max(resnet.value().workspace_bytes(H, W, threads), fpn.value().workspace_bytes(h, w, threads)));
+  auto workspace = adapt3r::Workspace::create(std::max(
+      resnet.value().workspace_bytes(H, W, threads), fpn.value().workspace_bytes(h, w, threads)));
   REQUIRE(workspace.ok());
   adapt3r::Arena arena(workspace.value().bytes());
   const auto rgb = tensor<std::uint8_t>(ws, prefix + ".rgb");
@@ -73,8 +74,9 @@ void run_case(adapt3r::model::WeightStore& ws, const std::string& prefix, std::p
   fpn_out.assign(static_cast<std::size_t>(cameras * 60 * h * w), Scalar(0));
   for (std::ptrdiff_t c = 0; c < cameras; ++c) {
     const auto n = static_cast<std::size_t>(3 * H * W);
-    REQUIRE(adapt3r::backbone::clip_normalize<Scalar>(Span<const std::uint8_t>(rgb.data() + static_cast<std::size_t>(c) * n, n), H, W,
-                                                      Span<Scalar>(x.data(), x.size())) == adapt3r::Status::ok);
+    REQUIRE(adapt3r::backbone::clip_normalize<Scalar>(
+                Span<const std::uint8_t>(rgb.data() + static_cast<std::size_t>(c) * n, n), H, W,
+                Span<Scalar>(x.data(), x.size())) == adapt3r::Status::ok);
     Scalar* l1 = layer1.data() + c * 256 * h * w;
     const long allocations = adapt3r::test::allocation_count();
     resnet.value().forward(x.data(), H, W, l1, arena, pool);
@@ -94,8 +96,9 @@ TEST_CASE("clip_normalize: equals PyTorch's (u8/255 - mean)/std bit for bit") {
   std::vector<float> x(per);
   std::size_t mismatches = 0;
   for (std::size_t c = 0; c < 2; ++c) {
-    REQUIRE(adapt3r::backbone::clip_normalize<float>(Span<const std::uint8_t>(rgb.data() + c * per, per), 32, 32,
-                                                     Span<float>(x.data(), x.size())) == adapt3r::Status::ok);
+    REQUIRE(adapt3r::backbone::clip_normalize<float>(
+                Span<const std::uint8_t>(rgb.data() + c * per, per), 32, 32,
+                Span<float>(x.data(), x.size())) == adapt3r::Status::ok);
     for (std::size_t i = 0; i < per; ++i) mismatches += x[i] != expected[c * per + i];
   }
   CHECK(mismatches == 0);
@@ -105,7 +108,8 @@ TEST_CASE("clip_normalize: equals PyTorch's (u8/255 - mean)/std bit for bit") {
         adapt3r::Status::invalid_argument);
 }
 
-TEST_CASE("backbone: stem + layer1 + FPN match PyTorch in float32 and float64 (two 32x32 cameras)") {
+TEST_CASE(
+    "backbone: stem + layer1 + FPN match PyTorch in float32 and float64 (two 32x32 cameras)") {
   auto ws = fixture();
   std::vector<float> l1, out;
   run_case<float>(ws, "small", 32, 32, 2, l1, out);
@@ -137,10 +141,12 @@ TEST_CASE("backbone: the reference size 128x128 matches PyTorch, on 1 and 2 thre
 
 TEST_CASE("backbone: a checkpoint with a misshaped or missing tensor is rejected naming it") {
   auto ws = fixture();
-  auto fpn = adapt3r::backbone::FeaturePyramid<float>::load(ws, "encoder.feature_pyramid.", 256, 120);
+  auto fpn =
+      adapt3r::backbone::FeaturePyramid<float>::load(ws, "encoder.feature_pyramid.", 256, 120);
   REQUIRE_FALSE(fpn.ok());
   CHECK(fpn.error().message ==
-        "tensor 'encoder.feature_pyramid.inner_blocks.0.0.weight': expected shape [120, 256, 1, 1], got [60, 256, 1, 1]");
+        "tensor 'encoder.feature_pyramid.inner_blocks.0.0.weight': expected shape [120, 256, 1, "
+        "1], got [60, 256, 1, 1]");
   auto resnet = adapt3r::backbone::ClipResNetLayer1<float>::load(ws, "encoder.other.");
   REQUIRE_FALSE(resnet.ok());
   CHECK(resnet.error().code == adapt3r::ErrorCode::tensor_not_found);

@@ -110,8 +110,10 @@ double max_round_trip_error_px(const Distortion<Scalar>& lens) {
 
 }  // namespace
 
-TEST_CASE_TEMPLATE("pinhole: reads fx, fy, cx, cy from K as the reference does", Scalar, float, double) {
-  const Scalar K[9] = {Scalar(154.5), Scalar(7), Scalar(64), 0, Scalar(150.25), Scalar(63), 0, 0, 1};
+TEST_CASE_TEMPLATE("pinhole: reads fx, fy, cx, cy from K as the reference does", Scalar, float,
+                   double) {
+  const Scalar K[9] = {Scalar(154.5), Scalar(7), Scalar(64), 0, Scalar(150.25),
+                       Scalar(63),    0,         0,          1};
   const auto k = Pinhole<Scalar>::from_matrix(K);
   CHECK(k.fx == Scalar(154.5));
   CHECK(k.fy == Scalar(150.25));
@@ -120,7 +122,8 @@ TEST_CASE_TEMPLATE("pinhole: reads fx, fy, cx, cy from K as the reference does",
   CHECK(k.validate() == Status::ok);
 }
 
-TEST_CASE_TEMPLATE("pinhole: invalid focal lengths and centres are reported", Scalar, float, double) {
+TEST_CASE_TEMPLATE("pinhole: invalid focal lengths and centres are reported", Scalar, float,
+                   double) {
   Pinhole<Scalar> k;
   k.fx = 0;
   CHECK(k.validate() == Status::invalid_intrinsics);
@@ -133,8 +136,8 @@ TEST_CASE_TEMPLATE("pinhole: invalid focal lengths and centres are reported", Sc
   CHECK(k.validate() == Status::invalid_intrinsics);
 }
 
-TEST_CASE_TEMPLATE("pinhole: the pixel-centre option shifts coordinates by exactly half a pixel", Scalar,
-                   float, double) {
+TEST_CASE_TEMPLATE("pinhole: the pixel-centre option shifts coordinates by exactly half a pixel",
+                   Scalar, float, double) {
   Pinhole<Scalar> k;
   k.fx = k.fy = Scalar(100);
   k.cx = k.cy = Scalar(64);
@@ -169,7 +172,8 @@ TEST_CASE("distortion: distort and undistort equal librealsense's rsutil formula
   const Pinhole<float> k = make_pinhole<float>();
   for (int m = 1; m <= 2; ++m) {
     for (const auto& c : kCommonCoeffs) {
-      const DistortionModel model = m == 1 ? DistortionModel::brown_conrady : DistortionModel::inverse_brown_conrady;
+      const DistortionModel model =
+          m == 1 ? DistortionModel::brown_conrady : DistortionModel::inverse_brown_conrady;
       const Distortion<float> lens = make_lens<float>(model, c);
       RsIntrinsics rs{kCx, kCy, kFx, kFy, m, {c[0], c[1], c[2], c[3], c[4]}};
       double worst_project = 0, worst_deproject = 0;
@@ -193,15 +197,17 @@ TEST_CASE("distortion: distort and undistort equal librealsense's rsutil formula
       // Horner form, rsutil's projection is not) may differ.
       CHECK(worst_deproject < 2e-6);  // metres at 1.5 m
       CHECK(worst_project < 3e-4);    // pixels: a few float ulps at 1280 px (1.2e-4)
-      MESSAGE("vs rsutil, model " << m << ", k1 " << c[0] << ": deproject " << worst_deproject << " m, project "
-                                  << worst_project << " px");
+      MESSAGE("vs rsutil, model " << m << ", k1 " << c[0] << ": deproject " << worst_deproject
+                                  << " m, project " << worst_project << " px");
     }
   }
 }
 
-TEST_CASE_TEMPLATE("distortion: round trip within 1e-4 px over the image for common RGB-D coefficients",
-                   Scalar, float, double) {
-  for (const auto model : {DistortionModel::brown_conrady, DistortionModel::inverse_brown_conrady}) {
+TEST_CASE_TEMPLATE(
+    "distortion: round trip within 1e-4 px over the image for common RGB-D coefficients", Scalar,
+    float, double) {
+  for (const auto model :
+       {DistortionModel::brown_conrady, DistortionModel::inverse_brown_conrady}) {
     for (const auto& c : kCommonCoeffs) {
       const double err = max_round_trip_error_px(make_lens<Scalar>(model, c));
       CAPTURE(static_cast<int>(model));
@@ -209,13 +215,14 @@ TEST_CASE_TEMPLATE("distortion: round trip within 1e-4 px over the image for com
       // float: 1e-4 px is below one float ulp at x = 1280 (1.2e-4), so allow float's own spacing.
       CHECK(err < (sizeof(Scalar) == 4 ? 4e-4 : 1e-4));
       const std::string scalar = sizeof(Scalar) == 4 ? "float" : "double";
-      MESSAGE("round trip max error (px), model " << static_cast<int>(model) << ", k1 " << c[0] << ", "
-                                                  << scalar << ": " << err);
+      MESSAGE("round trip max error (px), model " << static_cast<int>(model) << ", k1 " << c[0]
+                                                  << ", " << scalar << ": " << err);
     }
   }
 }
 
-TEST_CASE("distortion: ten iterations lose accuracy for strong barrel distortion (errors reported)") {
+TEST_CASE(
+    "distortion: ten iterations lose accuracy for strong barrel distortion (errors reported)") {
   // Larger magnitudes than RGB-D cameras, in double (float adds its own ~2e-4 px):
   // strong pincushion still converges; moderate barrel leaves ~1e-2 px at the corners; strong
   // barrel has no inverse at this image's corners (the radial factor folds), and the fixed-point
@@ -228,18 +235,20 @@ TEST_CASE("distortion: ten iterations lose accuracy for strong barrel distortion
                          {{-0.30f, 0.09f, 0.001f, -0.001f, -0.01f}, 1e-3, 0.1},
                          {{-0.45f, 0.25f, 0.0f, 0.0f, -0.08f}, 1.0, HUGE_VAL}};
   for (const auto& k : cases) {
-    for (const auto model : {DistortionModel::brown_conrady, DistortionModel::inverse_brown_conrady}) {
+    for (const auto model :
+         {DistortionModel::brown_conrady, DistortionModel::inverse_brown_conrady}) {
       const double err = max_round_trip_error_px(make_lens<double>(model, k.c));
-      MESSAGE("large coefficients k1 " << k.c[0] << " k2 " << k.c[1] << " k3 " << k.c[4] << ", model "
-                                       << static_cast<int>(model) << ": max round-trip error " << err << " px");
+      MESSAGE("large coefficients k1 " << k.c[0] << " k2 " << k.c[1] << " k3 " << k.c[4]
+                                       << ", model " << static_cast<int>(model)
+                                       << ": max round-trip error " << err << " px");
       CHECK(err >= k.lo);
       CHECK(err < k.hi);
     }
   }
 }
 
-TEST_CASE_TEMPLATE("distortion: none is the identity and matches Pinhole::deproject exactly", Scalar, float,
-                   double) {
+TEST_CASE_TEMPLATE("distortion: none is the identity and matches Pinhole::deproject exactly",
+                   Scalar, float, double) {
   const Pinhole<Scalar> k = make_pinhole<Scalar>();
   const Distortion<Scalar> none;
   const auto a = deproject_pixel(k, none, Scalar(17), Scalar(300), Scalar(0.731));
@@ -249,8 +258,8 @@ TEST_CASE_TEMPLATE("distortion: none is the identity and matches Pinhole::deproj
 
 // ---- depth ----
 
-TEST_CASE_TEMPLATE("depth: u16 millimetres convert by true division by 1000 by default", Scalar, float,
-                   double) {
+TEST_CASE_TEMPLATE("depth: u16 millimetres convert by true division by 1000 by default", Scalar,
+                   float, double) {
   const std::vector<std::uint16_t> raw = {0, 1, 999, 1000, 1234, 65535};
   std::vector<Scalar> depth(raw.size());
   std::vector<std::uint8_t> valid(raw.size());
@@ -268,12 +277,14 @@ TEST_CASE("depth: CPU and GPU division match numpy/PyTorch for every u8 and prob
   const auto gpu = test::fixture_tensor<float>("u16_gpu");
   std::vector<float> ours(probe.size());
   DepthDecoding<float> opt;
-  REQUIRE(decode_depth<float>(Span<const std::uint16_t>(probe), Span<float>(ours), {}, opt) == Status::ok);
+  REQUIRE(decode_depth<float>(Span<const std::uint16_t>(probe), Span<float>(ours), {}, opt) ==
+          Status::ok);
   std::size_t equal = 0;
   for (std::size_t i = 0; i < probe.size(); ++i) equal += test::same_bits(ours[i], cpu[i]);
   CHECK(equal == probe.size());
   opt.division = DivisionMode::reciprocal_product;
-  REQUIRE(decode_depth<float>(Span<const std::uint16_t>(probe), Span<float>(ours), {}, opt) == Status::ok);
+  REQUIRE(decode_depth<float>(Span<const std::uint16_t>(probe), Span<float>(ours), {}, opt) ==
+          Status::ok);
   equal = 0;
   for (std::size_t i = 0; i < probe.size(); ++i) equal += test::same_bits(ours[i], gpu[i]);
   CHECK(equal == probe.size());
@@ -282,9 +293,10 @@ TEST_CASE("depth: CPU and GPU division match numpy/PyTorch for every u8 and prob
   std::vector<std::uint16_t> all(65536);
   for (std::size_t i = 0; i < all.size(); ++i) all[i] = static_cast<std::uint16_t>(i);
   std::vector<float> a(all.size()), b(all.size());
-  REQUIRE(decode_depth<float>(Span<const std::uint16_t>(all), Span<float>(a), {}, DepthDecoding<float>{}) ==
+  REQUIRE(decode_depth<float>(Span<const std::uint16_t>(all), Span<float>(a), {},
+                              DepthDecoding<float>{}) == Status::ok);
+  REQUIRE(decode_depth<float>(Span<const std::uint16_t>(all), Span<float>(b), {}, opt) ==
           Status::ok);
-  REQUIRE(decode_depth<float>(Span<const std::uint16_t>(all), Span<float>(b), {}, opt) == Status::ok);
   long differ = 0;
   for (std::size_t i = 0; i < all.size(); ++i) differ += a[i] != b[i];
   CHECK(differ == test::fixture_meta_int("u16_division_differences"));
@@ -308,13 +320,15 @@ TEST_CASE("depth: CPU and GPU division match numpy/PyTorch for every u8 and prob
                                       << " of 256 u8 values (numpy agrees)");
 }
 
-TEST_CASE_TEMPLATE("depth: reference policy keeps 0 and negatives, flags NaN and inf", Scalar, float, double) {
-  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+TEST_CASE_TEMPLATE("depth: reference policy keeps 0 and negatives, flags NaN and inf", Scalar,
+                   float, double) {
+  const float nan = std::numeric_limits<float>::quiet_NaN(),
+              inf = std::numeric_limits<float>::infinity();
   const std::vector<float> raw = {0.0f, -0.5f, 0.8f, nan, inf, -inf, 100.0f};
   std::vector<Scalar> depth(raw.size());
   std::vector<std::uint8_t> valid(raw.size());
-  REQUIRE(decode_depth<Scalar>(Span<const float>(raw), Span<Scalar>(depth), Span<std::uint8_t>(valid)) ==
-          Status::ok);
+  REQUIRE(decode_depth<Scalar>(Span<const float>(raw), Span<Scalar>(depth),
+                               Span<std::uint8_t>(valid)) == Status::ok);
   const std::vector<std::uint8_t> expected_valid = {1, 1, 1, 0, 0, 0, 1};
   CHECK(valid == expected_valid);
   CHECK(depth[0] == Scalar(0));
@@ -324,17 +338,18 @@ TEST_CASE_TEMPLATE("depth: reference policy keeps 0 and negatives, flags NaN and
   CHECK(depth[6] == Scalar(100));
 }
 
-TEST_CASE_TEMPLATE("depth: flag_invalid flags 0, negatives, beyond max range and non-finite", Scalar, float,
-                   double) {
-  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+TEST_CASE_TEMPLATE("depth: flag_invalid flags 0, negatives, beyond max range and non-finite",
+                   Scalar, float, double) {
+  const float nan = std::numeric_limits<float>::quiet_NaN(),
+              inf = std::numeric_limits<float>::infinity();
   const std::vector<float> raw = {0.0f, -0.5f, 0.8f, nan, inf, 3.0f, 3.5f, 1e-6f};
   std::vector<Scalar> depth(raw.size());
   std::vector<std::uint8_t> valid(raw.size());
   DepthDecoding<Scalar> opt;
   opt.policy = DepthPolicy::flag_invalid;
   opt.max_range_m = Scalar(3);
-  REQUIRE(decode_depth<Scalar>(Span<const float>(raw), Span<Scalar>(depth), Span<std::uint8_t>(valid), opt) ==
-          Status::ok);
+  REQUIRE(decode_depth<Scalar>(Span<const float>(raw), Span<Scalar>(depth),
+                               Span<std::uint8_t>(valid), opt) == Status::ok);
   const std::vector<std::uint8_t> expected_valid = {0, 0, 1, 0, 0, 1, 0, 1};  // 3.0 == max is kept
   CHECK(valid == expected_valid);
   for (std::size_t i = 0; i < raw.size(); ++i) {
@@ -345,13 +360,14 @@ TEST_CASE_TEMPLATE("depth: flag_invalid flags 0, negatives, beyond max range and
   const std::vector<std::uint16_t> mm = {0, 1, 2999, 3000, 3001};
   std::vector<Scalar> d16(mm.size());
   std::vector<std::uint8_t> v16(mm.size());
-  REQUIRE(decode_depth<Scalar>(Span<const std::uint16_t>(mm), Span<Scalar>(d16), Span<std::uint8_t>(v16), opt) ==
-          Status::ok);
+  REQUIRE(decode_depth<Scalar>(Span<const std::uint16_t>(mm), Span<Scalar>(d16),
+                               Span<std::uint8_t>(v16), opt) == Status::ok);
   const std::vector<std::uint8_t> expected16 = {0, 1, 1, 1, 0};
   CHECK(v16 == expected16);
 }
 
-TEST_CASE_TEMPLATE("depth: float images in millimetres use float_units_per_metre", Scalar, float, double) {
+TEST_CASE_TEMPLATE("depth: float images in millimetres use float_units_per_metre", Scalar, float,
+                   double) {
   const std::vector<float> raw = {1234.0f, 0.0f};
   std::vector<Scalar> depth(raw.size());
   DepthDecoding<Scalar> opt;
@@ -360,15 +376,15 @@ TEST_CASE_TEMPLATE("depth: float images in millimetres use float_units_per_metre
   CHECK(depth[0] == Scalar(1234) / Scalar(1000));
 }
 
-TEST_CASE_TEMPLATE("depth: an image with no valid reading and bad arguments are reported", Scalar, float,
-                   double) {
+TEST_CASE_TEMPLATE("depth: an image with no valid reading and bad arguments are reported", Scalar,
+                   float, double) {
   const std::vector<std::uint16_t> zeros(5, 0);
   std::vector<Scalar> depth(5, Scalar(7));
   std::vector<std::uint8_t> valid(5, 1);
   DepthDecoding<Scalar> opt;
   opt.policy = DepthPolicy::flag_invalid;
-  CHECK(decode_depth<Scalar>(Span<const std::uint16_t>(zeros), Span<Scalar>(depth), Span<std::uint8_t>(valid),
-                             opt) == Status::no_valid_depth);
+  CHECK(decode_depth<Scalar>(Span<const std::uint16_t>(zeros), Span<Scalar>(depth),
+                             Span<std::uint8_t>(valid), opt) == Status::no_valid_depth);
   for (std::size_t i = 0; i < 5; ++i) {
     CHECK(depth[i] == Scalar(0));
     CHECK(valid[i] == 0);

@@ -51,7 +51,8 @@ void check_against_oracle(const Case& c, const std::vector<Scalar>& A, Index lda
       if (epi.row_bias) s += epi.row_bias[m];
       if (epi.col_bias) s += epi.col_bias[n];
       if (epi.activation == GemmActivation::relu && s < 0) s = 0;
-      const long double tol = 4 * eps * (mag + std::fabs(s) + 1) * (1 + static_cast<long double>(c.K) / 64);
+      const long double tol =
+          4 * eps * (mag + std::fabs(s) + 1) * (1 + static_cast<long double>(c.K) / 64);
       if (std::fabs(static_cast<long double>(C[ic]) - s) > tol) {
         CAPTURE(m);
         CAPTURE(n);
@@ -79,8 +80,9 @@ std::vector<Case> cases() {
 
 }  // namespace
 
-TEST_CASE_TEMPLATE("gemm: matches a long-double oracle for every transpose combination and edge size",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "gemm: matches a long-double oracle for every transpose combination and edge size", Scalar,
+    float, double) {
   std::mt19937 rng(7);
   for (const Case& c : cases<Scalar>()) {
     CAPTURE(c.M);
@@ -90,8 +92,10 @@ TEST_CASE_TEMPLATE("gemm: matches a long-double oracle for every transpose combi
     const Index lda = (c.ta == Transpose::no ? c.K : c.M) + 3;
     const Index ldb = (c.tb == Transpose::no ? c.N : c.K) + 2;
     const Index ldc = c.N + 1;
-    const auto A = random_vector<Scalar>(static_cast<std::size_t>(lda * (c.ta == Transpose::no ? c.M : c.K)), rng);
-    const auto B = random_vector<Scalar>(static_cast<std::size_t>(ldb * (c.tb == Transpose::no ? c.K : c.N)), rng);
+    const auto A = random_vector<Scalar>(
+        static_cast<std::size_t>(lda * (c.ta == Transpose::no ? c.M : c.K)), rng);
+    const auto B = random_vector<Scalar>(
+        static_cast<std::size_t>(ldb * (c.tb == Transpose::no ? c.K : c.N)), rng);
     const auto C0 = random_vector<Scalar>(static_cast<std::size_t>(ldc * c.M), rng);
     const auto rb = random_vector<Scalar>(static_cast<std::size_t>(c.M), rng);
     const auto cb = random_vector<Scalar>(static_cast<std::size_t>(c.N), rng);
@@ -110,7 +114,8 @@ TEST_CASE_TEMPLATE("gemm: matches a long-double oracle for every transpose combi
       check_against_oracle(c, A, lda, B, ldb, C0, C, ldc, *epi);
       // Padding columns of C (beyond N) are never written.
       for (Index m = 0; m < c.M; ++m) {
-        CHECK(C[static_cast<std::size_t>(m * ldc + c.N)] == C0[static_cast<std::size_t>(m * ldc + c.N)]);
+        CHECK(C[static_cast<std::size_t>(m * ldc + c.N)] ==
+              C0[static_cast<std::size_t>(m * ldc + c.N)]);
       }
     }
   }

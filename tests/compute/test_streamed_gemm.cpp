@@ -22,11 +22,13 @@ namespace {
 
 // B [K, N] k-major, copied into the padded layout run() reads (padding filled with `pad`).
 template <class Scalar>
-std::vector<Scalar> padded_b(const std::vector<Scalar>& b, Index K, Index N, Scalar pad = Scalar(0)) {
+std::vector<Scalar> padded_b(const std::vector<Scalar>& b, Index K, Index N,
+                             Scalar pad = Scalar(0)) {
   const Index ld = StreamedMatrix<Scalar>::padded_columns(N);
   std::vector<Scalar> out(static_cast<std::size_t>(K * ld), pad);
   for (Index k = 0; k < K; ++k)
-    for (Index n = 0; n < N; ++n) out[static_cast<std::size_t>(k * ld + n)] = b[static_cast<std::size_t>(k * N + n)];
+    for (Index n = 0; n < N; ++n)
+      out[static_cast<std::size_t>(k * ld + n)] = b[static_cast<std::size_t>(k * N + n)];
   return out;
 }
 
@@ -45,11 +47,13 @@ bool bitwise_equal(const std::vector<Scalar>& a, const std::vector<Scalar>& b) {
 }  // namespace
 
 TEST_CASE("streamed gemm: padded_columns rounds to 1, 2, 4, 8 and then to multiples of 8") {
-  const Index expected[][2] = {{0, 1}, {1, 1}, {2, 2}, {3, 4}, {5, 8}, {8, 8}, {9, 16}, {16, 16}, {17, 24}, {33, 40}};
+  const Index expected[][2] = {{0, 1}, {1, 1},  {2, 2},   {3, 4},   {5, 8},
+                               {8, 8}, {9, 16}, {16, 16}, {17, 24}, {33, 40}};
   for (const auto& e : expected) CHECK(StreamedMatrix<float>::padded_columns(e[0]) == e[1]);
 }
 
-TEST_CASE_TEMPLATE("streamed gemm: every shape and epilogue matches a long-double oracle", Scalar, float, double) {
+TEST_CASE_TEMPLATE("streamed gemm: every shape and epilogue matches a long-double oracle", Scalar,
+                   float, double) {
   std::mt19937 rng(17);
   constexpr int P = StreamedMatrix<Scalar>::Blocking::P;
   const Index Ms[] = {1, P - 1, P, P + 1, 3 * P + 5};
@@ -73,7 +77,8 @@ TEST_CASE_TEMPLATE("streamed gemm: every shape and epilogue matches a long-doubl
           epi.row_bias = form >= 1 ? rb.data() : nullptr;
           epi.col_bias = form == 2 ? cb.data() : nullptr;
           epi.activation = form == 2 ? GemmActivation::relu : GemmActivation::none;
-          auto w = StreamedMatrix<Scalar>::create(W.data(), M, K, K, Transpose::no, StreamedFormat::full);
+          auto w = StreamedMatrix<Scalar>::create(W.data(), M, K, K, Transpose::no,
+                                                  StreamedFormat::full);
           REQUIRE(w.ok());
           const auto c = run(w.value(), padded_b(b, K, N), N, epi, nullptr, c0);
           const long double eps = std::numeric_limits<Scalar>::epsilon();
@@ -82,8 +87,9 @@ TEST_CASE_TEMPLATE("streamed gemm: every shape and epilogue matches a long-doubl
             for (Index n = 0; n < N; ++n) {
               long double s = 0, mag = 0;
               for (Index k = 0; k < K; ++k) {
-                const long double p = static_cast<long double>(W[static_cast<std::size_t>(m * K + k)]) *
-                                      static_cast<long double>(b[static_cast<std::size_t>(k * N + n)]);
+                const long double p =
+                    static_cast<long double>(W[static_cast<std::size_t>(m * K + k)]) *
+                    static_cast<long double>(b[static_cast<std::size_t>(k * N + n)]);
                 s += p;
                 mag += std::fabs(p);
               }
@@ -92,15 +98,17 @@ TEST_CASE_TEMPLATE("streamed gemm: every shape and epilogue matches a long-doubl
               if (epi.row_bias) s += rb[static_cast<std::size_t>(m)];
               if (epi.col_bias) s += cb[static_cast<std::size_t>(n)];
               if (epi.activation == GemmActivation::relu && s < 0) s = 0;
-              const long double tol = 4 * eps * (mag + std::fabs(s) + 1) * (1 + static_cast<long double>(K) / 64);
+              const long double tol =
+                  4 * eps * (mag + std::fabs(s) + 1) * (1 + static_cast<long double>(K) / 64);
               if (std::fabs(static_cast<long double>(c[i]) - s) > tol) ++bad;
             }
           CHECK(bad == 0);
         }
 }
 
-TEST_CASE_TEMPLATE("streamed gemm: results are bitwise independent of threads, of N and of B's padding values",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "streamed gemm: results are bitwise independent of threads, of N and of B's padding values",
+    Scalar, float, double) {
   std::mt19937 rng(5);
   constexpr int P = StreamedMatrix<Scalar>::Blocking::P;
   const Index M = 7 * P + 3, K = 517, N = 37;
@@ -113,7 +121,8 @@ TEST_CASE_TEMPLATE("streamed gemm: results are bitwise independent of threads, o
   const auto one = run(w.value(), padded_b(b, K, N), N, epi, nullptr, zero);
   for (const int t : {1, 2, 3, 5}) {
     ThreadPool pool(t);
-    CHECK_MESSAGE(bitwise_equal(run(w.value(), padded_b(b, K, N), N, epi, &pool, zero), one), "threads " << t);
+    CHECK_MESSAGE(bitwise_equal(run(w.value(), padded_b(b, K, N), N, epi, &pool, zero), one),
+                  "threads " << t);
   }
   // Garbage (even NaN) in the padding never reaches C.
   const auto nan = std::numeric_limits<Scalar>::quiet_NaN();
@@ -121,35 +130,41 @@ TEST_CASE_TEMPLATE("streamed gemm: results are bitwise independent of threads, o
   // Column n alone (other register-tile widths, one column block) gives the same bits.
   for (const Index n : {Index(0), Index(9), Index(36)}) {
     std::vector<Scalar> bn(static_cast<std::size_t>(K));
-    for (Index k = 0; k < K; ++k) bn[static_cast<std::size_t>(k)] = b[static_cast<std::size_t>(k * N + n)];
+    for (Index k = 0; k < K; ++k)
+      bn[static_cast<std::size_t>(k)] = b[static_cast<std::size_t>(k * N + n)];
     const std::vector<Scalar> zero_n(static_cast<std::size_t>(M));
     const auto cn = run(w.value(), padded_b(bn, K, 1), 1, epi, nullptr, zero_n);
     int differ = 0;
     for (Index m = 0; m < M; ++m)
-      if (std::memcmp(&cn[static_cast<std::size_t>(m)], &one[static_cast<std::size_t>(m * N + n)], sizeof(Scalar)) != 0)
+      if (std::memcmp(&cn[static_cast<std::size_t>(m)], &one[static_cast<std::size_t>(m * N + n)],
+                      sizeof(Scalar)) != 0)
         ++differ;
     CHECK_MESSAGE(differ == 0, "column " << n);
   }
 }
 
-TEST_CASE_TEMPLATE("streamed gemm: Transpose::yes packs the transpose of the stored matrix", Scalar, float, double) {
+TEST_CASE_TEMPLATE("streamed gemm: Transpose::yes packs the transpose of the stored matrix", Scalar,
+                   float, double) {
   std::mt19937 rng(9);
   const Index M = 45, K = 70, N = 3;
   const auto W = random_vector<Scalar>(static_cast<std::size_t>(M * K), rng);
   std::vector<Scalar> Wt(W.size());
   for (Index m = 0; m < M; ++m)
-    for (Index k = 0; k < K; ++k) Wt[static_cast<std::size_t>(k * M + m)] = W[static_cast<std::size_t>(m * K + k)];
+    for (Index k = 0; k < K; ++k)
+      Wt[static_cast<std::size_t>(k * M + m)] = W[static_cast<std::size_t>(m * K + k)];
   const auto b = padded_b(random_vector<Scalar>(static_cast<std::size_t>(K * N), rng), K, N);
   auto a = StreamedMatrix<Scalar>::create(W.data(), M, K, K, Transpose::no, StreamedFormat::full);
   auto t = StreamedMatrix<Scalar>::create(Wt.data(), M, K, M, Transpose::yes, StreamedFormat::full);
   REQUIRE(a.ok());
   REQUIRE(t.ok());
   const std::vector<Scalar> zero(static_cast<std::size_t>(M * N));
-  CHECK(bitwise_equal(run(a.value(), b, N, {}, nullptr, zero), run(t.value(), b, N, {}, nullptr, zero)));
+  CHECK(bitwise_equal(run(a.value(), b, N, {}, nullptr, zero),
+                      run(t.value(), b, N, {}, nullptr, zero)));
 }
 
-TEST_CASE_TEMPLATE("streamed gemm: 16-bit storage equals full storage of the rounded weights, bit for bit",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "streamed gemm: 16-bit storage equals full storage of the rounded weights, bit for bit", Scalar,
+    float, double) {
   std::mt19937 rng(23);
   const Index M = 70, K = 300, N = 5;
   const auto W = random_vector<Scalar>(static_cast<std::size_t>(M * K), rng);
@@ -164,16 +179,20 @@ TEST_CASE_TEMPLATE("streamed gemm: 16-bit storage equals full storage of the rou
                                              : half_bits_to_float(float_to_half_bits(v)));
     }
     auto h = StreamedMatrix<Scalar>::create(W.data(), M, K, K, Transpose::no, f);
-    auto r = StreamedMatrix<Scalar>::create(rounded.data(), M, K, K, Transpose::no, StreamedFormat::full);
+    auto r = StreamedMatrix<Scalar>::create(rounded.data(), M, K, K, Transpose::no,
+                                            StreamedFormat::full);
     REQUIRE(h.ok());
     REQUIRE(r.ok());
     CHECK(h.value().bytes() * sizeof(Scalar) == r.value().bytes() * sizeof(std::uint16_t));
-    CHECK_MESSAGE(bitwise_equal(run(h.value(), b, N, {}, nullptr, zero), run(r.value(), b, N, {}, nullptr, zero)),
+    CHECK_MESSAGE(bitwise_equal(run(h.value(), b, N, {}, nullptr, zero),
+                                run(r.value(), b, N, {}, nullptr, zero)),
                   (brain ? "bfloat16" : "float16"));
   }
 }
 
-TEST_CASE("streamed gemm: the vectorised widening is exact for all 65536 bfloat16 and binary16 patterns") {
+TEST_CASE(
+    "streamed gemm: the vectorised widening is exact for all 65536 bfloat16 and binary16 "
+    "patterns") {
   // W is one column of every pattern (as floats, exactly representable in its format); C = W · [1].
   const Index M = 65536;
   for (const StreamedFormat f : {StreamedFormat::bfloat16, StreamedFormat::float16}) {
@@ -181,7 +200,8 @@ TEST_CASE("streamed gemm: the vectorised widening is exact for all 65536 bfloat1
     std::vector<float> W(static_cast<std::size_t>(M));
     for (Index h = 0; h < M; ++h) {
       const auto bits = static_cast<std::uint16_t>(h);
-      W[static_cast<std::size_t>(h)] = brain ? bfloat16_bits_to_float(bits) : half_bits_to_float(bits);
+      W[static_cast<std::size_t>(h)] =
+          brain ? bfloat16_bits_to_float(bits) : half_bits_to_float(bits);
     }
     auto w = StreamedMatrix<float>::create(W.data(), M, 1, 1, Transpose::no, f);
     REQUIRE(w.ok());
@@ -202,10 +222,14 @@ TEST_CASE("streamed gemm: the vectorised widening is exact for all 65536 bfloat1
 
 TEST_CASE("streamed gemm: a bad shape or leading dimension is an error, not a crash") {
   const std::vector<float> w(12, 1.0f);
-  CHECK_FALSE(StreamedMatrix<float>::create(w.data(), -1, 3, 3, Transpose::no, StreamedFormat::full).ok());
-  CHECK_FALSE(StreamedMatrix<float>::create(w.data(), 4, 3, 2, Transpose::no, StreamedFormat::full).ok());
-  CHECK_FALSE(StreamedMatrix<float>::create(nullptr, 4, 3, 3, Transpose::no, StreamedFormat::full).ok());
-  auto e = StreamedMatrix<float>::create(w.data(), 0, 0, 0, Transpose::no, StreamedFormat::bfloat16);
+  CHECK_FALSE(
+      StreamedMatrix<float>::create(w.data(), -1, 3, 3, Transpose::no, StreamedFormat::full).ok());
+  CHECK_FALSE(
+      StreamedMatrix<float>::create(w.data(), 4, 3, 2, Transpose::no, StreamedFormat::full).ok());
+  CHECK_FALSE(
+      StreamedMatrix<float>::create(nullptr, 4, 3, 3, Transpose::no, StreamedFormat::full).ok());
+  auto e =
+      StreamedMatrix<float>::create(w.data(), 0, 0, 0, Transpose::no, StreamedFormat::bfloat16);
   REQUIRE(e.ok());
   CHECK(e.value().bytes() == 0);
 }

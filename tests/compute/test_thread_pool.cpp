@@ -72,7 +72,8 @@ TEST_CASE("thread_pool: thousands of back-to-back dispatches complete (no lost w
   CHECK(sum.load() == 5000L * 6);
 }
 
-TEST_CASE("thread_pool: a moved-from pool runs jobs inline and the moved-to pool keeps its threads") {
+TEST_CASE(
+    "thread_pool: a moved-from pool runs jobs inline and the moved-to pool keeps its threads") {
   ThreadPool a(2);
   ThreadPool b(std::move(a));
   CHECK(b.threads() == 2);

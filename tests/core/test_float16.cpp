@@ -61,7 +61,8 @@ TEST_CASE("float16: every finite half round-trips, and midpoints round to the ev
 }
 
 TEST_CASE("float16: float→F16 equals numpy and float→BF16 equals PyTorch on the committed cases") {
-  auto file = adapt3r::io::Safetensors::open(ADAPT3R_TEST_DATA_DIR "/io/float_conversions.safetensors");
+  auto file =
+      adapt3r::io::Safetensors::open(ADAPT3R_TEST_DATA_DIR "/io/float_conversions.safetensors");
   REQUIRE_MESSAGE(file.ok(), (file.ok() ? "" : file.error().what()));
   const auto& st = file.value();
   auto f = adapt3r::io::read_vector<float>(*st.find("f32"));

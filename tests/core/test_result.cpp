@@ -13,7 +13,9 @@ using adapt3r::Result;
 
 namespace {
 Result<int> parse_positive(int v) {
-  if (v <= 0) return adapt3r::make_error(ErrorCode::invalid_argument, "value " + std::to_string(v) + " is not positive");
+  if (v <= 0)
+    return adapt3r::make_error(ErrorCode::invalid_argument,
+                               "value " + std::to_string(v) + " is not positive");
   return v;
 }
 }  // namespace
@@ -35,7 +37,8 @@ TEST_CASE("Result carries move-only values") {
   CHECK(*p == 7);
 }
 
-TEST_CASE("value_or_throw throws adapt3r::Exception with the error, and returns the value otherwise") {
+TEST_CASE(
+    "value_or_throw throws adapt3r::Exception with the error, and returns the value otherwise") {
   CHECK(parse_positive(5).value_or_throw() == 5);
   try {
     (void)parse_positive(0).value_or_throw();

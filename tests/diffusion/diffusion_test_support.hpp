@@ -20,7 +20,9 @@ namespace dptest {
 
 using namespace adapt3r;
 
-inline std::string data_path(const std::string& rel) { return std::string(ADAPT3R_TEST_DATA_DIR) + "/" + rel; }
+inline std::string data_path(const std::string& rel) {
+  return std::string(ADAPT3R_TEST_DATA_DIR) + "/" + rel;
+}
 
 inline model::WeightStore open_store(const std::string& rel) {
   auto ws = model::WeightStore::open(data_path(rel));
@@ -47,7 +49,8 @@ using adapt3r::test::lattice_tensor;
 /// fixture's "parameters" metadata, plus `networks.obs_proj` (lattice too), with `head` as
 /// adapt3r.config's head. `storage` keeps the bytes alive.
 inline model::WeightStore paper_store(std::vector<std::byte>& storage, std::string& head_json) {
-  auto bytes = adapt3r::test::paper_dp_model_bytes(data_path("diffusion/dp_paper_pass.safetensors"), head_json);
+  auto bytes = adapt3r::test::paper_dp_model_bytes(data_path("diffusion/dp_paper_pass.safetensors"),
+                                                   head_json);
   REQUIRE_MESSAGE(bytes.ok(), (bytes.ok() ? "" : bytes.error().what()));
   storage = std::move(bytes).value();
   auto st = io::Safetensors::parse(Span<const std::byte>(storage.data(), storage.size()));
@@ -58,8 +61,9 @@ inline model::WeightStore paper_store(std::vector<std::byte>& storage, std::stri
 }
 
 template <class Scalar>
-heads::DiffusionPolicyHead<Scalar> load_head(model::WeightStore& ws, const model::ConfigReader& head,
-                                            heads::WeightPrecision p = heads::WeightPrecision::full) {
+heads::DiffusionPolicyHead<Scalar> load_head(
+    model::WeightStore& ws, const model::ConfigReader& head,
+    heads::WeightPrecision p = heads::WeightPrecision::full) {
   typename heads::DiffusionPolicyHead<Scalar>::LoadOptions o;
   o.weights = p;
   auto h = heads::DiffusionPolicyHead<Scalar>::load(ws, head, o);

@@ -85,8 +85,8 @@ std::vector<Scalar> run_head(const DiffusionPolicyHead<Scalar>& h, const HeadInp
 }
 
 template <class Scalar>
-std::vector<Scalar> run_pass(const DiffusionPolicyHead<Scalar>& h, const Scalar* x, int t, const Scalar* cond,
-                             ThreadPool* pool = nullptr) {
+std::vector<Scalar> run_pass(const DiffusionPolicyHead<Scalar>& h, const Scalar* x, int t,
+                             const Scalar* cond, ThreadPool* pool = nullptr) {
   auto ws = Workspace::create(h.unet_workspace_size(pool ? pool->threads() : 1).bytes());
   REQUIRE(ws.ok());
   std::vector<Scalar> eps(static_cast<std::size_t>(h.chunk_size() * h.action_dim()));
@@ -98,8 +98,9 @@ std::vector<Scalar> run_pass(const DiffusionPolicyHead<Scalar>& h, const Scalar*
 
 // ------------------------------------------------------------------------------------- DDIM
 
-TEST_CASE_TEMPLATE("ddim: the alpha-bar table and the timesteps equal diffusers' float32 values bit for bit", Scalar,
-                   float, double) {
+TEST_CASE_TEMPLATE(
+    "ddim: the alpha-bar table and the timesteps equal diffusers' float32 values bit for bit",
+    Scalar, float, double) {
   const fixture::File f("diffusion/scheduler.safetensors");
   auto s = heads::DdimScheduler<Scalar>::create(heads::DdimConfig{});
   REQUIRE(s.ok());
@@ -113,8 +114,8 @@ TEST_CASE_TEMPLATE("ddim: the alpha-bar table and the timesteps equal diffusers'
   for (std::size_t j = 0; j < ts.size(); ++j) CHECK(s.value().timesteps()[j] == ts[j]);
 }
 
-TEST_CASE_TEMPLATE("ddim: ten steps on the reference's epsilons reproduce its samples bit for bit", Scalar, float,
-                   double) {
+TEST_CASE_TEMPLATE("ddim: ten steps on the reference's epsilons reproduce its samples bit for bit",
+                   Scalar, float, double) {
   const fixture::File f("diffusion/scheduler.safetensors");
   auto s = heads::DdimScheduler<Scalar>::create(heads::DdimConfig{});
   REQUIRE(s.ok());
@@ -137,7 +138,9 @@ TEST_CASE_TEMPLATE("ddim: ten steps on the reference's epsilons reproduce its sa
   for (auto v : x) CHECK(std::fabs(v) <= Scalar(1));  // the last step returns the clipped x0
 }
 
-TEST_CASE("ddim: clip off, set_alpha_to_one off, steps_offset, 5 and 20 steps and a clip range of 0.5 follow diffusers bit for bit") {
+TEST_CASE(
+    "ddim: clip off, set_alpha_to_one off, steps_offset, 5 and 20 steps and a clip range of 0.5 "
+    "follow diffusers bit for bit") {
   const fixture::File f("diffusion/scheduler.safetensors");
   const auto x_init = f.get<float>("x_init");
   const auto eps = f.get<float>("eps");
@@ -150,7 +153,8 @@ TEST_CASE("ddim: clip off, set_alpha_to_one off, steps_offset, 5 and 20 steps an
   heads::DdimConfig b;
   b.num_inference_steps = 20;
   b.clip_sample_range = 0.5;
-  for (const auto& [name, cfg] : {std::pair<std::string, heads::DdimConfig>{"variant_a", a}, {"variant_b", b}}) {
+  for (const auto& [name, cfg] :
+       {std::pair<std::string, heads::DdimConfig>{"variant_a", a}, {"variant_b", b}}) {
     auto s = heads::DdimScheduler<float>::create(cfg);
     REQUIRE(s.ok());
     const auto ts = f.get<std::int64_t>(name + ".timesteps");
@@ -158,7 +162,8 @@ TEST_CASE("ddim: clip off, set_alpha_to_one off, steps_offset, 5 and 20 steps an
     for (std::size_t j = 0; j < ts.size(); ++j) CHECK(s.value().timesteps()[j] == ts[j]);
     const auto expected = f.get<float>(name + ".x_steps");
     std::vector<float> x = x_init;
-    for (int j = 0; j < s.value().num_steps(); ++j) s.value().step(j, eps.data() + static_cast<std::size_t>(j % 10) * n, x.data(), n);
+    for (int j = 0; j < s.value().num_steps(); ++j)
+      s.value().step(j, eps.data() + static_cast<std::size_t>(j % 10) * n, x.data(), n);
     const std::vector<float> last(expected.end() - static_cast<std::ptrdiff_t>(n), expected.end());
     fixture::check_exact(name + " final x", x.data(), last);
   }
@@ -181,7 +186,8 @@ TEST_CASE("ddim: scheduler settings the sampler does not implement are rejected 
   }
 }
 
-TEST_CASE("fp16 weights: the branchless widening equals half_bits_to_float for all 65536 patterns") {
+TEST_CASE(
+    "fp16 weights: the branchless widening equals half_bits_to_float for all 65536 patterns") {
   std::size_t bad = 0;
   for (std::uint32_t h = 0; h < 65536; ++h) {
     const float a = adapt3r::detail::half_to_float_branchless(static_cast<std::uint16_t>(h));
@@ -212,9 +218,9 @@ TEST_CASE("noise: a seed gives one reproducible stream with standard-normal mome
   v /= static_cast<double>(fa.size());
   k4 /= static_cast<double>(fa.size()) * v * v;
   MESSAGE("mean " << m << ", variance " << v << ", kurtosis " << k4);
-  CHECK(std::fabs(m) < 0.02);      // 6 standard errors of the mean (1/sqrt(1e5) = 0.0032)
-  CHECK(std::fabs(v - 1) < 0.03);  // ~7 standard errors (sqrt(2/1e5) = 0.0045)
-  CHECK(std::fabs(k4 - 3) < 0.15); // a uniform or a two-point law would be far off (1.8, 1)
+  CHECK(std::fabs(m) < 0.02);       // 6 standard errors of the mean (1/sqrt(1e5) = 0.0032)
+  CHECK(std::fabs(v - 1) < 0.03);   // ~7 standard errors (sqrt(2/1e5) = 0.0045)
+  CHECK(std::fabs(k4 - 3) < 0.15);  // a uniform or a two-point law would be far off (1.8, 1)
   policy::NormalNoise r(42);
   r.reseed(42);
   float first = 0;
@@ -224,7 +230,8 @@ TEST_CASE("noise: a seed gives one reproducible stream with standard-normal mome
 
 // ------------------------------------------------------------------------------------ parity
 
-TEST_CASE_TEMPLATE("dp: one UNet pass matches PyTorch within 1e-5 relative (chunk 8 and 16)", Scalar, float, double) {
+TEST_CASE_TEMPLATE("dp: one UNet pass matches PyTorch within 1e-5 relative (chunk 8 and 16)",
+                   Scalar, float, double) {
   const fixture::File e(kExpected);
   for (int chunk : {8, 16}) {
     auto ws = dptest::open_store(kHead);
@@ -240,8 +247,9 @@ TEST_CASE_TEMPLATE("dp: one UNet pass matches PyTorch within 1e-5 relative (chun
   }
 }
 
-TEST_CASE_TEMPLATE("dp: every step's epsilon from the reference's sample matches PyTorch within 1e-5", Scalar, float,
-                   double) {
+TEST_CASE_TEMPLATE(
+    "dp: every step's epsilon from the reference's sample matches PyTorch within 1e-5", Scalar,
+    float, double) {
   const fixture::File e(kExpected);
   auto ws = dptest::open_store(kHead);
   const dptest::Json j(head_json(16));
@@ -251,7 +259,8 @@ TEST_CASE_TEMPLATE("dp: every step's epsilon from the reference's sample matches
   const auto cond = reference<Scalar>(e, c + "cond");
   std::vector<Scalar> x = in.noise;
   for (int s = 0; s < 10; ++s) {
-    const auto eps = run_pass(h, x.data(), h.scheduler().timesteps()[static_cast<std::size_t>(s)], cond.data());
+    const auto eps =
+        run_pass(h, x.data(), h.scheduler().timesteps()[static_cast<std::size_t>(s)], cond.data());
     fixture::check_close(c + "eps" + std::to_string(s), eps.data(),
                          reference<Scalar>(e, c + "eps" + std::to_string(s)),
                          std::is_same_v<Scalar, float> ? 1e-5 : 1e-10);
@@ -259,8 +268,9 @@ TEST_CASE_TEMPLATE("dp: every step's epsilon from the reference's sample matches
   }
 }
 
-TEST_CASE_TEMPLATE("dp: ten-step actions match PyTorch within 1e-4 of max|actions| (chunk 8 and 16)", Scalar, float,
-                   double) {
+TEST_CASE_TEMPLATE(
+    "dp: ten-step actions match PyTorch within 1e-4 of max|actions| (chunk 8 and 16)", Scalar,
+    float, double) {
   const fixture::File e(kExpected);
   for (int chunk : {8, 16}) {
     auto ws = dptest::open_store(kHead);
@@ -275,7 +285,9 @@ TEST_CASE_TEMPLATE("dp: ten-step actions match PyTorch within 1e-4 of max|action
   }
 }
 
-TEST_CASE("dp: a paper-size UNet pass (down_dims 256/512/1024, chunk 8) matches PyTorch within 1e-5 relative") {
+TEST_CASE(
+    "dp: a paper-size UNet pass (down_dims 256/512/1024, chunk 8) matches PyTorch within 1e-5 "
+    "relative") {
   std::vector<std::byte> storage;
   std::string head;
   auto ws = dptest::paper_store(storage, head);
@@ -289,8 +301,10 @@ TEST_CASE("dp: a paper-size UNet pass (down_dims 256/512/1024, chunk 8) matches 
   const auto eps = run_pass(h, x.data(), t, cond.data(), &pool);
   fixture::check_close("paper eps", eps.data(), e.get<float>("eps"), 1e-5);
   CHECK(ws.check_all_used().ok());
-  MESSAGE("paper size: " << static_cast<double>(h.weight_bytes()) / 1e6 << " MB of weights, " << h.flops_per_step() / 1e6
-                         << " MFLOP per step, " << static_cast<double>(h.streamed_bytes_per_forward()) / 1e6 << " MB read per forward");
+  MESSAGE("paper size: " << static_cast<double>(h.weight_bytes()) / 1e6 << " MB of weights, "
+                         << h.flops_per_step() / 1e6 << " MFLOP per step, "
+                         << static_cast<double>(h.streamed_bytes_per_forward()) / 1e6
+                         << " MB read per forward");
 }
 
 TEST_CASE_TEMPLATE("dp: actions are bitwise identical on 1 and 2 threads", Scalar, float, double) {
@@ -316,8 +330,10 @@ TEST_CASE("dp: bf16 and fp16 weights stay close to the float32 actions (deviatio
     const auto h = dptest::load_head<float>(ws2, j.reader(), p);
     const auto reduced = run_head(h, in.inputs(), in.noise);
     double err = 0;
-    for (std::size_t i = 0; i < full.size(); ++i) err = std::max(err, std::fabs(double(full[i]) - reduced[i]));
-    MESSAGE((p == WeightPrecision::bfloat16 ? "bf16" : "fp16") << " weights: max |actions - float32 actions| = " << err);
+    for (std::size_t i = 0; i < full.size(); ++i)
+      err = std::max(err, std::fabs(double(full[i]) - reduced[i]));
+    MESSAGE((p == WeightPrecision::bfloat16 ? "bf16" : "fp16")
+            << " weights: max |actions - float32 actions| = " << err);
     // bf16 keeps 8 mantissa bits (relative rounding 2^-9), fp16 11 (2^-12).
     CHECK(err < (p == WeightPrecision::bfloat16 ? 5e-2 : 1e-2));
     CHECK(err > 0);  // the reduced weights are really used
@@ -339,7 +355,8 @@ TEST_CASE("dp load: a chunk size that is not a multiple of 4 is rejected with th
 
 namespace {
 /// The small model file with `drop` removed and `reshape` (if set) replaced by a [2, 2] tensor.
-model::WeightStore edited(std::vector<std::byte>& storage, const std::string& drop, const std::string& reshape) {
+model::WeightStore edited(std::vector<std::byte>& storage, const std::string& drop,
+                          const std::string& reshape) {
   auto st = io::Safetensors::open(dptest::data_path(kHead));
   REQUIRE(st.ok());
   io::SafetensorsWriter w;
@@ -395,8 +412,8 @@ TEST_CASE("dp load: a missing or misshaped tensor is an error naming it with bot
 
 // ----------------------------------------------------------------------------- bad inputs
 
-TEST_CASE_TEMPLATE("dp: non-finite inputs or a wrong noise size give a status and zero actions", Scalar, float,
-                   double) {
+TEST_CASE_TEMPLATE("dp: non-finite inputs or a wrong noise size give a status and zero actions",
+                   Scalar, float, double) {
   const fixture::File e(kExpected);
   auto ws = dptest::open_store(kHead);
   const dptest::Json j(head_json(8));
@@ -407,8 +424,12 @@ TEST_CASE_TEMPLATE("dp: non-finite inputs or a wrong noise size give a status an
   };
   for (int which = 0; which < 4; ++which) {
     Case<Scalar> in = good;
-    Scalar& bad = which == 0 ? in.z_perc[3] : which == 1 ? in.z_low[0] : which == 2 ? in.task[5] : in.noise[11];
-    bad = which % 2 ? std::numeric_limits<Scalar>::infinity() : std::numeric_limits<Scalar>::quiet_NaN();
+    Scalar& bad = which == 0   ? in.z_perc[3]
+                  : which == 1 ? in.z_low[0]
+                  : which == 2 ? in.task[5]
+                               : in.noise[11];
+    bad = which % 2 ? std::numeric_limits<Scalar>::infinity()
+                    : std::numeric_limits<Scalar>::quiet_NaN();
     CHECK(all_zero(run_head(h, in.inputs(), in.noise, nullptr, Status::non_finite_input)));
   }
   std::vector<Scalar> short_noise(good.noise.begin(), good.noise.end() - 1);
@@ -418,6 +439,7 @@ TEST_CASE_TEMPLATE("dp: non-finite inputs or a wrong noise size give a status an
   std::vector<Scalar> x = good.x_pass, eps(x.size(), Scalar(3));
   x[2] = std::numeric_limits<Scalar>::quiet_NaN();
   const auto cond = reference<Scalar>(e, "c8.cond");
-  CHECK(h.unet_forward(x.data(), 50, cond.data(), eps.data(), uws.value().bytes()) == Status::non_finite_input);
+  CHECK(h.unet_forward(x.data(), 50, cond.data(), eps.data(), uws.value().bytes()) ==
+        Status::non_finite_input);
   CHECK(all_zero(eps));
 }

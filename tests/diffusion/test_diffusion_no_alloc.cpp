@@ -23,10 +23,12 @@ TEST_CASE("no_alloc: the paper-size DP forward and UNet pass allocate nothing on
   for (auto p : {heads::WeightPrecision::full, heads::WeightPrecision::bfloat16}) {
     const auto h = dptest::load_head<float>(ws, j.reader(), p);
     const auto n = static_cast<std::size_t>(h.chunk_size() * h.action_dim());
-    std::vector<float> perc(256, 0.5f), low(128, -0.25f), task(256, 0.125f), noise(n), actions(n), eps(n);
+    std::vector<float> perc(256, 0.5f), low(128, -0.25f), task(256, 0.125f), noise(n), actions(n),
+        eps(n);
     std::vector<float> cond(512, 0.1f);
     policy::NormalNoise gen(7);
-    const heads::HeadInputs<float> in{perc.data(), low.data(), task.data(), Span<const float>(noise.data(), n)};
+    const heads::HeadInputs<float> in{perc.data(), low.data(), task.data(),
+                                      Span<const float>(noise.data(), n)};
     for (int threads : {1, 2}) {
       ThreadPool pool(threads);
       auto work = Workspace::create(h.workspace_size(threads).bytes());

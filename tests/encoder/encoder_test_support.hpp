@@ -23,7 +23,9 @@ namespace encoder_test {
 using namespace adapt3r;
 using Shape = std::vector<std::uint64_t>;
 
-inline std::string data_path(const std::string& name) { return std::string(ADAPT3R_TEST_DATA_DIR) + "/encoder/" + name; }
+inline std::string data_path(const std::string& name) {
+  return std::string(ADAPT3R_TEST_DATA_DIR) + "/encoder/" + name;
+}
 
 inline model::WeightStore open_store(const std::string& name) {
   auto ws = model::WeightStore::open(data_path(name));
@@ -64,7 +66,8 @@ class Expected {
 inline std::vector<float> lattice(std::size_t n, std::uint64_t seed, int log2_scale) {
   std::vector<float> v(n);
   for (std::size_t i = 0; i < n; ++i) {
-    const std::uint64_t u = ((static_cast<std::uint64_t>(i) * 2654435761ULL + seed * 97ULL) % (1ULL << 32)) >> 16;
+    const std::uint64_t u =
+        ((static_cast<std::uint64_t>(i) * 2654435761ULL + seed * 97ULL) % (1ULL << 32)) >> 16;
     v[i] = static_cast<float>(std::ldexp((static_cast<double>(u) - 32768.0) / 32768.0, log2_scale));
   }
   return v;
@@ -75,11 +78,25 @@ inline std::vector<float> lattice(std::size_t n, std::uint64_t seed, int log2_sc
 inline model::WeightStore reference_size_store(std::vector<std::byte>& storage) {
   const std::uint64_t in = 180, h = 256, nq = 4, out = 256;
   const std::vector<std::pair<std::string, Shape>> order = {
-      {"queries", {nq, h}}, {"K_mlp.0.weight", {h, in}}, {"K_mlp.0.bias", {h}}, {"K_mlp.3.weight", {h, h}},
-      {"K_mlp.3.bias", {h}}, {"K_mlp.6.weight", {h, h}}, {"K_mlp.6.bias", {h}}, {"K_mlp.9.weight", {h, h}},
-      {"K_mlp.9.bias", {h}}, {"V_mlp.0.weight", {h, in}}, {"V_mlp.0.bias", {h}}, {"V_mlp.3.weight", {h, h}},
-      {"V_mlp.3.bias", {h}}, {"V_mlp.6.weight", {h, h}}, {"V_mlp.6.bias", {h}}, {"V_mlp.9.weight", {h, h}},
-      {"V_mlp.9.bias", {h}}, {"final_projection.weight", {out, nq * h}}, {"final_projection.bias", {out}}};
+      {"queries", {nq, h}},
+      {"K_mlp.0.weight", {h, in}},
+      {"K_mlp.0.bias", {h}},
+      {"K_mlp.3.weight", {h, h}},
+      {"K_mlp.3.bias", {h}},
+      {"K_mlp.6.weight", {h, h}},
+      {"K_mlp.6.bias", {h}},
+      {"K_mlp.9.weight", {h, h}},
+      {"K_mlp.9.bias", {h}},
+      {"V_mlp.0.weight", {h, in}},
+      {"V_mlp.0.bias", {h}},
+      {"V_mlp.3.weight", {h, h}},
+      {"V_mlp.3.bias", {h}},
+      {"V_mlp.6.weight", {h, h}},
+      {"V_mlp.6.bias", {h}},
+      {"V_mlp.9.weight", {h, h}},
+      {"V_mlp.9.bias", {h}},
+      {"final_projection.weight", {out, nq * h}},
+      {"final_projection.bias", {out}}};
   io::SafetensorsWriter w;
   for (std::size_t k = 0; k < order.size(); ++k) {
     const auto& [name, shape] = order[k];
@@ -88,14 +105,18 @@ inline model::WeightStore reference_size_store(std::vector<std::byte>& storage) 
     const std::uint64_t fan = shape.size() == 2 ? shape[1] : 16;
     const int scale = name == "queries" ? 0 : (fan <= 256 ? -4 : -5);
     const auto v = lattice(static_cast<std::size_t>(n), 11 + k, scale);
-    REQUIRE(w.add<float>("encoder.pointcloud_extractor." + name, shape, Span<const float>(v.data(), v.size())).ok());
+    REQUIRE(w.add<float>("encoder.pointcloud_extractor." + name, shape,
+                         Span<const float>(v.data(), v.size()))
+                .ok());
   }
   REQUIRE(w.set_metadata("adapt3r.format_version", "1").ok());
-  REQUIRE(w.set_metadata("adapt3r.config",
-                         R"({"encoder":{"hidden_dim":60,"do_image":true,"do_lang":true,"do_pos":true,"do_rgb":false,)"
-                         R"("xyz_proj_type":"nerf","extractor":{"hidden_dim":256,"num_heads":4,)"
-                         R"("use_layernorm":false,"final_norm":"none","out_channels":256}}})")
-              .ok());
+  REQUIRE(
+      w.set_metadata(
+           "adapt3r.config",
+           R"({"encoder":{"hidden_dim":60,"do_image":true,"do_lang":true,"do_pos":true,"do_rgb":false,)"
+           R"("xyz_proj_type":"nerf","extractor":{"hidden_dim":256,"num_heads":4,)"
+           R"("use_layernorm":false,"final_norm":"none","out_channels":256}}})")
+          .ok());
   storage = w.serialize();
   auto st = io::Safetensors::parse(Span<const std::byte>(storage.data(), storage.size()));
   REQUIRE(st.ok());
@@ -116,13 +137,15 @@ inline std::unique_ptr<bool[]> reference_size_mask() {
 /// substitution.
 struct Edit {
   std::vector<std::string> drop;
-  std::map<std::string, std::pair<Shape, std::vector<float>>> replace_f32;  // name -> (shape, values)
+  std::map<std::string, std::pair<Shape, std::vector<float>>>
+      replace_f32;  // name -> (shape, values)
   std::map<std::string, std::pair<Shape, std::vector<std::int64_t>>> replace_i64;
   std::string config_from, config_to;  // substring replaced once in adapt3r.config
 };
 
 /// Returns a WeightStore over `name` with `edit` applied (the buffer lives in `storage`).
-inline Result<model::WeightStore> edited_store(const std::string& name, const Edit& edit, std::vector<std::byte>& storage) {
+inline Result<model::WeightStore> edited_store(const std::string& name, const Edit& edit,
+                                               std::vector<std::byte>& storage) {
   auto st = io::Safetensors::open(data_path(name));
   REQUIRE(st.ok());
   io::SafetensorsWriter w;
@@ -135,7 +158,9 @@ inline Result<model::WeightStore> edited_store(const std::string& name, const Ed
   for (const auto& [n, sv] : edit.replace_f32)
     REQUIRE(w.add<float>(n, sv.first, Span<const float>(sv.second.data(), sv.second.size())).ok());
   for (const auto& [n, sv] : edit.replace_i64)
-    REQUIRE(w.add<std::int64_t>(n, sv.first, Span<const std::int64_t>(sv.second.data(), sv.second.size())).ok());
+    REQUIRE(w.add<std::int64_t>(n, sv.first,
+                                Span<const std::int64_t>(sv.second.data(), sv.second.size()))
+                .ok());
   for (const auto& [k, v] : st.value().metadata()) {
     std::string value = v;
     if (k == "adapt3r.config" && !edit.config_from.empty()) {
@@ -157,7 +182,8 @@ inline std::unique_ptr<bool[]> load_mask(const io::Safetensors& file, const std:
   REQUIRE(t != nullptr);
   REQUIRE(t->dtype == io::DType::BOOL);
   auto m = std::make_unique<bool[]>(t->bytes.size());
-  for (std::size_t i = 0; i < t->bytes.size(); ++i) m[i] = static_cast<unsigned char>(t->bytes[i]) != 0;
+  for (std::size_t i = 0; i < t->bytes.size(); ++i)
+    m[i] = static_cast<unsigned char>(t->bytes[i]) != 0;
   return m;
 }
 

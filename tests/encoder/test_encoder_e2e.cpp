@@ -13,6 +13,8 @@
 
 #include "adapt3r/encoder/adapt3r_encoder.hpp"
 #include "adapt3r/observation/observation.hpp"
+#include "adapt3r/policy/action_normalizer.hpp"
+#include "adapt3r/policy/policy_config.hpp"
 #include "encoder_test_support.hpp"
 
 namespace {
@@ -65,13 +67,20 @@ Fixture open_fixture(const std::string& cfg) {
   REQUIRE_MESSAGE(ws.ok(), (ws.ok() ? std::string() : ws.error().what()));
   auto obs = load_observation(data_path("e2e_" + cfg + ".obs.safetensors"));
   REQUIRE_MESSAGE(obs.ok(), (obs.ok() ? std::string() : obs.error().what()));
-  return Fixture{cfg, std::move(ws).value(), std::move(obs).value(), Expected("e2e_" + cfg + ".expected.safetensors")};
+  return Fixture{cfg, std::move(ws).value(), std::move(obs).value(),
+                 Expected("e2e_" + cfg + ".expected.safetensors")};
 }
 
 template <class Scalar>
 encoder::Adapt3REncoder<Scalar> load_encoder(Fixture& f) {
   auto e = encoder::Adapt3REncoder<Scalar>::load(f.ws);
   REQUIRE_MESSAGE(e.ok(), (e.ok() ? std::string() : e.error().what()));
+  // The export keeps the action limits too: the policy's side of the normalizer reads them.
+  auto pc = policy::PolicyConfig::read(f.ws.config());
+  REQUIRE(pc.ok());
+  auto an = policy::ActionNormalizer<Scalar>::load(f.ws, f.ws.config(), pc.value().chunk_size,
+                                                   pc.value().action_dim);
+  REQUIRE_MESSAGE(an.ok(), (an.ok() ? std::string() : an.error().what()));
   const auto used = f.ws.check_all_used();
   CHECK_MESSAGE(used.ok(), (used.ok() ? std::string() : used.error().what()));
   return std::move(e).value();
@@ -86,7 +95,9 @@ std::set<std::int64_t> selected_set(Span<const std::int64_t> idx, Span<const std
 
 }  // namespace
 
-TEST_CASE("the float encoder reproduces every stage of the PyTorch reference, exact where the reference is exact") {
+TEST_CASE(
+    "the float encoder reproduces every stage of the PyTorch reference, exact where the reference "
+    "is exact") {
   for (const char* cfg : kConfigs) {
     CAPTURE(cfg);
     Fixture f = open_fixture(cfg);
@@ -118,7 +129,8 @@ TEST_CASE("the float encoder reproduces every stage of the PyTorch reference, ex
       CHECK(bitwise_equal(idx, ref_idx));
     } else {
       const auto mine = selected_set(idx, ws.mask());
-      const auto ref = selected_set(Span<const std::int64_t>(ref_idx.data(), ref_idx.size()), ws.mask());
+      const auto ref =
+          selected_set(Span<const std::int64_t>(ref_idx.data(), ref_idx.size()), ws.mask());
       CHECK(mine == ref);
     }
     if (bitwise_equal(idx, ref_idx)) {
@@ -131,21 +143,25 @@ TEST_CASE("the float encoder reproduces every stage of the PyTorch reference, ex
       std::snprintf(b, sizeof b, "%.2g", v);
       return std::string(b);
     };
-    std::printf("  e2e %-14s float  max abs err: features %.2g, task token %.2g, z_low %.2g, point features %s, "
-                "attention %s, z %.2g\n",
-                cfg, abs_err(ws.features(), masked), abs_err(ws.task_token(), x.get<float>("task_token")),
-                abs_err(ws.lowdim(), x.get<float>("z_low")),
-                same ? g(abs_err(ws.point_features(), x.get<float>("point_features"))).c_str() : "-",
-                same ? g(abs_err(ws.attention(), x.get<float>("attention"))).c_str() : "-",
-                abs_err(ws.perception(), x.get<float>("z")));
+    std::printf(
+        "  e2e %-14s float  max abs err: features %.2g, task token %.2g, z_low %.2g, point "
+        "features %s, "
+        "attention %s, z %.2g\n",
+        cfg, abs_err(ws.features(), masked), abs_err(ws.task_token(), x.get<float>("task_token")),
+        abs_err(ws.lowdim(), x.get<float>("z_low")),
+        same ? g(abs_err(ws.point_features(), x.get<float>("point_features"))).c_str() : "-",
+        same ? g(abs_err(ws.attention(), x.get<float>("attention"))).c_str() : "-",
+        abs_err(ws.perception(), x.get<float>("z")));
     const double err_z = rel_err(ws.perception(), x.get<float>("z"));
-    std::printf("  e2e %-14s float  free-running: z rel err %.3g, indices %s (margin %.2g)\n", cfg, err_z,
-                bitwise_equal(idx, ref_idx) ? "identical" : "same set", margin);
+    std::printf("  e2e %-14s float  free-running: z rel err %.3g, indices %s (margin %.2g)\n", cfg,
+                err_z, bitwise_equal(idx, ref_idx) ? "identical" : "same set", margin);
     CHECK(err_z < 1e-5);
   }
 }
 
-TEST_CASE("with the reference's FPS indices injected, z matches PyTorch within 1e-5 relative in float and double") {
+TEST_CASE(
+    "with the reference's FPS indices injected, z matches PyTorch within 1e-5 relative in float "
+    "and double") {
   for (const char* cfg : kConfigs) {
     CAPTURE(cfg);
     Fixture f = open_fixture(cfg);
@@ -174,7 +190,8 @@ TEST_CASE("with the reference's FPS indices injected, z matches PyTorch within 1
       // fp16 positions are binary16 values, exact in double too. The rest is closer to the real
       // numbers than float, so it differs from the float reference by float rounding, which the
       // NeRF's top frequency 2^(D/6-1) amplifies: 2^9 at hidden 60, 2^19 at hidden 120.
-      if (enc.config().fp16) CHECK(bitwise_equal(w.value().points_world(), f.expected.get<float>("points_world")));
+      if (enc.config().fp16)
+        CHECK(bitwise_equal(w.value().points_world(), f.expected.get<float>("points_world")));
       const double err = rel_err(w.value().perception(), ref_z);
       std::printf("  e2e %-14s double injected: z rel err %.3g\n", cfg, err);
       CHECK(err < (enc.config().hidden_dim > 60 ? 1e-4 : 1e-5));

@@ -40,8 +40,8 @@ struct PoolingRun {
 };
 
 template <class Scalar>
-PoolingRun run_pooling(const AttentionExtractor<Scalar>& ex, const std::vector<Scalar>& x, Index M, const bool* mask,
-                       ThreadPool* pool) {
+PoolingRun run_pooling(const AttentionExtractor<Scalar>& ex, const std::vector<Scalar>& x, Index M,
+                       const bool* mask, ThreadPool* pool) {
   const int threads = pool ? pool->threads() : 1;
   auto ws = Workspace::create(ex.workspace_size(M, threads).bytes());
   REQUIRE(ws.ok());
@@ -54,12 +54,14 @@ PoolingRun run_pooling(const AttentionExtractor<Scalar>& ex, const std::vector<S
   return r;
 }
 
-const char* const kPoolingCases[] = {"layernorm", "heads8_final_ln", "one_head_nomask", "all_masked"};
+const char* const kPoolingCases[] = {"layernorm", "heads8_final_ln", "one_head_nomask",
+                                     "all_masked"};
 
 }  // namespace
 
-TEST_CASE_TEMPLATE("attention pooling matches PyTorch at every fixture configuration, on 1 and 2 threads", Scalar,
-                   float, double) {
+TEST_CASE_TEMPLATE(
+    "attention pooling matches PyTorch at every fixture configuration, on 1 and 2 threads", Scalar,
+    float, double) {
   ThreadPool pool2(2);
   for (const std::string name : kPoolingCases) {
     CAPTURE(name);
@@ -71,13 +73,15 @@ TEST_CASE_TEMPLATE("attention pooling matches PyTorch at every fixture configura
     auto ex = AttentionExtractor<Scalar>::load(ws, cfg.value());
     REQUIRE_MESSAGE(ex.ok(), (ex.ok() ? std::string() : ex.error().what()));
     const Index M = static_cast<Index>(ws.file().find("x")->shape[0]);
-    auto x = ws.load_vector<Scalar>("x", {static_cast<std::uint64_t>(M), static_cast<std::uint64_t>(cfg.value().in_channels)});
+    auto x = ws.load_vector<Scalar>(
+        "x", {static_cast<std::uint64_t>(M), static_cast<std::uint64_t>(cfg.value().in_channels)});
     REQUIRE(x.ok());
     auto mask = load_mask(ws.file(), "mask");
     const std::uint64_t out = static_cast<std::uint64_t>(cfg.value().out_channels);
     const std::uint64_t nq = static_cast<std::uint64_t>(cfg.value().num_heads);
     auto y = ws.load_vector<double>(expected_name<Scalar>("y", "y_f64"), {out});
-    auto attn = ws.load_vector<double>(expected_name<Scalar>("attn", "attn_f64"), {nq, static_cast<std::uint64_t>(M)});
+    auto attn = ws.load_vector<double>(expected_name<Scalar>("attn", "attn_f64"),
+                                       {nq, static_cast<std::uint64_t>(M)});
     REQUIRE(y.ok());
     REQUIRE(attn.ok());
     ws.ignore_prefix("mask");
@@ -91,8 +95,9 @@ TEST_CASE_TEMPLATE("attention pooling matches PyTorch at every fixture configura
     const PoolingRun r2 = run_pooling(ex.value(), x.value(), M, mask.get(), &pool2);
     CHECK(r1.status == (all_masked ? Status::fully_masked : Status::ok));
     const double e_y = rel_err(r1.y, y.value()), e_a = rel_err(r1.attn, attn.value());
-    MESSAGE(name << " (" << (sizeof(Scalar) == 4 ? "float32" : "float64") << ", M = " << M << "): max |y - torch| = "
-                 << abs_err(r1.y, y.value()) << ", relative to max |torch| = " << e_y << "; attention weights " << e_a);
+    MESSAGE(name << " (" << (sizeof(Scalar) == 4 ? "float32" : "float64") << ", M = " << M
+                 << "): max |y - torch| = " << abs_err(r1.y, y.value())
+                 << ", relative to max |torch| = " << e_y << "; attention weights " << e_a);
     CHECK(e_y <= tolerance<Scalar>());
     CHECK(e_a <= tolerance<Scalar>());
     // The GEMM's partition never changes a result: two threads give the same bits.
@@ -101,8 +106,9 @@ TEST_CASE_TEMPLATE("attention pooling matches PyTorch at every fixture configura
   }
 }
 
-TEST_CASE_TEMPLATE("attention pooling at the reference size (512 x 180, hidden 256, 4 heads) matches PyTorch", Scalar,
-                   float, double) {
+TEST_CASE_TEMPLATE(
+    "attention pooling at the reference size (512 x 180, hidden 256, 4 heads) matches PyTorch",
+    Scalar, float, double) {
   std::vector<std::byte> storage;
   auto ws = reference_size_store(storage);
   auto enc = ws.config().object("encoder");
@@ -124,9 +130,10 @@ TEST_CASE_TEMPLATE("attention pooling at the reference size (512 x 180, hidden 2
     const PoolingRun r = run_pooling(ex.value(), x, 512, mask.get(), pool);
     CHECK(r.status == Status::ok);
     const double e_y = rel_err(r.y, y), e_a = rel_err(r.attn, attn);
-    MESSAGE("reference size (" << (sizeof(Scalar) == 4 ? "float32" : "float64") << ", " << (pool ? 2 : 1)
-                               << " threads): max |y - torch| = " << abs_err(r.y, y) << ", relative to max |torch| = "
-                               << e_y << "; attention " << e_a);
+    MESSAGE("reference size (" << (sizeof(Scalar) == 4 ? "float32" : "float64") << ", "
+                               << (pool ? 2 : 1)
+                               << " threads): max |y - torch| = " << abs_err(r.y, y)
+                               << ", relative to max |torch| = " << e_y << "; attention " << e_a);
     CHECK(e_y <= tolerance<Scalar>());
     CHECK(e_a <= tolerance<Scalar>());
   }
@@ -169,8 +176,9 @@ std::vector<double> to_double(const std::vector<Scalar>& v) {
 }
 }  // namespace
 
-TEST_CASE_TEMPLATE("exported model files run the encoder's small parts as PyTorch does (raw and EMA weights)", Scalar,
-                   float, double) {
+TEST_CASE_TEMPLATE(
+    "exported model files run the encoder's small parts as PyTorch does (raw and EMA weights)",
+    Scalar, float, double) {
   for (const std::string name : {"act_libero", "dp_mimicgen_ema"}) {
     CAPTURE(name);
     auto ws = open_store("roundtrip_" + name + ".safetensors");
@@ -179,8 +187,9 @@ TEST_CASE_TEMPLATE("exported model files run the encoder's small parts as PyTorc
 
     // Everything else in the file belongs to the parts later issues build (backbone, FPN, crop
     // boxes, heads, normalizer): nothing is left over.
-    for (const char* p : {"encoder.backbone.", "encoder.feature_pyramid.", "encoder.boundaries",
-                          "encoder.hand_frame_boundaries", "act_model.", "networks.", "normalizer."})
+    for (const char* p :
+         {"encoder.backbone.", "encoder.feature_pyramid.", "encoder.boundaries",
+          "encoder.hand_frame_boundaries", "act_model.", "networks.", "normalizer."})
       ws.ignore_prefix(p);
     auto unused = ws.check_all_used();
     CHECK_MESSAGE(unused.ok(), (unused.ok() ? std::string() : unused.error().what()));
@@ -190,13 +199,15 @@ TEST_CASE_TEMPLATE("exported model files run the encoder's small parts as PyTorc
     REQUIRE(exp.dim("points", 1) == static_cast<std::uint64_t>(pc.in_channels));
     const auto x = exp.get<Scalar>("points");
     auto mask = load_mask(exp.file(), "mask");
-    const std::size_t ws_bytes = std::max({parts.pooling.workspace_size(M).bytes(), parts.lowdim.workspace_size(1).bytes(),
-                                           parts.task.workspace_size().bytes(), parts.lang.workspace_size().bytes()});
+    const std::size_t ws_bytes =
+        std::max({parts.pooling.workspace_size(M).bytes(), parts.lowdim.workspace_size(1).bytes(),
+                  parts.task.workspace_size().bytes(), parts.lang.workspace_size().bytes()});
     auto mem = Workspace::create(ws_bytes);
     REQUIRE(mem.ok());
 
     std::vector<Scalar> z(static_cast<std::size_t>(pc.out_channels));
-    CHECK(parts.pooling.forward(x.data(), M, mask.get(), z.data(), mem.value().bytes()) == Status::ok);
+    CHECK(parts.pooling.forward(x.data(), M, mask.get(), z.data(), mem.value().bytes()) ==
+          Status::ok);
     CHECK(rel_err(to_double(z), exp.get<double>("z_perc")) <= 1e-5);
 
     const auto& lc = parts.lowdim.config();
@@ -225,7 +236,8 @@ TEST_CASE_TEMPLATE("exported model files run the encoder's small parts as PyTorc
   }
 }
 
-TEST_CASE("exported metadata records the architecture, the weight choice and the normalizer tensors") {
+TEST_CASE(
+    "exported metadata records the architecture, the weight choice and the normalizer tensors") {
   auto act = open_store("roundtrip_act_libero.safetensors");
   auto cfg = act.config();
   CHECK(cfg.string("source").value() == "pairlab/Adapt3R@9563f06");
@@ -237,7 +249,8 @@ TEST_CASE("exported metadata records the architecture, the weight choice and the
   auto norm = cfg.object("normalizer");
   REQUIRE(norm.ok());
   CHECK(norm.value().string("mode").value() == "limits");
-  CHECK(norm.value().strings("keys").value() == std::vector<std::string>{"actions", "robot0_eef_pos", "robot0_gripper_qpos"});
+  CHECK(norm.value().strings("keys").value() ==
+        std::vector<std::string>{"actions", "robot0_eef_pos", "robot0_gripper_qpos"});
   // Statistics keep their original shapes: actions per chunk position [C, A], lowdim [1, d].
   CHECK(act.tensor("normalizer.actions.min", {8, 7}).ok());
   CHECK(act.tensor("normalizer.actions.max", {8, 7}).ok());

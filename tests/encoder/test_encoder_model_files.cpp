@@ -36,11 +36,13 @@ Result<AttentionExtractor<float>> load_edited(const Edit& edit) {
   return AttentionExtractor<float>::load(ws.value(), cfg.value());
 }
 
-void check_error(const Result<AttentionExtractor<float>>& r, ErrorCode code, const std::vector<std::string>& words) {
+void check_error(const Result<AttentionExtractor<float>>& r, ErrorCode code,
+                 const std::vector<std::string>& words) {
   REQUIRE_FALSE(r.ok());
   CAPTURE(r.error().what());
   CHECK(r.error().code == code);
-  for (const auto& w : words) CHECK_MESSAGE(r.error().message.find(w) != std::string::npos, "missing '" << w << "'");
+  for (const auto& w : words)
+    CHECK_MESSAGE(r.error().message.find(w) != std::string::npos, "missing '" << w << "'");
 }
 }  // namespace
 
@@ -51,13 +53,16 @@ TEST_CASE("the unedited round-trip file loads (the edits below are what breaks i
 TEST_CASE("a missing tensor is tensor_not_found naming it and its expected shape") {
   Edit e;
   e.drop = {std::string(kPrefix) + "queries"};
-  check_error(load_edited(e), ErrorCode::tensor_not_found, {"encoder.pointcloud_extractor.queries", "[2, 32]"});
+  check_error(load_edited(e), ErrorCode::tensor_not_found,
+              {"encoder.pointcloud_extractor.queries", "[2, 32]"});
 }
 
 TEST_CASE("a misshaped tensor is shape_mismatch naming it with expected and actual shape") {
   Edit e;
-  e.replace_f32[std::string(kPrefix) + "V_mlp.6.weight"] = {{32, 31}, std::vector<float>(32 * 31, 0.f)};
-  check_error(load_edited(e), ErrorCode::shape_mismatch, {"V_mlp.6.weight", "[32, 32]", "[32, 31]"});
+  e.replace_f32[std::string(kPrefix) + "V_mlp.6.weight"] = {{32, 31},
+                                                            std::vector<float>(32 * 31, 0.f)};
+  check_error(load_edited(e), ErrorCode::shape_mismatch,
+              {"V_mlp.6.weight", "[32, 32]", "[32, 31]"});
 }
 
 TEST_CASE("an integer tensor where weights are expected is dtype_mismatch naming it") {
@@ -66,7 +71,8 @@ TEST_CASE("an integer tensor where weights are expected is dtype_mismatch naming
   check_error(load_edited(e), ErrorCode::dtype_mismatch, {"K_mlp.3.bias", "I64"});
 }
 
-TEST_CASE("metadata that does not match the tensors is shape_mismatch on the first disagreeing tensor") {
+TEST_CASE(
+    "metadata that does not match the tensors is shape_mismatch on the first disagreeing tensor") {
   Edit e;
   e.config_from = R"("extractor":{"hidden_dim":32,"num_heads":2)";
   e.config_to = R"("extractor":{"hidden_dim":48,"num_heads":2)";
@@ -82,7 +88,8 @@ TEST_CASE("metadata that does not match the tensors is shape_mismatch on the fir
   auto mlp = encoder::MLPProj<float>::load(ws.value(), cfg.value());
   REQUIRE_FALSE(mlp.ok());
   CHECK(mlp.error().code == ErrorCode::shape_mismatch);
-  CHECK(mlp.error().message.find("encoder.lowdim_encoder.projection.0.weight") != std::string::npos);
+  CHECK(mlp.error().message.find("encoder.lowdim_encoder.projection.0.weight") !=
+        std::string::npos);
 }
 
 TEST_CASE("unsupported or malformed configurations are invalid_config naming the field") {
@@ -93,7 +100,8 @@ TEST_CASE("unsupported or malformed configurations are invalid_config naming the
   Edit heads;
   heads.config_from = R"("num_heads":2)";
   heads.config_to = R"("num_heads":3)";
-  check_error(load_edited(heads), ErrorCode::invalid_config, {"encoder.extractor.num_heads", "divide"});
+  check_error(load_edited(heads), ErrorCode::invalid_config,
+              {"encoder.extractor.num_heads", "divide"});
   Edit missing;
   missing.config_from = R"("use_layernorm":true,)";
   missing.config_to = "";
@@ -127,7 +135,8 @@ TEST_CASE("a file without the format metadata is rejected before any tensor is r
 }
 
 // ------------------------------------------------------------------------------- statuses
-TEST_CASE_TEMPLATE("NaN in the points gives non_finite_input and a zero output, never NaN", Scalar, float, double) {
+TEST_CASE_TEMPLATE("NaN in the points gives non_finite_input and a zero output, never NaN", Scalar,
+                   float, double) {
   auto ws = open_store("pooling_layernorm.safetensors");
   auto cfg = AttentionExtractorConfig::read(ws.config().object("encoder").value()).value();
   auto ex = AttentionExtractor<Scalar>::load(ws, cfg);
@@ -141,20 +150,25 @@ TEST_CASE_TEMPLATE("NaN in the points gives non_finite_input and a zero output, 
   // Even a masked NaN point reaches the output through 0·NaN in the value sum, as in PyTorch.
   auto mask = std::make_unique<bool[]>(M);
   for (std::size_t i = 0; i < static_cast<std::size_t>(M); ++i) mask[i] = i != 3;
-  CHECK(ex.value().forward(x.data(), M, mask.get(), y.data(), mem.value().bytes()) == Status::non_finite_input);
+  CHECK(ex.value().forward(x.data(), M, mask.get(), y.data(), mem.value().bytes()) ==
+        Status::non_finite_input);
   for (Scalar v : y) CHECK(v == Scalar(0));
 }
 
-TEST_CASE_TEMPLATE("an all-masked cloud gives fully_masked, zero attention and final_projection(0)", Scalar, float,
-                   double) {
+TEST_CASE_TEMPLATE("an all-masked cloud gives fully_masked, zero attention and final_projection(0)",
+                   Scalar, float, double) {
   auto ws = open_store("pooling_heads8_final_ln.safetensors");
   auto cfg = AttentionExtractorConfig::read(ws.config().object("encoder").value()).value();
   auto ex = AttentionExtractor<Scalar>::load(ws, cfg);
   REQUIRE(ex.ok());
   // Oracle: O = 0, so out = LayerNorm(final_projection.0.bias) with final_projection.1's affine.
-  const auto b = ws.load_vector<double>("encoder.pointcloud_extractor.final_projection.0.bias", {16}).value();
-  const auto g = ws.load_vector<double>("encoder.pointcloud_extractor.final_projection.1.weight", {16}).value();
-  const auto be = ws.load_vector<double>("encoder.pointcloud_extractor.final_projection.1.bias", {16}).value();
+  const auto b =
+      ws.load_vector<double>("encoder.pointcloud_extractor.final_projection.0.bias", {16}).value();
+  const auto g =
+      ws.load_vector<double>("encoder.pointcloud_extractor.final_projection.1.weight", {16})
+          .value();
+  const auto be =
+      ws.load_vector<double>("encoder.pointcloud_extractor.final_projection.1.bias", {16}).value();
   double mean = 0, var = 0;
   for (double v : b) mean += v / 16;
   for (double v : b) var += (v - mean) * (v - mean) / 16;
@@ -165,30 +179,36 @@ TEST_CASE_TEMPLATE("an all-masked cloud gives fully_masked, zero attention and f
   auto mem = Workspace::create(ex.value().workspace_size(M).bytes());
   REQUIRE(mem.ok());
   std::vector<Scalar> y(16), attn(static_cast<std::size_t>(8 * M), Scalar(9));
-  CHECK(ex.value().forward(x.data(), M, mask.get(), y.data(), mem.value().bytes(), nullptr, attn.data()) ==
-        Status::fully_masked);
+  CHECK(ex.value().forward(x.data(), M, mask.get(), y.data(), mem.value().bytes(), nullptr,
+                           attn.data()) == Status::fully_masked);
   for (Scalar a : attn) CHECK(a == Scalar(0));
   for (std::size_t i = 0; i < 16; ++i) {
     const double expect = (b[i] - mean) / std::sqrt(var + 1e-5) * g[i] + be[i];
     CHECK(static_cast<double>(y[i]) == doctest::Approx(expect).epsilon(1e-5));
   }
   // Zero points behave as all masked.
-  CHECK(ex.value().forward(x.data(), 0, nullptr, y.data(), mem.value().bytes()) == Status::fully_masked);
+  CHECK(ex.value().forward(x.data(), 0, nullptr, y.data(), mem.value().bytes()) ==
+        Status::fully_masked);
   for (Scalar v : y) CHECK(std::isfinite(v));
 }
 
-TEST_CASE("attention weights are a distribution over the kept points and exactly 0 on masked ones") {
+TEST_CASE(
+    "attention weights are a distribution over the kept points and exactly 0 on masked ones") {
   auto ws = open_store("pooling_layernorm.safetensors");
   auto cfg = AttentionExtractorConfig::read(ws.config().object("encoder").value()).value();
   auto ex = AttentionExtractor<double>::load(ws, cfg);
   REQUIRE(ex.ok());
   const auto M = static_cast<std::ptrdiff_t>(ws.file().find("x")->shape[0]);
-  auto x = ws.load_vector<double>("x", {static_cast<std::uint64_t>(M), static_cast<std::uint64_t>(cfg.in_channels)}).value();
+  auto x = ws.load_vector<double>(
+                 "x", {static_cast<std::uint64_t>(M), static_cast<std::uint64_t>(cfg.in_channels)})
+               .value();
   auto mask = load_mask(ws.file(), "mask");
   auto mem = Workspace::create(ex.value().workspace_size(M).bytes());
   REQUIRE(mem.ok());
-  std::vector<double> y(static_cast<std::size_t>(cfg.out_channels)), attn(static_cast<std::size_t>(cfg.num_heads * M));
-  REQUIRE(ex.value().forward(x.data(), M, mask.get(), y.data(), mem.value().bytes(), nullptr, attn.data()) == Status::ok);
+  std::vector<double> y(static_cast<std::size_t>(cfg.out_channels)),
+      attn(static_cast<std::size_t>(cfg.num_heads * M));
+  REQUIRE(ex.value().forward(x.data(), M, mask.get(), y.data(), mem.value().bytes(), nullptr,
+                             attn.data()) == Status::ok);
   for (std::ptrdiff_t q = 0; q < cfg.num_heads; ++q) {
     double sum = 0;
     for (std::ptrdiff_t m = 0; m < M; ++m) {
@@ -230,7 +250,8 @@ TEST_CASE("lang_proj is the identity, with no tensors, when lang_embed_dim equal
   CHECK(out == t);
 }
 
-TEST_CASE("one loaded extractor serves two threads at once, each with its own workspace, bit for bit") {
+TEST_CASE(
+    "one loaded extractor serves two threads at once, each with its own workspace, bit for bit") {
   std::vector<std::byte> storage;
   auto ws = reference_size_store(storage);
   auto cfg = AttentionExtractorConfig::read(ws.config().object("encoder").value());
@@ -243,7 +264,8 @@ TEST_CASE("one loaded extractor serves two threads at once, each with its own wo
   auto run = [&](std::vector<float>& y, Status& s) {
     auto mem = Workspace::create(ex.workspace_size(512).bytes());
     if (!mem) return;
-    for (int i = 0; i < 5; ++i) s = ex.forward(x.data(), 512, mask.get(), y.data(), mem.value().bytes());
+    for (int i = 0; i < 5; ++i)
+      s = ex.forward(x.data(), 512, mask.get(), y.data(), mem.value().bytes());
   };
   std::vector<float> serial(256), a(256), b(256);
   Status ss = Status::invalid_argument, sa = ss, sb = ss;

@@ -36,8 +36,8 @@ TEST_CASE("the allocation counter sees a heap allocation (so a zero below means 
   CHECK(n >= 2);
 }
 
-TEST_CASE_TEMPLATE("the reference-size pooling (512 x 180, hidden 256, 4 heads) allocates nothing", Scalar, float,
-                   double) {
+TEST_CASE_TEMPLATE("the reference-size pooling (512 x 180, hidden 256, 4 heads) allocates nothing",
+                   Scalar, float, double) {
   std::vector<std::byte> storage;
   auto ws = reference_size_store(storage);
   auto cfg = encoder::AttentionExtractorConfig::read(ws.config().object("encoder").value());
@@ -55,7 +55,8 @@ TEST_CASE_TEMPLATE("the reference-size pooling (512 x 180, hidden 256, 4 heads) 
     REQUIRE(mem.ok());
     Status s = Status::invalid_argument;
     const long n = allocations_during([&] {
-      s = ex.value().forward(x.data(), 512, mask.get(), y.data(), mem.value().bytes(), &pool, attn.data());
+      s = ex.value().forward(x.data(), 512, mask.get(), y.data(), mem.value().bytes(), &pool,
+                             attn.data());
     });
     CHECK(s == Status::ok);
     CHECK(n == 0);

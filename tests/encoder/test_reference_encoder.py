@@ -342,6 +342,11 @@ class OtherOptions(unittest.TestCase):
         self.assertEqual(st["lowdim_normalized"].numpy().tobytes(), raw.tobytes())   # BAKU: identity
 
 
+# Below this relative FPS margin the committed order is checked as a set (see below); the C++
+# end-to-end test treats such fixtures the same way (tests/encoder/test_encoder_e2e.cpp).
+FPS_ORDER_MARGIN = 1e-4
+
+
 class CommittedFixtures(unittest.TestCase):
     def test_expected_files_hold_the_contract_names_and_the_reference_values(self):
         names = {"points_world", "mask", "layer1", "features", "points_hand", "fps_indices", "nerf", "lang",
@@ -351,6 +356,11 @@ class CommittedFixtures(unittest.TestCase):
             self.assertEqual(set(exp), names, name)
             st = fixture(name)[3]
             for k in meta["exact"].split(","):
+                if k == "fps_indices" and float(exp["fps_margin"][0]) < FPS_ORDER_MARGIN:
+                    # A near-tie: the order follows the last ulp of torch's float32 convolutions,
+                    # which differ between CPU kernels (AVX2 / AVX-512); the selected set does not.
+                    self.assertEqual(sorted(exp[k].tolist()), sorted(st[k].numpy().tolist()), f"{name}:{k} (set)")
+                    continue
                 self.assertEqual(exp[k].tobytes(), st[k].numpy().tobytes(), f"{name}:{k}")
             self.assertEqual(exp["mask"].dtype, np.uint8)
             self.assertEqual(exp["fps_indices"].dtype, np.int64)

@@ -39,7 +39,8 @@ using adapt3r_fuzz::require;
 namespace {
 
 void require_config_error(const Error& e) {
-  require(e.code == ErrorCode::invalid_config || e.code == ErrorCode::unsupported, "config error code");
+  require(e.code == ErrorCode::invalid_config || e.code == ErrorCode::unsupported,
+          "config error code");
   require(!e.message.empty(), "config error message");
 }
 
@@ -48,7 +49,8 @@ void require_config_error(const Error& e) {
 model::WeightStore& empty_store() {
   static model::WeightStore* store = [] {
     io::SafetensorsWriter w;
-    require(w.set_metadata(model::kFormatVersionKey, "1").ok() && w.set_metadata(model::kConfigKey, "{}").ok(),
+    require(w.set_metadata(model::kFormatVersionKey, "1").ok() &&
+                w.set_metadata(model::kConfigKey, "{}").ok(),
             "empty store metadata");
     static const std::vector<std::byte> file = w.serialize();
     auto st = io::Safetensors::parse(Span<const std::byte>(file.data(), file.size()));
@@ -62,7 +64,8 @@ model::WeightStore& empty_store() {
 
 // A loader on a store that holds no tensor: past its configuration checks it must ask for a tensor.
 void require_config_or_missing(const Error& e) {
-  if (e.code == ErrorCode::tensor_not_found) return require(!e.message.empty(), "tensor_not_found message");
+  if (e.code == ErrorCode::tensor_not_found)
+    return require(!e.message.empty(), "tensor_not_found message");
   require_config_error(e);
 }
 
@@ -72,8 +75,8 @@ void check_act(const model::ConfigReader& head) {
   auto cfg = heads::ActConfig::read(head);
   if (!cfg) return require_config_error(cfg.error());
   const auto& c = cfg.value();
-  for (std::ptrdiff_t v : {c.chunk_size, c.action_dim, c.embed_dim, c.n_heads, c.enc_layers, c.dec_layers,
-                           c.dim_feedforward, c.latent_dim})
+  for (std::ptrdiff_t v : {c.chunk_size, c.action_dim, c.embed_dim, c.n_heads, c.enc_layers,
+                           c.dec_layers, c.dim_feedforward, c.latent_dim})
     require(in(v, 1, 1 << 16), "ActConfig sizes in [1, 2^16]");
   require(c.embed_dim % c.n_heads == 0, "ActConfig n_heads divides embed_dim");
 }
@@ -82,8 +85,8 @@ void check_baku(const model::ConfigReader& head) {
   auto cfg = heads::BakuConfig::read(head);
   if (!cfg) return require_config_error(cfg.error());
   const auto& c = cfg.value();
-  for (std::ptrdiff_t v : {c.chunk_size, c.action_dim, c.embed_dim, c.hidden_dim, c.n_layer, c.n_head, c.block_size,
-                           c.head_hidden_size, c.head_num_layers})
+  for (std::ptrdiff_t v : {c.chunk_size, c.action_dim, c.embed_dim, c.hidden_dim, c.n_layer,
+                           c.n_head, c.block_size, c.head_hidden_size, c.head_num_layers})
     require(in(v, 1, 1 << 16), "BakuConfig sizes in [1, 2^16]");
   require(c.hidden_dim % c.n_head == 0, "BakuConfig n_head divides hidden_dim");
   require(c.block_size >= 4, "BakuConfig block_size holds the 4 tokens");
@@ -99,14 +102,17 @@ void check_ddim(const model::ConfigReader& head) {
   require(in(c.num_train_timesteps, 1, 1 << 14), "DdimConfig num_train_timesteps in [1, 2^14]");
   require(in(c.num_inference_steps, 1, std::min(c.num_train_timesteps, 1 << 10)),
           "DdimConfig 1 <= num_inference_steps <= min(num_train_timesteps, 2^10)");
-  require(std::isfinite(c.clip_sample_range) && c.clip_sample_range > 0, "DdimConfig clip_sample_range finite, > 0");
+  require(std::isfinite(c.clip_sample_range) && c.clip_sample_range > 0,
+          "DdimConfig clip_sample_range finite, > 0");
   require(in(c.steps_offset, 0, 1 << 20), "DdimConfig steps_offset in [0, 2^20]");
   auto s = heads::DdimScheduler<float>::create(c);
   if (!s) return require_config_error(s.error());
   const auto t = s.value().timesteps();
-  require(static_cast<int>(t.size()) == c.num_inference_steps, "DdimScheduler has num_inference_steps timesteps");
+  require(static_cast<int>(t.size()) == c.num_inference_steps,
+          "DdimScheduler has num_inference_steps timesteps");
   for (std::size_t j = 0; j < t.size(); ++j) {
-    require(t[j] >= 0 && t[j] < c.num_train_timesteps, "DdimScheduler timestep in [0, num_train_timesteps)");
+    require(t[j] >= 0 && t[j] < c.num_train_timesteps,
+            "DdimScheduler timestep in [0, num_train_timesteps)");
     require(j == 0 || t[j] < t[j - 1], "DdimScheduler timesteps decrease");
     require(std::isfinite(s.value().alpha_cumprod(t[j])), "DdimScheduler alpha_cumprod finite");
   }
@@ -127,7 +133,8 @@ void check_dp(model::WeightStore& ws, const model::ConfigReader& head) {
   auto dsed = head.integer("diffusion_step_embed_dim", 4, 1 << 16);
   auto gcd = head.integer("global_cond_dim", 2, 1 << 17);
   if (!chunk || !action || !dims || !kernel || !groups || !dsed || !gcd) {
-    require(dp.error().code != ErrorCode::tensor_not_found, "DP loader rejects what its fields' reads reject");
+    require(dp.error().code != ErrorCode::tensor_not_found,
+            "DP loader rejects what its fields' reads reject");
     return;
   }
   u.horizon = static_cast<std::ptrdiff_t>(chunk.value());
@@ -140,30 +147,39 @@ void check_dp(model::WeightStore& ws, const model::ConfigReader& head) {
   auto unet = heads::ConditionalUnet1D<float>::load(ws, u);
   require(!unet, "ConditionalUnet1D::load without tensors fails");
   require_config_or_missing(unet.error());
-  if (dp.error().code != ErrorCode::tensor_not_found || unet.error().code != ErrorCode::tensor_not_found) return;
+  if (dp.error().code != ErrorCode::tensor_not_found ||
+      unet.error().code != ErrorCode::tensor_not_found)
+    return;
   // Both accepted the configuration: it is one the UNet runs.
   const auto levels = static_cast<std::ptrdiff_t>(u.down_dims.size());
   require(levels >= 1 && levels <= 16, "DP down_dims has 1..16 levels");
-  require(u.horizon % (std::ptrdiff_t(1) << (levels - 1)) == 0, "DP chunk_size a multiple of 2^(levels-1)");
-  require(u.kernel_size % 2 == 1 && u.step_embed_dim % 2 == 0, "DP odd kernel, even step embedding");
-  for (std::ptrdiff_t d : u.down_dims) require(d % u.n_groups == 0, "DP n_groups divides every down_dim");
+  require(u.horizon % (std::ptrdiff_t(1) << (levels - 1)) == 0,
+          "DP chunk_size a multiple of 2^(levels-1)");
+  require(u.kernel_size % 2 == 1 && u.step_embed_dim % 2 == 0,
+          "DP odd kernel, even step embedding");
+  for (std::ptrdiff_t d : u.down_dims)
+    require(d % u.n_groups == 0, "DP n_groups divides every down_dim");
   auto embed = head.integer("embed_dim", 1, 1 << 16);
   require(embed.ok() && gcd.value() > embed.value(), "DP global_cond_dim exceeds embed_dim");
 }
 
 void check_normalizer(model::WeightStore& ws, const model::ConfigReader& root) {
   auto enc = encoder::EncoderConfig::read(root);
+  auto pol = policy::PolicyConfig::read(root);
   std::vector<std::pair<std::string, std::ptrdiff_t>> lowdim;
   std::ptrdiff_t chunk = 4, action_dim = 7;
-  if (enc) {
-    lowdim = enc.value().lowdim;
-    chunk = enc.value().chunk_size;
-    action_dim = enc.value().action_dim;
+  if (enc) lowdim = enc.value().lowdim;
+  if (pol) {
+    chunk = pol.value().chunk_size;
+    action_dim = pol.value().action_dim;
   }
-  auto n = model::Normalizer<float>::load(ws, root, lowdim, chunk, action_dim);
-  if (!n) return require_config_or_missing(n.error());
+  auto low = encoder::ProprioNormalizer<float>::load(ws, root, lowdim);
+  if (!low) return require_config_or_missing(low.error());
+  auto act = policy::ActionNormalizer<float>::load(ws, root, chunk, action_dim);
+  if (!act) return require_config_or_missing(act.error());
   // Limits mode needs at least the action limits: without tensors only identity loads.
-  require(n.value().mode() == model::NormalizerMode::identity, "Normalizer without tensors loads only in identity mode");
+  require(act.value().mode() == model::NormalizerMode::identity,
+          "a normalizer without tensors loads only in identity mode");
 }
 
 // `ws` holds no tensor; `policy`: its config is `root`, so Policy::load reads the same fields.
@@ -195,7 +211,8 @@ void check_encoder(const model::ConfigReader& enc) {
   auto ex = encoder::AttentionExtractorConfig::read(enc);
   if (ex) {
     const auto& c = ex.value();
-    require(channels.ok() && c.in_channels == channels.value(), "extractor in_channels = point_feature_channels");
+    require(channels.ok() && c.in_channels == channels.value(),
+            "extractor in_channels = point_feature_channels");
     require(c.hidden_dim >= 1 && c.hidden_dim <= (1 << 16), "extractor hidden_dim range");
     require(c.num_heads >= 1 && c.num_heads <= (1 << 12), "extractor num_heads range");
     require(c.hidden_dim % c.num_heads == 0, "num_heads divides hidden_dim");
@@ -210,7 +227,8 @@ void check_encoder(const model::ConfigReader& enc) {
     require(c.num_layers >= 1 && c.num_layers <= 64, "MLPProj num_layers range");
     require(c.output_size >= 1 && c.output_size <= (1 << 16), "MLPProj output_size range");
     require(c.input_size >= 0, "MLPProj input_size >= 0");
-    require(c.num_layers == 1 || (c.hidden_size >= 1 && c.hidden_size <= (1 << 16)), "MLPProj hidden_size");
+    require(c.num_layers == 1 || (c.hidden_size >= 1 && c.hidden_size <= (1 << 16)),
+            "MLPProj hidden_size");
   } else {
     require_config_error(mlp.error());
   }
@@ -230,16 +248,21 @@ void check_encoder(const model::ConfigReader& enc) {
   // The generic getters on the fields the model format names (docs/model_format.md §3.2).
   for (const char* key : {"hidden_dim", "num_points", "lang_embed_dim", "boundary_rows"}) {
     auto v = enc.integer(key, 1, 1 << 20);
-    if (v) require(v.value() >= 1 && v.value() <= (1 << 20), "integer() range");
-    else require_config_error(v.error());
+    if (v)
+      require(v.value() >= 1 && v.value() <= (1 << 20), "integer() range");
+    else
+      require_config_error(v.error());
   }
   for (const char* key : {"do_crop", "do_hand_crop", "hand_frame"}) {
     auto b = enc.boolean_or(key, true);
     if (!b) require_config_error(b.error());
   }
   auto mode = enc.choice("downsample_mode", {"feat", "pos", "none"});
-  if (mode) require(mode.value() == "feat" || mode.value() == "pos" || mode.value() == "none", "choice() result");
-  else require_config_error(mode.error());
+  if (mode)
+    require(mode.value() == "feat" || mode.value() == "pos" || mode.value() == "none",
+            "choice() result");
+  else
+    require_config_error(mode.error());
   auto size = enc.integers("image_size", 4, 1 << 14);
   if (size) {
     for (std::int64_t v : size.value()) require(v >= 4 && v <= (1 << 14), "integers() range");
@@ -262,7 +285,8 @@ void check_encoder_config(const model::ConfigReader& root) {
   const auto& c = cfg.value();
   require(c.hidden_dim >= 1 && c.hidden_dim <= (1 << 14), "EncoderConfig hidden_dim range");
   require(c.num_points >= 1 && c.num_points <= (1 << 20), "EncoderConfig num_points range");
-  require(c.height >= 8 && c.width >= 8 && c.height % 4 == 0 && c.width % 4 == 0, "EncoderConfig image size");
+  require(c.height >= 8 && c.width >= 8 && c.height % 4 == 0 && c.width % 4 == 0,
+          "EncoderConfig image size");
   require(c.n_cam() >= 1, "EncoderConfig has a camera");
   std::ptrdiff_t lowdim = 0;
   for (const auto& kv : c.lowdim) {
@@ -273,7 +297,8 @@ void check_encoder_config(const model::ConfigReader& root) {
   require(!(c.do_pos && c.nerf) || c.hidden_dim % 6 == 0, "NeRF width is a multiple of 6");
   require(c.downsample != encoder::DownsampleMode::none || c.num_points == c.cloud_points(),
           "downsample none keeps every point");
-  require(c.extractor.hidden_dim % c.extractor.num_heads == 0, "EncoderConfig extractor heads divide hidden_dim");
+  require(c.extractor.hidden_dim % c.extractor.num_heads == 0,
+          "EncoderConfig extractor heads divide hidden_dim");
   require(c.boundary_rows >= 1, "EncoderConfig boundary_rows >= 1");
 }
 
@@ -281,8 +306,10 @@ void check_root(const model::ConfigReader& root, model::WeightStore& ws, bool po
   check_encoder_config(root);
   check_heads(ws, root, policy);
   auto enc = root.object("encoder");
-  if (enc) check_encoder(enc.value());
-  else require_config_error(enc.error());
+  if (enc)
+    check_encoder(enc.value());
+  else
+    require_config_error(enc.error());
   for (const char* section : {"head", "normalizer", "policy"}) {
     auto s = root.object(section);
     if (!s) {
@@ -291,7 +318,8 @@ void check_root(const model::ConfigReader& root, model::WeightStore& ws, bool po
     }
     for (const char* key : {"chunk_size", "action_dim", "embed_dim", "action_horizon"})
       if (auto v = s.value().integer(key, 1, 1 << 16); !v) require_config_error(v.error());
-    if (auto v = s.value().number("output_min"); v) require(std::isfinite(v.value()), "number() finite");
+    if (auto v = s.value().number("output_min"); v)
+      require(std::isfinite(v.value()), "number() finite");
     if (auto v = s.value().strings("keys"); !v) require_config_error(v.error());
     if (auto v = s.value().boolean("temporal_agg"); !v) require_config_error(v.error());
   }

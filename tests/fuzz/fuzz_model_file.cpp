@@ -23,14 +23,16 @@
 #include "adapt3r/encoder/attention_extractor.hpp"
 #include "adapt3r/encoder/lang_proj.hpp"
 #include "adapt3r/encoder/mlp_proj.hpp"
+#include "adapt3r/encoder/proprio_normalizer.hpp"
 #include "adapt3r/encoder/task_encoder.hpp"
 #include "adapt3r/heads/act.hpp"
 #include "adapt3r/heads/baku.hpp"
 #include "adapt3r/heads/diffusion_policy.hpp"
-#include "adapt3r/policy/policy.hpp"
 #include "adapt3r/io/safetensors.hpp"
-#include "adapt3r/model/normalizer.hpp"
 #include "adapt3r/model/weight_store.hpp"
+#include "adapt3r/policy/action_normalizer.hpp"
+#include "adapt3r/policy/policy.hpp"
+#include "adapt3r/policy/policy_config.hpp"
 #include "fuzz_support.hpp"
 
 using namespace adapt3r;
@@ -44,9 +46,10 @@ namespace {
 constexpr double kMaxForwardWork = 4e6;
 
 void require_load_error(const Error& e) {
-  const bool expected = e.code == ErrorCode::tensor_not_found || e.code == ErrorCode::shape_mismatch ||
-                        e.code == ErrorCode::dtype_mismatch || e.code == ErrorCode::invalid_config ||
-                        e.code == ErrorCode::unsupported || e.code == ErrorCode::invalid_argument;
+  const bool expected =
+      e.code == ErrorCode::tensor_not_found || e.code == ErrorCode::shape_mismatch ||
+      e.code == ErrorCode::dtype_mismatch || e.code == ErrorCode::invalid_config ||
+      e.code == ErrorCode::unsupported || e.code == ErrorCode::invalid_argument;
   adapt3r_fuzz::trace("load error", e.message);
   require(expected, "load error has a model-loading code");
   require(!e.message.empty(), "load error has a message");
@@ -68,7 +71,8 @@ void run_task_encoder(model::WeightStore& ws, const model::ConfigReader& enc) {
   const auto& c = te.value().config();
   std::vector<float> out(static_cast<std::size_t>(c.embed_dim));
   if (c.type == encoder::TaskInput::vector) {
-    if (static_cast<double>(c.input_dim) * static_cast<double>(c.embed_dim) > kMaxForwardWork) return;
+    if (static_cast<double>(c.input_dim) * static_cast<double>(c.embed_dim) > kMaxForwardWork)
+      return;
     const std::vector<float> x(static_cast<std::size_t>(c.input_dim), 0.25f);
     const std::size_t bytes = te.value().workspace_size().bytes();
     auto buf = workspace_for(bytes);
@@ -83,7 +87,8 @@ void run_task_encoder(model::WeightStore& ws, const model::ConfigReader& enc) {
     require(negative == Status::task_id_out_of_range, "TaskEncoder::forward(-1) is out of range");
   }
   // The Embedding row is a weight copied as is: only the Linear path promises finite output.
-  if (c.type == encoder::TaskInput::vector) require(all_finite(out.data(), out.size()), "TaskEncoder output finite");
+  if (c.type == encoder::TaskInput::vector)
+    require(all_finite(out.data(), out.size()), "TaskEncoder output finite");
 }
 
 void run_mlp_proj(model::WeightStore& ws, const model::ConfigReader& enc) {
@@ -92,7 +97,8 @@ void run_mlp_proj(model::WeightStore& ws, const model::ConfigReader& enc) {
   auto mp = encoder::MLPProj<float>::load(ws, cfg.value());
   if (!mp) return require_load_error(mp.error());
   const auto& c = mp.value().config();
-  const double work = static_cast<double>(c.input_size + c.output_size) * static_cast<double>(c.hidden_size + c.output_size) *
+  const double work = static_cast<double>(c.input_size + c.output_size) *
+                      static_cast<double>(c.hidden_size + c.output_size) *
                       static_cast<double>(c.num_layers);
   if (work > kMaxForwardWork) return;
   const Index rows = 2;
@@ -112,9 +118,10 @@ void run_extractor(model::WeightStore& ws, const model::ConfigReader& enc) {
   if (!ex) return require_load_error(ex.error());
   const auto& c = ex.value().config();
   const Index M = 3;
-  const double work = static_cast<double>(M) * static_cast<double>(c.in_channels + 4 * c.hidden_dim) *
-                          static_cast<double>(2 * c.hidden_dim) +
-                      static_cast<double>(c.num_heads * c.hidden_dim) * static_cast<double>(c.out_channels);
+  const double work =
+      static_cast<double>(M) * static_cast<double>(c.in_channels + 4 * c.hidden_dim) *
+          static_cast<double>(2 * c.hidden_dim) +
+      static_cast<double>(c.num_heads * c.hidden_dim) * static_cast<double>(c.out_channels);
   if (work > kMaxForwardWork) return;
   std::vector<float> x(static_cast<std::size_t>(M * c.in_channels));
   for (std::size_t i = 0; i < x.size(); ++i) x[i] = static_cast<float>(i % 7) * 0.125f - 0.375f;
@@ -124,7 +131,8 @@ void run_extractor(model::WeightStore& ws, const model::ConfigReader& enc) {
   std::vector<float> attn(static_cast<std::size_t>(c.num_heads * M));
   const std::size_t bytes = ex.value().workspace_size(M).bytes();
   auto buf = workspace_for(bytes);
-  const Status s = ex.value().forward(x.data(), M, mask, out.data(), buf.bytes(), nullptr, attn.data());
+  const Status s =
+      ex.value().forward(x.data(), M, mask, out.data(), buf.bytes(), nullptr, attn.data());
   require(status_ok_or_nonfinite(s), "AttentionExtractor::forward status");
   require(all_finite(out.data(), out.size()), "AttentionExtractor output finite");
   const Status masked = ex.value().forward(x.data(), M, none, out.data(), buf.bytes());
@@ -137,7 +145,9 @@ void run_lang_proj(model::WeightStore& ws, const model::ConfigReader& enc) {
   auto lp = encoder::LangProj<float>::load(ws, enc);
   if (!lp) return require_load_error(lp.error());
   const auto& p = lp.value();
-  if (static_cast<double>(p.in_features()) * static_cast<double>(p.out_features()) > kMaxForwardWork) return;
+  if (static_cast<double>(p.in_features()) * static_cast<double>(p.out_features()) >
+      kMaxForwardWork)
+    return;
   const std::vector<float> t(static_cast<std::size_t>(p.in_features()), 0.5f);
   std::vector<float> out(static_cast<std::size_t>(p.out_features()));
   const std::size_t bytes = p.workspace_size().bytes();
@@ -158,31 +168,35 @@ void require_mapped(Status s, const std::vector<float>& out, const char* what) {
 }
 
 void run_normalizer(model::WeightStore& ws) {
-  auto cfg = encoder::EncoderConfig::read(ws.config());
-  if (!cfg) return;
-  const auto& c = cfg.value();
-  if (static_cast<double>(c.chunk_size) * static_cast<double>(c.action_dim) > kMaxForwardWork) return;
-  auto n = model::Normalizer<float>::load(ws, ws.config(), c.lowdim, c.chunk_size, c.action_dim);
-  if (!n) return require_load_error(n.error());
+  auto enc = encoder::EncoderConfig::read(ws.config());
+  auto pol = policy::PolicyConfig::read(ws.config());
+  if (!enc || !pol) return;
+  const auto& lowdim = enc.value().lowdim;
+  const std::ptrdiff_t C = pol.value().chunk_size, A = pol.value().action_dim;
+  if (static_cast<double>(C) * static_cast<double>(A) > kMaxForwardWork) return;
+  auto low = encoder::ProprioNormalizer<float>::load(ws, ws.config(), lowdim);
+  if (!low) return require_load_error(low.error());
+  auto act = policy::ActionNormalizer<float>::load(ws, ws.config(), C, A);
+  if (!act) return require_load_error(act.error());
   // In range, and far outside it (which may overflow against narrow limits).
   for (const float x : {0.5f, -3e38f}) {
-    for (std::size_t k = 0; k < c.lowdim.size(); ++k) {
-      if (static_cast<double>(c.lowdim[k].second) > kMaxForwardWork) continue;
-      const std::vector<float> raw(static_cast<std::size_t>(c.lowdim[k].second), x);
+    for (std::size_t k = 0; k < lowdim.size(); ++k) {
+      if (static_cast<double>(lowdim[k].second) > kMaxForwardWork) continue;
+      const std::vector<float> raw(static_cast<std::size_t>(lowdim[k].second), x);
       std::vector<float> out(raw.size(), 7.0f);
-      const Status s = n.value().normalize_lowdim(k, Span<const float>(raw.data(), raw.size()), out.data());
-      require_mapped(s, out, "Normalizer::normalize_lowdim status");
+      const Status s =
+          low.value().normalize(k, Span<const float>(raw.data(), raw.size()), out.data());
+      require_mapped(s, out, "ProprioNormalizer::normalize status");
     }
-    const std::vector<float> y(static_cast<std::size_t>(c.chunk_size * c.action_dim), x);
+    const std::vector<float> y(static_cast<std::size_t>(C * A), x);
     std::vector<float> actions(y.size(), 7.0f);
-    require_mapped(n.value().unnormalize_actions(y.data(), actions.data()), actions,
-                   "Normalizer::unnormalize_actions status");
+    require_mapped(act.value().unnormalize(y.data(), actions.data()), actions,
+                   "ActionNormalizer::unnormalize status");
   }
-  std::vector<float> y(static_cast<std::size_t>(c.chunk_size * c.action_dim), 0.0f), actions(y.size());
-  if (!y.empty()) y[0] = std::numeric_limits<float>::quiet_NaN();
-  if (!y.empty())
-    require(n.value().unnormalize_actions(y.data(), actions.data()) == Status::non_finite_input,
-            "Normalizer::unnormalize_actions(NaN) is non_finite_input");
+  std::vector<float> y(static_cast<std::size_t>(C * A), 0.0f), actions(y.size());
+  y[0] = std::numeric_limits<float>::quiet_NaN();
+  require(act.value().unnormalize(y.data(), actions.data()) == Status::non_finite_input,
+          "ActionNormalizer::unnormalize(NaN) is non_finite_input");
 }
 
 // Finite inputs of three widths for a head, a ramp so no two tokens are equal.
@@ -190,7 +204,9 @@ struct Tokens {
   std::vector<float> perception, lowdim, task;
   Tokens(Index p, Index l, Index t)
       : perception(ramp(p, 0.25f)), lowdim(ramp(l, -0.5f)), task(ramp(t, 0.125f)) {}
-  [[nodiscard]] heads::HeadInputs<float> inputs() const { return {perception.data(), lowdim.data(), task.data()}; }
+  [[nodiscard]] heads::HeadInputs<float> inputs() const {
+    return {perception.data(), lowdim.data(), task.data()};
+  }
   static std::vector<float> ramp(Index n, float start) {
     std::vector<float> v(static_cast<std::size_t>(n));
     for (std::size_t i = 0; i < v.size(); ++i) v[i] = start + static_cast<float>(i % 5) * 0.125f;
@@ -222,7 +238,8 @@ void run_transformer_head(const Head& h, const char* name) {
   Tokens bad(D, D, D);
   bad.lowdim[0] = std::numeric_limits<float>::quiet_NaN();
   const Status n = h.forward(bad.inputs(), actions.data(), buf.bytes());
-  require(n == Status::non_finite_input && all_zero(actions), "head NaN input gives non_finite_input and zeros");
+  require(n == Status::non_finite_input && all_zero(actions),
+          "head NaN input gives non_finite_input and zeros");
 }
 
 void run_dp(const heads::DiffusionPolicyHead<float>& h) {
@@ -288,13 +305,15 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     run_extractor(ws.value(), enc.value());
     run_lang_proj(ws.value(), enc.value());
     // The whole encoder's load: the crop boxes, the backbone's BatchNorm folds, the normalizer.
-    if (auto e = encoder::Adapt3REncoder<float>::load(ws.value()); !e) require_load_error(e.error());
+    if (auto e = encoder::Adapt3REncoder<float>::load(ws.value()); !e)
+      require_load_error(e.error());
   } else {
     require_load_error(enc.error());
   }
   run_normalizer(ws.value());
   run_head(ws.value());
   if (auto used = ws.value().check_all_used(); !used)
-    require(used.error().code == ErrorCode::unexpected_tensor, "check_all_used reports unexpected_tensor");
+    require(used.error().code == ErrorCode::unexpected_tensor,
+            "check_all_used reports unexpected_tensor");
   return 0;
 }

@@ -37,7 +37,8 @@ void check_mask(const std::vector<std::uint8_t>& keep, Status s) {
     kept += k;
   }
   require(s == Status::ok || s == Status::all_points_masked, "crop status");
-  require((s == Status::all_points_masked) == (kept == 0 && !keep.empty()), "all_points_masked iff none kept");
+  require((s == Status::all_points_masked) == (kept == 0 && !keep.empty()),
+          "all_points_masked iff none kept");
 }
 
 void geometry_stage(const Observation& obs) {
@@ -45,9 +46,10 @@ void geometry_stage(const Observation& obs) {
   if (C == 0 || H * W > kMaxPixels) return;
   std::vector<float> depth_m(pixels);
   std::vector<std::uint8_t> valid(pixels);
-  const Status ds = obs.depth_format == DepthFormat::u16_millimetres
-                        ? decode_depth<float>(obs.depth_mm, Span<float>(depth_m), Span<std::uint8_t>(valid))
-                        : decode_depth<float>(obs.depth_m, Span<float>(depth_m), Span<std::uint8_t>(valid));
+  const Status ds =
+      obs.depth_format == DepthFormat::u16_millimetres
+          ? decode_depth<float>(obs.depth_mm, Span<float>(depth_m), Span<std::uint8_t>(valid))
+          : decode_depth<float>(obs.depth_m, Span<float>(depth_m), Span<std::uint8_t>(valid));
   require(ds == Status::ok || ds == Status::no_valid_depth, "decode_depth status");
   require(all_finite(depth_m.data(), depth_m.size()), "decoded depth finite");
 
@@ -63,31 +65,37 @@ void geometry_stage(const Observation& obs) {
   // Native precision, full size.
   std::vector<float> world(pixels * 3);
   const Status s_full = deproject_to_world(cam_span, H, W, depth_span, Span<float>(world));
-  require(s_full == Status::ok || s_full == Status::non_finite_input || s_full == Status::invalid_intrinsics ||
-              s_full == Status::invalid_pose,
+  require(s_full == Status::ok || s_full == Status::non_finite_input ||
+              s_full == Status::invalid_intrinsics || s_full == Status::invalid_pose,
           "deproject_to_world status");
   require(all_finite(world.data(), world.size()), "world points finite (native)");
   std::vector<std::uint8_t> keep(valid);
-  check_mask(keep, crop_box(Span<const float>(world.data(), world.size()), world_box, Span<std::uint8_t>(keep)));
+  check_mask(keep, crop_box(Span<const float>(world.data(), world.size()), world_box,
+                            Span<std::uint8_t>(keep)));
 
   // The reference's fp16 path on the pixels a nearest resize to H/4 x W/4 keeps, then the rest
   // of the stage the encoder runs on them.
   const std::size_t h = H >= 4 ? H / 4 : 1, w = W >= 4 ? W / 4 : 1, n = C * h * w;
   std::vector<float> small(n * 3), hand(n * 3), emb(n * 60);
-  const Status s_fp16 = deproject_to_world_resized(cam_span, H, W, depth_span, h, w, Span<float>(small),
-                                                   NearestRule::floor, DeprojectPrecision::reference_fp16);
-  require(s_fp16 == Status::ok || s_fp16 == Status::non_finite_input || s_fp16 == Status::invalid_intrinsics ||
-              s_fp16 == Status::invalid_pose,
+  const Status s_fp16 =
+      deproject_to_world_resized(cam_span, H, W, depth_span, h, w, Span<float>(small),
+                                 NearestRule::floor, DeprojectPrecision::reference_fp16);
+  require(s_fp16 == Status::ok || s_fp16 == Status::non_finite_input ||
+              s_fp16 == Status::invalid_intrinsics || s_fp16 == Status::invalid_pose,
           "deproject_to_world_resized status");
   require(all_finite(small.data(), small.size()), "world points finite (fp16)");
   const Span<const float> small_span(small.data(), small.size());
   std::vector<std::uint8_t> keep_world(n, 1), keep_hand(n, 1), keep_both(n);
   check_mask(keep_world, crop_box(small_span, world_box, Span<std::uint8_t>(keep_world)));
-  check_mask(keep_hand, crop_hand_box(small_span, T_hand_world, default_hand_box<float>(), Span<std::uint8_t>(keep_hand)));
+  check_mask(keep_hand, crop_hand_box(small_span, T_hand_world, default_hand_box<float>(),
+                                      Span<std::uint8_t>(keep_hand)));
   for (std::size_t k = 0; k < n; ++k) keep_both[k] = keep_world[k] & keep_hand[k];
-  require(zero_masked(Span<float>(small), Span<const std::uint8_t>(keep_both.data(), n)) == Status::ok, "zero_masked");
+  require(
+      zero_masked(Span<float>(small), Span<const std::uint8_t>(keep_both.data(), n)) == Status::ok,
+      "zero_masked");
   require(all_finite(small.data(), small.size()), "zeroed points finite");
-  require(transform_points(T_hand_world, small_span, Span<float>(hand)) == Status::ok, "transform_points");
+  require(transform_points(T_hand_world, small_span, Span<float>(hand)) == Status::ok,
+          "transform_points");
   const Status fe = fourier_encode(Span<const float>(hand.data(), hand.size()), Span<float>(emb));
   require(fe == Status::ok || fe == Status::non_finite_input, "fourier_encode status");
   require(all_finite(emb.data(), emb.size()), "Fourier encoding finite");
@@ -95,16 +103,20 @@ void geometry_stage(const Observation& obs) {
 
 void check_accepted(const Observation& obs, const ObservationSpec& spec) {
   if (spec.n_cam) require(obs.n_cam == spec.n_cam, "n_cam as the spec");
-  if (spec.height) require(obs.height == spec.height && obs.width == spec.width, "size as the spec");
+  if (spec.height)
+    require(obs.height == spec.height && obs.width == spec.width, "size as the spec");
   const std::size_t pixels = obs.n_cam * obs.height * obs.width;
   require(obs.rgb.size() == pixels * 3, "rgb size");
-  require((obs.depth_format == DepthFormat::u16_millimetres ? obs.depth_mm.size() : obs.depth_m.size()) == pixels,
+  require((obs.depth_format == DepthFormat::u16_millimetres ? obs.depth_mm.size()
+                                                            : obs.depth_m.size()) == pixels,
           "depth size");
-  require(obs.intrinsics.size() == obs.n_cam * 9 && obs.extrinsics.size() == obs.n_cam * 16, "camera sizes");
+  require(obs.intrinsics.size() == obs.n_cam * 9 && obs.extrinsics.size() == obs.n_cam * 16,
+          "camera sizes");
   require(obs.hand_mat_inv.size() == 16, "hand_mat_inv size");
   require(obs.task_id >= 0, "task_id >= 0");
   require(obs.n_proprio <= Observation::kMaxProprio, "proprio count");
-  for (const ProprioSpec& p : spec.proprio) require(obs.find_proprio(p.name).size() == p.dim, "proprio dims");
+  for (const ProprioSpec& p : spec.proprio)
+    require(obs.find_proprio(p.name).size() == p.dim, "proprio dims");
   if (spec.require_task_emb) require(obs.task_emb.size() == spec.task_emb_dim, "task_emb size");
 }
 
@@ -128,7 +140,8 @@ void run(const io::Safetensors& file, const ObservationSpec& spec) {
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  auto file = io::Safetensors::parse(Span<const std::byte>(reinterpret_cast<const std::byte*>(data), size));
+  auto file =
+      io::Safetensors::parse(Span<const std::byte>(reinterpret_cast<const std::byte*>(data), size));
   if (!file) return 0;  // the container itself: fuzz_safetensors' job
   static const ObservationSpec libero = ObservationSpec::libero();
   static const ObservationSpec one_camera = [] {

@@ -28,7 +28,9 @@ inline void trace(const char* what, const std::string& detail) {
 }
 
 /// An error must say what went wrong: a non-empty message.
-inline void require_error(const adapt3r::Error& e, const char* what) { require(!e.message.empty(), what); }
+inline void require_error(const adapt3r::Error& e, const char* what) {
+  require(!e.message.empty(), what);
+}
 
 /// Every value finite (the library's "no NaN leaks out" rule): the library's own check.
 using adapt3r::all_finite;

@@ -17,7 +17,8 @@ namespace adapt3r::test {
 /// The fixture, opened once per test executable; REQUIREs that it opens.
 inline const io::Safetensors& geometry_fixture() {
   static const io::Safetensors file = [] {
-    auto r = io::Safetensors::open(std::string(ADAPT3R_TEST_DATA_DIR) + "/geometry/geometry_fixture.safetensors");
+    auto r = io::Safetensors::open(std::string(ADAPT3R_TEST_DATA_DIR) +
+                                   "/geometry/geometry_fixture.safetensors");
     if (!r) {
       MESSAGE(r.error().what());
       std::abort();  // a missing fixture is a broken checkout, not a test result

@@ -43,12 +43,14 @@ inline RigidTransform<double> look_at(const Eigen::Vector3d& eye, const Eigen::V
 
 /// Ray-casts depth (z along the optical axis, metres; 0 where the ray misses) of the world plane
 /// n . p = c, in double, for pixel coordinates given by `k`.
-inline std::vector<double> render_plane(const Pinhole<double>& k, const RigidTransform<double>& T_world_camera,
-                                        int height, int width, const Eigen::Vector3d& n, double c) {
+inline std::vector<double> render_plane(const Pinhole<double>& k,
+                                        const RigidTransform<double>& T_world_camera, int height,
+                                        int width, const Eigen::Vector3d& n, double c) {
   std::vector<double> depth(static_cast<std::size_t>(height * width), 0.0);
   for (int v = 0; v < height; ++v) {
     for (int u = 0; u < width; ++u) {
-      const Eigen::Vector3d dir_c((k.pixel_coordinate(u) - k.cx) / k.fx, (k.pixel_coordinate(v) - k.cy) / k.fy, 1);
+      const Eigen::Vector3d dir_c((k.pixel_coordinate(u) - k.cx) / k.fx,
+                                  (k.pixel_coordinate(v) - k.cy) / k.fy, 1);
       const Eigen::Vector3d dir_w = T_world_camera.R * dir_c;
       const double denom = n.dot(dir_w);
       if (std::abs(denom) < 1e-12) continue;
@@ -60,12 +62,14 @@ inline std::vector<double> render_plane(const Pinhole<double>& k, const RigidTra
 }
 
 /// Ray-casts depth of a world sphere (centre, radius): the nearest positive hit, 0 on a miss.
-inline std::vector<double> render_sphere(const Pinhole<double>& k, const RigidTransform<double>& T_world_camera,
-                                         int height, int width, const Eigen::Vector3d& centre, double radius) {
+inline std::vector<double> render_sphere(const Pinhole<double>& k,
+                                         const RigidTransform<double>& T_world_camera, int height,
+                                         int width, const Eigen::Vector3d& centre, double radius) {
   std::vector<double> depth(static_cast<std::size_t>(height * width), 0.0);
   for (int v = 0; v < height; ++v) {
     for (int u = 0; u < width; ++u) {
-      const Eigen::Vector3d dir_c((k.pixel_coordinate(u) - k.cx) / k.fx, (k.pixel_coordinate(v) - k.cy) / k.fy, 1);
+      const Eigen::Vector3d dir_c((k.pixel_coordinate(u) - k.cx) / k.fx,
+                                  (k.pixel_coordinate(v) - k.cy) / k.fy, 1);
       const Eigen::Vector3d d = T_world_camera.R * dir_c;
       const Eigen::Vector3d o = T_world_camera.t - centre;
       const double a = d.dot(d), b = 2 * o.dot(d), cc = o.dot(o) - radius * radius;

@@ -22,17 +22,19 @@
 
 using namespace adapt3r;
 
-TEST_CASE_TEMPLATE("no allocation: one frame of decode, deproject, resize, crop, transform, encode", Scalar,
-                   float, double) {
+TEST_CASE_TEMPLATE("no allocation: one frame of decode, deproject, resize, crop, transform, encode",
+                   Scalar, float, double) {
   constexpr std::size_t C = 2, H = 128, W = 128, h = 32, w = 32;
   std::mt19937 rng(7u);
   std::uniform_int_distribution<int> mm(0, 3000);
   std::vector<std::uint16_t> depth_mm(C * H * W);
   for (auto& d : depth_mm) d = static_cast<std::uint16_t>(mm(rng));
   std::vector<float> depth_f(depth_mm.begin(), depth_mm.end());
-  std::vector<std::uint8_t> rgb(C * H * W * 3, 200), valid(C * H * W), valid32(C * h * w), keep(C * h * w);
-  std::vector<Scalar> rgb_f(rgb.size()), depth_m(C * H * W), full(C * H * W * 3), pts(C * h * w * 3),
-      pts2(C * h * w * 3), hand(C * h * w * 3), packed(C * h * w * 3), emb(C * h * w * 60);
+  std::vector<std::uint8_t> rgb(C * H * W * 3, 200), valid(C * H * W), valid32(C * h * w),
+      keep(C * h * w);
+  std::vector<Scalar> rgb_f(rgb.size()), depth_m(C * H * W), full(C * H * W * 3),
+      pts(C * h * w * 3), pts2(C * h * w * 3), hand(C * h * w * 3), packed(C * h * w * 3),
+      emb(C * h * w * 60);
   CameraSetup<Scalar> cams[C];
   for (auto& c : cams) {
     c.intrinsics = Pinhole<Scalar>{Scalar(154.5), Scalar(154.5), Scalar(64), Scalar(64)};
@@ -48,10 +50,14 @@ TEST_CASE_TEMPLATE("no allocation: one frame of decode, deproject, resize, crop,
   DepthDecoding<Scalar> opt;
   opt.policy = DepthPolicy::flag_invalid;
   std::size_t count = 0;
-  const auto cs = [](const auto& v) { return Span<const typename std::decay_t<decltype(v)>::value_type>(v.data(), v.size()); };
+  const auto cs = [](const auto& v) {
+    return Span<const typename std::decay_t<decltype(v)>::value_type>(v.data(), v.size());
+  };
 
   int failures = 0;
-  const auto ok = [&failures](Status s) { failures += (s != Status::ok && s != Status::non_finite_input); };
+  const auto ok = [&failures](Status s) {
+    failures += (s != Status::ok && s != Status::non_finite_input);
+  };
   const long news_before = adapt3r::test::allocation_count();
   Eigen::internal::set_is_malloc_allowed(false);
   for (int frame = 0; frame < 3; ++frame) {
@@ -61,8 +67,8 @@ TEST_CASE_TEMPLATE("no allocation: one frame of decode, deproject, resize, crop,
     for (const auto precision : {DeprojectPrecision::native, DeprojectPrecision::reference_fp16}) {
       ok(deproject_to_world(cam_span, H, W, cs(depth_m), Span<Scalar>(full), precision));
       ok(deproject_to_camera(cam_span, H, W, cs(depth_m), Span<Scalar>(full), precision));
-      ok(deproject_to_world_resized(cam_span, H, W, cs(depth_m), h, w, Span<Scalar>(pts2), NearestRule::floor,
-                                    precision));
+      ok(deproject_to_world_resized(cam_span, H, W, cs(depth_m), h, w, Span<Scalar>(pts2),
+                                    NearestRule::floor, precision));
     }
     ok(resize_nearest(cs(full), C, H, W, 3, Span<Scalar>(pts), h, w));
     ok(resize_nearest(cs(valid), C, H, W, 1, Span<std::uint8_t>(valid32), h, w));
@@ -82,7 +88,8 @@ TEST_CASE_TEMPLATE("no allocation: one frame of decode, deproject, resize, crop,
 
 TEST_CASE("no allocation: the counting operator new does count (the check can fail)") {
   const long before = adapt3r::test::allocation_count();
-  std::vector<int>* volatile p = new std::vector<int>(3);  // volatile: the allocation cannot be elided
+  std::vector<int>* volatile p =
+      new std::vector<int>(3);  // volatile: the allocation cannot be elided
   delete p;
   CHECK(adapt3r::test::allocation_count() - before >= 1);
 }

@@ -40,7 +40,9 @@ struct Tensor {
 /// The tensors a fixture's `recipe` metadata describes (the authors' state_dict order).
 inline adapt3r::Result<std::vector<Tensor>> recipe_tensors(const adapt3r::io::Safetensors& file) {
   const std::string* recipe = file.metadata_value("recipe");
-  if (!recipe) return adapt3r::make_error(adapt3r::ErrorCode::invalid_config, "fixture has no 'recipe' metadata");
+  if (!recipe)
+    return adapt3r::make_error(adapt3r::ErrorCode::invalid_config,
+                               "fixture has no 'recipe' metadata");
   auto json = adapt3r::io::parse_json(*recipe);
   if (!json) return json.error();
   std::vector<Tensor> out;
@@ -73,22 +75,27 @@ inline adapt3r::Result<adapt3r::model::WeightStore> make_store(const std::vector
                                                                const std::string& config) {
   adapt3r::io::SafetensorsWriter w;
   for (const auto& t : tensors)
-    if (auto r = w.add<float>(t.name, t.shape, adapt3r::Span<const float>(t.values.data(), t.values.size())); !r)
+    if (auto r = w.add<float>(t.name, t.shape,
+                              adapt3r::Span<const float>(t.values.data(), t.values.size()));
+        !r)
       return r.error();
   if (auto r = w.set_metadata("adapt3r.format_version", "1"); !r) return r.error();
   if (auto r = w.set_metadata("adapt3r.config", config); !r) return r.error();
   const auto bytes = w.serialize();
-  auto st = adapt3r::io::Safetensors::parse_copy(adapt3r::Span<const std::byte>(bytes.data(), bytes.size()));
+  auto st = adapt3r::io::Safetensors::parse_copy(
+      adapt3r::Span<const std::byte>(bytes.data(), bytes.size()));
   if (!st) return st.error();
   return adapt3r::model::WeightStore::from(std::move(st).value());
 }
 
 /// The model a recipe fixture (tests/data/heads/<case>.safetensors) describes.
-inline adapt3r::Result<adapt3r::model::WeightStore> recipe_store(const adapt3r::io::Safetensors& file) {
+inline adapt3r::Result<adapt3r::model::WeightStore> recipe_store(
+    const adapt3r::io::Safetensors& file) {
   auto t = recipe_tensors(file);
   if (!t) return t.error();
   const std::string* config = file.metadata_value("adapt3r.config");
-  if (!config) return adapt3r::make_error(adapt3r::ErrorCode::invalid_config, "fixture has no adapt3r.config");
+  if (!config)
+    return adapt3r::make_error(adapt3r::ErrorCode::invalid_config, "fixture has no adapt3r.config");
   return make_store(t.value(), *config);
 }
 

@@ -31,7 +31,8 @@ inline std::vector<Tensor> recipe_tensors(const std::string& rel) {
 inline std::vector<Tensor> stored_tensors(const adapt3r::io::Safetensors& st) {
   std::vector<Tensor> out;
   for (const auto& info : st.tensors()) {
-    if (info.name == "z_perc" || info.name == "z_low" || info.name == "lang" || info.name.rfind("actions", 0) == 0)
+    if (info.name == "z_perc" || info.name == "z_low" || info.name == "lang" ||
+        info.name.rfind("actions", 0) == 0)
       continue;
     auto v = adapt3r::io::read_vector<float>(info);
     REQUIRE(v.ok());
@@ -41,7 +42,8 @@ inline std::vector<Tensor> stored_tensors(const adapt3r::io::Safetensors& st) {
 }
 
 /// make_store, failing the test on error.
-inline adapt3r::model::WeightStore store(const std::vector<Tensor>& tensors, const std::string& config) {
+inline adapt3r::model::WeightStore store(const std::vector<Tensor>& tensors,
+                                         const std::string& config) {
   auto ws = make_store(tensors, config);
   REQUIRE_MESSAGE(ws.ok(), (ws.ok() ? "" : ws.error().what()));
   return std::move(ws).value();

@@ -49,8 +49,9 @@ void check_head(const std::string& rel) {
   const auto lang = fixture::as<Scalar>(f.get<float>("lang"));
   const heads::HeadInputs<Scalar> in{z_perc.data(), z_low.data(), lang.data()};
   const std::size_t n = static_cast<std::size_t>(h.chunk_size() * h.action_dim());
-  REQUIRE(f.shape("actions") == std::vector<std::uint64_t>{static_cast<std::uint64_t>(h.chunk_size()),
-                                                            static_cast<std::uint64_t>(h.action_dim())});
+  REQUIRE(f.shape("actions") ==
+          std::vector<std::uint64_t>{static_cast<std::uint64_t>(h.chunk_size()),
+                                     static_cast<std::uint64_t>(h.action_dim())});
 
   std::vector<Scalar> one(n), two(n);
   {
@@ -76,30 +77,37 @@ void check_head(const std::string& rel) {
 
 }  // namespace
 
-TEST_CASE_TEMPLATE("ActHead matches PyTorch's DETRVAE at the paper size, chunk 10", Scalar, float, double) {
+TEST_CASE_TEMPLATE("ActHead matches PyTorch's DETRVAE at the paper size, chunk 10", Scalar, float,
+                   double) {
   check_head<heads::ActHead<Scalar>, Scalar>("heads/act_c10.safetensors");
 }
-TEST_CASE_TEMPLATE("ActHead matches PyTorch's DETRVAE at the default chunk 16", Scalar, float, double) {
+TEST_CASE_TEMPLATE("ActHead matches PyTorch's DETRVAE at the default chunk 16", Scalar, float,
+                   double) {
   check_head<heads::ActHead<Scalar>, Scalar>("heads/act_c16.safetensors");
 }
-TEST_CASE_TEMPLATE("ActHead matches PyTorch at a small config (D 32, 4 heads, 2 enc / 3 dec layers, FFN 48, A 4)",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "ActHead matches PyTorch at a small config (D 32, 4 heads, 2 enc / 3 dec layers, FFN 48, A 4)",
+    Scalar, float, double) {
   check_head<heads::ActHead<Scalar>, Scalar>("heads/act_small.safetensors");
 }
-TEST_CASE_TEMPLATE("BakuHead matches PyTorch's GPTTrunk + DeterministicHead at the paper size, chunk 15", Scalar,
-                   float, double) {
+TEST_CASE_TEMPLATE(
+    "BakuHead matches PyTorch's GPTTrunk + DeterministicHead at the paper size, chunk 15", Scalar,
+    float, double) {
   check_head<heads::BakuHead<Scalar>, Scalar>("heads/baku_c15.safetensors");
 }
 TEST_CASE_TEMPLATE("BakuHead matches PyTorch at the default chunk 16", Scalar, float, double) {
   check_head<heads::BakuHead<Scalar>, Scalar>("heads/baku_c16.safetensors");
 }
-TEST_CASE_TEMPLATE("BakuHead matches PyTorch at a small config (embed 24, width 32, 3 layers, 2 heads, 3-layer head)",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "BakuHead matches PyTorch at a small config (embed 24, width 32, 3 layers, 2 heads, 3-layer "
+    "head)",
+    Scalar, float, double) {
   check_head<heads::BakuHead<Scalar>, Scalar>("heads/baku_small.safetensors");
 }
 
-TEST_CASE_TEMPLATE("BakuHead loads a model file written by tools/export_checkpoint.py and matches PyTorch on it",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "BakuHead loads a model file written by tools/export_checkpoint.py and matches PyTorch on it",
+    Scalar, float, double) {
   check_head<heads::BakuHead<Scalar>, Scalar>("heads/baku_export_small.safetensors");
 }
 

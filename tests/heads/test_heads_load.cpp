@@ -44,14 +44,17 @@ Error load_error(const Case& c) {
   return h.error();
 }
 
-bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+bool contains(const std::string& s, const std::string& part) {
+  return s.find(part) != std::string::npos;
+}
 
 template <class Head>
 std::vector<float> run(const Case& c, const std::vector<float>& token, Status expected) {
   auto ws = heads_test::store(c.tensors, c.config);
   auto h = Head::load(ws, heads_test::head_config(ws));
   REQUIRE(h.ok());
-  std::vector<float> out(static_cast<std::size_t>(h.value().chunk_size() * h.value().action_dim()), 7.0f);
+  std::vector<float> out(static_cast<std::size_t>(h.value().chunk_size() * h.value().action_dim()),
+                         7.0f);
   auto w = Workspace::create(h.value().workspace_size(1).bytes());
   REQUIRE(w.ok());
   const std::vector<float> ok_token(token.size(), 0.5f);
@@ -89,7 +92,8 @@ TEST_CASE("a misshaped ACT tensor is an error naming it, the expected and the ac
   CHECK_MESSAGE(contains(e.message, "expected shape [5, 32], got [6, 32]"), e.message);
 }
 
-TEST_CASE("ACT ignores exactly the training-only tensors: an unknown one is still reported as unused") {
+TEST_CASE(
+    "ACT ignores exactly the training-only tensors: an unknown one is still reported as unused") {
   Case c = small("heads/act_small.safetensors");
   c.tensors.push_back({"act_model.transformer.decoder.extra", {2}, {1.0f, 2.0f}});
   auto ws = heads_test::store(c.tensors, c.config);
@@ -98,7 +102,8 @@ TEST_CASE("ACT ignores exactly the training-only tensors: an unknown one is stil
   const auto used = ws.check_all_used();
   REQUIRE_FALSE(used.ok());
   CHECK(used.error().code == ErrorCode::unexpected_tensor);
-  CHECK_MESSAGE(contains(used.error().message, "act_model.transformer.decoder.extra"), used.error().message);
+  CHECK_MESSAGE(contains(used.error().message, "act_model.transformer.decoder.extra"),
+                used.error().message);
 }
 
 TEST_CASE("ACT with pre_norm or a head count that does not divide the width is an invalid config") {
@@ -135,7 +140,8 @@ TEST_CASE("a missing BAKU head layer is an error naming it") {
   CHECK_MESSAGE(contains(e.message, "'" + name + "' (expected shape [18])"), e.message);
 }
 
-TEST_CASE("a BAKU causal-mask buffer that is not the lower triangle is rejected, naming the entry") {
+TEST_CASE(
+    "a BAKU causal-mask buffer that is not the lower triangle is rejected, naming the entry") {
   Case c = small("heads/baku_small.safetensors");
   Tensor* m = find(c, "trunk._policy.transformer.h.2.attn.bias");
   m->values[0 * 9 + 1] = 1.0f;
@@ -148,7 +154,8 @@ TEST_CASE("a BAKU causal-mask buffer that is not the lower triangle is rejected,
 TEST_CASE("a NaN or inf input token gives non_finite_input and all-zero actions") {
   const Case act = small("heads/act_small.safetensors");
   const Case baku = small("heads/baku_small.safetensors");
-  for (float bad : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
+  for (float bad :
+       {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
     std::vector<float> a(32, 0.25f), b(24, 0.25f);
     a[3] = bad;
     b[5] = bad;
@@ -157,13 +164,16 @@ TEST_CASE("a NaN or inf input token gives non_finite_input and all-zero actions"
   }
 }
 
-TEST_CASE("finite inputs that overflow inside the head give non_finite_output and all-zero actions") {
+TEST_CASE(
+    "finite inputs that overflow inside the head give non_finite_output and all-zero actions") {
   const Case act = small("heads/act_small.safetensors");
-  CHECK(all_zero(run<heads::ActHead<float>>(act, std::vector<float>(32, 3e38f), Status::non_finite_output)));
+  CHECK(all_zero(
+      run<heads::ActHead<float>>(act, std::vector<float>(32, 3e38f), Status::non_finite_output)));
   // BAKU's LayerNorms absorb huge tokens; huge (finite) token-projection weights overflow it.
   Case baku = small("heads/baku_small.safetensors");
   for (float& w : find(baku, "trunk._policy.transformer.wte.weight")->values) w = 3e38f;
-  CHECK(all_zero(run<heads::BakuHead<float>>(baku, std::vector<float>(24, 10.0f), Status::non_finite_output)));
+  CHECK(all_zero(
+      run<heads::BakuHead<float>>(baku, std::vector<float>(24, 10.0f), Status::non_finite_output)));
 }
 
 TEST_CASE("BAKU actions lie in [-1, 1] even for large inputs (tanh, then the reference's clamp)") {
@@ -172,8 +182,11 @@ TEST_CASE("BAKU actions lie in [-1, 1] even for large inputs (tanh, then the ref
   for (float v : out) CHECK((v >= -1.0f && v <= 1.0f));
 }
 
-TEST_CASE("an ACT model file written by tools/export_checkpoint.py loads, and every act_model tensor is accounted for") {
-  auto ws = model::WeightStore::open(std::string(ADAPT3R_TEST_DATA_DIR) + "/encoder/roundtrip_act_libero.safetensors");
+TEST_CASE(
+    "an ACT model file written by tools/export_checkpoint.py loads, and every act_model tensor is "
+    "accounted for") {
+  auto ws = model::WeightStore::open(std::string(ADAPT3R_TEST_DATA_DIR) +
+                                     "/encoder/roundtrip_act_libero.safetensors");
   REQUIRE_MESSAGE(ws.ok(), (ws.ok() ? "" : ws.error().what()));
   auto h = heads::ActHead<float>::load(ws.value(), heads_test::head_config(ws.value()));
   REQUIRE_MESSAGE(h.ok(), (h.ok() ? "" : h.error().what()));
@@ -186,5 +199,6 @@ TEST_CASE("an ACT model file written by tools/export_checkpoint.py loads, and ev
   std::vector<float> out(static_cast<std::size_t>(h.value().chunk_size() * h.value().action_dim()));
   auto w = Workspace::create(h.value().workspace_size(1).bytes());
   REQUIRE(w.ok());
-  CHECK(h.value().forward({token.data(), token.data(), token.data()}, out.data(), w.value().bytes()) == Status::ok);
+  CHECK(h.value().forward({token.data(), token.data(), token.data()}, out.data(),
+                          w.value().bytes()) == Status::ok);
 }

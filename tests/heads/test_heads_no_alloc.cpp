@@ -25,7 +25,8 @@ std::vector<int>* volatile g_sink = nullptr;
 template <class Head, class Scalar>
 void check_no_alloc(const char* rel) {
   const fixture::File f(rel);
-  auto ws = heads_test::store(heads_test::recipe_tensors(std::string(rel)), f.meta("adapt3r.config"));
+  auto ws =
+      heads_test::store(heads_test::recipe_tensors(std::string(rel)), f.meta("adapt3r.config"));
   auto head = Head::load(ws, heads_test::head_config(ws));
   REQUIRE(head.ok());
   const Head& h = head.value();
@@ -51,11 +52,13 @@ TEST_CASE("the allocation counter sees a heap allocation (so a zero below means 
   CHECK(n >= 2);
 }
 
-TEST_CASE_TEMPLATE("ActHead::forward at the paper size (chunk 10) allocates nothing", Scalar, float, double) {
+TEST_CASE_TEMPLATE("ActHead::forward at the paper size (chunk 10) allocates nothing", Scalar, float,
+                   double) {
   check_no_alloc<heads::ActHead<Scalar>, Scalar>("heads/act_c10.safetensors");
 }
 
-TEST_CASE_TEMPLATE("BakuHead::forward at the paper size (chunk 15) allocates nothing", Scalar, float, double) {
+TEST_CASE_TEMPLATE("BakuHead::forward at the paper size (chunk 15) allocates nothing", Scalar,
+                   float, double) {
   check_no_alloc<heads::BakuHead<Scalar>, Scalar>("heads/baku_c15.safetensors");
 }
 

@@ -18,13 +18,14 @@ const char* kCases[] = {"heads/temporal_agg_c5.safetensors", "heads/temporal_agg
                         "heads/temporal_agg_c4_long_horizon.safetensors"};
 }
 
-TEST_CASE_TEMPLATE("the aggregator equals a numpy transcription of _get_action_agg bit for bit, resets included",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "the aggregator equals a numpy transcription of _get_action_agg bit for bit, resets included",
+    Scalar, float, double) {
   for (const char* rel : kCases) {
     const fixture::File f(rel);
     const auto shape = f.shape("chunks");
-    const auto steps = static_cast<std::ptrdiff_t>(shape[0]), C = static_cast<std::ptrdiff_t>(shape[1]),
-               A = static_cast<std::ptrdiff_t>(shape[2]);
+    const auto steps = static_cast<std::ptrdiff_t>(shape[0]),
+               C = static_cast<std::ptrdiff_t>(shape[1]), A = static_cast<std::ptrdiff_t>(shape[2]);
     const auto chunks = fixture::as<Scalar>(f.get<float>("chunks"));
     const auto expected = f.get<float>("agg");
     std::size_t n_reset = 0;
@@ -38,14 +39,16 @@ TEST_CASE_TEMPLATE("the aggregator equals a numpy transcription of _get_action_a
       for (std::ptrdiff_t a = 0; a < A; ++a) {
         // The reference rounds its float64 mean to float32 once; so must a double aggregator.
         const float got = static_cast<float>(action[static_cast<std::size_t>(a)]);
-        if (std::memcmp(&got, &expected[static_cast<std::size_t>(t * A + a)], sizeof(float)) != 0) ++bad;
+        if (std::memcmp(&got, &expected[static_cast<std::size_t>(t * A + a)], sizeof(float)) != 0)
+          ++bad;
       }
     }
     CHECK_MESSAGE(bad == 0, rel << ": " << bad << " values differ");
   }
 }
 
-TEST_CASE("the aggregated action is the plain mean of the still-valid predictions (min(n, C) of them)") {
+TEST_CASE(
+    "the aggregated action is the plain mean of the still-valid predictions (min(n, C) of them)") {
   const std::ptrdiff_t C = 4, A = 1;
   policy::TemporalAggregator<double> agg(C, A);
   for (int t = 0; t < 10; ++t) {
@@ -78,13 +81,14 @@ TEST_CASE("the aggregator reports an empty history and ignores a non-finite chun
   CHECK(agg.valid() == 0);
 }
 
-TEST_CASE_TEMPLATE("the action queue equals a transcription of _get_action_no_agg, including when it queries",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "the action queue equals a transcription of _get_action_no_agg, including when it queries",
+    Scalar, float, double) {
   for (const char* rel : kCases) {
     const fixture::File f(rel);
     const auto shape = f.shape("chunks");
-    const auto steps = static_cast<std::ptrdiff_t>(shape[0]), C = static_cast<std::ptrdiff_t>(shape[1]),
-               A = static_cast<std::ptrdiff_t>(shape[2]);
+    const auto steps = static_cast<std::ptrdiff_t>(shape[0]),
+               C = static_cast<std::ptrdiff_t>(shape[1]), A = static_cast<std::ptrdiff_t>(shape[2]);
     const auto chunks = fixture::as<Scalar>(f.get<float>("chunks"));
     const auto expected = f.get<float>("queue");
     const auto horizon = static_cast<std::ptrdiff_t>(f.get<std::int64_t>("horizon")[0]);
@@ -101,7 +105,9 @@ TEST_CASE_TEMPLATE("the action queue equals a transcription of _get_action_no_ag
       if (q.empty()) REQUIRE(q.refill(chunks.data() + t * C * A, C) == Status::ok);
       REQUIRE(q.pop(action.data()) == Status::ok);
       for (std::ptrdiff_t a = 0; a < A; ++a)
-        if (action[static_cast<std::size_t>(a)] != static_cast<Scalar>(expected[ts * static_cast<std::size_t>(A) + static_cast<std::size_t>(a)]))
+        if (action[static_cast<std::size_t>(a)] !=
+            static_cast<Scalar>(
+                expected[ts * static_cast<std::size_t>(A) + static_cast<std::size_t>(a)]))
           ++bad;
     }
     CHECK_MESSAGE(bad == 0, rel);

@@ -48,9 +48,9 @@ TEST_CASE("json: surrogate pairs decode to one code point; lone surrogates are e
 }
 
 TEST_CASE("json: malformed input is rejected with a byte offset") {
-  const char* bad[] = {"",       "{",        "{\"a\":}", "[1,]",  "{\"a\" 1}", "01",    "1.",
-                       "-",      "tru",      "\"a",      "[1 2]", "{} x",      "\"\t\"", "{'a':1}",
-                       "[1e]",   "\"\\x\"",  "nul",      "+1"};
+  const char* bad[] = {"",       "{",       "{\"a\":}", "[1,]",    "{\"a\" 1}", "01",
+                       "1.",     "-",       "tru",      "\"a",     "[1 2]",     "{} x",
+                       "\"\t\"", "{'a':1}", "[1e]",     "\"\\x\"", "nul",       "+1"};
   for (const char* s : bad) {
     CAPTURE(s);
     auto r = parse_json(s);

@@ -59,7 +59,8 @@ void round_trip_native(std::initializer_list<T> list) {
 }  // namespace
 
 TEST_CASE("safetensors: write→read round trip is exact for every convertible dtype") {
-  round_trip_native<float>({0.0f, -0.0f, 1.5f, -3.25e-38f, std::numeric_limits<float>::infinity(), 1e30f});
+  round_trip_native<float>(
+      {0.0f, -0.0f, 1.5f, -3.25e-38f, std::numeric_limits<float>::infinity(), 1e30f});
   round_trip_native<double>({0.1, -2.0, 1e-310, 1e300});
   round_trip_native<std::int64_t>({INT64_MIN, -1, 0, INT64_MAX});
   round_trip_native<std::uint64_t>({0, UINT64_MAX});
@@ -72,7 +73,9 @@ TEST_CASE("safetensors: write→read round trip is exact for every convertible d
   round_trip_native<bool>({true, false, true, true});
 }
 
-TEST_CASE("safetensors: F16 and BF16 round-trip exactly for representable values and convert to float and double") {
+TEST_CASE(
+    "safetensors: F16 and BF16 round-trip exactly for representable values and convert to float "
+    "and double") {
   const std::vector<float> values{0.0f, 1.0f, -2.5f, 0.099975586f, 65504.0f, 5.9604645e-08f};
   for (DType dt : {DType::F16, DType::BF16}) {
     CAPTURE(adapt3r::io::dtype_name(dt));
@@ -87,9 +90,10 @@ TEST_CASE("safetensors: F16 and BF16 round-trip exactly for representable values
     auto d = adapt3r::io::read_vector<double>(*t);
     REQUIRE((f.ok() && d.ok()));
     for (std::size_t i = 0; i < values.size(); ++i) {
-      const float expected = dt == DType::F16
-                                 ? adapt3r::round_to_half(values[i])
-                                 : adapt3r::bfloat16_bits_to_float(adapt3r::float_to_bfloat16_bits(values[i]));
+      const float expected =
+          dt == DType::F16
+              ? adapt3r::round_to_half(values[i])
+              : adapt3r::bfloat16_bits_to_float(adapt3r::float_to_bfloat16_bits(values[i]));
       CHECK(f.value()[i] == expected);
       CHECK(d.value()[i] == static_cast<double>(expected));
     }
@@ -138,10 +142,12 @@ TEST_CASE("safetensors: reading into a buffer of the wrong size names the tensor
   REQUIRE(w.add<float>("encoder.queries", {2, 3}, Span<const float>(v.data(), v.size())).ok());
   const Safetensors st = reparse(w.serialize());
   std::vector<float> out(5);
-  auto r = adapt3r::io::read_into<float>(*st.find("encoder.queries"), Span<float>(out.data(), out.size()));
+  auto r = adapt3r::io::read_into<float>(*st.find("encoder.queries"),
+                                         Span<float>(out.data(), out.size()));
   REQUIRE_FALSE(r.ok());
   CHECK(r.error().code == ErrorCode::shape_mismatch);
-  CHECK(r.error().message == "tensor 'encoder.queries': has 6 elements (shape [2, 3]), the destination 5");
+  CHECK(r.error().message ==
+        "tensor 'encoder.queries': has 6 elements (shape [2, 3]), the destination 5");
   auto shape = adapt3r::io::check_shape(*st.find("encoder.queries"), {4, 256});
   REQUIRE_FALSE(shape.ok());
   CHECK(shape.error().message == "tensor 'encoder.queries': expected shape [4, 256], got [2, 3]");
@@ -151,7 +157,8 @@ TEST_CASE("safetensors: reading into a buffer of the wrong size names the tensor
   CHECK(missing.error().message == "tensor 'encoder.keys' not found");
 }
 
-TEST_CASE("safetensors: the writer orders tensors like the Rust writer and pads the header to 8 bytes") {
+TEST_CASE(
+    "safetensors: the writer orders tensors like the Rust writer and pads the header to 8 bytes") {
   const std::vector<std::uint8_t> b{1, 2, 3};
   const std::vector<double> d{1.0};
   const std::vector<float> f{1.0f, 2.0f};
@@ -185,7 +192,9 @@ TEST_CASE("safetensors: the writer rejects duplicates, reserved names and incons
   CHECK(bad.error().code == ErrorCode::tensor_invalid_info);
 }
 
-TEST_CASE("safetensors: files are memory-mapped, and metadata with any UTF-8 survives a file round trip") {
+TEST_CASE(
+    "safetensors: files are memory-mapped, and metadata with any UTF-8 survives a file round "
+    "trip") {
   const std::string path = std::string(ADAPT3R_TEST_BINARY_DIR) + "/round_trip.safetensors";
   const std::vector<float> f{1.0f, 2.0f, 3.0f};
   SafetensorsWriter w;

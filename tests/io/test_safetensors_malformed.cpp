@@ -28,58 +28,102 @@ struct Case {
 
 std::string entry(const std::string& name, const std::string& dtype, const std::string& shape,
                   const std::string& offsets) {
-  return "\"" + name + "\":{\"dtype\":\"" + dtype + "\",\"shape\":" + shape + ",\"data_offsets\":" + offsets + "}";
+  return "\"" + name + "\":{\"dtype\":\"" + dtype + "\",\"shape\":" + shape +
+         ",\"data_offsets\":" + offsets + "}";
 }
 
 std::vector<Case> corpus() {
   const std::string a = entry("a", "F32", "[2]", "[0,8]");
   std::vector<Case> c;
-  c.push_back({"shorter_than_length_field", std::vector<std::byte>(5, std::byte{0}), ErrorCode::header_too_small, "shorter"});
-  c.push_back({"huge_header_length", safetensors_bytes("{}", 0, 100'000'001ull), ErrorCode::header_too_large, "100000001"});
-  c.push_back({"header_length_2^64-1", safetensors_bytes("{}", 0, 0xffffffffffffffffull - 1), ErrorCode::header_too_large, "exceeds"});
-  c.push_back({"header_past_end_of_file", safetensors_bytes("{" + a + "}", 8, 5000), ErrorCode::invalid_header_length, "5000"});
-  c.push_back({"header_length_zero", safetensors_bytes("", 0, 0), ErrorCode::header_too_small, "below 2"});
-  c.push_back({"not_utf8", safetensors_bytes("{\"\xff\":{}}", 0), ErrorCode::invalid_header, "UTF-8"});
+  c.push_back({"shorter_than_length_field", std::vector<std::byte>(5, std::byte{0}),
+               ErrorCode::header_too_small, "shorter"});
+  c.push_back({"huge_header_length", safetensors_bytes("{}", 0, 100'000'001ull),
+               ErrorCode::header_too_large, "100000001"});
+  c.push_back({"header_length_2^64-1", safetensors_bytes("{}", 0, 0xffffffffffffffffull - 1),
+               ErrorCode::header_too_large, "exceeds"});
+  c.push_back({"header_past_end_of_file", safetensors_bytes("{" + a + "}", 8, 5000),
+               ErrorCode::invalid_header_length, "5000"});
+  c.push_back(
+      {"header_length_zero", safetensors_bytes("", 0, 0), ErrorCode::header_too_small, "below 2"});
+  c.push_back(
+      {"not_utf8", safetensors_bytes("{\"\xff\":{}}", 0), ErrorCode::invalid_header, "UTF-8"});
   c.push_back({"not_json", safetensors_bytes("{\"a\":", 0), ErrorCode::invalid_header, "JSON"});
-  c.push_back({"does_not_start_with_brace", safetensors_bytes("[1,2]   ", 0), ErrorCode::invalid_header_start, "'{'"});
-  c.push_back({"nul_padding", safetensors_bytes(std::string("{}\0\0\0\0\0\0", 8), 0), ErrorCode::invalid_header, "JSON"});
-  c.push_back({"duplicate_tensor_name", safetensors_bytes("{" + a + "," + entry("a", "F32", "[2]", "[8,16]") + "}", 16),
+  c.push_back({"does_not_start_with_brace", safetensors_bytes("[1,2]   ", 0),
+               ErrorCode::invalid_header_start, "'{'"});
+  c.push_back({"nul_padding", safetensors_bytes(std::string("{}\0\0\0\0\0\0", 8), 0),
+               ErrorCode::invalid_header, "JSON"});
+  c.push_back({"duplicate_tensor_name",
+               safetensors_bytes("{" + a + "," + entry("a", "F32", "[2]", "[8,16]") + "}", 16),
                ErrorCode::duplicate_key, "\"a\""});
-  c.push_back({"duplicate_metadata_key", safetensors_bytes("{\"__metadata__\":{\"k\":\"1\",\"k\":\"2\"}}", 0),
+  c.push_back({"duplicate_metadata_key",
+               safetensors_bytes("{\"__metadata__\":{\"k\":\"1\",\"k\":\"2\"}}", 0),
                ErrorCode::duplicate_key, "\"k\""});
-  c.push_back({"unknown_dtype", safetensors_bytes("{" + entry("a", "F31", "[2]", "[0,8]") + "}", 8), ErrorCode::unknown_dtype, "F31"});
-  c.push_back({"negative_offset", safetensors_bytes("{" + entry("a", "F32", "[2]", "[-8,0]") + "}", 8), ErrorCode::invalid_header, "'a'"});
-  c.push_back({"offset_overflows_u64", safetensors_bytes("{" + entry("a", "F32", "[2]", "[0,18446744073709551616]") + "}", 8),
+  c.push_back({"unknown_dtype", safetensors_bytes("{" + entry("a", "F31", "[2]", "[0,8]") + "}", 8),
+               ErrorCode::unknown_dtype, "F31"});
+  c.push_back({"negative_offset",
+               safetensors_bytes("{" + entry("a", "F32", "[2]", "[-8,0]") + "}", 8),
                ErrorCode::invalid_header, "'a'"});
-  c.push_back({"fractional_offset", safetensors_bytes("{" + entry("a", "F32", "[2]", "[0,8.0]") + "}", 8), ErrorCode::invalid_header, "'a'"});
-  c.push_back({"three_offsets", safetensors_bytes("{" + entry("a", "F32", "[2]", "[0,4,8]") + "}", 8), ErrorCode::invalid_header, "'a'"});
-  c.push_back({"negative_dimension", safetensors_bytes("{" + entry("a", "F32", "[-2]", "[0,8]") + "}", 8), ErrorCode::invalid_header, "'a'"});
-  c.push_back({"end_before_begin", safetensors_bytes("{" + entry("a", "F32", "[0]", "[0,0]") + "," + entry("b", "F32", "[2]", "[8,0]") + "}", 8),
+  c.push_back(
+      {"offset_overflows_u64",
+       safetensors_bytes("{" + entry("a", "F32", "[2]", "[0,18446744073709551616]") + "}", 8),
+       ErrorCode::invalid_header, "'a'"});
+  c.push_back({"fractional_offset",
+               safetensors_bytes("{" + entry("a", "F32", "[2]", "[0,8.0]") + "}", 8),
+               ErrorCode::invalid_header, "'a'"});
+  c.push_back({"three_offsets",
+               safetensors_bytes("{" + entry("a", "F32", "[2]", "[0,4,8]") + "}", 8),
+               ErrorCode::invalid_header, "'a'"});
+  c.push_back({"negative_dimension",
+               safetensors_bytes("{" + entry("a", "F32", "[-2]", "[0,8]") + "}", 8),
+               ErrorCode::invalid_header, "'a'"});
+  c.push_back({"end_before_begin",
+               safetensors_bytes("{" + entry("a", "F32", "[0]", "[0,0]") + "," +
+                                     entry("b", "F32", "[2]", "[8,0]") + "}",
+                                 8),
                ErrorCode::invalid_offset, "'b'"});
-  c.push_back({"overlapping_offsets", safetensors_bytes("{" + a + "," + entry("b", "F32", "[2]", "[4,12]") + "}", 12),
+  c.push_back({"overlapping_offsets",
+               safetensors_bytes("{" + a + "," + entry("b", "F32", "[2]", "[4,12]") + "}", 12),
                ErrorCode::invalid_offset, "overlap"});
-  c.push_back({"aliased_tensors", safetensors_bytes("{" + a + "," + entry("b", "F32", "[2]", "[0,8]") + "}", 8),
+  c.push_back({"aliased_tensors",
+               safetensors_bytes("{" + a + "," + entry("b", "F32", "[2]", "[0,8]") + "}", 8),
                ErrorCode::invalid_offset, "overlap"});
-  c.push_back({"gap_between_tensors", safetensors_bytes("{" + a + "," + entry("b", "F32", "[2]", "[12,20]") + "}", 20),
+  c.push_back({"gap_between_tensors",
+               safetensors_bytes("{" + a + "," + entry("b", "F32", "[2]", "[12,20]") + "}", 20),
                ErrorCode::invalid_offset, "gap"});
-  c.push_back({"first_tensor_not_at_zero", safetensors_bytes("{" + entry("a", "F32", "[2]", "[4,12]") + "}", 12),
+  c.push_back({"first_tensor_not_at_zero",
+               safetensors_bytes("{" + entry("a", "F32", "[2]", "[4,12]") + "}", 12),
                ErrorCode::invalid_offset, "gap"});
-  c.push_back({"shape_does_not_match_offsets", safetensors_bytes("{" + entry("a", "F32", "[3]", "[0,8]") + "}", 8),
+  c.push_back({"shape_does_not_match_offsets",
+               safetensors_bytes("{" + entry("a", "F32", "[3]", "[0,8]") + "}", 8),
                ErrorCode::tensor_invalid_info, "needs 12 bytes"});
-  c.push_back({"element_count_overflows", safetensors_bytes("{" + entry("a", "F32", "[4294967296,4294967296]", "[0,8]") + "}", 8),
-               ErrorCode::validation_overflow, "'a'"});
-  c.push_back({"bit_count_overflows", safetensors_bytes("{" + entry("a", "F64", "[4611686018427387904]", "[0,8]") + "}", 8),
-               ErrorCode::validation_overflow, "'a'"});
-  c.push_back({"sub_byte_dtype_odd_count", safetensors_bytes("{" + entry("a", "F4", "[3]", "[0,2]") + "}", 2),
+  c.push_back(
+      {"element_count_overflows",
+       safetensors_bytes("{" + entry("a", "F32", "[4294967296,4294967296]", "[0,8]") + "}", 8),
+       ErrorCode::validation_overflow, "'a'"});
+  c.push_back(
+      {"bit_count_overflows",
+       safetensors_bytes("{" + entry("a", "F64", "[4611686018427387904]", "[0,8]") + "}", 8),
+       ErrorCode::validation_overflow, "'a'"});
+  c.push_back({"sub_byte_dtype_odd_count",
+               safetensors_bytes("{" + entry("a", "F4", "[3]", "[0,2]") + "}", 2),
                ErrorCode::misaligned_slice, "whole number of bytes"});
-  c.push_back({"trailing_bytes", safetensors_bytes("{" + a + "}", 9), ErrorCode::metadata_incomplete_buffer, "trailing"});
-  c.push_back({"truncated_data", safetensors_bytes("{" + a + "}", 6), ErrorCode::metadata_incomplete_buffer, "truncated"});
-  c.push_back({"metadata_value_not_string", safetensors_bytes("{\"__metadata__\":{\"k\":1}}", 0), ErrorCode::invalid_header, "'k'"});
-  c.push_back({"metadata_not_object", safetensors_bytes("{\"__metadata__\":[]}", 0), ErrorCode::invalid_header, "__metadata__"});
-  c.push_back({"entry_not_object", safetensors_bytes("{\"a\":5}", 0), ErrorCode::invalid_header, "'a'"});
-  c.push_back({"missing_dtype", safetensors_bytes("{\"a\":{\"shape\":[],\"data_offsets\":[0,4]}}", 4), ErrorCode::invalid_header, "dtype"});
-  c.push_back({"deeply_nested", safetensors_bytes("{\"a\":" + std::string(200, '[') + std::string(200, ']') + "}", 0),
-               ErrorCode::invalid_header, "nesting"});
+  c.push_back({"trailing_bytes", safetensors_bytes("{" + a + "}", 9),
+               ErrorCode::metadata_incomplete_buffer, "trailing"});
+  c.push_back({"truncated_data", safetensors_bytes("{" + a + "}", 6),
+               ErrorCode::metadata_incomplete_buffer, "truncated"});
+  c.push_back({"metadata_value_not_string", safetensors_bytes("{\"__metadata__\":{\"k\":1}}", 0),
+               ErrorCode::invalid_header, "'k'"});
+  c.push_back({"metadata_not_object", safetensors_bytes("{\"__metadata__\":[]}", 0),
+               ErrorCode::invalid_header, "__metadata__"});
+  c.push_back(
+      {"entry_not_object", safetensors_bytes("{\"a\":5}", 0), ErrorCode::invalid_header, "'a'"});
+  c.push_back({"missing_dtype",
+               safetensors_bytes("{\"a\":{\"shape\":[],\"data_offsets\":[0,4]}}", 4),
+               ErrorCode::invalid_header, "dtype"});
+  c.push_back(
+      {"deeply_nested",
+       safetensors_bytes("{\"a\":" + std::string(200, '[') + std::string(200, ']') + "}", 0),
+       ErrorCode::invalid_header, "nesting"});
   return c;
 }
 

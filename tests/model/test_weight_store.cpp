@@ -18,10 +18,16 @@ std::vector<std::byte> model_bytes(const std::string& config, const std::string&
   adapt3r::io::SafetensorsWriter w;
   const std::vector<float> q(8, 0.5f), b(4, 1.0f);
   const std::vector<std::int64_t> step{3};
-  REQUIRE(w.add<float>("encoder.pointcloud_extractor.queries", {2, 4}, Span<const float>(q.data(), q.size())).ok());
+  REQUIRE(w.add<float>("encoder.pointcloud_extractor.queries", {2, 4},
+                       Span<const float>(q.data(), q.size()))
+              .ok());
   REQUIRE(w.add<float>("encoder.lang_proj.bias", {4}, Span<const float>(b.data(), b.size())).ok());
-  REQUIRE(w.add<float>("encoder.backbone.layer2.0.conv1.weight", {4}, Span<const float>(b.data(), b.size())).ok());
-  REQUIRE(w.add<std::int64_t>("encoder.backbone.bn1.num_batches_tracked", {}, Span<const std::int64_t>(step.data(), 1)).ok());
+  REQUIRE(w.add<float>("encoder.backbone.layer2.0.conv1.weight", {4},
+                       Span<const float>(b.data(), b.size()))
+              .ok());
+  REQUIRE(w.add<std::int64_t>("encoder.backbone.bn1.num_batches_tracked", {},
+                              Span<const std::int64_t>(step.data(), 1))
+              .ok());
   if (!version.empty()) REQUIRE(w.set_metadata("adapt3r.format_version", version).ok());
   if (!config.empty()) REQUIRE(w.set_metadata("adapt3r.config", config).ok());
   return w.serialize();
@@ -33,7 +39,8 @@ adapt3r::Result<WeightStore> store(const std::vector<std::byte>& bytes) {
   return WeightStore::from(std::move(st).value());
 }
 
-const char* kConfig = R"({"head": "act", "chunk_size": 10, "encoder": {"hidden_dim": 60, "downsample_mode": "feat",
+const char* kConfig =
+    R"({"head": "act", "chunk_size": 10, "encoder": {"hidden_dim": 60, "downsample_mode": "feat",
                           "boxes": [1, 2], "fp16": true, "cameras": ["agentview", "robot0_eye_in_hand"]}})";
 
 }  // namespace
@@ -52,7 +59,8 @@ TEST_CASE("weight store: a missing, misshaped or non-float tensor is an error na
   auto missing = ws.value().load_vector<float>("encoder.lang_proj.weight", {4, 256});
   REQUIRE_FALSE(missing.ok());
   CHECK(missing.error().code == ErrorCode::tensor_not_found);
-  CHECK(missing.error().message == "tensor 'encoder.lang_proj.weight' (expected shape [4, 256]) is missing");
+  CHECK(missing.error().message ==
+        "tensor 'encoder.lang_proj.weight' (expected shape [4, 256]) is missing");
   auto shape = ws.value().load_vector<float>("encoder.pointcloud_extractor.queries", {4, 256});
   REQUIRE_FALSE(shape.ok());
   CHECK(shape.error().code == ErrorCode::shape_mismatch);
@@ -73,7 +81,8 @@ TEST_CASE("weight store: tensors nobody asked for are reported, unless ignored b
   REQUIRE_FALSE(r.ok());
   CHECK(r.error().code == ErrorCode::unexpected_tensor);
   CHECK(r.error().message ==
-        "tensor 'encoder.backbone.bn1.num_batches_tracked' (shape []) is not used by the configured model (and 2 more)");
+        "tensor 'encoder.backbone.bn1.num_batches_tracked' (shape []) is not used by the "
+        "configured model (and 2 more)");
   CHECK(w.ignore_prefix("encoder.backbone.") == 2);
   REQUIRE(w.load_vector<float>("encoder.lang_proj.bias", {4}).ok());
   CHECK(w.check_all_used().ok());
@@ -82,8 +91,9 @@ TEST_CASE("weight store: tensors nobody asked for are reported, unless ignored b
 TEST_CASE("weight store: ignore_indexed marks numbered layers in [first, last) only") {
   adapt3r::io::SafetensorsWriter w;
   const std::vector<float> v(1, 1.0f);
-  for (const char* name : {"dec.layers.0.w", "dec.layers.1.w", "dec.layers.1.b", "dec.layers.6.w", "dec.layers.7.w",
-                           "dec.layers.12.w", "dec.layers.x.w", "dec.layers.3", "dec.norm.w"})
+  for (const char* name :
+       {"dec.layers.0.w", "dec.layers.1.w", "dec.layers.1.b", "dec.layers.6.w", "dec.layers.7.w",
+        "dec.layers.12.w", "dec.layers.x.w", "dec.layers.3", "dec.norm.w"})
     REQUIRE(w.add<float>(name, {1}, Span<const float>(v.data(), v.size())).ok());
   REQUIRE(w.set_metadata("adapt3r.format_version", "1").ok());
   REQUIRE(w.set_metadata("adapt3r.config", "{}").ok());
@@ -100,7 +110,9 @@ TEST_CASE("weight store: ignore_indexed marks numbered layers in [first, last) o
   CHECK(ws.value().ignore_indexed("dec.layers.", 1, std::int64_t(1) << 40) == 5);
 }
 
-TEST_CASE("weight store: files without adapt3r metadata, of another version or with bad JSON are rejected") {
+TEST_CASE(
+    "weight store: files without adapt3r metadata, of another version or with bad JSON are "
+    "rejected") {
   auto none = store(model_bytes(kConfig, ""));
   REQUIRE_FALSE(none.ok());
   CHECK(none.error().message.find("adapt3r.format_version") != std::string::npos);
@@ -133,7 +145,8 @@ TEST_CASE("config reader: typed getters name the field path in their errors") {
 
   auto range = enc.value().integer("hidden_dim", 100, 200);
   REQUIRE_FALSE(range.ok());
-  CHECK(range.error().message == "adapt3r.config: 'encoder.hidden_dim' must be an integer in [100, 200], got 60");
+  CHECK(range.error().message ==
+        "adapt3r.config: 'encoder.hidden_dim' must be an integer in [100, 200], got 60");
   auto missing = enc.value().integer("num_points");
   REQUIRE_FALSE(missing.ok());
   CHECK(missing.error().message == "adapt3r.config: missing field 'encoder.num_points'");

@@ -9,8 +9,8 @@
 #include <cstdint>
 #include <cstring>
 #include <memory>
-#include <type_traits>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "adapt3r/io/safetensors.hpp"
@@ -57,7 +57,8 @@ class File {
  private:
   static adapt3r::io::Safetensors open(const std::string& rel) {
     auto f = adapt3r::io::Safetensors::open(std::string(ADAPT3R_TEST_DATA_DIR) + "/" + rel);
-    REQUIRE_MESSAGE(f.ok(), "cannot open fixture " << rel << ": " << (f.ok() ? "" : f.error().what()));
+    REQUIRE_MESSAGE(f.ok(),
+                    "cannot open fixture " << rel << ": " << (f.ok() ? "" : f.error().what()));
     return std::move(f).value();
   }
   adapt3r::io::Safetensors file_;
@@ -100,8 +101,8 @@ void check_exact(const std::string& what, const Scalar* got, const std::vector<R
     const Scalar e = static_cast<Scalar>(expected[i]);
     if (std::memcmp(&e, got + i, sizeof(Scalar)) != 0) ++bad;
   }
-  MESSAGE(what << " [" << (std::is_same_v<Scalar, float> ? "f32" : "f64") << "]: " << bad
-               << " of " << expected.size() << " values differ bitwise");
+  MESSAGE(what << " [" << (std::is_same_v<Scalar, float> ? "f32" : "f64") << "]: " << bad << " of "
+               << expected.size() << " values differ bitwise");
   CHECK(bad == 0);
 }
 

@@ -58,24 +58,28 @@ TEST_CASE_TEMPLATE("nn fixtures: LayerNorm matches torch.nn.LayerNorm", Scalar, 
   const auto g = as<Scalar>(f.get<float>("weight"));
   const auto b = as<Scalar>(f.get<float>("bias"));
   const auto ref = f.get<Scalar>(out_name<Scalar>("y"));
-  auto ln = nn::LayerNorm<Scalar>::create(static_cast<std::ptrdiff_t>(g.size()), cspan(g), cspan(b));
+  auto ln =
+      nn::LayerNorm<Scalar>::create(static_cast<std::ptrdiff_t>(g.size()), cspan(g), cspan(b));
   REQUIRE(ln.ok());
   std::vector<Scalar> y(x.size());
   ln.value().forward(x.data(), static_cast<std::ptrdiff_t>(x.size() / g.size()), y.data());
   check_close("LayerNorm", y.data(), ref);
 }
 
-TEST_CASE_TEMPLATE("nn fixtures: GroupNorm matches torch.nn.GroupNorm(8, 32)", Scalar, float, double) {
+TEST_CASE_TEMPLATE("nn fixtures: GroupNorm matches torch.nn.GroupNorm(8, 32)", Scalar, float,
+                   double) {
   fixture::File f("nn/group_norm.safetensors");
   const auto x = as<Scalar>(f.get<float>("x"));
   const auto g = as<Scalar>(f.get<float>("weight"));
   const auto b = as<Scalar>(f.get<float>("bias"));
   const auto ref = f.get<Scalar>(out_name<Scalar>("y"));
   const auto shp = f.shape("x");
-  auto gn = nn::GroupNorm<Scalar>::create(8, static_cast<std::ptrdiff_t>(shp[1]), cspan(g), cspan(b));
+  auto gn =
+      nn::GroupNorm<Scalar>::create(8, static_cast<std::ptrdiff_t>(shp[1]), cspan(g), cspan(b));
   REQUIRE(gn.ok());
   std::vector<Scalar> y(x.size());
-  gn.value().forward(x.data(), static_cast<std::ptrdiff_t>(shp[0]), static_cast<std::ptrdiff_t>(shp[2]), y.data());
+  gn.value().forward(x.data(), static_cast<std::ptrdiff_t>(shp[0]),
+                     static_cast<std::ptrdiff_t>(shp[2]), y.data());
   check_close("GroupNorm", y.data(), ref);
 }
 
@@ -107,7 +111,8 @@ void run_conv2d_fixture(const char* file, std::ptrdiff_t pad_h, std::ptrdiff_t p
   if (meta_int(f, "batchnorm")) {
     conv = nn::Conv2d<Scalar>::create_with_batchnorm(
         cspan(w), cspan(b), cspan(as<Scalar>(f.get<float>("bn.weight"))),
-        cspan(as<Scalar>(f.get<float>("bn.bias"))), cspan(as<Scalar>(f.get<float>("bn.running_mean"))),
+        cspan(as<Scalar>(f.get<float>("bn.bias"))),
+        cspan(as<Scalar>(f.get<float>("bn.running_mean"))),
         cspan(as<Scalar>(f.get<float>("bn.running_var"))), 1e-5, o);
   } else {
     conv = nn::Conv2d<Scalar>::create(cspan(w), cspan(b), o);
@@ -161,8 +166,8 @@ TEST_CASE_TEMPLATE("nn fixtures: Conv1d matches torch.nn.Conv1d (k3 and DP's str
   }
 }
 
-TEST_CASE_TEMPLATE("nn fixtures: ConvTranspose1d matches DP's Upsample1d (k4, s2, p1)", Scalar, float,
-                   double) {
+TEST_CASE_TEMPLATE("nn fixtures: ConvTranspose1d matches DP's Upsample1d (k4, s2, p1)", Scalar,
+                   float, double) {
   fixture::File f("nn/conv_transpose1d.safetensors");
   const auto x = as<Scalar>(f.get<float>("x"));
   const auto w = as<Scalar>(f.get<float>("weight"));
@@ -188,12 +193,11 @@ TEST_CASE_TEMPLATE("nn fixtures: activations match torch (ReLU exact; GELU erf/t
                    Scalar, float, double) {
   fixture::File f("nn/activations.safetensors");
   const auto x = as<Scalar>(f.get<float>("x"));
-  const std::pair<const char*, nn::Activation> acts[] = {
-      {"relu", nn::Activation::relu},
-      {"gelu_erf", nn::Activation::gelu_erf},
-      {"gelu_tanh", nn::Activation::gelu_tanh},
-      {"mish", nn::Activation::mish},
-      {"silu", nn::Activation::silu}};
+  const std::pair<const char*, nn::Activation> acts[] = {{"relu", nn::Activation::relu},
+                                                         {"gelu_erf", nn::Activation::gelu_erf},
+                                                         {"gelu_tanh", nn::Activation::gelu_tanh},
+                                                         {"mish", nn::Activation::mish},
+                                                         {"silu", nn::Activation::silu}};
   for (const auto& entry : acts) {
     const char* name = entry.first;
     const nn::Activation act = entry.second;
@@ -210,8 +214,9 @@ TEST_CASE_TEMPLATE("nn fixtures: activations match torch (ReLU exact; GELU erf/t
   }
 }
 
-TEST_CASE_TEMPLATE("nn fixtures: masked softmax matches torch; a fully masked row is zeros + status",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "nn fixtures: masked softmax matches torch; a fully masked row is zeros + status", Scalar,
+    float, double) {
   fixture::File f("nn/softmax.safetensors");
   const auto x = as<Scalar>(f.get<float>("x"));
   std::size_t n_keep = 0;
@@ -221,7 +226,8 @@ TEST_CASE_TEMPLATE("nn fixtures: masked softmax matches torch; a fully masked ro
   auto y = x;
   CHECK(nn::softmax_rows(y.data(), rows, cols, cols, keep.get(), cols) == Status::fully_masked);
   check_close("softmax (masked)", y.data(), f.get<Scalar>(out_name<Scalar>("y")));
-  for (std::ptrdiff_t c = 0; c < cols; ++c) CHECK(y[static_cast<std::size_t>(2 * cols + c)] == Scalar(0));
+  for (std::ptrdiff_t c = 0; c < cols; ++c)
+    CHECK(y[static_cast<std::size_t>(2 * cols + c)] == Scalar(0));
   CHECK(y[static_cast<std::size_t>(4 * cols + 17)] == Scalar(1));
   auto z = x;
   CHECK(nn::softmax_rows(z.data(), rows, cols, cols) == Status::ok);
@@ -238,21 +244,23 @@ TEST_CASE_TEMPLATE("nn fixtures: MultiheadAttention matches torch.nn.MultiheadAt
   const auto L = static_cast<std::ptrdiff_t>(f.shape("query")[0]);
   const auto S = static_cast<std::ptrdiff_t>(f.shape("key")[0]);
   auto mha = nn::MultiheadAttention<Scalar>::create(
-      cspan(as<Scalar>(f.get<float>("in_proj_weight"))), cspan(as<Scalar>(f.get<float>("in_proj_bias"))),
-      cspan(as<Scalar>(f.get<float>("out_proj.weight"))), cspan(as<Scalar>(f.get<float>("out_proj.bias"))),
-      E, std::stol(f.meta("num_heads")));
+      cspan(as<Scalar>(f.get<float>("in_proj_weight"))),
+      cspan(as<Scalar>(f.get<float>("in_proj_bias"))),
+      cspan(as<Scalar>(f.get<float>("out_proj.weight"))),
+      cspan(as<Scalar>(f.get<float>("out_proj.bias"))), E, std::stol(f.meta("num_heads")));
   REQUIRE(mha.ok());
   std::size_t n1 = 0, n2 = 0;
   const auto kpm = f.get_bool("key_padding_mask", n1);
   const auto am = f.get_bool("attn_mask", n2);
   for (int threads : {1, 2}) {
     ThreadPool pool(threads);
-    std::vector<Scalar> y(static_cast<std::size_t>(L * E)), scratch(mha.value().scratch_size(L, S, threads));
+    std::vector<Scalar> y(static_cast<std::size_t>(L * E)),
+        scratch(mha.value().scratch_size(L, S, threads));
     nn::AttentionMasks masks;
     masks.key_padding = kpm.get();
     masks.attn = am.get();
-    CHECK(mha.value().forward(q.data(), L, k.data(), v.data(), S, y.data(), masks, span(scratch), &pool) ==
-          Status::ok);
+    CHECK(mha.value().forward(q.data(), L, k.data(), v.data(), S, y.data(), masks, span(scratch),
+                              &pool) == Status::ok);
     check_close("MultiheadAttention (masked)", y.data(), f.get<Scalar>(out_name<Scalar>("y")));
     CHECK(mha.value().forward(q.data(), L, k.data(), v.data(), S, y.data(), nn::AttentionMasks{},
                               span(scratch), &pool) == Status::ok);
@@ -260,29 +268,33 @@ TEST_CASE_TEMPLATE("nn fixtures: MultiheadAttention matches torch.nn.MultiheadAt
   }
 }
 
-TEST_CASE_TEMPLATE("nn fixtures: attention() matches the AttentionExtractor pooling (scale 1/sqrt(E))",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "nn fixtures: attention() matches the AttentionExtractor pooling (scale 1/sqrt(E))", Scalar,
+    float, double) {
   fixture::File f("nn/attention_pool.safetensors");
   const auto q = as<Scalar>(f.get<float>("q"));
   const auto k = as<Scalar>(f.get<float>("k"));
   const auto v = as<Scalar>(f.get<float>("v"));
-  const auto L = static_cast<std::ptrdiff_t>(f.shape("q")[0]), E = static_cast<std::ptrdiff_t>(f.shape("q")[1]);
+  const auto L = static_cast<std::ptrdiff_t>(f.shape("q")[0]),
+             E = static_cast<std::ptrdiff_t>(f.shape("q")[1]);
   const auto S = static_cast<std::ptrdiff_t>(f.shape("k")[0]);
   std::size_t n = 0;
   const auto keep = f.get_bool("keep", n);
   // The AttentionExtractor's mask says "attend"; AttentionMasks says "blocked".
   std::unique_ptr<bool[]> blocked(new bool[n]);
   for (std::size_t i = 0; i < n; ++i) blocked[i] = !keep[i];
-  std::vector<Scalar> y(static_cast<std::size_t>(L * E)), scratch(nn::attention_scratch_size<Scalar>(L, S, E, E, 1));
+  std::vector<Scalar> y(static_cast<std::size_t>(L * E)),
+      scratch(nn::attention_scratch_size<Scalar>(L, S, E, E, 1));
   nn::AttentionMasks masks;
   masks.key_padding = blocked.get();
   const Scalar scale = Scalar(1) / std::sqrt(static_cast<Scalar>(E));
-  CHECK(nn::attention<Scalar>(L, S, E, E, q.data(), E, k.data(), E, v.data(), E, y.data(), E, scale, masks,
-                              span(scratch)) == Status::ok);
+  CHECK(nn::attention<Scalar>(L, S, E, E, q.data(), E, k.data(), E, v.data(), E, y.data(), E, scale,
+                              masks, span(scratch)) == Status::ok);
   check_close("attention pooling", y.data(), f.get<Scalar>(out_name<Scalar>("y")));
 }
 
-TEST_CASE_TEMPLATE("nn fixtures: Embedding reproduces torch.nn.Embedding exactly", Scalar, float, double) {
+TEST_CASE_TEMPLATE("nn fixtures: Embedding reproduces torch.nn.Embedding exactly", Scalar, float,
+                   double) {
   fixture::File f("nn/embedding.safetensors");
   const auto w = as<Scalar>(f.get<float>("weight"));
   const auto idx = f.get<std::int64_t>("idx");
@@ -296,8 +308,8 @@ TEST_CASE_TEMPLATE("nn fixtures: Embedding reproduces torch.nn.Embedding exactly
   check_exact("Embedding", y.data(), ref);
 }
 
-TEST_CASE_TEMPLATE("nn fixtures: avg_pool2d reproduces torch's AvgPool2d bit for bit", Scalar, float,
-                   double) {
+TEST_CASE_TEMPLATE("nn fixtures: avg_pool2d reproduces torch's AvgPool2d bit for bit", Scalar,
+                   float, double) {
   fixture::File f("nn/avg_pool2d.safetensors");
   const auto x = as<Scalar>(f.get<float>("x"));
   const auto s = f.shape("x");
@@ -306,7 +318,8 @@ TEST_CASE_TEMPLATE("nn fixtures: avg_pool2d reproduces torch's AvgPool2d bit for
   const nn::AvgPool2dOptions k2{2, 0, 0}, k3{3, 2, 1};
   for (const auto& [opt, name] : {std::make_pair(k2, "y_k2"), std::make_pair(k3, "y_k3s2p1")}) {
     const auto ref = f.get<Scalar>(out_name<Scalar>(name));
-    std::vector<Scalar> y(static_cast<std::size_t>(planes * opt.output_extent(H) * opt.output_extent(W)));
+    std::vector<Scalar> y(
+        static_cast<std::size_t>(planes * opt.output_extent(H) * opt.output_extent(W)));
     REQUIRE(y.size() == ref.size());
     nn::avg_pool2d(x.data(), planes, H, W, opt, y.data());
     check_exact(name, y.data(), ref);

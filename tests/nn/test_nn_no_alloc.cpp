@@ -48,9 +48,10 @@ TEST_CASE("no_alloc: the counting operator new sees allocations (the probe works
   CHECK(n == 2);
 }
 
-TEST_CASE_TEMPLATE("no_alloc: gemm, Linear, convolutions, norms, attention, softmax, pooling and "
-                   "embedding forward passes never allocate",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "no_alloc: gemm, Linear, convolutions, norms, attention, softmax, pooling and "
+    "embedding forward passes never allocate",
+    Scalar, float, double) {
   for (int threads : {1, 2}) {
     CAPTURE(threads);
     ThreadPool pool(threads);
@@ -59,8 +60,8 @@ TEST_CASE_TEMPLATE("no_alloc: gemm, Linear, convolutions, norms, attention, soft
     const auto A = rand_vec<Scalar>(M * K), B = rand_vec<Scalar>(K * N);
     std::vector<Scalar> C(M * N), gs(gemm_scratch_size<Scalar>(M, N, K, threads));
     CHECK(allocations_during([&] {
-            gemm<Scalar>(M, N, K, A.data(), K, Transpose::no, B.data(), N, Transpose::no, C.data(), N,
-                         GemmEpilogue<Scalar>{}, span(gs), &pool);
+            gemm<Scalar>(M, N, K, A.data(), K, Transpose::no, B.data(), N, Transpose::no, C.data(),
+                         N, GemmEpilogue<Scalar>{}, span(gs), &pool);
           }) == 0);
 
     auto lin = nn::Linear<Scalar>::create(cspan(B), {}, K, N).value();
@@ -89,7 +90,8 @@ TEST_CASE_TEMPLATE("no_alloc: gemm, Linear, convolutions, norms, attention, soft
     to.kernel = 4;
     to.stride = 2;
     to.padding = 1;
-    auto up = nn::ConvTranspose1d<Scalar>::create(cspan(rand_vec<Scalar>(32 * 16 * 4)), {}, to).value();
+    auto up =
+        nn::ConvTranspose1d<Scalar>::create(cspan(rand_vec<Scalar>(32 * 16 * 4)), {}, to).value();
     std::vector<Scalar> uy(16 * 16), us(up.scratch_size(8, threads));
     nn::Conv1dOptions c1;
     c1.in_channels = 32;

@@ -6,8 +6,8 @@
 #include "support/vectors.hpp"
 
 #include <cmath>
-#include <limits>
 #include <cstring>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -48,8 +48,10 @@ std::vector<long double> conv_oracle(const std::vector<Scalar>& x, const std::ve
               const Index iy = oy * o.stride_h - o.pad_h + ky * o.dilation_h;
               const Index ix = ox * o.stride_w - o.pad_w + kx * o.dilation_w;
               if (iy < 0 || iy >= H || ix < 0 || ix >= W) continue;
-              s += static_cast<long double>(x[static_cast<std::size_t>(((g * cin_g + ci) * H + iy) * W + ix)]) *
-                   w[static_cast<std::size_t>(((co * cin_g + ci) * o.kernel_h + ky) * o.kernel_w + kx)];
+              s += static_cast<long double>(
+                       x[static_cast<std::size_t>(((g * cin_g + ci) * H + iy) * W + ix)]) *
+                   w[static_cast<std::size_t>(((co * cin_g + ci) * o.kernel_h + ky) * o.kernel_w +
+                                              kx)];
             }
           }
         }
@@ -79,7 +81,8 @@ TEST_CASE_TEMPLATE("conv2d: matches a direct long-double convolution over random
     o.dilation_w = 1 + pick(rng) % 2;
     o.pad_h = pick(rng) % 3;
     o.pad_w = pick(rng) % 3;
-    const Index H = 5 + pick(rng) % 30, W = 5 + pick(rng) % 70;  // wide rows exercise one-row panels
+    const Index H = 5 + pick(rng) % 30,
+                W = 5 + pick(rng) % 70;  // wide rows exercise one-row panels
     const auto x = rand_vec<Scalar>(static_cast<std::size_t>(o.in_channels * H * W), rng);
     const auto w = rand_vec<Scalar>(static_cast<std::size_t>(o.weight_size()), rng);
     const auto b = trial % 2 ? rand_vec<Scalar>(static_cast<std::size_t>(o.out_channels), rng)
@@ -90,7 +93,8 @@ TEST_CASE_TEMPLATE("conv2d: matches a direct long-double convolution over random
     std::vector<Scalar> y(ref.size()), scratch(conv.value().scratch_size(H, W, 1));
     conv.value().forward(x.data(), 1, H, W, y.data(), span(scratch));
     const long double eps = std::numeric_limits<Scalar>::epsilon();
-    const long double K = static_cast<long double>(o.in_channels / o.groups * o.kernel_h * o.kernel_w);
+    const long double K =
+        static_cast<long double>(o.in_channels / o.groups * o.kernel_h * o.kernel_w);
     for (std::size_t i = 0; i < ref.size(); ++i) {
       if (std::fabs(static_cast<long double>(y[i]) - ref[i]) > 4 * eps * (K + 1)) {
         CAPTURE(i);
@@ -101,14 +105,16 @@ TEST_CASE_TEMPLATE("conv2d: matches a direct long-double convolution over random
   }
 }
 
-TEST_CASE_TEMPLATE("conv2d: the CLIP stem and layer1 convolutions are bitwise identical on 1-4 threads",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "conv2d: the CLIP stem and layer1 convolutions are bitwise identical on 1-4 threads", Scalar,
+    float, double) {
   std::mt19937 rng(5);
   struct Shape {
     Index cin, cout, k, stride, pad, hw;
   };
   // encoder.md §3.2 at reduced resolution: conv1 3->32 s2, conv2 32->32, layer1 1x1 64->256.
-  for (const Shape& s : {Shape{3, 32, 3, 2, 1, 40}, Shape{32, 32, 3, 1, 1, 20}, Shape{64, 256, 1, 1, 0, 16}}) {
+  for (const Shape& s :
+       {Shape{3, 32, 3, 2, 1, 40}, Shape{32, 32, 3, 1, 1, 20}, Shape{64, 256, 1, 1, 0, 16}}) {
     nn::Conv2dOptions o;
     o.in_channels = s.cin;
     o.out_channels = s.cout;
@@ -126,7 +132,8 @@ TEST_CASE_TEMPLATE("conv2d: the CLIP stem and layer1 convolutions are bitwise id
       ThreadPool pool(threads);
       std::vector<Scalar> y(static_cast<std::size_t>(s.cout * o.out_h(s.hw) * o.out_w(s.hw)));
       std::vector<Scalar> scratch(conv.value().scratch_size(s.hw, s.hw, threads));
-      conv.value().forward(x.data(), 1, s.hw, s.hw, y.data(), span(scratch), &pool, nn::Activation::relu);
+      conv.value().forward(x.data(), 1, s.hw, s.hw, y.data(), span(scratch), &pool,
+                           nn::Activation::relu);
       if (threads == 1) {
         ref = y;
       } else {
@@ -136,8 +143,8 @@ TEST_CASE_TEMPLATE("conv2d: the CLIP stem and layer1 convolutions are bitwise id
   }
 }
 
-TEST_CASE_TEMPLATE("batchnorm folding: conv + folded BN equals conv followed by the BN formula", Scalar,
-                   float, double) {
+TEST_CASE_TEMPLATE("batchnorm folding: conv + folded BN equals conv followed by the BN formula",
+                   Scalar, float, double) {
   std::mt19937 rng(9);
   nn::Conv2dOptions o;
   o.in_channels = 4;
@@ -147,54 +154,62 @@ TEST_CASE_TEMPLATE("batchnorm folding: conv + folded BN equals conv followed by 
   const Index H = 7, W = 9;
   const auto x = rand_vec<Scalar>(static_cast<std::size_t>(4 * H * W), rng);
   const auto w = rand_vec<Scalar>(static_cast<std::size_t>(o.weight_size()), rng);
-  const auto gamma = rand_vec<Scalar>(6, rng), beta = rand_vec<Scalar>(6, rng), mean = rand_vec<Scalar>(6, rng);
+  const auto gamma = rand_vec<Scalar>(6, rng), beta = rand_vec<Scalar>(6, rng),
+             mean = rand_vec<Scalar>(6, rng);
   auto var = rand_vec<Scalar>(6, rng);
   for (auto& v : var) v = std::fabs(v) + Scalar(0.1);
-  auto folded = nn::Conv2d<Scalar>::create_with_batchnorm(cspan(w), {}, cspan(gamma), cspan(beta), cspan(mean),
-                                                          cspan(var), 1e-5, o);
+  auto folded = nn::Conv2d<Scalar>::create_with_batchnorm(cspan(w), {}, cspan(gamma), cspan(beta),
+                                                          cspan(mean), cspan(var), 1e-5, o);
   REQUIRE(folded.ok());
   const auto plain = conv_oracle(x, w, std::vector<Scalar>{}, o, H, W);
   std::vector<Scalar> y(plain.size()), scratch(folded.value().scratch_size(H, W, 1));
   folded.value().forward(x.data(), 1, H, W, y.data(), span(scratch));
   const double tol = std::is_same_v<Scalar, float> ? 2e-5 : 1e-12;
   for (Index c = 0; c < 6; ++c) {
-    const long double a = gamma[static_cast<std::size_t>(c)] / std::sqrt(static_cast<long double>(var[static_cast<std::size_t>(c)]) + 1e-5L);
+    const long double a =
+        gamma[static_cast<std::size_t>(c)] /
+        std::sqrt(static_cast<long double>(var[static_cast<std::size_t>(c)]) + 1e-5L);
     for (Index i = 0; i < H * W; ++i) {
       const auto k = static_cast<std::size_t>(c * H * W + i);
-      const long double want = (plain[k] - mean[static_cast<std::size_t>(c)]) * a + beta[static_cast<std::size_t>(c)];
+      const long double want =
+          (plain[k] - mean[static_cast<std::size_t>(c)]) * a + beta[static_cast<std::size_t>(c)];
       CHECK(std::fabs(static_cast<long double>(y[k]) - want) <= tol * (1 + std::fabs(want)));
     }
   }
 }
 
-TEST_CASE_TEMPLATE("batchnorm folding refuses a negative variance and a fold that overflows, naming the channel",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "batchnorm folding refuses a negative variance and a fold that overflows, naming the channel",
+    Scalar, float, double) {
   nn::Conv2dOptions o;
   o.in_channels = 1;
   o.out_channels = 2;
   o.kernel_h = o.kernel_w = 1;
   const std::vector<Scalar> w = {1, 1}, beta = {0, 0}, mean = {0, 0};
   const std::vector<Scalar> gamma = {1, 1}, var = {1, -0.5};
-  auto neg = nn::Conv2d<Scalar>::create_with_batchnorm(cspan(w), {}, cspan(gamma), cspan(beta), cspan(mean),
-                                                       cspan(var), 1e-5, o);
+  auto neg = nn::Conv2d<Scalar>::create_with_batchnorm(cspan(w), {}, cspan(gamma), cspan(beta),
+                                                       cspan(mean), cspan(var), 1e-5, o);
   REQUIRE_FALSE(neg.ok());
   CHECK(neg.error().message == "nn::fold_batchnorm: running_var[1] = -0.5 is negative");
   // γ / √(0 + 1e-5) = 316·γ: the largest finite γ folds past the scalar's range.
   const std::vector<Scalar> huge = {std::numeric_limits<Scalar>::max(), 1}, zero_var = {0, 1};
-  auto over = nn::Conv2d<Scalar>::create_with_batchnorm(cspan(w), {}, cspan(huge), cspan(beta), cspan(mean),
-                                                        cspan(zero_var), 1e-5, o);
+  auto over = nn::Conv2d<Scalar>::create_with_batchnorm(cspan(w), {}, cspan(huge), cspan(beta),
+                                                        cspan(mean), cspan(zero_var), 1e-5, o);
   REQUIRE_FALSE(over.ok());
   CHECK(over.error().message.find("nn::fold_batchnorm: channel 0 (gamma = ") == 0);
-  CHECK(over.error().message.find("folds to a value beyond the range of the scalar type") != std::string::npos);
+  CHECK(over.error().message.find("folds to a value beyond the range of the scalar type") !=
+        std::string::npos);
 }
 
-TEST_CASE_TEMPLATE("attention: a query with every key masked gives zeros and Status::fully_masked, never NaN",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "attention: a query with every key masked gives zeros and Status::fully_masked, never NaN",
+    Scalar, float, double) {
   std::mt19937 rng(3);
   const Index E = 16, H = 2, L = 3, S = 4;
   const auto w_in = rand_vec<Scalar>(3 * E * E, rng), b_in = rand_vec<Scalar>(3 * E, rng);
   const auto w_out = rand_vec<Scalar>(E * E, rng), b_out = rand_vec<Scalar>(E, rng);
-  auto mha = nn::MultiheadAttention<Scalar>::create(cspan(w_in), cspan(b_in), cspan(w_out), cspan(b_out), E, H);
+  auto mha = nn::MultiheadAttention<Scalar>::create(cspan(w_in), cspan(b_in), cspan(w_out),
+                                                    cspan(b_out), E, H);
   REQUIRE(mha.ok());
   const auto q = rand_vec<Scalar>(L * E, rng), kv = rand_vec<Scalar>(S * E, rng);
   bool attn[L * S] = {};
@@ -206,19 +221,22 @@ TEST_CASE_TEMPLATE("attention: a query with every key masked gives zeros and Sta
         Status::fully_masked);
   for (const Scalar v : y) CHECK(std::isfinite(v));
   // Its attention output is zero, so its row is out_proj's bias.
-  for (Index e = 0; e < E; ++e) CHECK(y[static_cast<std::size_t>(E + e)] == b_out[static_cast<std::size_t>(e)]);
+  for (Index e = 0; e < E; ++e)
+    CHECK(y[static_cast<std::size_t>(E + e)] == b_out[static_cast<std::size_t>(e)]);
 }
 
-TEST_CASE_TEMPLATE("softmax: shift invariance, an empty row, and in-place use", Scalar, float, double) {
+TEST_CASE_TEMPLATE("softmax: shift invariance, an empty row, and in-place use", Scalar, float,
+                   double) {
   std::vector<Scalar> x = {1, 2, 3, 4}, y(4), z = {1001, 1002, 1003, 1004};
   CHECK(nn::softmax(cspan(x), span(y)) == Status::ok);
   CHECK(nn::softmax(cspan(z), span(z)) == Status::ok);
-  for (std::size_t i = 0; i < 4; ++i) CHECK(static_cast<double>(y[i]) == doctest::Approx(static_cast<double>(z[i])));
+  for (std::size_t i = 0; i < 4; ++i)
+    CHECK(static_cast<double>(y[i]) == doctest::Approx(static_cast<double>(z[i])));
   CHECK(nn::softmax(Span<const Scalar>(), Span<Scalar>()) == Status::ok);
 }
 
-TEST_CASE_TEMPLATE("embedding: an out-of-range index gives a zero row and index_out_of_range", Scalar,
-                   float, double) {
+TEST_CASE_TEMPLATE("embedding: an out-of-range index gives a zero row and index_out_of_range",
+                   Scalar, float, double) {
   const std::vector<Scalar> table = {1, 2, 3, 4, 5, 6};
   auto e = nn::Embedding<Scalar>::create(cspan(table), 3, 2);
   REQUIRE(e.ok());
@@ -245,8 +263,9 @@ TEST_CASE("nn: loading rejects inconsistent shapes with a message naming them") 
   CHECK_FALSE(nn::Conv2d<float>::create(cspan(w), {}, o).ok());
 }
 
-TEST_CASE_TEMPLATE("conv_transpose1d: matches the scatter definition for random kernel/stride/padding",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "conv_transpose1d: matches the scatter definition for random kernel/stride/padding", Scalar,
+    float, double) {
   std::mt19937 rng(77);
   std::uniform_int_distribution<int> pick(0, 1 << 20);
   for (int trial = 0; trial < 20; ++trial) {
@@ -261,14 +280,16 @@ TEST_CASE_TEMPLATE("conv_transpose1d: matches the scatter definition for random 
     const Index T = 1 + pick(rng) % 9;
     if (o.out_length(T) <= 0) continue;
     const auto x = rand_vec<Scalar>(static_cast<std::size_t>(o.in_channels * T), rng);
-    const auto w = rand_vec<Scalar>(static_cast<std::size_t>(o.in_channels * o.out_channels * o.kernel), rng);
+    const auto w =
+        rand_vec<Scalar>(static_cast<std::size_t>(o.in_channels * o.out_channels * o.kernel), rng);
     const auto b = rand_vec<Scalar>(static_cast<std::size_t>(o.out_channels), rng);
     auto conv = nn::ConvTranspose1d<Scalar>::create(cspan(w), cspan(b), o);
     REQUIRE(conv.ok());
     const Index To = o.out_length(T);
     std::vector<long double> ref(static_cast<std::size_t>(o.out_channels * To));
     for (Index oc = 0; oc < o.out_channels; ++oc) {
-      for (Index t = 0; t < To; ++t) ref[static_cast<std::size_t>(oc * To + t)] = b[static_cast<std::size_t>(oc)];
+      for (Index t = 0; t < To; ++t)
+        ref[static_cast<std::size_t>(oc * To + t)] = b[static_cast<std::size_t>(oc)];
     }
     for (Index i = 0; i < o.in_channels; ++i) {
       for (Index oc = 0; oc < o.out_channels; ++oc) {
@@ -277,7 +298,8 @@ TEST_CASE_TEMPLATE("conv_transpose1d: matches the scatter definition for random 
             const Index to = t * o.stride + k - o.padding;
             if (to < 0 || to >= To) continue;
             ref[static_cast<std::size_t>(oc * To + to)] +=
-                static_cast<long double>(w[static_cast<std::size_t>((i * o.out_channels + oc) * o.kernel + k)]) *
+                static_cast<long double>(
+                    w[static_cast<std::size_t>((i * o.out_channels + oc) * o.kernel + k)]) *
                 x[static_cast<std::size_t>(i * T + t)];
           }
         }
@@ -287,12 +309,14 @@ TEST_CASE_TEMPLATE("conv_transpose1d: matches the scatter definition for random 
     conv.value().forward(x.data(), 1, T, y.data(), span(scratch));
     const long double tol = 8.0L * std::numeric_limits<Scalar>::epsilon() *
                             static_cast<long double>(o.in_channels * o.kernel + 1);
-    for (std::size_t i = 0; i < ref.size(); ++i) CHECK(std::fabs(static_cast<long double>(y[i]) - ref[i]) <= tol);
+    for (std::size_t i = 0; i < ref.size(); ++i)
+      CHECK(std::fabs(static_cast<long double>(y[i]) - ref[i]) <= tol);
   }
 }
 
-TEST_CASE_TEMPLATE("linear: strided input rows, accumulate and a second-pass activation follow the formula",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "linear: strided input rows, accumulate and a second-pass activation follow the formula",
+    Scalar, float, double) {
   std::mt19937 rng(31);
   const Index in = 37, out = 45, rows = 11, ldx = in + 5;
   const auto x = rand_vec<Scalar>(static_cast<std::size_t>(rows * ldx), rng);
@@ -303,12 +327,15 @@ TEST_CASE_TEMPLATE("linear: strided input rows, accumulate and a second-pass act
   REQUIRE(lin.ok());
   ThreadPool pool(2);
   std::vector<Scalar> y = y0, scratch(lin.value().scratch_size(rows, 2));
-  lin.value().forward(x.data(), rows, y.data(), span(scratch), &pool, nn::Activation::gelu_tanh, true, ldx);
+  lin.value().forward(x.data(), rows, y.data(), span(scratch), &pool, nn::Activation::gelu_tanh,
+                      true, ldx);
   for (Index r = 0; r < rows; ++r) {
     for (Index o = 0; o < out; ++o) {
-      long double s = y0[static_cast<std::size_t>(r * out + o)] + static_cast<long double>(b[static_cast<std::size_t>(o)]);
+      long double s = y0[static_cast<std::size_t>(r * out + o)] +
+                      static_cast<long double>(b[static_cast<std::size_t>(o)]);
       for (Index i = 0; i < in; ++i) {
-        s += static_cast<long double>(x[static_cast<std::size_t>(r * ldx + i)]) * w[static_cast<std::size_t>(o * in + i)];
+        s += static_cast<long double>(x[static_cast<std::size_t>(r * ldx + i)]) *
+             w[static_cast<std::size_t>(o * in + i)];
       }
       const double want = static_cast<double>(nn::gelu_tanh(static_cast<long double>(s)));
       CHECK(static_cast<double>(y[static_cast<std::size_t>(r * out + o)]) ==
@@ -350,13 +377,14 @@ TEST_CASE_TEMPLATE("conv1d: dilation and groups map onto the 2-D convolution as 
         }
       }
       CHECK(static_cast<double>(y[static_cast<std::size_t>(oc * To + t)]) ==
-            doctest::Approx(static_cast<double>(s)).epsilon(std::is_same_v<Scalar, float> ? 1e-5 : 1e-12));
+            doctest::Approx(static_cast<double>(s))
+                .epsilon(std::is_same_v<Scalar, float> ? 1e-5 : 1e-12));
     }
   }
 }
 
-TEST_CASE_TEMPLATE("conv2d: a batch of two images equals two single-image calls, bit for bit", Scalar,
-                   float, double) {
+TEST_CASE_TEMPLATE("conv2d: a batch of two images equals two single-image calls, bit for bit",
+                   Scalar, float, double) {
   std::mt19937 rng(53);
   nn::Conv2dOptions o;
   o.in_channels = 4;
@@ -372,10 +400,11 @@ TEST_CASE_TEMPLATE("conv2d: a batch of two images equals two single-image calls,
   REQUIRE(conv.ok());
   const std::size_t per = static_cast<std::size_t>(10 * H * W);
   std::vector<Scalar> both(2 * per), one(2 * per), scratch(conv.value().scratch_size(H, W, 1));
-  conv.value().forward(x.data(), 2, H, W, both.data(), span(scratch), nullptr, nn::Activation::silu);
+  conv.value().forward(x.data(), 2, H, W, both.data(), span(scratch), nullptr,
+                       nn::Activation::silu);
   for (std::size_t i = 0; i < 2; ++i) {
-    conv.value().forward(x.data() + i * 4 * H * W, 1, H, W, one.data() + i * per, span(scratch), nullptr,
-                         nn::Activation::silu);
+    conv.value().forward(x.data() + i * 4 * H * W, 1, H, W, one.data() + i * per, span(scratch),
+                         nullptr, nn::Activation::silu);
   }
   CHECK(std::memcmp(both.data(), one.data(), both.size() * sizeof(Scalar)) == 0);
 }

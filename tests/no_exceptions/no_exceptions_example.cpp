@@ -26,11 +26,12 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: %s DEMO.safetensors OBSERVATION.safetensors\n", argv[0]);
     return 2;
   }
-  const auto written = model::write_demo_model(argv[1], model::demo_config("act"), 3, [](model::WeightStore& ws) -> VoidResult {
-    auto p = policy::Policy<float>::load(ws);
-    if (!p) return p.error();
-    return Ok{};
-  });
+  const auto written = model::write_demo_model(argv[1], model::demo_config("act"), 3,
+                                               [](model::WeightStore& ws) -> VoidResult {
+                                                 auto p = policy::Policy<float>::load(ws);
+                                                 if (!p) return p.error();
+                                                 return Ok{};
+                                               });
   if (!written) return fail("writing the demo model", written.error());
   auto loaded = policy::Policy<float>::load(argv[1]);
   if (!loaded) return fail("loading the policy", loaded.error());
@@ -52,7 +53,7 @@ int main(int argc, char** argv) {
   // A file that is not a model file: an Error naming what is wrong, no exception anywhere.
   auto bad = policy::Policy<float>::load(argv[2]);
   if (bad.ok() || bad.error().code != ErrorCode::invalid_config) return 1;
-  std::printf("no-exceptions example ok: action [%.4f ...], malformed model reported as: %s\n", action[0],
-              bad.error().what().c_str());
+  std::printf("no-exceptions example ok: action [%.4f ...], malformed model reported as: %s\n",
+              action[0], bad.error().what().c_str());
   return 0;
 }

@@ -3,9 +3,9 @@
 // tensor; the bundled sample runs end to end and matches the numpy summary in its metadata.
 #include <doctest/doctest.h>
 
-#include <cstdint>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <optional>
@@ -22,7 +22,8 @@
 using namespace adapt3r;
 
 namespace {
-const std::string kSample = std::string(ADAPT3R_SOURCE_DIR) + "/data/sample/observation.safetensors";
+const std::string kSample =
+    std::string(ADAPT3R_SOURCE_DIR) + "/data/sample/observation.safetensors";
 
 // A minimal valid observation (2 cameras, 4x6), with one tensor replaced or dropped on request.
 struct Builder {
@@ -60,14 +61,16 @@ struct Held {
 };
 
 // The file owns a copy of the bytes, so the views stay valid as long as `keep_alive`.
-Result<Observation> read(const std::vector<std::byte>& bytes, Held& keep_alive, const ObservationSpec& spec = {}) {
+Result<Observation> read(const std::vector<std::byte>& bytes, Held& keep_alive,
+                         const ObservationSpec& spec = {}) {
   auto f = io::Safetensors::parse_copy(Span<const std::byte>(bytes.data(), bytes.size()));
   REQUIRE(f.ok());
   keep_alive.file.emplace(std::move(f).value());
   return read_observation(*keep_alive.file, spec, &keep_alive.storage);
 }
 
-void check_error(const Result<Observation>& r, ErrorCode code, const std::vector<std::string>& words) {
+void check_error(const Result<Observation>& r, ErrorCode code,
+                 const std::vector<std::string>& words) {
   REQUIRE_FALSE(r.ok());
   CHECK(r.error().code == code);
   const std::string msg = r.error().what();
@@ -80,7 +83,8 @@ std::vector<float> floats_meta(const io::Safetensors& f, const char* key) {
   REQUIRE(s != nullptr);
   std::vector<float> v;
   const char* p = s->c_str();
-  for (int i = 0; i < 3; ++i, ++p) v.push_back(static_cast<float>(std::strtod(p, const_cast<char**>(&p))));
+  for (int i = 0; i < 3; ++i, ++p)
+    v.push_back(static_cast<float>(std::strtod(p, const_cast<char**>(&p))));
   return v;
 }
 std::size_t int_meta(const io::Safetensors& f, const char* key) {
@@ -110,7 +114,8 @@ TEST_CASE("observation: a valid file gives views with the file's sizes and propr
   CHECK(o.task_id == 1);
   CHECK(o.noise.empty());
   // Views, not copies: the rgb view points into the file's buffer.
-  CHECK(static_cast<const void*>(o.rgb.data()) == static_cast<const void*>(f->find("rgb")->bytes.data()));
+  CHECK(static_cast<const void*>(o.rgb.data()) ==
+        static_cast<const void*>(f->find("rgb")->bytes.data()));
 }
 
 TEST_CASE("observation: float metre depth and the optional tensors are accepted") {
@@ -141,7 +146,8 @@ TEST_CASE("observation: missing tensors are named") {
     b.base();
     Held f;
     CAPTURE(name);
-    check_error(read(b.bytes(), f), ErrorCode::tensor_not_found, {std::string("'") + name + "'", "missing"});
+    check_error(read(b.bytes(), f), ErrorCode::tensor_not_found,
+                {std::string("'") + name + "'", "missing"});
   }
   Builder b;
   b.drop = "robot0_gripper_qpos";
@@ -149,7 +155,8 @@ TEST_CASE("observation: missing tensors are named") {
   Held f;
   ObservationSpec spec;
   spec.proprio = ObservationSpec::libero().proprio;
-  check_error(read(b.bytes(), f, spec), ErrorCode::tensor_not_found, {"'robot0_gripper_qpos'", "proprio"});
+  check_error(read(b.bytes(), f, spec), ErrorCode::tensor_not_found,
+              {"'robot0_gripper_qpos'", "proprio"});
 }
 
 TEST_CASE("observation: wrong dtypes are reported with expected and actual") {
@@ -167,7 +174,8 @@ TEST_CASE("observation: wrong dtypes are reported with expected and actual") {
     b.drop.clear();
     b.add<double>("intrinsics", {2, 3, 3});
     Held f;
-    check_error(read(b.bytes(), f), ErrorCode::dtype_mismatch, {"'intrinsics'", "expected dtype F32", "got F64"});
+    check_error(read(b.bytes(), f), ErrorCode::dtype_mismatch,
+                {"'intrinsics'", "expected dtype F32", "got F64"});
   }
 }
 
@@ -179,7 +187,8 @@ TEST_CASE("observation: wrong or inconsistent shapes are reported with expected 
     b.drop.clear();
     b.add<float>("intrinsics", {2, 3, 4});
     Held f;
-    check_error(read(b.bytes(), f), ErrorCode::shape_mismatch, {"'intrinsics'", "[2, 3, 3]", "[2, 3, 4]"});
+    check_error(read(b.bytes(), f), ErrorCode::shape_mismatch,
+                {"'intrinsics'", "[2, 3, 3]", "[2, 3, 4]"});
   }
   {
     Builder b;  // three extrinsics for two cameras
@@ -188,14 +197,16 @@ TEST_CASE("observation: wrong or inconsistent shapes are reported with expected 
     b.drop.clear();
     b.add<float>("extrinsics", {3, 4, 4});
     Held f;
-    check_error(read(b.bytes(), f), ErrorCode::shape_mismatch, {"'extrinsics'", "[2, 4, 4]", "[3, 4, 4]"});
+    check_error(read(b.bytes(), f), ErrorCode::shape_mismatch,
+                {"'extrinsics'", "[2, 4, 4]", "[3, 4, 4]"});
   }
   {
     Builder b;  // depth of another image size than rgb
     b.base(true);
     b.add<std::uint16_t>("depth", {2, 4, 5});
     Held f;
-    check_error(read(b.bytes(), f), ErrorCode::shape_mismatch, {"'depth'", "[2, 4, 6]", "[2, 4, 5]"});
+    check_error(read(b.bytes(), f), ErrorCode::shape_mismatch,
+                {"'depth'", "[2, 4, 6]", "[2, 4, 5]"});
   }
   {
     Builder b;  // the LIBERO spec wants 128x128
@@ -213,7 +224,8 @@ TEST_CASE("observation: wrong or inconsistent shapes are reported with expected 
     ObservationSpec spec;
     spec.proprio = {{"robot0_eef_pos", 3}, {"robot0_gripper_qpos", 2}};
     Held f;
-    check_error(read(b.bytes(), f, spec), ErrorCode::shape_mismatch, {"'robot0_eef_pos'", "[3]", "[4]"});
+    check_error(read(b.bytes(), f, spec), ErrorCode::shape_mismatch,
+                {"'robot0_eef_pos'", "[3]", "[4]"});
   }
 }
 
@@ -252,8 +264,10 @@ TEST_CASE("observation: writing an observation and reading it back gives the sam
   const Observation& b = r.value();
   CHECK(std::equal(a.rgb.begin(), a.rgb.end(), b.rgb.begin(), b.rgb.end()));
   CHECK(std::equal(a.depth_mm.begin(), a.depth_mm.end(), b.depth_mm.begin(), b.depth_mm.end()));
-  CHECK(std::equal(a.extrinsics.begin(), a.extrinsics.end(), b.extrinsics.begin(), b.extrinsics.end()));
-  CHECK(std::equal(a.hand_mat_inv.begin(), a.hand_mat_inv.end(), b.hand_mat_inv.begin(), b.hand_mat_inv.end()));
+  CHECK(std::equal(a.extrinsics.begin(), a.extrinsics.end(), b.extrinsics.begin(),
+                   b.extrinsics.end()));
+  CHECK(std::equal(a.hand_mat_inv.begin(), a.hand_mat_inv.end(), b.hand_mat_inv.begin(),
+                   b.hand_mat_inv.end()));
   CHECK(std::equal(a.task_emb.begin(), a.task_emb.end(), b.task_emb.begin(), b.task_emb.end()));
   CHECK(b.task_id == a.task_id);
   CHECK(b.n_proprio == a.n_proprio);
@@ -282,18 +296,23 @@ struct Varied {
   std::vector<std::uint8_t> rgb = ramp<std::uint8_t>(2 * 4 * 6 * 3, 1.0);
   std::vector<std::uint16_t> depth = ramp<std::uint16_t>(2 * 4 * 6, 257.0);
   std::vector<float> intrinsics = ramp<float>(18, 0.37), extrinsics = ramp<float>(32, -0.11),
-                     hand = ramp<float>(16, 0.013), eef = ramp<float>(3, 0.5), grip = ramp<float>(2, 0.25),
-                     emb = ramp<float>(512, -0.003), noise = ramp<float>(16 * 7, 0.071),
-                     features = ramp<float>(2 * 5 * 2 * 3, 1.7);
+                     hand = ramp<float>(16, 0.013), eef = ramp<float>(3, 0.5),
+                     grip = ramp<float>(2, 0.25), emb = ramp<float>(512, -0.003),
+                     noise = ramp<float>(16 * 7, 0.071), features = ramp<float>(2 * 5 * 2 * 3, 1.7);
   std::vector<std::int64_t> task_id{3}, fps = {4, 0, 47, 1LL << 40, 9};
 
   std::vector<std::byte> bytes() const {
     io::SafetensorsWriter w;
-    const auto f32 = [&](const char* name, std::vector<std::uint64_t> shape, const std::vector<float>& v) {
+    const auto f32 = [&](const char* name, std::vector<std::uint64_t> shape,
+                         const std::vector<float>& v) {
       REQUIRE(w.add<float>(name, std::move(shape), Span<const float>(v.data(), v.size())).ok());
     };
-    REQUIRE(w.add<std::uint8_t>("rgb", {2, 4, 6, 3}, Span<const std::uint8_t>(rgb.data(), rgb.size())).ok());
-    REQUIRE(w.add<std::uint16_t>("depth", {2, 4, 6}, Span<const std::uint16_t>(depth.data(), depth.size())).ok());
+    REQUIRE(
+        w.add<std::uint8_t>("rgb", {2, 4, 6, 3}, Span<const std::uint8_t>(rgb.data(), rgb.size()))
+            .ok());
+    REQUIRE(w.add<std::uint16_t>("depth", {2, 4, 6},
+                                 Span<const std::uint16_t>(depth.data(), depth.size()))
+                .ok());
     f32("intrinsics", {2, 3, 3}, intrinsics);
     f32("extrinsics", {2, 4, 4}, extrinsics);
     f32("hand_mat_inv", {4, 4}, hand);
@@ -303,7 +322,9 @@ struct Varied {
     f32("noise", {16, 7}, noise);
     f32("features", {2, 5, 2, 3}, features);
     REQUIRE(w.add<std::int64_t>("task_id", {1}, Span<const std::int64_t>(task_id.data(), 1)).ok());
-    REQUIRE(w.add<std::int64_t>("fps_indices", {5}, Span<const std::int64_t>(fps.data(), fps.size())).ok());
+    REQUIRE(
+        w.add<std::int64_t>("fps_indices", {5}, Span<const std::int64_t>(fps.data(), fps.size()))
+            .ok());
     return w.serialize();
   }
 };
@@ -333,7 +354,8 @@ void check_values(const Observation& o, const Varied& v) {
 // buffer then starts one byte past an aligned address, so no multi-byte tensor can be aliased.
 std::vector<std::byte> misalign(const std::vector<std::byte>& bytes) {
   std::uint64_t n = 0;
-  for (std::size_t i = 0; i < 8; ++i) n |= std::uint64_t(std::to_integer<unsigned>(bytes[i])) << (8 * i);
+  for (std::size_t i = 0; i < 8; ++i)
+    n |= std::uint64_t(std::to_integer<unsigned>(bytes[i])) << (8 * i);
   std::vector<std::byte> out(bytes.begin(), bytes.end());
   out.insert(out.begin() + static_cast<std::ptrdiff_t>(8 + n), std::byte{' '});
   for (std::size_t i = 0; i < 8; ++i) out[i] = static_cast<std::byte>(((n + 1) >> (8 * i)) & 0xffu);
@@ -343,7 +365,8 @@ std::vector<std::byte> misalign(const std::vector<std::byte>& bytes) {
 const void* address(Span<const float> s) { return s.data(); }
 }  // namespace
 
-TEST_CASE("observation: data a view cannot alias are converted into owned storage with the same values") {
+TEST_CASE(
+    "observation: data a view cannot alias are converted into owned storage with the same values") {
   const Varied v;
   const ObservationSpec spec = ObservationSpec::libero();
   ObservationSpec small = spec;
@@ -371,14 +394,16 @@ TEST_CASE("observation: data a view cannot alias are converted into owned storag
   REQUIRE(reinterpret_cast<std::uintptr_t>(intr->bytes.data()) % alignof(float) != 0);
 
   // Without storage a view is all read_observation can give: the tensor is named, not misread.
-  check_error(read_observation(borrowed.value(), small), ErrorCode::unsupported, {"'depth'", "ObservationStorage"});
+  check_error(read_observation(borrowed.value(), small), ErrorCode::unsupported,
+              {"'depth'", "ObservationStorage"});
 
   ObservationStorage storage;
   auto c = read_observation(borrowed.value(), small, &storage);
   REQUIRE_MESSAGE(c.ok(), (c.ok() ? std::string() : c.error().what()));
   check_values(c.value(), v);
   const std::size_t floats = 18 + 32 + 16 + 3 + 2 + 512 + 16 * 7 + 2 * 5 * 2 * 3;
-  CHECK(storage.bytes() == floats * sizeof(float) + 48 * sizeof(std::uint16_t) + 5 * sizeof(std::int64_t));
+  CHECK(storage.bytes() ==
+        floats * sizeof(float) + 48 * sizeof(std::uint16_t) + 5 * sizeof(std::int64_t));
   CHECK(address(c.value().intrinsics) != intr->bytes.data());
   // Single bytes need no copy: rgb still views the caller's buffer.
   CHECK(static_cast<const void*>(c.value().rgb.data()) ==
@@ -387,7 +412,8 @@ TEST_CASE("observation: data a view cannot alias are converted into owned storag
   // Reading again into the same storage replaces the copies instead of accumulating them.
   auto again = read_observation(borrowed.value(), small, &storage);
   REQUIRE(again.ok());
-  CHECK(storage.bytes() == floats * sizeof(float) + 48 * sizeof(std::uint16_t) + 5 * sizeof(std::int64_t));
+  CHECK(storage.bytes() ==
+        floats * sizeof(float) + 48 * sizeof(std::uint16_t) + 5 * sizeof(std::int64_t));
   check_values(again.value(), v);
 }
 
@@ -396,7 +422,8 @@ TEST_CASE("observation: a loaded misaligned file keeps valid views into its copi
   ObservationSpec small = ObservationSpec::libero();
   small.height = 4;
   small.width = 6;
-  const std::string path = std::string(ADAPT3R_TEST_BINARY_DIR) + "/observation_misaligned.safetensors";
+  const std::string path =
+      std::string(ADAPT3R_TEST_BINARY_DIR) + "/observation_misaligned.safetensors";
   {
     const std::vector<std::byte> odd = misalign(v.bytes());
     std::FILE* out = std::fopen(path.c_str(), "wb");
@@ -439,8 +466,9 @@ TEST_CASE("sample: the bundled observation runs end to end and matches the numpy
   REQUIRE(decode_depth<float>(obs.depth_mm, Span<float>(depth), {}) == Status::ok);
   std::vector<CameraSetup<float>> cams = {obs.camera<float>(0), obs.camera<float>(1)};
   REQUIRE(deproject_to_world_resized(Span<const CameraSetup<float>>(cams.data(), C), H, W,
-                                     Span<const float>(depth.data(), depth.size()), 32, 32, Span<float>(world),
-                                     NearestRule::floor, DeprojectPrecision::reference_fp16) == Status::ok);
+                                     Span<const float>(depth.data(), depth.size()), 32, 32,
+                                     Span<float>(world), NearestRule::floor,
+                                     DeprojectPrecision::reference_fp16) == Status::ok);
   Box3<float> box;
   const auto lo = floats_meta(file, "world_box_lo"), hi = floats_meta(file, "world_box_hi");
   box.lo = {lo[0], lo[1], lo[2]};
@@ -448,8 +476,8 @@ TEST_CASE("sample: the bundled observation runs end to end and matches the numpy
   std::vector<std::uint8_t> keep_world(N, 1), keep_hand(N, 1);
   const Span<const float> ws(world.data(), world.size());
   REQUIRE(crop_box(ws, box, Span<std::uint8_t>(keep_world)) == Status::ok);
-  REQUIRE(crop_hand_box(ws, obs.T_hand_world<float>(), default_hand_box<float>(), Span<std::uint8_t>(keep_hand)) ==
-          Status::ok);
+  REQUIRE(crop_hand_box(ws, obs.T_hand_world<float>(), default_hand_box<float>(),
+                        Span<std::uint8_t>(keep_hand)) == Status::ok);
   std::vector<std::uint8_t> keep(N);
   std::size_t n_world = 0, n_hand = 0, n_both = 0;
   Eigen::Vector3f bb_lo = Eigen::Vector3f::Constant(1e30f), bb_hi = -bb_lo;
@@ -470,7 +498,8 @@ TEST_CASE("sample: the bundled observation runs end to end and matches the numpy
   CHECK(n_both == int_meta(file, "expected_kept_both"));
   CHECK(n_both > 0);
   CHECK(n_both < n_world);  // the hand box removes something the world box keeps
-  const auto e_lo = floats_meta(file, "expected_kept_world_min"), e_hi = floats_meta(file, "expected_kept_world_max");
+  const auto e_lo = floats_meta(file, "expected_kept_world_min"),
+             e_hi = floats_meta(file, "expected_kept_world_max");
   for (int i = 0; i < 3; ++i) {
     CHECK(bb_lo[i] == e_lo[std::size_t(i)]);  // fp16 lattice values: exact
     CHECK(bb_hi[i] == e_hi[std::size_t(i)]);
@@ -478,7 +507,8 @@ TEST_CASE("sample: the bundled observation runs end to end and matches the numpy
   REQUIRE(zero_masked(Span<float>(world), Span<const std::uint8_t>(keep.data(), N)) == Status::ok);
   const auto T = obs.T_hand_world<float>();
   REQUIRE(transform_points(T, ws, Span<float>(hand)) == Status::ok);
-  REQUIRE(fourier_encode(Span<const float>(hand.data(), hand.size()), Span<float>(emb)) == Status::ok);
+  REQUIRE(fourier_encode(Span<const float>(hand.data(), hand.size()), Span<float>(emb)) ==
+          Status::ok);
   for (std::size_t k = 0; k < N; ++k) {
     if (keep[k]) continue;
     CHECK(hand[3 * k] == T.t.x());  // masked points sit at the world origin seen from the hand

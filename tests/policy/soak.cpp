@@ -84,11 +84,13 @@ Buffers from_sample(const Observation& s, std::size_t step) {
       }
   b.K.assign(s.intrinsics.begin(), s.intrinsics.end());
   for (std::size_t c = 0; c < s.n_cam; ++c)
-    for (std::size_t i = 0; i < 6; ++i) b.K[9 * c + i] /= static_cast<float>(step);  // rows fx..cy of K
+    for (std::size_t i = 0; i < 6; ++i)
+      b.K[9 * c + i] /= static_cast<float>(step);  // rows fx..cy of K
   b.E.assign(s.extrinsics.begin(), s.extrinsics.end());
   b.hand.assign(s.hand_mat_inv.begin(), s.hand_mat_inv.end());
   b.eef.assign(s.find_proprio("robot0_eef_pos").begin(), s.find_proprio("robot0_eef_pos").end());
-  b.grip.assign(s.find_proprio("robot0_gripper_qpos").begin(), s.find_proprio("robot0_gripper_qpos").end());
+  b.grip.assign(s.find_proprio("robot0_gripper_qpos").begin(),
+                s.find_proprio("robot0_gripper_qpos").end());
   b.task.assign(s.task_emb.begin(), s.task_emb.end());
   return b;
 }
@@ -101,11 +103,16 @@ int main(int argc, char** argv) {
   int threads = 1;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
-    if (a == "--calls") calls = std::atol(argv[i + 1]);
-    else if (a == "--size") size = argv[i + 1];
-    else if (a == "--head") head = argv[i + 1];
-    else if (a == "--threads") threads = std::atoi(argv[i + 1]);
-    else return std::fprintf(stderr, "soak: unknown option %s\n", a.c_str()), 2;
+    if (a == "--calls")
+      calls = std::atol(argv[i + 1]);
+    else if (a == "--size")
+      size = argv[i + 1];
+    else if (a == "--head")
+      head = argv[i + 1];
+    else if (a == "--threads")
+      threads = std::atoi(argv[i + 1]);
+    else
+      return std::fprintf(stderr, "soak: unknown option %s\n", a.c_str()), 2;
   }
   std::string cfg = model::demo_config(head);
   const std::size_t step = size == "paper" ? 1 : 8;
@@ -119,14 +126,17 @@ int main(int argc, char** argv) {
       cfg = replace(cfg, "\"dim_feedforward\": 1024", "\"dim_feedforward\": 256");
     }
   }
-  auto rec = model::WeightStore::recorder(cfg, [](std::string_view name, const std::vector<std::uint64_t>& shape,
-                                                  Span<float> out) { model::demo_values(name, shape, 1, out); });
+  auto rec = model::WeightStore::recorder(
+      cfg, [](std::string_view name, const std::vector<std::uint64_t>& shape, Span<float> out) {
+        model::demo_values(name, shape, 1, out);
+      });
   if (!rec) return std::fprintf(stderr, "soak: %s\n", rec.error().what().c_str()), 1;
   auto loaded = policy::Policy<float>::load(rec.value());
   if (!loaded) return std::fprintf(stderr, "soak: %s\n", loaded.error().what().c_str()), 1;
   const policy::Policy<float>& p = loaded.value();
-  auto sample = load_observation(std::string(ADAPT3R_SOURCE_DIR) + "/data/sample/observation.safetensors",
-                                 ObservationSpec::libero());
+  auto sample =
+      load_observation(std::string(ADAPT3R_SOURCE_DIR) + "/data/sample/observation.safetensors",
+                       ObservationSpec::libero());
   if (!sample) return std::fprintf(stderr, "soak: %s\n", sample.error().what().c_str()), 1;
   const Buffers base = from_sample(sample.value().view, step);
   Buffers b = base;
@@ -174,7 +184,8 @@ int main(int argc, char** argv) {
     if (i % 500 == 0) p.reset(ws.value());
     const auto t0 = std::chrono::steady_clock::now();
     const Status s = p.act(o, ws.value(), Span<float>(action.data(), action.size()));
-    ms[static_cast<std::size_t>(i)] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    ms[static_cast<std::size_t>(i)] =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     for (float a : action) non_finite += !std::isfinite(a);
     if (expected == Status::ok ? !is_usable(s) : s != expected) ++bad_status;
     if (!is_usable(s)) {
@@ -186,12 +197,19 @@ int main(int argc, char** argv) {
   }
   const long rss_end = resident_pages();
   std::sort(ms.begin(), ms.end());
-  const auto pct = [&](double q) { return ms[std::min(ms.size() - 1, static_cast<std::size_t>(q * static_cast<double>(ms.size())))]; };
+  const auto pct = [&](double q) {
+    return ms[std::min(ms.size() - 1,
+                       static_cast<std::size_t>(q * static_cast<double>(ms.size())))];
+  };
   const long page_kb = sysconf(_SC_PAGESIZE) / 1024;
-  std::printf("soak %s %s, %d thread(s): %ld calls (%ld invalid, %ld usable warnings): latency p50 %.3f ms, p99 %.3f ms, "
-              "max %.3f ms; RSS %ld kB -> %ld kB -> %ld kB; %ld unexpected statuses, %ld non-finite values, %ld non-zero actions on error\n",
-              head.c_str(), size.c_str(), threads, calls, invalid, usable_warnings, pct(0.5), pct(0.99), ms.back(),
-              rss_start * page_kb, rss_mid * page_kb, rss_end * page_kb, bad_status, non_finite, nonzero_on_error);
+  std::printf(
+      "soak %s %s, %d thread(s): %ld calls (%ld invalid, %ld usable warnings): latency p50 %.3f "
+      "ms, p99 %.3f ms, "
+      "max %.3f ms; RSS %ld kB -> %ld kB -> %ld kB; %ld unexpected statuses, %ld non-finite "
+      "values, %ld non-zero actions on error\n",
+      head.c_str(), size.c_str(), threads, calls, invalid, usable_warnings, pct(0.5), pct(0.99),
+      ms.back(), rss_start * page_kb, rss_mid * page_kb, rss_end * page_kb, bad_status, non_finite,
+      nonzero_on_error);
   // Resident memory must be flat over the second half; the first half may see a one-time step of
   // pages touched for the first time (bounded at 1 MB).
   const bool rss_ok = rss_end <= rss_mid && (rss_end - rss_start) * page_kb <= 1024;

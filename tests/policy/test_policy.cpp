@@ -32,13 +32,16 @@ struct Shifted {
 Shifted shifted(const Observation& obs) {
   Shifted s{{0.1f, -0.2f, 0.3f}, obs};
   for (std::size_t i = 0; i < s.view.n_proprio; ++i)
-    if (s.view.proprio[i].name == "robot0_eef_pos") s.view.proprio[i].values = Span<const float>(s.eef.data(), 3);
+    if (s.view.proprio[i].name == "robot0_eef_pos")
+      s.view.proprio[i].values = Span<const float>(s.eef.data(), 3);
   return s;
 }
 
 }  // namespace
 
-TEST_CASE("with temporal aggregation, act returns the plain mean of every still-valid prediction for the step") {
+TEST_CASE(
+    "with temporal aggregation, act returns the plain mean of every still-valid prediction for the "
+    "step") {
   const auto p = demo_policy<float>(edited_config("act"));
   const auto obs = policy_test::sample_observation();
   const Shifted other = shifted(obs.view);
@@ -55,7 +58,8 @@ TEST_CASE("with temporal aggregation, act returns the plain mean of every still-
     CHECK(a1[a] == c1[a]);  // first step of an episode: the chunk's first row
     CHECK(a2[a] == static_cast<float>((static_cast<double>(c2[a]) + c1[A + a]) / 2.0));
     // Step 3 averages this step's row 0, step 2's row 1 and step 1's row 2 (in double).
-    CHECK(a3[a] == static_cast<float>((static_cast<double>(c1[a]) + c2[A + a] + c1[2 * A + a]) / 3.0));
+    CHECK(a3[a] ==
+          static_cast<float>((static_cast<double>(c1[a]) + c2[A + a] + c1[2 * A + a]) / 3.0));
   }
   CHECK(c1 != c2);
   p.reset(w.value());
@@ -64,8 +68,11 @@ TEST_CASE("with temporal aggregation, act returns the plain mean of every still-
   for (std::size_t a = 0; a < A; ++a) CHECK(b[a] == c2[a]);  // reset forgets the history
 }
 
-TEST_CASE("without temporal aggregation, the model is queried once per action_horizon steps and its rows are executed in order") {
-  const auto p = demo_policy<float>(edited_config("act", "\"temporal_agg\": true", "\"temporal_agg\": false"));
+TEST_CASE(
+    "without temporal aggregation, the model is queried once per action_horizon steps and its rows "
+    "are executed in order") {
+  const auto p =
+      demo_policy<float>(edited_config("act", "\"temporal_agg\": true", "\"temporal_agg\": false"));
   REQUIRE_FALSE(p.temporal_agg());
   REQUIRE(p.action_horizon() == 8);
   const auto obs = policy_test::sample_observation();
@@ -76,17 +83,24 @@ TEST_CASE("without temporal aggregation, the model is queried once per action_ho
   std::vector<float> a(A), first_chunk;
   for (int step = 0; step < 9; ++step) {
     // From step 1 on the observation changes; only step 8 queries the model again.
-    REQUIRE(p.act(step == 0 ? obs.view : other.view, w.value(), Span<float>(a.data(), A)) == Status::ok);
+    REQUIRE(p.act(step == 0 ? obs.view : other.view, w.value(), Span<float>(a.data(), A)) ==
+            Status::ok);
     if (step == 0) first_chunk.assign(w.value().chunk().begin(), w.value().chunk().end());
-    const std::vector<float> row(w.value().chunk().begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(step % 8) * A),
-                                 w.value().chunk().begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(step % 8 + 1) * A));
+    const std::vector<float> row(
+        w.value().chunk().begin() +
+            static_cast<std::ptrdiff_t>(static_cast<std::size_t>(step % 8) * A),
+        w.value().chunk().begin() +
+            static_cast<std::ptrdiff_t>(static_cast<std::size_t>(step % 8 + 1) * A));
     CHECK(a == row);
-    if (step < 8) CHECK(std::vector<float>(w.value().chunk().begin(), w.value().chunk().end()) == first_chunk);
+    if (step < 8)
+      CHECK(std::vector<float>(w.value().chunk().begin(), w.value().chunk().end()) == first_chunk);
   }
   CHECK(std::vector<float>(w.value().chunk().begin(), w.value().chunk().end()) != first_chunk);
 }
 
-TEST_CASE("one shared policy gives the same bits on 1 and 2 threads, float and double agree to float rounding") {
+TEST_CASE(
+    "one shared policy gives the same bits on 1 and 2 threads, float and double agree to float "
+    "rounding") {
   const auto obs = policy_test::sample_observation();
   for (const char* head : {"act", "baku"}) {
     CAPTURE(head);
@@ -112,7 +126,9 @@ TEST_CASE("one shared policy gives the same bits on 1 and 2 threads, float and d
   }
 }
 
-TEST_CASE("a demo model file round-trips: written, loaded like an export, marked untrained, same actions as in memory") {
+TEST_CASE(
+    "a demo model file round-trips: written, loaded like an export, marked untrained, same actions "
+    "as in memory") {
   const std::string path = std::string(ADAPT3R_TEST_BINARY_DIR) + "/demo_policy_test.safetensors";
   const std::string cfg = edited_config("baku");
   const auto r = model::write_demo_model(path, cfg, 1, [](model::WeightStore& ws) -> VoidResult {
@@ -134,7 +150,8 @@ TEST_CASE("a demo model file round-trips: written, loaded like an export, marked
   auto wa = from_file.value().make_workspace(1);
   auto wb = in_memory.make_workspace(1);
   REQUIRE((wa.ok() && wb.ok()));
-  CHECK(from_file.value().predict_chunk(obs.view, wa.value(), Span<float>(a.data(), n)) == Status::ok);
+  CHECK(from_file.value().predict_chunk(obs.view, wa.value(), Span<float>(a.data(), n)) ==
+        Status::ok);
   CHECK(in_memory.predict_chunk(obs.view, wb.value(), Span<float>(b.data(), n)) == Status::ok);
   CHECK(a == b);
 }
@@ -145,7 +162,8 @@ TEST_CASE("bad observations give their specific status and zero, finite actions"
   auto w = p.make_workspace(1);
   REQUIRE(w.ok());
   const std::size_t A = static_cast<std::size_t>(p.action_dim());
-  std::vector<float> nan_vec(512, std::nanf("")), bad_k, bad_e, bad_hand, nan_proprio = {0.f, std::nanf(""), 0.f};
+  std::vector<float> nan_vec(512, std::nanf("")), bad_k, bad_e, bad_hand,
+      nan_proprio = {0.f, std::nanf(""), 0.f};
   const std::vector<float> far_proprio = {3e38f, 0.f, 0.f};
   bad_k.assign(good.view.intrinsics.begin(), good.view.intrinsics.end());
   bad_k[0] = 0.0f;  // fx = 0
@@ -161,31 +179,43 @@ TEST_CASE("bad observations give their specific status and zero, finite actions"
     std::function<void(Observation&)> edit;
   };
   const std::vector<Case> cases = {
-      {"zero focal length", Status::invalid_intrinsics, [&](Observation& o) { o.intrinsics = Span<const float>(bad_k.data(), bad_k.size()); }},
-      {"non-rigid extrinsic", Status::invalid_pose, [&](Observation& o) { o.extrinsics = Span<const float>(bad_e.data(), bad_e.size()); }},
-      {"non-finite hand pose", Status::invalid_pose, [&](Observation& o) { o.hand_mat_inv = Span<const float>(bad_hand.data(), 16); }},
-      {"one camera instead of two", Status::observation_mismatch, [&](Observation& o) { o.n_cam = 1; }},
-      {"task id beyond the crop boxes", Status::task_id_out_of_range, [&](Observation& o) { o.task_id = 90; }},
+      {"zero focal length", Status::invalid_intrinsics,
+       [&](Observation& o) { o.intrinsics = Span<const float>(bad_k.data(), bad_k.size()); }},
+      {"non-rigid extrinsic", Status::invalid_pose,
+       [&](Observation& o) { o.extrinsics = Span<const float>(bad_e.data(), bad_e.size()); }},
+      {"non-finite hand pose", Status::invalid_pose,
+       [&](Observation& o) { o.hand_mat_inv = Span<const float>(bad_hand.data(), 16); }},
+      {"one camera instead of two", Status::observation_mismatch,
+       [&](Observation& o) { o.n_cam = 1; }},
+      {"task id beyond the crop boxes", Status::task_id_out_of_range,
+       [&](Observation& o) { o.task_id = 90; }},
       {"missing task embedding", Status::missing_input, [&](Observation& o) { o.task_emb = {}; }},
-      {"NaN task embedding", Status::non_finite_input, [&](Observation& o) { o.task_emb = Span<const float>(nan_vec.data(), 512); }},
+      {"NaN task embedding", Status::non_finite_input,
+       [&](Observation& o) { o.task_emb = Span<const float>(nan_vec.data(), 512); }},
       {"missing proprio key", Status::missing_input, [&](Observation& o) { o.n_proprio = 1; }},
       {"NaN proprioception", Status::non_finite_input,
        [&](Observation& o) {
          for (std::size_t i = 0; i < o.n_proprio; ++i)
-           if (o.proprio[i].name == "robot0_eef_pos") o.proprio[i].values = Span<const float>(nan_proprio.data(), 3);
+           if (o.proprio[i].name == "robot0_eef_pos")
+             o.proprio[i].values = Span<const float>(nan_proprio.data(), 3);
        }},
       {"proprio of the wrong length", Status::observation_mismatch,
        [&](Observation& o) {
          for (std::size_t i = 0; i < o.n_proprio; ++i)
-           if (o.proprio[i].name == "robot0_eef_pos") o.proprio[i].values = Span<const float>(nan_proprio.data(), 2);
+           if (o.proprio[i].name == "robot0_eef_pos")
+             o.proprio[i].values = Span<const float>(nan_proprio.data(), 2);
        }},
-      {"proprioception so far outside the normalizer's limits that normalising overflows", Status::non_finite_output,
+      {"proprioception so far outside the normalizer's limits that normalising overflows",
+       Status::non_finite_output,
        [&](Observation& o) {
          for (std::size_t i = 0; i < o.n_proprio; ++i)
-           if (o.proprio[i].name == "robot0_eef_pos") o.proprio[i].values = Span<const float>(far_proprio.data(), 3);
+           if (o.proprio[i].name == "robot0_eef_pos")
+             o.proprio[i].values = Span<const float>(far_proprio.data(), 3);
        }},
       {"injected FPS index out of range", Status::index_out_of_range,
-       [&](Observation& o) { o.fps_indices = Span<const std::int64_t>(bad_idx.data(), bad_idx.size()); }},
+       [&](Observation& o) {
+         o.fps_indices = Span<const std::int64_t>(bad_idx.data(), bad_idx.size());
+       }},
   };
   for (const Case& c : cases) {
     CAPTURE(c.what);
@@ -196,7 +226,8 @@ TEST_CASE("bad observations give their specific status and zero, finite actions"
     CHECK(s == c.expected);
     CHECK(action == std::vector<float>(A, 0.0f));
   }
-  SUBCASE("no valid depth: every point sits at its camera and is cropped; the actions stay finite") {
+  SUBCASE(
+      "no valid depth: every point sits at its camera and is cropped; the actions stay finite") {
     Observation o = good.view;
     o.depth_mm = Span<const std::uint16_t>(no_depth.data(), no_depth.size());
     std::vector<float> action(A);
@@ -217,12 +248,15 @@ TEST_CASE("bad observations give their specific status and zero, finite actions"
   }
 }
 
-TEST_CASE("a crop box that keeps no point (lo >= hi, or not finite) is refused at load, naming the tensor") {
+TEST_CASE(
+    "a crop box that keeps no point (lo >= hi, or not finite) is refused at load, naming the "
+    "tensor") {
   for (const char* tensor : {"encoder.boundaries", "encoder.hand_frame_boundaries"}) {
     CAPTURE(tensor);
     const std::string name = tensor;
     auto rec = model::WeightStore::recorder(
-        model::demo_config("act"), [&](std::string_view n, const std::vector<std::uint64_t>& shape, Span<float> out) {
+        model::demo_config("act"),
+        [&](std::string_view n, const std::vector<std::uint64_t>& shape, Span<float> out) {
           model::demo_values(n, shape, 1, out);
           if (n == name) out[4] = out[1];  // axis 1: hi = lo
         });

@@ -28,7 +28,8 @@ TEST_CASE("Policy::act allocates nothing in steady state for every head at paper
       const int steps = std::string(head) == "diffusion_policy" ? 3 : 12;
       const long n = allocations_during([&] {
         try {
-          for (int i = 0; i < steps; ++i) s = p.act(obs.view, w.value(), Span<float>(action.data(), action.size()));
+          for (int i = 0; i < steps; ++i)
+            s = p.act(obs.view, w.value(), Span<float>(action.data(), action.size()));
           p.reset(w.value());
           s = p.act(obs.view, w.value(), Span<float>(action.data(), action.size()));
         } catch (...) {

@@ -20,7 +20,9 @@ inline std::atomic<long>& allocation_counter() noexcept {
   return n;
 }
 /// Number of operator new calls since the program started.
-inline long allocation_count() noexcept { return allocation_counter().load(std::memory_order_relaxed); }
+inline long allocation_count() noexcept {
+  return allocation_counter().load(std::memory_order_relaxed);
+}
 
 /// Returns the heap allocations f() makes, counted here, with Eigen's malloc check armed too
 /// (tests are built with EIGEN_RUNTIME_NO_MALLOC and without NDEBUG, so an Eigen allocation asserts).
@@ -72,10 +74,12 @@ ADAPT3R_TEST_NOINLINE void* operator new(std::size_t n, const std::nothrow_t&) n
 ADAPT3R_TEST_NOINLINE void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
   return adapt3r::test::detail::counted_alloc(n, 0);
 }
-ADAPT3R_TEST_NOINLINE void* operator new(std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
+ADAPT3R_TEST_NOINLINE void* operator new(std::size_t n, std::align_val_t a,
+                                         const std::nothrow_t&) noexcept {
   return adapt3r::test::detail::counted_alloc(n, static_cast<std::size_t>(a));
 }
-ADAPT3R_TEST_NOINLINE void* operator new[](std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
+ADAPT3R_TEST_NOINLINE void* operator new[](std::size_t n, std::align_val_t a,
+                                           const std::nothrow_t&) noexcept {
   return adapt3r::test::detail::counted_alloc(n, static_cast<std::size_t>(a));
 }
 // GCC 12 pairs the replaced new with the free() below once both are visible and warns
@@ -90,8 +94,12 @@ ADAPT3R_TEST_NOINLINE void operator delete(void* p, std::size_t) noexcept { std:
 ADAPT3R_TEST_NOINLINE void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 ADAPT3R_TEST_NOINLINE void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
 ADAPT3R_TEST_NOINLINE void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-ADAPT3R_TEST_NOINLINE void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-ADAPT3R_TEST_NOINLINE void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+ADAPT3R_TEST_NOINLINE void operator delete(void* p, std::size_t, std::align_val_t) noexcept {
+  std::free(p);
+}
+ADAPT3R_TEST_NOINLINE void operator delete[](void* p, std::size_t, std::align_val_t) noexcept {
+  std::free(p);
+}
 #if defined(__GNUC__) && !defined(__clang__)
 #  pragma GCC diagnostic pop
 #endif

@@ -26,7 +26,8 @@ inline std::uint64_t fnv1a32(const std::string& s) {
 }
 
 /// tools/fixtures/diffusion.py::lattice_tensor: exactly representable values seeded by the name.
-inline std::vector<float> lattice_tensor(const std::string& name, const std::vector<std::uint64_t>& shape) {
+inline std::vector<float> lattice_tensor(const std::string& name,
+                                         const std::vector<std::uint64_t>& shape) {
   std::uint64_t n = 1, fan = 1;
   for (auto d : shape) n *= d;
   for (std::size_t i = 1; i < shape.size(); ++i) fan *= shape[i];
@@ -47,13 +48,15 @@ inline std::vector<float> lattice_tensor(const std::string& name, const std::vec
 /// Serialises a model file with lattice weights for every tensor the fixture at `fixture_path`
 /// lists in its "parameters" metadata, plus `networks.obs_proj` [256, 384], and the fixture's
 /// "head" as adapt3r.config's head (also returned in head_json).
-inline Result<std::vector<std::byte>> paper_dp_model_bytes(const std::string& fixture_path, std::string& head_json) {
+inline Result<std::vector<std::byte>> paper_dp_model_bytes(const std::string& fixture_path,
+                                                           std::string& head_json) {
   auto f = io::Safetensors::open(fixture_path);
   if (!f) return f.error();
   const std::string* params = f.value().metadata_value("parameters");
   const std::string* head = f.value().metadata_value("head");
   if (params == nullptr || head == nullptr)
-    return make_error(ErrorCode::invalid_argument, fixture_path + ": no 'parameters' or 'head' metadata");
+    return make_error(ErrorCode::invalid_argument,
+                      fixture_path + ": no 'parameters' or 'head' metadata");
   head_json = *head;
   auto j = io::parse_json(*params);
   if (!j) return j.error();
@@ -65,13 +68,15 @@ inline Result<std::vector<std::byte>> paper_dp_model_bytes(const std::string& fi
   const io::JsonValue& list = j.value();
   for (std::size_t k = 0; k < list.size(); ++k) {
     std::vector<std::uint64_t> shape;
-    for (const auto& d : list.values()[k].items()) shape.push_back(static_cast<std::uint64_t>(d.as_int()));
+    for (const auto& d : list.values()[k].items())
+      shape.push_back(static_cast<std::uint64_t>(d.as_int()));
     if (auto r = add(list.keys()[k], shape); !r) return r.error();
   }
   if (auto r = add("networks.obs_proj.weight", {256, 384}); !r) return r.error();
   if (auto r = add("networks.obs_proj.bias", {256}); !r) return r.error();
   if (auto r = w.set_metadata("adapt3r.format_version", "1"); !r) return r.error();
-  if (auto r = w.set_metadata("adapt3r.config", "{\"head\":" + head_json + "}"); !r) return r.error();
+  if (auto r = w.set_metadata("adapt3r.config", "{\"head\":" + head_json + "}"); !r)
+    return r.error();
   return w.serialize();
 }
 

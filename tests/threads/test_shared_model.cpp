@@ -92,29 +92,30 @@ SharedCase make_backbone_case() {
   REQUIRE(resnet.ok());
   auto fpn = backbone::FeaturePyramid<float>::load(ws, "encoder.feature_pyramid.", 256, 60);
   REQUIRE(fpn.ok());
-  auto m = std::make_shared<const Model>(
-      Model{std::move(resnet).value(), std::move(fpn).value(), tensor<std::uint8_t>(ws, "small.rgb")});
-  return {"backbone (CLIP stem + layer1 + FPN, 2 x 32x32)", [m](ThreadPool* pool) {
-            const Index H = 32, W = 32, h = H / 4, w = W / 4, cameras = 2;
-            const int threads = pool ? pool->threads() : 1;
-            auto workspace = Workspace::create(
-                std::max(m->resnet.workspace_bytes(H, W, threads), m->fpn.workspace_bytes(h, w, threads)));
-            if (!workspace.ok()) return Bytes{};  // no REQUIRE off the main thread: a mismatch instead
-            Arena arena(workspace.value().bytes());
-            const auto n_in = static_cast<std::size_t>(3 * H * W);
-            std::vector<float> x(n_in), layer1(static_cast<std::size_t>(256 * h * w));
-            std::vector<float> out(static_cast<std::size_t>(cameras * 60 * h * w));
-            Status status = Status::ok;
-            for (Index c = 0; c < cameras; ++c) {
-              const Status s = backbone::clip_normalize<float>(
-                  Span<const std::uint8_t>(m->rgb.data() + static_cast<std::size_t>(c) * n_in, n_in), H, W,
-                  test::span(x));
-              if (s != Status::ok) status = s;
-              m->resnet.forward(x.data(), H, W, layer1.data(), arena, pool);
-              m->fpn.forward(layer1.data(), h, w, out.data() + c * 60 * h * w, arena, pool);
-            }
-            return bytes_of(status, out);
-          }};
+  auto m = std::make_shared<const Model>(Model{std::move(resnet).value(), std::move(fpn).value(),
+                                               tensor<std::uint8_t>(ws, "small.rgb")});
+  return {
+      "backbone (CLIP stem + layer1 + FPN, 2 x 32x32)", [m](ThreadPool* pool) {
+        const Index H = 32, W = 32, h = H / 4, w = W / 4, cameras = 2;
+        const int threads = pool ? pool->threads() : 1;
+        auto workspace = Workspace::create(std::max(m->resnet.workspace_bytes(H, W, threads),
+                                                    m->fpn.workspace_bytes(h, w, threads)));
+        if (!workspace.ok()) return Bytes{};  // no REQUIRE off the main thread: a mismatch instead
+        Arena arena(workspace.value().bytes());
+        const auto n_in = static_cast<std::size_t>(3 * H * W);
+        std::vector<float> x(n_in), layer1(static_cast<std::size_t>(256 * h * w));
+        std::vector<float> out(static_cast<std::size_t>(cameras * 60 * h * w));
+        Status status = Status::ok;
+        for (Index c = 0; c < cameras; ++c) {
+          const Status s = backbone::clip_normalize<float>(
+              Span<const std::uint8_t>(m->rgb.data() + static_cast<std::size_t>(c) * n_in, n_in), H,
+              W, test::span(x));
+          if (s != Status::ok) status = s;
+          m->resnet.forward(x.data(), H, W, layer1.data(), arena, pool);
+          m->fpn.forward(layer1.data(), h, w, out.data() + c * 60 * h * w, arena, pool);
+        }
+        return bytes_of(status, out);
+      }};
 }
 
 // Attention pooling at a fixture configuration (x, mask from the file); outputs and attention.
@@ -138,19 +139,22 @@ SharedCase make_extractor_case(const std::string& fixture) {
   auto model = std::make_shared<Model>();
   model->points = static_cast<Index>(mask->shape[0]);
   model->mask = std::make_unique<bool[]>(mask->bytes.size());
-  for (std::size_t i = 0; i < mask->bytes.size(); ++i) model->mask[i] = static_cast<unsigned char>(mask->bytes[i]) != 0;
+  for (std::size_t i = 0; i < mask->bytes.size(); ++i)
+    model->mask[i] = static_cast<unsigned char>(mask->bytes[i]) != 0;
   model->x = tensor<Scalar>(ws, "x");
   model->ex = std::move(ex).value();
   std::shared_ptr<const Model> m = std::move(model);
-  return {"AttentionExtractor<" + std::string(sizeof(Scalar) == 4 ? "float" : "double") + "> " + fixture,
+  return {"AttentionExtractor<" + std::string(sizeof(Scalar) == 4 ? "float" : "double") + "> " +
+              fixture,
           [m](ThreadPool* pool) {
             const auto& c = m->ex.config();
-            auto workspace = Workspace::create(m->ex.workspace_size(m->points, pool ? pool->threads() : 1).bytes());
+            auto workspace = Workspace::create(
+                m->ex.workspace_size(m->points, pool ? pool->threads() : 1).bytes());
             if (!workspace.ok()) return Bytes{};
             std::vector<Scalar> out(static_cast<std::size_t>(c.out_channels));
             std::vector<Scalar> attention(static_cast<std::size_t>(c.num_heads * m->points));
-            const Status s = m->ex.forward(m->x.data(), m->points, m->mask.get(), out.data(), workspace.value().bytes(),
-                                           pool, attention.data());
+            const Status s = m->ex.forward(m->x.data(), m->points, m->mask.get(), out.data(),
+                                           workspace.value().bytes(), pool, attention.data());
             out.insert(out.end(), attention.begin(), attention.end());
             return bytes_of(s, out);
           }};
@@ -167,7 +171,8 @@ SharedCase make_fps_case() {
   };
   auto clouds = std::make_shared<Clouds>();
   std::mt19937 rng(20261213u);
-  clouds->xyz = test::random_vector<float>(static_cast<std::size_t>(kFpsClouds * kFpsPoints * 3), rng);
+  clouds->xyz =
+      test::random_vector<float>(static_cast<std::size_t>(kFpsClouds * kFpsPoints * 3), rng);
   for (Index c = 0; c < kFpsClouds; ++c)
     clouds->views.emplace_back(clouds->xyz.data() + c * kFpsPoints * 3, kFpsPoints, 3, 3);
   std::shared_ptr<const Clouds> m = std::move(clouds);
@@ -180,7 +185,8 @@ SharedCase make_fps_case() {
             const Span<sampling::FarthestPointSampler<float>> s(samplers.data(), samplers.size());
             const Span<const sampling::PointsView<float>> c(m->views.data(), m->views.size());
             const Status status =
-                pool ? sampling::sample_batch(s, c, count, test::span(idx), test::span(res), sampling::FpsOptions{}, *pool)
+                pool ? sampling::sample_batch(s, c, count, test::span(idx), test::span(res),
+                                              sampling::FpsOptions{}, *pool)
                      : sampling::sample_batch(s, c, count, test::span(idx), test::span(res));
             return bytes_of(status, idx);
           }};
@@ -191,26 +197,32 @@ SharedCase make_fps_case() {
 /// gives the thread one (the Policy's pools are per workspace, never shared).
 SharedCase make_policy_case(const std::string& head) {
   std::string cfg = model::demo_config(head);
-  for (const auto& [from, to] : {std::pair<std::string, std::string>{"\"image_size\": [128, 128]", "\"image_size\": [64, 64]"},
+  for (const auto& [from, to] : {std::pair<std::string, std::string>{"\"image_size\": [128, 128]",
+                                                                     "\"image_size\": [64, 64]"},
                                  {"\"num_points\": 512", "\"num_points\": 128"}}) {
     const auto at = cfg.find(from);
     REQUIRE(at != std::string::npos);
     cfg.replace(at, from.size(), to);
   }
-  auto rec = model::WeightStore::recorder(cfg, [](std::string_view name, const std::vector<std::uint64_t>& shape,
-                                                  Span<float> out) { model::demo_values(name, shape, 1, out); });
+  auto rec = model::WeightStore::recorder(
+      cfg, [](std::string_view name, const std::vector<std::uint64_t>& shape, Span<float> out) {
+        model::demo_values(name, shape, 1, out);
+      });
   REQUIRE(rec.ok());
   auto p = policy::Policy<float>::load(rec.value());
   REQUIRE(p.ok());
   auto policy = std::make_shared<const policy::Policy<float>>(std::move(p).value());
-  auto obs = load_observation(std::string(ADAPT3R_TEST_DATA_DIR) + "/encoder/e2e_h120_pos_ln.obs.safetensors");
+  auto obs = load_observation(std::string(ADAPT3R_TEST_DATA_DIR) +
+                              "/encoder/e2e_h120_pos_ln.obs.safetensors");
   REQUIRE(obs.ok());
   auto shared_obs = std::make_shared<const LoadedObservation>(std::move(obs).value());
   return {"policy " + head, [policy, shared_obs](ThreadPool* pool) {
             auto w = policy->make_workspace(pool ? 2 : 1);
             REQUIRE(w.ok());
-            std::vector<float> chunk(static_cast<std::size_t>(policy->chunk_size() * policy->action_dim()));
-            const Status s = policy->predict_chunk(shared_obs->view, w.value(), Span<float>(chunk.data(), chunk.size()));
+            std::vector<float> chunk(
+                static_cast<std::size_t>(policy->chunk_size() * policy->action_dim()));
+            const Status s = policy->predict_chunk(shared_obs->view, w.value(),
+                                                   Span<float>(chunk.data(), chunk.size()));
             return bytes_of(s, chunk);
           }};
 }
@@ -234,11 +246,14 @@ enum class Pools { own_pool_of_two, none, one_shared_pool };
 /// case (t + r) % n in round r: different models side by side, every model on several threads,
 /// overlapping as the threads drift apart) and returns per case the number of results that
 /// differ from the single-threaded one.
-std::vector<int> mismatches_when_shared(const std::vector<SharedCase>& cases, int n_threads, int rounds, Pools pools) {
+std::vector<int> mismatches_when_shared(const std::vector<SharedCase>& cases, int n_threads,
+                                        int rounds, Pools pools) {
   std::vector<Bytes> reference;
   for (const SharedCase& c : cases) reference.push_back(c.run(nullptr));
-  std::vector<std::vector<int>> wrong(static_cast<std::size_t>(n_threads), std::vector<int>(cases.size(), 0));
-  std::vector<std::vector<int>> runs(static_cast<std::size_t>(n_threads), std::vector<int>(cases.size(), 0));
+  std::vector<std::vector<int>> wrong(static_cast<std::size_t>(n_threads),
+                                      std::vector<int>(cases.size(), 0));
+  std::vector<std::vector<int>> runs(static_cast<std::size_t>(n_threads),
+                                     std::vector<int>(cases.size(), 0));
   ThreadPool shared_pool(2);
   std::atomic<int> ready{0};
   std::vector<std::thread> threads;
@@ -246,7 +261,7 @@ std::vector<int> mismatches_when_shared(const std::vector<SharedCase>& cases, in
     threads.emplace_back([&, t] {
       std::unique_ptr<ThreadPool> own;
       if (pools == Pools::own_pool_of_two) own = std::make_unique<ThreadPool>(2);
-      ThreadPool* pool = pools == Pools::own_pool_of_two ? own.get()
+      ThreadPool* pool = pools == Pools::own_pool_of_two   ? own.get()
                          : pools == Pools::one_shared_pool ? &shared_pool
                                                            : nullptr;
       // Start together, so the forward passes overlap.
@@ -285,17 +300,23 @@ void check_all(Pools pools) {
 
 }  // namespace
 
-TEST_CASE("shared models: four threads, each with its own 2-thread pool, get the single-threaded bits") {
+TEST_CASE(
+    "shared models: four threads, each with its own 2-thread pool, get the single-threaded bits") {
   check_all(Pools::own_pool_of_two);
 }
 
-TEST_CASE("shared models: four threads without a pool get the single-threaded bits") { check_all(Pools::none); }
+TEST_CASE("shared models: four threads without a pool get the single-threaded bits") {
+  check_all(Pools::none);
+}
 
-TEST_CASE("shared models: four threads sharing one 2-thread pool are serialised and get the single-threaded bits") {
+TEST_CASE(
+    "shared models: four threads sharing one 2-thread pool are serialised and get the "
+    "single-threaded bits") {
   check_all(Pools::one_shared_pool);
 }
 
-TEST_CASE("shared models: a forward pass is deterministic (the harness's reference is reproducible)") {
+TEST_CASE(
+    "shared models: a forward pass is deterministic (the harness's reference is reproducible)") {
   for (const SharedCase& c : shared_cases()) {
     CAPTURE(c.name);
     const Bytes a = c.run(nullptr);

@@ -22,12 +22,13 @@ inline constexpr double kClipStd[3] = {0.26862954, 0.26130258, 0.27577711};
 /// reference feeds the image as is (no 224 resize or crop). `division` selects CPU or GPU `/255`.
 /// @return ok, or invalid_argument if a size does not match H·W·3 (nothing written).
 template <class Scalar>
-[[nodiscard]] Status clip_normalize(Span<const std::uint8_t> rgb_hwc, std::ptrdiff_t H, std::ptrdiff_t W,
-                                    Span<Scalar> out_chw,
+[[nodiscard]] Status clip_normalize(Span<const std::uint8_t> rgb_hwc, std::ptrdiff_t H,
+                                    std::ptrdiff_t W, Span<Scalar> out_chw,
                                     DivisionMode division = DivisionMode::true_division) noexcept {
   ADAPT3R_FP_CONTRACT_OFF_SCOPE
   const auto n = static_cast<std::size_t>(H * W);
-  if (H <= 0 || W <= 0 || rgb_hwc.size() != 3 * n || out_chw.size() != 3 * n) return Status::invalid_argument;
+  if (H <= 0 || W <= 0 || rgb_hwc.size() != 3 * n || out_chw.size() != 3 * n)
+    return Status::invalid_argument;
   const Scalar divisor = Scalar(255), reciprocal = Scalar(1) / divisor;
   for (int c = 0; c < 3; ++c) {
     const auto mean = static_cast<Scalar>(kClipMean[c]);
@@ -36,9 +37,11 @@ template <class Scalar>
     const std::uint8_t* ADAPT3R_RESTRICT src = rgb_hwc.data() + c;
     // The mode is hoisted out of the loops so each one vectorises.
     if (division == DivisionMode::true_division) {
-      for (std::size_t i = 0; i < n; ++i) dst[i] = (static_cast<Scalar>(src[3 * i]) / divisor - mean) / std_dev;
+      for (std::size_t i = 0; i < n; ++i)
+        dst[i] = (static_cast<Scalar>(src[3 * i]) / divisor - mean) / std_dev;
     } else {
-      for (std::size_t i = 0; i < n; ++i) dst[i] = (static_cast<Scalar>(src[3 * i]) * reciprocal - mean) / std_dev;
+      for (std::size_t i = 0; i < n; ++i)
+        dst[i] = (static_cast<Scalar>(src[3 * i]) * reciprocal - mean) / std_dev;
     }
   }
   return Status::ok;

@@ -35,8 +35,10 @@ namespace detail {
 
 /// Loads `<name>.weight` [out, in, k, k] (no bias) and the BatchNorm `<bn>.*` that follows it.
 template <class Scalar>
-[[nodiscard]] Result<nn::Conv2d<Scalar>> load_conv_bn(model::WeightStore& ws, const std::string& conv,
-                                                      const std::string& bn, const nn::Conv2dOptions& o) {
+[[nodiscard]] Result<nn::Conv2d<Scalar>> load_conv_bn(model::WeightStore& ws,
+                                                      const std::string& conv,
+                                                      const std::string& bn,
+                                                      const nn::Conv2dOptions& o) {
   const auto oc = static_cast<std::uint64_t>(o.out_channels);
   auto w = ws.load_vector<Scalar>(conv + ".weight", model::conv2d_weight_shape(o));
   if (!w) return w.error();
@@ -48,9 +50,9 @@ template <class Scalar>
     p[i] = std::move(v).value();
   }
   (void)ws.tensor(bn + ".num_batches_tracked", {});  // a counter, not used at inference
-  auto c = nn::Conv2d<Scalar>::create_with_batchnorm(Span<const Scalar>(w.value()), Span<const Scalar>(),
-                                                     Span<const Scalar>(p[0]), Span<const Scalar>(p[1]),
-                                                     Span<const Scalar>(p[2]), Span<const Scalar>(p[3]), 1e-5, o);
+  auto c = nn::Conv2d<Scalar>::create_with_batchnorm(
+      Span<const Scalar>(w.value()), Span<const Scalar>(), Span<const Scalar>(p[0]),
+      Span<const Scalar>(p[1]), Span<const Scalar>(p[2]), Span<const Scalar>(p[3]), 1e-5, o);
   if (!c) {
     Error e = c.error();
     e.message = conv + ": " + e.message;
@@ -59,8 +61,8 @@ template <class Scalar>
   return c;
 }
 
-[[nodiscard]] inline nn::Conv2dOptions conv_options(std::ptrdiff_t in, std::ptrdiff_t out, std::ptrdiff_t k,
-                                                    std::ptrdiff_t stride = 1) {
+[[nodiscard]] inline nn::Conv2dOptions conv_options(std::ptrdiff_t in, std::ptrdiff_t out,
+                                                    std::ptrdiff_t k, std::ptrdiff_t stride = 1) {
   nn::Conv2dOptions o;
   o.in_channels = in;
   o.out_channels = out;
@@ -79,7 +81,8 @@ class ClipResNetLayer1 {
   static constexpr std::ptrdiff_t stride = 4;
 
   /// Reads the stem and layer1 under `prefix` (e.g. "encoder.backbone.") and folds BatchNorm.
-  [[nodiscard]] static Result<ClipResNetLayer1> load(model::WeightStore& ws, const std::string& prefix) {
+  [[nodiscard]] static Result<ClipResNetLayer1> load(model::WeightStore& ws,
+                                                     const std::string& prefix) {
     using detail::conv_options;
     using detail::load_conv_bn;
     ClipResNetLayer1 m;
@@ -104,21 +107,25 @@ class ClipResNetLayer1 {
       m.blocks_[b].conv2 = std::move(c2).value();
       m.blocks_[b].conv3 = std::move(c3).value();
       if (b == 0) {
-        auto d = load_conv_bn<Scalar>(ws, p + "downsample.0", p + "downsample.1", conv_options(64, 256, 1));
+        auto d = load_conv_bn<Scalar>(ws, p + "downsample.0", p + "downsample.1",
+                                      conv_options(64, 256, 1));
         if (!d) return d.error();
         m.downsample_ = std::move(d).value();
       }
     }
-    for (const char* unused : {"layer2.", "layer3.", "layer4.", "attnpool."}) ws.ignore_prefix(prefix + unused);
+    for (const char* unused : {"layer2.", "layer3.", "layer4.", "attnpool."})
+      ws.ignore_prefix(prefix + unused);
     return m;
   }
 
   /// Returns the arena bytes forward() needs for an H×W input on `threads` participants.
-  [[nodiscard]] std::size_t workspace_bytes(std::ptrdiff_t H, std::ptrdiff_t W, int threads) const noexcept {
+  [[nodiscard]] std::size_t workspace_bytes(std::ptrdiff_t H, std::ptrdiff_t W,
+                                            int threads) const noexcept {
     const Dims d = dims(H, W);
     WorkspaceSize s;
     s.add<Scalar>(scratch_elems(H, W, threads));
-    const auto n2 = static_cast<std::size_t>(d.h2 * d.w2), n4 = static_cast<std::size_t>(d.h4 * d.w4);
+    const auto n2 = static_cast<std::size_t>(d.h2 * d.w2),
+               n4 = static_cast<std::size_t>(d.h4 * d.w4);
     for (std::size_t n : {32 * n2, 32 * n2, 64 * n2, 64 * n4, 64 * n4, 64 * n4}) s.add<Scalar>(n);
     return s.bytes();
   }
@@ -132,7 +139,8 @@ class ClipResNetLayer1 {
     const std::size_t mark = arena.mark();
     const int threads = pool ? pool->threads() : 1;
     const Dims d = dims(H, W);
-    const auto n2 = static_cast<std::size_t>(d.h2 * d.w2), n4 = static_cast<std::size_t>(d.h4 * d.w4);
+    const auto n2 = static_cast<std::size_t>(d.h2 * d.w2),
+               n4 = static_cast<std::size_t>(d.h4 * d.w4);
     Span<Scalar> scratch = arena.allocate<Scalar>(scratch_elems(H, W, threads));
     Scalar* s1 = arena.allocate<Scalar>(32 * n2).data();
     Scalar* s2 = arena.allocate<Scalar>(32 * n2).data();
@@ -156,7 +164,8 @@ class ClipResNetLayer1 {
       blk.conv1.forward(in, 1, d.h4, d.w4, a, scratch, pool, nn::Activation::relu);
       blk.conv2.forward(a, 1, d.h4, d.w4, b, scratch, pool, nn::Activation::relu);
       if (i == 0) downsample_.forward(in, 1, d.h4, d.w4, out, scratch, pool, nn::Activation::none);
-      blk.conv3.forward(b, 1, d.h4, d.w4, out, scratch, pool, nn::Activation::relu, /*accumulate=*/true);
+      blk.conv3.forward(b, 1, d.h4, d.w4, out, scratch, pool, nn::Activation::relu,
+                        /*accumulate=*/true);
       in = out;
     }
     arena.rewind(mark);
@@ -164,7 +173,8 @@ class ClipResNetLayer1 {
 
   /// Multiply-accumulates of one forward pass at H×W (the reference count: every convolution).
   [[nodiscard]] static double macs(std::ptrdiff_t H, std::ptrdiff_t W) noexcept {
-    const double n2 = static_cast<double>((H / 2) * (W / 2)), n4 = static_cast<double>((H / 4) * (W / 4));
+    const double n2 = static_cast<double>((H / 2) * (W / 2)),
+                 n4 = static_cast<double>((H / 4) * (W / 4));
     const double stem = n2 * (3 * 32 * 9 + 32 * 32 * 9 + 32 * 64 * 9);
     const double block0 = n4 * (64 * 64 + 64 * 64 * 9 + 64 * 256 + 64 * 256);
     const double block = n4 * (256 * 64 + 64 * 64 * 9 + 64 * 256);
@@ -178,8 +188,11 @@ class ClipResNetLayer1 {
   struct Dims {
     std::ptrdiff_t h2, w2, h4, w4;
   };
-  static Dims dims(std::ptrdiff_t H, std::ptrdiff_t W) noexcept { return {H / 2, W / 2, H / 4, W / 4}; }
-  [[nodiscard]] std::size_t scratch_elems(std::ptrdiff_t H, std::ptrdiff_t W, int threads) const noexcept {
+  static Dims dims(std::ptrdiff_t H, std::ptrdiff_t W) noexcept {
+    return {H / 2, W / 2, H / 4, W / 4};
+  }
+  [[nodiscard]] std::size_t scratch_elems(std::ptrdiff_t H, std::ptrdiff_t W,
+                                          int threads) const noexcept {
     const Dims d = dims(H, W);
     std::size_t n = stem_[0].scratch_size(H, W, threads);
     n = std::max(n, stem_[1].scratch_size(d.h2, d.w2, threads));

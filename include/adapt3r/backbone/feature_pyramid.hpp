@@ -26,8 +26,10 @@ template <class Scalar>
 class FeaturePyramid {
  public:
   /// Reads the two convolutions under `prefix` (e.g. "encoder.feature_pyramid.").
-  [[nodiscard]] static Result<FeaturePyramid> load(model::WeightStore& ws, const std::string& prefix,
-                                                   std::ptrdiff_t in_channels, std::ptrdiff_t hidden) {
+  [[nodiscard]] static Result<FeaturePyramid> load(model::WeightStore& ws,
+                                                   const std::string& prefix,
+                                                   std::ptrdiff_t in_channels,
+                                                   std::ptrdiff_t hidden) {
     FeaturePyramid f;
     f.in_ = in_channels;
     f.hidden_ = hidden;
@@ -44,7 +46,8 @@ class FeaturePyramid {
   [[nodiscard]] std::ptrdiff_t out_channels() const noexcept { return hidden_; }
 
   /// Returns the arena bytes forward() needs for h×w inputs on `threads` participants.
-  [[nodiscard]] std::size_t workspace_bytes(std::ptrdiff_t h, std::ptrdiff_t w, int threads) const noexcept {
+  [[nodiscard]] std::size_t workspace_bytes(std::ptrdiff_t h, std::ptrdiff_t w,
+                                            int threads) const noexcept {
     WorkspaceSize s;
     s.add<Scalar>(std::max(inner_.scratch_size(h, w, threads), layer_.scratch_size(h, w, threads)));
     s.add<Scalar>(static_cast<std::size_t>(hidden_ * h * w));
@@ -71,9 +74,11 @@ class FeaturePyramid {
   }
 
  private:
-  static Result<nn::Conv2d<Scalar>> load_conv(model::WeightStore& ws, const std::string& base, std::ptrdiff_t in,
-                                              std::ptrdiff_t out, std::ptrdiff_t k) {
-    const std::string name = ws.contains(base + ".0.weight") ? base + ".0" : base;  // torchvision v2 or v1 keys
+  static Result<nn::Conv2d<Scalar>> load_conv(model::WeightStore& ws, const std::string& base,
+                                              std::ptrdiff_t in, std::ptrdiff_t out,
+                                              std::ptrdiff_t k) {
+    const std::string name =
+        ws.contains(base + ".0.weight") ? base + ".0" : base;  // torchvision v2 or v1 keys
     nn::Conv2dOptions o;
     o.in_channels = in;
     o.out_channels = out;

@@ -39,11 +39,13 @@ struct DepthDecoding {
 
 namespace detail {
 template <class Scalar, class Raw>
-[[nodiscard]] Status decode_depth_impl(Span<const Raw> raw, Span<Scalar> depth_m, Span<std::uint8_t> valid,
-                                       Scalar units_per_metre, const DepthDecoding<Scalar>& opt) noexcept {
+[[nodiscard]] Status decode_depth_impl(Span<const Raw> raw, Span<Scalar> depth_m,
+                                       Span<std::uint8_t> valid, Scalar units_per_metre,
+                                       const DepthDecoding<Scalar>& opt) noexcept {
   if (depth_m.size() != raw.size() || (!valid.empty() && valid.size() != raw.size()))
     return Status::invalid_argument;
-  if (!(units_per_metre > Scalar(0)) || !std::isfinite(units_per_metre)) return Status::invalid_argument;
+  if (!(units_per_metre > Scalar(0)) || !std::isfinite(units_per_metre))
+    return Status::invalid_argument;
   const Scalar reciprocal = Scalar(1) / units_per_metre;
   const bool flag = opt.policy == DepthPolicy::flag_invalid;
   std::size_t n_valid = 0;
@@ -75,7 +77,8 @@ template <class Scalar>
 /// Converts a float depth image (metres, or other units via float_units_per_metre) as the u16
 /// overload does. NaN and +-inf readings are invalid under every policy.
 template <class Scalar>
-[[nodiscard]] Status decode_depth(Span<const float> raw, Span<Scalar> depth_m, Span<std::uint8_t> valid,
+[[nodiscard]] Status decode_depth(Span<const float> raw, Span<Scalar> depth_m,
+                                  Span<std::uint8_t> valid,
                                   const DepthDecoding<Scalar>& options = {}) noexcept {
   return detail::decode_depth_impl(raw, depth_m, valid, options.float_units_per_metre, options);
 }

@@ -45,13 +45,16 @@ struct Distortion {
   }
 
   /// Returns the distorted normalised point of the ideal normalised point n.
-  [[nodiscard]] Eigen::Matrix<Scalar, 2, 1> distort(const Eigen::Matrix<Scalar, 2, 1>& n) const noexcept {
+  [[nodiscard]] Eigen::Matrix<Scalar, 2, 1> distort(
+      const Eigen::Matrix<Scalar, 2, 1>& n) const noexcept {
     const Scalar x = n.x(), y = n.y();
     const Scalar r2 = x * x + y * y;
     const Scalar f = radial(r2);
     switch (model) {
-      case DistortionModel::none: return n;
-      case DistortionModel::brown_conrady: return tangential(x * f, y * f, x, y, r2);
+      case DistortionModel::none:
+        return n;
+      case DistortionModel::brown_conrady:
+        return tangential(x * f, y * f, x, y, r2);
       case DistortionModel::inverse_brown_conrady: {
         const Scalar xf = x * f, yf = y * f;
         return tangential(xf, yf, xf, yf, r2);
@@ -61,7 +64,8 @@ struct Distortion {
   }
 
   /// Returns the ideal normalised point whose distortion is d (fixed-point iteration).
-  [[nodiscard]] Eigen::Matrix<Scalar, 2, 1> undistort(const Eigen::Matrix<Scalar, 2, 1>& d) const noexcept {
+  [[nodiscard]] Eigen::Matrix<Scalar, 2, 1> undistort(
+      const Eigen::Matrix<Scalar, 2, 1>& d) const noexcept {
     if (model == DistortionModel::none) return d;
     Scalar x = d.x(), y = d.y();
     for (int it = 0; it < undistort_iterations; ++it) {
@@ -88,9 +92,9 @@ struct Distortion {
 
 /// Returns the continuous pixel of camera-frame point p (p.z() > 0) through `lens`.
 template <class Scalar>
-[[nodiscard]] Eigen::Matrix<Scalar, 2, 1> project_point(const Pinhole<Scalar>& intrinsics,
-                                                        const Distortion<Scalar>& lens,
-                                                        const Eigen::Matrix<Scalar, 3, 1>& p) noexcept {
+[[nodiscard]] Eigen::Matrix<Scalar, 2, 1> project_point(
+    const Pinhole<Scalar>& intrinsics, const Distortion<Scalar>& lens,
+    const Eigen::Matrix<Scalar, 3, 1>& p) noexcept {
   const Eigen::Matrix<Scalar, 2, 1> d = lens.distort({p.x() / p.z(), p.y() / p.z()});
   return {intrinsics.fx * d.x() + intrinsics.cx, intrinsics.fy * d.y() + intrinsics.cy};
 }

@@ -35,8 +35,8 @@ struct Pinhole {
   /// Returns the intrinsics of a row-major 3x3 K (fx = K[0][0], cx = K[0][2], fy = K[1][1],
   /// cy = K[1][2], as the reference reads them). No validation: call validate().
   /// @pre K_row_major points to 9 values.
-  [[nodiscard]] static Pinhole from_matrix(const Scalar* K_row_major,
-                                           PixelCentre centre = PixelCentre::integer_index) noexcept {
+  [[nodiscard]] static Pinhole from_matrix(
+      const Scalar* K_row_major, PixelCentre centre = PixelCentre::integer_index) noexcept {
     ADAPT3R_ASSERT(K_row_major != nullptr, "Pinhole::from_matrix: K_row_major is null");
     Pinhole p;
     p.fx = K_row_major[0];
@@ -50,7 +50,8 @@ struct Pinhole {
   /// Returns `ok`, or `invalid_intrinsics` if a focal length is not finite and positive or a
   /// principal point is not finite.
   [[nodiscard]] Status validate() const noexcept {
-    const bool focal_ok = std::isfinite(fx) && std::isfinite(fy) && fx > Scalar(0) && fy > Scalar(0);
+    const bool focal_ok =
+        std::isfinite(fx) && std::isfinite(fy) && fx > Scalar(0) && fy > Scalar(0);
     const bool centre_ok = std::isfinite(cx) && std::isfinite(cy);
     return focal_ok && centre_ok ? Status::ok : Status::invalid_intrinsics;
   }
@@ -72,7 +73,8 @@ struct Pinhole {
   }
 
   /// Returns the continuous pixel (u, v) of camera-frame point p (p.z() != 0).
-  [[nodiscard]] Eigen::Matrix<Scalar, 2, 1> project(const Eigen::Matrix<Scalar, 3, 1>& p) const noexcept {
+  [[nodiscard]] Eigen::Matrix<Scalar, 2, 1> project(
+      const Eigen::Matrix<Scalar, 3, 1>& p) const noexcept {
     return {fx * (p.x() / p.z()) + cx, fy * (p.y() / p.z()) + cy};
   }
 };

@@ -44,9 +44,9 @@ enum class GemmActivation : std::uint8_t { none, relu };
 /// C[m,n] = act((accumulate ? C[m,n] + v : v) + row_bias[m] + col_bias[n]), biases optional.
 template <class Scalar>
 struct GemmEpilogue {
-  bool accumulate = false;            ///< add to C instead of overwriting it (residuals, beta = 1)
-  const Scalar* row_bias = nullptr;   ///< M values, one per row of C (a convolution's bias)
-  const Scalar* col_bias = nullptr;   ///< N values, one per column of C (a Linear layer's bias)
+  bool accumulate = false;           ///< add to C instead of overwriting it (residuals, beta = 1)
+  const Scalar* row_bias = nullptr;  ///< M values, one per row of C (a convolution's bias)
+  const Scalar* col_bias = nullptr;  ///< N values, one per column of C (a Linear layer's bias)
   GemmActivation activation = GemmActivation::none;
 };
 
@@ -133,14 +133,14 @@ class PackedMatrix {
       Scalar* block = dst + k0 * x_pad;
       for (Index x0 = 0; x0 < X; x0 += R) {
         pack_panel(block + (x0 / R) * kc * R, src, R, x0, X, k0, kc, x_major ? ld : 1,
-                    x_major ? 1 : ld);
+                   x_major ? 1 : ld);
       }
     }
     return p;
   }
 
   static void pack_panel(Scalar* dst, const Scalar* src, int R, Index x0, Index X, Index k0,
-                          Index kc, Index sx, Index sk) noexcept {
+                         Index kc, Index sx, Index sk) noexcept {
     for (Index k = 0; k < kc; ++k) {
       for (int r = 0; r < R; ++r) {
         const Index x = x0 + r;
@@ -321,17 +321,17 @@ constexpr std::size_t gemm_scratch_per_thread(gidx M, gidx N, gidx K, bool a_nee
 /// Computes the C block [m0, m1) × [n0, n1). m0 and n0 must be multiples of MR and the B
 /// operand's panel width.
 template <class Scalar, class AOp, class BOp>
-void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const BOp& b,
-                 Scalar* C, gidx ldc, const GemmEpilogue<Scalar>& epi, Scalar* scratch) noexcept {
+void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const BOp& b, Scalar* C,
+                 gidx ldc, const GemmEpilogue<Scalar>& epi, Scalar* scratch) noexcept {
   using B = GemmBlocking<Scalar>;
   constexpr int MR = B::MR, NR = BOp::width;
   static_assert(AOp::width == MR, "gemm: the A operand must be packed in MR-row panels");
   static_assert(B::NC % NR == 0, "gemm: NC must be a multiple of the B panel width");
   const gidx kc_max = std::min<gidx>(B::KC, K);
   Scalar* sa = scratch;
-  Scalar* sb = scratch + (AOp::needs_scratch
-                              ? std::min<gidx>(B::MC, (m1 - m0 + MR - 1) / MR * MR) * kc_max
-                              : 0);
+  Scalar* sb =
+      scratch +
+      (AOp::needs_scratch ? std::min<gidx>(B::MC, (m1 - m0 + MR - 1) / MR * MR) * kc_max : 0);
   alignas(64) Scalar acc[MR][NR];
   for (gidx jc = n0; jc < n1; jc += B::NC) {
     const gidx nc = std::min<gidx>(B::NC, n1 - jc);
@@ -390,8 +390,8 @@ void gemm_run(gidx M, gidx N, gidx K, const AOp& a, const BOp& b, Scalar* C, gid
   const gidx tiles = split_n ? pn : pm;
   const gidx threads = pool ? pool->threads() : 1;
   const gidx parts = std::min<gidx>(threads, tiles);
-  const std::size_t per = gemm_scratch_per_thread<Scalar>(M, N, K, AOp::needs_scratch,
-                                                          BOp::needs_scratch);
+  const std::size_t per =
+      gemm_scratch_per_thread<Scalar>(M, N, K, AOp::needs_scratch, BOp::needs_scratch);
   ADAPT3R_ASSERT(scratch.size() >= per * static_cast<std::size_t>(parts),
                  "gemm: scratch smaller than gemm_scratch_size()");
   auto region = [&](std::size_t begin, std::size_t end) {
@@ -460,9 +460,9 @@ template <class Scalar>
 /// @param pool    nullptr or a pool; results do not depend on its thread count.
 /// @pre C does not alias A or B. Never allocates, never throws.
 template <class Scalar>
-void gemm(std::ptrdiff_t M, std::ptrdiff_t N, std::ptrdiff_t K, const Scalar* A,
-          std::ptrdiff_t lda, Transpose ta, const Scalar* B, std::ptrdiff_t ldb, Transpose tb,
-          Scalar* C, std::ptrdiff_t ldc, const GemmEpilogue<Scalar>& epi, Span<Scalar> scratch,
+void gemm(std::ptrdiff_t M, std::ptrdiff_t N, std::ptrdiff_t K, const Scalar* A, std::ptrdiff_t lda,
+          Transpose ta, const Scalar* B, std::ptrdiff_t ldb, Transpose tb, Scalar* C,
+          std::ptrdiff_t ldc, const GemmEpilogue<Scalar>& epi, Span<Scalar> scratch,
           ThreadPool* pool = nullptr) noexcept {
   using Bk = GemmBlocking<Scalar>;
   ADAPT3R_ASSERT(M >= 0 && N >= 0 && K >= 0 && ldc >= N, "gemm: bad shape");

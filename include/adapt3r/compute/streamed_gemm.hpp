@@ -134,7 +134,8 @@ inline Scalar streamed_widen(streamed_storage_t<Scalar, F> e) noexcept {
 /// tile[j][0:P] += Σ_{k<kn} a[k][0:P] · b[k·ldb + j] for j < NB (one panel slice).
 template <class Scalar, StreamedFormat F, int NB>
 inline void streamed_slice(const streamed_storage_t<Scalar, F>* ADAPT3R_RESTRICT a, sidx kn,
-                           const Scalar* ADAPT3R_RESTRICT b, sidx ldb, Scalar* ADAPT3R_RESTRICT tile) noexcept {
+                           const Scalar* ADAPT3R_RESTRICT b, sidx ldb,
+                           Scalar* ADAPT3R_RESTRICT tile) noexcept {
   constexpr int P = StreamedBlocking<Scalar>::P;
 #if defined(__GNUC__) || defined(__clang__)
   constexpr int L = P / 2;
@@ -184,12 +185,12 @@ class StreamedMatrix {
 
   /// Packs op(W): W[m,k] = src[m*ld + k] (Transpose::no) or src[k*ld + m] (yes), stored in `format`
   /// (16-bit formats round to nearest even).
-  [[nodiscard]] static Result<StreamedMatrix> create(const Scalar* src, Index M, Index K, Index ld, Transpose t,
-                                                     StreamedFormat format) {
+  [[nodiscard]] static Result<StreamedMatrix> create(const Scalar* src, Index M, Index K, Index ld,
+                                                     Transpose t, StreamedFormat format) {
     if (M < 0 || K < 0 || ld < (t == Transpose::no ? K : M) || (M > 0 && K > 0 && src == nullptr))
       return make_error(ErrorCode::invalid_argument,
-                        "StreamedMatrix: bad shape or leading dimension (M " + std::to_string(M) + ", K " +
-                            std::to_string(K) + ", ld " + std::to_string(ld) + ")");
+                        "StreamedMatrix: bad shape or leading dimension (M " + std::to_string(M) +
+                            ", K " + std::to_string(K) + ", ld " + std::to_string(ld) + ")");
     constexpr int P = Blocking::P;
     StreamedMatrix w;
     w.M_ = M;
@@ -199,7 +200,8 @@ class StreamedMatrix {
     const auto n = static_cast<std::size_t>(panels * P * K);
     w.elem_bytes_ = format == StreamedFormat::full ? sizeof(Scalar) : sizeof(std::uint16_t);
     w.count_ = n;
-    auto storage = Workspace::create(n * w.elem_bytes_);  // aligned: panel rows start on cache lines
+    auto storage =
+        Workspace::create(n * w.elem_bytes_);  // aligned: panel rows start on cache lines
     if (!storage) return storage.error();
     w.storage_ = std::move(storage).value();
     // Workspace::create zero-fills, which is the padding rows' value in both formats.
@@ -216,7 +218,8 @@ class StreamedMatrix {
             full[i] = v;
           } else {
             const auto f = static_cast<float>(v);
-            half[i] = format == StreamedFormat::bfloat16 ? float_to_bfloat16_bits(f) : float_to_half_bits(f);
+            half[i] = format == StreamedFormat::bfloat16 ? float_to_bfloat16_bits(f)
+                                                         : float_to_half_bits(f);
           }
         }
       }
@@ -228,9 +231,7 @@ class StreamedMatrix {
   [[nodiscard]] Index depth() const noexcept { return K_; }
   [[nodiscard]] StreamedFormat format() const noexcept { return format_; }
   /// Bytes of the packed elements: what one run() reads from memory (per pass over W).
-  [[nodiscard]] std::size_t bytes() const noexcept {
-    return count_ * elem_bytes_;
-  }
+  [[nodiscard]] std::size_t bytes() const noexcept { return count_ * elem_bytes_; }
 
   /// The row stride run() needs in B for N columns: N rounded up to 1, 2, 4, 8, then to a multiple of 8.
   [[nodiscard]] static constexpr Index padded_columns(Index N) noexcept {
@@ -244,13 +245,15 @@ class StreamedMatrix {
   /// C[M, N] (row stride ldc) = epilogue(W · B) for B [K, N] stored k-major with row stride
   /// ldb >= padded_columns(N); B's padding columns are read (they must be readable, any value)
   /// but never reach C. @pre C does not alias B. No allocation; never throws.
-  void run(Index N, const Scalar* B, Index ldb, Scalar* C, Index ldc, const GemmEpilogue<Scalar>& epi,
-           ThreadPool* pool) const noexcept {
-    ADAPT3R_ASSERT(N >= 0 && ldb >= padded_columns(N) && ldc >= N, "StreamedMatrix::run: bad shape");
+  void run(Index N, const Scalar* B, Index ldb, Scalar* C, Index ldc,
+           const GemmEpilogue<Scalar>& epi, ThreadPool* pool) const noexcept {
+    ADAPT3R_ASSERT(N >= 0 && ldb >= padded_columns(N) && ldc >= N,
+                   "StreamedMatrix::run: bad shape");
     if (M_ == 0 || N == 0) return;
     switch (format_) {
       case StreamedFormat::full:
-        dispatch<StreamedFormat::full>(reinterpret_cast<const Scalar*>(storage_.data()), N, B, ldb, C, ldc, epi, pool);
+        dispatch<StreamedFormat::full>(reinterpret_cast<const Scalar*>(storage_.data()), N, B, ldb,
+                                       C, ldc, epi, pool);
         break;
       case StreamedFormat::bfloat16:
         dispatch<StreamedFormat::bfloat16>(half_data(), N, B, ldb, C, ldc, epi, pool);
@@ -267,17 +270,19 @@ class StreamedMatrix {
   }
 
   template <StreamedFormat F>
-  void dispatch(const detail::streamed_storage_t<Scalar, F>* a, Index N, const Scalar* B, Index ldb, Scalar* C,
-                Index ldc, const GemmEpilogue<Scalar>& epi, ThreadPool* pool) const noexcept {
+  void dispatch(const detail::streamed_storage_t<Scalar, F>* a, Index N, const Scalar* B, Index ldb,
+                Scalar* C, Index ldc, const GemmEpilogue<Scalar>& epi,
+                ThreadPool* pool) const noexcept {
     constexpr int P = Blocking::P;
     const Index panels = (M_ + P - 1) / P;
     const Index threads = pool ? pool->threads() : 1;
     const Index parts = std::min<Index>(threads, panels);
     auto region = [&](std::size_t begin, std::size_t end) {
       for (std::size_t q = begin; q < end; ++q) {
-        const auto [p0, p1] =
-            ThreadPool::partition(static_cast<std::size_t>(panels), static_cast<std::size_t>(parts), q);
-        for (auto p = static_cast<Index>(p0); p < static_cast<Index>(p1); ++p) panel<F>(a, p, N, B, ldb, C, ldc, epi);
+        const auto [p0, p1] = ThreadPool::partition(static_cast<std::size_t>(panels),
+                                                    static_cast<std::size_t>(parts), q);
+        for (auto p = static_cast<Index>(p0); p < static_cast<Index>(p1); ++p)
+          panel<F>(a, p, N, B, ldb, C, ldc, epi);
       }
     };
     if (parts <= 1 || pool == nullptr)
@@ -287,20 +292,21 @@ class StreamedMatrix {
   }
 
   template <StreamedFormat F, int NB>
-  static void slices(const detail::streamed_storage_t<Scalar, F>* a, Index K, const Scalar* b, Index ldb,
-                     Index groups, Scalar* tile) noexcept {
+  static void slices(const detail::streamed_storage_t<Scalar, F>* a, Index K, const Scalar* b,
+                     Index ldb, Index groups, Scalar* tile) noexcept {
     constexpr int P = Blocking::P;
     for (Index k0 = 0; k0 < K; k0 += Blocking::KS) {
       const Index kn = std::min<Index>(Blocking::KS, K - k0);
       for (Index g = 0; g < groups; ++g)
-        detail::streamed_slice<Scalar, F, NB>(a + k0 * P, kn, b + k0 * ldb + g * NB, ldb, tile + g * NB * P);
+        detail::streamed_slice<Scalar, F, NB>(a + k0 * P, kn, b + k0 * ldb + g * NB, ldb,
+                                              tile + g * NB * P);
     }
   }
 
   // Rows [p·P, p·P + P) of C, column block by column block.
   template <StreamedFormat F>
-  void panel(const detail::streamed_storage_t<Scalar, F>* a_all, Index p, Index N, const Scalar* B, Index ldb,
-             Scalar* C, Index ldc, const GemmEpilogue<Scalar>& epi) const noexcept {
+  void panel(const detail::streamed_storage_t<Scalar, F>* a_all, Index p, Index N, const Scalar* B,
+             Index ldb, Scalar* C, Index ldc, const GemmEpilogue<Scalar>& epi) const noexcept {
     constexpr int P = Blocking::P;
     constexpr Index max_cols = Blocking::max_columns;
     const auto* a = a_all + p * K_ * P;
@@ -313,10 +319,18 @@ class StreamedMatrix {
       for (Index i = 0; i < width * P; ++i) tile[i] = Scalar(0);
       const Scalar* b = K_ > 0 ? B + c0 : B;  // K = 0: B may be empty (null)
       switch (std::min<Index>(width, Blocking::max_group)) {
-        case 1: slices<F, 1>(a, K_, b, ldb, 1, tile); break;
-        case 2: slices<F, 2>(a, K_, b, ldb, 1, tile); break;
-        case 4: slices<F, 4>(a, K_, b, ldb, 1, tile); break;
-        default: slices<F, 8>(a, K_, b, ldb, width / 8, tile); break;
+        case 1:
+          slices<F, 1>(a, K_, b, ldb, 1, tile);
+          break;
+        case 2:
+          slices<F, 2>(a, K_, b, ldb, 1, tile);
+          break;
+        case 4:
+          slices<F, 4>(a, K_, b, ldb, 1, tile);
+          break;
+        default:
+          slices<F, 8>(a, K_, b, ldb, width / 8, tile);
+          break;
       }
       const bool add_c = epi.accumulate;
       for (int r = 0; r < rows; ++r) {

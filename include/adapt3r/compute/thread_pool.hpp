@@ -128,8 +128,8 @@ class ThreadPool {
   }
 
   static void run_share(State* s, int p) noexcept {
-    const auto [b, e] = partition(s->n_tasks, static_cast<std::size_t>(s->n_active),
-                                  static_cast<std::size_t>(p));
+    const auto [b, e] =
+        partition(s->n_tasks, static_cast<std::size_t>(s->n_active), static_cast<std::size_t>(p));
     if (b < e) s->fn(s->ctx, b, e);
   }
 
@@ -148,9 +148,8 @@ class ThreadPool {
       }
       if (gen == seen) {
         std::unique_lock<std::mutex> lock(s->mutex);
-        s->wake.wait(lock, [&] {
-          return s->stop || s->generation.load(std::memory_order_acquire) != seen;
-        });
+        s->wake.wait(
+            lock, [&] { return s->stop || s->generation.load(std::memory_order_acquire) != seen; });
         if (s->stop) return;
         gen = s->generation.load(std::memory_order_acquire);
       }

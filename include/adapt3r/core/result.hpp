@@ -22,51 +22,71 @@ namespace adapt3r {
 /// What went wrong while loading or constructing. The safetensors codes mirror the error names of
 /// the Rust reference implementation (huggingface/safetensors `SafeTensorError`).
 enum class ErrorCode : unsigned char {
-  io_error,                        ///< the file could not be opened, mapped or read
-  header_too_small,                ///< fewer than 8 bytes, or a header length below 2
-  header_too_large,                ///< header length above 100 000 000 bytes
-  invalid_header_length,           ///< header length points past the end of the file
-  invalid_header,                  ///< header is not UTF-8, not JSON, or not of the expected shape
-  invalid_header_start,            ///< header does not start with '{' (after optional whitespace)
-  duplicate_key,                   ///< a tensor or metadata key appears twice
-  unknown_dtype,                   ///< a dtype string the format does not define
-  tensor_invalid_info,             ///< shape × dtype size does not match the tensor's byte range
-  invalid_offset,                  ///< offsets not contiguous, overlapping, reversed or with gaps
-  metadata_incomplete_buffer,      ///< the data buffer is not covered exactly (holes, trailing bytes)
-  validation_overflow,             ///< an element or byte count overflows 64 bits
-  misaligned_slice,                ///< a sub-byte dtype whose bit count is not a whole byte count
-  tensor_not_found,                ///< a required tensor is missing
-  unexpected_tensor,               ///< a tensor the model does not know
-  shape_mismatch,                  ///< a tensor has another shape than required
-  dtype_mismatch,                  ///< a tensor has a dtype that cannot be converted as required
-  invalid_config,                  ///< model metadata missing, malformed or inconsistent
-  unsupported,                     ///< a valid configuration this library does not implement
-  invalid_argument,                ///< a caller-supplied argument is out of range
+  io_error,                    ///< the file could not be opened, mapped or read
+  header_too_small,            ///< fewer than 8 bytes, or a header length below 2
+  header_too_large,            ///< header length above 100 000 000 bytes
+  invalid_header_length,       ///< header length points past the end of the file
+  invalid_header,              ///< header is not UTF-8, not JSON, or not of the expected shape
+  invalid_header_start,        ///< header does not start with '{' (after optional whitespace)
+  duplicate_key,               ///< a tensor or metadata key appears twice
+  unknown_dtype,               ///< a dtype string the format does not define
+  tensor_invalid_info,         ///< shape × dtype size does not match the tensor's byte range
+  invalid_offset,              ///< offsets not contiguous, overlapping, reversed or with gaps
+  metadata_incomplete_buffer,  ///< the data buffer is not covered exactly (holes, trailing bytes)
+  validation_overflow,         ///< an element or byte count overflows 64 bits
+  misaligned_slice,            ///< a sub-byte dtype whose bit count is not a whole byte count
+  tensor_not_found,            ///< a required tensor is missing
+  unexpected_tensor,           ///< a tensor the model does not know
+  shape_mismatch,              ///< a tensor has another shape than required
+  dtype_mismatch,              ///< a tensor has a dtype that cannot be converted as required
+  invalid_config,              ///< model metadata missing, malformed or inconsistent
+  unsupported,                 ///< a valid configuration this library does not implement
+  invalid_argument,            ///< a caller-supplied argument is out of range
 };
 
 /// Returns the enumerator's name ("invalid_offset", ...).
 [[nodiscard]] constexpr const char* to_string(ErrorCode c) noexcept {
   switch (c) {
-    case ErrorCode::io_error: return "io_error";
-    case ErrorCode::header_too_small: return "header_too_small";
-    case ErrorCode::header_too_large: return "header_too_large";
-    case ErrorCode::invalid_header_length: return "invalid_header_length";
-    case ErrorCode::invalid_header: return "invalid_header";
-    case ErrorCode::invalid_header_start: return "invalid_header_start";
-    case ErrorCode::duplicate_key: return "duplicate_key";
-    case ErrorCode::unknown_dtype: return "unknown_dtype";
-    case ErrorCode::tensor_invalid_info: return "tensor_invalid_info";
-    case ErrorCode::invalid_offset: return "invalid_offset";
-    case ErrorCode::metadata_incomplete_buffer: return "metadata_incomplete_buffer";
-    case ErrorCode::validation_overflow: return "validation_overflow";
-    case ErrorCode::misaligned_slice: return "misaligned_slice";
-    case ErrorCode::tensor_not_found: return "tensor_not_found";
-    case ErrorCode::unexpected_tensor: return "unexpected_tensor";
-    case ErrorCode::shape_mismatch: return "shape_mismatch";
-    case ErrorCode::dtype_mismatch: return "dtype_mismatch";
-    case ErrorCode::invalid_config: return "invalid_config";
-    case ErrorCode::unsupported: return "unsupported";
-    case ErrorCode::invalid_argument: return "invalid_argument";
+    case ErrorCode::io_error:
+      return "io_error";
+    case ErrorCode::header_too_small:
+      return "header_too_small";
+    case ErrorCode::header_too_large:
+      return "header_too_large";
+    case ErrorCode::invalid_header_length:
+      return "invalid_header_length";
+    case ErrorCode::invalid_header:
+      return "invalid_header";
+    case ErrorCode::invalid_header_start:
+      return "invalid_header_start";
+    case ErrorCode::duplicate_key:
+      return "duplicate_key";
+    case ErrorCode::unknown_dtype:
+      return "unknown_dtype";
+    case ErrorCode::tensor_invalid_info:
+      return "tensor_invalid_info";
+    case ErrorCode::invalid_offset:
+      return "invalid_offset";
+    case ErrorCode::metadata_incomplete_buffer:
+      return "metadata_incomplete_buffer";
+    case ErrorCode::validation_overflow:
+      return "validation_overflow";
+    case ErrorCode::misaligned_slice:
+      return "misaligned_slice";
+    case ErrorCode::tensor_not_found:
+      return "tensor_not_found";
+    case ErrorCode::unexpected_tensor:
+      return "unexpected_tensor";
+    case ErrorCode::shape_mismatch:
+      return "shape_mismatch";
+    case ErrorCode::dtype_mismatch:
+      return "dtype_mismatch";
+    case ErrorCode::invalid_config:
+      return "invalid_config";
+    case ErrorCode::unsupported:
+      return "unsupported";
+    case ErrorCode::invalid_argument:
+      return "invalid_argument";
   }
   return "unknown";
 }
@@ -102,7 +122,7 @@ class [[nodiscard]] Result {
   static_assert(!std::is_reference_v<T>, "adapt3r::Result: T must not be a reference");
 
  public:
-  Result(T value) : value_(std::move(value)) {}  // NOLINT: implicit by design
+  Result(T value) : value_(std::move(value)) {}      // NOLINT: implicit by design
   Result(Error error) : error_(std::move(error)) {}  // NOLINT: implicit by design
 
   [[nodiscard]] bool ok() const noexcept { return value_.has_value(); }

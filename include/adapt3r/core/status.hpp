@@ -21,8 +21,8 @@ enum class Status : std::uint8_t {
   fully_masked,          ///< a softmax/attention row had every entry masked (output row is zeros)
   index_out_of_range,    ///< an embedding index outside the table (output row is zeros)
   observation_mismatch,  ///< the observation's cameras, image size or a tensor's length differ from the model's
-  missing_input,         ///< an input the model needs is absent (a proprio key, task_emb)
-  non_finite_output,     ///< finite inputs overflowed to inf/NaN inside a model (outputs are zeros)
+  missing_input,      ///< an input the model needs is absent (a proprio key, task_emb)
+  non_finite_output,  ///< finite inputs overflowed to inf/NaN inside a model (outputs are zeros)
 };
 
 /// True for the statuses whose outputs are finite and meaningful (the call did its job on poor
@@ -36,20 +36,34 @@ enum class Status : std::uint8_t {
 /// Returns the enumerator's name ("ok", "no_valid_depth", ...).
 [[nodiscard]] constexpr const char* to_string(Status s) noexcept {
   switch (s) {
-    case Status::ok: return "ok";
-    case Status::invalid_argument: return "invalid_argument";
-    case Status::non_finite_input: return "non_finite_input";
-    case Status::invalid_intrinsics: return "invalid_intrinsics";
-    case Status::invalid_pose: return "invalid_pose";
-    case Status::no_valid_depth: return "no_valid_depth";
-    case Status::all_points_masked: return "all_points_masked";
-    case Status::too_few_points: return "too_few_points";
-    case Status::task_id_out_of_range: return "task_id_out_of_range";
-    case Status::fully_masked: return "fully_masked";
-    case Status::index_out_of_range: return "index_out_of_range";
-    case Status::observation_mismatch: return "observation_mismatch";
-    case Status::missing_input: return "missing_input";
-    case Status::non_finite_output: return "non_finite_output";
+    case Status::ok:
+      return "ok";
+    case Status::invalid_argument:
+      return "invalid_argument";
+    case Status::non_finite_input:
+      return "non_finite_input";
+    case Status::invalid_intrinsics:
+      return "invalid_intrinsics";
+    case Status::invalid_pose:
+      return "invalid_pose";
+    case Status::no_valid_depth:
+      return "no_valid_depth";
+    case Status::all_points_masked:
+      return "all_points_masked";
+    case Status::too_few_points:
+      return "too_few_points";
+    case Status::task_id_out_of_range:
+      return "task_id_out_of_range";
+    case Status::fully_masked:
+      return "fully_masked";
+    case Status::index_out_of_range:
+      return "index_out_of_range";
+    case Status::observation_mismatch:
+      return "observation_mismatch";
+    case Status::missing_input:
+      return "missing_input";
+    case Status::non_finite_output:
+      return "non_finite_output";
   }
   return "unknown";
 }

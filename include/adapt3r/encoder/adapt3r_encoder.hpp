@@ -32,13 +32,13 @@
 #include "adapt3r/encoder/encoder_workspace.hpp"
 #include "adapt3r/encoder/lang_proj.hpp"
 #include "adapt3r/encoder/mlp_proj.hpp"
+#include "adapt3r/encoder/proprio_normalizer.hpp"
 #include "adapt3r/encoder/task_encoder.hpp"
 #include "adapt3r/geometry/crop.hpp"
 #include "adapt3r/geometry/deproject.hpp"
 #include "adapt3r/geometry/fourier.hpp"
 #include "adapt3r/geometry/rigid_transform.hpp"
 #include "adapt3r/model/config_reader.hpp"
-#include "adapt3r/model/normalizer.hpp"
 #include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/observation/observation.hpp"
 #include "adapt3r/sampling/farthest_point_sampler.hpp"
@@ -68,16 +68,19 @@ class Adapt3REncoder {
 
   Adapt3REncoder() = default;
 
-  /// Builds the encoder from `ws.config()` and loads its tensors (`encoder.*`, `normalizer.*`).
+  /// Builds the encoder from `ws.config()` and loads its tensors (`encoder.*`, the proprio keys'
+  /// `normalizer.<key>.*`).
   /// Errors name the field or the tensor with expected and actual shape. Does not call
   /// ws.check_all_used() (the head's tensors are loaded by the head).
-  [[nodiscard]] static Result<Adapt3REncoder> load(model::WeightStore& ws, const EncoderOptions& options = {}) {
+  [[nodiscard]] static Result<Adapt3REncoder> load(model::WeightStore& ws,
+                                                   const EncoderOptions& options = {}) {
     auto cfg = EncoderConfig::read(ws.config());
     if (!cfg) return cfg.error();
     Adapt3REncoder e;
     e.cfg_ = std::move(cfg).value();
     e.opt_ = options;
-    if (options.fp16 != EncoderOptions::Fp16::from_model) e.cfg_.fp16 = options.fp16 == EncoderOptions::Fp16::on;
+    if (options.fp16 != EncoderOptions::Fp16::from_model)
+      e.cfg_.fp16 = options.fp16 == EncoderOptions::Fp16::on;
     const EncoderConfig& c = e.cfg_;
     const auto u = [](Index v) { return static_cast<std::uint64_t>(v); };
 
@@ -100,16 +103,19 @@ class Adapt3REncoder {
       for (int k = 0; k < 3; ++k)
         if (!(std::isfinite(b[k]) && std::isfinite(b[3 + k]) && b[k] < b[3 + k]))
           return make_error(ErrorCode::invalid_config,
-                            std::string("tensor '") + tensor + "' row " + std::to_string(row) + ", axis " +
-                                std::to_string(k) + ": lo = " + exact_text(b[k]) + ", hi = " + exact_text(b[3 + k]) +
+                            std::string("tensor '") + tensor + "' row " + std::to_string(row) +
+                                ", axis " + std::to_string(k) + ": lo = " + exact_text(b[k]) +
+                                ", hi = " + exact_text(b[3 + k]) +
                                 " (a crop box needs finite lo < hi)");
       return Ok{};
     };
     if (c.do_crop)
       for (Index r = 0; r < c.boundary_rows; ++r)
-        if (auto ok = check_box("encoder.boundaries", e.boxes_.data() + 6 * r, r); !ok) return ok.error();
+        if (auto ok = check_box("encoder.boundaries", e.boxes_.data() + 6 * r, r); !ok)
+          return ok.error();
     if (c.do_hand_crop)
-      if (auto ok = check_box("encoder.hand_frame_boundaries", hand.value().data(), 0); !ok) return ok.error();
+      if (auto ok = check_box("encoder.hand_frame_boundaries", hand.value().data(), 0); !ok)
+        return ok.error();
     auto ex = AttentionExtractor<Scalar>::load(ws, c.extractor);
     if (!ex) return ex.error();
     e.extractor_ = std::move(ex).value();
@@ -117,8 +123,9 @@ class Adapt3REncoder {
       auto bb = backbone::ClipResNetLayer1<Scalar>::load(ws, "encoder.backbone.");
       if (!bb) return bb.error();
       e.backbone_ = std::move(bb).value();
-      auto fpn = backbone::FeaturePyramid<Scalar>::load(ws, "encoder.feature_pyramid.",
-                                                        backbone::ClipResNetLayer1<Scalar>::out_channels, c.hidden_dim);
+      auto fpn = backbone::FeaturePyramid<Scalar>::load(
+          ws, "encoder.feature_pyramid.", backbone::ClipResNetLayer1<Scalar>::out_channels,
+          c.hidden_dim);
       if (!fpn) return fpn.error();
       e.fpn_ = std::move(fpn).value();
     } else {
@@ -129,32 +136,41 @@ class Adapt3REncoder {
     if (!lp) return lp.error();
     e.lang_proj_ = std::move(lp).value();
     if (!c.do_lang) ws.ignore_prefix("encoder.lang_proj.");
-    auto norm = model::Normalizer<Scalar>::load(ws, ws.config(), c.lowdim, c.chunk_size, c.action_dim);
-    if (!norm) return norm.error();
-    e.normalizer_ = std::move(norm).value();
+    if (auto r =
+            move_into(e.proprio_norm_, ProprioNormalizer<Scalar>::load(ws, ws.config(), c.lowdim));
+        !r)
+      return r.error();
     return e;
   }
 
   [[nodiscard]] const EncoderConfig& config() const noexcept { return cfg_; }
   [[nodiscard]] const EncoderOptions& options() const noexcept { return opt_; }
-  /// The model's normalizer (the Policy un-normalises actions with it).
-  [[nodiscard]] const model::Normalizer<Scalar>& normalizer() const noexcept { return normalizer_; }
+  /// The proprioception keys' normalisation.
+  [[nodiscard]] const ProprioNormalizer<Scalar>& proprio_normalizer() const noexcept {
+    return proprio_norm_;
+  }
   /// The loaded stages (benchmarks and tests run them alone).
-  [[nodiscard]] const backbone::ClipResNetLayer1<Scalar>& clip_backbone() const noexcept { return backbone_; }
-  [[nodiscard]] const backbone::FeaturePyramid<Scalar>& feature_pyramid() const noexcept { return fpn_; }
+  [[nodiscard]] const backbone::ClipResNetLayer1<Scalar>& clip_backbone() const noexcept {
+    return backbone_;
+  }
+  [[nodiscard]] const backbone::FeaturePyramid<Scalar>& feature_pyramid() const noexcept {
+    return fpn_;
+  }
   [[nodiscard]] const AttentionExtractor<Scalar>& extractor() const noexcept { return extractor_; }
   [[nodiscard]] Index perception_dim() const noexcept { return cfg_.extractor.out_channels; }
   [[nodiscard]] Index lowdim_dim() const noexcept { return cfg_.lowdim_encoder.output_size; }
   [[nodiscard]] Index task_dim() const noexcept { return cfg_.task.embed_dim; }
 
-  /// Allocates a workspace for `threads` participants (1 = no threads; the workspace owns its
-  /// ThreadPool). With threads a divisor of the camera count > 1, cameras run side by side.
-  [[nodiscard]] Result<EncoderWorkspace<Scalar>> make_workspace(int threads = 1) const {
+  /// Allocates a workspace that runs on `pool` (borrowed: it must outlive the workspace; nullptr
+  /// = the calling thread alone). With the pool's thread count a divisor of a camera count > 1,
+  /// cameras run side by side. The Policy hands in the pool its own workspace owns.
+  [[nodiscard]] Result<EncoderWorkspace<Scalar>> make_workspace(ThreadPool* pool) const {
     const EncoderConfig& c = cfg_;
     EncoderWorkspace<Scalar> w;
-    if (threads > 1) w.pool_ = std::make_unique<ThreadPool>(threads);
-    const int T = w.pool_ ? w.pool_->threads() : 1;
-    const Index C = c.n_cam(), H = c.height, W = c.width, h = c.feature_height(), wd = c.feature_width();
+    w.pool_ = pool;
+    const int T = pool ? pool->threads() : 1;
+    const Index C = c.n_cam(), H = c.height, W = c.width, h = c.feature_height(),
+                wd = c.feature_width();
     const Index N = c.cloud_points(), M = c.num_points, D = c.hidden_dim;
     const auto n = [](Index v) { return static_cast<std::size_t>(v); };
     w.camera_parallel_ = c.do_image && T > 1 && C >= T && C % T == 0;
@@ -162,11 +178,14 @@ class Adapt3REncoder {
     std::size_t cam_scratch = 0;
     if (c.do_image) {
       const int per_cam_threads = w.camera_parallel_ ? 1 : T;
-      cam_scratch = std::max(backbone_.workspace_bytes(H, W, per_cam_threads), fpn_.workspace_bytes(h, wd, per_cam_threads));
+      cam_scratch = std::max(backbone_.workspace_bytes(H, W, per_cam_threads),
+                             fpn_.workspace_bytes(h, wd, per_cam_threads));
     }
     w.camera_scratch_bytes_ = align_workspace(cam_scratch);
     WorkspaceSize rest;
-    rest.max(extractor_.workspace_size(M, T)).max(lowdim_.workspace_size(1, T)).max(task_.workspace_size(T));
+    rest.max(extractor_.workspace_size(M, T))
+        .max(lowdim_.workspace_size(1, T))
+        .max(task_.workspace_size(T));
     rest.max(lang_proj_.workspace_size(T));
     const std::size_t scratch = std::max(w.camera_scratch_bytes_ * n(cam_bufs), rest.bytes());
     auto ws = Workspace::create(scratch);
@@ -199,11 +218,22 @@ class Adapt3REncoder {
     if (c.downsample != DownsampleMode::none)
       w.sampler_ = std::make_unique<sampling::FarthestPointSampler<Scalar>>(N, c.fps_dims());
     std::size_t bytes = w.scratch_.size_bytes();
-    for (const auto* v : {&w.depth_m_, &w.image_, &w.layer1_, &w.fpn_, &w.points_world_, &w.pos_, &w.points_hand_,
-                          &w.features_, &w.sel_pos_, &w.nerf_, &w.point_feat_, &w.attention_, &w.task_in_,
-                          &w.task_token_, &w.lang_, &w.lowdim_in_, &w.z_, &w.z_low_})
+    for (const auto* v :
+         {&w.depth_m_, &w.image_, &w.layer1_, &w.fpn_, &w.points_world_, &w.pos_, &w.points_hand_,
+          &w.features_, &w.sel_pos_, &w.nerf_, &w.point_feat_, &w.attention_, &w.task_in_,
+          &w.task_token_, &w.lang_, &w.lowdim_in_, &w.z_, &w.z_low_})
       bytes += v->size() * sizeof(Scalar);
     w.bytes_ = bytes + w.keep_.size() + w.fps_idx_.size() * sizeof(std::int64_t) + n(M);
+    return w;
+  }
+
+  /// As make_workspace(ThreadPool*), with a pool of `threads` participants that the workspace
+  /// owns (1 = no pool): for running the encoder on its own.
+  [[nodiscard]] Result<EncoderWorkspace<Scalar>> make_workspace(int threads = 1) const {
+    std::unique_ptr<ThreadPool> owned;
+    if (threads > 1) owned = std::make_unique<ThreadPool>(threads);
+    auto w = make_workspace(owned.get());
+    if (w) w.value().owned_pool_ = std::move(owned);
     return w;
   }
 
@@ -250,7 +280,8 @@ class Adapt3REncoder {
 
     if (!any_depth) return Status::no_valid_depth;
     if (w.kept_ == 0) return Status::all_points_masked;
-    if (w.kept_ < cfg_.num_points && cfg_.downsample != DownsampleMode::none) return Status::too_few_points;
+    if (w.kept_ < cfg_.num_points && cfg_.downsample != DownsampleMode::none)
+      return Status::too_few_points;
     return Status::ok;
   }
 
@@ -265,11 +296,12 @@ class Adapt3REncoder {
     if (c.do_image)
       macs += d(c.n_cam()) * (backbone::ClipResNetLayer1<Scalar>::macs(c.height, c.width) +
                               fpn_.macs(c.feature_height(), c.feature_width()));
-    const double M = d(c.num_points), Fi = d(c.extractor.in_channels), hd = d(c.extractor.hidden_dim);
+    const double M = d(c.num_points), Fi = d(c.extractor.in_channels),
+                 hd = d(c.extractor.hidden_dim);
     const double nq = d(c.extractor.num_heads);
-    macs += 2 * M * (Fi * hd + 3 * hd * hd);               // K and V MLPs
-    macs += 2 * nq * M * hd;                               // scores and the weighted sum
-    macs += nq * hd * d(c.extractor.out_channels);         // final projection
+    macs += 2 * M * (Fi * hd + 3 * hd * hd);        // K and V MLPs
+    macs += 2 * nq * M * hd;                        // scores and the weighted sum
+    macs += nq * hd * d(c.extractor.out_channels);  // final projection
     macs += d(c.lowdim_dim) * d(c.lowdim_encoder.output_size);
     if (c.task.type == TaskInput::vector) macs += d(c.task.input_dim) * d(c.task.embed_dim);
     if (c.do_lang && !lang_proj_.is_identity()) macs += d(c.task.embed_dim) * d(c.hidden_dim);
@@ -283,8 +315,10 @@ class Adapt3REncoder {
     const EncoderConfig& c = cfg_;
     const auto n = [](Index v) { return static_cast<std::size_t>(v); };
     const std::size_t C = n(c.n_cam()), px = n(c.height * c.width);
-    if (obs.n_cam != C || obs.height != n(c.height) || obs.width != n(c.width)) return Status::observation_mismatch;
-    const std::size_t depth = obs.depth_format == DepthFormat::u16_millimetres ? obs.depth_mm.size() : obs.depth_m.size();
+    if (obs.n_cam != C || obs.height != n(c.height) || obs.width != n(c.width))
+      return Status::observation_mismatch;
+    const std::size_t depth =
+        obs.depth_format == DepthFormat::u16_millimetres ? obs.depth_mm.size() : obs.depth_m.size();
     if (obs.rgb.size() != C * px * 3 || depth != C * px || obs.intrinsics.size() != C * 9 ||
         obs.extrinsics.size() != C * 16 || obs.hand_mat_inv.size() != 16)
       return Status::observation_mismatch;
@@ -295,7 +329,8 @@ class Adapt3REncoder {
     } else if (obs.task_id < 0 || obs.task_id >= c.task.n_tasks) {
       return Status::task_id_out_of_range;
     }
-    if (c.do_crop && (obs.task_id < 0 || obs.task_id >= c.boundary_rows)) return Status::task_id_out_of_range;
+    if (c.do_crop && (obs.task_id < 0 || obs.task_id >= c.boundary_rows))
+      return Status::task_id_out_of_range;
     for (const auto& [key, dim] : c.lowdim) {
       const Span<const float> v = obs.find_proprio(key);
       if (v.empty()) return Status::missing_input;
@@ -304,8 +339,8 @@ class Adapt3REncoder {
     }
     if (!obs.features.empty()) {
       const auto& sh = obs.features.shape;
-      if (obs.features.rank != 4 || sh[0] != C || sh[1] != n(c.hidden_dim) || sh[2] != n(c.feature_height()) ||
-          sh[3] != n(c.feature_width()))
+      if (obs.features.rank != 4 || sh[0] != C || sh[1] != n(c.hidden_dim) ||
+          sh[2] != n(c.feature_height()) || sh[3] != n(c.feature_width()))
         return Status::observation_mismatch;
       if (!all_finite(obs.features.span())) return Status::non_finite_input;
     }
@@ -330,7 +365,8 @@ class Adapt3REncoder {
   }
 
   // Geometry: depth → metres, world point map of the resized grid, crops, zeroing, hand frame.
-  Status geometry(const Observation& obs, EncoderWorkspace<Scalar>& w, bool& any_depth) const noexcept {
+  Status geometry(const Observation& obs, EncoderWorkspace<Scalar>& w,
+                  bool& any_depth) const noexcept {
     const EncoderConfig& c = cfg_;
     const Index H = c.height, W = c.width, h = c.feature_height(), wd = c.feature_width();
     const Index N = c.cloud_points();
@@ -362,7 +398,8 @@ class Adapt3REncoder {
     if (c.do_hand_crop) (void)crop_hand_box(world, w.T_hand_world_, hand_box_, keep);
     for (std::uint8_t k : w.keep_) w.kept_ += k;
     std::copy(w.points_world_.begin(), w.points_world_.end(), w.pos_.begin());
-    (void)zero_masked(Span<Scalar>(w.pos_.data(), w.pos_.size()), Span<const std::uint8_t>(w.keep_.data(), n(N)));
+    (void)zero_masked(Span<Scalar>(w.pos_.data(), w.pos_.size()),
+                      Span<const std::uint8_t>(w.keep_.data(), n(N)));
     if (c.hand_frame)
       (void)transform_points(w.T_hand_world_, Span<const Scalar>(w.pos_.data(), w.pos_.size()),
                              Span<Scalar>(w.points_hand_.data(), w.points_hand_.size()));
@@ -376,15 +413,17 @@ class Adapt3REncoder {
   void features(const Observation& obs, EncoderWorkspace<Scalar>& w) const noexcept {
     const EncoderConfig& c = cfg_;
     if (!c.do_image) return;
-    const Index C = c.n_cam(), hw = c.feature_height() * c.feature_width(), N = c.cloud_points(), D = c.hidden_dim;
+    const Index C = c.n_cam(), hw = c.feature_height() * c.feature_width(), N = c.cloud_points(),
+                D = c.hidden_dim;
     const auto n = [](Index v) { return static_cast<std::size_t>(v); };
     if (!obs.features.empty()) {
       for (Index cam = 0; cam < C; ++cam)
         for (Index d = 0; d < D; ++d)
           for (Index p = 0; p < hw; ++p)
-            w.features_[n((cam * hw + p) * D + d)] = static_cast<Scalar>(obs.features.data[n((cam * D + d) * hw + p)]);
+            w.features_[n((cam * hw + p) * D + d)] =
+                static_cast<Scalar>(obs.features.data[n((cam * D + d) * hw + p)]);
     } else {
-      run_backbone(obs, w, w.pool_.get());
+      run_backbone(obs, w, w.pool_);
       to_point_major(w);
     }
     for (Index i = 0; i < N; ++i)
@@ -405,9 +444,11 @@ class Adapt3REncoder {
       sampling::FpsOptions fo;
       fo.tie_rule = opt_.fps_tie_rule;
       const sampling::PointsView<Scalar> pts =
-          c.downsample == DownsampleMode::feat ? sampling::PointsView<Scalar>(w.features_.data(), N, c.fps_dims(), D, 1)
-                                               : sampling::PointsView<Scalar>(w.points_hand_.data(), N, 3, 3, 1);
-      const sampling::FpsResult r = w.sampler_->sample(pts, M, Span<std::int64_t>(w.fps_idx_.data(), n(M)), fo);
+          c.downsample == DownsampleMode::feat
+              ? sampling::PointsView<Scalar>(w.features_.data(), N, c.fps_dims(), D, 1)
+              : sampling::PointsView<Scalar>(w.points_hand_.data(), N, 3, 3, 1);
+      const sampling::FpsResult r =
+          w.sampler_->sample(pts, M, Span<std::int64_t>(w.fps_idx_.data(), n(M)), fo);
       if (!r.ok()) return r.status;
     }
     for (Index m = 0; m < M; ++m) {
@@ -426,7 +467,8 @@ class Adapt3REncoder {
     const Index F = c.extractor.in_channels, P = c.pos_channels();
     for (Index m = 0; m < M; ++m) {
       Scalar* row = w.point_feat_.data() + m * F;
-      if (P > 0) std::copy_n(c.nerf ? w.nerf_.data() + m * D : w.sel_pos_.data() + m * 3, n(P), row);
+      if (P > 0)
+        std::copy_n(c.nerf ? w.nerf_.data() + m * D : w.sel_pos_.data() + m * 3, n(P), row);
       if (c.do_image) std::copy_n(w.features_.data() + w.fps_idx_[n(m)] * D, n(D), row + P);
     }
     return Status::ok;
@@ -436,9 +478,10 @@ class Adapt3REncoder {
   // token: normalised per key, concatenated in config order.
   Status tokens(const Observation& obs, EncoderWorkspace<Scalar>& w) const noexcept {
     const EncoderConfig& c = cfg_;
-    const Index M = c.num_points, D = c.hidden_dim, F = c.extractor.in_channels, P = c.pos_channels();
+    const Index M = c.num_points, D = c.hidden_dim, F = c.extractor.in_channels,
+                P = c.pos_channels();
     const auto n = [](Index v) { return static_cast<std::size_t>(v); };
-    ThreadPool* pool = w.pool_.get();
+    ThreadPool* pool = w.pool_;
     Span<std::byte> scratch = w.scratch_.bytes();
     Status s = Status::ok;
     if (c.task.type == TaskInput::vector) {
@@ -453,14 +496,15 @@ class Adapt3REncoder {
       s = lang_proj_.forward(w.task_token_.data(), w.lang_.data(), scratch, pool);
       if (s != Status::ok) return s;
       const Index off = P + (c.do_image ? D : 0);
-      for (Index m = 0; m < M; ++m) std::copy_n(w.lang_.data(), n(D), w.point_feat_.data() + m * F + off);
+      for (Index m = 0; m < M; ++m)
+        std::copy_n(w.lang_.data(), n(D), w.point_feat_.data() + m * F + off);
     }
     Index off = 0;
     for (std::size_t k = 0; k < c.lowdim.size(); ++k) {
       const Span<const float> raw = obs.find_proprio(c.lowdim[k].first);
       Scalar* dst = w.lowdim_in_.data() + off;
       for (std::size_t i = 0; i < raw.size(); ++i) dst[i] = static_cast<Scalar>(raw[i]);
-      s = normalizer_.normalize_lowdim(k, Span<const Scalar>(dst, raw.size()), dst);
+      s = proprio_norm_.normalize(k, Span<const Scalar>(dst, raw.size()), dst);
       if (s != Status::ok) return s;
       off += c.lowdim[k].second;
     }
@@ -470,7 +514,8 @@ class Adapt3REncoder {
   // Attention pooling of the sampled points into z.
   Status pool_points(EncoderWorkspace<Scalar>& w) const noexcept {
     return extractor_.forward(w.point_feat_.data(), cfg_.num_points, w.sel_mask_.get(), w.z_.data(),
-                              w.scratch_.bytes(), w.pool_.get(), w.record_attention ? w.attention_.data() : nullptr);
+                              w.scratch_.bytes(), w.pool_,
+                              w.record_attention ? w.attention_.data() : nullptr);
   }
 
   static Status fail(EncoderWorkspace<Scalar>& w, Status s) noexcept {
@@ -479,22 +524,29 @@ class Adapt3REncoder {
   }
 
   // Stem + layer1 + FPN of every camera; cameras side by side when the workspace says so.
-  void run_backbone(const Observation& obs, EncoderWorkspace<Scalar>& w, ThreadPool* pool) const noexcept {
+  void run_backbone(const Observation& obs, EncoderWorkspace<Scalar>& w,
+                    ThreadPool* pool) const noexcept {
     const EncoderConfig& c = cfg_;
     const Index H = c.height, W = c.width, hw = c.feature_height() * c.feature_width();
     const auto n = [](Index v) { return static_cast<std::size_t>(v); };
     const auto one = [&](Index cam, Index buf, ThreadPool* p) noexcept {
       Scalar* image = w.image_.data() + buf * 3 * H * W;
       Scalar* l1 = w.layer1_.data() + buf * backbone::ClipResNetLayer1<Scalar>::out_channels * hw;
-      (void)backbone::clip_normalize<Scalar>(Span<const std::uint8_t>(obs.rgb.data() + n(cam * H * W * 3), n(H * W * 3)), H, W,
-                                   Span<Scalar>(image, n(3 * H * W)), opt_.rgb_division);
-      Arena arena(Span<std::byte>(w.scratch_.data() + n(buf) * w.camera_scratch_bytes_, w.camera_scratch_bytes_));
+      (void)backbone::clip_normalize<Scalar>(
+          Span<const std::uint8_t>(obs.rgb.data() + n(cam * H * W * 3), n(H * W * 3)), H, W,
+          Span<Scalar>(image, n(3 * H * W)), opt_.rgb_division);
+      Arena arena(Span<std::byte>(w.scratch_.data() + n(buf) * w.camera_scratch_bytes_,
+                                  w.camera_scratch_bytes_));
       backbone_.forward(image, H, W, l1, arena, p);
-      Arena arena2(Span<std::byte>(w.scratch_.data() + n(buf) * w.camera_scratch_bytes_, w.camera_scratch_bytes_));
-      fpn_.forward(l1, c.feature_height(), c.feature_width(), w.fpn_.data() + cam * c.hidden_dim * hw, arena2, p);
+      Arena arena2(Span<std::byte>(w.scratch_.data() + n(buf) * w.camera_scratch_bytes_,
+                                   w.camera_scratch_bytes_));
+      fpn_.forward(l1, c.feature_height(), c.feature_width(),
+                   w.fpn_.data() + cam * c.hidden_dim * hw, arena2, p);
     };
     if (w.camera_parallel_) {
-      pool->for_each_task(n(c.n_cam()), [&](std::size_t cam) { one(static_cast<Index>(cam), static_cast<Index>(cam), nullptr); });
+      pool->for_each_task(n(c.n_cam()), [&](std::size_t cam) {
+        one(static_cast<Index>(cam), static_cast<Index>(cam), nullptr);
+      });
     } else {
       for (Index cam = 0; cam < c.n_cam(); ++cam) one(cam, 0, pool);
     }
@@ -522,7 +574,7 @@ class Adapt3REncoder {
   backbone::ClipResNetLayer1<Scalar> backbone_;
   backbone::FeaturePyramid<Scalar> fpn_;
   LangProj<Scalar> lang_proj_;
-  model::Normalizer<Scalar> normalizer_;
+  ProprioNormalizer<Scalar> proprio_norm_;
 };
 
 }  // namespace adapt3r::encoder

@@ -18,8 +18,8 @@
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
 #include "adapt3r/model/config_reader.hpp"
-#include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/model/torch_modules.hpp"
+#include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/nn/activations.hpp"
 #include "adapt3r/nn/linear.hpp"
 #include "adapt3r/nn/norms.hpp"
@@ -46,7 +46,8 @@ struct AttentionExtractorConfig {
 
 /// Width of the per-point feature vector the Adapt3R encoder builds (encoder.md §9):
 /// (do_image + do_lang)·hidden_dim + do_pos·(nerf ? hidden_dim : 3) + 3·do_rgb.
-[[nodiscard]] inline Result<std::ptrdiff_t> point_feature_channels(const model::ConfigReader& encoder) {
+[[nodiscard]] inline Result<std::ptrdiff_t> point_feature_channels(
+    const model::ConfigReader& encoder) {
   auto d = encoder.integer("hidden_dim", 1, 1 << 16);
   if (!d) return d.error();
   auto do_image = encoder.boolean("do_image");
@@ -64,7 +65,8 @@ struct AttentionExtractorConfig {
          (do_pos.value() ? (proj.value() == "nerf" ? D : 3) : 0) + (do_rgb.value() ? 3 : 0);
 }
 
-inline Result<AttentionExtractorConfig> AttentionExtractorConfig::read(const model::ConfigReader& encoder) {
+inline Result<AttentionExtractorConfig> AttentionExtractorConfig::read(
+    const model::ConfigReader& encoder) {
   AttentionExtractorConfig c;
   auto in = point_feature_channels(encoder);
   if (!in) return in.error();
@@ -119,14 +121,18 @@ class AttentionExtractor {
 
   /// Loads the tensors under `prefix` (the authors' names: queries, K_mlp.{0,3,6,9}, V_mlp.…,
   /// LayerNorms at K_mlp.{1,4,7} when use_layernorm, final_projection or final_projection.{0,1}).
-  [[nodiscard]] static Result<AttentionExtractor> load(model::WeightStore& ws, const AttentionExtractorConfig& cfg,
-                                                       const std::string& prefix = "encoder.pointcloud_extractor.") {
+  [[nodiscard]] static Result<AttentionExtractor> load(
+      model::WeightStore& ws, const AttentionExtractorConfig& cfg,
+      const std::string& prefix = "encoder.pointcloud_extractor.") {
     if (cfg.in_channels <= 0 || cfg.hidden_dim <= 0 || cfg.num_heads <= 0 || cfg.out_channels <= 0)
-      return make_error(ErrorCode::invalid_config, "AttentionExtractor: every dimension must be positive");
+      return make_error(ErrorCode::invalid_config,
+                        "AttentionExtractor: every dimension must be positive");
     if (cfg.hidden_dim % cfg.num_heads != 0)
-      return make_error(ErrorCode::invalid_config, "AttentionExtractor: num_heads " + std::to_string(cfg.num_heads) +
-                                                       " does not divide hidden_dim " + std::to_string(cfg.hidden_dim));
-    const Index in = cfg.in_channels, h = cfg.hidden_dim, nq = cfg.num_heads, out = cfg.out_channels;
+      return make_error(ErrorCode::invalid_config,
+                        "AttentionExtractor: num_heads " + std::to_string(cfg.num_heads) +
+                            " does not divide hidden_dim " + std::to_string(cfg.hidden_dim));
+    const Index in = cfg.in_channels, h = cfg.hidden_dim, nq = cfg.num_heads,
+                out = cfg.out_channels;
     AttentionExtractor ex;
     ex.cfg_ = cfg;
 
@@ -154,17 +160,20 @@ class AttentionExtractor {
     const char* mlp_names[2] = {"K_mlp.", "V_mlp."};
     for (int m = 0; m < 2; ++m) {
       for (int i = 0; i < 3; ++i) {
-        auto l = model::load_linear<Scalar>(ws, prefix + mlp_names[m] + std::to_string(3 * (i + 1)) + ".", h, h);
+        auto l = model::load_linear<Scalar>(
+            ws, prefix + mlp_names[m] + std::to_string(3 * (i + 1)) + ".", h, h);
         if (!l) return l.error();
         ex.mlp_[m][i] = std::move(l).value();
         if (cfg.use_layernorm) {
-          auto n = model::load_layer_norm<Scalar>(ws, prefix + mlp_names[m] + std::to_string(3 * i + 1) + ".", h);
+          auto n = model::load_layer_norm<Scalar>(
+              ws, prefix + mlp_names[m] + std::to_string(3 * i + 1) + ".", h);
           if (!n) return n.error();
           ex.norm_[m][i] = std::move(n).value();
         }
       }
     }
-    const std::string fp = prefix + (cfg.final_norm == FinalNorm::layernorm ? "final_projection.0." : "final_projection.");
+    const std::string fp = prefix + (cfg.final_norm == FinalNorm::layernorm ? "final_projection.0."
+                                                                            : "final_projection.");
     auto fl = model::load_linear<Scalar>(ws, fp, nq * h, out);
     if (!fl) return fl.error();
     ex.final_ = std::move(fl).value();
@@ -207,7 +216,8 @@ class AttentionExtractor {
                                Scalar* attention = nullptr) const noexcept {
     const Index M = num_points, h = cfg_.hidden_dim, nq = cfg_.num_heads;
     const int threads = pool ? pool->threads() : 1;
-    ADAPT3R_ASSERT(M >= 0 && (M == 0 || x != nullptr) && out != nullptr, "AttentionExtractor::forward: bad arguments");
+    ADAPT3R_ASSERT(M >= 0 && (M == 0 || x != nullptr) && out != nullptr,
+                   "AttentionExtractor::forward: bad arguments");
     ADAPT3R_ASSERT(workspace.size() >= workspace_size(M, threads).bytes(),
                    "AttentionExtractor::forward: workspace too small for num_points / threads");
     const auto n = [](Index v) { return static_cast<std::size_t>(v); };
@@ -250,7 +260,8 @@ class AttentionExtractor {
       mlp_[m][2].forward(b[m], M, a[m], s, p, nn::Activation::none);
     };
     if (side_by_side) {
-      pool->for_each_task(2, [&](std::size_t m) { chain(static_cast<int>(m), nullptr, chain_scratch[m]); });
+      pool->for_each_task(
+          2, [&](std::size_t m) { chain(static_cast<int>(m), nullptr, chain_scratch[m]); });
     } else {
       chain(0, pool, scratch);
       chain(1, pool, scratch);
@@ -267,7 +278,8 @@ class AttentionExtractor {
       status = Status::fully_masked;
     }
     if (attention && M > 0) std::memcpy(attention, scores, n(nq * M) * sizeof(Scalar));
-    gemm<Scalar>(nq, h, M, scores, M, Transpose::no, vf, h, Transpose::no, o, h, plain, scratch, pool);
+    gemm<Scalar>(nq, h, M, scores, M, Transpose::no, vf, h, Transpose::no, o, h, plain, scratch,
+                 pool);
     final_.forward(o, 1, out, scratch, pool);
     if (cfg_.final_norm == FinalNorm::layernorm) final_norm_.forward(out, 1, out);
     if (!finite_or_zero(out, n(cfg_.out_channels))) return Status::non_finite_input;
@@ -294,9 +306,9 @@ class AttentionExtractor {
   }
 
   AttentionExtractorConfig cfg_;
-  PackedMatrix<Scalar> queries_;  // pre-scaled by 1/sqrt(hidden), [num_heads, hidden]
-  nn::Linear<Scalar> layer0_;     // [K_mlp.0; V_mlp.0] fused: in -> 2·hidden
-  nn::Linear<Scalar> mlp_[2][3];  // K_mlp.{3,6,9}, V_mlp.{3,6,9}
+  PackedMatrix<Scalar> queries_;      // pre-scaled by 1/sqrt(hidden), [num_heads, hidden]
+  nn::Linear<Scalar> layer0_;         // [K_mlp.0; V_mlp.0] fused: in -> 2·hidden
+  nn::Linear<Scalar> mlp_[2][3];      // K_mlp.{3,6,9}, V_mlp.{3,6,9}
   nn::LayerNorm<Scalar> norm_[2][3];  // K_mlp.{1,4,7}, V_mlp.{1,4,7} (use_layernorm only)
   nn::Linear<Scalar> final_;
   nn::LayerNorm<Scalar> final_norm_;

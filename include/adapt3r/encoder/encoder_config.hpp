@@ -49,13 +49,14 @@ struct EncoderConfig {
   TaskEncoderConfig task;
   AttentionExtractorConfig extractor;
   MLPProjConfig lowdim_encoder;
-  Index chunk_size = 1, action_dim = 7;  ///< from `policy`, for the normalizer's action limits
 
   [[nodiscard]] Index n_cam() const noexcept { return static_cast<Index>(cameras.size()); }
   [[nodiscard]] Index feature_height() const noexcept { return height / 4; }
   [[nodiscard]] Index feature_width() const noexcept { return width / 4; }
   /// N: points before downsampling (every feature cell of every camera).
-  [[nodiscard]] Index cloud_points() const noexcept { return n_cam() * feature_height() * feature_width(); }
+  [[nodiscard]] Index cloud_points() const noexcept {
+    return n_cam() * feature_height() * feature_width();
+  }
   [[nodiscard]] Index fps_dims() const noexcept {
     return downsample == DownsampleMode::feat ? std::min(kFpsFeatureChannels, hidden_dim) : 3;
   }
@@ -81,11 +82,14 @@ struct EncoderConfig {
     c.num_points = static_cast<std::ptrdiff_t>(M.value());
     auto mode = e.choice("downsample_mode", {"feat", "pos", "none"});
     if (!mode) return mode.error();
-    c.downsample = mode.value() == "feat" ? DownsampleMode::feat
+    c.downsample = mode.value() == "feat"  ? DownsampleMode::feat
                    : mode.value() == "pos" ? DownsampleMode::pos
                                            : DownsampleMode::none;
-    for (auto [key, out] : {std::pair<const char*, bool*>{"do_crop", &c.do_crop}, {"do_hand_crop", &c.do_hand_crop},
-                            {"hand_frame", &c.hand_frame}, {"do_image", &c.do_image}, {"do_lang", &c.do_lang},
+    for (auto [key, out] : {std::pair<const char*, bool*>{"do_crop", &c.do_crop},
+                            {"do_hand_crop", &c.do_hand_crop},
+                            {"hand_frame", &c.hand_frame},
+                            {"do_image", &c.do_image},
+                            {"do_lang", &c.do_lang},
                             {"do_pos", &c.do_pos}}) {
       auto b = e.boolean(key);
       if (!b) return b.error();
@@ -101,15 +105,18 @@ struct EncoderConfig {
       return e.invalid("hidden_dim", "must be a multiple of 6 with the NeRF encoding (got " +
                                          std::to_string(c.hidden_dim) + ")");
     if (c.downsample == DownsampleMode::feat && !c.do_image)
-      return e.unsupported("downsample_mode", "is feat, which needs image features (do_image is false)");
+      return e.unsupported("downsample_mode",
+                           "is feat, which needs image features (do_image is false)");
 
     const io::JsonValue* cams = e.json().find("cameras");
     if (cams == nullptr || !cams->is_array() || cams->items().empty())
       return e.invalid("cameras", "must be a non-empty array of {\"name\", ...} objects");
     for (std::size_t i = 0; i < cams->items().size(); ++i) {
       const io::JsonValue& item = cams->items()[i];
-      if (!item.is_object()) return e.invalid("cameras", "[" + std::to_string(i) + "] must be an object");
-      auto name = model::ConfigReader(item, e.path() + ".cameras[" + std::to_string(i) + "]").string("name");
+      if (!item.is_object())
+        return e.invalid("cameras", "[" + std::to_string(i) + "] must be an object");
+      auto name = model::ConfigReader(item, e.path() + ".cameras[" + std::to_string(i) + "]")
+                      .string("name");
       if (!name) return name.error();
       c.cameras.push_back(name.value());
     }
@@ -120,14 +127,17 @@ struct EncoderConfig {
     c.height = static_cast<std::ptrdiff_t>(size.value()[0]);
     c.width = static_cast<std::ptrdiff_t>(size.value()[1]);
     if (c.downsample == DownsampleMode::none && c.num_points != c.cloud_points())
-      return e.invalid("num_points", "must equal cameras·(H/4)·(W/4) = " + std::to_string(c.cloud_points()) +
-                                         " with downsample_mode none (the reference's broadcast needs it)");
+      return e.invalid("num_points",
+                       "must equal cameras·(H/4)·(W/4) = " + std::to_string(c.cloud_points()) +
+                           " with downsample_mode none (the reference's broadcast needs it)");
 
     const io::JsonValue* lowdim = e.json().find("lowdim");
-    if (lowdim == nullptr || !lowdim->is_array()) return e.invalid("lowdim", "must be an array of {\"key\", \"dim\"}");
+    if (lowdim == nullptr || !lowdim->is_array())
+      return e.invalid("lowdim", "must be an array of {\"key\", \"dim\"}");
     for (std::size_t i = 0; i < lowdim->items().size(); ++i) {
       const io::JsonValue& item = lowdim->items()[i];
-      if (!item.is_object()) return e.invalid("lowdim", "[" + std::to_string(i) + "] must be an object");
+      if (!item.is_object())
+        return e.invalid("lowdim", "[" + std::to_string(i) + "] must be an object");
       model::ConfigReader r(item, e.path() + ".lowdim[" + std::to_string(i) + "]");
       auto key = r.string("key");
       if (!key) return key.error();
@@ -148,14 +158,6 @@ struct EncoderConfig {
     auto le = MLPProjConfig::read(e);
     if (!le) return le.error();
     c.lowdim_encoder = le.value();
-    auto pol = root.object("policy");
-    if (!pol) return pol.error();
-    auto chunk = pol.value().integer("chunk_size", 1, 1 << 16);
-    if (!chunk) return chunk.error();
-    auto adim = pol.value().integer("action_dim", 1, 1 << 12);
-    if (!adim) return adim.error();
-    c.chunk_size = static_cast<std::ptrdiff_t>(chunk.value());
-    c.action_dim = static_cast<std::ptrdiff_t>(adim.value());
     return c;
   }
 };

@@ -20,11 +20,14 @@ namespace adapt3r::encoder {
 /// Wall time of encode()'s stages, in milliseconds (filled when EncoderWorkspace::time_stages).
 struct EncoderTimings {
   double geometry = 0;  ///< depth decoding, deprojection + resize, crops, zeroing, hand frame
-  double backbone = 0;  ///< CLIP normalisation, stem + layer1, FPN, point-major features (all cameras)
+  double backbone =
+      0;  ///< CLIP normalisation, stem + layer1, FPN, point-major features (all cameras)
   double sampling = 0;  ///< FPS, gather, positional encoding, per-point concatenation
   double pooling = 0;   ///< AttentionExtractor
   double tokens = 0;    ///< task token, language projection, proprioception
-  [[nodiscard]] double total() const noexcept { return geometry + backbone + sampling + pooling + tokens; }
+  [[nodiscard]] double total() const noexcept {
+    return geometry + backbone + sampling + pooling + tokens;
+  }
 };
 
 template <class Scalar>
@@ -63,7 +66,8 @@ class EncoderWorkspace {
   [[nodiscard]] Index kept_points() const noexcept { return kept_; }
   [[nodiscard]] const EncoderTimings& timings() const noexcept { return timings_; }
   [[nodiscard]] int threads() const noexcept { return pool_ ? pool_->threads() : 1; }
-  [[nodiscard]] ThreadPool* pool() noexcept { return pool_.get(); }
+  /// The pool encode() runs on (borrowed, or owned when made by make_workspace(threads)).
+  [[nodiscard]] ThreadPool* pool() const noexcept { return pool_; }
   /// Bytes this workspace holds (buffers + scratch).
   [[nodiscard]] std::size_t bytes() const noexcept { return bytes_; }
 
@@ -77,9 +81,11 @@ class EncoderWorkspace {
     return Span<const T>(v.data(), v.size());
   }
 
-  std::unique_ptr<ThreadPool> pool_;
+  ThreadPool* pool_ = nullptr;
+  std::unique_ptr<ThreadPool> owned_pool_;  // only for an encoder run on its own
   Workspace scratch_;
-  std::size_t camera_scratch_bytes_ = 0;  // per-camera slice of scratch_ when cameras run side by side
+  std::size_t camera_scratch_bytes_ =
+      0;  // per-camera slice of scratch_ when cameras run side by side
   bool camera_parallel_ = false;
   std::vector<CameraSetup<Scalar>> cams_;  // the observation's poses in Scalar, set by check()
   RigidTransform<Scalar> T_hand_world_;

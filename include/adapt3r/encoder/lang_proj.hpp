@@ -14,8 +14,8 @@
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
 #include "adapt3r/model/config_reader.hpp"
-#include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/model/torch_modules.hpp"
+#include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/nn/linear.hpp"
 
 namespace adapt3r::encoder {
@@ -30,7 +30,8 @@ class LangProj {
   LangProj() = default;
 
   /// Loads `<prefix>weight` [hidden_dim, lang_embed_dim] and `.bias` unless the widths are equal.
-  [[nodiscard]] static Result<LangProj> load(model::WeightStore& ws, Index lang_embed_dim, Index hidden_dim,
+  [[nodiscard]] static Result<LangProj> load(model::WeightStore& ws, Index lang_embed_dim,
+                                             Index hidden_dim,
                                              const std::string& prefix = "encoder.lang_proj.") {
     if (lang_embed_dim <= 0 || hidden_dim <= 0)
       return make_error(ErrorCode::invalid_config, "LangProj: widths must be positive");
@@ -47,7 +48,8 @@ class LangProj {
   }
 
   /// Reads lang_embed_dim and hidden_dim from the `encoder` object of adapt3r.config, then loads.
-  [[nodiscard]] static Result<LangProj> load(model::WeightStore& ws, const model::ConfigReader& encoder,
+  [[nodiscard]] static Result<LangProj> load(model::WeightStore& ws,
+                                             const model::ConfigReader& encoder,
                                              const std::string& prefix = "encoder.lang_proj.") {
     auto l = encoder.integer("lang_embed_dim", 1, 1 << 16);
     if (!l) return l.error();
@@ -76,7 +78,8 @@ class LangProj {
       std::memcpy(out, t, d * sizeof(Scalar));
     } else {
       const int threads = pool ? pool->threads() : 1;
-      ADAPT3R_ASSERT(workspace.size() >= workspace_size(threads).bytes(), "LangProj::forward: workspace too small");
+      ADAPT3R_ASSERT(workspace.size() >= workspace_size(threads).bytes(),
+                     "LangProj::forward: workspace too small");
       Arena arena(workspace);
       linear_.forward(t, 1, out, arena.allocate<Scalar>(linear_.scratch_size(1, threads)), pool);
     }

@@ -15,8 +15,8 @@
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
 #include "adapt3r/model/config_reader.hpp"
-#include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/model/torch_modules.hpp"
+#include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/nn/activations.hpp"
 #include "adapt3r/nn/linear.hpp"
 
@@ -24,9 +24,9 @@ namespace adapt3r::encoder {
 
 /// Architecture of an MLPProj (`adapt3r/algos/utils/mlp_proj.py`).
 struct MLPProjConfig {
-  std::ptrdiff_t input_size = 5;    ///< Σ of the lowdim key dims, in config order
-  std::ptrdiff_t output_size = 256; ///< algo.lowdim_embed_dim
-  std::ptrdiff_t hidden_size = 0;   ///< width of the hidden layers (num_layers > 1 only)
+  std::ptrdiff_t input_size = 5;     ///< Σ of the lowdim key dims, in config order
+  std::ptrdiff_t output_size = 256;  ///< algo.lowdim_embed_dim
+  std::ptrdiff_t hidden_size = 0;    ///< width of the hidden layers (num_layers > 1 only)
   int num_layers = 1;
 
   /// Reads `lowdim` (input size) and `lowdim_encoder` from the `encoder` object of adapt3r.config.
@@ -34,12 +34,14 @@ struct MLPProjConfig {
     MLPProjConfig c;
     if (!encoder.has("lowdim")) return encoder.invalid("lowdim", "is missing");
     const io::JsonValue* list = encoder.json().find("lowdim");
-    if (!list->is_array()) return encoder.invalid("lowdim", "must be an array of {\"key\", \"dim\"} objects");
+    if (!list->is_array())
+      return encoder.invalid("lowdim", "must be an array of {\"key\", \"dim\"} objects");
     c.input_size = 0;
     for (std::size_t i = 0; i < list->items().size(); ++i) {
       const io::JsonValue& item = list->items()[i];
       const std::string path = encoder.path() + ".lowdim[" + std::to_string(i) + "]";
-      if (!item.is_object()) return encoder.invalid("lowdim", "[" + std::to_string(i) + "] must be an object");
+      if (!item.is_object())
+        return encoder.invalid("lowdim", "[" + std::to_string(i) + "] must be an object");
       model::ConfigReader r(item, path);
       auto dim = r.integer("dim", 1, 1 << 16);
       if (!dim) return dim.error();
@@ -78,11 +80,14 @@ class MLPProj {
   MLPProj() = default;
 
   /// Loads `<prefix>{0,3,…}.weight/.bias` (the authors' Sequential indices).
-  [[nodiscard]] static Result<MLPProj> load(model::WeightStore& ws, const MLPProjConfig& cfg,
-                                            const std::string& prefix = "encoder.lowdim_encoder.projection.") {
-    if (cfg.num_layers < 1 || cfg.input_size <= 0 || cfg.output_size <= 0 || (cfg.num_layers > 1 && cfg.hidden_size <= 0))
-      return make_error(ErrorCode::invalid_config, "MLPProj: num_layers >= 1 and positive sizes required "
-                                                   "(hidden_size too when num_layers > 1)");
+  [[nodiscard]] static Result<MLPProj> load(
+      model::WeightStore& ws, const MLPProjConfig& cfg,
+      const std::string& prefix = "encoder.lowdim_encoder.projection.") {
+    if (cfg.num_layers < 1 || cfg.input_size <= 0 || cfg.output_size <= 0 ||
+        (cfg.num_layers > 1 && cfg.hidden_size <= 0))
+      return make_error(ErrorCode::invalid_config,
+                        "MLPProj: num_layers >= 1 and positive sizes required "
+                        "(hidden_size too when num_layers > 1)");
     MLPProj p;
     p.cfg_ = cfg;
     for (int i = 0; i < cfg.num_layers; ++i) {
@@ -116,7 +121,8 @@ class MLPProj {
   [[nodiscard]] Status forward(const Scalar* x, Index rows, Scalar* y, Span<std::byte> workspace,
                                ThreadPool* pool = nullptr) const noexcept {
     const int threads = pool ? pool->threads() : 1;
-    ADAPT3R_ASSERT(workspace.size() >= workspace_size(rows, threads).bytes(), "MLPProj::forward: workspace too small");
+    ADAPT3R_ASSERT(workspace.size() >= workspace_size(rows, threads).bytes(),
+                   "MLPProj::forward: workspace too small");
     Arena arena(workspace);
     Scalar* buf[2] = {nullptr, nullptr};
     if (cfg_.num_layers > 1) {
@@ -131,10 +137,12 @@ class MLPProj {
     for (std::size_t i = 0; i < L; ++i) {
       const bool last = i + 1 == L;
       Scalar* dst = last ? y : buf[i % 2];
-      layers_[i].forward(in, rows, dst, scratch, pool, last ? nn::Activation::none : nn::Activation::relu);
+      layers_[i].forward(in, rows, dst, scratch, pool,
+                         last ? nn::Activation::none : nn::Activation::relu);
       in = dst;
     }
-    if (!finite_or_zero(y, static_cast<std::size_t>(rows * cfg_.output_size))) return Status::non_finite_input;
+    if (!finite_or_zero(y, static_cast<std::size_t>(rows * cfg_.output_size)))
+      return Status::non_finite_input;
     return Status::ok;
   }
 

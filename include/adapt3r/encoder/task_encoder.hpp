@@ -14,8 +14,8 @@
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
 #include "adapt3r/model/config_reader.hpp"
-#include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/model/torch_modules.hpp"
+#include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/nn/embedding.hpp"
 #include "adapt3r/nn/linear.hpp"
 
@@ -68,8 +68,9 @@ class TaskEncoder {
   TaskEncoder() = default;
 
   /// Loads `<prefix>weight` (and `.bias` for the Linear).
-  [[nodiscard]] static Result<TaskEncoder> load(model::WeightStore& ws, const TaskEncoderConfig& cfg,
-                                                const std::string& prefix = "encoder.task_encoder.") {
+  [[nodiscard]] static Result<TaskEncoder> load(
+      model::WeightStore& ws, const TaskEncoderConfig& cfg,
+      const std::string& prefix = "encoder.task_encoder.") {
     TaskEncoder t;
     t.cfg_ = cfg;
     if (cfg.type == TaskInput::vector) {
@@ -77,10 +78,11 @@ class TaskEncoder {
       if (!l) return l.error();
       t.linear_ = std::move(l).value();
     } else {
-      auto w = ws.load_vector<Scalar>(prefix + "weight", model::tensor_shape(cfg.n_tasks, cfg.embed_dim));
+      auto w = ws.load_vector<Scalar>(prefix + "weight",
+                                      model::tensor_shape(cfg.n_tasks, cfg.embed_dim));
       if (!w) return w.error();
-      auto e = nn::Embedding<Scalar>::create(Span<const Scalar>(w.value().data(), w.value().size()), cfg.n_tasks,
-                                             cfg.embed_dim);
+      auto e = nn::Embedding<Scalar>::create(Span<const Scalar>(w.value().data(), w.value().size()),
+                                             cfg.n_tasks, cfg.embed_dim);
       if (!e) return e.error();
       t.table_ = std::move(e).value();
     }
@@ -107,7 +109,8 @@ class TaskEncoder {
       return Status::invalid_argument;
     }
     const int threads = pool ? pool->threads() : 1;
-    ADAPT3R_ASSERT(workspace.size() >= workspace_size(threads).bytes(), "TaskEncoder::forward: workspace too small");
+    ADAPT3R_ASSERT(workspace.size() >= workspace_size(threads).bytes(),
+                   "TaskEncoder::forward: workspace too small");
     Arena arena(workspace);
     const Span<Scalar> scratch = arena.allocate<Scalar>(linear_.scratch_size(1, threads));
     linear_.forward(task_emb, 1, out, scratch, pool);

@@ -26,8 +26,9 @@ struct Box3 {
   [[nodiscard]] bool contains(Scalar x, Scalar y, Scalar z) const noexcept {
     // Bitwise, not short-circuit: six compares without branches (random clouds mispredict the
     // branches of a short-circuit version, and the crop loops can vectorise).
-    const int inside = static_cast<int>(x > lo.x()) & static_cast<int>(y > lo.y()) & static_cast<int>(z > lo.z()) &
-                       static_cast<int>(x < hi.x()) & static_cast<int>(y < hi.y()) & static_cast<int>(z < hi.z());
+    const int inside = static_cast<int>(x > lo.x()) & static_cast<int>(y > lo.y()) &
+                       static_cast<int>(z > lo.z()) & static_cast<int>(x < hi.x()) &
+                       static_cast<int>(y < hi.y()) & static_cast<int>(z < hi.z());
     return inside != 0;
   }
 };
@@ -66,7 +67,8 @@ template <class Scalar>
   if (points.size() != keep.size() * 3) return Status::invalid_argument;
   const Scalar* p = points.data();
   for (std::size_t k = 0; k < keep.size(); ++k, p += 3)
-    keep[k] = static_cast<std::uint8_t>(static_cast<int>(keep[k] != 0) & static_cast<int>(box.contains(p[0], p[1], p[2])));
+    keep[k] = static_cast<std::uint8_t>(static_cast<int>(keep[k] != 0) &
+                                        static_cast<int>(box.contains(p[0], p[1], p[2])));
   return detail::crop_status(keep);
 }
 
@@ -74,10 +76,9 @@ template <class Scalar>
 /// transformed in RigidTransform's pinned float order (the reference crops in fp32 too).
 /// @return as crop_box.
 template <class Scalar>
-[[nodiscard]] ADAPT3R_NO_FP_CONTRACT Status crop_hand_box(Span<const Scalar> points_world,
-                                                          const RigidTransform<Scalar>& T_hand_world,
-                                                          const Box3<Scalar>& box_hand,
-                                                          Span<std::uint8_t> keep) noexcept {
+[[nodiscard]] ADAPT3R_NO_FP_CONTRACT Status
+crop_hand_box(Span<const Scalar> points_world, const RigidTransform<Scalar>& T_hand_world,
+              const Box3<Scalar>& box_hand, Span<std::uint8_t> keep) noexcept {
   ADAPT3R_FP_CONTRACT_OFF_SCOPE
   if (points_world.size() != keep.size() * 3) return Status::invalid_argument;
   const auto& R = T_hand_world.R;
@@ -88,7 +89,8 @@ template <class Scalar>
     const Scalar hx = ((x * R(0, 0) + y * R(0, 1)) + z * R(0, 2)) + t(0);
     const Scalar hy = ((x * R(1, 0) + y * R(1, 1)) + z * R(1, 2)) + t(1);
     const Scalar hz = ((x * R(2, 0) + y * R(2, 1)) + z * R(2, 2)) + t(2);
-    keep[k] = static_cast<std::uint8_t>(static_cast<int>(keep[k] != 0) & static_cast<int>(box_hand.contains(hx, hy, hz)));
+    keep[k] = static_cast<std::uint8_t>(static_cast<int>(keep[k] != 0) &
+                                        static_cast<int>(box_hand.contains(hx, hy, hz)));
   }
   return detail::crop_status(keep);
 }
@@ -116,7 +118,8 @@ template <class Scalar>
                                     Span<Scalar> out, std::size_t* count) noexcept {
   ADAPT3R_ASSERT(count != nullptr, "compact_points: count is null");
   *count = 0;
-  if (points.size() != keep.size() * 3 || out.size() != points.size()) return Status::invalid_argument;
+  if (points.size() != keep.size() * 3 || out.size() != points.size())
+    return Status::invalid_argument;
   std::size_t n = 0;
   for (std::size_t k = 0; k < keep.size(); ++k) {
     if (!keep[k]) continue;

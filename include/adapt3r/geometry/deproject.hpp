@@ -55,9 +55,11 @@ struct DeprojectCamera {
 };
 
 template <class Scalar>
-[[nodiscard]] Status check_camera(const CameraSetup<Scalar>& cam, DeprojectPrecision precision) noexcept {
+[[nodiscard]] Status check_camera(const CameraSetup<Scalar>& cam,
+                                  DeprojectPrecision precision) noexcept {
   if (cam.intrinsics.validate() != Status::ok) return Status::invalid_intrinsics;
-  if (!cam.T_world_camera.R.allFinite() || !cam.T_world_camera.t.allFinite()) return Status::invalid_pose;
+  if (!cam.T_world_camera.R.allFinite() || !cam.T_world_camera.t.allFinite())
+    return Status::invalid_pose;
   if (precision == DeprojectPrecision::reference_fp16 && cam.lens.model != DistortionModel::none)
     return Status::invalid_argument;
   return Status::ok;
@@ -95,8 +97,8 @@ template <class Scalar>
 // One pixel: camera point (and world point if World). `Work` is the arithmetic type (float in
 // fp16 mode). Returns false if an output is not finite (then that output is written as 0).
 template <class Work, bool Fp16, bool Lens, bool World, class Scalar>
-ADAPT3R_NO_FP_CONTRACT inline bool deproject_pixel_into(const DeprojectCamera<Work>& c, Work u, Work v,
-                                                        Work d, Scalar* out) noexcept {
+ADAPT3R_NO_FP_CONTRACT inline bool deproject_pixel_into(const DeprojectCamera<Work>& c, Work u,
+                                                        Work v, Work d, Scalar* out) noexcept {
   ADAPT3R_FP_CONTRACT_OFF_SCOPE
   Work p[3];
   if constexpr (Lens) {
@@ -130,9 +132,11 @@ ADAPT3R_NO_FP_CONTRACT inline bool deproject_pixel_into(const DeprojectCamera<Wo
 // Deprojects the out_h x out_w pixels (row_of(i), col_of(j)) of one camera's in_w-wide depth
 // image. Returns false if a depth or an output was not finite.
 template <class Work, bool Fp16, bool Lens, bool World, class Scalar, class RowFn, class ColFn>
-ADAPT3R_NO_FP_CONTRACT inline bool deproject_grid(const DeprojectCamera<Work>& c, const Scalar* depth_m,
-                                                  std::size_t in_w, std::size_t out_h, std::size_t out_w,
-                                                  RowFn row_of, ColFn col_of, Scalar* out) noexcept {
+ADAPT3R_NO_FP_CONTRACT inline bool deproject_grid(const DeprojectCamera<Work>& c,
+                                                  const Scalar* depth_m, std::size_t in_w,
+                                                  std::size_t out_h, std::size_t out_w,
+                                                  RowFn row_of, ColFn col_of,
+                                                  Scalar* out) noexcept {
   ADAPT3R_FP_CONTRACT_OFF_SCOPE
   bool all_finite = true;
   for (std::size_t i = 0; i < out_h; ++i) {
@@ -144,8 +148,8 @@ ADAPT3R_NO_FP_CONTRACT inline bool deproject_grid(const DeprojectCamera<Work>& c
       Work d = static_cast<Work>(row[u]);
       const bool finite_depth = std::isfinite(d);
       d = finite_depth ? d : Work(0);  // a non-finite reading lands on the camera centre
-      const bool ok = deproject_pixel_into<Work, Fp16, Lens, World>(c, c.k.pixel_coordinate(static_cast<int>(u)),
-                                                                    vf, d, out);
+      const bool ok = deproject_pixel_into<Work, Fp16, Lens, World>(
+          c, c.k.pixel_coordinate(static_cast<int>(u)), vf, d, out);
       all_finite = all_finite && finite_depth && ok;
       out += 3;
     }
@@ -156,8 +160,9 @@ ADAPT3R_NO_FP_CONTRACT inline bool deproject_grid(const DeprojectCamera<Work>& c
 // The common case, one full row without a lens model, written as a flat loop the compiler can
 // vectorise: same arithmetic as deproject_pixel_into.
 template <class Work, bool Fp16, bool World, class Scalar>
-ADAPT3R_NO_FP_CONTRACT inline bool deproject_row(const DeprojectCamera<Work>& c, const Scalar* depth_m,
-                                                 std::size_t n, Work v, Scalar* ADAPT3R_RESTRICT out) noexcept {
+ADAPT3R_NO_FP_CONTRACT inline bool deproject_row(const DeprojectCamera<Work>& c,
+                                                 const Scalar* depth_m, std::size_t n, Work v,
+                                                 Scalar* ADAPT3R_RESTRICT out) noexcept {
   ADAPT3R_FP_CONTRACT_OFF_SCOPE
   const Work offset = c.k.pixel_centre == PixelCentre::integer_index ? Work(0) : Work(0.5);
   const Work cx = c.k.cx, fx = c.k.fx, fy = c.k.fy;
@@ -202,22 +207,24 @@ ADAPT3R_NO_FP_CONTRACT inline bool deproject_row(const DeprojectCamera<Work>& c,
 }
 
 template <class Work, bool Fp16, bool World, bool Identity, class Scalar, class RowFn, class ColFn>
-inline bool deproject_camera(const DeprojectCamera<Work>& c, const Scalar* depth_m, std::size_t in_w,
-                             std::size_t out_h, std::size_t out_w, RowFn row_of, ColFn col_of,
-                             Scalar* out) noexcept {
+inline bool deproject_camera(const DeprojectCamera<Work>& c, const Scalar* depth_m,
+                             std::size_t in_w, std::size_t out_h, std::size_t out_w, RowFn row_of,
+                             ColFn col_of, Scalar* out) noexcept {
   if (!Fp16 && c.lens.model != DistortionModel::none)
-    return deproject_grid<Work, Fp16, true, World>(c, depth_m, in_w, out_h, out_w, row_of, col_of, out);
+    return deproject_grid<Work, Fp16, true, World>(c, depth_m, in_w, out_h, out_w, row_of, col_of,
+                                                   out);
   if constexpr (Identity) {
     bool ok = true;
     for (std::size_t v = 0; v < out_h; ++v) {
-      const bool row_ok = deproject_row<Work, Fp16, World>(c, depth_m + v * in_w, in_w,
-                                                           c.k.pixel_coordinate(static_cast<int>(v)),
-                                                           out + v * in_w * 3);
+      const bool row_ok = deproject_row<Work, Fp16, World>(
+          c, depth_m + v * in_w, in_w, c.k.pixel_coordinate(static_cast<int>(v)),
+          out + v * in_w * 3);
       ok = ok && row_ok;
     }
     return ok;
   }
-  return deproject_grid<Work, Fp16, false, World>(c, depth_m, in_w, out_h, out_w, row_of, col_of, out);
+  return deproject_grid<Work, Fp16, false, World>(c, depth_m, in_w, out_h, out_w, row_of, col_of,
+                                                  out);
 }
 
 template <bool World, bool Identity, class Scalar, class RowFn, class ColFn>
@@ -245,10 +252,10 @@ template <bool World, bool Identity, class Scalar, class RowFn, class ColFn>
     Scalar* out = points.data() + c * out_h * out_w * 3;
     const bool ok =
         precision == DeprojectPrecision::reference_fp16
-            ? deproject_camera<float, true, World, Identity>(fp16_camera(cameras[c]), depth, width, out_h, out_w,
-                                                             row_of, col_of, out)
-            : deproject_camera<Scalar, false, World, Identity>(native_camera(cameras[c]), depth, width, out_h,
-                                                               out_w, row_of, col_of, out);
+            ? deproject_camera<float, true, World, Identity>(fp16_camera(cameras[c]), depth, width,
+                                                             out_h, out_w, row_of, col_of, out)
+            : deproject_camera<Scalar, false, World, Identity>(
+                  native_camera(cameras[c]), depth, width, out_h, out_w, row_of, col_of, out);
     all_finite = all_finite && ok;
   }
   return all_finite ? Status::ok : Status::non_finite_input;
@@ -268,43 +275,42 @@ template <bool World, bool Identity, class Scalar, class RowFn, class ColFn>
 ///         invalid_intrinsics / invalid_pose if a camera's K or pose is not finite (all outputs 0);
 ///         invalid_argument for mismatched sizes, or a lens model with reference_fp16.
 template <class Scalar>
-[[nodiscard]] Status deproject_to_world(Span<const CameraSetup<Scalar>> cameras, std::size_t height,
-                                        std::size_t width, Span<const Scalar> depth_m,
-                                        Span<Scalar> points_world,
-                                        DeprojectPrecision precision = DeprojectPrecision::native) noexcept {
+[[nodiscard]] Status deproject_to_world(
+    Span<const CameraSetup<Scalar>> cameras, std::size_t height, std::size_t width,
+    Span<const Scalar> depth_m, Span<Scalar> points_world,
+    DeprojectPrecision precision = DeprojectPrecision::native) noexcept {
   const auto identity = [](std::size_t i) { return i; };
-  return detail::deproject_dispatch<true, true>(cameras, height, width, depth_m, height, width, identity,
-                                          identity, points_world, precision);
+  return detail::deproject_dispatch<true, true>(cameras, height, width, depth_m, height, width,
+                                                identity, identity, points_world, precision);
 }
 
 /// Deprojects into camera-frame point maps (each camera's points in its own frame; the pose is
 /// not used). Same contract as deproject_to_world; with reference_fp16 these are the reference's
 /// fp16 camera-frame values.
 template <class Scalar>
-[[nodiscard]] Status deproject_to_camera(Span<const CameraSetup<Scalar>> cameras, std::size_t height,
-                                         std::size_t width, Span<const Scalar> depth_m,
-                                         Span<Scalar> points_camera,
-                                         DeprojectPrecision precision = DeprojectPrecision::native) noexcept {
+[[nodiscard]] Status deproject_to_camera(
+    Span<const CameraSetup<Scalar>> cameras, std::size_t height, std::size_t width,
+    Span<const Scalar> depth_m, Span<Scalar> points_camera,
+    DeprojectPrecision precision = DeprojectPrecision::native) noexcept {
   const auto identity = [](std::size_t i) { return i; };
-  return detail::deproject_dispatch<false, true>(cameras, height, width, depth_m, height, width, identity,
-                                           identity, points_camera, precision);
+  return detail::deproject_dispatch<false, true>(cameras, height, width, depth_m, height, width,
+                                                 identity, identity, points_camera, precision);
 }
 
 /// Deprojects only the pixels a nearest resize to out_h x out_w would keep, writing
 /// [n_cam, out_h, out_w, 3]: identical to deproject_to_world followed by resize_nearest (each
 /// pixel is computed independently), at out_h*out_w/(height*width) of the cost (1/16 at 128 -> 32).
 template <class Scalar>
-[[nodiscard]] Status deproject_to_world_resized(Span<const CameraSetup<Scalar>> cameras,
-                                                std::size_t height, std::size_t width,
-                                                Span<const Scalar> depth_m, std::size_t out_h,
-                                                std::size_t out_w, Span<Scalar> points_world,
-                                                NearestRule rule = NearestRule::floor,
-                                                DeprojectPrecision precision = DeprojectPrecision::native) noexcept {
+[[nodiscard]] Status deproject_to_world_resized(
+    Span<const CameraSetup<Scalar>> cameras, std::size_t height, std::size_t width,
+    Span<const Scalar> depth_m, std::size_t out_h, std::size_t out_w, Span<Scalar> points_world,
+    NearestRule rule = NearestRule::floor,
+    DeprojectPrecision precision = DeprojectPrecision::native) noexcept {
   if (out_h == 0 || out_w == 0) return Status::invalid_argument;
   const auto row_of = [=](std::size_t i) { return nearest_source_index(i, height, out_h, rule); };
   const auto col_of = [=](std::size_t j) { return nearest_source_index(j, width, out_w, rule); };
-  return detail::deproject_dispatch<true, false>(cameras, height, width, depth_m, out_h, out_w, row_of,
-                                          col_of, points_world, precision);
+  return detail::deproject_dispatch<true, false>(cameras, height, width, depth_m, out_h, out_w,
+                                                 row_of, col_of, points_world, precision);
 }
 
 }  // namespace adapt3r

@@ -54,11 +54,12 @@ struct FourierEncoding {
 ///         invalid_argument if num_frequencies is outside [1, 60] or a size does not match
 ///         (nothing written).
 template <class Scalar>
-[[nodiscard]] ADAPT3R_NO_FP_CONTRACT Status fourier_encode(Span<const Scalar> points, Span<Scalar> out,
-                                                           const FourierEncoding& encoding = {}) noexcept {
+[[nodiscard]] ADAPT3R_NO_FP_CONTRACT Status fourier_encode(
+    Span<const Scalar> points, Span<Scalar> out, const FourierEncoding& encoding = {}) noexcept {
   ADAPT3R_FP_CONTRACT_OFF_SCOPE
   const int L = encoding.num_frequencies;
-  if (L < 1 || L > 60 || points.size() % 3 != 0 || out.size() != points.size() / 3 * encoding.output_dim())
+  if (L < 1 || L > 60 || points.size() % 3 != 0 ||
+      out.size() != points.size() / 3 * encoding.output_dim())
     return Status::invalid_argument;
   const Scalar pi = Scalar(3.14159265358979323846);
   const std::size_t Ls = static_cast<std::size_t>(L);

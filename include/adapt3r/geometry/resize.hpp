@@ -25,12 +25,13 @@ enum class NearestRule : std::uint8_t {
 /// Returns the source index of output index `dst` for an axis of `in` -> `out` samples,
 /// reproducing PyTorch's CPU arithmetic (float scale, including its exact-size shortcuts).
 /// @pre in > 0, out > 0, dst < out
-[[nodiscard]] inline std::size_t nearest_source_index(std::size_t dst, std::size_t in, std::size_t out,
-                                                      NearestRule rule = NearestRule::floor) noexcept {
+[[nodiscard]] inline std::size_t nearest_source_index(
+    std::size_t dst, std::size_t in, std::size_t out,
+    NearestRule rule = NearestRule::floor) noexcept {
   const float scale = static_cast<float>(in) / static_cast<float>(out);
   std::size_t src;
   if (rule == NearestRule::floor) {
-    if (out == in) return dst;       // PyTorch's shortcuts; they agree with the formula's intent
+    if (out == in) return dst;  // PyTorch's shortcuts; they agree with the formula's intent
     if (out == 2 * in) return dst >> 1;
     src = static_cast<std::size_t>(std::floor(static_cast<float>(dst) * scale));
   } else {

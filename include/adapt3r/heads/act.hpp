@@ -26,12 +26,12 @@ namespace adapt3r::heads {
 
 /// The `head` object of adapt3r.config for type "act" (docs/model_format.md §3.3).
 struct ActConfig {
-  std::ptrdiff_t chunk_size = 16;        ///< C, queries = actions per prediction
-  std::ptrdiff_t action_dim = 7;         ///< A
-  std::ptrdiff_t embed_dim = 256;        ///< D, transformer width = width of every input token
+  std::ptrdiff_t chunk_size = 16;  ///< C, queries = actions per prediction
+  std::ptrdiff_t action_dim = 7;   ///< A
+  std::ptrdiff_t embed_dim = 256;  ///< D, transformer width = width of every input token
   std::ptrdiff_t n_heads = 8;
   std::ptrdiff_t enc_layers = 4;
-  std::ptrdiff_t dec_layers = 7;         ///< only layer 0 reaches the output (heads.md §2.3)
+  std::ptrdiff_t dec_layers = 7;  ///< only layer 0 reaches the output (heads.md §2.3)
   std::ptrdiff_t dim_feedforward = 1024;
   std::ptrdiff_t latent_dim = 32;
 
@@ -41,19 +41,21 @@ struct ActConfig {
     auto type = head.choice("type", {"act"});
     if (!type) return type.error();
     if (auto r = model::read_sizes(head, {{"chunk_size", &c.chunk_size},
-                                           {"action_dim", &c.action_dim},
-                                           {"embed_dim", &c.embed_dim},
-                                           {"n_heads", &c.n_heads},
-                                           {"enc_layers", &c.enc_layers},
-                                           {"dec_layers", &c.dec_layers},
-                                           {"dim_feedforward", &c.dim_feedforward},
-                                           {"latent_dim", &c.latent_dim}});
+                                          {"action_dim", &c.action_dim},
+                                          {"embed_dim", &c.embed_dim},
+                                          {"n_heads", &c.n_heads},
+                                          {"enc_layers", &c.enc_layers},
+                                          {"dec_layers", &c.dec_layers},
+                                          {"dim_feedforward", &c.dim_feedforward},
+                                          {"latent_dim", &c.latent_dim}});
         !r)
       return r.error();
     auto pre = head.boolean_or("pre_norm", false);
     if (!pre) return pre.error();
-    if (pre.value()) return head.invalid("pre_norm", "is true: only the post-norm DETR layers are implemented");
-    if (auto r = model::check_divides(head, "n_heads", c.n_heads, "embed_dim", c.embed_dim); !r) return r.error();
+    if (pre.value())
+      return head.invalid("pre_norm", "is true: only the post-norm DETR layers are implemented");
+    if (auto r = model::check_divides(head, "n_heads", c.n_heads, "embed_dim", c.embed_dim); !r)
+      return r.error();
     return c;
   }
 };
@@ -85,7 +87,7 @@ class ActHead {
   static constexpr const char* kType = "act";
 
   [[nodiscard]] static Result<ActHead> load(model::WeightStore& ws, const model::ConfigReader& head,
-                                       const HeadLoadOptions& = {}) {
+                                            const HeadLoadOptions& = {}) {
     auto cfg = ActConfig::read(head);
     if (!cfg) return cfg.error();
     const ActConfig& c = cfg.value();
@@ -94,13 +96,14 @@ class ActHead {
     ActHead h;
     h.cfg_ = c;
     for (Index l = 0; l < c.enc_layers; ++l) {
-      auto e = detail::PostNormEncoderLayer<Scalar>::load(ws, p + "transformer.encoder.layers." + std::to_string(l) + ".",
-                                                          D, c.n_heads, c.dim_feedforward);
+      auto e = detail::PostNormEncoderLayer<Scalar>::load(
+          ws, p + "transformer.encoder.layers." + std::to_string(l) + ".", D, c.n_heads,
+          c.dim_feedforward);
       if (!e) return e.error();
       h.encoder_.push_back(std::move(e).value());
     }
-    auto d = detail::PostNormDecoderLayer<Scalar>::load(ws, p + "transformer.decoder.layers.0.", D, c.n_heads,
-                                                        c.dim_feedforward);
+    auto d = detail::PostNormDecoderLayer<Scalar>::load(ws, p + "transformer.decoder.layers.0.", D,
+                                                        c.n_heads, c.dim_feedforward);
     if (!d) return d.error();
     h.decoder0_ = std::move(d).value();
     auto n = model::load_layer_norm<Scalar>(ws, p + "transformer.decoder.norm.", D);
@@ -112,7 +115,8 @@ class ActHead {
     auto q = ws.load_vector<Scalar>(p + "query_embed.weight", model::tensor_shape(c.chunk_size, D));
     if (!q) return q.error();
     h.query_pos_ = std::move(q).value();
-    auto pos = ws.load_vector<Scalar>(p + "additional_pos_embed.weight", model::tensor_shape(kMemoryTokens, D));
+    auto pos = ws.load_vector<Scalar>(p + "additional_pos_embed.weight",
+                                      model::tensor_shape(kMemoryTokens, D));
     if (!pos) return pos.error();
     h.memory_pos_ = std::move(pos).value();
     // The latent is zero at inference, so latent_out_proj(0) is exactly its bias; the weight is
@@ -124,8 +128,8 @@ class ActHead {
     h.latent_token_ = std::move(lb).value();
 
     ws.ignore_indexed(p + "transformer.decoder.layers.", 1, c.dec_layers);
-    for (const char* unused : {"encoder.", "cls_embed.", "encoder_action_proj.", "latent_proj.", "is_pad_head.",
-                               "pos_table"})
+    for (const char* unused : {"encoder.", "cls_embed.", "encoder_action_proj.", "latent_proj.",
+                               "is_pad_head.", "pos_table"})
       ws.ignore_prefix(p + unused);
     return h;
   }
@@ -160,11 +164,13 @@ class ActHead {
   ///         overflowed; in both cases `actions` is all zeros.
   /// @pre the three input pointers and `actions` are non-null;
   ///      workspace.size() >= workspace_size(pool threads).bytes(). No allocation, no throw.
-  [[nodiscard]] Status forward(const HeadInputs<Scalar>& in, Scalar* actions, Span<std::byte> workspace,
+  [[nodiscard]] Status forward(const HeadInputs<Scalar>& in, Scalar* actions,
+                               Span<std::byte> workspace,
                                ThreadPool* pool = nullptr) const noexcept {
     const Index D = cfg_.embed_dim, C = cfg_.chunk_size, S = kMemoryTokens;
     const std::size_t n_out = detail::count(C * cfg_.action_dim);
-    ADAPT3R_ASSERT(in.perception && in.lowdim && in.task && actions, "ActHead::forward: null input or output");
+    ADAPT3R_ASSERT(in.perception && in.lowdim && in.task && actions,
+                   "ActHead::forward: null input or output");
     ADAPT3R_ASSERT(workspace.size() >= workspace_size(pool ? pool->threads() : 1).bytes(),
                    "ActHead::forward: workspace too small");
     if (!all_finite(in.perception, D) || !all_finite(in.lowdim, D) || !all_finite(in.task, D)) {
@@ -178,7 +184,8 @@ class ActHead {
     const Span<std::byte> rest = workspace.subspan(used, workspace.size() - used);
     // Memory order: language, latent, proprioception, perception (heads.md §2.2).
     const Scalar* tokens[S] = {in.task, latent_token_.data(), in.lowdim, in.perception};
-    for (Index s = 0; s < S; ++s) std::memcpy(x + s * D, tokens[s], detail::count(D) * sizeof(Scalar));
+    for (Index s = 0; s < S; ++s)
+      std::memcpy(x + s * D, tokens[s], detail::count(D) * sizeof(Scalar));
 
     // No masks anywhere in ACT inference, so the layers' attention status is always ok.
     for (const auto& layer : encoder_) (void)layer.forward(x, memory_pos_.data(), S, rest, pool);
@@ -186,7 +193,8 @@ class ActHead {
     (void)decoder0_.forward(t, query_pos_.data(), C, x, memory_pos_.data(), S, rest, pool);
     decoder_norm_.forward(t, C, t);
     Arena head_arena(rest);
-    const Span<Scalar> scratch = head_arena.allocate<Scalar>(action_head_.scratch_size(C, pool ? pool->threads() : 1));
+    const Span<Scalar> scratch =
+        head_arena.allocate<Scalar>(action_head_.scratch_size(C, pool ? pool->threads() : 1));
     action_head_.forward(t, C, actions, scratch, pool);
     if (!finite_or_zero(actions, n_out)) return Status::non_finite_output;
     return Status::ok;
@@ -204,7 +212,6 @@ class ActHead {
   }
 
  private:
-
   ActConfig cfg_;
   std::vector<detail::PostNormEncoderLayer<Scalar>> encoder_;
   detail::PostNormDecoderLayer<Scalar> decoder0_;

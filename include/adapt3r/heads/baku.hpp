@@ -27,33 +27,36 @@ namespace adapt3r::heads {
 
 /// The `head` object of adapt3r.config for type "baku" (docs/model_format.md §3.3).
 struct BakuConfig {
-  std::ptrdiff_t chunk_size = 16;       ///< C
-  std::ptrdiff_t action_dim = 7;        ///< A
-  std::ptrdiff_t embed_dim = 256;       ///< width of the input tokens and of _action_token (repr_dim)
-  std::ptrdiff_t hidden_dim = 256;      ///< GPT width n_embd = its output width
+  std::ptrdiff_t chunk_size = 16;   ///< C
+  std::ptrdiff_t action_dim = 7;    ///< A
+  std::ptrdiff_t embed_dim = 256;   ///< width of the input tokens and of _action_token (repr_dim)
+  std::ptrdiff_t hidden_dim = 256;  ///< GPT width n_embd = its output width
   std::ptrdiff_t n_layer = 8;
   std::ptrdiff_t n_head = 4;
-  std::ptrdiff_t block_size = 65;       ///< rows of wpe and of the causal-mask buffers
+  std::ptrdiff_t block_size = 65;  ///< rows of wpe and of the causal-mask buffers
   std::ptrdiff_t head_hidden_size = 256;
-  std::ptrdiff_t head_num_layers = 2;   ///< Linear+ReLU pairs before the output Linear
+  std::ptrdiff_t head_num_layers = 2;  ///< Linear+ReLU pairs before the output Linear
 
   [[nodiscard]] static Result<BakuConfig> read(const model::ConfigReader& head) {
     BakuConfig c;
     auto type = head.choice("type", {"baku"});
     if (!type) return type.error();
     if (auto r = model::read_sizes(head, {{"chunk_size", &c.chunk_size},
-                                           {"action_dim", &c.action_dim},
-                                           {"embed_dim", &c.embed_dim},
-                                           {"hidden_dim", &c.hidden_dim},
-                                           {"n_layer", &c.n_layer},
-                                           {"n_head", &c.n_head},
-                                           {"block_size", &c.block_size},
-                                           {"head_hidden_size", &c.head_hidden_size},
-                                           {"head_num_layers", &c.head_num_layers}});
+                                          {"action_dim", &c.action_dim},
+                                          {"embed_dim", &c.embed_dim},
+                                          {"hidden_dim", &c.hidden_dim},
+                                          {"n_layer", &c.n_layer},
+                                          {"n_head", &c.n_head},
+                                          {"block_size", &c.block_size},
+                                          {"head_hidden_size", &c.head_hidden_size},
+                                          {"head_num_layers", &c.head_num_layers}});
         !r)
       return r.error();
-    if (auto r = model::check_divides(head, "n_head", c.n_head, "hidden_dim", c.hidden_dim); !r) return r.error();
-    if (c.block_size < 4) return head.invalid("block_size", "must hold the 4 tokens, got " + std::to_string(c.block_size));
+    if (auto r = model::check_divides(head, "n_head", c.n_head, "hidden_dim", c.hidden_dim); !r)
+      return r.error();
+    if (c.block_size < 4)
+      return head.invalid("block_size",
+                          "must hold the 4 tokens, got " + std::to_string(c.block_size));
     return c;
   }
 };
@@ -83,8 +86,9 @@ class BakuHead {
   /// causal-mask buffer `attn.bias` is checked to be the lower-triangular ones matrix and not kept.
   static constexpr const char* kType = "baku";
 
-  [[nodiscard]] static Result<BakuHead> load(model::WeightStore& ws, const model::ConfigReader& head,
-                                       const HeadLoadOptions& = {}) {
+  [[nodiscard]] static Result<BakuHead> load(model::WeightStore& ws,
+                                             const model::ConfigReader& head,
+                                             const HeadLoadOptions& = {}) {
     auto cfg = BakuConfig::read(head);
     if (!cfg) return cfg.error();
     const BakuConfig& c = cfg.value();
@@ -112,19 +116,24 @@ class BakuHead {
       for (Index i = 0; i < c.block_size; ++i)
         for (Index j = 0; j < c.block_size; ++j)
           if (mask.value()[detail::count(i * c.block_size + j)] != (j <= i ? Scalar(1) : Scalar(0)))
-            return make_error(ErrorCode::invalid_config, "tensor '" + bp + "attn.bias' is not the causal mask (lower "
-                                                         "triangle of ones) at [0, 0, " + std::to_string(i) + ", " +
-                                                         std::to_string(j) + "]");
+            return make_error(ErrorCode::invalid_config,
+                              "tensor '" + bp +
+                                  "attn.bias' is not the causal mask (lower "
+                                  "triangle of ones) at [0, 0, " +
+                                  std::to_string(i) + ", " + std::to_string(j) + "]");
     }
     auto lnf = model::load_layer_norm<Scalar>(ws, p + "ln_f.", H);
     if (!lnf) return lnf.error();
     b.ln_f_ = std::move(lnf).value();
-    if (auto e = move_into(b.lm_head_, model::load_linear<Scalar>(ws, "trunk._policy.lm_head.", H, H, model::Bias::no)); !e)
+    if (auto e = move_into(b.lm_head_, model::load_linear<Scalar>(ws, "trunk._policy.lm_head.", H,
+                                                                  H, model::Bias::no));
+        !e)
       return e.error();
     for (Index i = 0; i <= c.head_num_layers; ++i) {
       const Index in = i == 0 ? H : c.head_hidden_size;
       const Index out = i == c.head_num_layers ? c.chunk_size * c.action_dim : c.head_hidden_size;
-      auto l = model::load_linear<Scalar>(ws, "_action_head.net." + std::to_string(2 * i) + ".", in, out);
+      auto l = model::load_linear<Scalar>(ws, "_action_head.net." + std::to_string(2 * i) + ".", in,
+                                          out);
       if (!l) return l.error();
       b.net_.push_back(std::move(l).value());
     }
@@ -165,14 +174,17 @@ class BakuHead {
   ///         overflowed; in both cases `actions` is all zeros.
   /// @pre the three input pointers and `actions` are non-null;
   ///      workspace.size() >= workspace_size(pool threads).bytes(). No allocation, no throw.
-  [[nodiscard]] Status forward(const HeadInputs<Scalar>& in, Scalar* actions, Span<std::byte> workspace,
+  [[nodiscard]] Status forward(const HeadInputs<Scalar>& in, Scalar* actions,
+                               Span<std::byte> workspace,
                                ThreadPool* pool = nullptr) const noexcept {
     const Index T = kTokens, E = cfg_.embed_dim, H = cfg_.hidden_dim;
     const Index w = std::max(H, cfg_.head_hidden_size);
     const int threads = pool ? pool->threads() : 1;
     const std::size_t n_out = detail::count(cfg_.chunk_size * cfg_.action_dim);
-    ADAPT3R_ASSERT(in.perception && in.lowdim && in.task && actions, "BakuHead::forward: null input or output");
-    ADAPT3R_ASSERT(workspace.size() >= workspace_size(threads).bytes(), "BakuHead::forward: workspace too small");
+    ADAPT3R_ASSERT(in.perception && in.lowdim && in.task && actions,
+                   "BakuHead::forward: null input or output");
+    ADAPT3R_ASSERT(workspace.size() >= workspace_size(threads).bytes(),
+                   "BakuHead::forward: workspace too small");
     if (!all_finite(in.perception, E) || !all_finite(in.lowdim, E) || !all_finite(in.task, E)) {
       std::memset(actions, 0, n_out * sizeof(Scalar));
       return Status::non_finite_input;
@@ -180,12 +192,14 @@ class BakuHead {
     Arena arena(workspace);
     Scalar* u = arena.allocate<Scalar>(detail::count(T * E)).data();
     Scalar* x = arena.allocate<Scalar>(detail::count(T * H)).data();
-    Scalar* f[2] = {arena.allocate<Scalar>(detail::count(w)).data(), arena.allocate<Scalar>(detail::count(w)).data()};
+    Scalar* f[2] = {arena.allocate<Scalar>(detail::count(w)).data(),
+                    arena.allocate<Scalar>(detail::count(w)).data()};
     const std::size_t used = align_workspace(arena.mark());
     const Span<std::byte> rest = workspace.subspan(used, workspace.size() - used);
     // Token order: the prompt (task), perception, lowdim, then the action token (heads.md §3.2).
     const Scalar* tokens[T] = {in.task, in.perception, in.lowdim, action_token_.data()};
-    for (Index t = 0; t < T; ++t) std::memcpy(u + t * E, tokens[t], detail::count(E) * sizeof(Scalar));
+    for (Index t = 0; t < T; ++t)
+      std::memcpy(u + t * E, tokens[t], detail::count(E) * sizeof(Scalar));
 
     {
       Arena a(rest);
@@ -230,19 +244,21 @@ class BakuHead {
 
   /// Floating-point operations of one forward (2 per multiply-add of the GEMMs and attention products).
   [[nodiscard]] double flops() const noexcept {
-    const double T = kTokens, E = static_cast<double>(cfg_.embed_dim), H = static_cast<double>(cfg_.hidden_dim);
+    const double T = kTokens, E = static_cast<double>(cfg_.embed_dim),
+                 H = static_cast<double>(cfg_.hidden_dim);
     double macs = T * E * H + H * H;
-    for (std::size_t l = 0; l < blocks_.size(); ++l) macs += blocks_[l].macs(kTokens, l + 1 == blocks_.size());
-    for (const auto& lin : net_) macs += static_cast<double>(lin.in_features() * lin.out_features());
+    for (std::size_t l = 0; l < blocks_.size(); ++l)
+      macs += blocks_[l].macs(kTokens, l + 1 == blocks_.size());
+    for (const auto& lin : net_)
+      macs += static_cast<double>(lin.in_features() * lin.out_features());
     return 2 * macs;
   }
 
  private:
-
   BakuConfig cfg_;
   std::vector<Scalar> action_token_;  // trunk._action_token [embed_dim]
   nn::Linear<Scalar> wte_;
-  std::vector<Scalar> wpe_;           // wpe.weight rows 0..3 [4, hidden]
+  std::vector<Scalar> wpe_;  // wpe.weight rows 0..3 [4, hidden]
   std::vector<detail::GptBlock<Scalar>> blocks_;
   nn::LayerNorm<Scalar> ln_f_;
   nn::Linear<Scalar> lm_head_;

@@ -48,8 +48,9 @@ struct DdimConfig {
     if (c.num_inference_steps > c.num_train_timesteps)
       return head.invalid("num_inference_steps", "must not exceed num_train_timesteps");
     auto unsupported = [&](const char* key, const std::string& value, const char* supported) {
-      return head.unsupported(key, "= " + value + " is not implemented by the DDIM sampler (supported: " + supported +
-                                       ")");
+      return head.unsupported(
+          key,
+          "= " + value + " is not implemented by the DDIM sampler (supported: " + supported + ")");
     };
     auto schedule = head.string("beta_schedule");
     if (!schedule) return schedule.error();
@@ -57,10 +58,12 @@ struct DdimConfig {
       return unsupported("beta_schedule", schedule.value(), "squaredcos_cap_v2");
     auto prediction = head.string("prediction_type");
     if (!prediction) return prediction.error();
-    if (prediction.value() != "epsilon") return unsupported("prediction_type", prediction.value(), "epsilon");
+    if (prediction.value() != "epsilon")
+      return unsupported("prediction_type", prediction.value(), "epsilon");
     auto spacing = head.string("timestep_spacing");
     if (!spacing) return spacing.error();
-    if (spacing.value() != "leading") return unsupported("timestep_spacing", spacing.value(), "leading");
+    if (spacing.value() != "leading")
+      return unsupported("timestep_spacing", spacing.value(), "leading");
     if (head.has("eta")) {
       auto eta = head.number("eta");
       if (!eta) return eta.error();
@@ -72,9 +75,11 @@ struct DdimConfig {
     auto range = head.number("clip_sample_range");
     if (!range) return range.error();
     // The step clamps in float32, as the reference does: the range must be a positive float.
-    if (!(range.value() > 0.0) || !(range.value() <= static_cast<double>(std::numeric_limits<float>::max())))
-      return head.invalid("clip_sample_range", "must be positive and at most the largest float32, got " +
-                                                   exact_text(range.value()));
+    if (!(range.value() > 0.0) ||
+        !(range.value() <= static_cast<double>(std::numeric_limits<float>::max())))
+      return head.invalid(
+          "clip_sample_range",
+          "must be positive and at most the largest float32, got " + exact_text(range.value()));
     c.clip_sample_range = range.value();
     auto one = head.boolean("set_alpha_to_one");
     if (!one) return one.error();
@@ -103,13 +108,15 @@ class DdimScheduler {
   [[nodiscard]] static Result<DdimScheduler> create(const DdimConfig& c) {
     if (c.num_train_timesteps < 1 || c.num_train_timesteps > DdimConfig::kMaxTrainTimesteps ||
         c.num_inference_steps < 1 || c.num_inference_steps > DdimConfig::kMaxInferenceSteps ||
-        c.num_inference_steps > c.num_train_timesteps || c.steps_offset < 0 || !(c.clip_sample_range > 0.0) ||
+        c.num_inference_steps > c.num_train_timesteps || c.steps_offset < 0 ||
+        !(c.clip_sample_range > 0.0) ||
         !(c.clip_sample_range <= static_cast<double>(std::numeric_limits<float>::max())))
       return make_error(ErrorCode::invalid_config, "DdimScheduler: invalid settings");
     const int n = c.num_train_timesteps;
     const int ratio = n / c.num_inference_steps;
     if ((c.num_inference_steps - 1) * ratio + c.steps_offset >= n)
-      return make_error(ErrorCode::invalid_config, "DdimScheduler: steps_offset puts a timestep past num_train_timesteps");
+      return make_error(ErrorCode::invalid_config,
+                        "DdimScheduler: steps_offset puts a timestep past num_train_timesteps");
     DdimScheduler s;
     s.cfg_ = c;
     s.alphas_cumprod_.resize(static_cast<std::size_t>(n));
@@ -131,7 +138,8 @@ class DdimScheduler {
       const int t = (c.num_inference_steps - 1 - j) * ratio + c.steps_offset;
       const int prev = t - ratio;
       const float ab = s.alphas_cumprod_[static_cast<std::size_t>(t)];
-      const float ab_prev = prev >= 0 ? s.alphas_cumprod_[static_cast<std::size_t>(prev)] : s.final_alpha_cumprod_;
+      const float ab_prev =
+          prev >= 0 ? s.alphas_cumprod_[static_cast<std::size_t>(prev)] : s.final_alpha_cumprod_;
       Coefficients k;
       k.sqrt_one_minus_ab = static_cast<Scalar>(std::sqrt(1.0f - ab));
       k.sqrt_ab = static_cast<Scalar>(std::sqrt(ab));
@@ -145,17 +153,21 @@ class DdimScheduler {
 
   [[nodiscard]] const DdimConfig& config() const noexcept { return cfg_; }
   /// The timesteps in sampling order (90, 80, …, 0 at the authors' configuration).
-  [[nodiscard]] Span<const int> timesteps() const noexcept { return {timesteps_.data(), timesteps_.size()}; }
+  [[nodiscard]] Span<const int> timesteps() const noexcept {
+    return {timesteps_.data(), timesteps_.size()};
+  }
   [[nodiscard]] int num_steps() const noexcept { return static_cast<int>(timesteps_.size()); }
   /// ᾱ_t for t in [0, num_train_timesteps) (float32, as the reference stores it).
   [[nodiscard]] float alpha_cumprod(int t) const noexcept {
-    ADAPT3R_ASSERT(t >= 0 && t < cfg_.num_train_timesteps, "DdimScheduler::alpha_cumprod: t out of range");
+    ADAPT3R_ASSERT(t >= 0 && t < cfg_.num_train_timesteps,
+                   "DdimScheduler::alpha_cumprod: t out of range");
     return alphas_cumprod_[static_cast<std::size_t>(t)];
   }
 
   /// One update in place: x [n] ← step(ε [n], step index j, x). Bit-exact with the reference's
   /// float32 tensor arithmetic (products, then the sum; a division, not a reciprocal).
-  ADAPT3R_NO_FP_CONTRACT void step(int j, const Scalar* eps, Scalar* x, std::size_t n) const noexcept {
+  ADAPT3R_NO_FP_CONTRACT void step(int j, const Scalar* eps, Scalar* x,
+                                   std::size_t n) const noexcept {
     ADAPT3R_FP_CONTRACT_OFF_SCOPE
     ADAPT3R_ASSERT(j >= 0 && j < num_steps(), "DdimScheduler::step: step index out of range");
     const Coefficients& k = coef_[static_cast<std::size_t>(j)];

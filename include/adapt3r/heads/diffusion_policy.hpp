@@ -51,11 +51,13 @@ class DiffusionPolicyHead {
   /// Rejected with a message naming the field: chunk sizes the UNet cannot run (not a multiple
   /// of 4 with three down_dims), scheduler settings the DDIM does not implement, inconsistent
   /// widths. Missing or misshaped tensors are errors naming tensor, expected and actual shape.
-  [[nodiscard]] static Result<DiffusionPolicyHead> load(model::WeightStore& ws, const model::ConfigReader& head,
+  [[nodiscard]] static Result<DiffusionPolicyHead> load(model::WeightStore& ws,
+                                                        const model::ConfigReader& head,
                                                         const LoadOptions& options = {}) {
     auto type = head.string("type");
     if (!type) return type.error();
-    if (type.value() != "diffusion_policy") return head.invalid("type", "must be \"diffusion_policy\"");
+    if (type.value() != "diffusion_policy")
+      return head.invalid("type", "must be \"diffusion_policy\"");
     Unet1dConfig u;
     auto chunk = head.integer("chunk_size", 1, 1 << 16);
     if (!chunk) return chunk.error();
@@ -77,13 +79,15 @@ class DiffusionPolicyHead {
     auto gcd = head.integer("global_cond_dim", 2, 1 << 17);
     if (!gcd) return gcd.error();
     if (gcd.value() <= embed.value())
-      return head.invalid("global_cond_dim", "must exceed embed_dim (cond = [obs_emb (embed_dim), task token])");
+      return head.invalid("global_cond_dim",
+                          "must exceed embed_dim (cond = [obs_emb (embed_dim), task token])");
     const Index levels = static_cast<Index>(dims.value().size());
     if (levels <= 16 && chunk.value() % (Index(1) << (levels - 1)))
-      return head.invalid("chunk_size", std::to_string(chunk.value()) + " is not a multiple of " +
-                                            std::to_string(Index(1) << (levels - 1)) +
-                                            ": the authors' UNet only runs such chunk sizes (its skip "
-                                            "connections fail to concatenate otherwise)");
+      return head.invalid("chunk_size",
+                          std::to_string(chunk.value()) + " is not a multiple of " +
+                              std::to_string(Index(1) << (levels - 1)) +
+                              ": the authors' UNet only runs such chunk sizes (its skip "
+                              "connections fail to concatenate otherwise)");
     auto ddim_cfg = DdimConfig::read(head);
     if (!ddim_cfg) return ddim_cfg.error();
     u.input_dim = static_cast<std::ptrdiff_t>(action.value());
@@ -102,7 +106,9 @@ class DiffusionPolicyHead {
     if (!sched) return sched.error();
     h.ddim_ = std::move(sched).value();
     const Index obs_in = h.embed_ + h.lowdim_;
-    if (auto e = move_into(h.obs_proj_, model::load_linear<Scalar>(ws, "networks.obs_proj.", obs_in, h.embed_)); !e)
+    if (auto e = move_into(h.obs_proj_,
+                           model::load_linear<Scalar>(ws, "networks.obs_proj.", obs_in, h.embed_));
+        !e)
       return e.error();
     auto unet = ConditionalUnet1D<Scalar>::load(ws, u, options.weights);
     if (!unet) return unet.error();
@@ -145,7 +151,8 @@ class DiffusionPolicyHead {
   ///         or the result is not finite (actions are then zeros).
   /// @pre actions does not alias the inputs; workspace >= workspace_size(pool threads).
   /// Never allocates, never throws.
-  [[nodiscard]] Status forward(const HeadInputs<Scalar>& in, Scalar* actions, Span<std::byte> workspace,
+  [[nodiscard]] Status forward(const HeadInputs<Scalar>& in, Scalar* actions,
+                               Span<std::byte> workspace,
                                ThreadPool* pool = nullptr) const noexcept {
     const Index n = chunk_size() * action_dim();
     const Span<const Scalar> noise = in.noise;
@@ -153,8 +160,8 @@ class DiffusionPolicyHead {
       zero(actions, n);
       return Status::invalid_argument;
     }
-    if (!all_finite(in.perception, embed_) || !all_finite(in.lowdim, lowdim_) || !all_finite(in.task, task_) ||
-        !all_finite(noise.data(), n)) {
+    if (!all_finite(in.perception, embed_) || !all_finite(in.lowdim, lowdim_) ||
+        !all_finite(in.task, task_) || !all_finite(noise.data(), n)) {
       zero(actions, n);
       return Status::non_finite_input;
     }
@@ -162,9 +169,11 @@ class DiffusionPolicyHead {
     ADAPT3R_ASSERT(workspace.size() >= workspace_size(threads).bytes(),
                    "DiffusionPolicyHead::forward: workspace too small");
     Arena arena(workspace);
-    const Index S = ddim_.num_steps(), gd = unet_.global_feature_dim(), dsed = unet_.config().step_embed_dim;
+    const Index S = ddim_.num_steps(), gd = unet_.global_feature_dim(),
+                dsed = unet_.config().step_embed_dim;
     Scalar* obs = arena.allocate<Scalar>(static_cast<std::size_t>(embed_ + lowdim_)).data();
-    Scalar* cond = arena.allocate<Scalar>(static_cast<std::size_t>(unet_.config().global_cond_dim)).data();
+    Scalar* cond =
+        arena.allocate<Scalar>(static_cast<std::size_t>(unet_.config().global_cond_dim)).data();
     Scalar* g = arena.allocate<Scalar>(static_cast<std::size_t>(S * gd)).data();
     Scalar* film_t = arena.allocate<Scalar>(static_cast<std::size_t>(unet_.film_size() * S)).data();
     Scalar* eps = arena.allocate<Scalar>(static_cast<std::size_t>(n)).data();
@@ -175,7 +184,8 @@ class DiffusionPolicyHead {
     for (Index i = 0; i < lowdim_; ++i) obs[embed_ + i] = in.lowdim[i];
     {
       Arena inner(rest);
-      obs_proj_.forward(obs, 1, cond, inner.allocate<Scalar>(obs_proj_.scratch_size(1, threads)), pool);
+      obs_proj_.forward(obs, 1, cond, inner.allocate<Scalar>(obs_proj_.scratch_size(1, threads)),
+                        pool);
     }
     for (Index i = 0; i < task_; ++i) cond[embed_ + i] = in.task[i];
     unet_.step_embedding(ddim_.timesteps().data(), S, g, gd, rest, pool);
@@ -204,7 +214,8 @@ class DiffusionPolicyHead {
   /// and benchmarks; forward() does not call it).
   /// @return ok, or non_finite_input (eps zeroed) for NaN/inf in x or cond or in the result.
   [[nodiscard]] Status unet_forward(const Scalar* x, int t, const Scalar* cond, Scalar* eps,
-                                    Span<std::byte> workspace, ThreadPool* pool = nullptr) const noexcept {
+                                    Span<std::byte> workspace,
+                                    ThreadPool* pool = nullptr) const noexcept {
     const Index n = chunk_size() * action_dim();
     if (!all_finite(x, n) || !all_finite(cond, unet_.config().global_cond_dim)) {
       zero(eps, n);
@@ -222,19 +233,23 @@ class DiffusionPolicyHead {
   /// UNet pass (convolutions, FiLM Linears and step encoder; norms and activations not counted).
   [[nodiscard]] double flops_per_step() const noexcept { return 2.0 * unet_.macs_per_pass(); }
   /// FLOPs of one forward(): every denoising step's UNet pass.
-  [[nodiscard]] double flops() const noexcept { return flops_per_step() * static_cast<double>(ddim_.num_steps()); }
+  [[nodiscard]] double flops() const noexcept {
+    return flops_per_step() * static_cast<double>(ddim_.num_steps());
+  }
 
   /// Bytes of all weights as stored (UNet in its precision, obs_proj in Scalar).
   [[nodiscard]] std::size_t weight_bytes() const noexcept {
     const Index dsed = unet_.config().step_embed_dim;
-    const auto small = static_cast<std::size_t>(embed_ * (embed_ + lowdim_) + embed_ + 8 * dsed * dsed + 5 * dsed);
+    const auto small =
+        static_cast<std::size_t>(embed_ * (embed_ + lowdim_) + embed_ + 8 * dsed * dsed + 5 * dsed);
     return unet_.conv_weight_bytes() + unet_.film_weight_bytes() + small * sizeof(Scalar);
   }
 
   /// Bytes of weights one forward() must read from memory: the convolution weights once per
   /// step plus the FiLM weights once (the figure the memory-bandwidth comparison uses).
   [[nodiscard]] std::size_t streamed_bytes_per_forward() const noexcept {
-    return unet_.conv_weight_bytes() * static_cast<std::size_t>(ddim_.num_steps()) + unet_.film_weight_bytes();
+    return unet_.conv_weight_bytes() * static_cast<std::size_t>(ddim_.num_steps()) +
+           unet_.film_weight_bytes();
   }
 
  private:

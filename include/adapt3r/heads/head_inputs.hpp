@@ -23,9 +23,10 @@ namespace adapt3r::heads {
 ///     Status forward(const HeadInputs&, Scalar* actions, Span<std::byte> workspace, ThreadPool*);
 template <class Scalar>
 struct HeadInputs {
-  const Scalar* perception;  ///< [perception_dim] z_perc, the AttentionExtractor output (no LayerNorm)
-  const Scalar* lowdim;      ///< [lowdim_dim] z_low, the lowdim encoder output
-  const Scalar* task;        ///< [task_dim] task token, the task encoder output
+  const Scalar*
+      perception;        ///< [perception_dim] z_perc, the AttentionExtractor output (no LayerNorm)
+  const Scalar* lowdim;  ///< [lowdim_dim] z_low, the lowdim encoder output
+  const Scalar* task;    ///< [task_dim] task token, the task encoder output
   /// Diffusion Policy: the initial sample x_T [chunk_size·action_dim] (standard normal); the
   /// other heads ignore it.
   Span<const Scalar> noise{};

@@ -26,13 +26,13 @@ namespace adapt3r::heads {
 
 /// Architecture of a ConditionalUnet1D. Defaults: the authors' DP (heads.md §4.1) at C = 16.
 struct Unet1dConfig {
-  std::ptrdiff_t input_dim = 7;         ///< A, the network action dim
-  std::ptrdiff_t global_cond_dim = 512; ///< width of cond = [obs_emb, task token]
-  std::ptrdiff_t step_embed_dim = 256;  ///< diffusion_step_embed_dim (even, >= 4)
+  std::ptrdiff_t input_dim = 7;          ///< A, the network action dim
+  std::ptrdiff_t global_cond_dim = 512;  ///< width of cond = [obs_emb, task token]
+  std::ptrdiff_t step_embed_dim = 256;   ///< diffusion_step_embed_dim (even, >= 4)
   std::vector<std::ptrdiff_t> down_dims{256, 512, 1024};
-  std::ptrdiff_t kernel_size = 3;       ///< odd (padding k/2 keeps the length)
-  std::ptrdiff_t n_groups = 8;          ///< GroupNorm groups; divides every down_dim
-  std::ptrdiff_t horizon = 16;          ///< C, the sequence length; a multiple of 2^(levels-1)
+  std::ptrdiff_t kernel_size = 3;  ///< odd (padding k/2 keeps the length)
+  std::ptrdiff_t n_groups = 8;     ///< GroupNorm groups; divides every down_dim
+  std::ptrdiff_t horizon = 16;     ///< C, the sequence length; a multiple of 2^(levels-1)
 };
 
 /// The authors' ConditionalUnet1D for one sequence (batch 1), channels-first inside:
@@ -59,30 +59,37 @@ class ConditionalUnet1D {
 
   /// Loads every tensor under `prefix` by the authors' names with the shapes `cfg` implies
   /// (errors name the tensor, the expected and the actual shape).
-  [[nodiscard]] static Result<ConditionalUnet1D> load(model::WeightStore& ws, const Unet1dConfig& cfg,
-                                                      WeightPrecision precision = WeightPrecision::full,
-                                                      const std::string& prefix = "networks.diffusion_model.net.") {
+  [[nodiscard]] static Result<ConditionalUnet1D> load(
+      model::WeightStore& ws, const Unet1dConfig& cfg,
+      WeightPrecision precision = WeightPrecision::full,
+      const std::string& prefix = "networks.diffusion_model.net.") {
     const auto levels = static_cast<Index>(cfg.down_dims.size());
-    if (cfg.input_dim <= 0 || cfg.global_cond_dim <= 0 || cfg.step_embed_dim < 4 || cfg.step_embed_dim % 2 ||
-        levels < 1 || cfg.kernel_size < 1 || cfg.kernel_size % 2 == 0 || cfg.n_groups < 1 || cfg.horizon < 1)
+    if (cfg.input_dim <= 0 || cfg.global_cond_dim <= 0 || cfg.step_embed_dim < 4 ||
+        cfg.step_embed_dim % 2 || levels < 1 || cfg.kernel_size < 1 || cfg.kernel_size % 2 == 0 ||
+        cfg.n_groups < 1 || cfg.horizon < 1)
       return make_error(ErrorCode::invalid_config,
-                        "ConditionalUnet1D: need input_dim > 0, global_cond_dim > 0, an even step_embed_dim >= 4, "
+                        "ConditionalUnet1D: need input_dim > 0, global_cond_dim > 0, an even "
+                        "step_embed_dim >= 4, "
                         "down_dims, an odd kernel_size, n_groups >= 1 and horizon >= 1");
     for (Index d : cfg.down_dims)
       if (d <= 0 || d % cfg.n_groups)
-        return make_error(ErrorCode::invalid_config, "ConditionalUnet1D: down_dims entry " + std::to_string(d) +
-                                                         " is not a positive multiple of n_groups = " +
-                                                         std::to_string(cfg.n_groups));
+        return make_error(
+            ErrorCode::invalid_config,
+            "ConditionalUnet1D: down_dims entry " + std::to_string(d) +
+                " is not a positive multiple of n_groups = " + std::to_string(cfg.n_groups));
     if (levels > static_cast<Index>(max_levels))
-      return make_error(ErrorCode::invalid_config, "ConditionalUnet1D: at most " + std::to_string(max_levels) +
-                                                       " down_dims are supported");
+      return make_error(
+          ErrorCode::invalid_config,
+          "ConditionalUnet1D: at most " + std::to_string(max_levels) + " down_dims are supported");
     const Index multiple = Index(1) << (levels - 1);
     if (cfg.horizon % multiple)
       return make_error(ErrorCode::invalid_config,
-                        "ConditionalUnet1D: chunk_size " + std::to_string(cfg.horizon) + " is not a multiple of " +
-                            std::to_string(multiple) + ": with " + std::to_string(levels) +
+                        "ConditionalUnet1D: chunk_size " + std::to_string(cfg.horizon) +
+                            " is not a multiple of " + std::to_string(multiple) + ": with " +
+                            std::to_string(levels) +
                             " down_dims the skip connections only line up for multiples of " +
-                            std::to_string(multiple) + " (the authors' UNet fails at the concatenation)");
+                            std::to_string(multiple) +
+                            " (the authors' UNet fails at the concatenation)");
     ConditionalUnet1D u;
     u.cfg_ = cfg;
     const Index dsed = cfg.step_embed_dim, gdim = dsed + cfg.global_cond_dim;
@@ -104,9 +111,13 @@ class ConditionalUnet1D {
     dims.insert(dims.end(), cfg.down_dims.begin(), cfg.down_dims.end());
     for (Index k = 0; k < levels; ++k) {
       const std::string p = prefix + "down_modules." + std::to_string(k) + ".";
-      if (auto r = block(p + "0.", dims[static_cast<std::size_t>(k)], dims[static_cast<std::size_t>(k + 1)]); !r)
+      if (auto r = block(p + "0.", dims[static_cast<std::size_t>(k)],
+                         dims[static_cast<std::size_t>(k + 1)]);
+          !r)
         return r.error();
-      if (auto r = block(p + "1.", dims[static_cast<std::size_t>(k + 1)], dims[static_cast<std::size_t>(k + 1)]); !r)
+      if (auto r = block(p + "1.", dims[static_cast<std::size_t>(k + 1)],
+                         dims[static_cast<std::size_t>(k + 1)]);
+          !r)
         return r.error();
       if (k + 1 < levels) {
         auto d = load_conv(ws, p + "2.conv.", dims[static_cast<std::size_t>(k + 1)],
@@ -117,26 +128,28 @@ class ConditionalUnet1D {
     }
     const Index mid = cfg.down_dims.back();
     for (int m = 0; m < 2; ++m)
-      if (auto r = block(prefix + "mid_modules." + std::to_string(m) + ".", mid, mid); !r) return r.error();
+      if (auto r = block(prefix + "mid_modules." + std::to_string(m) + ".", mid, mid); !r)
+        return r.error();
     for (Index j = 0; j + 1 < levels; ++j) {
-      const Index out = dims[static_cast<std::size_t>(levels - j)];  // d_{L-1-j}: x and the skip
+      const Index out = dims[static_cast<std::size_t>(levels - j)];     // d_{L-1-j}: x and the skip
       const Index in = dims[static_cast<std::size_t>(levels - 1 - j)];  // d_{L-2-j}
       const std::string p = prefix + "up_modules." + std::to_string(j) + ".";
       if (auto r = block(p + "0.", 2 * out, in); !r) return r.error();
       if (auto r = block(p + "1.", in, in); !r) return r.error();
       auto l = model::read_layer<Scalar>(ws, p + "2.conv.", model::tensor_shape(in, in, 4));
       if (!l) return l.error();
-      auto c = detail::DiffusionConvTranspose1d<Scalar>::create(l.value().weight, std::move(l.value().bias), in, in,
-                                                                4, 2, 1, precision);
+      auto c = detail::DiffusionConvTranspose1d<Scalar>::create(
+          l.value().weight, std::move(l.value().bias), in, in, 4, 2, 1, precision);
       if (!c) return c.error();
       u.up_.push_back(std::move(c).value());
     }
     const Index d0 = cfg.down_dims.front();
-    auto fc = load_conv(ws, prefix + "final_conv.0.block.0.", d0, d0, cfg.kernel_size, 1, cfg.kernel_size / 2,
-                        precision);
+    auto fc = load_conv(ws, prefix + "final_conv.0.block.0.", d0, d0, cfg.kernel_size, 1,
+                        cfg.kernel_size / 2, precision);
     if (!fc) return fc.error();
     u.final_conv_ = std::move(fc).value();
-    auto fg = model::load_group_norm<Scalar>(ws, prefix + "final_conv.0.block.1.", d0, cfg.n_groups);
+    auto fg =
+        model::load_group_norm<Scalar>(ws, prefix + "final_conv.0.block.1.", d0, cfg.n_groups);
     if (!fg) return fg.error();
     u.final_gn_ = std::move(fg).value();
     auto fo = load_conv(ws, prefix + "final_conv.1.", d0, cfg.input_dim, 1, 1, 0, precision);
@@ -144,8 +157,8 @@ class ConditionalUnet1D {
     u.final_out_ = std::move(fo).value();
 
     u.film_size_ = static_cast<Index>(film_b.size());
-    auto film = detail::PackedWeights<Scalar>::create(film_w.data(), u.film_size_, gdim, gdim, Transpose::no,
-                                                      precision);
+    auto film = detail::PackedWeights<Scalar>::create(film_w.data(), u.film_size_, gdim, gdim,
+                                                      Transpose::no, precision);
     if (!film) return film.error();
     u.film_ = std::move(film).value();
     u.film_bias_ = std::move(film_b);
@@ -155,12 +168,15 @@ class ConditionalUnet1D {
 
   [[nodiscard]] const Unet1dConfig& config() const noexcept { return cfg_; }
   /// Width of the global feature g = [step_emb(t), cond].
-  [[nodiscard]] Index global_feature_dim() const noexcept { return cfg_.step_embed_dim + cfg_.global_cond_dim; }
+  [[nodiscard]] Index global_feature_dim() const noexcept {
+    return cfg_.step_embed_dim + cfg_.global_cond_dim;
+  }
   /// Rows of the stacked FiLM output (2·out summed over the blocks).
   [[nodiscard]] Index film_size() const noexcept { return film_size_; }
 
   /// Workspace of step_embedding() for `rows` timesteps.
-  [[nodiscard]] WorkspaceSize step_embedding_workspace_size(Index rows, int threads) const noexcept {
+  [[nodiscard]] WorkspaceSize step_embedding_workspace_size(Index rows,
+                                                            int threads) const noexcept {
     WorkspaceSize s;
     s.add<Scalar>(static_cast<std::size_t>(rows * cfg_.step_embed_dim));
     s.add<Scalar>(static_cast<std::size_t>(rows * 4 * cfg_.step_embed_dim));
@@ -180,8 +196,8 @@ class ConditionalUnet1D {
     const Index dsed = cfg_.step_embed_dim, half = dsed / 2;
     Scalar* sin_cos = arena.allocate<Scalar>(static_cast<std::size_t>(rows * dsed)).data();
     Scalar* hidden = arena.allocate<Scalar>(static_cast<std::size_t>(rows * 4 * dsed)).data();
-    const Span<Scalar> scratch =
-        arena.allocate<Scalar>(std::max(step1_.scratch_size(rows, threads), step2_.scratch_size(rows, threads)));
+    const Span<Scalar> scratch = arena.allocate<Scalar>(
+        std::max(step1_.scratch_size(rows, threads), step2_.scratch_size(rows, threads)));
     const double c = std::log(10000.0) / static_cast<double>(half - 1);
     for (Index r = 0; r < rows; ++r) {
       for (Index j = 0; j < half; ++j) {
@@ -207,7 +223,8 @@ class ConditionalUnet1D {
 
   /// film_t [film_size(), rows] (column r for global feature r) = the stacked FiLM Linears
   /// applied to Mish(g [rows, global_feature_dim()]).
-  void film(const Scalar* g, Index rows, Scalar* film_t, Span<std::byte> workspace, ThreadPool* pool) const noexcept {
+  void film(const Scalar* g, Index rows, Scalar* film_t, Span<std::byte> workspace,
+            ThreadPool* pool) const noexcept {
     const int threads = pool ? pool->threads() : 1;
     ADAPT3R_ASSERT(workspace.size() >= film_workspace_size(rows, threads).bytes(),
                    "ConditionalUnet1D::film: workspace too small");
@@ -232,8 +249,8 @@ class ConditionalUnet1D {
 
   /// eps [C, A] = UNet(x [C, A]) using column `col` of film_t [film_size(), ld_film].
   /// @pre eps does not alias x. No allocation; non-finite values propagate (the caller checks).
-  void forward_with_film(const Scalar* x, const Scalar* film_t, Index ld_film, Index col, Scalar* eps,
-                         Span<std::byte> workspace, ThreadPool* pool) const noexcept {
+  void forward_with_film(const Scalar* x, const Scalar* film_t, Index ld_film, Index col,
+                         Scalar* eps, Span<std::byte> workspace, ThreadPool* pool) const noexcept {
     const int threads = pool ? pool->threads() : 1;
     ADAPT3R_ASSERT(workspace.size() >= pass_workspace_size(threads).bytes(),
                    "ConditionalUnet1D::forward_with_film: workspace too small");
@@ -241,7 +258,8 @@ class ConditionalUnet1D {
     Scalar* buf[3];
     for (auto& b : buf) b = arena.allocate<Scalar>(max_act_).data();
     Scalar* skips[max_levels] = {};
-    for (std::size_t k = 0; k < skip_elems_.size(); ++k) skips[k] = arena.allocate<Scalar>(skip_elems_[k]).data();
+    for (std::size_t k = 0; k < skip_elems_.size(); ++k)
+      skips[k] = arena.allocate<Scalar>(skip_elems_[k]).data();
     const Span<Scalar> scratch = arena.allocate<Scalar>(max_scratch(threads));
     const Film film{film_t, ld_film, col};
     // A buffer of the three that is neither `a` nor `b` (the skips live outside them).
@@ -249,7 +267,8 @@ class ConditionalUnet1D {
       return buf[0] != a && buf[0] != b ? buf[0] : buf[1] != a && buf[1] != b ? buf[1] : buf[2];
     };
 
-    const Index A = cfg_.input_dim, C = cfg_.horizon, levels = static_cast<Index>(cfg_.down_dims.size());
+    const Index A = cfg_.input_dim, C = cfg_.horizon,
+                levels = static_cast<Index>(cfg_.down_dims.size());
     Scalar* cur = buf[0];
     for (Index t = 0; t < C; ++t)
       for (Index a = 0; a < A; ++a) cur[a * C + t] = x[t * A + a];
@@ -319,13 +338,15 @@ class ConditionalUnet1D {
   void forward(const Scalar* x, int t, const Scalar* cond, Scalar* eps, Span<std::byte> workspace,
                ThreadPool* pool = nullptr) const noexcept {
     const int threads = pool ? pool->threads() : 1;
-    ADAPT3R_ASSERT(workspace.size() >= workspace_size(threads).bytes(), "ConditionalUnet1D::forward: workspace too small");
+    ADAPT3R_ASSERT(workspace.size() >= workspace_size(threads).bytes(),
+                   "ConditionalUnet1D::forward: workspace too small");
     Arena arena(workspace);
     const Index gd = global_feature_dim();
     Scalar* g = arena.allocate<Scalar>(static_cast<std::size_t>(gd)).data();
     Scalar* film_t = arena.allocate<Scalar>(static_cast<std::size_t>(film_size_)).data();
     const std::size_t mark = arena.mark();
-    const Span<std::byte> rest = workspace.subspan(align_workspace(mark), workspace.size() - align_workspace(mark));
+    const Span<std::byte> rest =
+        workspace.subspan(align_workspace(mark), workspace.size() - align_workspace(mark));
     step_embedding(&t, 1, g, gd, rest, pool);
     for (Index i = 0; i < cfg_.global_cond_dim; ++i) g[cfg_.step_embed_dim + i] = cond[i];
     film(g, 1, film_t, rest, pool);
@@ -368,13 +389,14 @@ class ConditionalUnet1D {
     bool has_residual = false;
   };
 
-  static Result<detail::DiffusionConv1d<Scalar>> load_conv(model::WeightStore& ws, const std::string& p, Index in,
-                                                           Index out, Index k, Index stride, Index pad,
-                                                           WeightPrecision precision) {
+  static Result<detail::DiffusionConv1d<Scalar>> load_conv(model::WeightStore& ws,
+                                                           const std::string& p, Index in,
+                                                           Index out, Index k, Index stride,
+                                                           Index pad, WeightPrecision precision) {
     auto l = model::read_layer<Scalar>(ws, p, model::tensor_shape(out, in, k));
     if (!l) return l.error();
-    return detail::DiffusionConv1d<Scalar>::create(l.value().weight, std::move(l.value().bias), in, out, k, stride,
-                                                   pad, precision);
+    return detail::DiffusionConv1d<Scalar>::create(l.value().weight, std::move(l.value().bias), in,
+                                                   out, k, stride, pad, precision);
   }
 
   static Result<Block> load_block(model::WeightStore& ws, const std::string& p, Index in, Index out,
@@ -396,7 +418,8 @@ class ConditionalUnet1D {
     auto g1 = model::load_group_norm<Scalar>(ws, p + "blocks.1.block.1.", out, cfg.n_groups);
     if (!g1) return g1.error();
     b.gn1 = std::move(g1).value();
-    auto film = model::read_layer<Scalar>(ws, p + "cond_encoder.1.", model::tensor_shape(2 * out, gdim));
+    auto film =
+        model::read_layer<Scalar>(ws, p + "cond_encoder.1.", model::tensor_shape(2 * out, gdim));
     if (!film) return film.error();
     b.film_offset = static_cast<Index>(film_b.size());
     film_w.insert(film_w.end(), film.value().weight.begin(), film.value().weight.end());

@@ -10,8 +10,28 @@ namespace adapt3r::io {
 /// Every dtype the safetensors format defines (huggingface/safetensors `Dtype`). Sub-byte and
 /// 8-bit float types are recognised and validated but cannot be converted to numbers here.
 enum class DType : std::uint8_t {
-  BOOL, F4, F6_E2M3, F6_E3M2, U8, I8, F8_E5M2, F8_E4M3, F8_E8M0, F8_E4M3FNUZ, F8_E5M2FNUZ,
-  I16, U16, F16, BF16, I32, U32, F32, C64, F64, I64, U64,
+  BOOL,
+  F4,
+  F6_E2M3,
+  F6_E3M2,
+  U8,
+  I8,
+  F8_E5M2,
+  F8_E4M3,
+  F8_E8M0,
+  F8_E4M3FNUZ,
+  F8_E5M2FNUZ,
+  I16,
+  U16,
+  F16,
+  BF16,
+  I32,
+  U32,
+  F32,
+  C64,
+  F64,
+  I64,
+  U64,
 };
 
 namespace detail {
@@ -21,17 +41,27 @@ struct DTypeEntry {
   unsigned bits;
 };
 inline constexpr DTypeEntry kDTypeTable[] = {
-    {DType::BOOL, "BOOL", 8},       {DType::F4, "F4", 4},
-    {DType::F6_E2M3, "F6_E2M3", 6}, {DType::F6_E3M2, "F6_E3M2", 6},
-    {DType::U8, "U8", 8},           {DType::I8, "I8", 8},
-    {DType::F8_E5M2, "F8_E5M2", 8}, {DType::F8_E4M3, "F8_E4M3", 8},
-    {DType::F8_E8M0, "F8_E8M0", 8}, {DType::F8_E4M3FNUZ, "F8_E4M3FNUZ", 8},
+    {DType::BOOL, "BOOL", 8},
+    {DType::F4, "F4", 4},
+    {DType::F6_E2M3, "F6_E2M3", 6},
+    {DType::F6_E3M2, "F6_E3M2", 6},
+    {DType::U8, "U8", 8},
+    {DType::I8, "I8", 8},
+    {DType::F8_E5M2, "F8_E5M2", 8},
+    {DType::F8_E4M3, "F8_E4M3", 8},
+    {DType::F8_E8M0, "F8_E8M0", 8},
+    {DType::F8_E4M3FNUZ, "F8_E4M3FNUZ", 8},
     {DType::F8_E5M2FNUZ, "F8_E5M2FNUZ", 8},
-    {DType::I16, "I16", 16},        {DType::U16, "U16", 16},
-    {DType::F16, "F16", 16},        {DType::BF16, "BF16", 16},
-    {DType::I32, "I32", 32},        {DType::U32, "U32", 32},
-    {DType::F32, "F32", 32},        {DType::C64, "C64", 64},
-    {DType::F64, "F64", 64},        {DType::I64, "I64", 64},
+    {DType::I16, "I16", 16},
+    {DType::U16, "U16", 16},
+    {DType::F16, "F16", 16},
+    {DType::BF16, "BF16", 16},
+    {DType::I32, "I32", 32},
+    {DType::U32, "U32", 32},
+    {DType::F32, "F32", 32},
+    {DType::C64, "C64", 64},
+    {DType::F64, "F64", 64},
+    {DType::I64, "I64", 64},
     {DType::U64, "U64", 64},
 };
 }  // namespace detail
@@ -68,8 +98,15 @@ inline constexpr DTypeEntry kDTypeTable[] = {
 /// True for BOOL and the integer dtypes, which read into integer types.
 [[nodiscard]] constexpr bool is_integer_dtype(DType d) noexcept {
   switch (d) {
-    case DType::BOOL: case DType::U8: case DType::I8: case DType::I16: case DType::U16:
-    case DType::I32: case DType::U32: case DType::I64: case DType::U64:
+    case DType::BOOL:
+    case DType::U8:
+    case DType::I8:
+    case DType::I16:
+    case DType::U16:
+    case DType::I32:
+    case DType::U32:
+    case DType::I64:
+    case DType::U64:
       return true;
     default:
       return false;
@@ -79,17 +116,50 @@ inline constexpr DTypeEntry kDTypeTable[] = {
 /// The dtype whose elements have the C++ type T (float → F32, std::int64_t → I64, bool → BOOL).
 template <class T>
 struct dtype_of;
-template <> struct dtype_of<bool> { static constexpr DType value = DType::BOOL; };
-template <> struct dtype_of<std::uint8_t> { static constexpr DType value = DType::U8; };
-template <> struct dtype_of<std::int8_t> { static constexpr DType value = DType::I8; };
-template <> struct dtype_of<std::uint16_t> { static constexpr DType value = DType::U16; };
-template <> struct dtype_of<std::int16_t> { static constexpr DType value = DType::I16; };
-template <> struct dtype_of<std::uint32_t> { static constexpr DType value = DType::U32; };
-template <> struct dtype_of<std::int32_t> { static constexpr DType value = DType::I32; };
-template <> struct dtype_of<std::uint64_t> { static constexpr DType value = DType::U64; };
-template <> struct dtype_of<std::int64_t> { static constexpr DType value = DType::I64; };
-template <> struct dtype_of<float> { static constexpr DType value = DType::F32; };
-template <> struct dtype_of<double> { static constexpr DType value = DType::F64; };
+template <>
+struct dtype_of<bool> {
+  static constexpr DType value = DType::BOOL;
+};
+template <>
+struct dtype_of<std::uint8_t> {
+  static constexpr DType value = DType::U8;
+};
+template <>
+struct dtype_of<std::int8_t> {
+  static constexpr DType value = DType::I8;
+};
+template <>
+struct dtype_of<std::uint16_t> {
+  static constexpr DType value = DType::U16;
+};
+template <>
+struct dtype_of<std::int16_t> {
+  static constexpr DType value = DType::I16;
+};
+template <>
+struct dtype_of<std::uint32_t> {
+  static constexpr DType value = DType::U32;
+};
+template <>
+struct dtype_of<std::int32_t> {
+  static constexpr DType value = DType::I32;
+};
+template <>
+struct dtype_of<std::uint64_t> {
+  static constexpr DType value = DType::U64;
+};
+template <>
+struct dtype_of<std::int64_t> {
+  static constexpr DType value = DType::I64;
+};
+template <>
+struct dtype_of<float> {
+  static constexpr DType value = DType::F32;
+};
+template <>
+struct dtype_of<double> {
+  static constexpr DType value = DType::F64;
+};
 template <class T>
 inline constexpr DType dtype_of_v = dtype_of<T>::value;
 

@@ -25,8 +25,8 @@ namespace adapt3r::io {
 
 /// Bounds applied while parsing untrusted JSON.
 struct JsonLimits {
-  std::size_t max_depth = 64;            ///< nesting of arrays/objects
-  std::size_t max_bytes = 100'000'000;   ///< input size (the safetensors header limit)
+  std::size_t max_depth = 64;           ///< nesting of arrays/objects
+  std::size_t max_bytes = 100'000'000;  ///< input size (the safetensors header limit)
 };
 
 /// One JSON value. Objects keep their members in document order; keys are unique (the parser
@@ -46,7 +46,9 @@ class JsonValue {
   [[nodiscard]] bool is_object() const noexcept { return kind_ == Kind::object; }
 
   /// True for a number written as an integer (no fraction, no exponent) that fits in uint64.
-  [[nodiscard]] bool is_uint() const noexcept { return kind_ == Kind::number && exact_ && !negative_; }
+  [[nodiscard]] bool is_uint() const noexcept {
+    return kind_ == Kind::number && exact_ && !negative_;
+  }
   /// True for a number written as an integer that fits in int64.
   [[nodiscard]] bool is_int() const noexcept {
     return kind_ == Kind::number && exact_ &&
@@ -135,13 +137,27 @@ class JsonValue {
   for (const char ch : s) {
     const auto c = static_cast<unsigned char>(ch);
     switch (c) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\r': out += "\\r"; break;
-      case '\t': out += "\\t"; break;
-      case '\b': out += "\\b"; break;
-      case '\f': out += "\\f"; break;
+      case '"':
+        out += "\\\"";
+        break;
+      case '\\':
+        out += "\\\\";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\r':
+        out += "\\r";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
+      case '\b':
+        out += "\\b";
+        break;
+      case '\f':
+        out += "\\f";
+        break;
       default:
         if (c < 0x20) {
           static constexpr char hex[] = "0123456789abcdef";
@@ -188,8 +204,8 @@ class JsonParser {
     return false;
   }
   void skip_ws() noexcept {
-    while (pos_ < text_.size() &&
-           (text_[pos_] == ' ' || text_[pos_] == '\t' || text_[pos_] == '\n' || text_[pos_] == '\r'))
+    while (pos_ < text_.size() && (text_[pos_] == ' ' || text_[pos_] == '\t' ||
+                                   text_[pos_] == '\n' || text_[pos_] == '\r'))
       ++pos_;
   }
   bool literal(std::string_view word) {
@@ -201,13 +217,26 @@ class JsonParser {
   bool parse_value(JsonValue& v, std::size_t depth) {
     if (pos_ >= text_.size()) return set_error("unexpected end of input");
     switch (text_[pos_]) {
-      case '{': return parse_object(v, depth + 1);
-      case '[': return parse_array(v, depth + 1);
-      case '"': v.kind_ = JsonValue::Kind::string; return parse_string(v.string_);
-      case 't': v.kind_ = JsonValue::Kind::boolean; v.boolean_ = true; return literal("true");
-      case 'f': v.kind_ = JsonValue::Kind::boolean; v.boolean_ = false; return literal("false");
-      case 'n': v.kind_ = JsonValue::Kind::null; return literal("null");
-      default: return parse_number(v);
+      case '{':
+        return parse_object(v, depth + 1);
+      case '[':
+        return parse_array(v, depth + 1);
+      case '"':
+        v.kind_ = JsonValue::Kind::string;
+        return parse_string(v.string_);
+      case 't':
+        v.kind_ = JsonValue::Kind::boolean;
+        v.boolean_ = true;
+        return literal("true");
+      case 'f':
+        v.kind_ = JsonValue::Kind::boolean;
+        v.boolean_ = false;
+        return literal("false");
+      case 'n':
+        v.kind_ = JsonValue::Kind::null;
+        return literal("null");
+      default:
+        return parse_number(v);
     }
   }
 
@@ -250,7 +279,8 @@ class JsonParser {
               [&](std::size_t a, std::size_t b) { return v.keys_[a] < v.keys_[b]; });
     for (std::size_t i = 1; i < order.size(); ++i)
       if (v.keys_[order[i]] == v.keys_[order[i - 1]])
-        return set_error("duplicate key " + json_quote(v.keys_[order[i]]), ErrorCode::duplicate_key);
+        return set_error("duplicate key " + json_quote(v.keys_[order[i]]),
+                         ErrorCode::duplicate_key);
     return true;
   }
 
@@ -333,20 +363,37 @@ class JsonParser {
       if (pos_ >= text_.size()) return set_error("unterminated escape");
       const char e = text_[pos_++];
       switch (e) {
-        case '"': out.push_back('"'); break;
-        case '\\': out.push_back('\\'); break;
-        case '/': out.push_back('/'); break;
-        case 'b': out.push_back('\b'); break;
-        case 'f': out.push_back('\f'); break;
-        case 'n': out.push_back('\n'); break;
-        case 'r': out.push_back('\r'); break;
-        case 't': out.push_back('\t'); break;
+        case '"':
+          out.push_back('"');
+          break;
+        case '\\':
+          out.push_back('\\');
+          break;
+        case '/':
+          out.push_back('/');
+          break;
+        case 'b':
+          out.push_back('\b');
+          break;
+        case 'f':
+          out.push_back('\f');
+          break;
+        case 'n':
+          out.push_back('\n');
+          break;
+        case 'r':
+          out.push_back('\r');
+          break;
+        case 't':
+          out.push_back('\t');
+          break;
         case 'u': {
           unsigned cp = 0;
           if (!read_hex4(cp)) return false;
           if (cp >= 0xdc00 && cp <= 0xdfff) return set_error("lone low surrogate in \\u escape");
           if (cp >= 0xd800 && cp <= 0xdbff) {
-            if (text_.substr(pos_, 2) != "\\u") return set_error("lone high surrogate in \\u escape");
+            if (text_.substr(pos_, 2) != "\\u")
+              return set_error("lone high surrogate in \\u escape");
             pos_ += 2;
             unsigned low = 0;
             if (!read_hex4(low)) return false;
@@ -356,7 +403,8 @@ class JsonParser {
           append_utf8(out, cp);
           break;
         }
-        default: return set_error("invalid escape");
+        default:
+          return set_error("invalid escape");
       }
     }
   }
@@ -368,7 +416,9 @@ class JsonParser {
       v.negative_ = true;
       ++pos_;
     }
-    auto digit = [&](std::size_t i) { return i < text_.size() && text_[i] >= '0' && text_[i] <= '9'; };
+    auto digit = [&](std::size_t i) {
+      return i < text_.size() && text_[i] >= '0' && text_[i] <= '9';
+    };
     if (!digit(pos_)) return set_error("invalid value");
     bool overflow = false;
     std::uint64_t m = 0;
@@ -399,7 +449,7 @@ class JsonParser {
     v.exact_ = integral && !overflow;
     v.magnitude_ = v.exact_ ? m : 0;
     const std::string_view lit = text_.substr(start, pos_ - start);
-// Locale-independent and correctly rounded (strtod underneath); out of range gives ±DBL_MAX
+    // Locale-independent and correctly rounded (strtod underneath); out of range gives ±DBL_MAX
     // (std::num_get's rule), so a literal such as 1e999 is a finite, huge number for the readers to bound.
     std::istringstream is{std::string(lit)};
     is.imbue(std::locale::classic());
@@ -416,7 +466,8 @@ class JsonParser {
 
 /// Parses `text` as one JSON value. Errors (code invalid_header, or duplicate_key) give the byte
 /// offset. Never throws (allocation failure aside).
-[[nodiscard]] inline Result<JsonValue> parse_json(std::string_view text, const JsonLimits& limits = {}) {
+[[nodiscard]] inline Result<JsonValue> parse_json(std::string_view text,
+                                                  const JsonLimits& limits = {}) {
   return JsonParser(text, limits).run();
 }
 

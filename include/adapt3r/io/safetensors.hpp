@@ -125,14 +125,16 @@ class FileBuffer {
     FileBuffer fb;
 #if ADAPT3R_HAVE_MMAP
     const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd < 0) return make_error(ErrorCode::io_error, "cannot open '" + path + "': " + std::strerror(errno));
+    if (fd < 0)
+      return make_error(ErrorCode::io_error, "cannot open '" + path + "': " + std::strerror(errno));
     struct stat st {};
     if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
       ::close(fd);
       return make_error(ErrorCode::io_error, "'" + path + "' is not a regular file");
     }
     if (st.st_size > 0) {
-      void* p = ::mmap(nullptr, static_cast<std::size_t>(st.st_size), PROT_READ, MAP_PRIVATE, fd, 0);
+      void* p =
+          ::mmap(nullptr, static_cast<std::size_t>(st.st_size), PROT_READ, MAP_PRIVATE, fd, 0);
       if (p != MAP_FAILED) {
         fb.map_ = p;
         fb.map_size_ = static_cast<std::size_t>(st.st_size);
@@ -181,7 +183,8 @@ class FileBuffer {
   std::vector<std::byte> heap_;
 };
 
-[[nodiscard]] inline bool checked_mul(std::uint64_t a, std::uint64_t b, std::uint64_t& out) noexcept {
+[[nodiscard]] inline bool checked_mul(std::uint64_t a, std::uint64_t b,
+                                      std::uint64_t& out) noexcept {
   if (a != 0 && b > std::numeric_limits<std::uint64_t>::max() / a) return false;
   out = a * b;
   return true;
@@ -223,8 +226,9 @@ class Safetensors {
   [[nodiscard]] const std::vector<TensorInfo>& tensors() const noexcept { return tensors_; }
   /// Returns the tensor named `name`, or nullptr. O(log n).
   [[nodiscard]] const TensorInfo* find(std::string_view name) const noexcept {
-    auto it = std::lower_bound(by_name_.begin(), by_name_.end(), name,
-                               [&](std::size_t i, std::string_view n) { return tensors_[i].name < n; });
+    auto it =
+        std::lower_bound(by_name_.begin(), by_name_.end(), name,
+                         [&](std::size_t i, std::string_view n) { return tensors_[i].name < n; });
     if (it == by_name_.end() || tensors_[*it].name != name) return nullptr;
     return &tensors_[*it];
   }
@@ -254,19 +258,25 @@ class Safetensors {
   VoidResult validate(Span<const std::byte> buf) {
     if (buf.size() < 8)
       return make_error(ErrorCode::header_too_small,
-                        "file of " + std::to_string(buf.size()) + " bytes is shorter than the 8-byte header length");
+                        "file of " + std::to_string(buf.size()) +
+                            " bytes is shorter than the 8-byte header length");
     const auto n = detail::load_le<std::uint64_t>(buf.data());
     if (n > kMaxHeaderSize)
       return make_error(ErrorCode::header_too_large, "header length " + std::to_string(n) +
-                                                         " exceeds the limit of " + std::to_string(kMaxHeaderSize));
-    if (n < 2) return make_error(ErrorCode::header_too_small, "header length " + std::to_string(n) + " is below 2");
+                                                         " exceeds the limit of " +
+                                                         std::to_string(kMaxHeaderSize));
+    if (n < 2)
+      return make_error(ErrorCode::header_too_small,
+                        "header length " + std::to_string(n) + " is below 2");
     if (n > buf.size() - 8)
       return make_error(ErrorCode::invalid_header_length,
                         "header length " + std::to_string(n) + " runs past the end of the " +
                             std::to_string(buf.size()) + "-byte file");
     header_size_ = n;
-    const std::string_view header(reinterpret_cast<const char*>(buf.data() + 8), static_cast<std::size_t>(n));
-    if (!is_valid_utf8(header)) return make_error(ErrorCode::invalid_header, "header is not valid UTF-8");
+    const std::string_view header(reinterpret_cast<const char*>(buf.data() + 8),
+                                  static_cast<std::size_t>(n));
+    if (!is_valid_utf8(header))
+      return make_error(ErrorCode::invalid_header, "header is not valid UTF-8");
     const std::size_t first = header.find_first_not_of(" \t\r\n");
     if (first == std::string_view::npos || header[first] != '{')
       return make_error(ErrorCode::invalid_header_start, "header does not start with '{'");
@@ -281,7 +291,8 @@ class Safetensors {
       const JsonValue& v = root.values()[i];
       if (name == "__metadata__") {
         if (v.is_null()) continue;
-        if (!v.is_object()) return make_error(ErrorCode::invalid_header, "__metadata__ is not an object");
+        if (!v.is_object())
+          return make_error(ErrorCode::invalid_header, "__metadata__ is not an object");
         for (std::size_t k = 0; k < v.size(); ++k) {
           if (!v.values()[k].is_string())
             return make_error(ErrorCode::invalid_header,
@@ -303,32 +314,37 @@ class Safetensors {
     for (const TensorInfo& t : tensors_) {
       if (t.begin != expected_begin || t.end < t.begin)
         return make_error(ErrorCode::invalid_offset,
-                          "tensor '" + t.name + "': data_offsets [" + std::to_string(t.begin) + ", " +
-                              std::to_string(t.end) + "] " +
+                          "tensor '" + t.name + "': data_offsets [" + std::to_string(t.begin) +
+                              ", " + std::to_string(t.end) + "] " +
                               (t.end < t.begin ? "end before begin"
-                               : t.begin < expected_begin ? "overlap the previous tensor, which ends at " +
-                                                                std::to_string(expected_begin)
-                                                          : "leave a gap after offset " + std::to_string(expected_begin)));
+                               : t.begin < expected_begin
+                                   ? "overlap the previous tensor, which ends at " +
+                                         std::to_string(expected_begin)
+                                   : "leave a gap after offset " + std::to_string(expected_begin)));
       std::uint64_t bits = 0;
       if (!detail::checked_mul(t.numel, dtype_bits(t.dtype), bits))
-        return make_error(ErrorCode::validation_overflow, "tensor '" + t.name + "': bit count overflows");
+        return make_error(ErrorCode::validation_overflow,
+                          "tensor '" + t.name + "': bit count overflows");
       if (bits % 8 != 0)
-        return make_error(ErrorCode::misaligned_slice, "tensor '" + t.name + "': " + std::to_string(t.numel) +
-                                                           " elements of " + std::string(dtype_name(t.dtype)) +
-                                                           " are not a whole number of bytes");
+        return make_error(ErrorCode::misaligned_slice,
+                          "tensor '" + t.name + "': " + std::to_string(t.numel) + " elements of " +
+                              std::string(dtype_name(t.dtype)) +
+                              " are not a whole number of bytes");
       if (t.end - t.begin != bits / 8)
         return make_error(ErrorCode::tensor_invalid_info,
                           "tensor '" + t.name + "': shape " + shape_to_string(t.shape) + " of " +
-                              std::string(dtype_name(t.dtype)) + " needs " + std::to_string(bits / 8) +
-                              " bytes, data_offsets span " + std::to_string(t.end - t.begin));
+                              std::string(dtype_name(t.dtype)) + " needs " +
+                              std::to_string(bits / 8) + " bytes, data_offsets span " +
+                              std::to_string(t.end - t.begin));
       expected_begin = t.end;
     }
     const std::uint64_t data_size = buf.size() - 8 - n;
     if (expected_begin != data_size)
-      return make_error(ErrorCode::metadata_incomplete_buffer,
-                        "tensors cover " + std::to_string(expected_begin) + " bytes but the data buffer has " +
-                            std::to_string(data_size) +
-                            (expected_begin < data_size ? " (trailing bytes)" : " (file truncated)"));
+      return make_error(
+          ErrorCode::metadata_incomplete_buffer,
+          "tensors cover " + std::to_string(expected_begin) + " bytes but the data buffer has " +
+              std::to_string(data_size) +
+              (expected_begin < data_size ? " (trailing bytes)" : " (file truncated)"));
 
     const std::byte* data = buf.data() + 8 + n;
     for (TensorInfo& t : tensors_)
@@ -355,12 +371,14 @@ class Safetensors {
     TensorInfo t;
     t.name = name;
     if (!parse_dtype(dtype->as_string(), t.dtype))
-      return make_error(ErrorCode::unknown_dtype, "tensor '" + name + "': unknown dtype '" + dtype->as_string() + "'");
+      return make_error(ErrorCode::unknown_dtype,
+                        "tensor '" + name + "': unknown dtype '" + dtype->as_string() + "'");
     t.numel = 1;
     for (const JsonValue& d : shape->items()) {
       if (!d.is_uint()) return bad("shape entries must be non-negative integers");
       if (!detail::checked_mul(t.numel, d.as_uint(), t.numel))
-        return make_error(ErrorCode::validation_overflow, "tensor '" + name + "': element count overflows");
+        return make_error(ErrorCode::validation_overflow,
+                          "tensor '" + name + "': element count overflows");
       t.shape.push_back(d.as_uint());
     }
     const JsonValue& b = offsets->items()[0];
@@ -379,10 +397,12 @@ class Safetensors {
 };
 
 /// Returns an error naming the tensor unless its shape is `expected`.
-[[nodiscard]] inline VoidResult check_shape(const TensorInfo& t, std::vector<std::uint64_t> expected) {
+[[nodiscard]] inline VoidResult check_shape(const TensorInfo& t,
+                                            std::vector<std::uint64_t> expected) {
   if (t.shape == expected) return Ok{};
   return make_error(ErrorCode::shape_mismatch, "tensor '" + t.name + "': expected shape " +
-                                                   shape_to_string(expected) + ", got " + shape_to_string(t.shape));
+                                                   shape_to_string(expected) + ", got " +
+                                                   shape_to_string(t.shape));
 }
 
 /// Returns a pointer to the tensor's elements as T without copying, or nullptr when that is not
@@ -428,9 +448,10 @@ template <class T>
 [[nodiscard]] VoidResult read_into(const TensorInfo& t, Span<T> out) {
   static_assert(std::is_arithmetic_v<T>, "adapt3r::io::read_into: T must be an arithmetic type");
   if (out.size() != t.numel)
-    return make_error(ErrorCode::shape_mismatch, "tensor '" + t.name + "': has " + std::to_string(t.numel) +
-                                                     " elements (shape " + shape_to_string(t.shape) +
-                                                     "), the destination " + std::to_string(out.size()));
+    return make_error(ErrorCode::shape_mismatch,
+                      "tensor '" + t.name + "': has " + std::to_string(t.numel) +
+                          " elements (shape " + shape_to_string(t.shape) + "), the destination " +
+                          std::to_string(out.size()));
   T* dst = out.data();
   const std::byte* p = t.bytes.data();
   const std::size_t n = static_cast<std::size_t>(t.numel);
@@ -443,10 +464,12 @@ template <class T>
             return Ok{};
           }
         }
-        for (std::size_t i = 0; i < n; ++i) dst[i] = static_cast<T>(detail::load_le<float>(p + 4 * i));
+        for (std::size_t i = 0; i < n; ++i)
+          dst[i] = static_cast<T>(detail::load_le<float>(p + 4 * i));
         return Ok{};
       case DType::F64:
-        for (std::size_t i = 0; i < n; ++i) dst[i] = static_cast<T>(detail::load_le<double>(p + 8 * i));
+        for (std::size_t i = 0; i < n; ++i)
+          dst[i] = static_cast<T>(detail::load_le<double>(p + 8 * i));
         return Ok{};
       case DType::F16:
         for (std::size_t i = 0; i < n; ++i)
@@ -454,7 +477,8 @@ template <class T>
         return Ok{};
       case DType::BF16:
         for (std::size_t i = 0; i < n; ++i)
-          dst[i] = static_cast<T>(bfloat16_bits_to_float(detail::load_le<std::uint16_t>(p + 2 * i)));
+          dst[i] =
+              static_cast<T>(bfloat16_bits_to_float(detail::load_le<std::uint16_t>(p + 2 * i)));
         return Ok{};
       default:
         break;
@@ -468,38 +492,62 @@ template <class T>
           fits = b <= 1;
           dst[i] = static_cast<T>(b);
         }
-        if (!fits) return make_error(ErrorCode::dtype_mismatch, "tensor '" + t.name + "': BOOL byte other than 0 or 1");
+        if (!fits)
+          return make_error(ErrorCode::dtype_mismatch,
+                            "tensor '" + t.name + "': BOOL byte other than 0 or 1");
         return Ok{};
       }
-      case DType::U8: fits = detail::convert_ints<T, std::uint8_t>(t, dst); break;
-      case DType::I8: fits = detail::convert_ints<T, std::int8_t>(t, dst); break;
-      case DType::U16: fits = detail::convert_ints<T, std::uint16_t>(t, dst); break;
-      case DType::I16: fits = detail::convert_ints<T, std::int16_t>(t, dst); break;
-      case DType::U32: fits = detail::convert_ints<T, std::uint32_t>(t, dst); break;
-      case DType::I32: fits = detail::convert_ints<T, std::int32_t>(t, dst); break;
-      case DType::U64: fits = detail::convert_ints<T, std::uint64_t>(t, dst); break;
-      case DType::I64: fits = detail::convert_ints<T, std::int64_t>(t, dst); break;
-      default: return make_error(ErrorCode::dtype_mismatch, "tensor '" + t.name + "': dtype " +
-                                                               std::string(dtype_name(t.dtype)) +
-                                                               " cannot be read as an integer type");
+      case DType::U8:
+        fits = detail::convert_ints<T, std::uint8_t>(t, dst);
+        break;
+      case DType::I8:
+        fits = detail::convert_ints<T, std::int8_t>(t, dst);
+        break;
+      case DType::U16:
+        fits = detail::convert_ints<T, std::uint16_t>(t, dst);
+        break;
+      case DType::I16:
+        fits = detail::convert_ints<T, std::int16_t>(t, dst);
+        break;
+      case DType::U32:
+        fits = detail::convert_ints<T, std::uint32_t>(t, dst);
+        break;
+      case DType::I32:
+        fits = detail::convert_ints<T, std::int32_t>(t, dst);
+        break;
+      case DType::U64:
+        fits = detail::convert_ints<T, std::uint64_t>(t, dst);
+        break;
+      case DType::I64:
+        fits = detail::convert_ints<T, std::int64_t>(t, dst);
+        break;
+      default:
+        return make_error(ErrorCode::dtype_mismatch, "tensor '" + t.name + "': dtype " +
+                                                         std::string(dtype_name(t.dtype)) +
+                                                         " cannot be read as an integer type");
     }
-    if (!fits) return make_error(ErrorCode::dtype_mismatch, "tensor '" + t.name + "': a value of dtype " +
-                                                               std::string(dtype_name(t.dtype)) +
-                                                               " does not fit the destination integer type");
+    if (!fits)
+      return make_error(ErrorCode::dtype_mismatch,
+                        "tensor '" + t.name + "': a value of dtype " +
+                            std::string(dtype_name(t.dtype)) +
+                            " does not fit the destination integer type");
     return Ok{};
   }
-  return make_error(ErrorCode::dtype_mismatch, "tensor '" + t.name + "': dtype " + std::string(dtype_name(t.dtype)) +
+  return make_error(ErrorCode::dtype_mismatch, "tensor '" + t.name + "': dtype " +
+                                                   std::string(dtype_name(t.dtype)) +
                                                    " cannot be converted to a floating-point type");
 }
 
 /// Returns the tensor's elements converted to T (see read_into for the rules).
 template <class T>
 [[nodiscard]] Result<std::vector<T>> read_vector(const TensorInfo& t) {
-  static_assert(!std::is_same_v<T, bool>,
-                "adapt3r::io::read_vector: std::vector<bool> has no storage to read into; read BOOL "
-                "tensors as std::uint8_t (values 0 and 1)");
+  static_assert(
+      !std::is_same_v<T, bool>,
+      "adapt3r::io::read_vector: std::vector<bool> has no storage to read into; read BOOL "
+      "tensors as std::uint8_t (values 0 and 1)");
   if (t.numel > std::numeric_limits<std::size_t>::max() / sizeof(T))
-    return make_error(ErrorCode::validation_overflow, "tensor '" + t.name + "' is too large for this host");
+    return make_error(ErrorCode::validation_overflow,
+                      "tensor '" + t.name + "' is too large for this host");
   std::vector<T> v(static_cast<std::size_t>(t.numel));
   if (auto r = read_into<T>(t, Span<T>(v.data(), v.size())); !r) return r.error();
   return v;

@@ -23,7 +23,9 @@ class ConfigReader {
       : object_(&object), path_(std::move(path)), source_(std::move(source)) {}
 
   /// True if the object has member `key`.
-  [[nodiscard]] bool has(std::string_view key) const noexcept { return object_->find(key) != nullptr; }
+  [[nodiscard]] bool has(std::string_view key) const noexcept {
+    return object_->find(key) != nullptr;
+  }
 
   /// The nested object `key`.
   [[nodiscard]] Result<ConfigReader> object(std::string_view key) const {
@@ -39,11 +41,14 @@ class ConfigReader {
     auto v = member(key);
     if (!v) return v.error();
     if (!v.value()->is_int() || v.value()->as_int() < lo || v.value()->as_int() > hi)
-      return range_error(key, "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]", *v.value());
+      return range_error(key,
+                         "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]",
+                         *v.value());
     return v.value()->as_int();
   }
   /// Integer member `key`, or `fallback` when absent.
-  [[nodiscard]] Result<std::int64_t> integer_or(std::string_view key, std::int64_t fallback, std::int64_t lo = INT64_MIN,
+  [[nodiscard]] Result<std::int64_t> integer_or(std::string_view key, std::int64_t fallback,
+                                                std::int64_t lo = INT64_MIN,
                                                 std::int64_t hi = INT64_MAX) const {
     if (!has(key)) return fallback;
     return integer(key, lo, hi);
@@ -81,15 +86,16 @@ class ConfigReader {
     return v.value()->as_string();
   }
   /// String member `key` that must be one of `choices`.
-  [[nodiscard]] Result<std::string> choice(std::string_view key, const std::vector<std::string>& choices) const {
+  [[nodiscard]] Result<std::string> choice(std::string_view key,
+                                           const std::vector<std::string>& choices) const {
     auto s = string(key);
     if (!s) return s.error();
     for (const auto& c : choices)
       if (c == s.value()) return s;
     std::string list;
     for (const auto& c : choices) list += (list.empty() ? "'" : ", '") + c + "'";
-    return make_error(ErrorCode::invalid_config,
-                      source_ + ": '" + full(key) + "' must be one of " + list + ", got '" + s.value() + "'");
+    return make_error(ErrorCode::invalid_config, source_ + ": '" + full(key) + "' must be one of " +
+                                                     list + ", got '" + s.value() + "'");
   }
 
   /// Array of strings member `key`.
@@ -105,7 +111,8 @@ class ConfigReader {
     return out;
   }
   /// Array of integers member `key`, each within [lo, hi].
-  [[nodiscard]] Result<std::vector<std::int64_t>> integers(std::string_view key, std::int64_t lo = INT64_MIN,
+  [[nodiscard]] Result<std::vector<std::int64_t>> integers(std::string_view key,
+                                                           std::int64_t lo = INT64_MIN,
                                                            std::int64_t hi = INT64_MAX) const {
     auto v = member(key);
     if (!v) return v.error();
@@ -113,7 +120,9 @@ class ConfigReader {
     std::vector<std::int64_t> out;
     for (const auto& e : v.value()->items()) {
       if (!e.is_int() || e.as_int() < lo || e.as_int() > hi)
-        return range_error(key, "an array of integers in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]", e);
+        return range_error(
+            key, "an array of integers in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]",
+            e);
       out.push_back(e.as_int());
     }
     return out;
@@ -140,12 +149,16 @@ class ConfigReader {
     return make_error(ErrorCode::invalid_config, source_ + ": missing field '" + full(key) + "'");
   }
   [[nodiscard]] Error type_error(std::string_view key, const std::string& expected) const {
-    return make_error(ErrorCode::invalid_config, source_ + ": '" + full(key) + "' must be " + expected);
+    return make_error(ErrorCode::invalid_config,
+                      source_ + ": '" + full(key) + "' must be " + expected);
   }
-  [[nodiscard]] Error range_error(std::string_view key, const std::string& expected, const io::JsonValue& got) const {
-    std::string shown = got.is_number() ? (got.is_int() ? std::to_string(got.as_int()) : std::to_string(got.as_double()))
+  [[nodiscard]] Error range_error(std::string_view key, const std::string& expected,
+                                  const io::JsonValue& got) const {
+    std::string shown = got.is_number() ? (got.is_int() ? std::to_string(got.as_int())
+                                                        : std::to_string(got.as_double()))
                                         : "a non-number";
-    return make_error(ErrorCode::invalid_config, source_ + ": '" + full(key) + "' must be " + expected + ", got " + shown);
+    return make_error(ErrorCode::invalid_config,
+                      source_ + ": '" + full(key) + "' must be " + expected + ", got " + shown);
   }
 
   const io::JsonValue* object_;

@@ -26,8 +26,9 @@ inline constexpr const char* kDemoKey = "adapt3r.demo";
 /// (ACT 10, BAKU 15, DP 8). Its crop box suits data/sample/observation.safetensors.
 [[nodiscard]] inline std::string demo_config(std::string_view head) {
   std::string h, normalizer;
-  const std::string limits = R"({"mode": "limits", "keys": ["actions", "robot0_eef_pos", "robot0_gripper_qpos"],)"
-                             R"( "output_min": -1.0, "output_max": 1.0})";
+  const std::string limits =
+      R"({"mode": "limits", "keys": ["actions", "robot0_eef_pos", "robot0_gripper_qpos"],)"
+      R"( "output_min": -1.0, "output_max": 1.0})";
   std::string lowdim_out = "256", chunk;
   if (head == "baku") {
     chunk = "15";
@@ -50,7 +51,9 @@ inline constexpr const char* kDemoKey = "adapt3r.demo";
         R"( "dec_layers": 7, "dim_feedforward": 1024, "pre_norm": false, "latent_dim": 32})";
     normalizer = limits;
   }
-  return std::string("{\"source\": \"adapt3r demo (untrained)\", \"weights\": \"raw\", \"head\": ") + h +
+  return std::string(
+             "{\"source\": \"adapt3r demo (untrained)\", \"weights\": \"raw\", \"head\": ") +
+         h +
          R"(, "encoder": {"type": "adapt3r", "backbone_type": "clip", "clip_model": "RN50", "hidden_dim": 60,)"
          R"( "num_points": 512, "downsample_mode": "feat", "do_crop": true, "tight_crop": true, "do_hand_crop": true,)"
          R"( "hand_frame": true, "xyz_proj_type": "nerf", "do_image": true, "do_lang": true, "do_pos": true,)"
@@ -60,9 +63,11 @@ inline constexpr const char* kDemoKey = "adapt3r.demo";
          R"( "lowdim": [{"key": "robot0_eef_pos", "dim": 3}, {"key": "robot0_gripper_qpos", "dim": 2}],)"
          R"( "task": {"type": "vector", "dim": 512}, "lang_embed_dim": 256,)"
          R"( "extractor": {"hidden_dim": 256, "num_heads": 4, "use_layernorm": false, "final_norm": "none",)"
-         R"( "out_channels": 256}, "lowdim_encoder": {"num_layers": 1, "output_size": )" + lowdim_out +
+         R"( "out_channels": 256}, "lowdim_encoder": {"num_layers": 1, "output_size": )" +
+         lowdim_out +
          R"(}, "task_suite_name": "libero", "task_benchmark_name": "libero_90", "boundary_rows": 90},)"
-         R"( "normalizer": )" + normalizer + R"(, "policy": {"chunk_size": )" + chunk +
+         R"( "normalizer": )" +
+         normalizer + R"(, "policy": {"chunk_size": )" + chunk +
          R"(, "action_dim": 7, "temporal_agg": true, "action_horizon": 8, "frame_stack": 1}})";
 }
 
@@ -81,8 +86,8 @@ inline bool ends_with(std::string_view s, std::string_view tail) noexcept {
 /// Fills `out` (the tensor `name` of `shape`) with the demo value rule: deterministic in (seed,
 /// name); BatchNorm/LayerNorm scales near 1 and variances in [0.5, 1.5]; weights uniform with
 /// variance 1/fan_in; the crop boxes and normalizer limits set to values that suit the sample.
-inline void demo_values(std::string_view name, const std::vector<std::uint64_t>& shape, std::uint64_t seed,
-                        Span<float> out) {
+inline void demo_values(std::string_view name, const std::vector<std::uint64_t>& shape,
+                        std::uint64_t seed, Span<float> out) {
   std::uint64_t state = seed ^ 0xcbf29ce484222325ull;
   for (char ch : name) state = (state ^ static_cast<unsigned char>(ch)) * 0x100000001b3ull;
   const auto uniform = [&](double lo, double hi) {
@@ -126,8 +131,9 @@ inline void demo_values(std::string_view name, const std::vector<std::uint64_t>&
 template <class LoadModel>
 [[nodiscard]] VoidResult write_demo_model(const std::string& path, const std::string& config_json,
                                           std::uint64_t seed, LoadModel&& load_model) {
-  auto rec = WeightStore::recorder(config_json, [seed](std::string_view name, const std::vector<std::uint64_t>& shape,
-                                                      Span<float> out) { demo_values(name, shape, seed, out); });
+  auto rec = WeightStore::recorder(
+      config_json, [seed](std::string_view name, const std::vector<std::uint64_t>& shape,
+                          Span<float> out) { demo_values(name, shape, seed, out); });
   if (!rec) return rec.error();
   if (auto r = load_model(rec.value()); !r) return r.error();
   io::SafetensorsWriter writer;
@@ -136,7 +142,8 @@ template <class LoadModel>
   for (const auto& [key, value] :
        {std::pair<std::string, std::string>{kFormatVersionKey, std::to_string(kFormatVersion)},
         {kConfigKey, config_json},
-        {kDemoKey, "UNTRAINED demo weights (deterministic random values, seed " + std::to_string(seed) +
+        {kDemoKey, "UNTRAINED demo weights (deterministic random values, seed " +
+                       std::to_string(seed) +
                        "): for running and timing the pipeline only; its actions mean nothing"}})
     if (auto r = writer.set_metadata(key, value); !r) return r;
   return writer.write_file(path);

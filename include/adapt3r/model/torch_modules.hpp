@@ -44,9 +44,9 @@ enum class Bias { yes, no };
 
 /// Reads `<prefix>weight` with `weight_shape` and, with Bias::yes, `<prefix>bias` [weight_shape[0]].
 template <class Scalar>
-[[nodiscard]] Result<LayerWeights<Scalar>> read_layer(WeightStore& ws, const std::string& prefix,
-                                                      const std::vector<std::uint64_t>& weight_shape,
-                                                      Bias bias = Bias::yes) {
+[[nodiscard]] Result<LayerWeights<Scalar>> read_layer(
+    WeightStore& ws, const std::string& prefix, const std::vector<std::uint64_t>& weight_shape,
+    Bias bias = Bias::yes) {
   LayerWeights<Scalar> l;
   if (auto e = move_into(l.weight, ws.load_vector<Scalar>(prefix + "weight", weight_shape)); !e)
     return e.error();
@@ -68,7 +68,8 @@ template <class Scalar>
 
 /// torch.nn.LayerNorm(features) with its default eps 1e-5: `<prefix>weight`, `<prefix>bias`.
 template <class Scalar>
-[[nodiscard]] Result<nn::LayerNorm<Scalar>> load_layer_norm(WeightStore& ws, const std::string& prefix,
+[[nodiscard]] Result<nn::LayerNorm<Scalar>> load_layer_norm(WeightStore& ws,
+                                                            const std::string& prefix,
                                                             std::ptrdiff_t features) {
   auto l = read_layer<Scalar>(ws, prefix, tensor_shape(features));
   if (!l) return l.error();
@@ -77,8 +78,10 @@ template <class Scalar>
 
 /// torch.nn.GroupNorm(groups, channels) with its default eps 1e-5.
 template <class Scalar>
-[[nodiscard]] Result<nn::GroupNorm<Scalar>> load_group_norm(WeightStore& ws, const std::string& prefix,
-                                                            std::ptrdiff_t channels, std::ptrdiff_t groups) {
+[[nodiscard]] Result<nn::GroupNorm<Scalar>> load_group_norm(WeightStore& ws,
+                                                            const std::string& prefix,
+                                                            std::ptrdiff_t channels,
+                                                            std::ptrdiff_t groups) {
   auto l = read_layer<Scalar>(ws, prefix, tensor_shape(channels));
   if (!l) return l.error();
   return nn::GroupNorm<Scalar>::create(groups, channels, l.value().w(), l.value().b());
@@ -86,13 +89,15 @@ template <class Scalar>
 
 /// The weight shape of torch.nn.Conv2d with options `o`: [out, in / groups, kh, kw].
 [[nodiscard]] inline std::vector<std::uint64_t> conv2d_weight_shape(const nn::Conv2dOptions& o) {
-  return tensor_shape(o.out_channels, o.groups > 0 ? o.in_channels / o.groups : 0, o.kernel_h, o.kernel_w);
+  return tensor_shape(o.out_channels, o.groups > 0 ? o.in_channels / o.groups : 0, o.kernel_h,
+                      o.kernel_w);
 }
 
 /// torch.nn.Conv2d with options `o`: `<prefix>weight` and, with Bias::yes, `<prefix>bias`.
 template <class Scalar>
 [[nodiscard]] Result<nn::Conv2d<Scalar>> load_conv2d(WeightStore& ws, const std::string& prefix,
-                                                     const nn::Conv2dOptions& o, Bias bias = Bias::yes) {
+                                                     const nn::Conv2dOptions& o,
+                                                     Bias bias = Bias::yes) {
   auto l = read_layer<Scalar>(ws, prefix, conv2d_weight_shape(o), bias);
   if (!l) return l.error();
   return nn::Conv2d<Scalar>::create(l.value().w(), l.value().b(), o);
@@ -101,10 +106,8 @@ template <class Scalar>
 /// torch.nn.MultiheadAttention(E, heads)'s four tensors under `prefix` (in_proj_weight [3E, E],
 /// in_proj_bias [3E], out_proj.weight [E, E], out_proj.bias [E]).
 template <class Scalar>
-[[nodiscard]] Result<nn::MultiheadAttention<Scalar>> load_multihead_attention(WeightStore& ws,
-                                                                              const std::string& prefix,
-                                                                              std::ptrdiff_t E,
-                                                                              std::ptrdiff_t heads) {
+[[nodiscard]] Result<nn::MultiheadAttention<Scalar>> load_multihead_attention(
+    WeightStore& ws, const std::string& prefix, std::ptrdiff_t E, std::ptrdiff_t heads) {
   auto in = read_layer<Scalar>(ws, prefix + "in_proj_", tensor_shape(3 * E, E));
   if (!in) return in.error();
   auto out = read_layer<Scalar>(ws, prefix + "out_proj.", tensor_shape(E, E));
@@ -114,8 +117,9 @@ template <class Scalar>
 }
 
 /// Reads each named size of a module's config as an integer in [1, 2^16].
-[[nodiscard]] inline VoidResult read_sizes(const ConfigReader& cfg,
-                                           std::initializer_list<std::pair<const char*, std::ptrdiff_t*>> fields) {
+[[nodiscard]] inline VoidResult read_sizes(
+    const ConfigReader& cfg,
+    std::initializer_list<std::pair<const char*, std::ptrdiff_t*>> fields) {
   for (const auto& [name, field] : fields) {
     auto v = cfg.integer(name, 1, 1 << 16);
     if (!v) return v.error();
@@ -129,8 +133,9 @@ template <class Scalar>
                                               std::ptrdiff_t divisor, const char* dividend_key,
                                               std::ptrdiff_t dividend) {
   if (dividend % divisor == 0) return Ok{};
-  return cfg.invalid(divisor_key, std::string("must divide ") + dividend_key + " (" + std::to_string(dividend) +
-                                      "), got " + std::to_string(divisor));
+  return cfg.invalid(divisor_key, std::string("must divide ") + dividend_key + " (" +
+                                      std::to_string(dividend) + "), got " +
+                                      std::to_string(divisor));
 }
 
 }  // namespace adapt3r::model

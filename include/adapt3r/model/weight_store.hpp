@@ -46,13 +46,17 @@ class WeightStore {
     WeightStore ws(std::move(file));
     const std::string* version = ws.file_.metadata_value(kFormatVersionKey);
     if (!version)
-      return make_error(ErrorCode::invalid_config, std::string("model file has no '") + kFormatVersionKey +
-                                                       "' metadata: not written by tools/export_checkpoint.py?");
+      return make_error(ErrorCode::invalid_config,
+                        std::string("model file has no '") + kFormatVersionKey +
+                            "' metadata: not written by tools/export_checkpoint.py?");
     if (*version != std::to_string(kFormatVersion))
-      return make_error(ErrorCode::unsupported, std::string("model file format version '") + *version +
-                                                    "', this library reads version " + std::to_string(kFormatVersion));
+      return make_error(ErrorCode::unsupported, std::string("model file format version '") +
+                                                    *version + "', this library reads version " +
+                                                    std::to_string(kFormatVersion));
     const std::string* config = ws.file_.metadata_value(kConfigKey);
-    if (!config) return make_error(ErrorCode::invalid_config, std::string("model file has no '") + kConfigKey + "' metadata");
+    if (!config)
+      return make_error(ErrorCode::invalid_config,
+                        std::string("model file has no '") + kConfigKey + "' metadata");
     auto json = io::parse_json(*config);
     if (!json) {
       Error e = json.error();
@@ -60,7 +64,9 @@ class WeightStore {
       e.message = std::string(kConfigKey) + ": " + e.message;
       return e;
     }
-    if (!json.value().is_object()) return make_error(ErrorCode::invalid_config, std::string(kConfigKey) + " is not a JSON object");
+    if (!json.value().is_object())
+      return make_error(ErrorCode::invalid_config,
+                        std::string(kConfigKey) + " is not a JSON object");
     ws.config_ = std::move(json).value();
     return ws;
   }
@@ -75,20 +81,25 @@ class WeightStore {
   }
 
   /// Fills a recorded tensor: (name, shape, values out).
-  using RecordFill = std::function<void(std::string_view, const std::vector<std::uint64_t>&, Span<float>)>;
+  using RecordFill =
+      std::function<void(std::string_view, const std::vector<std::uint64_t>&, Span<float>)>;
 
   /// A store with no file that records what a model asks for: every load() succeeds, with the
   /// values `fill` gives (zeros without one), and adds (name, shape) to recorded(). Used to list a
   /// configuration's tensors and to build demo weights (model/demo_model.hpp). `config_json`
   /// becomes config().
-  [[nodiscard]] static Result<WeightStore> recorder(const std::string& config_json, RecordFill fill = {}) {
+  [[nodiscard]] static Result<WeightStore> recorder(const std::string& config_json,
+                                                    RecordFill fill = {}) {
     static constexpr unsigned char kEmpty[] = {2, 0, 0, 0, 0, 0, 0, 0, '{', '}'};
-    auto empty = io::Safetensors::parse_copy(Span<const std::byte>(reinterpret_cast<const std::byte*>(kEmpty), sizeof kEmpty));
+    auto empty = io::Safetensors::parse_copy(
+        Span<const std::byte>(reinterpret_cast<const std::byte*>(kEmpty), sizeof kEmpty));
     if (!empty) return empty.error();
     WeightStore ws(std::move(empty).value());
     auto json = io::parse_json(config_json);
     if (!json) return json.error();
-    if (!json.value().is_object()) return make_error(ErrorCode::invalid_config, std::string(kConfigKey) + " is not a JSON object");
+    if (!json.value().is_object())
+      return make_error(ErrorCode::invalid_config,
+                        std::string(kConfigKey) + " is not a JSON object");
     ws.config_ = std::move(json).value();
     ws.recording_ = true;
     ws.fill_ = std::move(fill);
@@ -103,7 +114,8 @@ class WeightStore {
   }
 
   /// Tensors requested from a recorder(), in request order (each name once).
-  [[nodiscard]] const std::vector<std::pair<std::string, std::vector<std::uint64_t>>>& recorded() const noexcept {
+  [[nodiscard]] const std::vector<std::pair<std::string, std::vector<std::uint64_t>>>& recorded()
+      const noexcept {
     return recorded_;
   }
 
@@ -111,15 +123,19 @@ class WeightStore {
   [[nodiscard]] ConfigReader config() const { return ConfigReader(config_, ""); }
   [[nodiscard]] const io::Safetensors& file() const noexcept { return file_; }
   /// True if the file has tensor `name` (a recorder serves every name: always true).
-  [[nodiscard]] bool contains(std::string_view name) const noexcept { return recording_ || file_.find(name) != nullptr; }
+  [[nodiscard]] bool contains(std::string_view name) const noexcept {
+    return recording_ || file_.find(name) != nullptr;
+  }
 
   /// Returns the tensor `name` after checking its shape; marks it used.
-  [[nodiscard]] Result<const io::TensorInfo*> tensor(std::string_view name, const std::vector<std::uint64_t>& shape) {
+  [[nodiscard]] Result<const io::TensorInfo*> tensor(std::string_view name,
+                                                     const std::vector<std::uint64_t>& shape) {
     if (recording_) return record(name, shape);
     const io::TensorInfo* t = file_.find(name);
     if (!t)
-      return make_error(ErrorCode::tensor_not_found, "tensor '" + std::string(name) + "' (expected shape " +
-                                                         io::shape_to_string(shape) + ") is missing");
+      return make_error(ErrorCode::tensor_not_found,
+                        "tensor '" + std::string(name) + "' (expected shape " +
+                            io::shape_to_string(shape) + ") is missing");
     if (auto r = io::check_shape(*t, shape); !r) return r.error();
     used_.insert(t->name);
     return t;
@@ -127,33 +143,39 @@ class WeightStore {
 
   /// Copies tensor `name` of exactly `shape` into `out` (converted to Scalar; float dtypes only).
   template <class Scalar>
-  [[nodiscard]] VoidResult load(std::string_view name, const std::vector<std::uint64_t>& shape, Span<Scalar> out) {
-    static_assert(std::is_floating_point_v<Scalar>, "WeightStore::load: Scalar must be float or double");
+  [[nodiscard]] VoidResult load(std::string_view name, const std::vector<std::uint64_t>& shape,
+                                Span<Scalar> out) {
+    static_assert(std::is_floating_point_v<Scalar>,
+                  "WeightStore::load: Scalar must be float or double");
     if (recording_) {
       std::uint64_t n = 1;
       for (auto d : shape) n *= d;
       if (n != out.size())
-        return make_error(ErrorCode::invalid_argument, "tensor '" + std::string(name) + "': output size mismatch");
+        return make_error(ErrorCode::invalid_argument,
+                          "tensor '" + std::string(name) + "': output size mismatch");
       auto r = record(name, shape);
       if (!r) return r.error();
       const Span<const float> values = recorded_values(name);
       if (values.size() != out.size())
-        return make_error(ErrorCode::shape_mismatch, "tensor '" + std::string(name) + "' requested with two shapes");
+        return make_error(ErrorCode::shape_mismatch,
+                          "tensor '" + std::string(name) + "' requested with two shapes");
       for (std::size_t i = 0; i < out.size(); ++i) out[i] = static_cast<Scalar>(values[i]);
       return Ok{};
     }
     auto t = tensor(name, shape);
     if (!t) return t.error();
     if (!io::is_float_dtype(t.value()->dtype))
-      return make_error(ErrorCode::dtype_mismatch, "tensor '" + std::string(name) + "': dtype " +
-                                                       std::string(io::dtype_name(t.value()->dtype)) +
-                                                       ", expected F32, F16, BF16 or F64");
+      return make_error(ErrorCode::dtype_mismatch,
+                        "tensor '" + std::string(name) + "': dtype " +
+                            std::string(io::dtype_name(t.value()->dtype)) +
+                            ", expected F32, F16, BF16 or F64");
     return io::read_into<Scalar>(*t.value(), out);
   }
 
   /// Returns tensor `name` of exactly `shape` as a vector of Scalar (float dtypes only).
   template <class Scalar>
-  [[nodiscard]] Result<std::vector<Scalar>> load_vector(std::string_view name, const std::vector<std::uint64_t>& shape) {
+  [[nodiscard]] Result<std::vector<Scalar>> load_vector(std::string_view name,
+                                                        const std::vector<std::uint64_t>& shape) {
     // Check before allocating: `shape` comes from the configuration, which may claim sizes the
     // file does not hold (tests/fuzz/regressions/model_file/).
     std::uint64_t numel = 1;
@@ -192,9 +214,12 @@ class WeightStore {
       std::size_t i = prefix.size();
       std::int64_t index = 0;
       // Stops once the number reaches `last` (it cannot match then) or could overflow.
-      for (; i < name.size() && name[i] >= '0' && name[i] <= '9' && index < last && index < kMaxIndexPrefix; ++i)
+      for (; i < name.size() && name[i] >= '0' && name[i] <= '9' && index < last &&
+             index < kMaxIndexPrefix;
+           ++i)
         index = index * 10 + (name[i] - '0');
-      if (i > prefix.size() && i < name.size() && name[i] == '.' && index >= first && index < last) {
+      if (i > prefix.size() && i < name.size() && name[i] == '.' && index >= first &&
+          index < last) {
         used_.insert(t.name);
         ++n;
       }
@@ -212,17 +237,19 @@ class WeightStore {
         ++unused;
       }
     if (!first) return Ok{};
-    return make_error(ErrorCode::unexpected_tensor,
-                      "tensor '" + first->name + "' (shape " + io::shape_to_string(first->shape) +
-                          ") is not used by the configured model" +
-                          (unused > 1 ? " (and " + std::to_string(unused - 1) + " more)" : std::string()));
+    return make_error(
+        ErrorCode::unexpected_tensor,
+        "tensor '" + first->name + "' (shape " + io::shape_to_string(first->shape) +
+            ") is not used by the configured model" +
+            (unused > 1 ? " (and " + std::to_string(unused - 1) + " more)" : std::string()));
   }
 
  private:
   explicit WeightStore(io::Safetensors f) : file_(std::move(f)) {}
 
   // Recorder: notes (name, shape) once and serves an F32 tensor of zeros.
-  Result<const io::TensorInfo*> record(std::string_view name, const std::vector<std::uint64_t>& shape) {
+  Result<const io::TensorInfo*> record(std::string_view name,
+                                       const std::vector<std::uint64_t>& shape) {
     for (std::size_t i = 0; i < recorded_.size(); ++i)
       if (recorded_[i].first == name) return &fake_[i].info;
     std::uint64_t n = 1;
@@ -237,7 +264,8 @@ class WeightStore {
     f.info.numel = n;
     f.info.end = n * 4;
     // Host byte order: a recorder's data is read through load(), never through the reader.
-    f.info.bytes = Span<const std::byte>(reinterpret_cast<const std::byte*>(f.values.data()), f.values.size() * 4);
+    f.info.bytes = Span<const std::byte>(reinterpret_cast<const std::byte*>(f.values.data()),
+                                         f.values.size() * 4);
     return &f.info;
   }
   struct Fake {

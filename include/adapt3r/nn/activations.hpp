@@ -64,12 +64,18 @@ template <class Scalar>
 template <class Scalar>
 [[nodiscard]] inline Scalar activate(Activation a, Scalar x) noexcept {
   switch (a) {
-    case Activation::none: return x;
-    case Activation::relu: return relu(x);
-    case Activation::gelu_erf: return gelu_erf(x);
-    case Activation::gelu_tanh: return gelu_tanh(x);
-    case Activation::mish: return mish(x);
-    case Activation::silu: return silu(x);
+    case Activation::none:
+      return x;
+    case Activation::relu:
+      return relu(x);
+    case Activation::gelu_erf:
+      return gelu_erf(x);
+    case Activation::gelu_tanh:
+      return gelu_tanh(x);
+    case Activation::mish:
+      return mish(x);
+    case Activation::silu:
+      return silu(x);
   }
   return x;
 }
@@ -81,7 +87,8 @@ inline void apply_activation(Activation a, Span<Scalar> x) noexcept {
   const std::size_t n = x.size();
   // One loop per case so each is a tight, vectorisable (relu) or call-only (others) loop.
   switch (a) {
-    case Activation::none: return;
+    case Activation::none:
+      return;
     case Activation::relu:
       for (std::size_t i = 0; i < n; ++i) p[i] = relu(p[i]);
       return;

@@ -28,7 +28,8 @@ template <class Scalar>
 [[nodiscard]] std::size_t attention_scratch_size(std::ptrdiff_t L, std::ptrdiff_t S,
                                                  std::ptrdiff_t d, std::ptrdiff_t dv,
                                                  int threads) noexcept {
-  const std::size_t scores = align_workspace(static_cast<std::size_t>(L * S) * sizeof(Scalar)) / sizeof(Scalar);
+  const std::size_t scores =
+      align_workspace(static_cast<std::size_t>(L * S) * sizeof(Scalar)) / sizeof(Scalar);
   const std::size_t keep = align_workspace(static_cast<std::size_t>(L * S)) / sizeof(Scalar) + 1;
   const std::size_t g1 = gemm_scratch_size<Scalar>(L, S, d, threads);
   const std::size_t g2 = gemm_scratch_size<Scalar>(L, dv, S, threads);
@@ -56,7 +57,8 @@ template <class Scalar>
   const std::size_t scores_len = align_workspace(n_scores * sizeof(Scalar)) / sizeof(Scalar);
   bool* keep = reinterpret_cast<bool*>(scores + scores_len);
   const std::size_t keep_len = align_workspace(n_scores) / sizeof(Scalar) + 1;
-  const Span<Scalar> gs = scratch.subspan(scores_len + keep_len, scratch.size() - scores_len - keep_len);
+  const Span<Scalar> gs =
+      scratch.subspan(scores_len + keep_len, scratch.size() - scores_len - keep_len);
 
   const GemmEpilogue<Scalar> plain;
   gemm<Scalar>(L, S, d, Q, ldq, Transpose::no, K, ldk, Transpose::yes, scores, S, plain, gs, pool);
@@ -67,8 +69,8 @@ template <class Scalar>
   if (masked) {
     for (std::ptrdiff_t l = 0; l < L; ++l) {
       for (std::ptrdiff_t s = 0; s < S; ++s) {
-        const bool off = (masks.key_padding && masks.key_padding[s]) ||
-                         (masks.attn && masks.attn[l * S + s]);
+        const bool off =
+            (masks.key_padding && masks.key_padding[s]) || (masks.attn && masks.attn[l * S + s]);
         keep[l * S + s] = !off;
       }
     }
@@ -105,15 +107,17 @@ class MultiheadAttention {
     if (in_proj_weight.size() != 3 * e * e || out_proj_weight.size() != e * e ||
         (!in_proj_bias.empty() && in_proj_bias.size() != 3 * e) ||
         (!out_proj_bias.empty() && out_proj_bias.size() != e)) {
-      return make_error(ErrorCode::shape_mismatch,
-                        "nn::MultiheadAttention: expected in_proj [3E, E], out_proj [E, E] with E = " +
-                            std::to_string(E));
+      return make_error(
+          ErrorCode::shape_mismatch,
+          "nn::MultiheadAttention: expected in_proj [3E, E], out_proj [E, E] with E = " +
+              std::to_string(E));
     }
     MultiheadAttention m;
     m.E_ = E;
     m.H_ = num_heads;
     for (std::size_t j = 0; j < 3; ++j) {
-      auto p = PackedMatrix<Scalar>::pack_b(in_proj_weight.data() + j * e * e, E, E, E, Transpose::yes);
+      auto p =
+          PackedMatrix<Scalar>::pack_b(in_proj_weight.data() + j * e * e, E, E, E, Transpose::yes);
       if (!p) return p.error();
       m.w_in_[j] = std::move(p).value();
     }
@@ -131,7 +135,8 @@ class MultiheadAttention {
   [[nodiscard]] std::ptrdiff_t num_heads() const noexcept { return H_; }
 
   /// Returns the scratch elements forward() needs for L queries and S keys.
-  [[nodiscard]] std::size_t scratch_size(std::ptrdiff_t L, std::ptrdiff_t S, int threads) const noexcept {
+  [[nodiscard]] std::size_t scratch_size(std::ptrdiff_t L, std::ptrdiff_t S,
+                                         int threads) const noexcept {
     const std::ptrdiff_t hd = E_ / H_;
     const std::size_t proj = buf(L) + 2 * buf(S) + buf(L);
     const std::size_t g_in = gemm_scratch_size<Scalar>(L > S ? L : S, E_, E_, threads, false, true);
@@ -167,8 +172,8 @@ class MultiheadAttention {
 
     Status status = Status::ok;
     for (std::ptrdiff_t h = 0; h < H_; ++h) {
-      const Status s = attention<Scalar>(L, S, hd, hd, q + h * hd, E, k + h * hd, E, v + h * hd,
-                                         E, o + h * hd, E, Scalar(1), masks, rest, pool);
+      const Status s = attention<Scalar>(L, S, hd, hd, q + h * hd, E, k + h * hd, E, v + h * hd, E,
+                                         o + h * hd, E, Scalar(1), masks, rest, pool);
       if (s != Status::ok) status = s;
     }
     GemmEpilogue<Scalar> epi;

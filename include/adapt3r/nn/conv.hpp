@@ -108,7 +108,8 @@ class Conv2d {
   [[nodiscard]] const Conv2dOptions& options() const noexcept { return opt_; }
 
   /// Returns the scratch elements forward() needs for H×W inputs on `threads` participants.
-  [[nodiscard]] std::size_t scratch_size(std::ptrdiff_t H, std::ptrdiff_t W, int threads) const noexcept {
+  [[nodiscard]] std::size_t scratch_size(std::ptrdiff_t H, std::ptrdiff_t W,
+                                         int threads) const noexcept {
     return gemm_scratch_size<Scalar>(opt_.out_channels / opt_.groups, opt_.out_h(H) * opt_.out_w(W),
                                      depth(), threads, true, false);
   }
@@ -116,9 +117,9 @@ class Conv2d {
   /// y[batch, out, Ho, Wo] = act(conv(x[batch, in, H, W]) + bias (+ y if accumulate)).
   /// ReLU is fused; other activations run as a second pass over y.
   /// @pre y does not alias x; scratch.size() >= scratch_size(H, W, threads). No allocation.
-  void forward(const Scalar* x, std::ptrdiff_t batch, std::ptrdiff_t H, std::ptrdiff_t W,
-               Scalar* y, Span<Scalar> scratch, ThreadPool* pool = nullptr,
-               Activation act = Activation::none, bool accumulate = false) const noexcept {
+  void forward(const Scalar* x, std::ptrdiff_t batch, std::ptrdiff_t H, std::ptrdiff_t W, Scalar* y,
+               Span<Scalar> scratch, ThreadPool* pool = nullptr, Activation act = Activation::none,
+               bool accumulate = false) const noexcept {
     using B = GemmBlocking<Scalar>;
     const std::ptrdiff_t g = opt_.groups, cin_g = opt_.in_channels / g,
                          cout_g = opt_.out_channels / g;
@@ -132,23 +133,35 @@ class Conv2d {
         const Scalar* xg = x + (b * opt_.in_channels + gi * cin_g) * H * W;
         Scalar* yg = y + (b * opt_.out_channels + gi * cout_g) * Ho * Wo;
         epi.row_bias = bias_.empty() ? nullptr : bias_.data() + gi * cout_g;
-        const auto a = adapt3r::detail::prepacked<Scalar, B::MR>(groups_[static_cast<std::size_t>(gi)]);
+        const auto a =
+            adapt3r::detail::prepacked<Scalar, B::MR>(groups_[static_cast<std::size_t>(gi)]);
         adapt3r::detail::with_panel_width<Scalar>(Ho * Wo, [&](auto width) {
           constexpr int R = decltype(width)::value;
           if (is_pointwise()) {
             const adapt3r::detail::StridedOperand<Scalar, R> bop{xg, 1, H * W, H * W};
             adapt3r::detail::gemm_run(cout_g, Ho * Wo, K, a, bop, yg, Ho * Wo, epi, scratch, pool);
           } else {
-            const detail::Im2colOperand<Scalar, R> bop{
-                xg, H, W, opt_.kernel_h, opt_.kernel_w, opt_.stride_h, opt_.stride_w,
-                opt_.pad_h, opt_.pad_w, opt_.dilation_h, opt_.dilation_w, Ho, Wo};
+            const detail::Im2colOperand<Scalar, R> bop{xg,
+                                                       H,
+                                                       W,
+                                                       opt_.kernel_h,
+                                                       opt_.kernel_w,
+                                                       opt_.stride_h,
+                                                       opt_.stride_w,
+                                                       opt_.pad_h,
+                                                       opt_.pad_w,
+                                                       opt_.dilation_h,
+                                                       opt_.dilation_w,
+                                                       Ho,
+                                                       Wo};
             adapt3r::detail::gemm_run(cout_g, Ho * Wo, K, a, bop, yg, Ho * Wo, epi, scratch, pool);
           }
         });
       }
     }
     if (act != Activation::none && act != Activation::relu) {
-      apply_activation(act, Span<Scalar>(y, static_cast<std::size_t>(batch * opt_.out_channels * Ho * Wo)));
+      apply_activation(
+          act, Span<Scalar>(y, static_cast<std::size_t>(batch * opt_.out_channels * Ho * Wo)));
     }
   }
 
@@ -252,7 +265,8 @@ class ConvTranspose1d {
                             " values, expected " + std::to_string(o.in_channels * M));
     }
     if (!bias.empty() && bias.size() != static_cast<std::size_t>(o.out_channels)) {
-      return make_error(ErrorCode::shape_mismatch, "nn::ConvTranspose1d: bias size is not out_channels");
+      return make_error(ErrorCode::shape_mismatch,
+                        "nn::ConvTranspose1d: bias size is not out_channels");
     }
     // A[(o, k), i] = w[i, o, k]: the stored [in, out·k] matrix, transposed.
     auto p = PackedMatrix<Scalar>::pack_a(weight.data(), M, o.in_channels, M, Transpose::yes);
@@ -302,7 +316,8 @@ class ConvTranspose1d {
  private:
   [[nodiscard]] std::size_t cols_size(std::ptrdiff_t T) const noexcept {
     return align_workspace(static_cast<std::size_t>(opt_.out_channels * opt_.kernel * T) *
-                           sizeof(Scalar)) / sizeof(Scalar);
+                           sizeof(Scalar)) /
+           sizeof(Scalar);
   }
 
   PackedMatrix<Scalar> weight_;

@@ -23,8 +23,7 @@ class Embedding {
 
   /// Copies the row-major table weight [num_embeddings, dim].
   [[nodiscard]] static Result<Embedding> create(Span<const Scalar> weight,
-                                                std::ptrdiff_t num_embeddings,
-                                                std::ptrdiff_t dim) {
+                                                std::ptrdiff_t num_embeddings, std::ptrdiff_t dim) {
     if (num_embeddings < 0 || dim < 0 ||
         weight.size() != static_cast<std::size_t>(num_embeddings * dim)) {
       return make_error(ErrorCode::shape_mismatch,
@@ -57,7 +56,8 @@ class Embedding {
         status = Status::index_out_of_range;
         continue;
       }
-      if (d) std::memcpy(o, table_.data() + static_cast<std::size_t>(idx[i]) * d, d * sizeof(Scalar));
+      if (d)
+        std::memcpy(o, table_.data() + static_cast<std::size_t>(idx[i]) * d, d * sizeof(Scalar));
     }
     return status;
   }

@@ -66,8 +66,7 @@ class Linear {
     epi.accumulate = accumulate;
     epi.col_bias = bias_.empty() ? nullptr : bias_.data();
     epi.activation = act == Activation::relu ? GemmActivation::relu : GemmActivation::none;
-    gemm<Scalar>(rows, x, ldx > 0 ? ldx : in_, Transpose::no, weight_, y, out_, epi, scratch,
-                 pool);
+    gemm<Scalar>(rows, x, ldx > 0 ? ldx : in_, Transpose::no, weight_, y, out_, epi, scratch, pool);
     if (act != Activation::none && act != Activation::relu) {
       apply_activation(act, Span<Scalar>(y, static_cast<std::size_t>(rows * out_)));
     }

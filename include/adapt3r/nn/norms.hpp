@@ -46,11 +46,13 @@ class LayerNorm {
 
   /// gamma/beta: `features` values each (empty spans = elementwise_affine=False).
   [[nodiscard]] static Result<LayerNorm> create(std::ptrdiff_t features, Span<const Scalar> gamma,
-                                                Span<const Scalar> beta, Scalar eps = Scalar(1e-5)) {
+                                                Span<const Scalar> beta,
+                                                Scalar eps = Scalar(1e-5)) {
     const auto f = static_cast<std::size_t>(features);
-    if (features <= 0 || (!gamma.empty() && gamma.size() != f) || (!beta.empty() && beta.size() != f)) {
-      return make_error(ErrorCode::shape_mismatch,
-                        "nn::LayerNorm: gamma/beta must have " + std::to_string(features) + " values");
+    if (features <= 0 || (!gamma.empty() && gamma.size() != f) ||
+        (!beta.empty() && beta.size() != f)) {
+      return make_error(ErrorCode::shape_mismatch, "nn::LayerNorm: gamma/beta must have " +
+                                                       std::to_string(features) + " values");
     }
     LayerNorm n;
     n.features_ = features;
@@ -94,13 +96,13 @@ class GroupNorm {
                                                 Scalar eps = Scalar(1e-5)) {
     const auto c = static_cast<std::size_t>(channels);
     if (groups <= 0 || channels <= 0 || channels % groups != 0) {
-      return make_error(ErrorCode::invalid_config,
-                        "nn::GroupNorm: " + std::to_string(channels) +
-                            " channels do not split into " + std::to_string(groups) + " groups");
+      return make_error(ErrorCode::invalid_config, "nn::GroupNorm: " + std::to_string(channels) +
+                                                       " channels do not split into " +
+                                                       std::to_string(groups) + " groups");
     }
     if ((!gamma.empty() && gamma.size() != c) || (!beta.empty() && beta.size() != c)) {
-      return make_error(ErrorCode::shape_mismatch,
-                        "nn::GroupNorm: gamma/beta must have " + std::to_string(channels) + " values");
+      return make_error(ErrorCode::shape_mismatch, "nn::GroupNorm: gamma/beta must have " +
+                                                       std::to_string(channels) + " values");
     }
     GroupNorm n;
     n.groups_ = groups;
@@ -114,13 +116,15 @@ class GroupNorm {
   }
 
   /// Normalises x [batch, channels, spatial] into y (y == x allowed). No allocation.
-  void forward(const Scalar* x, std::ptrdiff_t batch, std::ptrdiff_t spatial, Scalar* y) const noexcept {
+  void forward(const Scalar* x, std::ptrdiff_t batch, std::ptrdiff_t spatial,
+               Scalar* y) const noexcept {
     const auto cg = static_cast<std::size_t>(channels_ / groups_);
     const auto t = static_cast<std::size_t>(spatial);
     for (std::ptrdiff_t b = 0; b < batch; ++b) {
       for (std::ptrdiff_t g = 0; g < groups_; ++g) {
         const std::size_t c0 = static_cast<std::size_t>(g) * cg;
-        const std::size_t off = (static_cast<std::size_t>(b) * static_cast<std::size_t>(channels_) + c0) * t;
+        const std::size_t off =
+            (static_cast<std::size_t>(b) * static_cast<std::size_t>(channels_) + c0) * t;
         Scalar mean, rstd;
         // The group's channels are contiguous, so its cg·t values are one run.
         detail::moments(x + off, cg * t, 1, cg * t, 0, eps_, mean, rstd);
@@ -141,7 +145,8 @@ class GroupNorm {
 };
 
 namespace detail {
-[[nodiscard]] inline VoidResult fold_batchnorm_check(std::size_t weight_size, std::size_t out_channels,
+[[nodiscard]] inline VoidResult fold_batchnorm_check(std::size_t weight_size,
+                                                     std::size_t out_channels,
                                                      std::size_t bias_size, std::size_t gamma_size,
                                                      std::size_t beta_size, std::size_t mean_size,
                                                      std::size_t var_size) {
@@ -170,33 +175,36 @@ template <class Scalar>
                                         Span<const Scalar> running_var, double eps = 1e-5) {
   const std::size_t oc = bias.size();
   auto ok = detail::fold_batchnorm_check(weight.size(), oc, bias.size(), gamma.size(), beta.size(),
-                                 running_mean.size(), running_var.size());
+                                         running_mean.size(), running_var.size());
   if (!ok) return ok;
   const std::size_t per = weight.size() / oc;
   if (!(eps > 0.0) || !std::isfinite(eps))
-    return make_error(ErrorCode::invalid_config, "nn::fold_batchnorm: eps = " + exact_text(eps) + " must be positive");
+    return make_error(ErrorCode::invalid_config,
+                      "nn::fold_batchnorm: eps = " + exact_text(eps) + " must be positive");
   for (std::size_t o = 0; o < oc; ++o) {
     // A variance below zero makes √(var + eps) NaN or a division by zero: refused, as is a fold
     // of finite parameters that overflows Scalar (NaN/inf parameters stay the forward pass's
     // non_finite status, as for any other weight).
     if (running_var[o] < Scalar(0))
-      return make_error(ErrorCode::invalid_config, "nn::fold_batchnorm: running_var[" + std::to_string(o) +
-                                                       "] = " + exact_text(running_var[o]) + " is negative");
-    const bool finite_in = std::isfinite(gamma[o]) && std::isfinite(beta[o]) && std::isfinite(running_mean[o]) &&
-                           std::isfinite(running_var[o]) && std::isfinite(bias[o]) &&
-                           all_finite(weight.data() + o * per, per);
-    const double s = static_cast<double>(gamma[o]) /
-                     std::sqrt(static_cast<double>(running_var[o]) + eps);
+      return make_error(ErrorCode::invalid_config,
+                        "nn::fold_batchnorm: running_var[" + std::to_string(o) +
+                            "] = " + exact_text(running_var[o]) + " is negative");
+    const bool finite_in = std::isfinite(gamma[o]) && std::isfinite(beta[o]) &&
+                           std::isfinite(running_mean[o]) && std::isfinite(running_var[o]) &&
+                           std::isfinite(bias[o]) && all_finite(weight.data() + o * per, per);
+    const double s =
+        static_cast<double>(gamma[o]) / std::sqrt(static_cast<double>(running_var[o]) + eps);
     for (std::size_t i = 0; i < per; ++i) {
       weight[o * per + i] = static_cast<Scalar>(static_cast<double>(weight[o * per + i]) * s);
     }
-    bias[o] = static_cast<Scalar>((static_cast<double>(bias[o]) - static_cast<double>(running_mean[o])) * s +
-                                  static_cast<double>(beta[o]));
+    bias[o] = static_cast<Scalar>(
+        (static_cast<double>(bias[o]) - static_cast<double>(running_mean[o])) * s +
+        static_cast<double>(beta[o]));
     if (finite_in && !(std::isfinite(bias[o]) && all_finite(weight.data() + o * per, per)))
-      return make_error(ErrorCode::invalid_config, "nn::fold_batchnorm: channel " + std::to_string(o) + " (gamma = " +
-                                                       exact_text(gamma[o]) + ", running_var = " +
-                                                       exact_text(running_var[o]) +
-                                                       ") folds to a value beyond the range of the scalar type");
+      return make_error(ErrorCode::invalid_config,
+                        "nn::fold_batchnorm: channel " + std::to_string(o) + " (gamma = " +
+                            exact_text(gamma[o]) + ", running_var = " + exact_text(running_var[o]) +
+                            ") folds to a value beyond the range of the scalar type");
   }
   return Ok{};
 }

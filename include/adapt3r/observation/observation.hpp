@@ -72,20 +72,20 @@ struct Observation {
   static constexpr std::size_t kMaxProprio = 8;
 
   std::size_t n_cam = 0, height = 0, width = 0;
-  Span<const std::uint8_t> rgb;                ///< [n_cam, H, W, 3]
+  Span<const std::uint8_t> rgb;  ///< [n_cam, H, W, 3]
   DepthFormat depth_format = DepthFormat::u16_millimetres;
-  Span<const std::uint16_t> depth_mm;          ///< [n_cam, H, W] when u16_millimetres
-  Span<const float> depth_m;                   ///< [n_cam, H, W] when f32_metres
-  Span<const float> intrinsics;                ///< [n_cam, 3, 3], row-major K
-  Span<const float> extrinsics;                ///< [n_cam, 4, 4], row-major T_world_camera
-  Span<const float> hand_mat_inv;              ///< [4, 4], row-major T_hand_world
+  Span<const std::uint16_t> depth_mm;  ///< [n_cam, H, W] when u16_millimetres
+  Span<const float> depth_m;           ///< [n_cam, H, W] when f32_metres
+  Span<const float> intrinsics;        ///< [n_cam, 3, 3], row-major K
+  Span<const float> extrinsics;        ///< [n_cam, 4, 4], row-major T_world_camera
+  Span<const float> hand_mat_inv;      ///< [4, 4], row-major T_hand_world
   std::array<ProprioView, kMaxProprio> proprio{};
   std::size_t n_proprio = 0;
-  Span<const float> task_emb;                  ///< [task_emb_dim], may be empty
+  Span<const float> task_emb;  ///< [task_emb_dim], may be empty
   std::int64_t task_id = 0;
-  TensorView<float> noise;                     ///< optional [chunk, action_dim]
-  TensorView<float> features;                  ///< optional [n_cam, hidden, h, w]
-  Span<const std::int64_t> fps_indices;        ///< optional [p]
+  TensorView<float> noise;               ///< optional [chunk, action_dim]
+  TensorView<float> features;            ///< optional [n_cam, hidden, h, w]
+  Span<const std::int64_t> fps_indices;  ///< optional [p]
 
   /// Returns the proprio vector named `name`, or an empty span.
   [[nodiscard]] Span<const float> find_proprio(std::string_view name) const noexcept {
@@ -96,8 +96,8 @@ struct Observation {
 
   /// Writes camera c's setup (K, no lens, T_world_camera) as Scalar. @pre c < n_cam
   template <class Scalar>
-  [[nodiscard]] CameraSetup<Scalar> camera(std::size_t c,
-                                           PixelCentre centre = PixelCentre::integer_index) const noexcept {
+  [[nodiscard]] CameraSetup<Scalar> camera(
+      std::size_t c, PixelCentre centre = PixelCentre::integer_index) const noexcept {
     ADAPT3R_ASSERT(c < n_cam, "Observation::camera: camera index out of range");
     Scalar k[9], e[16];
     for (std::size_t i = 0; i < 9; ++i) k[i] = static_cast<Scalar>(intrinsics[9 * c + i]);
@@ -157,7 +157,8 @@ struct ObservationStorage {
 
   /// Bytes held by the copies (0 on the zero-copy path).
   [[nodiscard]] std::size_t bytes() const noexcept {
-    std::size_t n = depth_mm.size() * sizeof(std::uint16_t) + fps_indices.size() * sizeof(std::int64_t);
+    std::size_t n =
+        depth_mm.size() * sizeof(std::uint16_t) + fps_indices.size() * sizeof(std::int64_t);
     for (const auto& v : f32) n += v.size() * sizeof(float);
     return n;
   }
@@ -230,12 +231,13 @@ inline VoidResult obs_shape(const io::TensorInfo& t, std::vector<std::size_t*> d
     e += v == 0 ? std::string("?") : std::to_string(v);
   }
   e += "]";
-  return obs_error(ErrorCode::shape_mismatch, t.name, "expected shape " + e + ", got " + io::shape_to_string(t.shape));
+  return obs_error(ErrorCode::shape_mismatch, t.name,
+                   "expected shape " + e + ", got " + io::shape_to_string(t.shape));
 }
 
 inline bool obs_known_name(std::string_view n) {
-  for (const char* k : {"rgb", "depth", "intrinsics", "extrinsics", "hand_mat_inv", "task_emb", "task_id", "noise",
-                        "features", "fps_indices"})
+  for (const char* k : {"rgb", "depth", "intrinsics", "extrinsics", "hand_mat_inv", "task_emb",
+                        "task_id", "noise", "features", "fps_indices"})
     if (n == k) return true;
   return false;
 }
@@ -247,7 +249,8 @@ inline bool obs_known_name(std::string_view n) {
 /// they are an `unsupported` error instead. Errors name the tensor with expected and actual
 /// dtype/shape: tensor_not_found for a missing required tensor, dtype_mismatch, shape_mismatch,
 /// unexpected_tensor (reject_unknown), invalid_argument for a task_id < 0.
-[[nodiscard]] inline Result<Observation> read_observation(const io::Safetensors& file, const ObservationSpec& spec,
+[[nodiscard]] inline Result<Observation> read_observation(const io::Safetensors& file,
+                                                          const ObservationSpec& spec,
                                                           ObservationStorage* storage) {
   if (storage != nullptr) storage->clear();
   Observation obs;
@@ -269,14 +272,17 @@ inline bool obs_known_name(std::string_view n) {
   // rgb binds n_cam, H, W; every other image-shaped tensor must agree.
   const io::TensorInfo* rgb = file.find("rgb");
   if (rgb == nullptr) return missing("rgb");
-  if (auto s = detail::obs_shape(*rgb, {&obs.n_cam, &obs.height, &obs.width}, {3}); !s) return s.error();
+  if (auto s = detail::obs_shape(*rgb, {&obs.n_cam, &obs.height, &obs.width}, {3}); !s)
+    return s.error();
   if (auto s = detail::obs_dtype(*rgb, io::DType::U8); !s) return s.error();
   // Single bytes: zero_copy aliases them whatever the host's byte order or the alignment.
-  obs.rgb = Span<const std::uint8_t>(io::zero_copy<std::uint8_t>(*rgb), static_cast<std::size_t>(rgb->numel));
+  obs.rgb = Span<const std::uint8_t>(io::zero_copy<std::uint8_t>(*rgb),
+                                     static_cast<std::size_t>(rgb->numel));
 
   const io::TensorInfo* depth = file.find("depth");
   if (depth == nullptr) return missing("depth");
-  if (auto s = detail::obs_shape(*depth, {&obs.n_cam, &obs.height, &obs.width}); !s) return s.error();
+  if (auto s = detail::obs_shape(*depth, {&obs.n_cam, &obs.height, &obs.width}); !s)
+    return s.error();
   if (depth->dtype == io::DType::U16) {
     obs.depth_format = DepthFormat::u16_millimetres;
     auto p = detail::obs_view<std::uint16_t>(*depth, storage);
@@ -317,8 +323,11 @@ inline bool obs_known_name(std::string_view n) {
   if (auto s = detail::obs_dtype(*task_id, io::DType::I64); !s) return s.error();
   // A scalar the Observation holds by value: read it in host order, no view needed.
   std::int64_t id = 0;
-  if (auto r = io::read_into<std::int64_t>(*task_id, Span<std::int64_t>(&id, 1)); !r) return r.error();
-  if (id < 0) return detail::obs_error(ErrorCode::invalid_argument, "task_id", "must be >= 0, got " + std::to_string(id));
+  if (auto r = io::read_into<std::int64_t>(*task_id, Span<std::int64_t>(&id, 1)); !r)
+    return r.error();
+  if (id < 0)
+    return detail::obs_error(ErrorCode::invalid_argument, "task_id",
+                             "must be >= 0, got " + std::to_string(id));
   obs.task_id = id;
 
   if (const io::TensorInfo* t = file.find("task_emb")) {
@@ -352,8 +361,9 @@ inline bool obs_known_name(std::string_view n) {
   // Proprio: the listed keys, or (no list) every remaining rank-1 F32 tensor.
   const auto add_proprio = [&](const io::TensorInfo& t, std::size_t dim) -> VoidResult {
     if (obs.n_proprio == Observation::kMaxProprio)
-      return detail::obs_error(ErrorCode::unsupported, t.name,
-                               "more than " + std::to_string(Observation::kMaxProprio) + " proprio tensors");
+      return detail::obs_error(
+          ErrorCode::unsupported, t.name,
+          "more than " + std::to_string(Observation::kMaxProprio) + " proprio tensors");
     auto v = read_f32(t, {&dim}, {});
     if (!v) return v.error();
     obs.proprio[obs.n_proprio++] = ProprioView{t.name, v.value()};
@@ -361,7 +371,8 @@ inline bool obs_known_name(std::string_view n) {
   };
   for (const ProprioSpec& p : spec.proprio) {
     const io::TensorInfo* t = file.find(p.name);
-    if (t == nullptr) return detail::obs_error(ErrorCode::tensor_not_found, p.name, "required proprio key missing");
+    if (t == nullptr)
+      return detail::obs_error(ErrorCode::tensor_not_found, p.name, "required proprio key missing");
     if (auto r = add_proprio(*t, p.dim); !r) return r.error();
   }
   for (const io::TensorInfo& t : file.tensors()) {
@@ -373,8 +384,9 @@ inline bool obs_known_name(std::string_view n) {
       if (auto r = add_proprio(t, 0); !r) return r.error();
     } else if (spec.reject_unknown) {
       return detail::obs_error(ErrorCode::unexpected_tensor, t.name,
-                               "not an observation tensor (dtype " + std::string(io::dtype_name(t.dtype)) +
-                                   ", shape " + io::shape_to_string(t.shape) + ")");
+                               "not an observation tensor (dtype " +
+                                   std::string(io::dtype_name(t.dtype)) + ", shape " +
+                                   io::shape_to_string(t.shape) + ")");
     }
   }
   return obs;
@@ -412,20 +424,24 @@ struct LoadedObservation {
 /// so an observation assembled from the caller's buffers can be recorded and read back.
 /// @returns the writer's error (duplicate name, size mismatch) or invalid_argument if a required
 ///          view's size does not match n_cam, height and width.
-[[nodiscard]] inline VoidResult add_observation(io::SafetensorsWriter& writer, const Observation& obs) {
+[[nodiscard]] inline VoidResult add_observation(io::SafetensorsWriter& writer,
+                                                const Observation& obs) {
   using Shape = std::vector<std::uint64_t>;
   const std::uint64_t n = obs.n_cam, h = obs.height, w = obs.width;
-  const auto sized = [](const char* name, std::size_t actual, std::uint64_t expected) -> VoidResult {
+  const auto sized = [](const char* name, std::size_t actual,
+                        std::uint64_t expected) -> VoidResult {
     if (actual == expected) return Ok{};
     return detail::obs_error(ErrorCode::invalid_argument, name,
-                             "view holds " + std::to_string(actual) + " values, the sizes need " + std::to_string(expected));
+                             "view holds " + std::to_string(actual) + " values, the sizes need " +
+                                 std::to_string(expected));
   };
   const bool u16 = obs.depth_format == DepthFormat::u16_millimetres;
-  for (const VoidResult& r : {sized("rgb", obs.rgb.size(), n * h * w * 3),
-                              sized("depth", u16 ? obs.depth_mm.size() : obs.depth_m.size(), n * h * w),
-                              sized("intrinsics", obs.intrinsics.size(), n * 9),
-                              sized("extrinsics", obs.extrinsics.size(), n * 16),
-                              sized("hand_mat_inv", obs.hand_mat_inv.size(), 16)})
+  for (const VoidResult& r :
+       {sized("rgb", obs.rgb.size(), n * h * w * 3),
+        sized("depth", u16 ? obs.depth_mm.size() : obs.depth_m.size(), n * h * w),
+        sized("intrinsics", obs.intrinsics.size(), n * 9),
+        sized("extrinsics", obs.extrinsics.size(), n * 16),
+        sized("hand_mat_inv", obs.hand_mat_inv.size(), 16)})
     if (!r) return r;
   std::vector<VoidResult> results;
   results.push_back(writer.add<std::uint8_t>("rgb", Shape{n, h, w, 3}, obs.rgb));
@@ -434,19 +450,25 @@ struct LoadedObservation {
   results.push_back(writer.add<float>("intrinsics", Shape{n, 3, 3}, obs.intrinsics));
   results.push_back(writer.add<float>("extrinsics", Shape{n, 4, 4}, obs.extrinsics));
   results.push_back(writer.add<float>("hand_mat_inv", Shape{4, 4}, obs.hand_mat_inv));
-  results.push_back(writer.add<std::int64_t>("task_id", Shape{1}, Span<const std::int64_t>(&obs.task_id, 1)));
-  if (!obs.task_emb.empty()) results.push_back(writer.add<float>("task_emb", Shape{obs.task_emb.size()}, obs.task_emb));
+  results.push_back(
+      writer.add<std::int64_t>("task_id", Shape{1}, Span<const std::int64_t>(&obs.task_id, 1)));
+  if (!obs.task_emb.empty())
+    results.push_back(writer.add<float>("task_emb", Shape{obs.task_emb.size()}, obs.task_emb));
   for (std::size_t i = 0; i < obs.n_proprio; ++i)
-    results.push_back(writer.add<float>(std::string(obs.proprio[i].name), Shape{obs.proprio[i].values.size()},
+    results.push_back(writer.add<float>(std::string(obs.proprio[i].name),
+                                        Shape{obs.proprio[i].values.size()},
                                         obs.proprio[i].values));
   if (!obs.noise.empty())
-    results.push_back(writer.add<float>("noise", Shape{obs.noise.shape[0], obs.noise.shape[1]}, obs.noise.span()));
+    results.push_back(writer.add<float>("noise", Shape{obs.noise.shape[0], obs.noise.shape[1]},
+                                        obs.noise.span()));
   if (!obs.features.empty())
-    results.push_back(writer.add<float>(
-        "features", Shape{obs.features.shape[0], obs.features.shape[1], obs.features.shape[2], obs.features.shape[3]},
-        obs.features.span()));
+    results.push_back(writer.add<float>("features",
+                                        Shape{obs.features.shape[0], obs.features.shape[1],
+                                              obs.features.shape[2], obs.features.shape[3]},
+                                        obs.features.span()));
   if (!obs.fps_indices.empty())
-    results.push_back(writer.add<std::int64_t>("fps_indices", Shape{obs.fps_indices.size()}, obs.fps_indices));
+    results.push_back(
+        writer.add<std::int64_t>("fps_indices", Shape{obs.fps_indices.size()}, obs.fps_indices));
   for (const VoidResult& r : results)
     if (!r) return r;
   return Ok{};

@@ -22,9 +22,11 @@
 #include "adapt3r/heads/baku.hpp"
 #include "adapt3r/heads/diffusion_policy.hpp"
 #include "adapt3r/heads/head_inputs.hpp"
-#include "adapt3r/policy/noise.hpp"
 #include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/observation/observation.hpp"
+#include "adapt3r/policy/action_normalizer.hpp"
+#include "adapt3r/policy/noise.hpp"
+#include "adapt3r/policy/policy_config.hpp"
 #include "adapt3r/policy/temporal_aggregation.hpp"
 
 namespace adapt3r::policy {
@@ -33,7 +35,8 @@ namespace adapt3r::policy {
 /// heads/head_inputs.hpp and its `head.type` as kType; adding a head is its header plus one entry
 /// here (docs/heads.md, "How to add a head").
 template <class Scalar>
-using AnyHead = std::variant<heads::ActHead<Scalar>, heads::BakuHead<Scalar>, heads::DiffusionPolicyHead<Scalar>>;
+using AnyHead = std::variant<heads::ActHead<Scalar>, heads::BakuHead<Scalar>,
+                             heads::DiffusionPolicyHead<Scalar>>;
 
 namespace detail {
 
@@ -49,7 +52,8 @@ std::vector<std::string> head_types() {
 
 // Loads the alternative of AnyHead whose kType is `type` (one of head_types()).
 template <class Scalar, std::size_t I = 0>
-Result<AnyHead<Scalar>> load_head(const std::string& type, model::WeightStore& ws, const model::ConfigReader& head,
+Result<AnyHead<Scalar>> load_head(const std::string& type, model::WeightStore& ws,
+                                  const model::ConfigReader& head,
                                   const heads::HeadLoadOptions& options) {
   if constexpr (I == std::variant_size_v<AnyHead<Scalar>>) {
     return head.unsupported("type", "= " + type + " is not a head the runtime implements");
@@ -84,9 +88,9 @@ struct PolicyTimings {
 template <class Scalar>
 class Policy;
 
-/// Everything one controller thread needs: the encoder's workspace (with its ThreadPool), the
-/// head's scratch, the chunk buffers and the episode state (temporal aggregation or the action
-/// queue, the noise generator). Made by Policy::make_workspace(); one per thread; act() and
+/// Everything one controller thread needs: its ThreadPool (which the encoder and the head
+/// borrow), the encoder's workspace, the head's scratch, the chunk buffers and the episode state
+/// (temporal aggregation or the action queue, the noise generator). Made by Policy::make_workspace(); one per thread; act() and
 /// predict_chunk() never allocate.
 template <class Scalar>
 class PolicyWorkspace {
@@ -96,10 +100,17 @@ class PolicyWorkspace {
   [[nodiscard]] const encoder::EncoderWorkspace<Scalar>& encoder() const noexcept { return enc_; }
   /// The last predicted chunk [C, A], un-normalised / in the normalised space.
   [[nodiscard]] Span<const Scalar> chunk() const noexcept { return {chunk_.data(), chunk_.size()}; }
-  [[nodiscard]] Span<const Scalar> chunk_normalized() const noexcept { return {chunk_norm_.data(), chunk_norm_.size()}; }
+  [[nodiscard]] Span<const Scalar> chunk_normalized() const noexcept {
+    return {chunk_norm_.data(), chunk_norm_.size()};
+  }
   [[nodiscard]] const PolicyTimings& timings() const noexcept { return timings_; }
+  /// Participants of the workspace's ThreadPool (1: the calling thread alone).
+  [[nodiscard]] int threads() const noexcept { return pool_ ? pool_->threads() : 1; }
   /// Fill timings() (and the encoder's stage timings).
-  void time_stages(bool on) noexcept { enc_.time_stages = on; time_ = on; }
+  void time_stages(bool on) noexcept {
+    enc_.time_stages = on;
+    time_ = on;
+  }
   /// Bytes of the buffers this workspace holds: the encoder's (EncoderWorkspace::bytes()), the
   /// head's scratch, the chunk buffers and the episode state (aggregation history of C·C·A
   /// doubles, action queue). The thread pool's threads and their stacks are not counted.
@@ -107,14 +118,17 @@ class PolicyWorkspace {
     std::size_t n = enc_.bytes() + head_.size_bytes() +
                     (chunk_norm_.size() + chunk_.size() + noise_.size()) * sizeof(Scalar);
     if (agg_ && queue_) {  // made by make_workspace; a default-constructed workspace has neither
-      const auto C = static_cast<std::size_t>(agg_->chunk_size()), A = static_cast<std::size_t>(agg_->action_dim());
-      n += C * C * A * sizeof(double) + static_cast<std::size_t>(queue_->action_horizon()) * A * sizeof(Scalar);
+      const auto C = static_cast<std::size_t>(agg_->chunk_size()),
+                 A = static_cast<std::size_t>(agg_->action_dim());
+      n += C * C * A * sizeof(double) +
+           static_cast<std::size_t>(queue_->action_horizon()) * A * sizeof(Scalar);
     }
     return n;
   }
 
  private:
   friend class Policy<Scalar>;
+  std::unique_ptr<ThreadPool> pool_;  // declared first: destroyed after everything that borrows it
   encoder::EncoderWorkspace<Scalar> enc_;
   Workspace head_;
   std::vector<Scalar> chunk_norm_, chunk_, noise_;
@@ -144,7 +158,8 @@ class Policy {
   /// Loads a model file written by tools/export_checkpoint.py (or model::write_demo_model).
   /// Errors name the file's field or tensor, with expected and actual shape; every tensor of the
   /// file must be used by the configured model.
-  [[nodiscard]] static Result<Policy> load(const std::string& path, const PolicyOptions& options = {}) {
+  [[nodiscard]] static Result<Policy> load(const std::string& path,
+                                           const PolicyOptions& options = {}) {
     auto ws = model::WeightStore::open(path);
     if (!ws) {
       Error e = ws.error();
@@ -155,35 +170,34 @@ class Policy {
   }
 
   /// Loads from an opened store (the tensors are copied; the store may be dropped afterwards).
-  [[nodiscard]] static Result<Policy> load(model::WeightStore& ws, const PolicyOptions& options = {}) {
+  [[nodiscard]] static Result<Policy> load(model::WeightStore& ws,
+                                           const PolicyOptions& options = {}) {
     Policy p;
     p.opt_ = options;
+    const model::ConfigReader root = ws.config();
+    if (auto e = move_into(p.cfg_, PolicyConfig::read(root)); !e) return e.error();
     auto enc = encoder::Adapt3REncoder<Scalar>::load(ws, options.encoder);
     if (!enc) return enc.error();
     p.encoder_ = std::move(enc).value();
-    const model::ConfigReader root = ws.config();
     auto head = root.object("head");
     if (!head) return head.error();
     auto type = head.value().choice("type", detail::head_types<Scalar>());
     if (!type) return type.error();
-    if (auto e = move_into(p.head_, detail::load_head<Scalar>(type.value(), ws, head.value(), options.head)); !e)
+    if (auto e = move_into(p.head_,
+                           detail::load_head<Scalar>(type.value(), ws, head.value(), options.head));
+        !e)
       return e.error();
     const Index C = p.visit_head([](const auto& h) { return h.chunk_size(); });
     const Index A = p.visit_head([](const auto& h) { return h.action_dim(); });
-    const encoder::EncoderConfig& ec = p.encoder_.config();
-    if (C != ec.chunk_size || A != ec.action_dim)
-      return make_error(ErrorCode::invalid_config, "adapt3r.config: head chunk_size/action_dim (" + std::to_string(C) +
-                                                       ", " + std::to_string(A) + ") differ from policy's (" +
-                                                       std::to_string(ec.chunk_size) + ", " +
-                                                       std::to_string(ec.action_dim) + ")");
-    auto pol = root.object("policy");
-    if (!pol) return pol.error();
-    auto agg = pol.value().boolean_or("temporal_agg", true);
-    if (!agg) return agg.error();
-    auto horizon = pol.value().integer_or("action_horizon", 8, 1, C);
-    if (!horizon) return horizon.error();
-    p.temporal_agg_ = agg.value();
-    p.action_horizon_ = static_cast<std::ptrdiff_t>(horizon.value());
+    const PolicyConfig& pc = p.cfg_;
+    if (C != pc.chunk_size || A != pc.action_dim)
+      return make_error(ErrorCode::invalid_config,
+                        "adapt3r.config: head chunk_size/action_dim (" + std::to_string(C) + ", " +
+                            std::to_string(A) + ") differ from policy's (" +
+                            std::to_string(pc.chunk_size) + ", " + std::to_string(pc.action_dim) +
+                            ")");
+    if (auto e = move_into(p.actions_, ActionNormalizer<Scalar>::load(ws, root, C, A)); !e)
+      return e.error();
     if (auto used = ws.check_all_used(); !used) return used.error();
     return p;
   }
@@ -192,10 +206,15 @@ class Policy {
   [[nodiscard]] const char* head_type() const noexcept {
     return visit_head([](const auto& h) { return std::decay_t<decltype(h)>::kType; });
   }
-  [[nodiscard]] Index chunk_size() const noexcept { return encoder_.config().chunk_size; }
-  [[nodiscard]] Index action_dim() const noexcept { return encoder_.config().action_dim; }
-  [[nodiscard]] bool temporal_agg() const noexcept { return temporal_agg_; }
-  [[nodiscard]] Index action_horizon() const noexcept { return action_horizon_; }
+  [[nodiscard]] const PolicyConfig& config() const noexcept { return cfg_; }
+  [[nodiscard]] Index chunk_size() const noexcept { return cfg_.chunk_size; }
+  [[nodiscard]] Index action_dim() const noexcept { return cfg_.action_dim; }
+  [[nodiscard]] bool temporal_agg() const noexcept { return cfg_.temporal_agg; }
+  [[nodiscard]] Index action_horizon() const noexcept { return cfg_.action_horizon; }
+  /// The action side of the normalizer (the encoder has the proprioception side).
+  [[nodiscard]] const ActionNormalizer<Scalar>& action_normalizer() const noexcept {
+    return actions_;
+  }
   [[nodiscard]] const encoder::Adapt3REncoder<Scalar>& encoder() const noexcept { return encoder_; }
   /// The head, or nullptr if the policy has another one (e.g. head<heads::ActHead<float>>()).
   template <class Head>
@@ -215,10 +234,11 @@ class Policy {
   /// Allocates a workspace for `threads` participants (1 = no threads) and resets its episode.
   [[nodiscard]] Result<PolicyWorkspace<Scalar>> make_workspace(int threads = 1) const {
     PolicyWorkspace<Scalar> w;
-    auto e = encoder_.make_workspace(threads);
+    if (threads > 1) w.pool_ = std::make_unique<ThreadPool>(threads);
+    auto e = encoder_.make_workspace(w.pool_.get());
     if (!e) return e.error();
     w.enc_ = std::move(e).value();
-    const int T = w.enc_.threads();
+    const int T = w.threads();
     const WorkspaceSize hs = visit_head([T](const auto& h) { return h.workspace_size(T); });
     auto head = Workspace::create(hs.bytes());
     if (!head) return head.error();
@@ -226,9 +246,10 @@ class Policy {
     const auto n = static_cast<std::size_t>(chunk_size() * action_dim());
     w.chunk_norm_.assign(n, Scalar(0));
     w.chunk_.assign(n, Scalar(0));
-    if (this->template head<heads::DiffusionPolicyHead<Scalar>>() != nullptr) w.noise_.assign(n, Scalar(0));
+    if (this->template head<heads::DiffusionPolicyHead<Scalar>>() != nullptr)
+      w.noise_.assign(n, Scalar(0));
     w.agg_ = std::make_unique<TemporalAggregator<Scalar>>(chunk_size(), action_dim());
-    w.queue_ = std::make_unique<ActionQueue<Scalar>>(action_horizon_, action_dim());
+    w.queue_ = std::make_unique<ActionQueue<Scalar>>(action_horizon(), action_dim());
     reset(w);
     return w;
   }
@@ -248,8 +269,10 @@ class Policy {
   ///   is meaningful) or the head's; non_finite_output when un-normalising a finite chunk
   ///   overflows; observation_mismatch for a `noise` of the wrong shape.
   ///   When !is_usable(status), out holds zeros. Never allocates, never throws.
-  [[nodiscard]] Status predict_chunk(const Observation& obs, PolicyWorkspace<Scalar>& w, Span<Scalar> out) const noexcept {
-    ADAPT3R_ASSERT(out.size() == w.chunk_.size(), "Policy::predict_chunk: out must hold chunk_size * action_dim values");
+  [[nodiscard]] Status predict_chunk(const Observation& obs, PolicyWorkspace<Scalar>& w,
+                                     Span<Scalar> out) const noexcept {
+    ADAPT3R_ASSERT(out.size() == w.chunk_.size(),
+                   "Policy::predict_chunk: out must hold chunk_size * action_dim values");
     const Status s = query(obs, w);
     std::copy(w.chunk_.begin(), w.chunk_.end(), out.begin());
     return s;
@@ -260,13 +283,15 @@ class Policy {
   /// queries only when the queue of action_horizon actions is empty.
   /// @return as predict_chunk. When a query is not usable, nothing is added to the episode
   ///   state and `action` is zeros (the delta-action "hold still"). Never allocates or throws.
-  [[nodiscard]] Status act(const Observation& obs, PolicyWorkspace<Scalar>& w, Span<Scalar> action) const noexcept {
-    ADAPT3R_ASSERT(action.size() == static_cast<std::size_t>(action_dim()), "Policy::act: action must hold action_dim values");
+  [[nodiscard]] Status act(const Observation& obs, PolicyWorkspace<Scalar>& w,
+                           Span<Scalar> action) const noexcept {
+    ADAPT3R_ASSERT(action.size() == static_cast<std::size_t>(action_dim()),
+                   "Policy::act: action must hold action_dim values");
     const auto zero = [&](Status s) noexcept {
       std::fill(action.begin(), action.end(), Scalar(0));
       return s;
     };
-    if (temporal_agg_) {
+    if (cfg_.temporal_agg) {
       const Status s = query(obs, w);
       if (!is_usable(s)) return zero(s);
       const Status a = w.agg_->step(w.chunk_.data(), action.data());
@@ -276,7 +301,8 @@ class Policy {
     if (w.queue_->empty()) {
       s = query(obs, w);
       if (!is_usable(s)) return zero(s);
-      if (const Status q = w.queue_->refill(w.chunk_.data(), chunk_size()); q != Status::ok) return zero(q);
+      if (const Status q = w.queue_->refill(w.chunk_.data(), chunk_size()); q != Status::ok)
+        return zero(q);
     }
     const Status p = w.queue_->pop(action.data());
     return p == Status::ok ? s : zero(p);
@@ -295,8 +321,9 @@ class Policy {
     const Status se = encoder_.encode(obs, w.enc_);
     const auto t1 = Clock::now();
     if (!is_usable(se)) return fail(se);
-    heads::HeadInputs<Scalar> in{w.enc_.perception().data(), w.enc_.lowdim().data(), w.enc_.task_token().data()};
-    ThreadPool* pool = w.enc_.pool();
+    heads::HeadInputs<Scalar> in{w.enc_.perception().data(), w.enc_.lowdim().data(),
+                                 w.enc_.task_token().data()};
+    ThreadPool* pool = w.pool_.get();
     if (!w.noise_.empty()) {  // the heads that sample (Diffusion Policy) start from x_T
       if (!obs.noise.empty()) {
         if (obs.noise.size() != n) return fail(Status::observation_mismatch);
@@ -306,10 +333,11 @@ class Policy {
       }
       in.noise = Span<const Scalar>(w.noise_.data(), n);
     }
-    const Status sh = visit_head(
-        [&](const auto& h) noexcept { return h.forward(in, w.chunk_norm_.data(), w.head_.bytes(), pool); });
+    const Status sh = visit_head([&](const auto& h) noexcept {
+      return h.forward(in, w.chunk_norm_.data(), w.head_.bytes(), pool);
+    });
     if (sh != Status::ok) return fail(sh);
-    if (const Status su = encoder_.normalizer().unnormalize_actions(w.chunk_norm_.data(), w.chunk_.data());
+    if (const Status su = actions_.unnormalize(w.chunk_norm_.data(), w.chunk_.data());
         su != Status::ok)
       return fail(su);
     if (w.time_) {
@@ -323,8 +351,8 @@ class Policy {
   PolicyOptions opt_;
   encoder::Adapt3REncoder<Scalar> encoder_;
   AnyHead<Scalar> head_;
-  bool temporal_agg_ = true;
-  Index action_horizon_ = 8;
+  PolicyConfig cfg_;
+  ActionNormalizer<Scalar> actions_;
 };
 
 }  // namespace adapt3r::policy

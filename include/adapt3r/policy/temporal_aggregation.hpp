@@ -31,8 +31,11 @@ class TemporalAggregator {
 
   /// @pre chunk_size >= 1, action_dim >= 1
   TemporalAggregator(Index chunk_size, Index action_dim)
-      : C_(chunk_size), A_(action_dim), history_(static_cast<std::size_t>(chunk_size * chunk_size * action_dim)) {
-    ADAPT3R_ASSERT(chunk_size >= 1 && action_dim >= 1, "TemporalAggregator: chunk_size and action_dim must be >= 1");
+      : C_(chunk_size),
+        A_(action_dim),
+        history_(static_cast<std::size_t>(chunk_size * chunk_size * action_dim)) {
+    ADAPT3R_ASSERT(chunk_size >= 1 && action_dim >= 1,
+                   "TemporalAggregator: chunk_size and action_dim must be >= 1");
   }
 
   [[nodiscard]] Index chunk_size() const noexcept { return C_; }
@@ -75,7 +78,9 @@ class TemporalAggregator {
       for (Index i = 0; i < C_; ++i) {
         // Row i of the reference's history: the chunk pushed i steps ago, entry i (or +0.0).
         const Index slot = (newest_ - i + C_) % C_;
-        const double v = i < n_ ? history_[static_cast<std::size_t>(slot) * n + static_cast<std::size_t>(i * A_ + a)] : 0.0;
+        const double v = i < n_ ? history_[static_cast<std::size_t>(slot) * n +
+                                           static_cast<std::size_t>(i * A_ + a)]
+                                : 0.0;
         sum = i == 0 ? v : sum + v;
       }
       action[a] = static_cast<Scalar>(sum / static_cast<double>(n_));
@@ -92,8 +97,8 @@ class TemporalAggregator {
 
  private:
   Index C_, A_;
-  Index n_ = 0;       // valid history rows, min(pushes since reset, C)
-  Index newest_ = 0;  // ring slot of the newest chunk
+  Index n_ = 0;                  // valid history rows, min(pushes since reset, C)
+  Index newest_ = 0;             // ring slot of the newest chunk
   std::vector<double> history_;  // C ring slots of C·A values
 };
 
@@ -109,8 +114,11 @@ class ActionQueue {
 
   /// @pre action_horizon >= 1, action_dim >= 1
   ActionQueue(Index action_horizon, Index action_dim)
-      : H_(action_horizon), A_(action_dim), actions_(static_cast<std::size_t>(action_horizon * action_dim)) {
-    ADAPT3R_ASSERT(action_horizon >= 1 && action_dim >= 1, "ActionQueue: action_horizon and action_dim must be >= 1");
+      : H_(action_horizon),
+        A_(action_dim),
+        actions_(static_cast<std::size_t>(action_horizon * action_dim)) {
+    ADAPT3R_ASSERT(action_horizon >= 1 && action_dim >= 1,
+                   "ActionQueue: action_horizon and action_dim must be >= 1");
   }
 
   [[nodiscard]] Index action_horizon() const noexcept { return H_; }
@@ -145,7 +153,8 @@ class ActionQueue {
       std::memset(action, 0, static_cast<std::size_t>(A_) * sizeof(Scalar));
       return Status::invalid_argument;
     }
-    std::memcpy(action, actions_.data() + static_cast<std::size_t>(next_ * A_), static_cast<std::size_t>(A_) * sizeof(Scalar));
+    std::memcpy(action, actions_.data() + static_cast<std::size_t>(next_ * A_),
+                static_cast<std::size_t>(A_) * sizeof(Scalar));
     ++next_;
     return Status::ok;
   }

@@ -4,10 +4,10 @@
 // Usage (the reference's `feat` mode: FPS on the first 30 of 60 feature channels):
 //
 //     using namespace adapt3r::sampling;
-//     FarthestPointSampler<float, SquaredL2> fps(/*max_points=*/2048, /*max_dims=*/30);  //
-//     allocates std::array<std::int64_t, 512> idx;
-//     // features: const float*, row-major [2048, 60]; the view takes its first 30 columns, no
-//     copy. const FpsResult r = fps.sample(PointsView<float>(features, 2048, 30, 60), 512,
+//     FarthestPointSampler<float, SquaredL2> fps(/*max_points=*/2048, /*max_dims=*/30);  // allocates
+//     std::array<std::int64_t, 512> idx;
+//     // features: const float*, row-major [2048, 60]; the view takes its first 30 columns, no copy.
+//     const FpsResult r = fps.sample(PointsView<float>(features, 2048, 30, 60), 512,
 //                                    adapt3r::Span<std::int64_t>(idx.data(), idx.size()));
 //     if (!r.ok()) { /* only bad arguments, see FpsResult */ }
 //

@@ -23,7 +23,8 @@ namespace adapt3r::detail {
   // removing 0.5 rounds |f| to a multiple of 2^-24 with ties to even (0.5 is an even multiple).
   const std::uint32_t subnormal = float_bits((bits_float(a) + 0.5f) - 0.5f);
   // Rounds to >= 65520 (inf), or is inf / NaN (quieted, payload cut as the 16-bit round trip does).
-  const std::uint32_t special = a > 0x7f800000u ? ((a | 0x00400000u) & ~std::uint32_t{0x1fffu}) : 0x7f800000u;
+  const std::uint32_t special =
+      a > 0x7f800000u ? ((a | 0x00400000u) & ~std::uint32_t{0x1fffu}) : 0x7f800000u;
   // Selects, not branches, so that loops calling this can be vectorised.
   const std::uint32_t r = a < 0x38800000u ? subnormal : (a >= 0x477ff000u ? special : normal);
   return bits_float(r | sign);

@@ -10,8 +10,8 @@
 
 #include "adapt3r/compute/gemm.hpp"
 #include "adapt3r/compute/streamed_gemm.hpp"
-#include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/compute/thread_pool.hpp"
+#include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/float16.hpp"
 #include "adapt3r/core/result.hpp"
@@ -25,7 +25,7 @@ namespace detail {
 using didx = std::ptrdiff_t;
 
 [[nodiscard]] constexpr StreamedFormat streamed_format(WeightPrecision p) noexcept {
-  return p == WeightPrecision::bfloat16 ? StreamedFormat::bfloat16
+  return p == WeightPrecision::bfloat16  ? StreamedFormat::bfloat16
          : p == WeightPrecision::float16 ? StreamedFormat::float16
                                          : StreamedFormat::full;
 }
@@ -36,8 +36,8 @@ template <class Scalar>
 class PackedWeights {
  public:
   /// Packs op(W): W[m,k] = src[m*ld + k] (Transpose::no) or src[k*ld + m] (yes).
-  [[nodiscard]] static Result<PackedWeights> create(const Scalar* src, didx M, didx K, didx ld, Transpose t,
-                                                    WeightPrecision precision) {
+  [[nodiscard]] static Result<PackedWeights> create(const Scalar* src, didx M, didx K, didx ld,
+                                                    Transpose t, WeightPrecision precision) {
     auto m = StreamedMatrix<Scalar>::create(src, M, K, ld, t, streamed_format(precision));
     if (!m) return m.error();
     PackedWeights w;
@@ -50,10 +50,13 @@ class PackedWeights {
   /// Bytes the weights occupy (what one product streams from memory).
   [[nodiscard]] std::size_t bytes() const noexcept { return m_.bytes(); }
   /// Row stride of the packed B for N columns.
-  [[nodiscard]] static didx ldb(didx N) noexcept { return StreamedMatrix<Scalar>::padded_columns(N); }
+  [[nodiscard]] static didx ldb(didx N) noexcept {
+    return StreamedMatrix<Scalar>::padded_columns(N);
+  }
   /// Scratch elements of the packed B [K, ldb(N)].
   [[nodiscard]] std::size_t scratch_size(didx N) const noexcept {
-    return align_workspace(static_cast<std::size_t>(m_.depth() * ldb(N)) * sizeof(Scalar)) / sizeof(Scalar);
+    return align_workspace(static_cast<std::size_t>(m_.depth() * ldb(N)) * sizeof(Scalar)) /
+           sizeof(Scalar);
   }
 
   /// C[M, N] = epilogue(W · B) for B packed k-major with row stride ldb(N) (padding zeroed).
@@ -70,11 +73,13 @@ class PackedWeights {
 template <class Scalar>
 class DiffusionConvBase {
  public:
-  [[nodiscard]] std::size_t weight_bytes() const noexcept { return w_.bytes() + bias_.size() * sizeof(Scalar); }
+  [[nodiscard]] std::size_t weight_bytes() const noexcept {
+    return w_.bytes() + bias_.size() * sizeof(Scalar);
+  }
 
  protected:
-  [[nodiscard]] VoidResult init(Result<PackedWeights<Scalar>> w, std::vector<Scalar> bias, didx cin, didx cout,
-                                didx kernel, didx stride, didx pad) {
+  [[nodiscard]] VoidResult init(Result<PackedWeights<Scalar>> w, std::vector<Scalar> bias, didx cin,
+                                didx cout, didx kernel, didx stride, didx pad) {
     if (!w) return w.error();
     w_ = std::move(w).value();
     bias_ = std::move(bias);
@@ -99,12 +104,13 @@ class DiffusionConv1d : public DiffusionConvBase<Scalar> {
   using Base::w_, Base::bias_, Base::cin_, Base::cout_, Base::k_, Base::stride_, Base::pad_;
 
  public:
-  [[nodiscard]] static Result<DiffusionConv1d> create(const std::vector<Scalar>& weight, std::vector<Scalar> bias,
-                                                      didx cin, didx cout, didx kernel, didx stride, didx pad,
+  [[nodiscard]] static Result<DiffusionConv1d> create(const std::vector<Scalar>& weight,
+                                                      std::vector<Scalar> bias, didx cin, didx cout,
+                                                      didx kernel, didx stride, didx pad,
                                                       WeightPrecision precision) {
     DiffusionConv1d c;
-    auto r = c.init(PackedWeights<Scalar>::create(weight.data(), cout, cin * kernel, cin * kernel, Transpose::no,
-                                                  precision),
+    auto r = c.init(PackedWeights<Scalar>::create(weight.data(), cout, cin * kernel, cin * kernel,
+                                                  Transpose::no, precision),
                     std::move(bias), cin, cout, kernel, stride, pad);
     if (!r) return r.error();
     return c;
@@ -116,7 +122,8 @@ class DiffusionConv1d : public DiffusionConvBase<Scalar> {
     return w_.scratch_size(out_length(T));
   }
   [[nodiscard]] double macs(didx T) const noexcept {
-    return static_cast<double>(cout_) * static_cast<double>(cin_ * k_) * static_cast<double>(out_length(T));
+    return static_cast<double>(cout_) * static_cast<double>(cin_ * k_) *
+           static_cast<double>(out_length(T));
   }
 
   /// y [Cout, T_out] = conv(x [Cin, T]) + bias (+ y when accumulate). @pre y does not alias x.
@@ -151,13 +158,14 @@ class DiffusionConvTranspose1d : public DiffusionConvBase<Scalar> {
 
  public:
   [[nodiscard]] static Result<DiffusionConvTranspose1d> create(const std::vector<Scalar>& weight,
-                                                               std::vector<Scalar> bias, didx cin, didx cout,
-                                                               didx kernel, didx stride, didx pad,
+                                                               std::vector<Scalar> bias, didx cin,
+                                                               didx cout, didx kernel, didx stride,
+                                                               didx pad,
                                                                WeightPrecision precision) {
     // A[(o, k), i] = w[i, o, k]: the stored [Cin, Cout·k] matrix, transposed.
     DiffusionConvTranspose1d c;
-    auto r = c.init(PackedWeights<Scalar>::create(weight.data(), cout * kernel, cin, cout * kernel, Transpose::yes,
-                                                  precision),
+    auto r = c.init(PackedWeights<Scalar>::create(weight.data(), cout * kernel, cin, cout * kernel,
+                                                  Transpose::yes, precision),
                     std::move(bias), cin, cout, kernel, stride, pad);
     if (!r) return r.error();
     return c;
@@ -173,7 +181,8 @@ class DiffusionConvTranspose1d : public DiffusionConvBase<Scalar> {
   }
 
   /// y [Cout, T_out] = convtranspose(x [Cin, T]) + bias. @pre y does not alias x.
-  void forward(const Scalar* x, didx T, Scalar* y, Span<Scalar> scratch, ThreadPool* pool) const noexcept {
+  void forward(const Scalar* x, didx T, Scalar* y, Span<Scalar> scratch,
+               ThreadPool* pool) const noexcept {
     const didx To = out_length(T);
     Scalar* cols = scratch.data();
     Scalar* b = scratch.data() + cols_size(T);
@@ -197,7 +206,8 @@ class DiffusionConvTranspose1d : public DiffusionConvBase<Scalar> {
 
  private:
   [[nodiscard]] std::size_t cols_size(didx T) const noexcept {
-    return align_workspace(static_cast<std::size_t>(cout_ * k_ * T) * sizeof(Scalar)) / sizeof(Scalar);
+    return align_workspace(static_cast<std::size_t>(cout_ * k_ * T) * sizeof(Scalar)) /
+           sizeof(Scalar);
   }
 };
 

@@ -43,14 +43,22 @@ inline void sum_into(const Scalar* a, const Scalar* b, Scalar* out, std::size_t 
 template <class Scalar>
 class PostNormEncoderLayer {
  public:
-  [[nodiscard]] static Result<PostNormEncoderLayer> load(model::WeightStore& ws, const std::string& prefix, Index D,
+  [[nodiscard]] static Result<PostNormEncoderLayer> load(model::WeightStore& ws,
+                                                         const std::string& prefix, Index D,
                                                          Index heads, Index ffn) {
     PostNormEncoderLayer l;
-    if (auto e = move_into(l.attn_, model::load_multihead_attention<Scalar>(ws, prefix + "self_attn.", D, heads)); !e) return e.error();
-    if (auto e = move_into(l.linear1_, load_linear<Scalar>(ws, prefix + "linear1.", D, ffn)); !e) return e.error();
-    if (auto e = move_into(l.linear2_, load_linear<Scalar>(ws, prefix + "linear2.", ffn, D)); !e) return e.error();
-    if (auto e = move_into(l.norm1_, load_layer_norm<Scalar>(ws, prefix + "norm1.", D)); !e) return e.error();
-    if (auto e = move_into(l.norm2_, load_layer_norm<Scalar>(ws, prefix + "norm2.", D)); !e) return e.error();
+    if (auto e = move_into(
+            l.attn_, model::load_multihead_attention<Scalar>(ws, prefix + "self_attn.", D, heads));
+        !e)
+      return e.error();
+    if (auto e = move_into(l.linear1_, load_linear<Scalar>(ws, prefix + "linear1.", D, ffn)); !e)
+      return e.error();
+    if (auto e = move_into(l.linear2_, load_linear<Scalar>(ws, prefix + "linear2.", ffn, D)); !e)
+      return e.error();
+    if (auto e = move_into(l.norm1_, load_layer_norm<Scalar>(ws, prefix + "norm1.", D)); !e)
+      return e.error();
+    if (auto e = move_into(l.norm2_, load_layer_norm<Scalar>(ws, prefix + "norm2.", D)); !e)
+      return e.error();
     l.D_ = D;
     l.F_ = ffn;
     return l;
@@ -87,7 +95,8 @@ class PostNormEncoderLayer {
 
   /// Multiply-adds of one forward over S tokens.
   [[nodiscard]] double macs(Index S) const noexcept {
-    const double d = static_cast<double>(D_), s = static_cast<double>(S), f = static_cast<double>(F_);
+    const double d = static_cast<double>(D_), s = static_cast<double>(S),
+                 f = static_cast<double>(F_);
     return 4 * s * d * d + 2 * s * s * d + 2 * s * d * f;
   }
 
@@ -111,17 +120,26 @@ class PostNormEncoderLayer {
 template <class Scalar>
 class PostNormDecoderLayer {
  public:
-  [[nodiscard]] static Result<PostNormDecoderLayer> load(model::WeightStore& ws, const std::string& prefix, Index D,
+  [[nodiscard]] static Result<PostNormDecoderLayer> load(model::WeightStore& ws,
+                                                         const std::string& prefix, Index D,
                                                          Index heads, Index ffn) {
     PostNormDecoderLayer l;
-    if (auto e = move_into(l.self_attn_, model::load_multihead_attention<Scalar>(ws, prefix + "self_attn.", D, heads)); !e) return e.error();
-    if (auto e = move_into(l.cross_attn_, model::load_multihead_attention<Scalar>(ws, prefix + "multihead_attn.", D, heads)); !e)
+    if (auto e = move_into(l.self_attn_, model::load_multihead_attention<Scalar>(
+                                             ws, prefix + "self_attn.", D, heads));
+        !e)
       return e.error();
-    if (auto e = move_into(l.linear1_, load_linear<Scalar>(ws, prefix + "linear1.", D, ffn)); !e) return e.error();
-    if (auto e = move_into(l.linear2_, load_linear<Scalar>(ws, prefix + "linear2.", ffn, D)); !e) return e.error();
+    if (auto e = move_into(l.cross_attn_, model::load_multihead_attention<Scalar>(
+                                              ws, prefix + "multihead_attn.", D, heads));
+        !e)
+      return e.error();
+    if (auto e = move_into(l.linear1_, load_linear<Scalar>(ws, prefix + "linear1.", D, ffn)); !e)
+      return e.error();
+    if (auto e = move_into(l.linear2_, load_linear<Scalar>(ws, prefix + "linear2.", ffn, D)); !e)
+      return e.error();
     for (int i = 0; i < 3; ++i) {
       const std::string name = prefix + "norm" + std::to_string(i + 1) + ".";
-      if (auto e = move_into(l.norm_[i], load_layer_norm<Scalar>(ws, name, D)); !e) return e.error();
+      if (auto e = move_into(l.norm_[i], load_layer_norm<Scalar>(ws, name, D)); !e)
+        return e.error();
     }
     l.D_ = D;
     l.F_ = ffn;
@@ -139,8 +157,9 @@ class PostNormDecoderLayer {
 
   /// Updates t [L, D] in place; qpos [L, D], memory and pos [S, D].
   /// @return the attentions' status (ok without masks).
-  [[nodiscard]] Status forward(Scalar* t, const Scalar* qpos, Index L, const Scalar* memory, const Scalar* pos, Index S,
-                               Span<std::byte> workspace, ThreadPool* pool) const noexcept {
+  [[nodiscard]] Status forward(Scalar* t, const Scalar* qpos, Index L, const Scalar* memory,
+                               const Scalar* pos, Index S, Span<std::byte> workspace,
+                               ThreadPool* pool) const noexcept {
     const int threads = pool ? pool->threads() : 1;
     Arena arena(workspace);
     Scalar* tq = arena.allocate<Scalar>(count(L * D_)).data();
@@ -167,9 +186,10 @@ class PostNormDecoderLayer {
   }
 
   [[nodiscard]] double macs(Index L, Index S) const noexcept {
-    const double d = static_cast<double>(D_), l = static_cast<double>(L), s = static_cast<double>(S),
-                 f = static_cast<double>(F_);
-    return (4 * l * d * d + 2 * l * l * d) + (2 * l * d * d + 2 * s * d * d + 2 * l * s * d) + 2 * l * d * f;
+    const double d = static_cast<double>(D_), l = static_cast<double>(L),
+                 s = static_cast<double>(S), f = static_cast<double>(F_);
+    return (4 * l * d * d + 2 * l * l * d) + (2 * l * d * d + 2 * s * d * d + 2 * l * s * d) +
+           2 * l * d * f;
   }
 
  private:
@@ -194,10 +214,12 @@ class PostNormDecoderLayer {
 template <class Scalar>
 class GptBlock {
  public:
-  [[nodiscard]] static Result<GptBlock> load(model::WeightStore& ws, const std::string& prefix, Index E, Index heads) {
+  [[nodiscard]] static Result<GptBlock> load(model::WeightStore& ws, const std::string& prefix,
+                                             Index E, Index heads) {
     if (E <= 0 || heads <= 0 || E % heads != 0)
       return make_error(ErrorCode::invalid_config, "GptBlock: n_head " + std::to_string(heads) +
-                                                       " does not divide the width " + std::to_string(E));
+                                                       " does not divide the width " +
+                                                       std::to_string(E));
     GptBlock b;
     auto n1 = load_layer_norm<Scalar>(ws, prefix + "ln_1.", E);
     if (!n1) return n1.error();
@@ -259,8 +281,9 @@ class GptBlock {
     Status st = Status::ok;
     // The per-head products are T×T×hd (a few thousand multiply-adds): no pool, a dispatch costs more.
     for (Index hh = 0; hh < H_; ++hh) {
-      const Status sh = nn::attention<Scalar>(L, T, hd, hd, qkv + r0 * 3 * E + hh * hd, 3 * E, qkv + E + hh * hd, 3 * E,
-                                              qkv + 2 * E + hh * hd, 3 * E, y + hh * hd, E, scale, masks, s, nullptr);
+      const Status sh = nn::attention<Scalar>(L, T, hd, hd, qkv + r0 * 3 * E + hh * hd, 3 * E,
+                                              qkv + E + hh * hd, 3 * E, qkv + 2 * E + hh * hd,
+                                              3 * E, y + hh * hd, E, scale, masks, s, nullptr);
       if (sh != Status::ok) st = sh;
     }
     Scalar* xr = x + r0 * E;
