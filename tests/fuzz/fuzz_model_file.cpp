@@ -276,8 +276,9 @@ void run_head(model::WeightStore& ws) {
   if (!head) return;
   auto type = head.value().choice("type", policy::detail::head_types<float>());
   if (!type) return;
-  auto h = policy::detail::load_head<float>(type.value(), ws, head.value(), {});
-  if (!h) return require_load_error(h.error());
+  policy::AnyHead<float> h;
+  if (auto r = policy::detail::load_head<float>(h, type.value(), ws, head.value(), {}); !r)
+    return require_load_error(r.error());
   adapt3r_fuzz::trace("loaded", type.value());
   std::visit(
       [](const auto& loaded) {
@@ -287,7 +288,7 @@ void run_head(model::WeightStore& ws) {
         else
           run_transformer_head(loaded, "head forward status");
       },
-      h.value());
+      h);
 }
 
 }  // namespace

@@ -2,8 +2,9 @@
 # SPDX-License-Identifier: MIT
 # The long fuzz campaign (docs/ci.md, "Fuzz campaign"): each libFuzzer target for a fixed number
 # of executions, two at a time, resuming from the corpus the last campaign left; then, with
-# --merge, the minimised union of that corpus and the committed seeds replaces
-# tests/fuzz/corpus/<name>/ so CI's 30-second stage starts from what the long runs learned.
+# --merge, the campaign's inputs that reach coverage the committed seeds do not are added to
+# tests/fuzz/corpus/<name>/ (libFuzzer -merge=1), so CI's 30-second stage starts from what the
+# long runs learned.
 # Usage: tools/ci/fuzz_campaign.sh [--merge] [target ...]     (default: all five targets)
 # Environment:
 #   ADAPT3R_FUZZ_RUNS_<TARGET>=N   executions for one target (e.g. ADAPT3R_FUZZ_RUNS_FUZZ_JSON=1000)
@@ -91,20 +92,15 @@ merge_one() {
   local t=$1 name=${1#fuzz_}
   local committed="$root/tests/fuzz/corpus/$name" out
   out=$(mktemp -d)
-  ASAN_OPTIONS=detect_leaks=0 "$builds/asan/tests/fuzz/$t" -merge=1 "$out" "$committed" \
-    "$builds/asan/fuzz-campaign/$t" >"$builds/logs/campaign-$t-merge.log" 2>&1 || { rm -rf "$out"; return 1; }
-  # Keep the committed, named seeds that are still in the merged set; add the rest by hash.
+  # Every committed seed stays (make_seeds.py writes the named ones); the campaign's inputs are
+  # added only where they reach coverage the seeds do not (libFuzzer -merge=1 into a copy).
+  cp "$committed"/* "$out"/
   local before
   before=$(find "$committed" -type f | wc -l)
-  rm -rf "$committed.new" && mkdir -p "$committed.new"
-  local f h
-  declare -A kept=()
-  for f in "$committed"/*; do
-    h=$(sha1sum "$f" | cut -d' ' -f1)
-    if [ -e "$out/$h" ]; then cp "$f" "$committed.new/"; kept[$h]=1; fi
-  done
-  for f in "$out"/*; do [ -n "${kept[$(basename "$f")]:-}" ] || cp "$f" "$committed.new/"; done
-  rm -rf "$committed" "$out" && mv "$committed.new" "$committed"
+  ASAN_OPTIONS=detect_leaks=0 "$builds/asan/tests/fuzz/$t" -merge=1 "$out" "$builds/asan/fuzz-campaign/$t" \
+    >"$builds/logs/campaign-$t-merge.log" 2>&1 || { rm -rf "$out"; return 1; }
+  cp -n "$out"/* "$committed"/
+  rm -rf "$out"
   echo "$t: merged corpus $before -> $(find "$committed" -type f | wc -l) inputs"
 }
 

@@ -50,19 +50,20 @@ std::vector<std::string> head_types() {
   return head_types<Scalar>(std::make_index_sequence<std::variant_size_v<AnyHead<Scalar>>>{});
 }
 
-// Loads the alternative of AnyHead whose kType is `type` (one of head_types()).
+// Loads into `out` the alternative of AnyHead whose kType is `type` (one of head_types()).
+// (Emplaced in place: a variant temporary inside a Result trips GCC 12's -Wmaybe-uninitialized.)
 template <class Scalar, std::size_t I = 0>
-Result<AnyHead<Scalar>> load_head(const std::string& type, model::WeightStore& ws,
-                                  const model::ConfigReader& head,
-                                  const heads::HeadLoadOptions& options) {
+VoidResult load_head(AnyHead<Scalar>& out, const std::string& type, model::WeightStore& ws,
+                     const model::ConfigReader& head, const heads::HeadLoadOptions& options) {
   if constexpr (I == std::variant_size_v<AnyHead<Scalar>>) {
     return head.unsupported("type", "= " + type + " is not a head the runtime implements");
   } else {
     using Head = std::variant_alternative_t<I, AnyHead<Scalar>>;
-    if (type != Head::kType) return load_head<Scalar, I + 1>(type, ws, head, options);
+    if (type != Head::kType) return load_head<Scalar, I + 1>(out, type, ws, head, options);
     auto h = Head::load(ws, head, options);
     if (!h) return h.error();
-    return AnyHead<Scalar>(std::in_place_index<I>, std::move(h).value());
+    out.template emplace<I>(std::move(h).value());
+    return Ok{};
   }
 }
 
@@ -183,8 +184,7 @@ class Policy {
     if (!head) return head.error();
     auto type = head.value().choice("type", detail::head_types<Scalar>());
     if (!type) return type.error();
-    if (auto e = move_into(p.head_,
-                           detail::load_head<Scalar>(type.value(), ws, head.value(), options.head));
+    if (auto e = detail::load_head<Scalar>(p.head_, type.value(), ws, head.value(), options.head);
         !e)
       return e.error();
     const Index C = p.visit_head([](const auto& h) { return h.chunk_size(); });
