@@ -80,6 +80,8 @@ run_one() {
   execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$')
   if [ $rc -eq 0 ]; then
     echo "$t: ${execs:-?} executions in $((SECONDS - t0)) s, no finding; corpus $(find "$work" -type f | wc -l) inputs"
+  elif grep -q 'libFuzzer: run interrupted' "$log" && ! grep -q 'Test unit written to' "$log"; then
+    echo "$t: interrupted after ${execs:-?} executions in $((SECONDS - t0)) s, no finding"
   else
     echo "$t: FINDING after $((SECONDS - t0)) s (log $log)"
     grep -m1 -E 'Test unit written to|fuzz invariant violated|ERROR: ' "$log" | sed 's/^/    /'
