@@ -46,7 +46,9 @@ exec 3>&1  # stage functions print their summary lines to fd 3; everything else 
 
 note() { echo "    $*" >&3; }
 
-# configure <dir> <cmake args...>; build <dir> [targets...]; run_ctest <dir> [ctest args...]
+# configure <dir> <cmake args...>; build <dir> [targets...]; run_ctest <dir> [ctest args...];
+# run_named_tests <dir> <test names...> (each name must exist: a renamed test fails the stage
+# instead of leaving it to run nothing)
 configure() { local dir=$1; shift; cmake -S "$root" -B "$dir" "$@"; }
 build() {
   local dir=$1; shift
@@ -60,6 +62,18 @@ run_ctest() {
   echo "$out"
   note "$(echo "$out" | grep -E '^[0-9]+% tests passed' | tail -1)"
   return $rc
+}
+
+run_named_tests() {
+  local dir=$1; shift
+  local listed t missing=()
+  listed=$(ctest --test-dir "$dir" -N | sed -n 's/^ *Test *#[0-9]*: *//p')
+  for t in "$@"; do grep -qx "$t" <<<"$listed" || missing+=("$t"); done
+  if [ ${#missing[@]} -gt 0 ]; then
+    note "no such test in $dir: ${missing[*]}"
+    return 1
+  fi
+  run_ctest "$dir" -R "^($(IFS='|'; echo "$*"))\$"
 }
 
 stage_gcc17() {
@@ -96,7 +110,8 @@ stage_fixtures() {
 
 stage_asan() {
   # -O1 with line tables: sanitizer reports keep file:line, the build is much cheaper than -O2 -g.
-  # Python-driven checks ran in the g++ stage; here only the C++ tests (and the fuzz replays).
+  # Python-driven checks and the ci_ checks of the tools ran in the g++ stage; here only the C++
+  # tests (and the fuzz replays).
   # A sanitized tree does not build the per-header compile checks, test_sampling_native,
   # test_policy_no_alloc or the soak (tests/CMakeLists.txt, tests/policy): they prove g++-stage
   # claims about the production allocator and code generation, and the same paths run
@@ -107,7 +122,7 @@ stage_asan() {
     -DADAPT3R_BUILD_EXAMPLES=OFF -DADAPT3R_BUILD_BENCHMARKS=OFF -DADAPT3R_BUILD_FUZZERS=ON &&
     build "$builds/asan" &&
     ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-      run_ctest "$builds/asan" -E '^consumer_|^test_export_checkpoint$|^test_reference_encoder$|_fixtures_up_to_date$'
+      run_ctest "$builds/asan" -E '^consumer_|^ci_|^test_export_checkpoint$|^test_reference_encoder$|_fixtures_up_to_date$'
 }
 
 # Fuzz targets and their seed directories (the bundled LIBERO-size sample seeds the observation
@@ -181,19 +196,23 @@ stage_tsan() {
     "-DADAPT3R_TEST_AREAS=threads;compute;nn" -DADAPT3R_BUILD_EXAMPLES=OFF -DADAPT3R_BUILD_BENCHMARKS=OFF &&
     build "$builds/tsan" test_threads test_compute test_nn tsan_canary &&
     TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
-      run_ctest "$builds/tsan" -R '^(test_threads|test_compute|test_nn|tsan_detects_a_deliberate_race)$'
+      run_named_tests "$builds/tsan" test_threads test_compute test_nn tsan_detects_a_deliberate_race
 }
 
 # C++20: by default the umbrella without exceptions/RTTI (every public header in one TU) and the
 # tests that instantiate the most headers; --full builds and runs everything in C++20.
 cxx20_subset_targets="adapt3r_header_no_exceptions test_threads test_observation test_io"
-cxx20_subset_tests='^(test_threads|test_observation|test_io)$'
+cxx20_subset_tests="test_threads test_observation test_io"
 stage_cxx20() {
   local cxx dir rc=0
   for cxx in g++ clang++; do
     dir="$builds/cxx20-$cxx"
-    # No debug info: these trees exist for the compiler's diagnostics, at stage 1's -O2.
-    local common=(-DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 -DNDEBUG"
+    # No debug info: these trees exist for the compiler's diagnostics. g++ at -O2, where its
+    # flow-based warnings (-Wmaybe-uninitialized, -Warray-bounds) see the most; clang's warnings
+    # come from its front end, so -O1 is enough to also run the tests (and saves a third).
+    local opt=-O2
+    [ "$cxx" = clang++ ] && opt=-O1
+    local common=(-DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$opt -DNDEBUG"
                   -DCMAKE_CXX_COMPILER="$cxx" -DCMAKE_CXX_STANDARD=20 -DCMAKE_COMPILE_WARNING_AS_ERROR=ON
                   -DADAPT3R_BUILD_TESTS=ON -DADAPT3R_BUILD_EXAMPLES=OFF -DADAPT3R_BUILD_BENCHMARKS=OFF)
     if [ "$full" = 1 ]; then
@@ -201,7 +220,7 @@ stage_cxx20() {
         build "$dir" && run_ctest "$dir" -E '^consumer_|^test_export_checkpoint$' || rc=1
     else
       configure "$dir" "${common[@]}" "-DADAPT3R_TEST_AREAS=threads;observation;io" &&
-        build "$dir" $cxx20_subset_targets && run_ctest "$dir" -R "$cxx20_subset_tests" || rc=1
+        build "$dir" $cxx20_subset_targets && run_named_tests "$dir" $cxx20_subset_tests || rc=1
     fi
     note "$cxx -std=c++20: $([ $rc = 0 ] && echo warning-free, tests pass || echo FAILED)"
   done

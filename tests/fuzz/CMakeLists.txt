@@ -10,7 +10,7 @@ foreach(target IN LISTS ADAPT3R_FUZZ_TARGETS)
   add_executable(${target} ${target}.cpp)
   target_link_libraries(${target} PRIVATE adapt3r::adapt3r adapt3r_dev_flags)
   target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  target_compile_options(${target} PRIVATE -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -UNDEBUG -g)
+  target_compile_options(${target} PRIVATE -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -UNDEBUG -gline-tables-only)
   target_link_options(${target} PRIVATE -fsanitize=fuzzer,address,undefined)
   # Replay: every committed finding (regressions/<name>/) and every seed, each run once; a
   # crash, sanitizer report or broken invariant fails the test. -runs=0: no mutation.

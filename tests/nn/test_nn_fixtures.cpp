@@ -15,6 +15,7 @@
 #include "adapt3r/nn/pooling.hpp"
 #include "adapt3r/nn/softmax.hpp"
 #include "fixture.hpp"
+#include "support/vectors.hpp"
 
 using namespace adapt3r;
 using fixture::as;
@@ -22,16 +23,8 @@ using fixture::check_close;
 using fixture::check_exact;
 using fixture::out_name;
 
-namespace {
-template <class T>
-Span<const T> cspan(const std::vector<T>& v) {
-  return Span<const T>(v.data(), v.size());
-}
-template <class Scalar>
-Span<Scalar> span(std::vector<Scalar>& v) {
-  return Span<Scalar>(v.data(), v.size());
-}
-}  // namespace
+using adapt3r::test::cspan;
+using adapt3r::test::span;
 
 TEST_CASE_TEMPLATE("nn fixtures: Linear matches torch.nn.Linear", Scalar, float, double) {
   fixture::File f("nn/linear.safetensors");
