@@ -48,6 +48,13 @@ endif()
 if(ADAPT3R_BUILD_BENCHMARKS)
   add_subdirectory(bench)
 endif()
+# One goal for a list of targets (tools/run_tests.sh's subset trees): the Makefile generator builds
+# several `--target` goals one after another, which leaves a core idle when each is a single TU.
+set(ADAPT3R_BUILD_SET "" CACHE STRING "Targets that the adapt3r_build_set target builds")
+if(ADAPT3R_BUILD_SET)
+  add_custom_target(adapt3r_build_set)
+  add_dependencies(adapt3r_build_set ${ADAPT3R_BUILD_SET})
+endif()
 
 if(ADAPT3R_INSTALL)
   include(CMakePackageConfigHelpers)

@@ -52,7 +52,10 @@ note() { echo "    $*" >&3; }
 configure() { local dir=$1; shift; cmake -S "$root" -B "$dir" "$@"; }
 build() {
   local dir=$1; shift
-  if [ $# -eq 0 ]; then cmake --build "$dir" -j"$jobs"; else cmake --build "$dir" -j"$jobs" --target "$@"; fi
+  if [ $# -eq 0 ]; then cmake --build "$dir" -j"$jobs"; return; fi
+  # Named targets through one goal (CMakeLists.txt, ADAPT3R_BUILD_SET), so they build in parallel.
+  cmake -S "$root" -B "$dir" "-DADAPT3R_BUILD_SET=$(IFS=';'; echo "$*")" >/dev/null &&
+    cmake --build "$dir" -j"$jobs" --target adapt3r_build_set
 }
 run_ctest() {
   local dir=$1; shift
