@@ -20,7 +20,7 @@ function(adapt3r_add_test name)
   cmake_parse_arguments(ARG "" "" "LIBS" ${ARGN})
   add_executable(${name} ${ARG_UNPARSED_ARGUMENTS})
   # One TU per executable: its sources share the headers' parse and the instantiations of the
-  # templates they test (test_encoder's three files: 54 s -> 36 s at -O1); each stays a file to read.
+  # templates they test (test_encoder's three files: 54 s -> 41 s at g++ -O1); each stays a file to read.
   set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
   target_link_libraries(${name} PRIVATE adapt3r_test_main adapt3r_dev_flags ${ARG_LIBS})
   add_test(NAME ${name} COMMAND ${name})

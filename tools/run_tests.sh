@@ -212,7 +212,7 @@ stage_cxx20() {
     dir="$builds/cxx20-$cxx"
     # No debug info: these trees exist for the compiler's diagnostics. g++ at -O2, where its
     # flow-based warnings (-Wmaybe-uninitialized, -Warray-bounds) see the most; clang's warnings
-    # come from its front end, so -O1 is enough to also run the tests (and saves a third).
+    # come from its front end, so its tree builds and runs the tests at -O1.
     local opt=-O2
     [ "$cxx" = clang++ ] && opt=-O1
     local common=(-DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$opt -DNDEBUG"
