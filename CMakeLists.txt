@@ -27,6 +27,20 @@ target_include_directories(adapt3r INTERFACE
 target_compile_features(adapt3r INTERFACE cxx_std_17)
 target_link_libraries(adapt3r INTERFACE Eigen3::Eigen)
 
+# Optional interop (include/adapt3r/interop/): its own target, only where its dependency is found;
+# the core and the umbrella header never include it.
+if(NOT TARGET nanoflann::nanoflann)
+  find_package(nanoflann CONFIG QUIET)
+endif()
+if(TARGET nanoflann::nanoflann)
+  add_library(adapt3r_nanoflann INTERFACE)
+  add_library(adapt3r::nanoflann ALIAS adapt3r_nanoflann)
+  set_target_properties(adapt3r_nanoflann PROPERTIES EXPORT_NAME nanoflann)
+  target_link_libraries(adapt3r_nanoflann INTERFACE adapt3r nanoflann::nanoflann)
+else()
+  message(STATUS "adapt3r: nanoflann not found: no adapt3r::nanoflann target (Debian: libnanoflann-dev)")
+endif()
+
 # Our own targets only: warnings, sanitizers and (opt-in) native code generation. Never exported.
 if(ADAPT3R_BUILD_TESTS OR ADAPT3R_BUILD_EXAMPLES OR ADAPT3R_BUILD_BENCHMARKS OR ADAPT3R_BUILD_FUZZERS)
   include(cmake/adapt3rDevelopment.cmake)
@@ -61,6 +75,10 @@ if(ADAPT3R_INSTALL)
   install(DIRECTORY include/adapt3r DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
   install(TARGETS adapt3r EXPORT adapt3rTargets)
   install(EXPORT adapt3rTargets NAMESPACE adapt3r:: DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/adapt3r)
+  if(TARGET adapt3r_nanoflann)
+    install(TARGETS adapt3r_nanoflann EXPORT adapt3rNanoflannTargets)
+    install(EXPORT adapt3rNanoflannTargets NAMESPACE adapt3r:: DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/adapt3r)
+  endif()
   configure_package_config_file(cmake/adapt3rConfig.cmake.in
     "${CMAKE_CURRENT_BINARY_DIR}/adapt3rConfig.cmake"
     INSTALL_DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/adapt3r)

@@ -82,8 +82,7 @@ int main(int argc, char** argv) {
                   model.c_str());
       auto r = model::write_demo_model(model, model::demo_config(head), 1,
                                        [](model::WeightStore& ws) -> VoidResult {
-                                         auto p = policy::Policy<float>::load(ws);
-                                         if (!p) return p.error();
+                                         ADAPT3R_RETURN_IF_ERROR(policy::Policy<float>::load(ws));
                                          return Ok{};
                                        });
       if (!r) return fail(r.error().what());

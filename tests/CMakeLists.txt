@@ -65,12 +65,15 @@ function(adapt3r_add_fixture_check area)
 endfunction()
 
 # Areas register their tests in their own folder, so independent work does not collide here.
-set(ADAPT3R_TEST_AREAS "core;io;camera;geometry;sampling;compute;nn;backbone;model;encoder;heads;diffusion;policy;observation;threads"
+set(ADAPT3R_TEST_AREAS "core;io;camera;geometry;sampling;interop;compute;nn;backbone;model;encoder;heads;policy;observation;threads"
     CACHE STRING "Test areas (folders of tests/) to build")
 foreach(area IN LISTS ADAPT3R_TEST_AREAS)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
-    add_subdirectory(${area})
+  if(NOT EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+    # A renamed or mistyped area would otherwise build and run nothing, in silence.
+    message(FATAL_ERROR "ADAPT3R_TEST_AREAS names '${area}', which is not a folder of tests/ "
+                        "(reconfigure with -UADAPT3R_TEST_AREAS for the default list)")
   endif()
+  add_subdirectory(${area})
 endforeach()
 
 # --- Every public header compiles on its own, with and without exceptions/RTTI --------------
@@ -80,6 +83,9 @@ if(NOT CMAKE_CROSSCOMPILING)
 if(NOT ADAPT3R_SANITIZE)
 file(GLOB_RECURSE adapt3r_public_headers CONFIGURE_DEPENDS
      RELATIVE ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/include/adapt3r/*.hpp)
+if(NOT TARGET adapt3r::nanoflann)  # interop headers compile where their dependency exists
+  list(FILTER adapt3r_public_headers EXCLUDE REGEX "^adapt3r/interop/nanoflann")
+endif()
 set(header_tus "")
 foreach(h IN LISTS adapt3r_public_headers)
   string(MAKE_C_IDENTIFIER "${h}" id)
@@ -88,7 +94,8 @@ foreach(h IN LISTS adapt3r_public_headers)
   list(APPEND header_tus "${tu}")
 endforeach()
 add_library(adapt3r_header_self_contained OBJECT ${header_tus})
-target_link_libraries(adapt3r_header_self_contained PRIVATE adapt3r::adapt3r adapt3r_dev_flags)
+target_link_libraries(adapt3r_header_self_contained PRIVATE adapt3r::adapt3r adapt3r_dev_flags
+                      $<TARGET_NAME_IF_EXISTS:adapt3r::nanoflann>)
 endif()
 # Without exceptions and RTTI: one TU through the umbrella (which includes every public header,
 # see the umbrella check below) keeps this check cheap.
@@ -98,6 +105,19 @@ add_library(adapt3r_header_no_exceptions OBJECT "${CMAKE_CURRENT_BINARY_DIR}/sel
 target_link_libraries(adapt3r_header_no_exceptions PRIVATE adapt3r::adapt3r adapt3r_dev_flags)
 target_compile_options(adapt3r_header_no_exceptions PRIVATE -fno-exceptions -fno-rtti)
 endif()
+
+# --- Every public class template, explicitly instantiated for float and double ----------------
+# (the members no test calls compile too; front-end only: -fsyntax-only writes no object, so make
+# runs it on every build, about 15 s; unsanitized host builds, like the per-header checks)
+if(NOT CMAKE_CROSSCOMPILING AND NOT ADAPT3R_SANITIZE)
+  add_library(adapt3r_explicit_instantiation OBJECT instantiation/explicit_instantiation.cpp)
+  target_link_libraries(adapt3r_explicit_instantiation PRIVATE adapt3r::adapt3r adapt3r_dev_flags)
+  target_compile_options(adapt3r_explicit_instantiation PRIVATE -fsyntax-only)
+endif()
+add_test(NAME every_public_class_template_is_instantiated
+         COMMAND ${CMAKE_COMMAND} -DINCLUDE_DIR=${PROJECT_SOURCE_DIR}/include
+                 -DLIST=${CMAKE_CURRENT_SOURCE_DIR}/instantiation/explicit_instantiation.cpp
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_instantiations.cmake)
 
 # --- The umbrella includes every public header (and detail/ headers are not public) ----------
 add_test(NAME umbrella_includes_every_public_header

@@ -7,6 +7,7 @@
 #   ARCHES  space-separated subset of "aarch64 armhf s390x"   (default: all three)
 #   AREAS   test areas (folders of tests/), ';'-separated       (default: every area)
 #   ADAPT3R_CROSS_EXCLUDE=regex  tests not to run (announced in the output), e.g. known failures
+#   ADAPT3R_CROSS_TESTS="a b"    build and run only these tests of the areas (each must exist)
 # Installs the cross toolchains and qemu-user if missing (root). Results are identical to x86 where
 # the tests demand exactness: the same assertions run, unchanged. Prints one line per
 # architecture (build and test times); the full output is in $ADAPT3R_BUILD_ROOT/logs/cross-<arch>.log.
@@ -38,6 +39,12 @@ for a in $arches; do
   extra=()
   # An explicit list, also when empty: a re-run with fewer areas must not keep the old cache value.
   if [ -n "$areas" ]; then extra+=("-DADAPT3R_TEST_AREAS=$areas"); else extra+=(-UADAPT3R_TEST_AREAS); fi
+  # Named tests build through one goal (CMakeLists.txt, ADAPT3R_BUILD_SET), so they build in parallel.
+  set=(-UADAPT3R_BUILD_SET) goal=()
+  if [ -n "${ADAPT3R_CROSS_TESTS:-}" ]; then
+    set=("-DADAPT3R_BUILD_SET=$(echo "$ADAPT3R_CROSS_TESTS" | tr -s ' ' ';')")
+    goal=(--target adapt3r_build_set)
+  fi
   t0=$(date +%s)
   # -O2 without debug info: the build is most of this stage's time, and a failure is reproduced
   # natively or with this script rather than debugged under qemu.
@@ -45,8 +52,8 @@ for a in $arches; do
     cmake -S . -B "$builds/cross-$a" -DCMAKE_TOOLCHAIN_FILE="$PWD/cmake/toolchains/debian-cross.cmake" \
           -DADAPT3R_CROSS_ARCH="$a" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 \
           -DADAPT3R_BUILD_EXAMPLES=OFF \
-          -DADAPT3R_BUILD_BENCHMARKS=OFF -DCMAKE_COMPILE_WARNING_AS_ERROR=ON "${extra[@]}" &&
-      cmake --build "$builds/cross-$a" -j"$jobs"
+          -DADAPT3R_BUILD_BENCHMARKS=OFF -DCMAKE_COMPILE_WARNING_AS_ERROR=ON "${extra[@]}" "${set[@]}" &&
+      cmake --build "$builds/cross-$a" -j"$jobs" "${goal[@]}"
   } >"$log" 2>&1
   rc=$?
   t1=$(date +%s)
@@ -57,7 +64,17 @@ for a in $arches; do
     emulated=$(ctest --test-dir "$builds/cross-$a" --show-only=json-v1 | /usr/bin/python3 -c '
 import json, re, sys
 tests = json.load(sys.stdin)["tests"]
-print("|".join(re.escape(t["name"]) for t in tests if "qemu-" in " ".join(t.get("command", [])[:1])))')
+wanted = sys.argv[1].split()
+emulated = [t["name"] for t in tests if "qemu-" in " ".join(t.get("command", [])[:1])]
+missing = [w for w in wanted if w not in emulated]
+if missing:
+    sys.exit("no such emulated test: " + " ".join(missing))
+print("|".join(re.escape(n) for n in emulated if not wanted or n in wanted))' "${ADAPT3R_CROSS_TESTS:-}")
+    if [ -z "$emulated" ]; then
+      echo "    cross $a: the test list names a test that does not exist (see $log)"
+      status=1
+      continue
+    fi
     skip=()
     if [ -n "${ADAPT3R_CROSS_EXCLUDE:-}" ]; then
       skip=(-E "$ADAPT3R_CROSS_EXCLUDE")

@@ -9,8 +9,8 @@
 #   tsan      clang 14, -fsanitize=thread: tests/threads, compute and nn (thread pool users)
 #   cxx20     g++ 12 and clang 14 in C++20, warnings as errors: a subset (--full: everything)
 #   cross     cross builds under qemu-user (aarch64, armhf, s390x): a subset (--full: all areas)
-#             (default: aarch64 numeric areas + observation, s390x core/io/model/observation,
-#             armhf core/io/model)
+#             (default: aarch64 numeric kernels + encoder, heads, policy; s390x
+#             core/io/model/observation; armhf core/io/model)
 # Usage: tools/run_tests.sh [--full]    (docs/ci.md: what each stage proves, times, subsets)
 # Environment:
 #   ADAPT3R_TEST_FULL=1        same as --full
@@ -41,7 +41,8 @@ mkdir -p "$logs"
 fuzz_seconds=${ADAPT3R_FUZZ_SECONDS:-30}
 cross=${ADAPT3R_TEST_CROSS:-}
 [ "$full" = 1 ] && [ -z "$cross" ] && cross=all
-stages=${ADAPT3R_TEST_STAGES:-"gcc17 fixtures asan fuzz tsan cxx20 cross"}
+all_stages="gcc17 fixtures asan fuzz tsan cxx20 cross"
+stages=${ADAPT3R_TEST_STAGES:-$all_stages}
 exec 3>&1  # stage functions print their summary lines to fd 3; everything else goes to the log
 
 note() { echo "    $*" >&3; }
@@ -207,9 +208,10 @@ stage_tsan() {
 cxx20_subset_targets="adapt3r_header_no_exceptions test_threads test_observation test_io"
 cxx20_subset_tests="test_threads test_observation test_io"
 stage_cxx20() {
-  local cxx dir rc=0
+  local cxx dir rc=0 crc
   for cxx in g++ clang++; do
     dir="$builds/cxx20-$cxx"
+    crc=0  # each compiler's verdict is its own; the stage fails if either does
     # No debug info: these trees exist for the compiler's diagnostics. g++ at -O2, where its
     # flow-based warnings (-Wmaybe-uninitialized, -Warray-bounds) see the most; clang's warnings
     # come from its front end, so its tree builds and runs the tests at -O1.
@@ -220,32 +222,35 @@ stage_cxx20() {
                   -DADAPT3R_BUILD_TESTS=ON -DADAPT3R_BUILD_EXAMPLES=OFF -DADAPT3R_BUILD_BENCHMARKS=OFF)
     if [ "$full" = 1 ]; then
       configure "$dir" "${common[@]}" -DADAPT3R_BUILD_EXAMPLES=ON -DADAPT3R_BUILD_BENCHMARKS=ON &&
-        build "$dir" && run_ctest "$dir" -E '^consumer_|^test_export_checkpoint$' || rc=1
+        build "$dir" && run_ctest "$dir" -E '^consumer_|^test_export_checkpoint$' || crc=1
     else
       configure "$dir" "${common[@]}" "-DADAPT3R_TEST_AREAS=threads;observation;io" &&
-        build "$dir" $cxx20_subset_targets && run_named_tests "$dir" $cxx20_subset_tests || rc=1
+        build "$dir" $cxx20_subset_targets && run_named_tests "$dir" $cxx20_subset_tests || crc=1
     fi
-    note "$cxx -std=c++20: $([ $rc = 0 ] && echo warning-free, tests pass || echo FAILED)"
+    note "$cxx -std=c++20: $([ $crc = 0 ] && echo warning-free, tests pass || echo FAILED)"
+    [ $crc = 0 ] || rc=1
   done
   return $rc
 }
 
-# Default (the whole suite on aarch64 does not fit the 30-minute budget next to the other stages,
-# docs/ci.md): aarch64, the controllers we target, on the numeric kernels every model runs and
-# their exactness tests (deprojection, FPS, the GEMMs' thread identity), plus the observation
-# reader and the no-exceptions policy example (io and model run on armhf and s390x); s390x
-# (big-endian) on the areas that read bytes (core, io, model, observation); armhf (32-bit) on
-# core, io and model.
-# ADAPT3R_TEST_CROSS=all (or --full): all three targets, every area (adds backbone, encoder, heads,
-# diffusion, policy, threads on aarch64).
-cross_aarch64_areas="core;camera;geometry;sampling;compute;observation"
+# Default: aarch64, the controllers we target, runs the whole policy: the numeric kernels and their
+# exactness tests (deprojection, FPS, the GEMMs' thread identity), the observation reader, and the
+# encoder, heads and policy tests (fixture parity, the head properties, whole policies on 1 and 2
+# threads); the no-exceptions example is left to --full there (test_policy runs the same policies).
+# s390x (big-endian) on the areas that read bytes (core, io, model, observation); armhf (32-bit) on
+# core, io and model. ADAPT3R_TEST_CROSS=all (or --full): all three targets, every test of every
+# area (adds backbone, nn, threads and the native and no-alloc copies on aarch64).
+cross_aarch64_areas="core;camera;geometry;sampling;compute;observation;encoder;heads;policy"
+cross_aarch64_tests="test_core test_camera test_geometry test_geometry_exact test_geometry_noalloc
+  test_sampling test_sampling_native test_compute test_observation test_encoder test_heads
+  test_head_properties test_policy"
 stage_cross() {
   export ADAPT3R_BUILD_ROOT="$builds" ADAPT3R_TEST_JOBS="$jobs"
   if [ "$cross" = all ]; then
     tools/run_cross_tests.sh "aarch64 armhf s390x" "" >&3
   else
     local rc=0
-    tools/run_cross_tests.sh aarch64 "$cross_aarch64_areas" >&3 || rc=1
+    ADAPT3R_CROSS_TESTS="$cross_aarch64_tests" tools/run_cross_tests.sh aarch64 "$cross_aarch64_areas" >&3 || rc=1
     # The whole-policy example takes 150-440 s under qemu-s390x; it runs on aarch64 here and on
     # s390x with --full (the byte-swapping reads it relies on are test_observation's and test_io's).
     ADAPT3R_CROSS_EXCLUDE='^no_exceptions_example$' \
@@ -260,8 +265,17 @@ overall=0
 start=$(date +%s)
 echo "adapt3r tests: stages: $stages$([ "$full" = 1 ] && echo ' (full)'); logs in $logs"
 for s in $stages; do
-  if [ "$s" = cross ] && [ "$cross" = none ]; then results+=("$(printf '%-9s %-6s %8s %9s' "$s" SKIP - -)"); continue; fi
   if ! declare -F "stage_$s" >/dev/null; then echo "unknown stage '$s'" >&2; exit 2; fi
+done
+# Every stage appears in the table: one not run (ADAPT3R_TEST_STAGES, ADAPT3R_TEST_CROSS=none)
+# is SKIP, never PASS, and the run says so at the end.
+skipped=0
+for s in $all_stages; do
+  if ! grep -qw "$s" <<<"$stages" || { [ "$s" = cross ] && [ "$cross" = none ]; }; then
+    results+=("$(printf '%-9s %-6s %8s %9s' "$s" SKIP - -)")
+    skipped=$((skipped + 1))
+    continue
+  fi
   echo "--- $s"
   t0=$(date +%s)
   # Wall time, and the CPU time of the stage's processes (user + sys): on a loaded machine the
@@ -285,5 +299,5 @@ done
 echo
 echo "stage     result     wall       cpu   (load average at the end: $(cut -d' ' -f1-3 /proc/loadavg))"
 for r in "${results[@]}"; do echo "$r"; done
-echo "total     $([ $overall = 0 ] && echo PASS || echo FAIL)  $(printf '%8d' $(( $(date +%s) - start ))) s"
+echo "total     $([ $overall = 0 ] && echo PASS || echo FAIL)  $(printf '%8d' $(( $(date +%s) - start ))) s$([ $skipped -gt 0 ] && echo " ($skipped stage(s) skipped: not the whole suite)")"
 exit $overall

@@ -42,8 +42,7 @@ const policy::Policy<float>& get_policy(int head) {
     if (::stat(path.c_str(), &st) != 0) {
       auto r = model::write_demo_model(path, model::demo_config(name), 1,
                                        [](model::WeightStore& ws) -> VoidResult {
-                                         auto p = policy::Policy<float>::load(ws);
-                                         if (!p) return p.error();
+                                         ADAPT3R_RETURN_IF_ERROR(policy::Policy<float>::load(ws));
                                          return Ok{};
                                        });
       if (!r) std::abort();

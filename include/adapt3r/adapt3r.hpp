@@ -7,6 +7,7 @@
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/finite.hpp"
 #include "adapt3r/core/float16.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"

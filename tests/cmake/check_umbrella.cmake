@@ -1,5 +1,6 @@
 # SPDX-License-Identifier: MIT
-# Fails unless include/adapt3r/adapt3r.hpp includes exactly the public headers (all but detail/).
+# Fails unless include/adapt3r/adapt3r.hpp includes exactly the public headers: all but detail/
+# and interop/ (optional dependencies, which the umbrella must not pull in).
 file(GLOB_RECURSE headers RELATIVE "${INCLUDE_DIR}" "${INCLUDE_DIR}/adapt3r/*.hpp")
 file(STRINGS "${INCLUDE_DIR}/adapt3r/adapt3r.hpp" lines REGEX "^#include \"adapt3r/")
 set(included "")
@@ -9,7 +10,7 @@ foreach(l IN LISTS lines)
 endforeach()
 set(failed FALSE)
 foreach(h IN LISTS headers)
-  if(h MATCHES "/detail/" OR h STREQUAL "adapt3r/adapt3r.hpp")
+  if(h MATCHES "/detail/" OR h MATCHES "^adapt3r/interop/" OR h STREQUAL "adapt3r/adapt3r.hpp")
     continue()
   endif()
   list(FIND included "${h}" i)
@@ -19,8 +20,8 @@ foreach(h IN LISTS headers)
   endif()
 endforeach()
 foreach(h IN LISTS included)
-  if(h MATCHES "/detail/")
-    message(SEND_ERROR "umbrella adapt3r.hpp includes internal header ${h}")
+  if(h MATCHES "/detail/" OR h MATCHES "^adapt3r/interop/")
+    message(SEND_ERROR "umbrella adapt3r.hpp includes internal or optional header ${h}")
     set(failed TRUE)
   endif()
   if(NOT EXISTS "${INCLUDE_DIR}/${h}")

@@ -18,7 +18,59 @@ Result<int> parse_positive(int v) {
                                "value " + std::to_string(v) + " is not positive");
   return v;
 }
+
+// Loaders written with the propagation macros: each step's error comes back unchanged, and later
+// steps do not run.
+int g_steps = 0;
+Result<int> sum_of_positives(int a, int b) {
+  ADAPT3R_TRY(const int x, parse_positive(a));
+  ++g_steps;
+  int y = 0;
+  ADAPT3R_TRY(y, parse_positive(b));
+  ++g_steps;
+  return x + y;
+}
+adapt3r::VoidResult check_positive(int v) {
+  ADAPT3R_RETURN_IF_ERROR(parse_positive(v));
+  ++g_steps;
+  return adapt3r::Ok{};
+}
+Result<std::unique_ptr<int>> boxed(int v) {
+  ADAPT3R_TRY(auto x, parse_positive(v));
+  return std::make_unique<int>(x);
+}
+Result<int> unbox(int v) {
+  ADAPT3R_TRY(std::unique_ptr<int> p, boxed(v));  // move-only values move out of the Result
+  return *p;
+}
 }  // namespace
+
+TEST_CASE("ADAPT3R_TRY declares or assigns the value, or returns the error before the next step") {
+  g_steps = 0;
+  CHECK(sum_of_positives(2, 3).value() == 5);
+  CHECK(g_steps == 2);
+  g_steps = 0;
+  auto first = sum_of_positives(-1, 3);
+  REQUIRE_FALSE(first.ok());
+  CHECK(first.error().message == "value -1 is not positive");
+  CHECK(g_steps == 0);
+  auto second = sum_of_positives(1, 0);
+  REQUIRE_FALSE(second.ok());
+  CHECK(second.error().message == "value 0 is not positive");
+  CHECK(g_steps == 1);
+  CHECK(unbox(4).value() == 4);
+  CHECK(unbox(-4).error().code == ErrorCode::invalid_argument);
+}
+
+TEST_CASE("ADAPT3R_RETURN_IF_ERROR passes an ok result by and returns an error as it is") {
+  g_steps = 0;
+  CHECK(check_positive(1).ok());
+  CHECK(g_steps == 1);
+  auto bad = check_positive(-7);
+  REQUIRE_FALSE(bad.ok());
+  CHECK(bad.error().what() == "invalid_argument: value -7 is not positive");
+  CHECK(g_steps == 1);
+}
 
 TEST_CASE("Result holds either a value or an error naming what is wrong") {
   auto good = parse_positive(3);

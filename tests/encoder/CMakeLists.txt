@@ -1,8 +1,10 @@
 # SPDX-License-Identifier: MIT
 find_package(Threads REQUIRED)
 adapt3r_add_test(test_encoder test_encoder_fixtures.cpp test_encoder_model_files.cpp test_encoder_e2e.cpp LIBS Threads::Threads)
-# Its own executable: it replaces the global operator new/delete to count allocations.
-adapt3r_add_test(test_encoder_no_alloc test_encoder_no_alloc.cpp LIBS Threads::Threads)
+# The properties every configuration shares, and the parts' allocation claims; its own
+# executable: it replaces the global operator new/delete to count allocations.
+adapt3r_add_test(test_encoder_properties test_encoder_properties.cpp
+                 LIBS Threads::Threads)
 
 # The exporter's own tests (rejections, EMA mapping, CLI) need Debian's python3-torch; registered
 # only when it is importable. The C++ tests above never need Python.

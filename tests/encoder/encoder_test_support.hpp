@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: MIT
-// Shared by the encoder tests: fixture paths, the lattice weights of the reference-size case,
-// and a rewriter that derives broken model files from a good one.
+// Shared by the encoder tests: fixture paths, the end-to-end fixtures, the lattice weights of the
+// reference-size case, and a rewriter that derives broken model files from a good one.
 #pragma once
 
 #include <doctest/doctest.h>
@@ -13,10 +13,14 @@
 #include <string>
 #include <vector>
 
+#include "adapt3r/encoder/adapt3r_encoder.hpp"
 #include "adapt3r/encoder/attention_extractor.hpp"
 #include "adapt3r/io/safetensors.hpp"
 #include "adapt3r/io/safetensors_writer.hpp"
 #include "adapt3r/model/weight_store.hpp"
+#include "adapt3r/observation/observation.hpp"
+#include "adapt3r/policy/action_normalizer.hpp"
+#include "adapt3r/policy/policy_config.hpp"
 
 namespace encoder_test {
 
@@ -171,9 +175,9 @@ inline Result<model::WeightStore> edited_store(const std::string& name, const Ed
     REQUIRE(w.set_metadata(k, value).ok());
   }
   storage = w.serialize();
-  auto parsed = io::Safetensors::parse(Span<const std::byte>(storage.data(), storage.size()));
-  if (!parsed) return parsed.error();
-  return model::WeightStore::from(std::move(parsed).value());
+  ADAPT3R_TRY(auto parsed,
+              io::Safetensors::parse(Span<const std::byte>(storage.data(), storage.size())));
+  return model::WeightStore::from(std::move(parsed));
 }
 
 /// Reads a BOOL tensor.
@@ -207,6 +211,52 @@ double rel_err(const A& a, const B& b) {
     scale = std::max(scale, std::abs(static_cast<double>(b[i])));
   }
   return err / scale;
+}
+
+/// Every element equal (as doubles; -0 == 0).
+template <class A, class B>
+bool bitwise_equal(const A& a, const std::vector<B>& b) {
+  if (a.size() != b.size()) return false;
+  for (std::size_t i = 0; i < b.size(); ++i)
+    if (static_cast<double>(a[i]) != static_cast<double>(b[i])) return false;
+  return true;
+}
+
+/// The end-to-end fixture configurations (tools/fixtures/encoder_e2e.py).
+inline constexpr const char* kConfigs[] = {"reference", "h120_pos_ln", "mimicgen_none",
+                                           "native_fp32"};
+
+/// An end-to-end fixture (tests/data/encoder/e2e_<cfg>.*): model, observation, expected stages.
+struct Fixture {
+  std::string cfg;
+  model::WeightStore ws;
+  LoadedObservation obs;
+  Expected expected;
+};
+
+inline Fixture open_fixture(const std::string& cfg) {
+  auto ws = model::WeightStore::open(data_path("e2e_" + cfg + ".model.safetensors"));
+  REQUIRE_MESSAGE(ws.ok(), (ws.ok() ? std::string() : ws.error().what()));
+  auto obs = load_observation(data_path("e2e_" + cfg + ".obs.safetensors"));
+  REQUIRE_MESSAGE(obs.ok(), (obs.ok() ? std::string() : obs.error().what()));
+  return Fixture{cfg, std::move(ws).value(), std::move(obs).value(),
+                 Expected("e2e_" + cfg + ".expected.safetensors")};
+}
+
+/// The fixture's encoder; checks that the encoder and the action normalizer use every tensor.
+template <class Scalar>
+encoder::Adapt3REncoder<Scalar> load_encoder(Fixture& f) {
+  auto e = encoder::Adapt3REncoder<Scalar>::load(f.ws);
+  REQUIRE_MESSAGE(e.ok(), (e.ok() ? std::string() : e.error().what()));
+  // The export keeps the action limits too: the policy's side of the normalizer reads them.
+  auto pc = policy::PolicyConfig::read(f.ws.config());
+  REQUIRE(pc.ok());
+  auto an = policy::ActionNormalizer<Scalar>::load(f.ws, f.ws.config(), pc.value().chunk_size,
+                                                   pc.value().action_dim);
+  REQUIRE_MESSAGE(an.ok(), (an.ok() ? std::string() : an.error().what()));
+  const auto used = f.ws.check_all_used();
+  CHECK_MESSAGE(used.ok(), (used.ok() ? std::string() : used.error().what()));
+  return std::move(e).value();
 }
 
 }  // namespace encoder_test

@@ -20,71 +20,16 @@
 namespace {
 
 using namespace adapt3r;
+using encoder_test::abs_err;
+using encoder_test::bitwise_equal;
 using encoder_test::data_path;
 using encoder_test::Expected;
+using encoder_test::Fixture;
+using encoder_test::load_encoder;
+using encoder_test::open_fixture;
+using encoder_test::rel_err;
 
-const char* const kConfigs[] = {"reference", "h120_pos_ln", "mimicgen_none", "native_fp32"};
-
-// max |a - b| / max(max |b|, tiny)
-template <class A, class B>
-double rel_err(const A& a, const std::vector<B>& b) {
-  REQUIRE(a.size() == b.size());
-  double err = 0, scale = 1e-30;
-  for (std::size_t i = 0; i < b.size(); ++i) {
-    err = std::max(err, std::abs(static_cast<double>(a[i]) - static_cast<double>(b[i])));
-    scale = std::max(scale, std::abs(static_cast<double>(b[i])));
-  }
-  return err / scale;
-}
-
-// max |a - b|
-template <class A, class B>
-double abs_err(const A& a, const std::vector<B>& b) {
-  REQUIRE(a.size() == b.size());
-  double err = 0;
-  for (std::size_t i = 0; i < b.size(); ++i)
-    err = std::max(err, std::abs(static_cast<double>(a[i]) - static_cast<double>(b[i])));
-  return err;
-}
-
-template <class A, class B>
-bool bitwise_equal(const A& a, const std::vector<B>& b) {
-  if (a.size() != b.size()) return false;
-  for (std::size_t i = 0; i < b.size(); ++i)
-    if (static_cast<double>(a[i]) != static_cast<double>(b[i])) return false;
-  return true;
-}
-
-struct Fixture {
-  std::string cfg;
-  model::WeightStore ws;
-  LoadedObservation obs;
-  Expected expected;
-};
-
-Fixture open_fixture(const std::string& cfg) {
-  auto ws = model::WeightStore::open(data_path("e2e_" + cfg + ".model.safetensors"));
-  REQUIRE_MESSAGE(ws.ok(), (ws.ok() ? std::string() : ws.error().what()));
-  auto obs = load_observation(data_path("e2e_" + cfg + ".obs.safetensors"));
-  REQUIRE_MESSAGE(obs.ok(), (obs.ok() ? std::string() : obs.error().what()));
-  return Fixture{cfg, std::move(ws).value(), std::move(obs).value(),
-                 Expected("e2e_" + cfg + ".expected.safetensors")};
-}
-
-template <class Scalar>
-encoder::Adapt3REncoder<Scalar> load_encoder(Fixture& f) {
-  auto e = encoder::Adapt3REncoder<Scalar>::load(f.ws);
-  REQUIRE_MESSAGE(e.ok(), (e.ok() ? std::string() : e.error().what()));
-  // The export keeps the action limits too: the policy's side of the normalizer reads them.
-  auto pc = policy::PolicyConfig::read(f.ws.config());
-  REQUIRE(pc.ok());
-  auto an = policy::ActionNormalizer<Scalar>::load(f.ws, f.ws.config(), pc.value().chunk_size,
-                                                   pc.value().action_dim);
-  REQUIRE_MESSAGE(an.ok(), (an.ok() ? std::string() : an.error().what()));
-  const auto used = f.ws.check_all_used();
-  CHECK_MESSAGE(used.ok(), (used.ok() ? std::string() : used.error().what()));
-  return std::move(e).value();
-}
+using encoder_test::kConfigs;
 
 // The selected set, with every cropped point (zeroed, identical to the pooling) as one class.
 std::set<std::int64_t> selected_set(Span<const std::int64_t> idx, Span<const std::uint8_t> mask) {
@@ -122,36 +67,37 @@ TEST_CASE(
     CHECK(rel_err(ws.task_token(), x.get<float>("task_token")) < 1e-5);
     CHECK(rel_err(ws.lowdim(), x.get<float>("z_low")) < 1e-5);
 
+    // FPS: the selected set on every fixture, and the order too where every step of the
+    // reference's sampling had a clear winner (margin: its smallest gap between the two best).
     const auto ref_idx = x.get<std::int64_t>("fps_indices");
     const double margin = x.get<double>("fps_margin")[0];
     const auto idx = ws.fps_indices();
-    if (margin > 1e-4) {
-      CHECK(bitwise_equal(idx, ref_idx));
-    } else {
-      const auto mine = selected_set(idx, ws.mask());
-      const auto ref =
-          selected_set(Span<const std::int64_t>(ref_idx.data(), ref_idx.size()), ws.mask());
-      CHECK(mine == ref);
-    }
-    if (bitwise_equal(idx, ref_idx)) {
-      CHECK(rel_err(ws.point_features(), x.get<float>("point_features")) < 1e-5);
-      CHECK(rel_err(ws.attention(), x.get<float>("attention")) < 1e-5);
-    }
+    const Span<const std::int64_t> ref_span(ref_idx.data(), ref_idx.size());
+    CHECK(selected_set(idx, ws.mask()) == selected_set(ref_span, ws.mask()));
+    if (margin > 1e-4) CHECK(bitwise_equal(idx, ref_idx));
+    // Point features and attention follow the sampled order: where ours differs (a tie broken
+    // the other way), they are compared on a second pass with the reference's indices injected.
     const bool same = bitwise_equal(idx, ref_idx);
-    auto g = [](double v) {
-      char b[32];
-      std::snprintf(b, sizeof b, "%.2g", v);
-      return std::string(b);
-    };
+    auto injected = enc.make_workspace(1);
+    REQUIRE(injected.ok());
+    if (!same) {
+      Observation obs = f.obs.view;
+      obs.fps_indices = ref_span;
+      injected.value().record_attention = true;
+      const Status si = enc.encode(obs, injected.value());
+      CHECK((si == Status::ok || si == Status::too_few_points));
+    }
+    const auto& order_ws = same ? ws : injected.value();
+    CHECK(rel_err(order_ws.point_features(), x.get<float>("point_features")) < 1e-5);
+    CHECK(rel_err(order_ws.attention(), x.get<float>("attention")) < 1e-5);
     std::printf(
         "  e2e %-14s float  max abs err: features %.2g, task token %.2g, z_low %.2g, point "
-        "features %s, "
-        "attention %s, z %.2g\n",
+        "features %.2g, attention %.2g%s, z %.2g\n",
         cfg, abs_err(ws.features(), masked), abs_err(ws.task_token(), x.get<float>("task_token")),
         abs_err(ws.lowdim(), x.get<float>("z_low")),
-        same ? g(abs_err(ws.point_features(), x.get<float>("point_features"))).c_str() : "-",
-        same ? g(abs_err(ws.attention(), x.get<float>("attention"))).c_str() : "-",
-        abs_err(ws.perception(), x.get<float>("z")));
+        abs_err(order_ws.point_features(), x.get<float>("point_features")),
+        abs_err(order_ws.attention(), x.get<float>("attention")),
+        same ? "" : " (reference indices injected)", abs_err(ws.perception(), x.get<float>("z")));
     const double err_z = rel_err(ws.perception(), x.get<float>("z"));
     std::printf("  e2e %-14s float  free-running: z rel err %.3g, indices %s (margin %.2g)\n", cfg,
                 err_z, bitwise_equal(idx, ref_idx) ? "identical" : "same set", margin);

@@ -27,13 +27,10 @@ const char* const kPrefix = "encoder.pointcloud_extractor.";
 // Loads the extractor of an edited copy of kGood; returns the error (or ok).
 Result<AttentionExtractor<float>> load_edited(const Edit& edit) {
   std::vector<std::byte> storage;
-  auto ws = edited_store(kGood, edit, storage);
-  if (!ws) return ws.error();
-  auto enc = ws.value().config().object("encoder");
-  if (!enc) return enc.error();
-  auto cfg = AttentionExtractorConfig::read(enc.value());
-  if (!cfg) return cfg.error();
-  return AttentionExtractor<float>::load(ws.value(), cfg.value());
+  ADAPT3R_TRY(auto ws, edited_store(kGood, edit, storage));
+  ADAPT3R_TRY(auto enc, ws.config().object("encoder"));
+  ADAPT3R_TRY(auto cfg, AttentionExtractorConfig::read(enc));
+  return AttentionExtractor<float>::load(ws, cfg);
 }
 
 void check_error(const Result<AttentionExtractor<float>>& r, ErrorCode code,

@@ -43,10 +43,9 @@ inline adapt3r::Result<std::vector<Tensor>> recipe_tensors(const adapt3r::io::Sa
   if (!recipe)
     return adapt3r::make_error(adapt3r::ErrorCode::invalid_config,
                                "fixture has no 'recipe' metadata");
-  auto json = adapt3r::io::parse_json(*recipe);
-  if (!json) return json.error();
+  ADAPT3R_TRY(auto json, adapt3r::io::parse_json(*recipe));
   std::vector<Tensor> out;
-  for (const auto& e : json.value().items()) {
+  for (const auto& e : json.items()) {
     Tensor t;
     t.name = e.find("name")->as_string();
     std::uint64_t n = 1;
@@ -79,24 +78,22 @@ inline adapt3r::Result<adapt3r::model::WeightStore> make_store(const std::vector
                               adapt3r::Span<const float>(t.values.data(), t.values.size()));
         !r)
       return r.error();
-  if (auto r = w.set_metadata("adapt3r.format_version", "1"); !r) return r.error();
-  if (auto r = w.set_metadata("adapt3r.config", config); !r) return r.error();
+  ADAPT3R_RETURN_IF_ERROR(w.set_metadata("adapt3r.format_version", "1"));
+  ADAPT3R_RETURN_IF_ERROR(w.set_metadata("adapt3r.config", config));
   const auto bytes = w.serialize();
-  auto st = adapt3r::io::Safetensors::parse_copy(
-      adapt3r::Span<const std::byte>(bytes.data(), bytes.size()));
-  if (!st) return st.error();
-  return adapt3r::model::WeightStore::from(std::move(st).value());
+  ADAPT3R_TRY(auto st, adapt3r::io::Safetensors::parse_copy(
+                           adapt3r::Span<const std::byte>(bytes.data(), bytes.size())));
+  return adapt3r::model::WeightStore::from(std::move(st));
 }
 
 /// The model a recipe fixture (tests/data/heads/<case>.safetensors) describes.
 inline adapt3r::Result<adapt3r::model::WeightStore> recipe_store(
     const adapt3r::io::Safetensors& file) {
-  auto t = recipe_tensors(file);
-  if (!t) return t.error();
+  ADAPT3R_TRY(auto t, recipe_tensors(file));
   const std::string* config = file.metadata_value("adapt3r.config");
   if (!config)
     return adapt3r::make_error(adapt3r::ErrorCode::invalid_config, "fixture has no adapt3r.config");
-  return make_store(t.value(), *config);
+  return make_store(t, *config);
 }
 
 }  // namespace heads_test

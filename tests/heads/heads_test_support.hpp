@@ -41,6 +41,18 @@ inline std::vector<Tensor> stored_tensors(const adapt3r::io::Safetensors& st) {
   return out;
 }
 
+/// A stored fixture's model tensors and configuration (heads/*_small, diffusion/dp_small).
+struct SmallModel {
+  std::vector<Tensor> tensors;
+  std::string config;
+  explicit SmallModel(const std::string& rel) {
+    auto st = adapt3r::io::Safetensors::open(std::string(ADAPT3R_TEST_DATA_DIR) + "/" + rel);
+    REQUIRE(st.ok());
+    tensors = stored_tensors(st.value());
+    config = *st.value().metadata_value("adapt3r.config");
+  }
+};
+
 /// make_store, failing the test on error.
 inline adapt3r::model::WeightStore store(const std::vector<Tensor>& tensors,
                                          const std::string& config) {

@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: MIT
-// Loading the heads reports named errors; bad inputs give a status and zeros, never NaN.
+// ACT and BAKU specifics of loading (training-only tensors, config checks, the causal mask) and of
+// bad inputs (overflow inside the head, BAKU's bounds); what every head shares is in
+// test_head_properties.cpp.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -18,16 +20,8 @@ using heads_test::Tensor;
 
 namespace {
 
-struct Case {
-  std::vector<Tensor> tensors;
-  std::string config;
-};
-
-Case small(const char* rel) {
-  auto st = io::Safetensors::open(std::string(ADAPT3R_TEST_DATA_DIR) + "/" + rel);
-  REQUIRE(st.ok());
-  return {heads_test::stored_tensors(st.value()), *st.value().metadata_value("adapt3r.config")};
-}
+using Case = heads_test::SmallModel;
+Case small(const char* rel) { return Case(rel); }
 
 Tensor* find(Case& c, const std::string& name) {
   for (auto& t : c.tensors)
@@ -71,27 +65,6 @@ bool all_zero(const std::vector<float>& v) {
 
 }  // namespace
 
-TEST_CASE("a missing ACT tensor is an error naming it and its expected shape") {
-  Case c = small("heads/act_small.safetensors");
-  const std::string name = "act_model.transformer.encoder.layers.1.linear2.weight";
-  c.tensors.erase(c.tensors.begin() + (find(c, name) - c.tensors.data()));
-  const Error e = load_error<heads::ActHead<float>>(c);
-  CHECK(e.code == ErrorCode::tensor_not_found);
-  CHECK_MESSAGE(contains(e.message, "'" + name + "'"), e.message);
-  CHECK_MESSAGE(contains(e.message, "[32, 48]"), e.message);
-}
-
-TEST_CASE("a misshaped ACT tensor is an error naming it, the expected and the actual shape") {
-  Case c = small("heads/act_small.safetensors");
-  Tensor* q = find(c, "act_model.query_embed.weight");
-  q->shape = {6, 32};
-  q->values.resize(6 * 32);
-  const Error e = load_error<heads::ActHead<float>>(c);
-  CHECK(e.code == ErrorCode::shape_mismatch);
-  CHECK_MESSAGE(contains(e.message, "'act_model.query_embed.weight'"), e.message);
-  CHECK_MESSAGE(contains(e.message, "expected shape [5, 32], got [6, 32]"), e.message);
-}
-
 TEST_CASE(
     "ACT ignores exactly the training-only tensors: an unknown one is still reported as unused") {
   Case c = small("heads/act_small.safetensors");
@@ -120,26 +93,6 @@ TEST_CASE("ACT with pre_norm or a head count that does not divide the width is a
   CHECK_MESSAGE(contains(e.message, "n_heads"), e.message);
 }
 
-TEST_CASE("a misshaped BAKU tensor is an error naming it, the expected and the actual shape") {
-  Case c = small("heads/baku_small.safetensors");
-  Tensor* t = find(c, "trunk._policy.transformer.h.1.mlp.c_fc.weight");
-  t->shape = {128, 31};
-  t->values.resize(128 * 31);
-  const Error e = load_error<heads::BakuHead<float>>(c);
-  CHECK(e.code == ErrorCode::shape_mismatch);
-  CHECK_MESSAGE(contains(e.message, "'trunk._policy.transformer.h.1.mlp.c_fc.weight'"), e.message);
-  CHECK_MESSAGE(contains(e.message, "expected shape [128, 32], got [128, 31]"), e.message);
-}
-
-TEST_CASE("a missing BAKU head layer is an error naming it") {
-  Case c = small("heads/baku_small.safetensors");
-  const std::string name = "_action_head.net.6.bias";
-  c.tensors.erase(c.tensors.begin() + (find(c, name) - c.tensors.data()));
-  const Error e = load_error<heads::BakuHead<float>>(c);
-  CHECK(e.code == ErrorCode::tensor_not_found);
-  CHECK_MESSAGE(contains(e.message, "'" + name + "' (expected shape [18])"), e.message);
-}
-
 TEST_CASE(
     "a BAKU causal-mask buffer that is not the lower triangle is rejected, naming the entry") {
   Case c = small("heads/baku_small.safetensors");
@@ -149,19 +102,6 @@ TEST_CASE(
   CHECK(e.code == ErrorCode::invalid_config);
   CHECK_MESSAGE(contains(e.message, "'trunk._policy.transformer.h.2.attn.bias'"), e.message);
   CHECK_MESSAGE(contains(e.message, "[0, 0, 0, 1]"), e.message);
-}
-
-TEST_CASE("a NaN or inf input token gives non_finite_input and all-zero actions") {
-  const Case act = small("heads/act_small.safetensors");
-  const Case baku = small("heads/baku_small.safetensors");
-  for (float bad :
-       {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
-    std::vector<float> a(32, 0.25f), b(24, 0.25f);
-    a[3] = bad;
-    b[5] = bad;
-    CHECK(all_zero(run<heads::ActHead<float>>(act, a, Status::non_finite_input)));
-    CHECK(all_zero(run<heads::BakuHead<float>>(baku, b, Status::non_finite_input)));
-  }
 }
 
 TEST_CASE(

@@ -26,12 +26,11 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: %s DEMO.safetensors OBSERVATION.safetensors\n", argv[0]);
     return 2;
   }
-  const auto written = model::write_demo_model(argv[1], model::demo_config("act"), 3,
-                                               [](model::WeightStore& ws) -> VoidResult {
-                                                 auto p = policy::Policy<float>::load(ws);
-                                                 if (!p) return p.error();
-                                                 return Ok{};
-                                               });
+  const auto written = model::write_demo_model(
+      argv[1], model::demo_config("act"), 3, [](model::WeightStore& ws) -> VoidResult {
+        ADAPT3R_RETURN_IF_ERROR(policy::Policy<float>::load(ws));
+        return Ok{};
+      });
   if (!written) return fail("writing the demo model", written.error());
   auto loaded = policy::Policy<float>::load(argv[1]);
   if (!loaded) return fail("loading the policy", loaded.error());

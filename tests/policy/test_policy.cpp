@@ -132,8 +132,7 @@ TEST_CASE(
   const std::string path = std::string(ADAPT3R_TEST_BINARY_DIR) + "/demo_policy_test.safetensors";
   const std::string cfg = edited_config("baku");
   const auto r = model::write_demo_model(path, cfg, 1, [](model::WeightStore& ws) -> VoidResult {
-    auto p = policy::Policy<float>::load(ws);
-    if (!p) return p.error();
+    ADAPT3R_RETURN_IF_ERROR(policy::Policy<float>::load(ws));
     return Ok{};
   });
   REQUIRE_MESSAGE(r.ok(), (r.ok() ? std::string() : r.error().what()));

@@ -177,11 +177,19 @@ def main():
                                        "--stages"], capture_output=True, text=True)
             run = run_cpp()
             mode = "identical"
-            if run.returncode == 0 and not np.array_equal(st_io.load(out_path)[0]["fps_indices"],
-                                                          stages["fps_indices"].numpy()):
-                # A near-tie decided the other way (margin below float rounding): compare with the
-                # reference's indices injected, and say so.
-                mode = f"injected (free-running differs, margin {margin:.1e})"
+            ref_idx = stages["fps_indices"].numpy()
+            free = st_io.load(out_path)[0] if run.returncode == 0 else None
+            if free is not None and not np.array_equal(free["fps_indices"], ref_idx):
+                # A near-tie decided the other way (margin below float rounding): the same valid
+                # points must still be selected, and the rest is compared with the reference's
+                # indices injected (the table says so).
+                valid = free["mask"].astype(bool)
+                if set(free["fps_indices"][valid[free["fps_indices"]]].tolist()) != \
+                        set(ref_idx[valid[ref_idx]].tolist()):
+                    failures.append(f"{name}: FPS selected another set of valid points")
+                if margin > 1e-4:
+                    failures.append(f"{name}: FPS order differs although the margin is {margin:.1e}")
+                mode = f"injected (free-running differs, same set, margin {margin:.1e})"
                 obs["fps_indices"] = stages["fps_indices"].numpy().astype(np.int64)
                 run = run_cpp()
             if run.returncode != 0:

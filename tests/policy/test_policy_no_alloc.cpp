@@ -61,3 +61,18 @@ TEST_CASE("Adapt3REncoder::encode allocates nothing, with inspection on, on 1 an
     CHECK(s == Status::ok);
   }
 }
+
+TEST_CASE("the aggregator and the action queue allocate nothing after construction") {
+  policy::TemporalAggregator<float> agg(16, 7);
+  policy::ActionQueue<float> q(8, 7);
+  std::vector<float> chunk(16 * 7, 0.5f), a(7);
+  const long n = allocations_during([&] {
+    for (int t = 0; t < 40; ++t) {
+      if (t == 20) agg.reset();
+      (void)agg.step(chunk.data(), a.data());
+      if (q.empty()) (void)q.refill(chunk.data(), 16);
+      (void)q.pop(a.data());
+    }
+  });
+  CHECK(n == 0);
+}

@@ -50,33 +50,30 @@ inline std::vector<float> lattice_tensor(const std::string& name,
 /// "head" as adapt3r.config's head (also returned in head_json).
 inline Result<std::vector<std::byte>> paper_dp_model_bytes(const std::string& fixture_path,
                                                            std::string& head_json) {
-  auto f = io::Safetensors::open(fixture_path);
-  if (!f) return f.error();
-  const std::string* params = f.value().metadata_value("parameters");
-  const std::string* head = f.value().metadata_value("head");
+  ADAPT3R_TRY(auto f, io::Safetensors::open(fixture_path));
+  const std::string* params = f.metadata_value("parameters");
+  const std::string* head = f.metadata_value("head");
   if (params == nullptr || head == nullptr)
     return make_error(ErrorCode::invalid_argument,
                       fixture_path + ": no 'parameters' or 'head' metadata");
   head_json = *head;
-  auto j = io::parse_json(*params);
-  if (!j) return j.error();
+  ADAPT3R_TRY(auto j, io::parse_json(*params));
   io::SafetensorsWriter w;
   auto add = [&w](const std::string& name, const std::vector<std::uint64_t>& shape) {
     const auto v = lattice_tensor(name, shape);
     return w.add<float>(name, shape, Span<const float>(v.data(), v.size()));
   };
-  const io::JsonValue& list = j.value();
+  const io::JsonValue& list = j;
   for (std::size_t k = 0; k < list.size(); ++k) {
     std::vector<std::uint64_t> shape;
     for (const auto& d : list.values()[k].items())
       shape.push_back(static_cast<std::uint64_t>(d.as_int()));
-    if (auto r = add(list.keys()[k], shape); !r) return r.error();
+    ADAPT3R_RETURN_IF_ERROR(add(list.keys()[k], shape));
   }
-  if (auto r = add("networks.obs_proj.weight", {256, 384}); !r) return r.error();
-  if (auto r = add("networks.obs_proj.bias", {256}); !r) return r.error();
-  if (auto r = w.set_metadata("adapt3r.format_version", "1"); !r) return r.error();
-  if (auto r = w.set_metadata("adapt3r.config", "{\"head\":" + head_json + "}"); !r)
-    return r.error();
+  ADAPT3R_RETURN_IF_ERROR(add("networks.obs_proj.weight", {256, 384}));
+  ADAPT3R_RETURN_IF_ERROR(add("networks.obs_proj.bias", {256}));
+  ADAPT3R_RETURN_IF_ERROR(w.set_metadata("adapt3r.format_version", "1"));
+  ADAPT3R_RETURN_IF_ERROR(w.set_metadata("adapt3r.config", "{\"head\":" + head_json + "}"));
   return w.serialize();
 }
 

@@ -7,6 +7,7 @@
 
 #include "adapt3r/camera/division.hpp"
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
 
@@ -26,14 +27,14 @@ template <class Scalar>
                                     std::ptrdiff_t W, Span<Scalar> out_chw,
                                     DivisionMode division = DivisionMode::true_division) noexcept {
   ADAPT3R_FP_CONTRACT_OFF_SCOPE
-  const auto n = static_cast<std::size_t>(H * W);
+  const auto n = to_size(H * W);
   if (H <= 0 || W <= 0 || rgb_hwc.size() != 3 * n || out_chw.size() != 3 * n)
     return Status::invalid_argument;
   const Scalar divisor = Scalar(255), reciprocal = Scalar(1) / divisor;
   for (int c = 0; c < 3; ++c) {
     const auto mean = static_cast<Scalar>(kClipMean[c]);
     const auto std_dev = static_cast<Scalar>(kClipStd[c]);
-    Scalar* ADAPT3R_RESTRICT dst = out_chw.data() + static_cast<std::size_t>(c) * n;
+    Scalar* ADAPT3R_RESTRICT dst = out_chw.data() + to_size(c) * n;
     const std::uint8_t* ADAPT3R_RESTRICT src = rgb_hwc.data() + c;
     // The mode is hoisted out of the loops so each one vectorises.
     if (division == DivisionMode::true_division) {

@@ -23,6 +23,7 @@
 
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/model/torch_modules.hpp"
 #include "adapt3r/model/weight_store.hpp"
@@ -40,18 +41,15 @@ template <class Scalar>
                                                       const std::string& bn,
                                                       const nn::Conv2dOptions& o) {
   const auto oc = static_cast<std::uint64_t>(o.out_channels);
-  auto w = ws.load_vector<Scalar>(conv + ".weight", model::conv2d_weight_shape(o));
-  if (!w) return w.error();
+  ADAPT3R_TRY(auto w, ws.load_vector<Scalar>(conv + ".weight", model::conv2d_weight_shape(o)));
   std::vector<Scalar> p[4];
   const char* names[4] = {".weight", ".bias", ".running_mean", ".running_var"};
   for (int i = 0; i < 4; ++i) {
-    auto v = ws.load_vector<Scalar>(bn + names[i], {oc});
-    if (!v) return v.error();
-    p[i] = std::move(v).value();
+    ADAPT3R_TRY(p[i], ws.load_vector<Scalar>(bn + names[i], {oc}));
   }
   (void)ws.tensor(bn + ".num_batches_tracked", {});  // a counter, not used at inference
   auto c = nn::Conv2d<Scalar>::create_with_batchnorm(
-      Span<const Scalar>(w.value()), Span<const Scalar>(), Span<const Scalar>(p[0]),
+      Span<const Scalar>(w), Span<const Scalar>(), Span<const Scalar>(p[0]),
       Span<const Scalar>(p[1]), Span<const Scalar>(p[2]), Span<const Scalar>(p[3]), 1e-5, o);
   if (!c) {
     Error e = c.error();
@@ -89,28 +87,22 @@ class ClipResNetLayer1 {
     const char* stem[3] = {"1", "2", "3"};
     const std::ptrdiff_t stem_io[3][2] = {{3, 32}, {32, 32}, {32, 64}};
     for (int i = 0; i < 3; ++i) {
-      auto c = load_conv_bn<Scalar>(ws, prefix + "conv" + stem[i], prefix + "bn" + stem[i],
-                                    conv_options(stem_io[i][0], stem_io[i][1], 3, i == 0 ? 2 : 1));
-      if (!c) return c.error();
-      m.stem_[i] = std::move(c).value();
+      ADAPT3R_TRY(m.stem_[i], load_conv_bn<Scalar>(
+                                  ws, prefix + "conv" + stem[i], prefix + "bn" + stem[i],
+                                  conv_options(stem_io[i][0], stem_io[i][1], 3, i == 0 ? 2 : 1)));
     }
     for (int b = 0; b < 3; ++b) {
       const std::string p = prefix + "layer1." + std::to_string(b) + ".";
       const std::ptrdiff_t in = b == 0 ? 64 : 256;
-      auto c1 = load_conv_bn<Scalar>(ws, p + "conv1", p + "bn1", conv_options(in, 64, 1));
-      auto c2 = load_conv_bn<Scalar>(ws, p + "conv2", p + "bn2", conv_options(64, 64, 3));
-      auto c3 = load_conv_bn<Scalar>(ws, p + "conv3", p + "bn3", conv_options(64, 256, 1));
-      if (!c1) return c1.error();
-      if (!c2) return c2.error();
-      if (!c3) return c3.error();
-      m.blocks_[b].conv1 = std::move(c1).value();
-      m.blocks_[b].conv2 = std::move(c2).value();
-      m.blocks_[b].conv3 = std::move(c3).value();
+      ADAPT3R_TRY(m.blocks_[b].conv1,
+                  load_conv_bn<Scalar>(ws, p + "conv1", p + "bn1", conv_options(in, 64, 1)));
+      ADAPT3R_TRY(m.blocks_[b].conv2,
+                  load_conv_bn<Scalar>(ws, p + "conv2", p + "bn2", conv_options(64, 64, 3)));
+      ADAPT3R_TRY(m.blocks_[b].conv3,
+                  load_conv_bn<Scalar>(ws, p + "conv3", p + "bn3", conv_options(64, 256, 1)));
       if (b == 0) {
-        auto d = load_conv_bn<Scalar>(ws, p + "downsample.0", p + "downsample.1",
-                                      conv_options(64, 256, 1));
-        if (!d) return d.error();
-        m.downsample_ = std::move(d).value();
+        ADAPT3R_TRY(m.downsample_, load_conv_bn<Scalar>(ws, p + "downsample.0", p + "downsample.1",
+                                                        conv_options(64, 256, 1)));
       }
     }
     for (const char* unused : {"layer2.", "layer3.", "layer4.", "attnpool."})
@@ -124,8 +116,7 @@ class ClipResNetLayer1 {
     const Dims d = dims(H, W);
     WorkspaceSize s;
     s.add<Scalar>(scratch_elems(H, W, threads));
-    const auto n2 = static_cast<std::size_t>(d.h2 * d.w2),
-               n4 = static_cast<std::size_t>(d.h4 * d.w4);
+    const auto n2 = to_size(d.h2 * d.w2), n4 = to_size(d.h4 * d.w4);
     for (std::size_t n : {32 * n2, 32 * n2, 64 * n2, 64 * n4, 64 * n4, 64 * n4}) s.add<Scalar>(n);
     return s.bytes();
   }
@@ -139,8 +130,7 @@ class ClipResNetLayer1 {
     const std::size_t mark = arena.mark();
     const int threads = pool ? pool->threads() : 1;
     const Dims d = dims(H, W);
-    const auto n2 = static_cast<std::size_t>(d.h2 * d.w2),
-               n4 = static_cast<std::size_t>(d.h4 * d.w4);
+    const auto n2 = to_size(d.h2 * d.w2), n4 = to_size(d.h4 * d.w4);
     Span<Scalar> scratch = arena.allocate<Scalar>(scratch_elems(H, W, threads));
     Scalar* s1 = arena.allocate<Scalar>(32 * n2).data();
     Scalar* s2 = arena.allocate<Scalar>(32 * n2).data();

@@ -15,6 +15,7 @@
 
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/model/torch_modules.hpp"
 #include "adapt3r/model/weight_store.hpp"
@@ -33,12 +34,10 @@ class FeaturePyramid {
     FeaturePyramid f;
     f.in_ = in_channels;
     f.hidden_ = hidden;
-    auto inner = load_conv(ws, prefix + "inner_blocks.0", in_channels, hidden, 1);
-    if (!inner) return inner.error();
-    auto layer = load_conv(ws, prefix + "layer_blocks.0", hidden, hidden, 3);
-    if (!layer) return layer.error();
-    f.inner_ = std::move(inner).value();
-    f.layer_ = std::move(layer).value();
+    ADAPT3R_TRY(auto inner, load_conv(ws, prefix + "inner_blocks.0", in_channels, hidden, 1));
+    ADAPT3R_TRY(auto layer, load_conv(ws, prefix + "layer_blocks.0", hidden, hidden, 3));
+    f.inner_ = std::move(inner);
+    f.layer_ = std::move(layer);
     return f;
   }
 
@@ -50,7 +49,7 @@ class FeaturePyramid {
                                             int threads) const noexcept {
     WorkspaceSize s;
     s.add<Scalar>(std::max(inner_.scratch_size(h, w, threads), layer_.scratch_size(h, w, threads)));
-    s.add<Scalar>(static_cast<std::size_t>(hidden_ * h * w));
+    s.add<Scalar>(to_size(hidden_ * h * w));
     return s.bytes();
   }
 
@@ -62,7 +61,7 @@ class FeaturePyramid {
     const int threads = pool ? pool->threads() : 1;
     Span<Scalar> scratch = arena.allocate<Scalar>(
         std::max(inner_.scratch_size(h, w, threads), layer_.scratch_size(h, w, threads)));
-    Scalar* mid = arena.allocate<Scalar>(static_cast<std::size_t>(hidden_ * h * w)).data();
+    Scalar* mid = arena.allocate<Scalar>(to_size(hidden_ * h * w)).data();
     inner_.forward(x, 1, h, w, mid, scratch, pool);
     layer_.forward(mid, 1, h, w, out, scratch, pool);
     arena.rewind(mark);

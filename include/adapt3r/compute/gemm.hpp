@@ -29,6 +29,7 @@
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 
@@ -124,9 +125,7 @@ class PackedMatrix {
     p.extent_ = X;
     p.depth_ = K;
     const Index x_pad = (X + R - 1) / R * R;
-    auto ws = Workspace::create(static_cast<std::size_t>(x_pad * K) * sizeof(Scalar));
-    if (!ws) return ws.error();
-    p.storage_ = std::move(ws).value();
+    ADAPT3R_TRY(p.storage_, Workspace::create(to_size(x_pad * K) * sizeof(Scalar)));
     Scalar* dst = reinterpret_cast<Scalar*>(p.storage_.data());
     for (Index k0 = 0; k0 < K; k0 += B::KC) {
       const Index kc = std::min<Index>(B::KC, K - k0);
@@ -218,6 +217,22 @@ PrepackedOperand<Scalar, R> prepacked(const PackedMatrix<Scalar>& p) noexcept {
   return {p.data(), (p.extent() + R - 1) / R * R};
 }
 
+#if defined(__GNUC__) || defined(__clang__)
+/// Unaligned vector load and store of consecutive elements: the instruction a memcpy into a
+/// vector compiles to, but sanitizers check it inline rather than through their memcpy
+/// interceptor (one call per k of a micro-kernel: about a quarter of an ASan run's time).
+template <class V, class T>
+inline V load_vector(const T* p) noexcept {
+  typedef V Unaligned __attribute__((aligned(alignof(T)), may_alias));
+  return *reinterpret_cast<const Unaligned*>(p);
+}
+template <class V, class T>
+inline void store_vector(T* p, V v) noexcept {
+  typedef V Unaligned __attribute__((aligned(alignof(T)), may_alias));
+  *reinterpret_cast<Unaligned*>(p) = v;
+}
+#endif
+
 /// acc = Σ_k a[k][:] ⊗ b[k][:] over one MR×kc and kc×NR micro-panel pair.
 ///
 /// GCC and clang get the tile as generic vectors (vector_size: portable to every target they
@@ -246,7 +261,7 @@ inline void micro_kernel(gidx kc, const Scalar* ADAPT3R_RESTRICT a,
   for (gidx k = 0; k < kc; ++k) {
     V bv[NV];
 #  pragma GCC unroll 8
-    for (int v = 0; v < NV; ++v) std::memcpy(&bv[v], b + k * NR + v * L, sizeof(V));
+    for (int v = 0; v < NV; ++v) bv[v] = load_vector<V>(b + k * NR + v * L);
 #  pragma GCC unroll 16
     for (int i = 0; i < MR; ++i) {
       const V ai = V{} + a[k * MR + i];
@@ -257,7 +272,7 @@ inline void micro_kernel(gidx kc, const Scalar* ADAPT3R_RESTRICT a,
 #  pragma GCC unroll 16
   for (int i = 0; i < MR; ++i) {
 #  pragma GCC unroll 8
-    for (int v = 0; v < NV; ++v) std::memcpy(&acc[i][v * L], &c[i][v], sizeof(V));
+    for (int v = 0; v < NV; ++v) store_vector(&acc[i][v * L], c[i][v]);
   }
 #else
   for (int i = 0; i < MR; ++i) {
@@ -315,7 +330,7 @@ constexpr std::size_t gemm_scratch_per_thread(gidx M, gidx N, gidx K, bool a_nee
   const gidx nc = std::min<gidx>(B::NC, (N + B::NR - 1) / B::NR * B::NR);
   const gidx elems = (a_needs ? mc * kc : 0) + (b_needs ? kc * nc : 0);
   const gidx align = static_cast<gidx>(workspace_alignment / sizeof(Scalar));
-  return static_cast<std::size_t>((elems + align - 1) / align * align);
+  return to_size((elems + align - 1) / align * align);
 }
 
 /// Computes the C block [m0, m1) × [n0, n1). m0 and n0 must be multiples of MR and the B
@@ -392,12 +407,11 @@ void gemm_run(gidx M, gidx N, gidx K, const AOp& a, const BOp& b, Scalar* C, gid
   const gidx parts = std::min<gidx>(threads, tiles);
   const std::size_t per =
       gemm_scratch_per_thread<Scalar>(M, N, K, AOp::needs_scratch, BOp::needs_scratch);
-  ADAPT3R_ASSERT(scratch.size() >= per * static_cast<std::size_t>(parts),
+  ADAPT3R_ASSERT(scratch.size() >= per * to_size(parts),
                  "gemm: scratch smaller than gemm_scratch_size()");
   auto region = [&](std::size_t begin, std::size_t end) {
     for (std::size_t p = begin; p < end; ++p) {
-      const auto [t0, t1] = ThreadPool::partition(static_cast<std::size_t>(tiles),
-                                                  static_cast<std::size_t>(parts), p);
+      const auto [t0, t1] = ThreadPool::partition(to_size(tiles), to_size(parts), p);
       Scalar* s = scratch.data() + per * p;
       const gidx a0 = static_cast<gidx>(t0), a1 = static_cast<gidx>(t1);
       if (split_n) {
@@ -410,7 +424,7 @@ void gemm_run(gidx M, gidx N, gidx K, const AOp& a, const BOp& b, Scalar* C, gid
   if (parts == 1) {
     region(0, 1);
   } else {
-    pool->parallel_for(static_cast<std::size_t>(parts), region);
+    pool->parallel_for(to_size(parts), region);
   }
 }
 
@@ -452,7 +466,7 @@ template <class Scalar>
                                                       bool a_packed = false,
                                                       bool b_packed = false) noexcept {
   return detail::gemm_scratch_per_thread<Scalar>(M, N, K, !a_packed, !b_packed) *
-         static_cast<std::size_t>(threads < 1 ? 1 : threads);
+         to_size(threads < 1 ? 1 : threads);
 }
 
 /// C[M,N] = epilogue(op(A)[M,K] · op(B)[K,N]); all row-major with leading dimensions.

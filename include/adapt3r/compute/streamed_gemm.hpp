@@ -27,6 +27,7 @@
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/float16.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 
@@ -81,15 +82,12 @@ template <class Scalar, StreamedFormat F, class V>
 inline V streamed_load(const streamed_storage_t<Scalar, F>* p) noexcept {
   constexpr int L = static_cast<int>(sizeof(V) / sizeof(Scalar));
   if constexpr (F == StreamedFormat::full) {
-    V v;
-    std::memcpy(&v, p, sizeof(V));
-    return v;
+    return load_vector<V>(p);
   } else {
     using H = typename simd<std::uint16_t, L * 2>::type;
     using U = typename simd<std::uint32_t, L * 4>::type;
     using Fv = typename simd<float, L * 4>::type;
-    H h;
-    std::memcpy(&h, p, sizeof(H));
+    const H h = load_vector<H>(p);
     U u = __builtin_convertvector(h, U);
     if constexpr (F == StreamedFormat::bfloat16) {
       u = u << 16;
@@ -97,21 +95,16 @@ inline V streamed_load(const streamed_storage_t<Scalar, F>* p) noexcept {
       const U em = u & 0x7fffu;
       const U sign = (u & 0x8000u) << 16;
       const U shifted = em << 13;
-      Fv fin;
-      std::memcpy(&fin, &shifted, sizeof(Fv));
-      fin = fin * 0x1p112f;
-      U fin_bits;
-      std::memcpy(&fin_bits, &fin, sizeof(U));
+      // Vector bit casts (same size) instead of memcpy: no sanitizer interceptor call per load.
+      const Fv fin = reinterpret_cast<Fv>(shifted) * 0x1p112f;
+      const U fin_bits = reinterpret_cast<U>(fin);
       const U special = 0x7f800000u | ((em & 0x3ffu) << 13);
       const U is_special = reinterpret_cast<U>(em >= (U{} + 0x7c00u));  // all-ones lanes
       u = (special & is_special) | (fin_bits & ~is_special) | sign;
     }
-    Fv f;
-    std::memcpy(&f, &u, sizeof(Fv));
+    const Fv f = reinterpret_cast<Fv>(u);
     if constexpr (sizeof(Scalar) == sizeof(float)) {
-      V v;
-      std::memcpy(&v, &f, sizeof(V));
-      return v;
+      return reinterpret_cast<V>(f);
     } else {
       return __builtin_convertvector(f, V);
     }
@@ -143,8 +136,8 @@ inline void streamed_slice(const streamed_storage_t<Scalar, F>* ADAPT3R_RESTRICT
   V acc[NB][2];
 #  pragma GCC unroll 8
   for (int j = 0; j < NB; ++j) {
-    std::memcpy(&acc[j][0], tile + j * P, sizeof(V));
-    std::memcpy(&acc[j][1], tile + j * P + L, sizeof(V));
+    acc[j][0] = load_vector<V>(tile + j * P);
+    acc[j][1] = load_vector<V>(tile + j * P + L);
   }
   for (sidx k = 0; k < kn; ++k) {
     const V a0 = streamed_load<Scalar, F, V>(a + k * P);
@@ -159,8 +152,8 @@ inline void streamed_slice(const streamed_storage_t<Scalar, F>* ADAPT3R_RESTRICT
   }
 #  pragma GCC unroll 8
   for (int j = 0; j < NB; ++j) {
-    std::memcpy(tile + j * P, &acc[j][0], sizeof(V));
-    std::memcpy(tile + j * P + L, &acc[j][1], sizeof(V));
+    store_vector(tile + j * P, acc[j][0]);
+    store_vector(tile + j * P + L, acc[j][1]);
   }
 #else
   for (sidx k = 0; k < kn; ++k) {
@@ -197,13 +190,11 @@ class StreamedMatrix {
     w.K_ = K;
     w.format_ = format;
     const Index panels = (M + P - 1) / P;
-    const auto n = static_cast<std::size_t>(panels * P * K);
+    const auto n = to_size(panels * P * K);
     w.elem_bytes_ = format == StreamedFormat::full ? sizeof(Scalar) : sizeof(std::uint16_t);
     w.count_ = n;
-    auto storage =
-        Workspace::create(n * w.elem_bytes_);  // aligned: panel rows start on cache lines
-    if (!storage) return storage.error();
-    w.storage_ = std::move(storage).value();
+    // Aligned: panel rows start on cache lines.
+    ADAPT3R_TRY(w.storage_, Workspace::create(n * w.elem_bytes_));
     // Workspace::create zero-fills, which is the padding rows' value in both formats.
     Scalar* full = reinterpret_cast<Scalar*>(w.storage_.data());
     auto* half = reinterpret_cast<std::uint16_t*>(w.storage_.data());
@@ -213,7 +204,7 @@ class StreamedMatrix {
           const Index m = p * P + r;
           if (m >= M) continue;
           const Scalar v = t == Transpose::no ? src[m * ld + k] : src[k * ld + m];
-          const auto i = static_cast<std::size_t>((p * K + k) * P + r);
+          const auto i = to_size((p * K + k) * P + r);
           if (format == StreamedFormat::full) {
             full[i] = v;
           } else {
@@ -279,8 +270,7 @@ class StreamedMatrix {
     const Index parts = std::min<Index>(threads, panels);
     auto region = [&](std::size_t begin, std::size_t end) {
       for (std::size_t q = begin; q < end; ++q) {
-        const auto [p0, p1] = ThreadPool::partition(static_cast<std::size_t>(panels),
-                                                    static_cast<std::size_t>(parts), q);
+        const auto [p0, p1] = ThreadPool::partition(to_size(panels), to_size(parts), q);
         for (auto p = static_cast<Index>(p0); p < static_cast<Index>(p1); ++p)
           panel<F>(a, p, N, B, ldb, C, ldc, epi);
       }
@@ -288,7 +278,7 @@ class StreamedMatrix {
     if (parts <= 1 || pool == nullptr)
       region(0, 1);
     else
-      pool->parallel_for(static_cast<std::size_t>(parts), region);
+      pool->parallel_for(to_size(parts), region);
   }
 
   template <StreamedFormat F, int NB>

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/index.hpp"
 
 namespace adapt3r {
 
@@ -41,7 +42,7 @@ class ThreadPool {
   explicit ThreadPool(int n_threads = 1) : state_(std::make_unique<State>()) {
     if (n_threads <= 0) n_threads = static_cast<int>(std::thread::hardware_concurrency());
     if (n_threads <= 0) n_threads = 1;
-    workers_.reserve(static_cast<std::size_t>(n_threads - 1));
+    workers_.reserve(to_size(n_threads - 1));
     for (int w = 1; w < n_threads; ++w) {
       if (!spawn(w)) break;
     }
@@ -128,8 +129,7 @@ class ThreadPool {
   }
 
   static void run_share(State* s, int p) noexcept {
-    const auto [b, e] =
-        partition(s->n_tasks, static_cast<std::size_t>(s->n_active), static_cast<std::size_t>(p));
+    const auto [b, e] = partition(s->n_tasks, to_size(s->n_active), to_size(p));
     if (b < e) s->fn(s->ctx, b, e);
   }
 
@@ -176,7 +176,7 @@ class ThreadPool {
       s->fn = fn;
       s->ctx = ctx;
       s->n_tasks = n_tasks;
-      s->n_active = n_tasks < static_cast<std::size_t>(n_part) ? static_cast<int>(n_tasks) : n_part;
+      s->n_active = n_tasks < to_size(n_part) ? static_cast<int>(n_tasks) : n_part;
       // Every worker checks in, even the idle ones, so a job's state is never overwritten while
       // a slow worker is still reading it.
       s->remaining.store(n_part - 1, std::memory_order_relaxed);

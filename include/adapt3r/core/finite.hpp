@@ -9,6 +9,7 @@
 #include <string>
 #include <type_traits>
 
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/span.hpp"
 
 namespace adapt3r {
@@ -19,7 +20,7 @@ template <class T, class Count>
   static_assert(std::is_integral_v<Count>, "all_finite: the count is an integer");
   bool ok = true;
   // No early exit: the loop vectorises, and the hot paths call it on short token vectors.
-  for (std::size_t i = 0; i < static_cast<std::size_t>(n); ++i) ok = ok && std::isfinite(v[i]);
+  for (std::size_t i = 0; i < to_size(n); ++i) ok = ok && std::isfinite(v[i]);
   return ok;
 }
 template <class T>
@@ -32,7 +33,7 @@ template <class T>
 template <class T, class Count>
 [[nodiscard]] bool finite_or_zero(T* x, Count n) noexcept {
   if (all_finite(x, n)) return true;
-  for (std::size_t i = 0; i < static_cast<std::size_t>(n); ++i) x[i] = T(0);
+  for (std::size_t i = 0; i < to_size(n); ++i) x[i] = T(0);
   return false;
 }
 

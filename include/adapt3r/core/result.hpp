@@ -166,14 +166,34 @@ class [[nodiscard]] Result {
 struct Ok {};
 using VoidResult = Result<Ok>;
 
-/// Moves r's value into dst, or returns r's error, so a loader of many parts reads
-/// `if (auto e = move_into(part_, load_part()); !e) return e.error();`.
+/// Moves r's value into dst, or returns r's error (a VoidResult, for code that goes on or collects
+/// errors; loaders propagate with ADAPT3R_TRY below).
 template <class T>
 [[nodiscard]] VoidResult move_into(T& dst, Result<T> r) {
   if (!r) return r.error();
   dst = std::move(r).value();
   return Ok{};
 }
+
+// Error propagation in loaders (functions returning any Result<U>):
+//   ADAPT3R_TRY(auto cfg, root.object("normalizer"));  declares cfg = the value, or returns the error
+//   ADAPT3R_TRY(layer.weight, ws.load_vector(...));      assigns an existing object instead
+//   ADAPT3R_RETURN_IF_ERROR(check_shape(t, dims));       a VoidResult (or any Result) that must be ok
+// Each expands to several statements, so it stands where a statement may, not as the body of an
+// unbraced if/for. The expression is evaluated once; commas in it need no extra parentheses.
+#define ADAPT3R_TRY(lhs, ...) \
+  ADAPT3R_TRY_IMPL_(ADAPT3R_TRY_CAT_(adapt3r_try_, __LINE__), lhs, __VA_ARGS__)
+#define ADAPT3R_RETURN_IF_ERROR(...)                                    \
+  do {                                                                  \
+    if (auto adapt3r_try_status_ = (__VA_ARGS__); !adapt3r_try_status_) \
+      return adapt3r_try_status_.error();                               \
+  } while (false)
+#define ADAPT3R_TRY_CAT_(a, b) ADAPT3R_TRY_CAT2_(a, b)
+#define ADAPT3R_TRY_CAT2_(a, b) a##b
+#define ADAPT3R_TRY_IMPL_(tmp, lhs, ...) \
+  auto tmp = (__VA_ARGS__);              \
+  if (!tmp) return tmp.error();          \
+  lhs = std::move(tmp).value()
 
 /// Builds an Error; a small helper so call sites read `return make_error(code, msg);`.
 [[nodiscard]] inline Error make_error(ErrorCode code, std::string message) {

@@ -24,6 +24,7 @@
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/core/finite.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -74,29 +75,21 @@ class Adapt3REncoder {
   /// ws.check_all_used() (the head's tensors are loaded by the head).
   [[nodiscard]] static Result<Adapt3REncoder> load(model::WeightStore& ws,
                                                    const EncoderOptions& options = {}) {
-    auto cfg = EncoderConfig::read(ws.config());
-    if (!cfg) return cfg.error();
+    ADAPT3R_TRY(auto cfg, EncoderConfig::read(ws.config()));
     Adapt3REncoder e;
-    e.cfg_ = std::move(cfg).value();
+    e.cfg_ = std::move(cfg);
     e.opt_ = options;
     if (options.fp16 != EncoderOptions::Fp16::from_model)
       e.cfg_.fp16 = options.fp16 == EncoderOptions::Fp16::on;
     const EncoderConfig& c = e.cfg_;
     const auto u = [](Index v) { return static_cast<std::uint64_t>(v); };
 
-    auto task = TaskEncoder<Scalar>::load(ws, c.task);
-    if (!task) return task.error();
-    e.task_ = std::move(task).value();
-    auto low = MLPProj<Scalar>::load(ws, c.lowdim_encoder);
-    if (!low) return low.error();
-    e.lowdim_ = std::move(low).value();
-    auto boxes = ws.load_vector<Scalar>("encoder.boundaries", {u(c.boundary_rows), 2, 3});
-    if (!boxes) return boxes.error();
-    e.boxes_ = std::move(boxes).value();
-    auto hand = ws.load_vector<Scalar>("encoder.hand_frame_boundaries", {2, 3});
-    if (!hand) return hand.error();
-    e.hand_box_.lo = Eigen::Matrix<Scalar, 3, 1>(hand.value()[0], hand.value()[1], hand.value()[2]);
-    e.hand_box_.hi = Eigen::Matrix<Scalar, 3, 1>(hand.value()[3], hand.value()[4], hand.value()[5]);
+    ADAPT3R_TRY(e.task_, TaskEncoder<Scalar>::load(ws, c.task));
+    ADAPT3R_TRY(e.lowdim_, MLPProj<Scalar>::load(ws, c.lowdim_encoder));
+    ADAPT3R_TRY(e.boxes_, ws.load_vector<Scalar>("encoder.boundaries", {u(c.boundary_rows), 2, 3}));
+    ADAPT3R_TRY(auto hand, ws.load_vector<Scalar>("encoder.hand_frame_boundaries", {2, 3}));
+    e.hand_box_.lo = Eigen::Matrix<Scalar, 3, 1>(hand[0], hand[1], hand[2]);
+    e.hand_box_.hi = Eigen::Matrix<Scalar, 3, 1>(hand[3], hand[4], hand[5]);
     // The crops keep lo < p < hi: a box that is not finite or has lo >= hi on an axis keeps no point
     // on any input, so an enabled crop with one is refused rather than masking every cloud.
     const auto check_box = [](const char* tensor, const Scalar* b, Index row) -> VoidResult {
@@ -109,37 +102,25 @@ class Adapt3REncoder {
                                 " (a crop box needs finite lo < hi)");
       return Ok{};
     };
-    if (c.do_crop)
+    if (c.do_crop) {
       for (Index r = 0; r < c.boundary_rows; ++r)
-        if (auto ok = check_box("encoder.boundaries", e.boxes_.data() + 6 * r, r); !ok)
-          return ok.error();
+        ADAPT3R_RETURN_IF_ERROR(check_box("encoder.boundaries", e.boxes_.data() + 6 * r, r));
+    }
     if (c.do_hand_crop)
-      if (auto ok = check_box("encoder.hand_frame_boundaries", hand.value().data(), 0); !ok)
-        return ok.error();
-    auto ex = AttentionExtractor<Scalar>::load(ws, c.extractor);
-    if (!ex) return ex.error();
-    e.extractor_ = std::move(ex).value();
+      ADAPT3R_RETURN_IF_ERROR(check_box("encoder.hand_frame_boundaries", hand.data(), 0));
+    ADAPT3R_TRY(e.extractor_, AttentionExtractor<Scalar>::load(ws, c.extractor));
     if (c.do_image) {
-      auto bb = backbone::ClipResNetLayer1<Scalar>::load(ws, "encoder.backbone.");
-      if (!bb) return bb.error();
-      e.backbone_ = std::move(bb).value();
-      auto fpn = backbone::FeaturePyramid<Scalar>::load(
-          ws, "encoder.feature_pyramid.", backbone::ClipResNetLayer1<Scalar>::out_channels,
-          c.hidden_dim);
-      if (!fpn) return fpn.error();
-      e.fpn_ = std::move(fpn).value();
+      ADAPT3R_TRY(e.backbone_, backbone::ClipResNetLayer1<Scalar>::load(ws, "encoder.backbone."));
+      ADAPT3R_TRY(e.fpn_, backbone::FeaturePyramid<Scalar>::load(
+                              ws, "encoder.feature_pyramid.",
+                              backbone::ClipResNetLayer1<Scalar>::out_channels, c.hidden_dim));
     } else {
       ws.ignore_prefix("encoder.backbone.");
       ws.ignore_prefix("encoder.feature_pyramid.");
     }
-    auto lp = LangProj<Scalar>::load(ws, c.task.embed_dim, c.hidden_dim);
-    if (!lp) return lp.error();
-    e.lang_proj_ = std::move(lp).value();
+    ADAPT3R_TRY(e.lang_proj_, LangProj<Scalar>::load(ws, c.task.embed_dim, c.hidden_dim));
     if (!c.do_lang) ws.ignore_prefix("encoder.lang_proj.");
-    if (auto r =
-            move_into(e.proprio_norm_, ProprioNormalizer<Scalar>::load(ws, ws.config(), c.lowdim));
-        !r)
-      return r.error();
+    ADAPT3R_TRY(e.proprio_norm_, ProprioNormalizer<Scalar>::load(ws, ws.config(), c.lowdim));
     return e;
   }
 
@@ -172,7 +153,7 @@ class Adapt3REncoder {
     const Index C = c.n_cam(), H = c.height, W = c.width, h = c.feature_height(),
                 wd = c.feature_width();
     const Index N = c.cloud_points(), M = c.num_points, D = c.hidden_dim;
-    const auto n = [](Index v) { return static_cast<std::size_t>(v); };
+    const auto n = [](Index v) { return to_size(v); };
     w.camera_parallel_ = c.do_image && T > 1 && C >= T && C % T == 0;
     const Index cam_bufs = w.camera_parallel_ ? C : 1;
     std::size_t cam_scratch = 0;
@@ -188,9 +169,7 @@ class Adapt3REncoder {
         .max(task_.workspace_size(T));
     rest.max(lang_proj_.workspace_size(T));
     const std::size_t scratch = std::max(w.camera_scratch_bytes_ * n(cam_bufs), rest.bytes());
-    auto ws = Workspace::create(scratch);
-    if (!ws) return ws.error();
-    w.scratch_ = std::move(ws).value();
+    ADAPT3R_TRY(w.scratch_, Workspace::create(scratch));
     w.cams_.resize(n(C));
     w.depth_m_.resize(n(C * H * W));
     if (c.do_image) {
@@ -313,7 +292,7 @@ class Adapt3REncoder {
   // cameras and T_hand_world), converted once here for every later stage.
   Status check(const Observation& obs, EncoderWorkspace<Scalar>& w) const noexcept {
     const EncoderConfig& c = cfg_;
-    const auto n = [](Index v) { return static_cast<std::size_t>(v); };
+    const auto n = [](Index v) { return to_size(v); };
     const std::size_t C = n(c.n_cam()), px = n(c.height * c.width);
     if (obs.n_cam != C || obs.height != n(c.height) || obs.width != n(c.width))
       return Status::observation_mismatch;
@@ -370,7 +349,7 @@ class Adapt3REncoder {
     const EncoderConfig& c = cfg_;
     const Index H = c.height, W = c.width, h = c.feature_height(), wd = c.feature_width();
     const Index N = c.cloud_points();
-    const auto n = [](Index v) { return static_cast<std::size_t>(v); };
+    const auto n = [](Index v) { return to_size(v); };
     DepthDecoding<Scalar> dd;
     dd.division = opt_.depth_division;
     const Span<Scalar> depth_m(w.depth_m_.data(), w.depth_m_.size());
@@ -415,7 +394,7 @@ class Adapt3REncoder {
     if (!c.do_image) return;
     const Index C = c.n_cam(), hw = c.feature_height() * c.feature_width(), N = c.cloud_points(),
                 D = c.hidden_dim;
-    const auto n = [](Index v) { return static_cast<std::size_t>(v); };
+    const auto n = [](Index v) { return to_size(v); };
     if (!obs.features.empty()) {
       for (Index cam = 0; cam < C; ++cam)
         for (Index d = 0; d < D; ++d)
@@ -435,7 +414,7 @@ class Adapt3REncoder {
   Status sample(const Observation& obs, EncoderWorkspace<Scalar>& w) const noexcept {
     const EncoderConfig& c = cfg_;
     const Index N = c.cloud_points(), M = c.num_points, D = c.hidden_dim;
-    const auto n = [](Index v) { return static_cast<std::size_t>(v); };
+    const auto n = [](Index v) { return to_size(v); };
     if (!obs.fps_indices.empty()) {
       std::copy(obs.fps_indices.begin(), obs.fps_indices.end(), w.fps_idx_.begin());
     } else if (c.downsample == DownsampleMode::none) {
@@ -452,7 +431,7 @@ class Adapt3REncoder {
       if (!r.ok()) return r.status;
     }
     for (Index m = 0; m < M; ++m) {
-      const auto i = static_cast<std::size_t>(w.fps_idx_[n(m)]);
+      const auto i = to_size(w.fps_idx_[n(m)]);
       for (std::size_t k = 0; k < 3; ++k) w.sel_pos_[n(m) * 3 + k] = w.points_hand_[3 * i + k];
       w.sel_mask_[n(m)] = w.keep_[i] != 0;
     }
@@ -480,7 +459,7 @@ class Adapt3REncoder {
     const EncoderConfig& c = cfg_;
     const Index M = c.num_points, D = c.hidden_dim, F = c.extractor.in_channels,
                 P = c.pos_channels();
-    const auto n = [](Index v) { return static_cast<std::size_t>(v); };
+    const auto n = [](Index v) { return to_size(v); };
     ThreadPool* pool = w.pool_;
     Span<std::byte> scratch = w.scratch_.bytes();
     Status s = Status::ok;
@@ -528,7 +507,7 @@ class Adapt3REncoder {
                     ThreadPool* pool) const noexcept {
     const EncoderConfig& c = cfg_;
     const Index H = c.height, W = c.width, hw = c.feature_height() * c.feature_width();
-    const auto n = [](Index v) { return static_cast<std::size_t>(v); };
+    const auto n = [](Index v) { return to_size(v); };
     const auto one = [&](Index cam, Index buf, ThreadPool* p) noexcept {
       Scalar* image = w.image_.data() + buf * 3 * H * W;
       Scalar* l1 = w.layer1_.data() + buf * backbone::ClipResNetLayer1<Scalar>::out_channels * hw;

@@ -14,6 +14,7 @@
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/finite.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -48,51 +49,37 @@ struct AttentionExtractorConfig {
 /// (do_image + do_lang)·hidden_dim + do_pos·(nerf ? hidden_dim : 3) + 3·do_rgb.
 [[nodiscard]] inline Result<std::ptrdiff_t> point_feature_channels(
     const model::ConfigReader& encoder) {
-  auto d = encoder.integer("hidden_dim", 1, 1 << 16);
-  if (!d) return d.error();
-  auto do_image = encoder.boolean("do_image");
-  if (!do_image) return do_image.error();
-  auto do_lang = encoder.boolean("do_lang");
-  if (!do_lang) return do_lang.error();
-  auto do_pos = encoder.boolean("do_pos");
-  if (!do_pos) return do_pos.error();
-  auto do_rgb = encoder.boolean("do_rgb");
-  if (!do_rgb) return do_rgb.error();
-  auto proj = encoder.choice("xyz_proj_type", {"nerf", "none"});
-  if (!proj) return proj.error();
-  const std::ptrdiff_t D = static_cast<std::ptrdiff_t>(d.value());
-  return (std::ptrdiff_t(do_image.value()) + std::ptrdiff_t(do_lang.value())) * D +
-         (do_pos.value() ? (proj.value() == "nerf" ? D : 3) : 0) + (do_rgb.value() ? 3 : 0);
+  ADAPT3R_TRY(auto d, encoder.integer("hidden_dim", 1, 1 << 16));
+  ADAPT3R_TRY(auto do_image, encoder.boolean("do_image"));
+  ADAPT3R_TRY(auto do_lang, encoder.boolean("do_lang"));
+  ADAPT3R_TRY(auto do_pos, encoder.boolean("do_pos"));
+  ADAPT3R_TRY(auto do_rgb, encoder.boolean("do_rgb"));
+  ADAPT3R_TRY(auto proj, encoder.choice("xyz_proj_type", {"nerf", "none"}));
+  const std::ptrdiff_t D = static_cast<std::ptrdiff_t>(d);
+  return (std::ptrdiff_t(do_image) + std::ptrdiff_t(do_lang)) * D +
+         (do_pos ? (proj == "nerf" ? D : 3) : 0) + (do_rgb ? 3 : 0);
 }
 
 inline Result<AttentionExtractorConfig> AttentionExtractorConfig::read(
     const model::ConfigReader& encoder) {
   AttentionExtractorConfig c;
-  auto in = point_feature_channels(encoder);
-  if (!in) return in.error();
-  c.in_channels = in.value();
-  auto ex = encoder.object("extractor");
-  if (!ex) return ex.error();
-  const model::ConfigReader& e = ex.value();
-  auto hidden = e.integer("hidden_dim", 1, 1 << 16);
-  if (!hidden) return hidden.error();
-  auto heads = e.integer("num_heads", 1, 1 << 12);
-  if (!heads) return heads.error();
-  auto out = e.integer("out_channels", 1, 1 << 16);
-  if (!out) return out.error();
-  auto ln = e.boolean("use_layernorm");
-  if (!ln) return ln.error();
-  auto fn = e.choice("final_norm", {"none", "layernorm"});
-  if (!fn) return fn.error();
-  if (hidden.value() % heads.value() != 0)
-    return e.invalid("num_heads", "must divide hidden_dim (" + std::to_string(hidden.value()) +
+  ADAPT3R_TRY(c.in_channels, point_feature_channels(encoder));
+  ADAPT3R_TRY(auto ex, encoder.object("extractor"));
+  const model::ConfigReader& e = ex;
+  ADAPT3R_TRY(auto hidden, e.integer("hidden_dim", 1, 1 << 16));
+  ADAPT3R_TRY(auto heads, e.integer("num_heads", 1, 1 << 12));
+  ADAPT3R_TRY(auto out, e.integer("out_channels", 1, 1 << 16));
+  ADAPT3R_TRY(auto ln, e.boolean("use_layernorm"));
+  ADAPT3R_TRY(auto fn, e.choice("final_norm", {"none", "layernorm"}));
+  if (hidden % heads != 0)
+    return e.invalid("num_heads", "must divide hidden_dim (" + std::to_string(hidden) +
                                       "), as the authors' constructor asserts; got " +
-                                      std::to_string(heads.value()));
-  c.hidden_dim = static_cast<std::ptrdiff_t>(hidden.value());
-  c.num_heads = static_cast<std::ptrdiff_t>(heads.value());
-  c.out_channels = static_cast<std::ptrdiff_t>(out.value());
-  c.use_layernorm = ln.value();
-  c.final_norm = fn.value() == "layernorm" ? FinalNorm::layernorm : FinalNorm::none;
+                                      std::to_string(heads));
+  c.hidden_dim = static_cast<std::ptrdiff_t>(hidden);
+  c.num_heads = static_cast<std::ptrdiff_t>(heads);
+  c.out_channels = static_cast<std::ptrdiff_t>(out);
+  c.use_layernorm = ln;
+  c.final_norm = fn == "layernorm" ? FinalNorm::layernorm : FinalNorm::none;
   return c;
 }
 
@@ -136,51 +123,42 @@ class AttentionExtractor {
     AttentionExtractor ex;
     ex.cfg_ = cfg;
 
-    auto q = ws.load_vector<Scalar>(prefix + "queries", model::tensor_shape(nq, h));
-    if (!q) return q.error();
+    ADAPT3R_TRY(auto q, ws.load_vector<Scalar>(prefix + "queries", model::tensor_shape(nq, h)));
     const double scale = 1.0 / std::sqrt(static_cast<double>(h));
-    for (Scalar& v : q.value()) v = static_cast<Scalar>(static_cast<double>(v) * scale);
-    auto qp = PackedMatrix<Scalar>::pack_a(q.value().data(), nq, h, h, Transpose::no);
-    if (!qp) return qp.error();
-    ex.queries_ = std::move(qp).value();
+    for (Scalar& v : q) v = static_cast<Scalar>(static_cast<double>(v) * scale);
+    ADAPT3R_TRY(ex.queries_, PackedMatrix<Scalar>::pack_a(q.data(), nq, h, h, Transpose::no));
 
     // K_mlp.0 and V_mlp.0 read the same x: one GEMM of width 2·hidden computes both.
-    auto k0 = model::read_layer<Scalar>(ws, prefix + "K_mlp.0.", model::tensor_shape(h, in));
-    if (!k0) return k0.error();
-    auto v0 = model::read_layer<Scalar>(ws, prefix + "V_mlp.0.", model::tensor_shape(h, in));
-    if (!v0) return v0.error();
-    std::vector<Scalar> w01(k0.value().weight), b01(k0.value().bias);
-    w01.insert(w01.end(), v0.value().weight.begin(), v0.value().weight.end());
-    b01.insert(b01.end(), v0.value().bias.begin(), v0.value().bias.end());
-    auto l0 = nn::Linear<Scalar>::create(Span<const Scalar>(w01.data(), w01.size()),
-                                         Span<const Scalar>(b01.data(), b01.size()), in, 2 * h);
-    if (!l0) return l0.error();
-    ex.layer0_ = std::move(l0).value();
+    ADAPT3R_TRY(auto k0,
+                model::read_layer<Scalar>(ws, prefix + "K_mlp.0.", model::tensor_shape(h, in)));
+    ADAPT3R_TRY(auto v0,
+                model::read_layer<Scalar>(ws, prefix + "V_mlp.0.", model::tensor_shape(h, in)));
+    std::vector<Scalar> w01(k0.weight), b01(k0.bias);
+    w01.insert(w01.end(), v0.weight.begin(), v0.weight.end());
+    b01.insert(b01.end(), v0.bias.begin(), v0.bias.end());
+    ADAPT3R_TRY(ex.layer0_,
+                nn::Linear<Scalar>::create(Span<const Scalar>(w01.data(), w01.size()),
+                                           Span<const Scalar>(b01.data(), b01.size()), in, 2 * h));
 
     const char* mlp_names[2] = {"K_mlp.", "V_mlp."};
     for (int m = 0; m < 2; ++m) {
       for (int i = 0; i < 3; ++i) {
-        auto l = model::load_linear<Scalar>(
-            ws, prefix + mlp_names[m] + std::to_string(3 * (i + 1)) + ".", h, h);
-        if (!l) return l.error();
-        ex.mlp_[m][i] = std::move(l).value();
+        ADAPT3R_TRY(ex.mlp_[m][i],
+                    model::load_linear<Scalar>(
+                        ws, prefix + mlp_names[m] + std::to_string(3 * (i + 1)) + ".", h, h));
         if (cfg.use_layernorm) {
-          auto n = model::load_layer_norm<Scalar>(
-              ws, prefix + mlp_names[m] + std::to_string(3 * i + 1) + ".", h);
-          if (!n) return n.error();
-          ex.norm_[m][i] = std::move(n).value();
+          ADAPT3R_TRY(ex.norm_[m][i],
+                      model::load_layer_norm<Scalar>(
+                          ws, prefix + mlp_names[m] + std::to_string(3 * i + 1) + ".", h));
         }
       }
     }
     const std::string fp = prefix + (cfg.final_norm == FinalNorm::layernorm ? "final_projection.0."
                                                                             : "final_projection.");
-    auto fl = model::load_linear<Scalar>(ws, fp, nq * h, out);
-    if (!fl) return fl.error();
-    ex.final_ = std::move(fl).value();
+    ADAPT3R_TRY(ex.final_, model::load_linear<Scalar>(ws, fp, nq * h, out));
     if (cfg.final_norm == FinalNorm::layernorm) {
-      auto n = model::load_layer_norm<Scalar>(ws, prefix + "final_projection.1.", out);
-      if (!n) return n.error();
-      ex.final_norm_ = std::move(n).value();
+      ADAPT3R_TRY(ex.final_norm_,
+                  model::load_layer_norm<Scalar>(ws, prefix + "final_projection.1.", out));
     }
     return ex;
   }
@@ -191,7 +169,7 @@ class AttentionExtractor {
   /// `threads` participants (1 = no pool). Allocate it once per thread (adapt3r::Workspace).
   [[nodiscard]] WorkspaceSize workspace_size(Index max_points, int threads = 1) const noexcept {
     const Index M = max_points, h = cfg_.hidden_dim, nq = cfg_.num_heads;
-    const auto n = [](Index v) { return static_cast<std::size_t>(v); };
+    const auto n = [](Index v) { return to_size(v); };
     WorkspaceSize s;
     s.add<Scalar>(n(M * 2 * h));
     for (int i = 0; i < 4; ++i) s.add<Scalar>(n(M * h));
@@ -220,7 +198,7 @@ class AttentionExtractor {
                    "AttentionExtractor::forward: bad arguments");
     ADAPT3R_ASSERT(workspace.size() >= workspace_size(M, threads).bytes(),
                    "AttentionExtractor::forward: workspace too small for num_points / threads");
-    const auto n = [](Index v) { return static_cast<std::size_t>(v); };
+    const auto n = [](Index v) { return to_size(v); };
     Arena arena(workspace);
     Scalar* x01 = arena.allocate<Scalar>(n(M * 2 * h)).data();
     Scalar* a[2];
@@ -302,7 +280,7 @@ class AttentionExtractor {
   }
   void norm_relu(const nn::LayerNorm<Scalar>& norm, Scalar* x, Index rows) const noexcept {
     norm.forward(x, rows, x);
-    relu(x, static_cast<std::size_t>(rows * cfg_.hidden_dim));
+    relu(x, to_size(rows * cfg_.hidden_dim));
   }
 
   AttentionExtractorConfig cfg_;

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "adapt3r/camera/division.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/encoder/attention_extractor.hpp"
 #include "adapt3r/encoder/mlp_proj.hpp"
@@ -66,41 +67,31 @@ struct EncoderConfig {
   /// not implement (do_rgb, feature-space FPS without image features) are `unsupported`.
   [[nodiscard]] static Result<EncoderConfig> read(const model::ConfigReader& root) {
     EncoderConfig c;
-    auto source = root.string("source");
-    if (!source) return source.error();
-    c.fp16 = source.value() == kAuthorsSource;
-    auto er = root.object("encoder");
-    if (!er) return er.error();
-    const model::ConfigReader& e = er.value();
-    auto type = e.choice("type", {"adapt3r"});
-    if (!type) return type.error();
-    auto D = e.integer("hidden_dim", 1, 1 << 14);
-    if (!D) return D.error();
-    c.hidden_dim = static_cast<std::ptrdiff_t>(D.value());
-    auto M = e.integer("num_points", 1, 1 << 20);
-    if (!M) return M.error();
-    c.num_points = static_cast<std::ptrdiff_t>(M.value());
-    auto mode = e.choice("downsample_mode", {"feat", "pos", "none"});
-    if (!mode) return mode.error();
-    c.downsample = mode.value() == "feat"  ? DownsampleMode::feat
-                   : mode.value() == "pos" ? DownsampleMode::pos
-                                           : DownsampleMode::none;
+    ADAPT3R_TRY(auto source, root.string("source"));
+    c.fp16 = source == kAuthorsSource;
+    ADAPT3R_TRY(auto er, root.object("encoder"));
+    const model::ConfigReader& e = er;
+    ADAPT3R_RETURN_IF_ERROR(e.choice("type", {"adapt3r"}));
+    ADAPT3R_TRY(auto D, e.integer("hidden_dim", 1, 1 << 14));
+    c.hidden_dim = static_cast<std::ptrdiff_t>(D);
+    ADAPT3R_TRY(auto M, e.integer("num_points", 1, 1 << 20));
+    c.num_points = static_cast<std::ptrdiff_t>(M);
+    ADAPT3R_TRY(auto mode, e.choice("downsample_mode", {"feat", "pos", "none"}));
+    c.downsample = mode == "feat"  ? DownsampleMode::feat
+                   : mode == "pos" ? DownsampleMode::pos
+                                   : DownsampleMode::none;
     for (auto [key, out] : {std::pair<const char*, bool*>{"do_crop", &c.do_crop},
                             {"do_hand_crop", &c.do_hand_crop},
                             {"hand_frame", &c.hand_frame},
                             {"do_image", &c.do_image},
                             {"do_lang", &c.do_lang},
                             {"do_pos", &c.do_pos}}) {
-      auto b = e.boolean(key);
-      if (!b) return b.error();
-      *out = b.value();
+      ADAPT3R_TRY(*out, e.boolean(key));
     }
-    auto rgb = e.boolean("do_rgb");
-    if (!rgb) return rgb.error();
-    if (rgb.value()) return e.unsupported("do_rgb", "is true: per-point RGB is not implemented");
-    auto proj = e.choice("xyz_proj_type", {"nerf", "none"});
-    if (!proj) return proj.error();
-    c.nerf = proj.value() == "nerf";
+    ADAPT3R_TRY(auto rgb, e.boolean("do_rgb"));
+    if (rgb) return e.unsupported("do_rgb", "is true: per-point RGB is not implemented");
+    ADAPT3R_TRY(auto proj, e.choice("xyz_proj_type", {"nerf", "none"}));
+    c.nerf = proj == "nerf";
     if (c.do_pos && c.nerf && c.hidden_dim % 6 != 0)
       return e.invalid("hidden_dim", "must be a multiple of 6 with the NeRF encoding (got " +
                                          std::to_string(c.hidden_dim) + ")");
@@ -115,17 +106,16 @@ struct EncoderConfig {
       const io::JsonValue& item = cams->items()[i];
       if (!item.is_object())
         return e.invalid("cameras", "[" + std::to_string(i) + "] must be an object");
-      auto name = model::ConfigReader(item, e.path() + ".cameras[" + std::to_string(i) + "]")
-                      .string("name");
-      if (!name) return name.error();
-      c.cameras.push_back(name.value());
+      ADAPT3R_TRY(auto name,
+                  model::ConfigReader(item, e.path() + ".cameras[" + std::to_string(i) + "]")
+                      .string("name"));
+      c.cameras.push_back(name);
     }
-    auto size = e.integers("image_size", 8, 1 << 14);
-    if (!size) return size.error();
-    if (size.value().size() != 2 || size.value()[0] % 4 != 0 || size.value()[1] % 4 != 0)
+    ADAPT3R_TRY(auto size, e.integers("image_size", 8, 1 << 14));
+    if (size.size() != 2 || size[0] % 4 != 0 || size[1] % 4 != 0)
       return e.invalid("image_size", "must be [H, W], both multiples of 4 and at least 8");
-    c.height = static_cast<std::ptrdiff_t>(size.value()[0]);
-    c.width = static_cast<std::ptrdiff_t>(size.value()[1]);
+    c.height = static_cast<std::ptrdiff_t>(size[0]);
+    c.width = static_cast<std::ptrdiff_t>(size[1]);
     if (c.downsample == DownsampleMode::none && c.num_points != c.cloud_points())
       return e.invalid("num_points",
                        "must equal cameras·(H/4)·(W/4) = " + std::to_string(c.cloud_points()) +
@@ -139,25 +129,16 @@ struct EncoderConfig {
       if (!item.is_object())
         return e.invalid("lowdim", "[" + std::to_string(i) + "] must be an object");
       model::ConfigReader r(item, e.path() + ".lowdim[" + std::to_string(i) + "]");
-      auto key = r.string("key");
-      if (!key) return key.error();
-      auto dim = r.integer("dim", 1, 1 << 16);
-      if (!dim) return dim.error();
-      c.lowdim.emplace_back(key.value(), dim.value());
-      c.lowdim_dim += static_cast<std::ptrdiff_t>(dim.value());
+      ADAPT3R_TRY(auto key, r.string("key"));
+      ADAPT3R_TRY(auto dim, r.integer("dim", 1, 1 << 16));
+      c.lowdim.emplace_back(key, dim);
+      c.lowdim_dim += static_cast<std::ptrdiff_t>(dim);
     }
-    auto rows = e.integer_or("boundary_rows", 1, 1, 1 << 20);
-    if (!rows) return rows.error();
-    c.boundary_rows = static_cast<std::ptrdiff_t>(rows.value());
-    auto task = TaskEncoderConfig::read(e);
-    if (!task) return task.error();
-    c.task = task.value();
-    auto ex = AttentionExtractorConfig::read(e);
-    if (!ex) return ex.error();
-    c.extractor = ex.value();
-    auto le = MLPProjConfig::read(e);
-    if (!le) return le.error();
-    c.lowdim_encoder = le.value();
+    ADAPT3R_TRY(auto rows, e.integer_or("boundary_rows", 1, 1, 1 << 20));
+    c.boundary_rows = static_cast<std::ptrdiff_t>(rows);
+    ADAPT3R_TRY(c.task, TaskEncoderConfig::read(e));
+    ADAPT3R_TRY(c.extractor, AttentionExtractorConfig::read(e));
+    ADAPT3R_TRY(c.lowdim_encoder, MLPProjConfig::read(e));
     return c;
   }
 };
@@ -166,12 +147,12 @@ struct EncoderConfig {
 /// read_observation / load_observation.
 [[nodiscard]] inline ObservationSpec observation_spec(const EncoderConfig& c) {
   ObservationSpec s;
-  s.n_cam = static_cast<std::size_t>(c.n_cam());
-  s.height = static_cast<std::size_t>(c.height);
-  s.width = static_cast<std::size_t>(c.width);
-  for (const auto& [key, dim] : c.lowdim) s.proprio.push_back({key, static_cast<std::size_t>(dim)});
+  s.n_cam = to_size(c.n_cam());
+  s.height = to_size(c.height);
+  s.width = to_size(c.width);
+  for (const auto& [key, dim] : c.lowdim) s.proprio.push_back({key, to_size(dim)});
   s.require_task_emb = c.task.type == TaskInput::vector;
-  s.task_emb_dim = static_cast<std::size_t>(c.task.input_dim);
+  s.task_emb_dim = to_size(c.task.input_dim);
   return s;
 }
 

@@ -10,6 +10,7 @@
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/finite.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -39,9 +40,7 @@ class LangProj {
     p.in_ = lang_embed_dim;
     p.out_ = hidden_dim;
     if (lang_embed_dim != hidden_dim) {
-      auto l = model::load_linear<Scalar>(ws, prefix, lang_embed_dim, hidden_dim);
-      if (!l) return l.error();
-      p.linear_ = std::move(l).value();
+      ADAPT3R_TRY(p.linear_, model::load_linear<Scalar>(ws, prefix, lang_embed_dim, hidden_dim));
       p.identity_ = false;
     }
     return p;
@@ -51,11 +50,9 @@ class LangProj {
   [[nodiscard]] static Result<LangProj> load(model::WeightStore& ws,
                                              const model::ConfigReader& encoder,
                                              const std::string& prefix = "encoder.lang_proj.") {
-    auto l = encoder.integer("lang_embed_dim", 1, 1 << 16);
-    if (!l) return l.error();
-    auto h = encoder.integer("hidden_dim", 1, 1 << 16);
-    if (!h) return h.error();
-    return load(ws, l.value(), h.value(), prefix);
+    ADAPT3R_TRY(auto l, encoder.integer("lang_embed_dim", 1, 1 << 16));
+    ADAPT3R_TRY(auto h, encoder.integer("hidden_dim", 1, 1 << 16));
+    return load(ws, l, h, prefix);
   }
 
   [[nodiscard]] bool is_identity() const noexcept { return identity_; }
@@ -73,7 +70,7 @@ class LangProj {
   /// @pre out does not alias t.
   [[nodiscard]] Status forward(const Scalar* t, Scalar* out, Span<std::byte> workspace,
                                ThreadPool* pool = nullptr) const noexcept {
-    const auto d = static_cast<std::size_t>(out_);
+    const auto d = to_size(out_);
     if (identity_) {
       std::memcpy(out, t, d * sizeof(Scalar));
     } else {

@@ -11,6 +11,7 @@
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/finite.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -43,24 +44,18 @@ struct MLPProjConfig {
       if (!item.is_object())
         return encoder.invalid("lowdim", "[" + std::to_string(i) + "] must be an object");
       model::ConfigReader r(item, path);
-      auto dim = r.integer("dim", 1, 1 << 16);
-      if (!dim) return dim.error();
-      auto key = r.string("key");
-      if (!key) return key.error();
-      c.input_size += static_cast<std::ptrdiff_t>(dim.value());
+      ADAPT3R_TRY(auto dim, r.integer("dim", 1, 1 << 16));
+      ADAPT3R_RETURN_IF_ERROR(r.string("key"));
+      c.input_size += static_cast<std::ptrdiff_t>(dim);
     }
-    auto le = encoder.object("lowdim_encoder");
-    if (!le) return le.error();
-    auto layers = le.value().integer("num_layers", 1, 64);
-    if (!layers) return layers.error();
-    auto out = le.value().integer("output_size", 1, 1 << 16);
-    if (!out) return out.error();
-    c.num_layers = static_cast<int>(layers.value());
-    c.output_size = static_cast<std::ptrdiff_t>(out.value());
+    ADAPT3R_TRY(auto le, encoder.object("lowdim_encoder"));
+    ADAPT3R_TRY(auto layers, le.integer("num_layers", 1, 64));
+    ADAPT3R_TRY(auto out, le.integer("output_size", 1, 1 << 16));
+    c.num_layers = static_cast<int>(layers);
+    c.output_size = static_cast<std::ptrdiff_t>(out);
     if (c.num_layers > 1) {
-      auto hidden = le.value().integer("hidden_size", 1, 1 << 16);
-      if (!hidden) return hidden.error();
-      c.hidden_size = static_cast<std::ptrdiff_t>(hidden.value());
+      ADAPT3R_TRY(auto hidden, le.integer("hidden_size", 1, 1 << 16));
+      c.hidden_size = static_cast<std::ptrdiff_t>(hidden);
     }
     return c;
   }
@@ -93,9 +88,9 @@ class MLPProj {
     for (int i = 0; i < cfg.num_layers; ++i) {
       const Index in = i == 0 ? cfg.input_size : cfg.hidden_size;
       const Index out = i == cfg.num_layers - 1 ? cfg.output_size : cfg.hidden_size;
-      auto l = model::load_linear<Scalar>(ws, prefix + std::to_string(3 * i) + ".", in, out);
-      if (!l) return l.error();
-      p.layers_.push_back(std::move(l).value());
+      ADAPT3R_TRY(auto l,
+                  model::load_linear<Scalar>(ws, prefix + std::to_string(3 * i) + ".", in, out));
+      p.layers_.push_back(std::move(l));
     }
     return p;
   }
@@ -106,8 +101,8 @@ class MLPProj {
   [[nodiscard]] WorkspaceSize workspace_size(Index max_rows, int threads = 1) const noexcept {
     WorkspaceSize s;
     if (cfg_.num_layers > 1) {
-      s.add<Scalar>(static_cast<std::size_t>(max_rows * cfg_.hidden_size));
-      s.add<Scalar>(static_cast<std::size_t>(max_rows * cfg_.hidden_size));
+      s.add<Scalar>(to_size(max_rows * cfg_.hidden_size));
+      s.add<Scalar>(to_size(max_rows * cfg_.hidden_size));
     }
     std::size_t g = 0;
     for (const auto& l : layers_) g = std::max(g, l.scratch_size(max_rows, threads));
@@ -126,8 +121,8 @@ class MLPProj {
     Arena arena(workspace);
     Scalar* buf[2] = {nullptr, nullptr};
     if (cfg_.num_layers > 1) {
-      buf[0] = arena.allocate<Scalar>(static_cast<std::size_t>(rows * cfg_.hidden_size)).data();
-      buf[1] = arena.allocate<Scalar>(static_cast<std::size_t>(rows * cfg_.hidden_size)).data();
+      buf[0] = arena.allocate<Scalar>(to_size(rows * cfg_.hidden_size)).data();
+      buf[1] = arena.allocate<Scalar>(to_size(rows * cfg_.hidden_size)).data();
     }
     std::size_t g = 0;
     for (const auto& l : layers_) g = std::max(g, l.scratch_size(rows, threads));
@@ -141,8 +136,7 @@ class MLPProj {
                          last ? nn::Activation::none : nn::Activation::relu);
       in = dst;
     }
-    if (!finite_or_zero(y, static_cast<std::size_t>(rows * cfg_.output_size)))
-      return Status::non_finite_input;
+    if (!finite_or_zero(y, to_size(rows * cfg_.output_size))) return Status::non_finite_input;
     return Status::ok;
   }
 

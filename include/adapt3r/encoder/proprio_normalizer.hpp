@@ -30,18 +30,16 @@ class ProprioNormalizer {
   [[nodiscard]] static Result<ProprioNormalizer> load(
       model::WeightStore& ws, const model::ConfigReader& root,
       const std::vector<std::pair<std::string, std::ptrdiff_t>>& lowdim) {
-    auto settings = model::NormalizerSettings::read(root);
-    if (!settings) return settings.error();
+    ADAPT3R_TRY(auto settings, model::NormalizerSettings::read(root));
     ProprioNormalizer n;
-    n.mode_ = settings.value().mode;
+    n.mode_ = settings.mode;
     for (const auto& [key, width] : lowdim) {
-      if (!settings.value().normalizes(key)) {
+      if (!settings.normalizes(key)) {
         n.keys_.push_back(model::Limits<Scalar>::identity(width));
         continue;
       }
-      auto l = model::Limits<Scalar>::load(ws, key, 1, width);
-      if (!l) return l.error();
-      n.keys_.push_back(std::move(l).value());
+      ADAPT3R_TRY(auto l, model::Limits<Scalar>::load(ws, key, 1, width));
+      n.keys_.push_back(std::move(l));
     }
     return n;
   }

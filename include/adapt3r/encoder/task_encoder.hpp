@@ -10,6 +10,7 @@
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/finite.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -34,22 +35,17 @@ struct TaskEncoderConfig {
   /// Reads `task` and `lang_embed_dim` from the `encoder` object of adapt3r.config.
   [[nodiscard]] static Result<TaskEncoderConfig> read(const model::ConfigReader& encoder) {
     TaskEncoderConfig c;
-    auto d = encoder.integer("lang_embed_dim", 1, 1 << 16);
-    if (!d) return d.error();
-    c.embed_dim = static_cast<std::ptrdiff_t>(d.value());
-    auto task = encoder.object("task");
-    if (!task) return task.error();
-    auto type = task.value().choice("type", {"vector", "onehot"});
-    if (!type) return type.error();
-    if (type.value() == "vector") {
-      auto dim = task.value().integer("dim", 1, 1 << 16);
-      if (!dim) return dim.error();
-      c.input_dim = static_cast<std::ptrdiff_t>(dim.value());
+    ADAPT3R_TRY(auto d, encoder.integer("lang_embed_dim", 1, 1 << 16));
+    c.embed_dim = static_cast<std::ptrdiff_t>(d);
+    ADAPT3R_TRY(auto task, encoder.object("task"));
+    ADAPT3R_TRY(auto type, task.choice("type", {"vector", "onehot"}));
+    if (type == "vector") {
+      ADAPT3R_TRY(auto dim, task.integer("dim", 1, 1 << 16));
+      c.input_dim = static_cast<std::ptrdiff_t>(dim);
     } else {
       c.type = TaskInput::onehot;
-      auto n = task.value().integer("n_tasks", 1, 1 << 24);
-      if (!n) return n.error();
-      c.n_tasks = static_cast<std::ptrdiff_t>(n.value());
+      ADAPT3R_TRY(auto n, task.integer("n_tasks", 1, 1 << 24));
+      c.n_tasks = static_cast<std::ptrdiff_t>(n);
     }
     return c;
   }
@@ -74,17 +70,12 @@ class TaskEncoder {
     TaskEncoder t;
     t.cfg_ = cfg;
     if (cfg.type == TaskInput::vector) {
-      auto l = model::load_linear<Scalar>(ws, prefix, cfg.input_dim, cfg.embed_dim);
-      if (!l) return l.error();
-      t.linear_ = std::move(l).value();
+      ADAPT3R_TRY(t.linear_, model::load_linear<Scalar>(ws, prefix, cfg.input_dim, cfg.embed_dim));
     } else {
-      auto w = ws.load_vector<Scalar>(prefix + "weight",
-                                      model::tensor_shape(cfg.n_tasks, cfg.embed_dim));
-      if (!w) return w.error();
-      auto e = nn::Embedding<Scalar>::create(Span<const Scalar>(w.value().data(), w.value().size()),
-                                             cfg.n_tasks, cfg.embed_dim);
-      if (!e) return e.error();
-      t.table_ = std::move(e).value();
+      ADAPT3R_TRY(auto w, ws.load_vector<Scalar>(prefix + "weight",
+                                                 model::tensor_shape(cfg.n_tasks, cfg.embed_dim)));
+      ADAPT3R_TRY(t.table_, nn::Embedding<Scalar>::create(Span<const Scalar>(w.data(), w.size()),
+                                                          cfg.n_tasks, cfg.embed_dim));
     }
     return t;
   }
@@ -103,7 +94,7 @@ class TaskEncoder {
   ///         non_finite_input (out zeros) if NaN/inf in task_emb reached out. No allocation.
   [[nodiscard]] Status forward(const Scalar* task_emb, Scalar* out, Span<std::byte> workspace,
                                ThreadPool* pool = nullptr) const noexcept {
-    const auto d = static_cast<std::size_t>(cfg_.embed_dim);
+    const auto d = to_size(cfg_.embed_dim);
     if (cfg_.type != TaskInput::vector) {
       for (std::size_t i = 0; i < d; ++i) out[i] = Scalar(0);
       return Status::invalid_argument;
@@ -121,7 +112,7 @@ class TaskEncoder {
   /// @return ok; task_id_out_of_range (out zeros; PyTorch raises) for an id outside [0, n_tasks);
   ///         invalid_argument (out zeros) if the model takes a text feature instead.
   [[nodiscard]] Status forward(std::int64_t task_id, Scalar* out) const noexcept {
-    const auto d = static_cast<std::size_t>(cfg_.embed_dim);
+    const auto d = to_size(cfg_.embed_dim);
     if (cfg_.type != TaskInput::onehot) {
       for (std::size_t i = 0; i < d; ++i) out[i] = Scalar(0);
       return Status::invalid_argument;

@@ -9,6 +9,7 @@
 
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/float16.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
 
@@ -40,7 +41,7 @@ struct FourierEncoding {
   FourierVariant variant = FourierVariant::reference;
 
   [[nodiscard]] std::size_t output_dim() const noexcept {
-    return num_frequencies > 0 ? static_cast<std::size_t>(6 * num_frequencies) : 0;
+    return num_frequencies > 0 ? to_size(6 * num_frequencies) : 0;
   }
 };
 
@@ -62,7 +63,7 @@ template <class Scalar>
       out.size() != points.size() / 3 * encoding.output_dim())
     return Status::invalid_argument;
   const Scalar pi = Scalar(3.14159265358979323846);
-  const std::size_t Ls = static_cast<std::size_t>(L);
+  const std::size_t Ls = to_size(L);
   const bool paper = encoding.variant == FourierVariant::paper;
   bool all_finite = true;
   Scalar* o = out.data();

@@ -12,6 +12,7 @@
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/finite.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -38,24 +39,20 @@ struct ActConfig {
   /// Reads and checks the fields; pre_norm must be false (the only variant the authors ship).
   [[nodiscard]] static Result<ActConfig> read(const model::ConfigReader& head) {
     ActConfig c;
-    auto type = head.choice("type", {"act"});
-    if (!type) return type.error();
-    if (auto r = model::read_sizes(head, {{"chunk_size", &c.chunk_size},
-                                          {"action_dim", &c.action_dim},
-                                          {"embed_dim", &c.embed_dim},
-                                          {"n_heads", &c.n_heads},
-                                          {"enc_layers", &c.enc_layers},
-                                          {"dec_layers", &c.dec_layers},
-                                          {"dim_feedforward", &c.dim_feedforward},
-                                          {"latent_dim", &c.latent_dim}});
-        !r)
-      return r.error();
-    auto pre = head.boolean_or("pre_norm", false);
-    if (!pre) return pre.error();
-    if (pre.value())
+    ADAPT3R_RETURN_IF_ERROR(head.choice("type", {"act"}));
+    ADAPT3R_RETURN_IF_ERROR(model::read_sizes(head, {{"chunk_size", &c.chunk_size},
+                                                     {"action_dim", &c.action_dim},
+                                                     {"embed_dim", &c.embed_dim},
+                                                     {"n_heads", &c.n_heads},
+                                                     {"enc_layers", &c.enc_layers},
+                                                     {"dec_layers", &c.dec_layers},
+                                                     {"dim_feedforward", &c.dim_feedforward},
+                                                     {"latent_dim", &c.latent_dim}}));
+    ADAPT3R_TRY(auto pre, head.boolean_or("pre_norm", false));
+    if (pre)
       return head.invalid("pre_norm", "is true: only the post-norm DETR layers are implemented");
-    if (auto r = model::check_divides(head, "n_heads", c.n_heads, "embed_dim", c.embed_dim); !r)
-      return r.error();
+    ADAPT3R_RETURN_IF_ERROR(
+        model::check_divides(head, "n_heads", c.n_heads, "embed_dim", c.embed_dim));
     return c;
   }
 };
@@ -88,44 +85,35 @@ class ActHead {
 
   [[nodiscard]] static Result<ActHead> load(model::WeightStore& ws, const model::ConfigReader& head,
                                             const HeadLoadOptions& = {}) {
-    auto cfg = ActConfig::read(head);
-    if (!cfg) return cfg.error();
-    const ActConfig& c = cfg.value();
+    ADAPT3R_TRY(auto cfg, ActConfig::read(head));
+    const ActConfig& c = cfg;
     const Index D = c.embed_dim;
     const std::string p = "act_model.";
     ActHead h;
     h.cfg_ = c;
     for (Index l = 0; l < c.enc_layers; ++l) {
-      auto e = detail::PostNormEncoderLayer<Scalar>::load(
-          ws, p + "transformer.encoder.layers." + std::to_string(l) + ".", D, c.n_heads,
-          c.dim_feedforward);
-      if (!e) return e.error();
-      h.encoder_.push_back(std::move(e).value());
+      ADAPT3R_TRY(auto e, detail::PostNormEncoderLayer<Scalar>::load(
+                              ws, p + "transformer.encoder.layers." + std::to_string(l) + ".", D,
+                              c.n_heads, c.dim_feedforward));
+      h.encoder_.push_back(std::move(e));
     }
-    auto d = detail::PostNormDecoderLayer<Scalar>::load(ws, p + "transformer.decoder.layers.0.", D,
-                                                        c.n_heads, c.dim_feedforward);
-    if (!d) return d.error();
-    h.decoder0_ = std::move(d).value();
-    auto n = model::load_layer_norm<Scalar>(ws, p + "transformer.decoder.norm.", D);
-    if (!n) return n.error();
-    h.decoder_norm_ = std::move(n).value();
-    auto a = model::load_linear<Scalar>(ws, p + "action_head.", D, c.action_dim);
-    if (!a) return a.error();
-    h.action_head_ = std::move(a).value();
-    auto q = ws.load_vector<Scalar>(p + "query_embed.weight", model::tensor_shape(c.chunk_size, D));
-    if (!q) return q.error();
-    h.query_pos_ = std::move(q).value();
-    auto pos = ws.load_vector<Scalar>(p + "additional_pos_embed.weight",
-                                      model::tensor_shape(kMemoryTokens, D));
-    if (!pos) return pos.error();
-    h.memory_pos_ = std::move(pos).value();
+    ADAPT3R_TRY(h.decoder0_,
+                detail::PostNormDecoderLayer<Scalar>::load(ws, p + "transformer.decoder.layers.0.",
+                                                           D, c.n_heads, c.dim_feedforward));
+    ADAPT3R_TRY(h.decoder_norm_,
+                model::load_layer_norm<Scalar>(ws, p + "transformer.decoder.norm.", D));
+    ADAPT3R_TRY(h.action_head_,
+                model::load_linear<Scalar>(ws, p + "action_head.", D, c.action_dim));
+    ADAPT3R_TRY(h.query_pos_, ws.load_vector<Scalar>(p + "query_embed.weight",
+                                                     model::tensor_shape(c.chunk_size, D)));
+    ADAPT3R_TRY(h.memory_pos_, ws.load_vector<Scalar>(p + "additional_pos_embed.weight",
+                                                      model::tensor_shape(kMemoryTokens, D)));
     // The latent is zero at inference, so latent_out_proj(0) is exactly its bias; the weight is
     // only shape-checked.
-    auto lw = ws.tensor(p + "latent_out_proj.weight", model::tensor_shape(D, c.latent_dim));
-    if (!lw) return lw.error();
-    auto lb = ws.load_vector<Scalar>(p + "latent_out_proj.bias", model::tensor_shape(D));
-    if (!lb) return lb.error();
-    h.latent_token_ = std::move(lb).value();
+    ADAPT3R_RETURN_IF_ERROR(
+        ws.tensor(p + "latent_out_proj.weight", model::tensor_shape(D, c.latent_dim)));
+    ADAPT3R_TRY(h.latent_token_,
+                ws.load_vector<Scalar>(p + "latent_out_proj.bias", model::tensor_shape(D)));
 
     ws.ignore_indexed(p + "transformer.decoder.layers.", 1, c.dec_layers);
     for (const char* unused : {"encoder.", "cls_embed.", "encoder_action_proj.", "latent_proj.",
@@ -147,8 +135,8 @@ class ActHead {
   [[nodiscard]] WorkspaceSize workspace_size(int threads = 1) const noexcept {
     const Index D = cfg_.embed_dim, C = cfg_.chunk_size, S = kMemoryTokens;
     WorkspaceSize s;
-    s.add<Scalar>(detail::count(S * D));
-    s.add<Scalar>(detail::count(C * D));
+    s.add<Scalar>(to_size(S * D));
+    s.add<Scalar>(to_size(C * D));
     WorkspaceSize inner;
     for (const auto& e : encoder_) inner.max(e.workspace_size(S, threads));
     inner.max(decoder0_.workspace_size(C, S, threads));
@@ -160,36 +148,37 @@ class ActHead {
 
   /// actions [C·A] row-major (actions[t·A + d]) = the decoder's prediction for `in`
   /// (perception, lowdim and task tokens of embed_dim values each), normalised action space.
-  /// @return ok; non_finite_input if an input holds NaN/inf, non_finite_output if finite inputs
-  ///         overflowed; in both cases `actions` is all zeros.
-  /// @pre the three input pointers and `actions` are non-null;
-  ///      workspace.size() >= workspace_size(pool threads).bytes(). No allocation, no throw.
+  /// @return ok; invalid_argument if an input pointer is null or the workspace is smaller than
+  ///         workspace_size(pool threads); non_finite_input if an input holds NaN/inf,
+  ///         non_finite_output if finite inputs overflowed; on any non-ok status `actions` is
+  ///         all zeros. @pre `actions` is non-null. No allocation, no throw.
   [[nodiscard]] Status forward(const HeadInputs<Scalar>& in, Scalar* actions,
                                Span<std::byte> workspace,
                                ThreadPool* pool = nullptr) const noexcept {
     const Index D = cfg_.embed_dim, C = cfg_.chunk_size, S = kMemoryTokens;
-    const std::size_t n_out = detail::count(C * cfg_.action_dim);
-    ADAPT3R_ASSERT(in.perception && in.lowdim && in.task && actions,
-                   "ActHead::forward: null input or output");
-    ADAPT3R_ASSERT(workspace.size() >= workspace_size(pool ? pool->threads() : 1).bytes(),
-                   "ActHead::forward: workspace too small");
+    const std::size_t n_out = to_size(C * cfg_.action_dim);
+    ADAPT3R_ASSERT(actions, "ActHead::forward: null output");
+    if (!in.perception || !in.lowdim || !in.task ||
+        workspace.size() < workspace_size(pool ? pool->threads() : 1).bytes()) {
+      std::memset(actions, 0, n_out * sizeof(Scalar));
+      return Status::invalid_argument;
+    }
     if (!all_finite(in.perception, D) || !all_finite(in.lowdim, D) || !all_finite(in.task, D)) {
       std::memset(actions, 0, n_out * sizeof(Scalar));
       return Status::non_finite_input;
     }
     Arena arena(workspace);
-    Scalar* x = arena.allocate<Scalar>(detail::count(S * D)).data();
-    Scalar* t = arena.allocate<Scalar>(detail::count(C * D)).data();
+    Scalar* x = arena.allocate<Scalar>(to_size(S * D)).data();
+    Scalar* t = arena.allocate<Scalar>(to_size(C * D)).data();
     const std::size_t used = align_workspace(arena.mark());
     const Span<std::byte> rest = workspace.subspan(used, workspace.size() - used);
     // Memory order: language, latent, proprioception, perception (heads.md §2.2).
     const Scalar* tokens[S] = {in.task, latent_token_.data(), in.lowdim, in.perception};
-    for (Index s = 0; s < S; ++s)
-      std::memcpy(x + s * D, tokens[s], detail::count(D) * sizeof(Scalar));
+    for (Index s = 0; s < S; ++s) std::memcpy(x + s * D, tokens[s], to_size(D) * sizeof(Scalar));
 
     // No masks anywhere in ACT inference, so the layers' attention status is always ok.
     for (const auto& layer : encoder_) (void)layer.forward(x, memory_pos_.data(), S, rest, pool);
-    std::memset(t, 0, detail::count(C * D) * sizeof(Scalar));
+    std::memset(t, 0, to_size(C * D) * sizeof(Scalar));
     (void)decoder0_.forward(t, query_pos_.data(), C, x, memory_pos_.data(), S, rest, pool);
     decoder_norm_.forward(t, C, t);
     Arena head_arena(rest);

@@ -13,6 +13,7 @@
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/finite.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -39,21 +40,18 @@ struct BakuConfig {
 
   [[nodiscard]] static Result<BakuConfig> read(const model::ConfigReader& head) {
     BakuConfig c;
-    auto type = head.choice("type", {"baku"});
-    if (!type) return type.error();
-    if (auto r = model::read_sizes(head, {{"chunk_size", &c.chunk_size},
-                                          {"action_dim", &c.action_dim},
-                                          {"embed_dim", &c.embed_dim},
-                                          {"hidden_dim", &c.hidden_dim},
-                                          {"n_layer", &c.n_layer},
-                                          {"n_head", &c.n_head},
-                                          {"block_size", &c.block_size},
-                                          {"head_hidden_size", &c.head_hidden_size},
-                                          {"head_num_layers", &c.head_num_layers}});
-        !r)
-      return r.error();
-    if (auto r = model::check_divides(head, "n_head", c.n_head, "hidden_dim", c.hidden_dim); !r)
-      return r.error();
+    ADAPT3R_RETURN_IF_ERROR(head.choice("type", {"baku"}));
+    ADAPT3R_RETURN_IF_ERROR(model::read_sizes(head, {{"chunk_size", &c.chunk_size},
+                                                     {"action_dim", &c.action_dim},
+                                                     {"embed_dim", &c.embed_dim},
+                                                     {"hidden_dim", &c.hidden_dim},
+                                                     {"n_layer", &c.n_layer},
+                                                     {"n_head", &c.n_head},
+                                                     {"block_size", &c.block_size},
+                                                     {"head_hidden_size", &c.head_hidden_size},
+                                                     {"head_num_layers", &c.head_num_layers}}));
+    ADAPT3R_RETURN_IF_ERROR(
+        model::check_divides(head, "n_head", c.n_head, "hidden_dim", c.hidden_dim));
     if (c.block_size < 4)
       return head.invalid("block_size",
                           "must hold the 4 tokens, got " + std::to_string(c.block_size));
@@ -89,53 +87,42 @@ class BakuHead {
   [[nodiscard]] static Result<BakuHead> load(model::WeightStore& ws,
                                              const model::ConfigReader& head,
                                              const HeadLoadOptions& = {}) {
-    auto cfg = BakuConfig::read(head);
-    if (!cfg) return cfg.error();
-    const BakuConfig& c = cfg.value();
+    ADAPT3R_TRY(auto cfg, BakuConfig::read(head));
+    const BakuConfig& c = cfg;
     const Index E = c.embed_dim, H = c.hidden_dim;
     const std::string p = "trunk._policy.transformer.";
     BakuHead b;
     b.cfg_ = c;
-    auto tok = ws.load_vector<Scalar>("trunk._action_token", model::tensor_shape(E));
-    if (!tok) return tok.error();
-    b.action_token_ = std::move(tok).value();
-    auto wte = model::load_linear<Scalar>(ws, p + "wte.", E, H);
-    if (!wte) return wte.error();
-    b.wte_ = std::move(wte).value();
-    auto wpe = ws.load_vector<Scalar>(p + "wpe.weight", model::tensor_shape(c.block_size, H));
-    if (!wpe) return wpe.error();
-    b.wpe_.assign(wpe.value().begin(), wpe.value().begin() + kTokens * H);
+    ADAPT3R_TRY(b.action_token_,
+                ws.load_vector<Scalar>("trunk._action_token", model::tensor_shape(E)));
+    ADAPT3R_TRY(b.wte_, model::load_linear<Scalar>(ws, p + "wte.", E, H));
+    ADAPT3R_TRY(auto wpe,
+                ws.load_vector<Scalar>(p + "wpe.weight", model::tensor_shape(c.block_size, H)));
+    b.wpe_.assign(wpe.begin(), wpe.begin() + kTokens * H);
     for (Index l = 0; l < c.n_layer; ++l) {
       const std::string bp = p + "h." + std::to_string(l) + ".";
-      auto blk = detail::GptBlock<Scalar>::load(ws, bp, H, c.n_head);
-      if (!blk) return blk.error();
-      b.blocks_.push_back(std::move(blk).value());
+      ADAPT3R_TRY(auto blk, detail::GptBlock<Scalar>::load(ws, bp, H, c.n_head));
+      b.blocks_.push_back(std::move(blk));
       const auto bs = static_cast<std::uint64_t>(c.block_size);
-      auto mask = ws.load_vector<Scalar>(bp + "attn.bias", {1, 1, bs, bs});
-      if (!mask) return mask.error();
+      ADAPT3R_TRY(auto mask, ws.load_vector<Scalar>(bp + "attn.bias", {1, 1, bs, bs}));
       for (Index i = 0; i < c.block_size; ++i)
         for (Index j = 0; j < c.block_size; ++j)
-          if (mask.value()[detail::count(i * c.block_size + j)] != (j <= i ? Scalar(1) : Scalar(0)))
+          if (mask[to_size(i * c.block_size + j)] != (j <= i ? Scalar(1) : Scalar(0)))
             return make_error(ErrorCode::invalid_config,
                               "tensor '" + bp +
                                   "attn.bias' is not the causal mask (lower "
                                   "triangle of ones) at [0, 0, " +
                                   std::to_string(i) + ", " + std::to_string(j) + "]");
     }
-    auto lnf = model::load_layer_norm<Scalar>(ws, p + "ln_f.", H);
-    if (!lnf) return lnf.error();
-    b.ln_f_ = std::move(lnf).value();
-    if (auto e = move_into(b.lm_head_, model::load_linear<Scalar>(ws, "trunk._policy.lm_head.", H,
-                                                                  H, model::Bias::no));
-        !e)
-      return e.error();
+    ADAPT3R_TRY(b.ln_f_, model::load_layer_norm<Scalar>(ws, p + "ln_f.", H));
+    ADAPT3R_TRY(b.lm_head_,
+                model::load_linear<Scalar>(ws, "trunk._policy.lm_head.", H, H, model::Bias::no));
     for (Index i = 0; i <= c.head_num_layers; ++i) {
       const Index in = i == 0 ? H : c.head_hidden_size;
       const Index out = i == c.head_num_layers ? c.chunk_size * c.action_dim : c.head_hidden_size;
-      auto l = model::load_linear<Scalar>(ws, "_action_head.net." + std::to_string(2 * i) + ".", in,
-                                          out);
-      if (!l) return l.error();
-      b.net_.push_back(std::move(l).value());
+      ADAPT3R_TRY(auto l, model::load_linear<Scalar>(
+                              ws, "_action_head.net." + std::to_string(2 * i) + ".", in, out));
+      b.net_.push_back(std::move(l));
     }
     return b;
   }
@@ -153,10 +140,10 @@ class BakuHead {
   [[nodiscard]] WorkspaceSize workspace_size(int threads = 1) const noexcept {
     const Index T = kTokens, w = std::max(cfg_.hidden_dim, cfg_.head_hidden_size);
     WorkspaceSize s;
-    s.add<Scalar>(detail::count(T * cfg_.embed_dim));
-    s.add<Scalar>(detail::count(T * cfg_.hidden_dim));
-    s.add<Scalar>(detail::count(w));
-    s.add<Scalar>(detail::count(w));
+    s.add<Scalar>(to_size(T * cfg_.embed_dim));
+    s.add<Scalar>(to_size(T * cfg_.hidden_dim));
+    s.add<Scalar>(to_size(w));
+    s.add<Scalar>(to_size(w));
     WorkspaceSize inner;
     for (const auto& blk : blocks_) inner.max(blk.workspace_size(T, threads));
     std::size_t g = wte_.scratch_size(T, threads);
@@ -172,41 +159,42 @@ class BakuHead {
   /// embed_dim values each).
   /// @return ok; non_finite_input if an input holds NaN/inf, non_finite_output if finite inputs
   ///         overflowed; in both cases `actions` is all zeros.
-  /// @pre the three input pointers and `actions` are non-null;
-  ///      workspace.size() >= workspace_size(pool threads).bytes(). No allocation, no throw.
+  ///         invalid_argument (zeros too) if an input pointer is null or the workspace is smaller
+  ///         than workspace_size(pool threads). @pre `actions` is non-null. No allocation, no throw.
   [[nodiscard]] Status forward(const HeadInputs<Scalar>& in, Scalar* actions,
                                Span<std::byte> workspace,
                                ThreadPool* pool = nullptr) const noexcept {
     const Index T = kTokens, E = cfg_.embed_dim, H = cfg_.hidden_dim;
     const Index w = std::max(H, cfg_.head_hidden_size);
     const int threads = pool ? pool->threads() : 1;
-    const std::size_t n_out = detail::count(cfg_.chunk_size * cfg_.action_dim);
-    ADAPT3R_ASSERT(in.perception && in.lowdim && in.task && actions,
-                   "BakuHead::forward: null input or output");
-    ADAPT3R_ASSERT(workspace.size() >= workspace_size(threads).bytes(),
-                   "BakuHead::forward: workspace too small");
+    const std::size_t n_out = to_size(cfg_.chunk_size * cfg_.action_dim);
+    ADAPT3R_ASSERT(actions, "BakuHead::forward: null output");
+    if (!in.perception || !in.lowdim || !in.task ||
+        workspace.size() < workspace_size(threads).bytes()) {
+      std::memset(actions, 0, n_out * sizeof(Scalar));
+      return Status::invalid_argument;
+    }
     if (!all_finite(in.perception, E) || !all_finite(in.lowdim, E) || !all_finite(in.task, E)) {
       std::memset(actions, 0, n_out * sizeof(Scalar));
       return Status::non_finite_input;
     }
     Arena arena(workspace);
-    Scalar* u = arena.allocate<Scalar>(detail::count(T * E)).data();
-    Scalar* x = arena.allocate<Scalar>(detail::count(T * H)).data();
-    Scalar* f[2] = {arena.allocate<Scalar>(detail::count(w)).data(),
-                    arena.allocate<Scalar>(detail::count(w)).data()};
+    Scalar* u = arena.allocate<Scalar>(to_size(T * E)).data();
+    Scalar* x = arena.allocate<Scalar>(to_size(T * H)).data();
+    Scalar* f[2] = {arena.allocate<Scalar>(to_size(w)).data(),
+                    arena.allocate<Scalar>(to_size(w)).data()};
     const std::size_t used = align_workspace(arena.mark());
     const Span<std::byte> rest = workspace.subspan(used, workspace.size() - used);
     // Token order: the prompt (task), perception, lowdim, then the action token (heads.md §3.2).
     const Scalar* tokens[T] = {in.task, in.perception, in.lowdim, action_token_.data()};
-    for (Index t = 0; t < T; ++t)
-      std::memcpy(u + t * E, tokens[t], detail::count(E) * sizeof(Scalar));
+    for (Index t = 0; t < T; ++t) std::memcpy(u + t * E, tokens[t], to_size(E) * sizeof(Scalar));
 
     {
       Arena a(rest);
       const Span<Scalar> s = a.allocate<Scalar>(wte_.scratch_size(T, threads));
       wte_.forward(u, T, x, s, pool);
     }
-    detail::sum_into(x, wpe_.data(), x, detail::count(T * H));
+    detail::sum_into(x, wpe_.data(), x, to_size(T * H));
     const auto L = blocks_.size();
     // Every query keeps at least its own key under the causal mask: the status is always ok.
     for (std::size_t l = 0; l < L; ++l) (void)blocks_[l].forward(x, T, l + 1 == L, rest, pool);

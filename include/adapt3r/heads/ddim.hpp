@@ -11,6 +11,7 @@
 
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/finite.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/model/config_reader.hpp"
@@ -39,12 +40,10 @@ struct DdimConfig {
   /// timestep_spacing "leading", eta 0; anything else is an `unsupported` error naming the field.
   [[nodiscard]] static Result<DdimConfig> read(const model::ConfigReader& head) {
     DdimConfig c;
-    auto n_train = head.integer("num_train_timesteps", 1, kMaxTrainTimesteps);
-    if (!n_train) return n_train.error();
-    auto n_inf = head.integer("num_inference_steps", 1, kMaxInferenceSteps);
-    if (!n_inf) return n_inf.error();
-    c.num_train_timesteps = static_cast<int>(n_train.value());
-    c.num_inference_steps = static_cast<int>(n_inf.value());
+    ADAPT3R_TRY(auto n_train, head.integer("num_train_timesteps", 1, kMaxTrainTimesteps));
+    ADAPT3R_TRY(auto n_inf, head.integer("num_inference_steps", 1, kMaxInferenceSteps));
+    c.num_train_timesteps = static_cast<int>(n_train);
+    c.num_inference_steps = static_cast<int>(n_inf);
     if (c.num_inference_steps > c.num_train_timesteps)
       return head.invalid("num_inference_steps", "must not exceed num_train_timesteps");
     auto unsupported = [&](const char* key, const std::string& value, const char* supported) {
@@ -52,41 +51,28 @@ struct DdimConfig {
           key,
           "= " + value + " is not implemented by the DDIM sampler (supported: " + supported + ")");
     };
-    auto schedule = head.string("beta_schedule");
-    if (!schedule) return schedule.error();
-    if (schedule.value() != "squaredcos_cap_v2")
-      return unsupported("beta_schedule", schedule.value(), "squaredcos_cap_v2");
-    auto prediction = head.string("prediction_type");
-    if (!prediction) return prediction.error();
-    if (prediction.value() != "epsilon")
-      return unsupported("prediction_type", prediction.value(), "epsilon");
-    auto spacing = head.string("timestep_spacing");
-    if (!spacing) return spacing.error();
-    if (spacing.value() != "leading")
-      return unsupported("timestep_spacing", spacing.value(), "leading");
+    ADAPT3R_TRY(auto schedule, head.string("beta_schedule"));
+    if (schedule != "squaredcos_cap_v2")
+      return unsupported("beta_schedule", schedule, "squaredcos_cap_v2");
+    ADAPT3R_TRY(auto prediction, head.string("prediction_type"));
+    if (prediction != "epsilon") return unsupported("prediction_type", prediction, "epsilon");
+    ADAPT3R_TRY(auto spacing, head.string("timestep_spacing"));
+    if (spacing != "leading") return unsupported("timestep_spacing", spacing, "leading");
     if (head.has("eta")) {
-      auto eta = head.number("eta");
-      if (!eta) return eta.error();
-      if (eta.value() != 0.0) return unsupported("eta", std::to_string(eta.value()), "0");
+      ADAPT3R_TRY(auto eta, head.number("eta"));
+      if (eta != 0.0) return unsupported("eta", std::to_string(eta), "0");
     }
-    auto clip = head.boolean("clip_sample");
-    if (!clip) return clip.error();
-    c.clip_sample = clip.value();
-    auto range = head.number("clip_sample_range");
-    if (!range) return range.error();
+    ADAPT3R_TRY(c.clip_sample, head.boolean("clip_sample"));
+    ADAPT3R_TRY(auto range, head.number("clip_sample_range"));
     // The step clamps in float32, as the reference does: the range must be a positive float.
-    if (!(range.value() > 0.0) ||
-        !(range.value() <= static_cast<double>(std::numeric_limits<float>::max())))
+    if (!(range > 0.0) || !(range <= static_cast<double>(std::numeric_limits<float>::max())))
       return head.invalid(
           "clip_sample_range",
-          "must be positive and at most the largest float32, got " + exact_text(range.value()));
-    c.clip_sample_range = range.value();
-    auto one = head.boolean("set_alpha_to_one");
-    if (!one) return one.error();
-    c.set_alpha_to_one = one.value();
-    auto offset = head.integer_or("steps_offset", 0, 0, 1 << 20);
-    if (!offset) return offset.error();
-    c.steps_offset = static_cast<int>(offset.value());
+          "must be positive and at most the largest float32, got " + exact_text(range));
+    c.clip_sample_range = range;
+    ADAPT3R_TRY(c.set_alpha_to_one, head.boolean("set_alpha_to_one"));
+    ADAPT3R_TRY(auto offset, head.integer_or("steps_offset", 0, 0, 1 << 20));
+    c.steps_offset = static_cast<int>(offset);
     return c;
   }
 };
@@ -119,7 +105,7 @@ class DdimScheduler {
                         "DdimScheduler: steps_offset puts a timestep past num_train_timesteps");
     DdimScheduler s;
     s.cfg_ = c;
-    s.alphas_cumprod_.resize(static_cast<std::size_t>(n));
+    s.alphas_cumprod_.resize(to_size(n));
     const double pi = 3.14159265358979323846;
     auto abar = [pi](double t) {
       const double v = std::cos((t + 0.008) / 1.008 * pi / 2);
@@ -131,15 +117,14 @@ class DdimScheduler {
       const auto beta = static_cast<float>(std::min(1 - abar(t2) / abar(t1), 0.999));
       const float alpha = 1.0f - beta;
       acc *= static_cast<double>(alpha);
-      s.alphas_cumprod_[static_cast<std::size_t>(i)] = static_cast<float>(acc);
+      s.alphas_cumprod_[to_size(i)] = static_cast<float>(acc);
     }
     s.final_alpha_cumprod_ = c.set_alpha_to_one ? 1.0f : s.alphas_cumprod_[0];
     for (int j = 0; j < c.num_inference_steps; ++j) {
       const int t = (c.num_inference_steps - 1 - j) * ratio + c.steps_offset;
       const int prev = t - ratio;
-      const float ab = s.alphas_cumprod_[static_cast<std::size_t>(t)];
-      const float ab_prev =
-          prev >= 0 ? s.alphas_cumprod_[static_cast<std::size_t>(prev)] : s.final_alpha_cumprod_;
+      const float ab = s.alphas_cumprod_[to_size(t)];
+      const float ab_prev = prev >= 0 ? s.alphas_cumprod_[to_size(prev)] : s.final_alpha_cumprod_;
       Coefficients k;
       k.sqrt_one_minus_ab = static_cast<Scalar>(std::sqrt(1.0f - ab));
       k.sqrt_ab = static_cast<Scalar>(std::sqrt(ab));
@@ -161,7 +146,7 @@ class DdimScheduler {
   [[nodiscard]] float alpha_cumprod(int t) const noexcept {
     ADAPT3R_ASSERT(t >= 0 && t < cfg_.num_train_timesteps,
                    "DdimScheduler::alpha_cumprod: t out of range");
-    return alphas_cumprod_[static_cast<std::size_t>(t)];
+    return alphas_cumprod_[to_size(t)];
   }
 
   /// One update in place: x [n] ← step(ε [n], step index j, x). Bit-exact with the reference's
@@ -170,7 +155,7 @@ class DdimScheduler {
                                    std::size_t n) const noexcept {
     ADAPT3R_FP_CONTRACT_OFF_SCOPE
     ADAPT3R_ASSERT(j >= 0 && j < num_steps(), "DdimScheduler::step: step index out of range");
-    const Coefficients& k = coef_[static_cast<std::size_t>(j)];
+    const Coefficients& k = coef_[to_size(j)];
     const auto r = static_cast<Scalar>(static_cast<float>(cfg_.clip_sample_range));
     for (std::size_t i = 0; i < n; ++i) {
       const Scalar s = k.sqrt_one_minus_ab * eps[i];

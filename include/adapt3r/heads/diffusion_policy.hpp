@@ -11,6 +11,7 @@
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/finite.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -54,65 +55,47 @@ class DiffusionPolicyHead {
   [[nodiscard]] static Result<DiffusionPolicyHead> load(model::WeightStore& ws,
                                                         const model::ConfigReader& head,
                                                         const LoadOptions& options = {}) {
-    auto type = head.string("type");
-    if (!type) return type.error();
-    if (type.value() != "diffusion_policy")
-      return head.invalid("type", "must be \"diffusion_policy\"");
+    ADAPT3R_TRY(auto type, head.string("type"));
+    if (type != "diffusion_policy") return head.invalid("type", "must be \"diffusion_policy\"");
     Unet1dConfig u;
-    auto chunk = head.integer("chunk_size", 1, 1 << 16);
-    if (!chunk) return chunk.error();
-    auto action = head.integer("action_dim", 1, 1 << 16);
-    if (!action) return action.error();
-    auto embed = head.integer("embed_dim", 1, 1 << 16);
-    if (!embed) return embed.error();
-    auto low = head.integer("lowdim_embed_dim", 1, 1 << 16);
-    if (!low) return low.error();
-    auto dims = head.integers("down_dims", 1, 1 << 16);
-    if (!dims) return dims.error();
-    if (dims.value().empty()) return head.invalid("down_dims", "must not be empty");
-    auto kernel = head.integer_or("kernel_size", 3, 1, 63);
-    if (!kernel) return kernel.error();
-    auto groups = head.integer_or("n_groups", 8, 1, 1 << 16);
-    if (!groups) return groups.error();
-    auto dsed = head.integer("diffusion_step_embed_dim", 4, 1 << 16);
-    if (!dsed) return dsed.error();
-    auto gcd = head.integer("global_cond_dim", 2, 1 << 17);
-    if (!gcd) return gcd.error();
-    if (gcd.value() <= embed.value())
+    ADAPT3R_TRY(auto chunk, head.integer("chunk_size", 1, 1 << 16));
+    ADAPT3R_TRY(auto action, head.integer("action_dim", 1, 1 << 16));
+    ADAPT3R_TRY(auto embed, head.integer("embed_dim", 1, 1 << 16));
+    ADAPT3R_TRY(auto low, head.integer("lowdim_embed_dim", 1, 1 << 16));
+    ADAPT3R_TRY(auto dims, head.integers("down_dims", 1, 1 << 16));
+    if (dims.empty()) return head.invalid("down_dims", "must not be empty");
+    ADAPT3R_TRY(auto kernel, head.integer_or("kernel_size", 3, 1, 63));
+    ADAPT3R_TRY(auto groups, head.integer_or("n_groups", 8, 1, 1 << 16));
+    ADAPT3R_TRY(auto dsed, head.integer("diffusion_step_embed_dim", 4, 1 << 16));
+    ADAPT3R_TRY(auto gcd, head.integer("global_cond_dim", 2, 1 << 17));
+    if (gcd <= embed)
       return head.invalid("global_cond_dim",
                           "must exceed embed_dim (cond = [obs_emb (embed_dim), task token])");
-    const Index levels = static_cast<Index>(dims.value().size());
-    if (levels <= 16 && chunk.value() % (Index(1) << (levels - 1)))
+    const Index levels = static_cast<Index>(dims.size());
+    if (levels <= 16 && chunk % (Index(1) << (levels - 1)))
       return head.invalid("chunk_size",
-                          std::to_string(chunk.value()) + " is not a multiple of " +
+                          std::to_string(chunk) + " is not a multiple of " +
                               std::to_string(Index(1) << (levels - 1)) +
                               ": the authors' UNet only runs such chunk sizes (its skip "
                               "connections fail to concatenate otherwise)");
-    auto ddim_cfg = DdimConfig::read(head);
-    if (!ddim_cfg) return ddim_cfg.error();
-    u.input_dim = static_cast<std::ptrdiff_t>(action.value());
-    u.global_cond_dim = static_cast<std::ptrdiff_t>(gcd.value());
-    u.step_embed_dim = static_cast<std::ptrdiff_t>(dsed.value());
-    u.down_dims.assign(dims.value().begin(), dims.value().end());
-    u.kernel_size = static_cast<std::ptrdiff_t>(kernel.value());
-    u.n_groups = static_cast<std::ptrdiff_t>(groups.value());
-    u.horizon = static_cast<std::ptrdiff_t>(chunk.value());
+    ADAPT3R_TRY(auto ddim_cfg, DdimConfig::read(head));
+    u.input_dim = static_cast<std::ptrdiff_t>(action);
+    u.global_cond_dim = static_cast<std::ptrdiff_t>(gcd);
+    u.step_embed_dim = static_cast<std::ptrdiff_t>(dsed);
+    u.down_dims.assign(dims.begin(), dims.end());
+    u.kernel_size = static_cast<std::ptrdiff_t>(kernel);
+    u.n_groups = static_cast<std::ptrdiff_t>(groups);
+    u.horizon = static_cast<std::ptrdiff_t>(chunk);
 
     DiffusionPolicyHead h;
-    h.embed_ = static_cast<std::ptrdiff_t>(embed.value());
-    h.lowdim_ = static_cast<std::ptrdiff_t>(low.value());
-    h.task_ = static_cast<std::ptrdiff_t>(gcd.value() - embed.value());
-    auto sched = DdimScheduler<Scalar>::create(ddim_cfg.value());
-    if (!sched) return sched.error();
-    h.ddim_ = std::move(sched).value();
+    h.embed_ = static_cast<std::ptrdiff_t>(embed);
+    h.lowdim_ = static_cast<std::ptrdiff_t>(low);
+    h.task_ = static_cast<std::ptrdiff_t>(gcd - embed);
+    ADAPT3R_TRY(h.ddim_, DdimScheduler<Scalar>::create(ddim_cfg));
     const Index obs_in = h.embed_ + h.lowdim_;
-    if (auto e = move_into(h.obs_proj_,
-                           model::load_linear<Scalar>(ws, "networks.obs_proj.", obs_in, h.embed_));
-        !e)
-      return e.error();
-    auto unet = ConditionalUnet1D<Scalar>::load(ws, u, options.weights);
-    if (!unet) return unet.error();
-    h.unet_ = std::move(unet).value();
+    ADAPT3R_TRY(h.obs_proj_,
+                model::load_linear<Scalar>(ws, "networks.obs_proj.", obs_in, h.embed_));
+    ADAPT3R_TRY(h.unet_, ConditionalUnet1D<Scalar>::load(ws, u, options.weights));
     h.precision_ = options.weights;
     return h;
   }
@@ -131,11 +114,11 @@ class DiffusionPolicyHead {
   [[nodiscard]] WorkspaceSize workspace_size(int threads = 1) const noexcept {
     const Index S = ddim_.num_steps(), gd = unet_.global_feature_dim();
     WorkspaceSize s;
-    s.add<Scalar>(static_cast<std::size_t>(embed_ + lowdim_));
-    s.add<Scalar>(static_cast<std::size_t>(unet_.config().global_cond_dim));
-    s.add<Scalar>(static_cast<std::size_t>(S * gd));
-    s.add<Scalar>(static_cast<std::size_t>(unet_.film_size() * S));
-    s.add<Scalar>(static_cast<std::size_t>(chunk_size() * action_dim()));
+    s.add<Scalar>(to_size(embed_ + lowdim_));
+    s.add<Scalar>(to_size(unet_.config().global_cond_dim));
+    s.add<Scalar>(to_size(S * gd));
+    s.add<Scalar>(to_size(unet_.film_size() * S));
+    s.add<Scalar>(to_size(chunk_size() * action_dim()));
     WorkspaceSize inner;
     inner.add<Scalar>(obs_proj_.scratch_size(1, threads));
     inner.max(unet_.step_embedding_workspace_size(S, threads))
@@ -147,16 +130,19 @@ class DiffusionPolicyHead {
 
   /// actions [C·A] (row-major [C, A], normalised space) from the encoder tokens and the initial
   /// sample in.noise [C·A] (x_T, standard normal; see policy::NormalNoise when none is given).
-  /// @return ok; invalid_argument if in.noise.size() != C·A; non_finite_input if an input is NaN/inf
-  ///         or the result is not finite (actions are then zeros).
-  /// @pre actions does not alias the inputs; workspace >= workspace_size(pool threads).
+  /// @return ok; invalid_argument if in.noise.size() != C·A, an input pointer is null or the
+  ///         workspace is smaller than workspace_size(pool threads); non_finite_input if an
+  ///         input is NaN/inf or the result is not finite (actions are zeros on any non-ok status).
+  /// @pre actions does not alias the inputs.
   /// Never allocates, never throws.
   [[nodiscard]] Status forward(const HeadInputs<Scalar>& in, Scalar* actions,
                                Span<std::byte> workspace,
                                ThreadPool* pool = nullptr) const noexcept {
     const Index n = chunk_size() * action_dim();
     const Span<const Scalar> noise = in.noise;
-    if (noise.size() != static_cast<std::size_t>(n) || !in.perception || !in.lowdim || !in.task) {
+    const int threads = pool ? pool->threads() : 1;
+    if (noise.size() != to_size(n) || !in.perception || !in.lowdim || !in.task ||
+        workspace.size() < workspace_size(threads).bytes()) {
       zero(actions, n);
       return Status::invalid_argument;
     }
@@ -165,18 +151,14 @@ class DiffusionPolicyHead {
       zero(actions, n);
       return Status::non_finite_input;
     }
-    const int threads = pool ? pool->threads() : 1;
-    ADAPT3R_ASSERT(workspace.size() >= workspace_size(threads).bytes(),
-                   "DiffusionPolicyHead::forward: workspace too small");
     Arena arena(workspace);
     const Index S = ddim_.num_steps(), gd = unet_.global_feature_dim(),
                 dsed = unet_.config().step_embed_dim;
-    Scalar* obs = arena.allocate<Scalar>(static_cast<std::size_t>(embed_ + lowdim_)).data();
-    Scalar* cond =
-        arena.allocate<Scalar>(static_cast<std::size_t>(unet_.config().global_cond_dim)).data();
-    Scalar* g = arena.allocate<Scalar>(static_cast<std::size_t>(S * gd)).data();
-    Scalar* film_t = arena.allocate<Scalar>(static_cast<std::size_t>(unet_.film_size() * S)).data();
-    Scalar* eps = arena.allocate<Scalar>(static_cast<std::size_t>(n)).data();
+    Scalar* obs = arena.allocate<Scalar>(to_size(embed_ + lowdim_)).data();
+    Scalar* cond = arena.allocate<Scalar>(to_size(unet_.config().global_cond_dim)).data();
+    Scalar* g = arena.allocate<Scalar>(to_size(S * gd)).data();
+    Scalar* film_t = arena.allocate<Scalar>(to_size(unet_.film_size() * S)).data();
+    Scalar* eps = arena.allocate<Scalar>(to_size(n)).data();
     const std::size_t used = align_workspace(arena.mark());
     const Span<std::byte> rest = workspace.subspan(used, workspace.size() - used);
 
@@ -193,10 +175,10 @@ class DiffusionPolicyHead {
       for (Index i = 0; i < unet_.config().global_cond_dim; ++i) g[s * gd + dsed + i] = cond[i];
     unet_.film(g, S, film_t, rest, pool);
 
-    for (Index i = 0; i < n; ++i) actions[i] = noise[static_cast<std::size_t>(i)];
+    for (Index i = 0; i < n; ++i) actions[i] = noise[to_size(i)];
     for (Index s = 0; s < S; ++s) {
       unet_.forward_with_film(actions, film_t, S, s, eps, rest, pool);
-      ddim_.step(static_cast<int>(s), eps, actions, static_cast<std::size_t>(n));
+      ddim_.step(static_cast<int>(s), eps, actions, to_size(n));
     }
     if (!all_finite(actions, n)) {
       zero(actions, n);
@@ -240,16 +222,14 @@ class DiffusionPolicyHead {
   /// Bytes of all weights as stored (UNet in its precision, obs_proj in Scalar).
   [[nodiscard]] std::size_t weight_bytes() const noexcept {
     const Index dsed = unet_.config().step_embed_dim;
-    const auto small =
-        static_cast<std::size_t>(embed_ * (embed_ + lowdim_) + embed_ + 8 * dsed * dsed + 5 * dsed);
+    const auto small = to_size(embed_ * (embed_ + lowdim_) + embed_ + 8 * dsed * dsed + 5 * dsed);
     return unet_.conv_weight_bytes() + unet_.film_weight_bytes() + small * sizeof(Scalar);
   }
 
   /// Bytes of weights one forward() must read from memory: the convolution weights once per
   /// step plus the FiLM weights once (the figure the memory-bandwidth comparison uses).
   [[nodiscard]] std::size_t streamed_bytes_per_forward() const noexcept {
-    return unet_.conv_weight_bytes() * static_cast<std::size_t>(ddim_.num_steps()) +
-           unet_.film_weight_bytes();
+    return unet_.conv_weight_bytes() * to_size(ddim_.num_steps()) + unet_.film_weight_bytes();
   }
 
  private:

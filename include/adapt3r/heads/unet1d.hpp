@@ -13,6 +13,7 @@
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/heads/detail/diffusion_layers.hpp"
@@ -93,74 +94,58 @@ class ConditionalUnet1D {
     ConditionalUnet1D u;
     u.cfg_ = cfg;
     const Index dsed = cfg.step_embed_dim, gdim = dsed + cfg.global_cond_dim;
-    auto l1 = model::load_linear<Scalar>(ws, prefix + "diffusion_step_encoder.1.", dsed, 4 * dsed);
-    if (!l1) return l1.error();
-    auto l2 = model::load_linear<Scalar>(ws, prefix + "diffusion_step_encoder.3.", 4 * dsed, dsed);
-    if (!l2) return l2.error();
-    u.step1_ = std::move(l1).value();
-    u.step2_ = std::move(l2).value();
+    ADAPT3R_TRY(auto l1, model::load_linear<Scalar>(ws, prefix + "diffusion_step_encoder.1.", dsed,
+                                                    4 * dsed));
+    ADAPT3R_TRY(auto l2, model::load_linear<Scalar>(ws, prefix + "diffusion_step_encoder.3.",
+                                                    4 * dsed, dsed));
+    u.step1_ = std::move(l1);
+    u.step2_ = std::move(l2);
 
     std::vector<Scalar> film_w, film_b;  // the blocks' FiLM Linears stacked in execution order
     auto block = [&](const std::string& p, Index in, Index out) -> VoidResult {
-      auto b = load_block(ws, p, in, out, cfg, precision, gdim, film_w, film_b);
-      if (!b) return b.error();
-      u.blocks_.push_back(std::move(b).value());
+      ADAPT3R_TRY(auto b, load_block(ws, p, in, out, cfg, precision, gdim, film_w, film_b));
+      u.blocks_.push_back(std::move(b));
       return Ok{};
     };
     std::vector<Index> dims{cfg.input_dim};
     dims.insert(dims.end(), cfg.down_dims.begin(), cfg.down_dims.end());
     for (Index k = 0; k < levels; ++k) {
       const std::string p = prefix + "down_modules." + std::to_string(k) + ".";
-      if (auto r = block(p + "0.", dims[static_cast<std::size_t>(k)],
-                         dims[static_cast<std::size_t>(k + 1)]);
-          !r)
-        return r.error();
-      if (auto r = block(p + "1.", dims[static_cast<std::size_t>(k + 1)],
-                         dims[static_cast<std::size_t>(k + 1)]);
-          !r)
-        return r.error();
+      ADAPT3R_RETURN_IF_ERROR(block(p + "0.", dims[to_size(k)], dims[to_size(k + 1)]));
+      ADAPT3R_RETURN_IF_ERROR(block(p + "1.", dims[to_size(k + 1)], dims[to_size(k + 1)]));
       if (k + 1 < levels) {
-        auto d = load_conv(ws, p + "2.conv.", dims[static_cast<std::size_t>(k + 1)],
-                           dims[static_cast<std::size_t>(k + 1)], 3, 2, 1, precision);
-        if (!d) return d.error();
-        u.down_.push_back(std::move(d).value());
+        ADAPT3R_TRY(auto d, load_conv(ws, p + "2.conv.", dims[to_size(k + 1)], dims[to_size(k + 1)],
+                                      3, 2, 1, precision));
+        u.down_.push_back(std::move(d));
       }
     }
     const Index mid = cfg.down_dims.back();
-    for (int m = 0; m < 2; ++m)
-      if (auto r = block(prefix + "mid_modules." + std::to_string(m) + ".", mid, mid); !r)
-        return r.error();
+    for (int m = 0; m < 2; ++m) {
+      ADAPT3R_RETURN_IF_ERROR(block(prefix + "mid_modules." + std::to_string(m) + ".", mid, mid));
+    }
     for (Index j = 0; j + 1 < levels; ++j) {
-      const Index out = dims[static_cast<std::size_t>(levels - j)];     // d_{L-1-j}: x and the skip
-      const Index in = dims[static_cast<std::size_t>(levels - 1 - j)];  // d_{L-2-j}
+      const Index out = dims[to_size(levels - j)];     // d_{L-1-j}: x and the skip
+      const Index in = dims[to_size(levels - 1 - j)];  // d_{L-2-j}
       const std::string p = prefix + "up_modules." + std::to_string(j) + ".";
-      if (auto r = block(p + "0.", 2 * out, in); !r) return r.error();
-      if (auto r = block(p + "1.", in, in); !r) return r.error();
-      auto l = model::read_layer<Scalar>(ws, p + "2.conv.", model::tensor_shape(in, in, 4));
-      if (!l) return l.error();
-      auto c = detail::DiffusionConvTranspose1d<Scalar>::create(
-          l.value().weight, std::move(l.value().bias), in, in, 4, 2, 1, precision);
-      if (!c) return c.error();
-      u.up_.push_back(std::move(c).value());
+      ADAPT3R_RETURN_IF_ERROR(block(p + "0.", 2 * out, in));
+      ADAPT3R_RETURN_IF_ERROR(block(p + "1.", in, in));
+      ADAPT3R_TRY(auto l,
+                  model::read_layer<Scalar>(ws, p + "2.conv.", model::tensor_shape(in, in, 4)));
+      ADAPT3R_TRY(auto c, detail::DiffusionConvTranspose1d<Scalar>::create(
+                              l.weight, std::move(l.bias), in, in, 4, 2, 1, precision));
+      u.up_.push_back(std::move(c));
     }
     const Index d0 = cfg.down_dims.front();
-    auto fc = load_conv(ws, prefix + "final_conv.0.block.0.", d0, d0, cfg.kernel_size, 1,
-                        cfg.kernel_size / 2, precision);
-    if (!fc) return fc.error();
-    u.final_conv_ = std::move(fc).value();
-    auto fg =
-        model::load_group_norm<Scalar>(ws, prefix + "final_conv.0.block.1.", d0, cfg.n_groups);
-    if (!fg) return fg.error();
-    u.final_gn_ = std::move(fg).value();
-    auto fo = load_conv(ws, prefix + "final_conv.1.", d0, cfg.input_dim, 1, 1, 0, precision);
-    if (!fo) return fo.error();
-    u.final_out_ = std::move(fo).value();
+    ADAPT3R_TRY(u.final_conv_, load_conv(ws, prefix + "final_conv.0.block.0.", d0, d0,
+                                         cfg.kernel_size, 1, cfg.kernel_size / 2, precision));
+    ADAPT3R_TRY(u.final_gn_, model::load_group_norm<Scalar>(ws, prefix + "final_conv.0.block.1.",
+                                                            d0, cfg.n_groups));
+    ADAPT3R_TRY(u.final_out_,
+                load_conv(ws, prefix + "final_conv.1.", d0, cfg.input_dim, 1, 1, 0, precision));
 
     u.film_size_ = static_cast<Index>(film_b.size());
-    auto film = detail::PackedWeights<Scalar>::create(film_w.data(), u.film_size_, gdim, gdim,
-                                                      Transpose::no, precision);
-    if (!film) return film.error();
-    u.film_ = std::move(film).value();
+    ADAPT3R_TRY(u.film_, detail::PackedWeights<Scalar>::create(film_w.data(), u.film_size_, gdim,
+                                                               gdim, Transpose::no, precision));
     u.film_bias_ = std::move(film_b);
     u.plan();
     return u;
@@ -178,8 +163,8 @@ class ConditionalUnet1D {
   [[nodiscard]] WorkspaceSize step_embedding_workspace_size(Index rows,
                                                             int threads) const noexcept {
     WorkspaceSize s;
-    s.add<Scalar>(static_cast<std::size_t>(rows * cfg_.step_embed_dim));
-    s.add<Scalar>(static_cast<std::size_t>(rows * 4 * cfg_.step_embed_dim));
+    s.add<Scalar>(to_size(rows * cfg_.step_embed_dim));
+    s.add<Scalar>(to_size(rows * 4 * cfg_.step_embed_dim));
     s.add<Scalar>(std::max(step1_.scratch_size(rows, threads), step2_.scratch_size(rows, threads)));
     return s;
   }
@@ -194,8 +179,8 @@ class ConditionalUnet1D {
                    "ConditionalUnet1D::step_embedding: workspace too small");
     Arena arena(workspace);
     const Index dsed = cfg_.step_embed_dim, half = dsed / 2;
-    Scalar* sin_cos = arena.allocate<Scalar>(static_cast<std::size_t>(rows * dsed)).data();
-    Scalar* hidden = arena.allocate<Scalar>(static_cast<std::size_t>(rows * 4 * dsed)).data();
+    Scalar* sin_cos = arena.allocate<Scalar>(to_size(rows * dsed)).data();
+    Scalar* hidden = arena.allocate<Scalar>(to_size(rows * 4 * dsed)).data();
     const Span<Scalar> scratch = arena.allocate<Scalar>(
         std::max(step1_.scratch_size(rows, threads), step2_.scratch_size(rows, threads)));
     const double c = std::log(10000.0) / static_cast<double>(half - 1);
@@ -280,7 +265,7 @@ class ConditionalUnet1D {
       Scalar* dst = k >= 1 ? skips[k - 1] : free_buf(y1);  // level 0's output is not a used skip
       run_block(blocks_[bi++], y1, T, dst, free_buf(y1, dst), film, scratch, pool);
       if (k + 1 < levels) {
-        const auto& down = down_[static_cast<std::size_t>(k)];
+        const auto& down = down_[to_size(k)];
         Scalar* next = free_buf(dst);
         down.forward(dst, T, next, scratch, pool);
         T = down.out_length(T);
@@ -296,7 +281,7 @@ class ConditionalUnet1D {
     }
     for (Index j = 0; j + 1 < levels; ++j) {
       const Index level = levels - 1 - j;
-      const Index d = cfg_.down_dims[static_cast<std::size_t>(level)];
+      const Index d = cfg_.down_dims[to_size(level)];
       const Scalar* skip = skips[level - 1];
       Scalar* cat = free_buf(cur);
       const Index n = d * T;
@@ -306,7 +291,7 @@ class ConditionalUnet1D {
       run_block(blocks_[bi++], cat, T, y1, free_buf(cat, y1), film, scratch, pool);
       Scalar* y2 = free_buf(y1);
       run_block(blocks_[bi++], y1, T, y2, free_buf(y1, y2), film, scratch, pool);
-      const auto& up = up_[static_cast<std::size_t>(j)];
+      const auto& up = up_[to_size(j)];
       Scalar* next = free_buf(y2);
       up.forward(y2, T, next, scratch, pool);
       T = up.out_length(T);
@@ -325,8 +310,8 @@ class ConditionalUnet1D {
   /// Workspace of forward() (one pass with its own step embedding and FiLM).
   [[nodiscard]] WorkspaceSize workspace_size(int threads) const noexcept {
     WorkspaceSize s;
-    s.add<Scalar>(static_cast<std::size_t>(global_feature_dim()));
-    s.add<Scalar>(static_cast<std::size_t>(film_size_));
+    s.add<Scalar>(to_size(global_feature_dim()));
+    s.add<Scalar>(to_size(film_size_));
     WorkspaceSize inner = step_embedding_workspace_size(1, threads);
     inner.max(film_workspace_size(1, threads)).max(pass_workspace_size(threads));
     s.add(inner);
@@ -342,8 +327,8 @@ class ConditionalUnet1D {
                    "ConditionalUnet1D::forward: workspace too small");
     Arena arena(workspace);
     const Index gd = global_feature_dim();
-    Scalar* g = arena.allocate<Scalar>(static_cast<std::size_t>(gd)).data();
-    Scalar* film_t = arena.allocate<Scalar>(static_cast<std::size_t>(film_size_)).data();
+    Scalar* g = arena.allocate<Scalar>(to_size(gd)).data();
+    Scalar* film_t = arena.allocate<Scalar>(to_size(film_size_)).data();
     const std::size_t mark = arena.mark();
     const Span<std::byte> rest =
         workspace.subspan(align_workspace(mark), workspace.size() - align_workspace(mark));
@@ -393,10 +378,9 @@ class ConditionalUnet1D {
                                                            const std::string& p, Index in,
                                                            Index out, Index k, Index stride,
                                                            Index pad, WeightPrecision precision) {
-    auto l = model::read_layer<Scalar>(ws, p, model::tensor_shape(out, in, k));
-    if (!l) return l.error();
-    return detail::DiffusionConv1d<Scalar>::create(l.value().weight, std::move(l.value().bias), in,
-                                                   out, k, stride, pad, precision);
+    ADAPT3R_TRY(auto l, model::read_layer<Scalar>(ws, p, model::tensor_shape(out, in, k)));
+    return detail::DiffusionConv1d<Scalar>::create(l.weight, std::move(l.bias), in, out, k, stride,
+                                                   pad, precision);
   }
 
   static Result<Block> load_block(model::WeightStore& ws, const std::string& p, Index in, Index out,
@@ -406,28 +390,19 @@ class ConditionalUnet1D {
     b.in = in;
     b.out = out;
     const Index k = cfg.kernel_size;
-    auto c0 = load_conv(ws, p + "blocks.0.block.0.", in, out, k, 1, k / 2, precision);
-    if (!c0) return c0.error();
-    b.conv0 = std::move(c0).value();
-    auto g0 = model::load_group_norm<Scalar>(ws, p + "blocks.0.block.1.", out, cfg.n_groups);
-    if (!g0) return g0.error();
-    b.gn0 = std::move(g0).value();
-    auto c1 = load_conv(ws, p + "blocks.1.block.0.", out, out, k, 1, k / 2, precision);
-    if (!c1) return c1.error();
-    b.conv1 = std::move(c1).value();
-    auto g1 = model::load_group_norm<Scalar>(ws, p + "blocks.1.block.1.", out, cfg.n_groups);
-    if (!g1) return g1.error();
-    b.gn1 = std::move(g1).value();
-    auto film =
-        model::read_layer<Scalar>(ws, p + "cond_encoder.1.", model::tensor_shape(2 * out, gdim));
-    if (!film) return film.error();
+    ADAPT3R_TRY(b.conv0, load_conv(ws, p + "blocks.0.block.0.", in, out, k, 1, k / 2, precision));
+    ADAPT3R_TRY(b.gn0,
+                model::load_group_norm<Scalar>(ws, p + "blocks.0.block.1.", out, cfg.n_groups));
+    ADAPT3R_TRY(b.conv1, load_conv(ws, p + "blocks.1.block.0.", out, out, k, 1, k / 2, precision));
+    ADAPT3R_TRY(b.gn1,
+                model::load_group_norm<Scalar>(ws, p + "blocks.1.block.1.", out, cfg.n_groups));
+    ADAPT3R_TRY(auto film, model::read_layer<Scalar>(ws, p + "cond_encoder.1.",
+                                                     model::tensor_shape(2 * out, gdim)));
     b.film_offset = static_cast<Index>(film_b.size());
-    film_w.insert(film_w.end(), film.value().weight.begin(), film.value().weight.end());
-    film_b.insert(film_b.end(), film.value().bias.begin(), film.value().bias.end());
+    film_w.insert(film_w.end(), film.weight.begin(), film.weight.end());
+    film_b.insert(film_b.end(), film.bias.begin(), film.bias.end());
     if (in != out) {
-      auto r = load_conv(ws, p + "residual_conv.", in, out, 1, 1, 0, precision);
-      if (!r) return r.error();
-      b.residual = std::move(r).value();
+      ADAPT3R_TRY(b.residual, load_conv(ws, p + "residual_conv.", in, out, 1, 1, 0, precision));
       b.has_residual = true;
     }
     return b;
@@ -448,8 +423,8 @@ class ConditionalUnet1D {
       block(blocks_[bi++]);
       block(blocks_[bi++]);
       if (k + 1 < levels) {
-        f(down_[static_cast<std::size_t>(k)], T);
-        T = down_[static_cast<std::size_t>(k)].out_length(T);
+        f(down_[to_size(k)], T);
+        T = down_[to_size(k)].out_length(T);
       }
     }
     block(blocks_[bi++]);
@@ -457,8 +432,8 @@ class ConditionalUnet1D {
     for (Index j = 0; j + 1 < levels; ++j) {
       block(blocks_[bi++]);
       block(blocks_[bi++]);
-      f(up_[static_cast<std::size_t>(j)], T);
-      T = up_[static_cast<std::size_t>(j)].out_length(T);
+      f(up_[to_size(j)], T);
+      T = up_[to_size(j)].out_length(T);
     }
     f(final_conv_, T);
     f(final_out_, T);
@@ -469,25 +444,25 @@ class ConditionalUnet1D {
   void plan() {
     const Index levels = static_cast<Index>(cfg_.down_dims.size());
     Index T = cfg_.horizon;
-    std::size_t m = static_cast<std::size_t>(cfg_.input_dim * T);
-    auto grow = [&m](Index n) { m = std::max(m, static_cast<std::size_t>(n)); };
+    std::size_t m = to_size(cfg_.input_dim * T);
+    auto grow = [&m](Index n) { m = std::max(m, to_size(n)); };
     skip_elems_.clear();
     for (Index k = 0; k < levels; ++k) {
-      const Index d = cfg_.down_dims[static_cast<std::size_t>(k)];
+      const Index d = cfg_.down_dims[to_size(k)];
       grow(d * T);
-      if (k >= 1) skip_elems_.push_back(static_cast<std::size_t>(d * T));
+      if (k >= 1) skip_elems_.push_back(to_size(d * T));
       if (k + 1 < levels) {
-        T = down_[static_cast<std::size_t>(k)].out_length(T);
+        T = down_[to_size(k)].out_length(T);
         grow(d * T);
       }
     }
     for (Index j = 0; j + 1 < levels; ++j) {
       const Index level = levels - 1 - j;
-      const Index d = cfg_.down_dims[static_cast<std::size_t>(level)];
-      const Index in = cfg_.down_dims[static_cast<std::size_t>(level - 1)];
+      const Index d = cfg_.down_dims[to_size(level)];
+      const Index in = cfg_.down_dims[to_size(level - 1)];
       grow(2 * d * T);
       grow(in * T);
-      T = up_[static_cast<std::size_t>(j)].out_length(T);
+      T = up_[to_size(j)].out_length(T);
       grow(in * T);
     }
     grow(cfg_.down_dims.front() * T);

@@ -19,6 +19,7 @@
 #include <locale>
 #include <sstream>
 
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 
 namespace adapt3r::io {
@@ -120,7 +121,7 @@ class JsonValue {
     } else {
       return false;
     }
-    if (static_cast<std::size_t>(end - p) <= n) return false;
+    if (to_size(end - p) <= n) return false;
     if (p[1] < lo || p[1] > hi) return false;
     for (std::size_t k = 2; k <= n; ++k)
       if ((p[k] & 0xc0u) != 0x80u) return false;

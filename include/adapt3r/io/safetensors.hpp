@@ -49,6 +49,7 @@
 #endif
 
 #include "adapt3r/core/float16.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/io/dtype.hpp"
@@ -133,11 +134,10 @@ class FileBuffer {
       return make_error(ErrorCode::io_error, "'" + path + "' is not a regular file");
     }
     if (st.st_size > 0) {
-      void* p =
-          ::mmap(nullptr, static_cast<std::size_t>(st.st_size), PROT_READ, MAP_PRIVATE, fd, 0);
+      void* p = ::mmap(nullptr, to_size(st.st_size), PROT_READ, MAP_PRIVATE, fd, 0);
       if (p != MAP_FAILED) {
         fb.map_ = p;
-        fb.map_size_ = static_cast<std::size_t>(st.st_size);
+        fb.map_size_ = to_size(st.st_size);
         ::close(fd);
         return fb;
       }
@@ -197,10 +197,9 @@ class Safetensors {
  public:
   /// Opens and validates `path` (memory-mapped where possible).
   [[nodiscard]] static Result<Safetensors> open(const std::string& path) {
-    auto buf = detail::FileBuffer::open(path);
-    if (!buf) return buf.error();
+    ADAPT3R_TRY(auto buf, detail::FileBuffer::open(path));
     Safetensors st;
-    st.storage_ = std::make_unique<detail::FileBuffer>(std::move(buf).value());
+    st.storage_ = std::make_unique<detail::FileBuffer>(std::move(buf));
     if (auto r = st.validate(st.storage_->bytes()); !r) {
       Error e = r.error();
       e.message = "'" + path + "': " + e.message;
@@ -211,14 +210,14 @@ class Safetensors {
   /// Validates a caller-owned buffer without copying it; the buffer must outlive the result.
   [[nodiscard]] static Result<Safetensors> parse(Span<const std::byte> buffer) {
     Safetensors st;
-    if (auto r = st.validate(buffer); !r) return r.error();
+    ADAPT3R_RETURN_IF_ERROR(st.validate(buffer));
     return st;
   }
   /// Copies `buffer` and validates the copy.
   [[nodiscard]] static Result<Safetensors> parse_copy(Span<const std::byte> buffer) {
     Safetensors st;
     st.storage_ = std::make_unique<detail::FileBuffer>(detail::FileBuffer::copy_of(buffer));
-    if (auto r = st.validate(st.storage_->bytes()); !r) return r.error();
+    ADAPT3R_RETURN_IF_ERROR(st.validate(st.storage_->bytes()));
     return st;
   }
 
@@ -273,16 +272,14 @@ class Safetensors {
                         "header length " + std::to_string(n) + " runs past the end of the " +
                             std::to_string(buf.size()) + "-byte file");
     header_size_ = n;
-    const std::string_view header(reinterpret_cast<const char*>(buf.data() + 8),
-                                  static_cast<std::size_t>(n));
+    const std::string_view header(reinterpret_cast<const char*>(buf.data() + 8), to_size(n));
     if (!is_valid_utf8(header))
       return make_error(ErrorCode::invalid_header, "header is not valid UTF-8");
     const std::size_t first = header.find_first_not_of(" \t\r\n");
     if (first == std::string_view::npos || header[first] != '{')
       return make_error(ErrorCode::invalid_header_start, "header does not start with '{'");
-    auto parsed = parse_json(header);
-    if (!parsed) return parsed.error();
-    const JsonValue& root = parsed.value();
+    ADAPT3R_TRY(auto parsed, parse_json(header));
+    const JsonValue& root = parsed;
 
     const std::size_t count = root.size();
     tensors_.reserve(count);
@@ -301,9 +298,8 @@ class Safetensors {
         }
         continue;
       }
-      auto info = parse_entry(name, v);
-      if (!info) return info.error();
-      tensors_.push_back(std::move(info).value());
+      ADAPT3R_TRY(auto info, parse_entry(name, v));
+      tensors_.push_back(std::move(info));
     }
 
     // Sort by offsets, then require each tensor to start where the previous one ended.
@@ -348,7 +344,7 @@ class Safetensors {
 
     const std::byte* data = buf.data() + 8 + n;
     for (TensorInfo& t : tensors_)
-      t.bytes = Span<const std::byte>(data + t.begin, static_cast<std::size_t>(t.end - t.begin));
+      t.bytes = Span<const std::byte>(data + t.begin, to_size(t.end - t.begin));
     by_name_.resize(tensors_.size());
     for (std::size_t i = 0; i < by_name_.size(); ++i) by_name_[i] = i;
     std::sort(by_name_.begin(), by_name_.end(),
@@ -454,7 +450,7 @@ template <class T>
                           std::to_string(out.size()));
   T* dst = out.data();
   const std::byte* p = t.bytes.data();
-  const std::size_t n = static_cast<std::size_t>(t.numel);
+  const std::size_t n = to_size(t.numel);
   if constexpr (std::is_floating_point_v<T>) {
     switch (t.dtype) {
       case DType::F32:
@@ -548,8 +544,8 @@ template <class T>
   if (t.numel > std::numeric_limits<std::size_t>::max() / sizeof(T))
     return make_error(ErrorCode::validation_overflow,
                       "tensor '" + t.name + "' is too large for this host");
-  std::vector<T> v(static_cast<std::size_t>(t.numel));
-  if (auto r = read_into<T>(t, Span<T>(v.data(), v.size())); !r) return r.error();
+  std::vector<T> v(to_size(t.numel));
+  ADAPT3R_RETURN_IF_ERROR(read_into<T>(t, Span<T>(v.data(), v.size())));
   return v;
 }
 

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/io/safetensors.hpp"
 
 namespace adapt3r::io {
@@ -139,7 +140,7 @@ class SafetensorsWriter {
     std::vector<std::byte> out(8 + header.size());
     store_le(out.data(), static_cast<std::uint64_t>(header.size()));
     std::memcpy(out.data() + 8, header.data(), header.size());
-    out.reserve(out.size() + static_cast<std::size_t>(offset));
+    out.reserve(out.size() + to_size(offset));
     for (const auto* kv : order)
       out.insert(out.end(), kv->second.bytes.begin(), kv->second.bytes.end());
     return out;

@@ -29,22 +29,19 @@ class ConfigReader {
 
   /// The nested object `key`.
   [[nodiscard]] Result<ConfigReader> object(std::string_view key) const {
-    auto v = member(key);
-    if (!v) return v.error();
-    if (!v.value()->is_object()) return type_error(key, "an object");
-    return ConfigReader(*v.value(), full(key), source_);
+    ADAPT3R_TRY(auto v, member(key));
+    if (!v->is_object()) return type_error(key, "an object");
+    return ConfigReader(*v, full(key), source_);
   }
 
   /// Integer member `key` within [lo, hi].
   [[nodiscard]] Result<std::int64_t> integer(std::string_view key, std::int64_t lo = INT64_MIN,
                                              std::int64_t hi = INT64_MAX) const {
-    auto v = member(key);
-    if (!v) return v.error();
-    if (!v.value()->is_int() || v.value()->as_int() < lo || v.value()->as_int() > hi)
-      return range_error(key,
-                         "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]",
-                         *v.value());
-    return v.value()->as_int();
+    ADAPT3R_TRY(auto v, member(key));
+    if (!v->is_int() || v->as_int() < lo || v->as_int() > hi)
+      return range_error(
+          key, "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]", *v);
+    return v->as_int();
   }
   /// Integer member `key`, or `fallback` when absent.
   [[nodiscard]] Result<std::int64_t> integer_or(std::string_view key, std::int64_t fallback,
@@ -56,11 +53,9 @@ class ConfigReader {
 
   /// Finite number member `key`.
   [[nodiscard]] Result<double> number(std::string_view key) const {
-    auto v = member(key);
-    if (!v) return v.error();
-    if (!v.value()->is_number() || !(v.value()->as_double() == v.value()->as_double()))
-      return type_error(key, "a number");
-    return v.value()->as_double();
+    ADAPT3R_TRY(auto v, member(key));
+    if (!v->is_number() || !(v->as_double() == v->as_double())) return type_error(key, "a number");
+    return v->as_double();
   }
 
   /// Boolean member `key`, or `fallback` when absent.
@@ -72,39 +67,35 @@ class ConfigReader {
   }
   /// Boolean member `key`.
   [[nodiscard]] Result<bool> boolean(std::string_view key) const {
-    auto v = member(key);
-    if (!v) return v.error();
-    if (!v.value()->is_bool()) return type_error(key, "true or false");
-    return v.value()->as_bool();
+    ADAPT3R_TRY(auto v, member(key));
+    if (!v->is_bool()) return type_error(key, "true or false");
+    return v->as_bool();
   }
 
   /// String member `key`.
   [[nodiscard]] Result<std::string> string(std::string_view key) const {
-    auto v = member(key);
-    if (!v) return v.error();
-    if (!v.value()->is_string()) return type_error(key, "a string");
-    return v.value()->as_string();
+    ADAPT3R_TRY(auto v, member(key));
+    if (!v->is_string()) return type_error(key, "a string");
+    return v->as_string();
   }
   /// String member `key` that must be one of `choices`.
   [[nodiscard]] Result<std::string> choice(std::string_view key,
                                            const std::vector<std::string>& choices) const {
-    auto s = string(key);
-    if (!s) return s.error();
+    ADAPT3R_TRY(auto s, string(key));
     for (const auto& c : choices)
-      if (c == s.value()) return s;
+      if (c == s) return s;
     std::string list;
     for (const auto& c : choices) list += (list.empty() ? "'" : ", '") + c + "'";
     return make_error(ErrorCode::invalid_config, source_ + ": '" + full(key) + "' must be one of " +
-                                                     list + ", got '" + s.value() + "'");
+                                                     list + ", got '" + s + "'");
   }
 
   /// Array of strings member `key`.
   [[nodiscard]] Result<std::vector<std::string>> strings(std::string_view key) const {
-    auto v = member(key);
-    if (!v) return v.error();
-    if (!v.value()->is_array()) return type_error(key, "an array of strings");
+    ADAPT3R_TRY(auto v, member(key));
+    if (!v->is_array()) return type_error(key, "an array of strings");
     std::vector<std::string> out;
-    for (const auto& e : v.value()->items()) {
+    for (const auto& e : v->items()) {
       if (!e.is_string()) return type_error(key, "an array of strings");
       out.push_back(e.as_string());
     }
@@ -114,11 +105,10 @@ class ConfigReader {
   [[nodiscard]] Result<std::vector<std::int64_t>> integers(std::string_view key,
                                                            std::int64_t lo = INT64_MIN,
                                                            std::int64_t hi = INT64_MAX) const {
-    auto v = member(key);
-    if (!v) return v.error();
-    if (!v.value()->is_array()) return type_error(key, "an array of integers");
+    ADAPT3R_TRY(auto v, member(key));
+    if (!v->is_array()) return type_error(key, "an array of integers");
     std::vector<std::int64_t> out;
-    for (const auto& e : v.value()->items()) {
+    for (const auto& e : v->items()) {
       if (!e.is_int() || e.as_int() < lo || e.as_int() > hi)
         return range_error(
             key, "an array of integers in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]",

@@ -11,6 +11,7 @@
 #include <utility>
 #include <vector>
 
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/io/safetensors_writer.hpp"
@@ -111,7 +112,7 @@ inline void demo_values(std::string_view name, const std::vector<std::uint64_t>&
     for (float& v : out) v = is_min ? uniform(-1.5, -0.5) : uniform(0.5, 1.5);
   } else if (shape.size() == 4 && ends_with(name, ".attn.bias")) {
     // GPT causal-mask buffers [1, 1, T, T]: the lower triangle of ones, as registered.
-    const std::size_t T = static_cast<std::size_t>(shape[3]);
+    const std::size_t T = to_size(shape[3]);
     for (std::size_t i = 0; i < out.size(); ++i) out[i] = (i % T) <= (i / T % T) ? 1.0f : 0.0f;
   } else if (ends_with(name, "running_var")) {
     for (float& v : out) v = uniform(0.5, 1.5);
@@ -131,14 +132,14 @@ inline void demo_values(std::string_view name, const std::vector<std::uint64_t>&
 template <class LoadModel>
 [[nodiscard]] VoidResult write_demo_model(const std::string& path, const std::string& config_json,
                                           std::uint64_t seed, LoadModel&& load_model) {
-  auto rec = WeightStore::recorder(
-      config_json, [seed](std::string_view name, const std::vector<std::uint64_t>& shape,
-                          Span<float> out) { demo_values(name, shape, seed, out); });
-  if (!rec) return rec.error();
-  if (auto r = load_model(rec.value()); !r) return r.error();
+  ADAPT3R_TRY(auto rec, WeightStore::recorder(
+                            config_json,
+                            [seed](std::string_view name, const std::vector<std::uint64_t>& shape,
+                                   Span<float> out) { demo_values(name, shape, seed, out); }));
+  ADAPT3R_RETURN_IF_ERROR(load_model(rec));
   io::SafetensorsWriter writer;
-  for (const auto& [name, shape] : rec.value().recorded())
-    if (auto r = writer.add<float>(name, shape, rec.value().recorded_values(name)); !r) return r;
+  for (const auto& [name, shape] : rec.recorded())
+    if (auto r = writer.add<float>(name, shape, rec.recorded_values(name)); !r) return r;
   for (const auto& [key, value] :
        {std::pair<std::string, std::string>{kFormatVersionKey, std::to_string(kFormatVersion)},
         {kConfigKey, config_json},

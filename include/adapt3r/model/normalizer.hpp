@@ -16,6 +16,7 @@
 
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/finite.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -40,25 +41,22 @@ struct NormalizerSettings {
   /// Reads and validates `normalizer`: mode identity or limits; in limits mode the keys, and
   /// output_min/output_max (if present) equal to -1 and 1, the only range the runtime implements.
   [[nodiscard]] static Result<NormalizerSettings> read(const ConfigReader& root) {
-    auto cfg = root.object("normalizer");
-    if (!cfg) return cfg.error();
-    auto mode = cfg.value().choice("mode", {"identity", "limits"});
-    if (!mode) return mode.error();
+    ADAPT3R_TRY(auto cfg, root.object("normalizer"));
+    ADAPT3R_TRY(auto mode, cfg.choice("mode", {"identity", "limits"}));
     NormalizerSettings n;
-    if (mode.value() == "identity") return n;
+    if (mode == "identity") return n;
     n.mode = NormalizerMode::limits;
     for (const auto& [bound, expected] :
          {std::pair<const char*, double>{"output_min", -1.0}, {"output_max", 1.0}}) {
-      if (!cfg.value().has(bound)) continue;
-      auto v = cfg.value().number(bound);
-      if (!v) return v.error();
-      if (v.value() != expected)
-        return cfg.value().invalid(bound, "must be " + std::to_string(static_cast<int>(expected)) +
-                                              " (the only limits range the runtime implements)");
+      if (!cfg.has(bound)) continue;
+      ADAPT3R_TRY(auto v, cfg.number(bound));
+      if (v != expected)
+        return cfg.invalid(bound, "must be " + std::to_string(static_cast<int>(expected)) +
+                                      " (the only limits range the runtime implements)");
     }
-    if (auto e = move_into(n.keys, cfg.value().strings("keys")); !e) return e.error();
+    ADAPT3R_TRY(n.keys, cfg.strings("keys"));
     if (!n.normalizes("actions"))
-      return cfg.value().invalid("keys", "limits mode needs \"actions\" among the keys");
+      return cfg.invalid("keys", "limits mode needs \"actions\" among the keys");
     return n;
   }
 };
@@ -91,7 +89,7 @@ class Limits {
   [[nodiscard]] static Result<Limits> load(WeightStore& ws, const std::string& key,
                                            std::ptrdiff_t rows, std::ptrdiff_t width) {
     Limits l;
-    l.width_ = static_cast<std::size_t>(width);
+    l.width_ = to_size(width);
     const auto u = [](std::ptrdiff_t v) { return static_cast<std::uint64_t>(v); };
     for (const bool is_min : {true, false}) {
       const std::string name = "normalizer." + key + (is_min ? ".min" : ".max");
@@ -101,15 +99,14 @@ class Limits {
         if (t->shape == std::vector<std::uint64_t>{1, u(width)}) shape = {1, u(width)};
         if (t->shape == std::vector<std::uint64_t>{u(width)}) shape = {u(width)};
       }
-      auto v = ws.load_vector<Scalar>(name, shape);
-      if (!v) return v.error();
-      for (std::size_t i = 0; i < v.value().size(); ++i)
-        if (!std::isfinite(v.value()[i]))
+      ADAPT3R_TRY(auto v, ws.load_vector<Scalar>(name, shape));
+      for (std::size_t i = 0; i < v.size(); ++i)
+        if (!std::isfinite(v[i]))
           return make_error(ErrorCode::invalid_config,
                             "tensor '" + name + "': limit [" + std::to_string(i) +
-                                "] = " + exact_text(v.value()[i]) + " is not finite");
-      l.rows_ = shape.size() == 2 ? static_cast<std::size_t>(shape[0]) : 1;
-      (is_min ? l.min_ : l.max_) = std::move(v).value();
+                                "] = " + exact_text(v[i]) + " is not finite");
+      l.rows_ = shape.size() == 2 ? to_size(shape[0]) : 1;
+      (is_min ? l.min_ : l.max_) = std::move(v);
     }
     // Each may broadcast on its own ([chunk, A] or [1, A]); the maps index both with one offset.
     if (l.min_.size() != l.max_.size())
@@ -139,7 +136,7 @@ class Limits {
   /// values per row.
   [[nodiscard]] static Limits identity(std::ptrdiff_t width) noexcept {
     Limits l;
-    l.width_ = static_cast<std::size_t>(width);
+    l.width_ = to_size(width);
     return l;
   }
 

@@ -48,11 +48,10 @@ template <class Scalar>
     WeightStore& ws, const std::string& prefix, const std::vector<std::uint64_t>& weight_shape,
     Bias bias = Bias::yes) {
   LayerWeights<Scalar> l;
-  if (auto e = move_into(l.weight, ws.load_vector<Scalar>(prefix + "weight", weight_shape)); !e)
-    return e.error();
-  if (bias == Bias::yes)
-    if (auto e = move_into(l.bias, ws.load_vector<Scalar>(prefix + "bias", {weight_shape[0]})); !e)
-      return e.error();
+  ADAPT3R_TRY(l.weight, ws.load_vector<Scalar>(prefix + "weight", weight_shape));
+  if (bias == Bias::yes) {
+    ADAPT3R_TRY(l.bias, ws.load_vector<Scalar>(prefix + "bias", {weight_shape[0]}));
+  }
   return l;
 }
 
@@ -61,9 +60,8 @@ template <class Scalar>
 [[nodiscard]] Result<nn::Linear<Scalar>> load_linear(WeightStore& ws, const std::string& prefix,
                                                      std::ptrdiff_t in, std::ptrdiff_t out,
                                                      Bias bias = Bias::yes) {
-  auto l = read_layer<Scalar>(ws, prefix, tensor_shape(out, in), bias);
-  if (!l) return l.error();
-  return nn::Linear<Scalar>::create(l.value().w(), l.value().b(), in, out);
+  ADAPT3R_TRY(auto l, read_layer<Scalar>(ws, prefix, tensor_shape(out, in), bias));
+  return nn::Linear<Scalar>::create(l.w(), l.b(), in, out);
 }
 
 /// torch.nn.LayerNorm(features) with its default eps 1e-5: `<prefix>weight`, `<prefix>bias`.
@@ -71,9 +69,8 @@ template <class Scalar>
 [[nodiscard]] Result<nn::LayerNorm<Scalar>> load_layer_norm(WeightStore& ws,
                                                             const std::string& prefix,
                                                             std::ptrdiff_t features) {
-  auto l = read_layer<Scalar>(ws, prefix, tensor_shape(features));
-  if (!l) return l.error();
-  return nn::LayerNorm<Scalar>::create(features, l.value().w(), l.value().b());
+  ADAPT3R_TRY(auto l, read_layer<Scalar>(ws, prefix, tensor_shape(features)));
+  return nn::LayerNorm<Scalar>::create(features, l.w(), l.b());
 }
 
 /// torch.nn.GroupNorm(groups, channels) with its default eps 1e-5.
@@ -82,9 +79,8 @@ template <class Scalar>
                                                             const std::string& prefix,
                                                             std::ptrdiff_t channels,
                                                             std::ptrdiff_t groups) {
-  auto l = read_layer<Scalar>(ws, prefix, tensor_shape(channels));
-  if (!l) return l.error();
-  return nn::GroupNorm<Scalar>::create(groups, channels, l.value().w(), l.value().b());
+  ADAPT3R_TRY(auto l, read_layer<Scalar>(ws, prefix, tensor_shape(channels)));
+  return nn::GroupNorm<Scalar>::create(groups, channels, l.w(), l.b());
 }
 
 /// The weight shape of torch.nn.Conv2d with options `o`: [out, in / groups, kh, kw].
@@ -98,9 +94,8 @@ template <class Scalar>
 [[nodiscard]] Result<nn::Conv2d<Scalar>> load_conv2d(WeightStore& ws, const std::string& prefix,
                                                      const nn::Conv2dOptions& o,
                                                      Bias bias = Bias::yes) {
-  auto l = read_layer<Scalar>(ws, prefix, conv2d_weight_shape(o), bias);
-  if (!l) return l.error();
-  return nn::Conv2d<Scalar>::create(l.value().w(), l.value().b(), o);
+  ADAPT3R_TRY(auto l, read_layer<Scalar>(ws, prefix, conv2d_weight_shape(o), bias));
+  return nn::Conv2d<Scalar>::create(l.w(), l.b(), o);
 }
 
 /// torch.nn.MultiheadAttention(E, heads)'s four tensors under `prefix` (in_proj_weight [3E, E],
@@ -108,12 +103,9 @@ template <class Scalar>
 template <class Scalar>
 [[nodiscard]] Result<nn::MultiheadAttention<Scalar>> load_multihead_attention(
     WeightStore& ws, const std::string& prefix, std::ptrdiff_t E, std::ptrdiff_t heads) {
-  auto in = read_layer<Scalar>(ws, prefix + "in_proj_", tensor_shape(3 * E, E));
-  if (!in) return in.error();
-  auto out = read_layer<Scalar>(ws, prefix + "out_proj.", tensor_shape(E, E));
-  if (!out) return out.error();
-  return nn::MultiheadAttention<Scalar>::create(in.value().w(), in.value().b(), out.value().w(),
-                                                out.value().b(), E, heads);
+  ADAPT3R_TRY(auto in, read_layer<Scalar>(ws, prefix + "in_proj_", tensor_shape(3 * E, E)));
+  ADAPT3R_TRY(auto out, read_layer<Scalar>(ws, prefix + "out_proj.", tensor_shape(E, E)));
+  return nn::MultiheadAttention<Scalar>::create(in.w(), in.b(), out.w(), out.b(), E, heads);
 }
 
 /// Reads each named size of a module's config as an integer in [1, 2^16].
@@ -121,9 +113,8 @@ template <class Scalar>
     const ConfigReader& cfg,
     std::initializer_list<std::pair<const char*, std::ptrdiff_t*>> fields) {
   for (const auto& [name, field] : fields) {
-    auto v = cfg.integer(name, 1, 1 << 16);
-    if (!v) return v.error();
-    *field = static_cast<std::ptrdiff_t>(v.value());
+    ADAPT3R_TRY(auto v, cfg.integer(name, 1, 1 << 16));
+    *field = static_cast<std::ptrdiff_t>(v);
   }
   return Ok{};
 }

@@ -20,6 +20,7 @@
 #include <utility>
 #include <vector>
 
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/io/json.hpp"
 #include "adapt3r/io/safetensors.hpp"
@@ -37,9 +38,8 @@ class WeightStore {
  public:
   /// Opens a model file and parses its configuration metadata.
   [[nodiscard]] static Result<WeightStore> open(const std::string& path) {
-    auto st = io::Safetensors::open(path);
-    if (!st) return st.error();
-    return from(std::move(st).value());
+    ADAPT3R_TRY(auto st, io::Safetensors::open(path));
+    return from(std::move(st));
   }
   /// Wraps a validated safetensors file; checks the format version and parses `adapt3r.config`.
   [[nodiscard]] static Result<WeightStore> from(io::Safetensors file) {
@@ -91,16 +91,14 @@ class WeightStore {
   [[nodiscard]] static Result<WeightStore> recorder(const std::string& config_json,
                                                     RecordFill fill = {}) {
     static constexpr unsigned char kEmpty[] = {2, 0, 0, 0, 0, 0, 0, 0, '{', '}'};
-    auto empty = io::Safetensors::parse_copy(
-        Span<const std::byte>(reinterpret_cast<const std::byte*>(kEmpty), sizeof kEmpty));
-    if (!empty) return empty.error();
-    WeightStore ws(std::move(empty).value());
-    auto json = io::parse_json(config_json);
-    if (!json) return json.error();
-    if (!json.value().is_object())
+    ADAPT3R_TRY(auto empty, io::Safetensors::parse_copy(Span<const std::byte>(
+                                reinterpret_cast<const std::byte*>(kEmpty), sizeof kEmpty)));
+    WeightStore ws(std::move(empty));
+    ADAPT3R_TRY(auto json, io::parse_json(config_json));
+    if (!json.is_object())
       return make_error(ErrorCode::invalid_config,
                         std::string(kConfigKey) + " is not a JSON object");
-    ws.config_ = std::move(json).value();
+    ws.config_ = std::move(json);
     ws.recording_ = true;
     ws.fill_ = std::move(fill);
     return ws;
@@ -136,7 +134,7 @@ class WeightStore {
       return make_error(ErrorCode::tensor_not_found,
                         "tensor '" + std::string(name) + "' (expected shape " +
                             io::shape_to_string(shape) + ") is missing");
-    if (auto r = io::check_shape(*t, shape); !r) return r.error();
+    ADAPT3R_RETURN_IF_ERROR(io::check_shape(*t, shape));
     used_.insert(t->name);
     return t;
   }
@@ -153,8 +151,7 @@ class WeightStore {
       if (n != out.size())
         return make_error(ErrorCode::invalid_argument,
                           "tensor '" + std::string(name) + "': output size mismatch");
-      auto r = record(name, shape);
-      if (!r) return r.error();
+      ADAPT3R_RETURN_IF_ERROR(record(name, shape));
       const Span<const float> values = recorded_values(name);
       if (values.size() != out.size())
         return make_error(ErrorCode::shape_mismatch,
@@ -162,14 +159,12 @@ class WeightStore {
       for (std::size_t i = 0; i < out.size(); ++i) out[i] = static_cast<Scalar>(values[i]);
       return Ok{};
     }
-    auto t = tensor(name, shape);
-    if (!t) return t.error();
-    if (!io::is_float_dtype(t.value()->dtype))
-      return make_error(ErrorCode::dtype_mismatch,
-                        "tensor '" + std::string(name) + "': dtype " +
-                            std::string(io::dtype_name(t.value()->dtype)) +
-                            ", expected F32, F16, BF16 or F64");
-    return io::read_into<Scalar>(*t.value(), out);
+    ADAPT3R_TRY(auto t, tensor(name, shape));
+    if (!io::is_float_dtype(t->dtype))
+      return make_error(ErrorCode::dtype_mismatch, "tensor '" + std::string(name) + "': dtype " +
+                                                       std::string(io::dtype_name(t->dtype)) +
+                                                       ", expected F32, F16, BF16 or F64");
+    return io::read_into<Scalar>(*t, out);
   }
 
   /// Returns tensor `name` of exactly `shape` as a vector of Scalar (float dtypes only).
@@ -181,12 +176,11 @@ class WeightStore {
     std::uint64_t numel = 1;
     for (auto d : shape) numel *= d;
     if (!recording_) {
-      auto t = tensor(name, shape);
-      if (!t) return t.error();
-      numel = t.value()->numel;
+      ADAPT3R_TRY(auto t, tensor(name, shape));
+      numel = t->numel;
     }
-    std::vector<Scalar> v(static_cast<std::size_t>(numel));
-    if (auto r = load<Scalar>(name, shape, Span<Scalar>(v.data(), v.size())); !r) return r.error();
+    std::vector<Scalar> v(to_size(numel));
+    ADAPT3R_RETURN_IF_ERROR(load<Scalar>(name, shape, Span<Scalar>(v.data(), v.size())));
     return v;
   }
 
@@ -256,7 +250,7 @@ class WeightStore {
     for (auto d : shape) n *= d;
     recorded_.emplace_back(std::string(name), shape);
     Fake& f = fake_.emplace_back();
-    f.values.assign(static_cast<std::size_t>(n), 0.0f);
+    f.values.assign(to_size(n), 0.0f);
     if (fill_) fill_(name, shape, Span<float>(f.values.data(), f.values.size()));
     f.info.name = std::string(name);
     f.info.dtype = io::DType::F32;

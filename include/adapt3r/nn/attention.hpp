@@ -9,6 +9,7 @@
 
 #include "adapt3r/compute/gemm.hpp"
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -28,9 +29,8 @@ template <class Scalar>
 [[nodiscard]] std::size_t attention_scratch_size(std::ptrdiff_t L, std::ptrdiff_t S,
                                                  std::ptrdiff_t d, std::ptrdiff_t dv,
                                                  int threads) noexcept {
-  const std::size_t scores =
-      align_workspace(static_cast<std::size_t>(L * S) * sizeof(Scalar)) / sizeof(Scalar);
-  const std::size_t keep = align_workspace(static_cast<std::size_t>(L * S)) / sizeof(Scalar) + 1;
+  const std::size_t scores = align_workspace(to_size(L * S) * sizeof(Scalar)) / sizeof(Scalar);
+  const std::size_t keep = align_workspace(to_size(L * S)) / sizeof(Scalar) + 1;
   const std::size_t g1 = gemm_scratch_size<Scalar>(L, S, d, threads);
   const std::size_t g2 = gemm_scratch_size<Scalar>(L, dv, S, threads);
   return scores + keep + (g1 > g2 ? g1 : g2);
@@ -52,7 +52,7 @@ template <class Scalar>
   const int threads = pool ? pool->threads() : 1;
   ADAPT3R_ASSERT(scratch.size() >= attention_scratch_size<Scalar>(L, S, d, dv, threads),
                  "nn::attention: scratch too small");
-  const std::size_t n_scores = static_cast<std::size_t>(L * S);
+  const std::size_t n_scores = to_size(L * S);
   Scalar* scores = scratch.data();
   const std::size_t scores_len = align_workspace(n_scores * sizeof(Scalar)) / sizeof(Scalar);
   bool* keep = reinterpret_cast<bool*>(scores + scores_len);
@@ -103,7 +103,7 @@ class MultiheadAttention {
                         "nn::MultiheadAttention: embed_dim " + std::to_string(E) +
                             " is not divisible by num_heads " + std::to_string(num_heads));
     }
-    const auto e = static_cast<std::size_t>(E);
+    const auto e = to_size(E);
     if (in_proj_weight.size() != 3 * e * e || out_proj_weight.size() != e * e ||
         (!in_proj_bias.empty() && in_proj_bias.size() != 3 * e) ||
         (!out_proj_bias.empty() && out_proj_bias.size() != e)) {
@@ -116,14 +116,11 @@ class MultiheadAttention {
     m.E_ = E;
     m.H_ = num_heads;
     for (std::size_t j = 0; j < 3; ++j) {
-      auto p =
-          PackedMatrix<Scalar>::pack_b(in_proj_weight.data() + j * e * e, E, E, E, Transpose::yes);
-      if (!p) return p.error();
-      m.w_in_[j] = std::move(p).value();
+      ADAPT3R_TRY(m.w_in_[j], PackedMatrix<Scalar>::pack_b(in_proj_weight.data() + j * e * e, E, E,
+                                                           E, Transpose::yes));
     }
-    auto po = PackedMatrix<Scalar>::pack_b(out_proj_weight.data(), E, E, E, Transpose::yes);
-    if (!po) return po.error();
-    m.w_out_ = std::move(po).value();
+    ADAPT3R_TRY(m.w_out_,
+                PackedMatrix<Scalar>::pack_b(out_proj_weight.data(), E, E, E, Transpose::yes));
     m.b_in_.assign(3 * e, Scalar(0));
     if (!in_proj_bias.empty()) m.b_in_.assign(in_proj_bias.begin(), in_proj_bias.end());
     m.b_out_.assign(e, Scalar(0));
@@ -184,12 +181,12 @@ class MultiheadAttention {
 
  private:
   [[nodiscard]] std::size_t buf(std::ptrdiff_t rows) const noexcept {
-    return align_workspace(static_cast<std::size_t>(rows * E_) * sizeof(Scalar)) / sizeof(Scalar);
+    return align_workspace(to_size(rows * E_) * sizeof(Scalar)) / sizeof(Scalar);
   }
   void project(const Scalar* x, std::ptrdiff_t rows, std::size_t j, Scalar* y, Span<Scalar> s,
                ThreadPool* pool) const noexcept {
     GemmEpilogue<Scalar> epi;
-    epi.col_bias = b_in_.data() + j * static_cast<std::size_t>(E_);
+    epi.col_bias = b_in_.data() + j * to_size(E_);
     gemm<Scalar>(rows, x, E_, Transpose::no, w_in_[j], y, E_, epi, s, pool);
   }
 

@@ -15,6 +15,7 @@
 
 #include "adapt3r/compute/gemm.hpp"
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/nn/activations.hpp"
@@ -61,12 +62,12 @@ class Conv2d {
         o.stride_w <= 0 || o.pad_h < 0 || o.pad_w < 0 || o.dilation_h <= 0 || o.dilation_w <= 0) {
       return make_error(ErrorCode::invalid_config, "nn::Conv2d: invalid options");
     }
-    if (weight.size() != static_cast<std::size_t>(o.weight_size())) {
+    if (weight.size() != to_size(o.weight_size())) {
       return make_error(ErrorCode::shape_mismatch,
                         "nn::Conv2d: weight has " + std::to_string(weight.size()) +
                             " values, expected " + std::to_string(o.weight_size()));
     }
-    if (!bias.empty() && bias.size() != static_cast<std::size_t>(o.out_channels)) {
+    if (!bias.empty() && bias.size() != to_size(o.out_channels)) {
       return make_error(ErrorCode::shape_mismatch,
                         "nn::Conv2d: bias has " + std::to_string(bias.size()) +
                             " values, expected " + std::to_string(o.out_channels));
@@ -74,12 +75,11 @@ class Conv2d {
     Conv2d c;
     c.opt_ = o;
     const std::ptrdiff_t cout_g = o.out_channels / g, K = c.depth();
-    c.groups_.reserve(static_cast<std::size_t>(g));
+    c.groups_.reserve(to_size(g));
     for (std::ptrdiff_t gi = 0; gi < g; ++gi) {
-      auto p = PackedMatrix<Scalar>::pack_a(weight.data() + gi * cout_g * K, cout_g, K, K,
-                                            Transpose::no);
-      if (!p) return p.error();
-      c.groups_.push_back(std::move(p).value());
+      ADAPT3R_TRY(auto p, PackedMatrix<Scalar>::pack_a(weight.data() + gi * cout_g * K, cout_g, K,
+                                                       K, Transpose::no));
+      c.groups_.push_back(std::move(p));
     }
     c.bias_.assign(bias.begin(), bias.end());
     return c;
@@ -91,17 +91,15 @@ class Conv2d {
       Span<const Scalar> bn_bias, Span<const Scalar> running_mean, Span<const Scalar> running_var,
       double eps, const Conv2dOptions& o) {
     std::vector<Scalar> w(weight.begin(), weight.end());
-    std::vector<Scalar> b(static_cast<std::size_t>(o.out_channels > 0 ? o.out_channels : 0),
-                          Scalar(0));
+    std::vector<Scalar> b(to_size(o.out_channels > 0 ? o.out_channels : 0), Scalar(0));
     if (!bias.empty()) {
       if (bias.size() != b.size()) {
         return make_error(ErrorCode::shape_mismatch, "nn::Conv2d: bias size is not out_channels");
       }
       b.assign(bias.begin(), bias.end());
     }
-    auto folded = fold_batchnorm<Scalar>(Span<Scalar>(w), Span<Scalar>(b), bn_weight, bn_bias,
-                                         running_mean, running_var, eps);
-    if (!folded) return folded.error();
+    ADAPT3R_RETURN_IF_ERROR(fold_batchnorm<Scalar>(Span<Scalar>(w), Span<Scalar>(b), bn_weight,
+                                                   bn_bias, running_mean, running_var, eps));
     return create(Span<const Scalar>(w), Span<const Scalar>(b), o);
   }
 
@@ -133,8 +131,7 @@ class Conv2d {
         const Scalar* xg = x + (b * opt_.in_channels + gi * cin_g) * H * W;
         Scalar* yg = y + (b * opt_.out_channels + gi * cout_g) * Ho * Wo;
         epi.row_bias = bias_.empty() ? nullptr : bias_.data() + gi * cout_g;
-        const auto a =
-            adapt3r::detail::prepacked<Scalar, B::MR>(groups_[static_cast<std::size_t>(gi)]);
+        const auto a = adapt3r::detail::prepacked<Scalar, B::MR>(groups_[to_size(gi)]);
         adapt3r::detail::with_panel_width<Scalar>(Ho * Wo, [&](auto width) {
           constexpr int R = decltype(width)::value;
           if (is_pointwise()) {
@@ -160,8 +157,7 @@ class Conv2d {
       }
     }
     if (act != Activation::none && act != Activation::relu) {
-      apply_activation(
-          act, Span<Scalar>(y, static_cast<std::size_t>(batch * opt_.out_channels * Ho * Wo)));
+      apply_activation(act, Span<Scalar>(y, to_size(batch * opt_.out_channels * Ho * Wo)));
     }
   }
 
@@ -208,10 +204,9 @@ class Conv1d {
   /// weight [out, in/groups, k] row-major; bias [out] or empty.
   [[nodiscard]] static Result<Conv1d> create(Span<const Scalar> weight, Span<const Scalar> bias,
                                              const Conv1dOptions& o) {
-    auto c = Conv2d<Scalar>::create(weight, bias, o.as_2d());
-    if (!c) return c.error();
+    ADAPT3R_TRY(auto c, Conv2d<Scalar>::create(weight, bias, o.as_2d()));
     Conv1d r;
-    r.conv_ = std::move(c).value();
+    r.conv_ = std::move(c);
     r.opt_ = o;
     return r;
   }
@@ -259,20 +254,20 @@ class ConvTranspose1d {
       return make_error(ErrorCode::invalid_config, "nn::ConvTranspose1d: invalid options");
     }
     const std::ptrdiff_t M = o.out_channels * o.kernel;
-    if (weight.size() != static_cast<std::size_t>(o.in_channels * M)) {
+    if (weight.size() != to_size(o.in_channels * M)) {
       return make_error(ErrorCode::shape_mismatch,
                         "nn::ConvTranspose1d: weight has " + std::to_string(weight.size()) +
                             " values, expected " + std::to_string(o.in_channels * M));
     }
-    if (!bias.empty() && bias.size() != static_cast<std::size_t>(o.out_channels)) {
+    if (!bias.empty() && bias.size() != to_size(o.out_channels)) {
       return make_error(ErrorCode::shape_mismatch,
                         "nn::ConvTranspose1d: bias size is not out_channels");
     }
     // A[(o, k), i] = w[i, o, k]: the stored [in, out·k] matrix, transposed.
-    auto p = PackedMatrix<Scalar>::pack_a(weight.data(), M, o.in_channels, M, Transpose::yes);
-    if (!p) return p.error();
+    ADAPT3R_TRY(auto p,
+                PackedMatrix<Scalar>::pack_a(weight.data(), M, o.in_channels, M, Transpose::yes));
     ConvTranspose1d c;
-    c.weight_ = std::move(p).value();
+    c.weight_ = std::move(p);
     c.bias_.assign(bias.begin(), bias.end());
     c.opt_ = o;
     return c;
@@ -300,7 +295,7 @@ class ConvTranspose1d {
                    gemm_scratch, pool);
       Scalar* yb = y + b * Co * To;
       for (std::ptrdiff_t o = 0; o < Co; ++o) {
-        const Scalar bo = bias_.empty() ? Scalar(0) : bias_[static_cast<std::size_t>(o)];
+        const Scalar bo = bias_.empty() ? Scalar(0) : bias_[to_size(o)];
         for (std::ptrdiff_t t = 0; t < To; ++t) yb[o * To + t] = bo;
         for (std::ptrdiff_t kk = 0; kk < k; ++kk) {
           const Scalar* c = cols + (o * k + kk) * T;
@@ -315,8 +310,7 @@ class ConvTranspose1d {
 
  private:
   [[nodiscard]] std::size_t cols_size(std::ptrdiff_t T) const noexcept {
-    return align_workspace(static_cast<std::size_t>(opt_.out_channels * opt_.kernel * T) *
-                           sizeof(Scalar)) /
+    return align_workspace(to_size(opt_.out_channels * opt_.kernel * T) * sizeof(Scalar)) /
            sizeof(Scalar);
   }
 

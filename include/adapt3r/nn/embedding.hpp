@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -24,8 +25,7 @@ class Embedding {
   /// Copies the row-major table weight [num_embeddings, dim].
   [[nodiscard]] static Result<Embedding> create(Span<const Scalar> weight,
                                                 std::ptrdiff_t num_embeddings, std::ptrdiff_t dim) {
-    if (num_embeddings < 0 || dim < 0 ||
-        weight.size() != static_cast<std::size_t>(num_embeddings * dim)) {
+    if (num_embeddings < 0 || dim < 0 || weight.size() != to_size(num_embeddings * dim)) {
       return make_error(ErrorCode::shape_mismatch,
                         "nn::Embedding: weight has " + std::to_string(weight.size()) +
                             " values, expected " + std::to_string(num_embeddings) + " x " +
@@ -45,10 +45,10 @@ class Embedding {
   /// and Status::index_out_of_range (PyTorch raises); the other rows are still written.
   /// @pre out.size() == idx.size() * dim(). Never allocates.
   [[nodiscard]] Status forward(Span<const std::int64_t> idx, Span<Scalar> out) const noexcept {
-    ADAPT3R_ASSERT(out.size() == idx.size() * static_cast<std::size_t>(dim_),
+    ADAPT3R_ASSERT(out.size() == idx.size() * to_size(dim_),
                    "nn::Embedding::forward: out size is not idx.size() * dim");
     Status status = Status::ok;
-    const auto d = static_cast<std::size_t>(dim_);
+    const auto d = to_size(dim_);
     for (std::size_t i = 0; i < idx.size(); ++i) {
       Scalar* o = out.data() + i * d;
       if (idx[i] < 0 || idx[i] >= num_) {
@@ -56,8 +56,7 @@ class Embedding {
         status = Status::index_out_of_range;
         continue;
       }
-      if (d)
-        std::memcpy(o, table_.data() + static_cast<std::size_t>(idx[i]) * d, d * sizeof(Scalar));
+      if (d) std::memcpy(o, table_.data() + to_size(idx[i]) * d, d * sizeof(Scalar));
     }
     return status;
   }

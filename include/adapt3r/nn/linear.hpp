@@ -8,6 +8,7 @@
 
 #include "adapt3r/compute/gemm.hpp"
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/nn/activations.hpp"
@@ -26,22 +27,21 @@ class Linear {
                                              std::ptrdiff_t in_features,
                                              std::ptrdiff_t out_features) {
     if (in_features <= 0 || out_features <= 0 ||
-        weight.size() != static_cast<std::size_t>(in_features * out_features)) {
+        weight.size() != to_size(in_features * out_features)) {
       return make_error(ErrorCode::shape_mismatch,
                         "nn::Linear: weight has " + std::to_string(weight.size()) +
                             " values, expected [" + std::to_string(out_features) + ", " +
                             std::to_string(in_features) + "]");
     }
-    if (!bias.empty() && bias.size() != static_cast<std::size_t>(out_features)) {
+    if (!bias.empty() && bias.size() != to_size(out_features)) {
       return make_error(ErrorCode::shape_mismatch,
                         "nn::Linear: bias has " + std::to_string(bias.size()) +
                             " values, expected " + std::to_string(out_features));
     }
-    auto packed = PackedMatrix<Scalar>::pack_b(weight.data(), in_features, out_features,
-                                               in_features, Transpose::yes);
-    if (!packed) return packed.error();
+    ADAPT3R_TRY(auto packed, PackedMatrix<Scalar>::pack_b(weight.data(), in_features, out_features,
+                                                          in_features, Transpose::yes));
     Linear l;
-    l.weight_ = std::move(packed).value();
+    l.weight_ = std::move(packed);
     l.bias_.assign(bias.begin(), bias.end());
     l.in_ = in_features;
     l.out_ = out_features;
@@ -68,7 +68,7 @@ class Linear {
     epi.activation = act == Activation::relu ? GemmActivation::relu : GemmActivation::none;
     gemm<Scalar>(rows, x, ldx > 0 ? ldx : in_, Transpose::no, weight_, y, out_, epi, scratch, pool);
     if (act != Activation::none && act != Activation::relu) {
-      apply_activation(act, Span<Scalar>(y, static_cast<std::size_t>(rows * out_)));
+      apply_activation(act, Span<Scalar>(y, to_size(rows * out_)));
     }
   }
 

@@ -9,6 +9,7 @@
 
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/finite.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 
@@ -48,7 +49,7 @@ class LayerNorm {
   [[nodiscard]] static Result<LayerNorm> create(std::ptrdiff_t features, Span<const Scalar> gamma,
                                                 Span<const Scalar> beta,
                                                 Scalar eps = Scalar(1e-5)) {
-    const auto f = static_cast<std::size_t>(features);
+    const auto f = to_size(features);
     if (features <= 0 || (!gamma.empty() && gamma.size() != f) ||
         (!beta.empty() && beta.size() != f)) {
       return make_error(ErrorCode::shape_mismatch, "nn::LayerNorm: gamma/beta must have " +
@@ -68,10 +69,10 @@ class LayerNorm {
 
   /// Normalises each of `rows` rows of x [rows, features] into y (y == x allowed). No allocation.
   void forward(const Scalar* x, std::ptrdiff_t rows, Scalar* y) const noexcept {
-    const auto f = static_cast<std::size_t>(features_);
+    const auto f = to_size(features_);
     for (std::ptrdiff_t r = 0; r < rows; ++r) {
-      const Scalar* xr = x + static_cast<std::size_t>(r) * f;
-      Scalar* yr = y + static_cast<std::size_t>(r) * f;
+      const Scalar* xr = x + to_size(r) * f;
+      Scalar* yr = y + to_size(r) * f;
       Scalar mean, rstd;
       detail::moments(xr, f, 1, f, 0, eps_, mean, rstd);
       for (std::size_t i = 0; i < f; ++i) yr[i] = (xr[i] - mean) * rstd * gamma_[i] + beta_[i];
@@ -94,7 +95,7 @@ class GroupNorm {
   [[nodiscard]] static Result<GroupNorm> create(std::ptrdiff_t groups, std::ptrdiff_t channels,
                                                 Span<const Scalar> gamma, Span<const Scalar> beta,
                                                 Scalar eps = Scalar(1e-5)) {
-    const auto c = static_cast<std::size_t>(channels);
+    const auto c = to_size(channels);
     if (groups <= 0 || channels <= 0 || channels % groups != 0) {
       return make_error(ErrorCode::invalid_config, "nn::GroupNorm: " + std::to_string(channels) +
                                                        " channels do not split into " +
@@ -118,13 +119,12 @@ class GroupNorm {
   /// Normalises x [batch, channels, spatial] into y (y == x allowed). No allocation.
   void forward(const Scalar* x, std::ptrdiff_t batch, std::ptrdiff_t spatial,
                Scalar* y) const noexcept {
-    const auto cg = static_cast<std::size_t>(channels_ / groups_);
-    const auto t = static_cast<std::size_t>(spatial);
+    const auto cg = to_size(channels_ / groups_);
+    const auto t = to_size(spatial);
     for (std::ptrdiff_t b = 0; b < batch; ++b) {
       for (std::ptrdiff_t g = 0; g < groups_; ++g) {
-        const std::size_t c0 = static_cast<std::size_t>(g) * cg;
-        const std::size_t off =
-            (static_cast<std::size_t>(b) * static_cast<std::size_t>(channels_) + c0) * t;
+        const std::size_t c0 = to_size(g) * cg;
+        const std::size_t off = (to_size(b) * to_size(channels_) + c0) * t;
         Scalar mean, rstd;
         // The group's channels are contiguous, so its cg·t values are one run.
         detail::moments(x + off, cg * t, 1, cg * t, 0, eps_, mean, rstd);

@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
 
@@ -56,7 +57,7 @@ template <class Scalar>
                                          std::ptrdiff_t ld, const bool* keep = nullptr,
                                          std::ptrdiff_t ld_keep = 0) noexcept {
   Status status = Status::ok;
-  const auto c = static_cast<std::size_t>(cols);
+  const auto c = to_size(cols);
   for (std::ptrdiff_t r = 0; r < rows; ++r) {
     Scalar* row = x + r * ld;
     const Status s = softmax(Span<const Scalar>(row, c), Span<Scalar>(row, c),

@@ -32,6 +32,7 @@
 #include <utility>
 #include <vector>
 
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -52,7 +53,7 @@ struct TensorView {
   [[nodiscard]] std::size_t size() const noexcept {
     if (data == nullptr) return 0;
     std::size_t n = 1;
-    for (int i = 0; i < rank; ++i) n *= shape[static_cast<std::size_t>(i)];
+    for (int i = 0; i < rank; ++i) n *= shape[to_size(i)];
     return n;
   }
   [[nodiscard]] Span<const T> span() const noexcept { return Span<const T>(data, size()); }
@@ -198,7 +199,7 @@ std::vector<T>& obs_slot(ObservationStorage& storage) {
 // `storage` (made by the reader's own conversion); without storage that case is unsupported.
 template <class T>
 Result<const T*> obs_view(const io::TensorInfo& t, ObservationStorage* storage) {
-  if (auto s = obs_dtype(t, io::dtype_of_v<T>); !s) return s.error();
+  ADAPT3R_RETURN_IF_ERROR(obs_dtype(t, io::dtype_of_v<T>));
   if (const T* p = io::zero_copy<T>(t); p != nullptr || t.numel == 0) return p;
   if (storage == nullptr)
     return obs_error(ErrorCode::unsupported, t.name,
@@ -207,8 +208,8 @@ Result<const T*> obs_view(const io::TensorInfo& t, ObservationStorage* storage) 
   if (t.numel > std::numeric_limits<std::size_t>::max() / sizeof(T))
     return obs_error(ErrorCode::validation_overflow, t.name, "too large for this host");
   std::vector<T>& copy = obs_slot<T>(*storage);
-  copy.resize(static_cast<std::size_t>(t.numel));
-  if (auto r = io::read_into<T>(t, Span<T>(copy.data(), copy.size())); !r) return r.error();
+  copy.resize(to_size(t.numel));
+  ADAPT3R_RETURN_IF_ERROR(io::read_into<T>(t, Span<T>(copy.data(), copy.size())));
   return static_cast<const T*>(copy.data());
 }
 
@@ -219,7 +220,7 @@ inline VoidResult obs_shape(const io::TensorInfo& t, std::vector<std::size_t*> d
   bool ok = t.shape.size() == dims.size() + fixed.size();
   for (std::size_t i = 0; ok && i < dims.size(); ++i) {
     const std::uint64_t actual = t.shape[i];
-    if (*dims[i] == 0 && actual > 0) *dims[i] = static_cast<std::size_t>(actual);
+    if (*dims[i] == 0 && actual > 0) *dims[i] = to_size(actual);
     ok = actual == *dims[i];
   }
   for (std::size_t i = 0; ok && i < fixed.size(); ++i) ok = t.shape[dims.size() + i] == fixed[i];
@@ -263,36 +264,30 @@ inline bool obs_known_name(std::string_view n) {
   // A float tensor's view after its shape check; dims with value 0 bind to the file's size.
   const auto read_f32 = [storage](const io::TensorInfo& t, std::vector<std::size_t*> dims,
                                   std::vector<std::size_t> fixed) -> Result<Span<const float>> {
-    if (auto s = detail::obs_shape(t, std::move(dims), std::move(fixed)); !s) return s.error();
-    auto p = detail::obs_view<float>(t, storage);
-    if (!p) return p.error();
-    return Span<const float>(p.value(), static_cast<std::size_t>(t.numel));
+    ADAPT3R_RETURN_IF_ERROR(detail::obs_shape(t, std::move(dims), std::move(fixed)));
+    ADAPT3R_TRY(auto p, detail::obs_view<float>(t, storage));
+    return Span<const float>(p, to_size(t.numel));
   };
 
   // rgb binds n_cam, H, W; every other image-shaped tensor must agree.
   const io::TensorInfo* rgb = file.find("rgb");
   if (rgb == nullptr) return missing("rgb");
-  if (auto s = detail::obs_shape(*rgb, {&obs.n_cam, &obs.height, &obs.width}, {3}); !s)
-    return s.error();
-  if (auto s = detail::obs_dtype(*rgb, io::DType::U8); !s) return s.error();
+  ADAPT3R_RETURN_IF_ERROR(detail::obs_shape(*rgb, {&obs.n_cam, &obs.height, &obs.width}, {3}));
+  ADAPT3R_RETURN_IF_ERROR(detail::obs_dtype(*rgb, io::DType::U8));
   // Single bytes: zero_copy aliases them whatever the host's byte order or the alignment.
-  obs.rgb = Span<const std::uint8_t>(io::zero_copy<std::uint8_t>(*rgb),
-                                     static_cast<std::size_t>(rgb->numel));
+  obs.rgb = Span<const std::uint8_t>(io::zero_copy<std::uint8_t>(*rgb), to_size(rgb->numel));
 
   const io::TensorInfo* depth = file.find("depth");
   if (depth == nullptr) return missing("depth");
-  if (auto s = detail::obs_shape(*depth, {&obs.n_cam, &obs.height, &obs.width}); !s)
-    return s.error();
+  ADAPT3R_RETURN_IF_ERROR(detail::obs_shape(*depth, {&obs.n_cam, &obs.height, &obs.width}));
   if (depth->dtype == io::DType::U16) {
     obs.depth_format = DepthFormat::u16_millimetres;
-    auto p = detail::obs_view<std::uint16_t>(*depth, storage);
-    if (!p) return p.error();
-    obs.depth_mm = Span<const std::uint16_t>(p.value(), static_cast<std::size_t>(depth->numel));
+    ADAPT3R_TRY(auto p, detail::obs_view<std::uint16_t>(*depth, storage));
+    obs.depth_mm = Span<const std::uint16_t>(p, to_size(depth->numel));
   } else if (depth->dtype == io::DType::F32) {
     obs.depth_format = DepthFormat::f32_metres;
-    auto p = detail::obs_view<float>(*depth, storage);
-    if (!p) return p.error();
-    obs.depth_m = Span<const float>(p.value(), static_cast<std::size_t>(depth->numel));
+    ADAPT3R_TRY(auto p, detail::obs_view<float>(*depth, storage));
+    obs.depth_m = Span<const float>(p, to_size(depth->numel));
   } else {
     return detail::obs_error(ErrorCode::dtype_mismatch, "depth",
                              "expected dtype U16 (millimetres) or F32 (metres), got " +
@@ -312,19 +307,16 @@ inline bool obs_known_name(std::string_view n) {
     if (t == nullptr) return missing(r.name);
     std::vector<std::size_t*> dims;
     if (r.per_camera) dims.push_back(&obs.n_cam);
-    auto v = read_f32(*t, dims, r.fixed);
-    if (!v) return v.error();
-    *r.out = v.value();
+    ADAPT3R_TRY(*r.out, read_f32(*t, dims, r.fixed));
   }
 
   const io::TensorInfo* task_id = file.find("task_id");
   if (task_id == nullptr) return missing("task_id");
-  if (auto s = detail::obs_shape(*task_id, {}, {1}); !s) return s.error();
-  if (auto s = detail::obs_dtype(*task_id, io::DType::I64); !s) return s.error();
+  ADAPT3R_RETURN_IF_ERROR(detail::obs_shape(*task_id, {}, {1}));
+  ADAPT3R_RETURN_IF_ERROR(detail::obs_dtype(*task_id, io::DType::I64));
   // A scalar the Observation holds by value: read it in host order, no view needed.
   std::int64_t id = 0;
-  if (auto r = io::read_into<std::int64_t>(*task_id, Span<std::int64_t>(&id, 1)); !r)
-    return r.error();
+  ADAPT3R_RETURN_IF_ERROR(io::read_into<std::int64_t>(*task_id, Span<std::int64_t>(&id, 1)));
   if (id < 0)
     return detail::obs_error(ErrorCode::invalid_argument, "task_id",
                              "must be >= 0, got " + std::to_string(id));
@@ -332,30 +324,25 @@ inline bool obs_known_name(std::string_view n) {
 
   if (const io::TensorInfo* t = file.find("task_emb")) {
     std::size_t dim = spec.task_emb_dim;
-    auto v = read_f32(*t, {&dim}, {});
-    if (!v) return v.error();
-    obs.task_emb = v.value();
+    ADAPT3R_TRY(obs.task_emb, read_f32(*t, {&dim}, {}));
   } else if (spec.require_task_emb) {
     return missing("task_emb");
   }
   if (const io::TensorInfo* t = file.find("noise")) {
     std::size_t chunk = 0, action_dim = 0;
-    auto v = read_f32(*t, {&chunk, &action_dim}, {});
-    if (!v) return v.error();
-    obs.noise = TensorView<float>{v.value().data(), {chunk, action_dim, 0, 0}, 2};
+    ADAPT3R_TRY(auto v, read_f32(*t, {&chunk, &action_dim}, {}));
+    obs.noise = TensorView<float>{v.data(), {chunk, action_dim, 0, 0}, 2};
   }
   if (const io::TensorInfo* t = file.find("features")) {
     std::size_t hidden = 0, h = 0, w = 0;
-    auto v = read_f32(*t, {&obs.n_cam, &hidden, &h, &w}, {});
-    if (!v) return v.error();
-    obs.features = TensorView<float>{v.value().data(), {obs.n_cam, hidden, h, w}, 4};
+    ADAPT3R_TRY(auto v, read_f32(*t, {&obs.n_cam, &hidden, &h, &w}, {}));
+    obs.features = TensorView<float>{v.data(), {obs.n_cam, hidden, h, w}, 4};
   }
   if (const io::TensorInfo* t = file.find("fps_indices")) {
     std::size_t count = 0;
-    if (auto s = detail::obs_shape(*t, {&count}); !s) return s.error();
-    auto p = detail::obs_view<std::int64_t>(*t, storage);
-    if (!p) return p.error();
-    obs.fps_indices = Span<const std::int64_t>(p.value(), static_cast<std::size_t>(t->numel));
+    ADAPT3R_RETURN_IF_ERROR(detail::obs_shape(*t, {&count}));
+    ADAPT3R_TRY(auto p, detail::obs_view<std::int64_t>(*t, storage));
+    obs.fps_indices = Span<const std::int64_t>(p, to_size(t->numel));
   }
 
   // Proprio: the listed keys, or (no list) every remaining rank-1 F32 tensor.
@@ -364,16 +351,15 @@ inline bool obs_known_name(std::string_view n) {
       return detail::obs_error(
           ErrorCode::unsupported, t.name,
           "more than " + std::to_string(Observation::kMaxProprio) + " proprio tensors");
-    auto v = read_f32(t, {&dim}, {});
-    if (!v) return v.error();
-    obs.proprio[obs.n_proprio++] = ProprioView{t.name, v.value()};
+    ADAPT3R_TRY(auto v, read_f32(t, {&dim}, {}));
+    obs.proprio[obs.n_proprio++] = ProprioView{t.name, v};
     return Ok{};
   };
   for (const ProprioSpec& p : spec.proprio) {
     const io::TensorInfo* t = file.find(p.name);
     if (t == nullptr)
       return detail::obs_error(ErrorCode::tensor_not_found, p.name, "required proprio key missing");
-    if (auto r = add_proprio(*t, p.dim); !r) return r.error();
+    ADAPT3R_RETURN_IF_ERROR(add_proprio(*t, p.dim));
   }
   for (const io::TensorInfo& t : file.tensors()) {
     if (detail::obs_known_name(t.name)) continue;
@@ -381,7 +367,7 @@ inline bool obs_known_name(std::string_view n) {
     for (const ProprioSpec& p : spec.proprio) listed = listed || p.name == t.name;
     if (listed) continue;
     if (spec.proprio.empty() && t.dtype == io::DType::F32 && t.shape.size() == 1) {
-      if (auto r = add_proprio(t, 0); !r) return r.error();
+      ADAPT3R_RETURN_IF_ERROR(add_proprio(t, 0));
     } else if (spec.reject_unknown) {
       return detail::obs_error(ErrorCode::unexpected_tensor, t.name,
                                "not an observation tensor (dtype " +
@@ -411,12 +397,9 @@ struct LoadedObservation {
 /// every host; errors as read_observation's, or the reader's for a malformed file.
 [[nodiscard]] inline Result<LoadedObservation> load_observation(const std::string& path,
                                                                 const ObservationSpec& spec = {}) {
-  auto file = io::Safetensors::open(path);
-  if (!file) return file.error();
-  LoadedObservation out{std::move(file).value(), {}, {}};
-  auto view = read_observation(out.file, spec, &out.storage);
-  if (!view) return view.error();
-  out.view = view.value();
+  ADAPT3R_TRY(auto file, io::Safetensors::open(path));
+  LoadedObservation out{std::move(file), {}, {}};
+  ADAPT3R_TRY(out.view, read_observation(out.file, spec, &out.storage));
   return out;
 }
 

@@ -5,6 +5,7 @@
 
 #include <cstddef>
 
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/status.hpp"
 #include "adapt3r/model/config_reader.hpp"
@@ -27,17 +28,13 @@ class ActionNormalizer {
                                                      const model::ConfigReader& root,
                                                      std::ptrdiff_t chunk,
                                                      std::ptrdiff_t action_dim) {
-    auto settings = model::NormalizerSettings::read(root);
-    if (!settings) return settings.error();
+    ADAPT3R_TRY(auto settings, model::NormalizerSettings::read(root));
     ActionNormalizer n;
-    n.rows_ = static_cast<std::size_t>(chunk);
-    n.mode_ = settings.value().mode;
+    n.rows_ = to_size(chunk);
+    n.mode_ = settings.mode;
     n.limits_ = model::Limits<Scalar>::identity(action_dim);
     if (n.mode_ == model::NormalizerMode::identity) return n;
-    if (auto e =
-            move_into(n.limits_, model::Limits<Scalar>::load(ws, "actions", chunk, action_dim));
-        !e)
-      return e.error();
+    ADAPT3R_TRY(n.limits_, model::Limits<Scalar>::load(ws, "actions", chunk, action_dim));
     return n;
   }
 

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -60,9 +61,8 @@ VoidResult load_head(AnyHead<Scalar>& out, const std::string& type, model::Weigh
   } else {
     using Head = std::variant_alternative_t<I, AnyHead<Scalar>>;
     if (type != Head::kType) return load_head<Scalar, I + 1>(out, type, ws, head, options);
-    auto h = Head::load(ws, head, options);
-    if (!h) return h.error();
-    out.template emplace<I>(std::move(h).value());
+    ADAPT3R_TRY(auto h, Head::load(ws, head, options));
+    out.template emplace<I>(std::move(h));
     return Ok{};
   }
 }
@@ -119,10 +119,8 @@ class PolicyWorkspace {
     std::size_t n = enc_.bytes() + head_.size_bytes() +
                     (chunk_norm_.size() + chunk_.size() + noise_.size()) * sizeof(Scalar);
     if (agg_ && queue_) {  // made by make_workspace; a default-constructed workspace has neither
-      const auto C = static_cast<std::size_t>(agg_->chunk_size()),
-                 A = static_cast<std::size_t>(agg_->action_dim());
-      n += C * C * A * sizeof(double) +
-           static_cast<std::size_t>(queue_->action_horizon()) * A * sizeof(Scalar);
+      const auto C = to_size(agg_->chunk_size()), A = to_size(agg_->action_dim());
+      n += C * C * A * sizeof(double) + to_size(queue_->action_horizon()) * A * sizeof(Scalar);
     }
     return n;
   }
@@ -176,17 +174,11 @@ class Policy {
     Policy p;
     p.opt_ = options;
     const model::ConfigReader root = ws.config();
-    if (auto e = move_into(p.cfg_, PolicyConfig::read(root)); !e) return e.error();
-    auto enc = encoder::Adapt3REncoder<Scalar>::load(ws, options.encoder);
-    if (!enc) return enc.error();
-    p.encoder_ = std::move(enc).value();
-    auto head = root.object("head");
-    if (!head) return head.error();
-    auto type = head.value().choice("type", detail::head_types<Scalar>());
-    if (!type) return type.error();
-    if (auto e = detail::load_head<Scalar>(p.head_, type.value(), ws, head.value(), options.head);
-        !e)
-      return e.error();
+    ADAPT3R_TRY(p.cfg_, PolicyConfig::read(root));
+    ADAPT3R_TRY(p.encoder_, encoder::Adapt3REncoder<Scalar>::load(ws, options.encoder));
+    ADAPT3R_TRY(auto head, root.object("head"));
+    ADAPT3R_TRY(auto type, head.choice("type", detail::head_types<Scalar>()));
+    ADAPT3R_RETURN_IF_ERROR(detail::load_head<Scalar>(p.head_, type, ws, head, options.head));
     const Index C = p.visit_head([](const auto& h) { return h.chunk_size(); });
     const Index A = p.visit_head([](const auto& h) { return h.action_dim(); });
     const PolicyConfig& pc = p.cfg_;
@@ -196,9 +188,8 @@ class Policy {
                             std::to_string(A) + ") differ from policy's (" +
                             std::to_string(pc.chunk_size) + ", " + std::to_string(pc.action_dim) +
                             ")");
-    if (auto e = move_into(p.actions_, ActionNormalizer<Scalar>::load(ws, root, C, A)); !e)
-      return e.error();
-    if (auto used = ws.check_all_used(); !used) return used.error();
+    ADAPT3R_TRY(p.actions_, ActionNormalizer<Scalar>::load(ws, root, C, A));
+    ADAPT3R_RETURN_IF_ERROR(ws.check_all_used());
     return p;
   }
 
@@ -235,15 +226,12 @@ class Policy {
   [[nodiscard]] Result<PolicyWorkspace<Scalar>> make_workspace(int threads = 1) const {
     PolicyWorkspace<Scalar> w;
     if (threads > 1) w.pool_ = std::make_unique<ThreadPool>(threads);
-    auto e = encoder_.make_workspace(w.pool_.get());
-    if (!e) return e.error();
-    w.enc_ = std::move(e).value();
+    ADAPT3R_TRY(w.enc_, encoder_.make_workspace(w.pool_.get()));
     const int T = w.threads();
     const WorkspaceSize hs = visit_head([T](const auto& h) { return h.workspace_size(T); });
-    auto head = Workspace::create(hs.bytes());
-    if (!head) return head.error();
-    w.head_ = std::move(head).value();
-    const auto n = static_cast<std::size_t>(chunk_size() * action_dim());
+    ADAPT3R_TRY(auto head, Workspace::create(hs.bytes()));
+    w.head_ = std::move(head);
+    const auto n = to_size(chunk_size() * action_dim());
     w.chunk_norm_.assign(n, Scalar(0));
     w.chunk_.assign(n, Scalar(0));
     if (this->template head<heads::DiffusionPolicyHead<Scalar>>() != nullptr)
@@ -285,7 +273,7 @@ class Policy {
   ///   state and `action` is zeros (the delta-action "hold still"). Never allocates or throws.
   [[nodiscard]] Status act(const Observation& obs, PolicyWorkspace<Scalar>& w,
                            Span<Scalar> action) const noexcept {
-    ADAPT3R_ASSERT(action.size() == static_cast<std::size_t>(action_dim()),
+    ADAPT3R_ASSERT(action.size() == to_size(action_dim()),
                    "Policy::act: action must hold action_dim values");
     const auto zero = [&](Status s) noexcept {
       std::fill(action.begin(), action.end(), Scalar(0));

@@ -17,22 +17,17 @@ struct PolicyConfig {
   std::ptrdiff_t action_horizon = 8;  ///< in [1, chunk_size]; used only without temporal_agg
 
   [[nodiscard]] static Result<PolicyConfig> read(const model::ConfigReader& root) {
-    auto pol = root.object("policy");
-    if (!pol) return pol.error();
-    const model::ConfigReader& p = pol.value();
+    ADAPT3R_TRY(auto pol, root.object("policy"));
+    const model::ConfigReader& p = pol;
     PolicyConfig c;
-    auto chunk = p.integer("chunk_size", 1, 1 << 16);
-    if (!chunk) return chunk.error();
-    auto adim = p.integer("action_dim", 1, 1 << 12);
-    if (!adim) return adim.error();
-    c.chunk_size = static_cast<std::ptrdiff_t>(chunk.value());
-    c.action_dim = static_cast<std::ptrdiff_t>(adim.value());
-    auto agg = p.boolean_or("temporal_agg", true);
-    if (!agg) return agg.error();
-    auto horizon = p.integer_or("action_horizon", 8, 1, c.chunk_size);
-    if (!horizon) return horizon.error();
-    c.temporal_agg = agg.value();
-    c.action_horizon = static_cast<std::ptrdiff_t>(horizon.value());
+    ADAPT3R_TRY(auto chunk, p.integer("chunk_size", 1, 1 << 16));
+    ADAPT3R_TRY(auto adim, p.integer("action_dim", 1, 1 << 12));
+    c.chunk_size = static_cast<std::ptrdiff_t>(chunk);
+    c.action_dim = static_cast<std::ptrdiff_t>(adim);
+    ADAPT3R_TRY(auto agg, p.boolean_or("temporal_agg", true));
+    ADAPT3R_TRY(auto horizon, p.integer_or("action_horizon", 8, 1, c.chunk_size));
+    c.temporal_agg = agg;
+    c.action_horizon = static_cast<std::ptrdiff_t>(horizon);
     return c;
   }
 };

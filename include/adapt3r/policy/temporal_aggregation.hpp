@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/status.hpp"
 
 namespace adapt3r::policy {
@@ -31,9 +32,7 @@ class TemporalAggregator {
 
   /// @pre chunk_size >= 1, action_dim >= 1
   TemporalAggregator(Index chunk_size, Index action_dim)
-      : C_(chunk_size),
-        A_(action_dim),
-        history_(static_cast<std::size_t>(chunk_size * chunk_size * action_dim)) {
+      : C_(chunk_size), A_(action_dim), history_(to_size(chunk_size * chunk_size * action_dim)) {
     ADAPT3R_ASSERT(chunk_size >= 1 && action_dim >= 1,
                    "TemporalAggregator: chunk_size and action_dim must be >= 1");
   }
@@ -54,11 +53,11 @@ class TemporalAggregator {
   ///         state is unchanged (the reference would carry the NaN for C steps).
   [[nodiscard]] Status push(const Scalar* chunk) noexcept {
     ADAPT3R_ASSERT(chunk != nullptr, "TemporalAggregator::push: null chunk");
-    const std::size_t n = static_cast<std::size_t>(C_ * A_);
+    const std::size_t n = to_size(C_ * A_);
     for (std::size_t i = 0; i < n; ++i)
       if (!std::isfinite(chunk[i])) return Status::non_finite_input;
     newest_ = n_ == 0 ? 0 : (newest_ + 1) % C_;
-    double* row = history_.data() + static_cast<std::size_t>(newest_) * n;
+    double* row = history_.data() + to_size(newest_) * n;
     for (std::size_t i = 0; i < n; ++i) row[i] = static_cast<double>(chunk[i]);
     if (n_ < C_) ++n_;
     return Status::ok;
@@ -69,18 +68,16 @@ class TemporalAggregator {
   [[nodiscard]] Status current(Scalar* action) const noexcept {
     ADAPT3R_ASSERT(action != nullptr, "TemporalAggregator::current: null output");
     if (n_ == 0) {
-      std::memset(action, 0, static_cast<std::size_t>(A_) * sizeof(Scalar));
+      std::memset(action, 0, to_size(A_) * sizeof(Scalar));
       return Status::invalid_argument;
     }
-    const std::size_t n = static_cast<std::size_t>(C_ * A_);
+    const std::size_t n = to_size(C_ * A_);
     for (Index a = 0; a < A_; ++a) {
       double sum = 0;
       for (Index i = 0; i < C_; ++i) {
         // Row i of the reference's history: the chunk pushed i steps ago, entry i (or +0.0).
         const Index slot = (newest_ - i + C_) % C_;
-        const double v = i < n_ ? history_[static_cast<std::size_t>(slot) * n +
-                                           static_cast<std::size_t>(i * A_ + a)]
-                                : 0.0;
+        const double v = i < n_ ? history_[to_size(slot) * n + to_size(i * A_ + a)] : 0.0;
         sum = i == 0 ? v : sum + v;
       }
       action[a] = static_cast<Scalar>(sum / static_cast<double>(n_));
@@ -114,9 +111,7 @@ class ActionQueue {
 
   /// @pre action_horizon >= 1, action_dim >= 1
   ActionQueue(Index action_horizon, Index action_dim)
-      : H_(action_horizon),
-        A_(action_dim),
-        actions_(static_cast<std::size_t>(action_horizon * action_dim)) {
+      : H_(action_horizon), A_(action_dim), actions_(to_size(action_horizon * action_dim)) {
     ADAPT3R_ASSERT(action_horizon >= 1 && action_dim >= 1,
                    "ActionQueue: action_horizon and action_dim must be >= 1");
   }
@@ -136,7 +131,7 @@ class ActionQueue {
     ADAPT3R_ASSERT(chunk != nullptr && chunk_size >= 1, "ActionQueue::refill: bad chunk");
     ADAPT3R_ASSERT(empty(), "ActionQueue::refill: queue not empty");
     const Index k = chunk_size < H_ ? chunk_size : H_;
-    const std::size_t n = static_cast<std::size_t>(k * A_);
+    const std::size_t n = to_size(k * A_);
     for (std::size_t i = 0; i < n; ++i)
       if (!std::isfinite(chunk[i])) return Status::non_finite_input;
     std::memcpy(actions_.data(), chunk, n * sizeof(Scalar));
@@ -150,11 +145,10 @@ class ActionQueue {
   [[nodiscard]] Status pop(Scalar* action) noexcept {
     ADAPT3R_ASSERT(action != nullptr, "ActionQueue::pop: null output");
     if (empty()) {
-      std::memset(action, 0, static_cast<std::size_t>(A_) * sizeof(Scalar));
+      std::memset(action, 0, to_size(A_) * sizeof(Scalar));
       return Status::invalid_argument;
     }
-    std::memcpy(action, actions_.data() + static_cast<std::size_t>(next_ * A_),
-                static_cast<std::size_t>(A_) * sizeof(Scalar));
+    std::memcpy(action, actions_.data() + to_size(next_ * A_), to_size(A_) * sizeof(Scalar));
     ++next_;
     return Status::ok;
   }

@@ -56,6 +56,7 @@
 #include <vector>
 
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
 #include "adapt3r/sampling/detail/fps_buckets.hpp"
@@ -171,9 +172,9 @@ class FarthestPointSampler {
       : metric_(std::move(metric)),
         max_points_(max_points < 0 ? 0 : max_points),
         max_dims_(max_dims < 0 ? 0 : max_dims) {
-    const auto n = static_cast<std::size_t>(max_points_);
-    const auto d = static_cast<std::size_t>(max_dims_);
-    const auto pad = static_cast<std::size_t>(detail::kRangePadding<Scalar>);
+    const auto n = to_size(max_points_);
+    const auto d = to_size(max_dims_);
+    const auto pad = to_size(detail::kRangePadding<Scalar>);
     dist_.resize(n + pad);
     if constexpr (kSeparable) {
       soa_.resize(n * d + pad);
@@ -196,27 +197,26 @@ class FarthestPointSampler {
     FpsResult result;
     const std::ptrdiff_t n = points.rows();
     const auto fail = [&](Status s) noexcept {
-      const std::size_t m =
-          std::min(out_indices.size(), static_cast<std::size_t>(count < 0 ? 0 : count));
+      const std::size_t m = std::min(out_indices.size(), to_size(count < 0 ? 0 : count));
       for (std::size_t i = 0; i < m; ++i) out_indices[i] = options.pad_value;
       result.status = s;
       result.distinct_found = 0;
       result.written = static_cast<std::ptrdiff_t>(m);
       return result;
     };
-    if (count < 0 || out_indices.size() < static_cast<std::size_t>(count) || n < 0 ||
-        n > max_points_ || points.cols() < 0) {
+    if (count < 0 || out_indices.size() < to_size(count) || n < 0 || n > max_points_ ||
+        points.cols() < 0) {
       return fail(Status::invalid_argument);
     }
     if (count == 0) return result;
     if (n == 0) return fail(Status::too_few_points);
-    if (!options.exclude.empty() && options.exclude.size() != static_cast<std::size_t>(n)) {
+    if (!options.exclude.empty() && options.exclude.size() != to_size(n)) {
       return fail(Status::invalid_argument);
     }
-    if (!outputs.radii.empty() && outputs.radii.size() < static_cast<std::size_t>(count)) {
+    if (!outputs.radii.empty() && outputs.radii.size() < to_size(count)) {
       return fail(Status::invalid_argument);
     }
-    if (!outputs.distances.empty() && outputs.distances.size() < static_cast<std::size_t>(n)) {
+    if (!outputs.distances.empty() && outputs.distances.size() < to_size(n)) {
       return fail(Status::invalid_argument);
     }
     if (options.tie_rule == TieRule::cuda_blocks && options.cuda_threads <= 0) {
@@ -232,14 +232,13 @@ class FarthestPointSampler {
         options.seeds.empty() ? 1 : static_cast<std::ptrdiff_t>(options.seeds.size());
     if (n_initial > count) return fail(Status::invalid_argument);
     const auto initial = [&](std::ptrdiff_t q) noexcept -> std::ptrdiff_t {
-      return options.seeds.empty()
-                 ? options.start_index
-                 : static_cast<std::ptrdiff_t>(options.seeds[static_cast<std::size_t>(q)]);
+      return options.seeds.empty() ? options.start_index
+                                   : static_cast<std::ptrdiff_t>(options.seeds[to_size(q)]);
     };
     for (std::ptrdiff_t q = 0; q < n_initial; ++q) {
       const std::ptrdiff_t s = initial(q);
       if (s < 0 || s >= n) return fail(Status::invalid_argument);
-      if (!options.exclude.empty() && options.exclude[static_cast<std::size_t>(s)] != 0) {
+      if (!options.exclude.empty() && options.exclude[to_size(s)] != 0) {
         return fail(Status::invalid_argument);
       }
     }
@@ -296,8 +295,8 @@ class FarthestPointSampler {
     std::ptrdiff_t i = 0;
     for (; i < n_initial; ++i) {
       const std::ptrdiff_t s = initial(i);
-      out_indices[static_cast<std::size_t>(i)] = static_cast<std::int64_t>(s);
-      if (!outputs.radii.empty()) outputs.radii[static_cast<std::size_t>(i)] = inf;
+      out_indices[to_size(i)] = static_cast<std::int64_t>(s);
+      if (!outputs.radii.empty()) outputs.radii[to_size(i)] = inf;
       if (i + 1 < count || !outputs.distances.empty()) {
         best = apply(path, points, dims, s, i == 0, options);
       }
@@ -308,8 +307,8 @@ class FarthestPointSampler {
         exhausted = true;
         break;
       }
-      out_indices[static_cast<std::size_t>(i)] = static_cast<std::int64_t>(best.pos);
-      if (!outputs.radii.empty()) outputs.radii[static_cast<std::size_t>(i)] = best.value;
+      out_indices[to_size(i)] = static_cast<std::int64_t>(best.pos);
+      if (!outputs.radii.empty()) outputs.radii[to_size(i)] = best.value;
       ++i;
       // The last sample only matters for the final distance field.
       if (i < count || !outputs.distances.empty()) {
@@ -333,8 +332,8 @@ class FarthestPointSampler {
           }
         }
         for (std::ptrdiff_t q = i; q < count; ++q) {
-          out_indices[static_cast<std::size_t>(q)] = fill;
-          if (!outputs.radii.empty()) outputs.radii[static_cast<std::size_t>(q)] = Scalar(0);
+          out_indices[to_size(q)] = fill;
+          if (!outputs.radii.empty()) outputs.radii[to_size(q)] = Scalar(0);
         }
       }
     }
@@ -363,7 +362,7 @@ class FarthestPointSampler {
 
   [[nodiscard]] bool selectable(const PointsView<Scalar>& p, std::ptrdiff_t j, std::ptrdiff_t dims,
                                 const FpsOptions& o, bool check_finite) const noexcept {
-    if (!o.exclude.empty() && o.exclude[static_cast<std::size_t>(j)] != 0) return false;
+    if (!o.exclude.empty() && o.exclude[to_size(j)] != 0) return false;
     return !check_finite || row_is_finite(p, j, dims);
   }
 
@@ -372,8 +371,7 @@ class FarthestPointSampler {
                      bool check_finite) noexcept {
     const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
     for (std::ptrdiff_t j = 0; j < p.rows(); ++j) {
-      dist_[static_cast<std::size_t>(j)] =
-          selectable(p, j, dims, o, check_finite) ? Scalar(0) : nan;
+      dist_[to_size(j)] = selectable(p, j, dims, o, check_finite) ? Scalar(0) : nan;
     }
   }
 
@@ -386,7 +384,7 @@ class FarthestPointSampler {
   }
 
   void load_sample(const PointsView<Scalar>& p, std::ptrdiff_t s, std::ptrdiff_t dims) noexcept {
-    for (std::ptrdiff_t k = 0; k < dims; ++k) sample_[static_cast<std::size_t>(k)] = p(s, k);
+    for (std::ptrdiff_t k = 0; k < dims; ++k) sample_[to_size(k)] = p(s, k);
   }
 
   // Returns the argmax (value, original index) after applying sample s.
@@ -402,14 +400,20 @@ class FarthestPointSampler {
   template <int Dims, bool First, bool Highest>
   detail::RangeMax<Scalar> run_range(std::ptrdiff_t dims, std::ptrdiff_t begin,
                                      std::ptrdiff_t end) noexcept {
-    // Wide rows keep more accumulator chains busy per loaded sample coordinate; measured on
-    // AVX-512 (docs/sampling.md): 8 vectors per block at D = 30, 4 at D = 3.
-    if (Dims < 0 && dims >= 8) {
-      return detail::update_range<Metric, Dims, First, Highest, 8>(
+    // Only separable metrics reach the vectorised kernels; the guard keeps an explicit
+    // instantiation with any other metric compiling (members are instantiated even if unused).
+    if constexpr (kSeparable) {
+      // Wide rows keep more accumulator chains busy per loaded sample coordinate; measured on
+      // AVX-512 (docs/sampling.md): 8 vectors per block at D = 30, 4 at D = 3.
+      if (Dims < 0 && dims >= 8) {
+        return detail::update_range<Metric, Dims, First, Highest, 8>(
+            soa_.data(), max_points_, dims, sample_.data(), dist_.data(), begin, end);
+      }
+      return detail::update_range<Metric, Dims, First, Highest, 4>(
           soa_.data(), max_points_, dims, sample_.data(), dist_.data(), begin, end);
+    } else {
+      return {Scalar(-1), -1};
     }
-    return detail::update_range<Metric, Dims, First, Highest, 4>(
-        soa_.data(), max_points_, dims, sample_.data(), dist_.data(), begin, end);
   }
 
   detail::RangeMax<Scalar> update_dispatch(std::ptrdiff_t dims, std::ptrdiff_t begin,
@@ -444,7 +448,7 @@ class FarthestPointSampler {
                                          const FpsOptions& o) const noexcept {
     std::ptrdiff_t pick = -1;
     for (std::ptrdiff_t j = 0; j < n; ++j) {
-      if (!(dist_[static_cast<std::size_t>(j)] == max_value)) continue;
+      if (!(dist_[to_size(j)] == max_value)) continue;
       if (pick < 0 || j % o.cuda_threads < pick % o.cuda_threads) pick = j;
       if (pick % o.cuda_threads == 0) break;  // nothing later can beat residue 0
     }
@@ -458,7 +462,7 @@ class FarthestPointSampler {
     const bool highest = o.tie_rule == TieRule::highest_index;
     for (std::ptrdiff_t j = 0; j < p.rows(); ++j) {
       const Scalar d = metric_(p.row(j), sample_row);
-      Scalar& dj = dist_[static_cast<std::size_t>(j)];
+      Scalar& dj = dist_[to_size(j)];
       if (first) {
         if (dj == dj) dj = d;
       } else if (dj > d) {
@@ -475,7 +479,11 @@ class FarthestPointSampler {
                                         std::ptrdiff_t s, bool first,
                                         const FpsOptions& o) noexcept {
     load_sample(p, s, dims);
-    return buckets_.apply(sample_.data(), first, o.tie_rule == TieRule::highest_index);
+    if constexpr (kSeparable) {  // the pruned path exists for separable metrics only
+      return buckets_.apply(sample_.data(), first, o.tie_rule == TieRule::highest_index);
+    } else {
+      return {Scalar(-1), -1};
+    }
   }
 
   void write_distances(FpsPath path, std::ptrdiff_t n, Span<Scalar> out) const noexcept {
@@ -487,7 +495,7 @@ class FarthestPointSampler {
       }
     }
     for (std::ptrdiff_t j = 0; j < n; ++j) {
-      out[static_cast<std::size_t>(j)] = valid(dist_[static_cast<std::size_t>(j)]);
+      out[to_size(j)] = valid(dist_[to_size(j)]);
     }
   }
 

@@ -23,6 +23,7 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
 #include "adapt3r/sampling/farthest_point_sampler.hpp"
@@ -55,11 +56,11 @@ template <class Scalar, class Metric, class Executor = InlineExecutor>
                                   Executor&& executor = Executor{}) noexcept {
   const std::size_t n_clouds = clouds.size();
   if (samplers.empty() || count < 0 || results.size() < n_clouds ||
-      out_indices.size() < n_clouds * static_cast<std::size_t>(count)) {
+      out_indices.size() < n_clouds * to_size(count)) {
     return Status::invalid_argument;
   }
   const std::size_t n_tasks = samplers.size() < n_clouds ? samplers.size() : n_clouds;
-  const auto per_cloud = static_cast<std::size_t>(count);
+  const auto per_cloud = to_size(count);
   executor.for_each_task(n_tasks, [&](std::size_t t) noexcept {
     FarthestPointSampler<Scalar, Metric>& fps = samplers[t];
     for (std::size_t c = n_clouds * t / n_tasks; c < n_clouds * (t + 1) / n_tasks; ++c) {

@@ -14,6 +14,7 @@
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/float16.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/heads/head_inputs.hpp"
@@ -38,10 +39,10 @@ class PackedWeights {
   /// Packs op(W): W[m,k] = src[m*ld + k] (Transpose::no) or src[k*ld + m] (yes).
   [[nodiscard]] static Result<PackedWeights> create(const Scalar* src, didx M, didx K, didx ld,
                                                     Transpose t, WeightPrecision precision) {
-    auto m = StreamedMatrix<Scalar>::create(src, M, K, ld, t, streamed_format(precision));
-    if (!m) return m.error();
+    ADAPT3R_TRY(auto m,
+                StreamedMatrix<Scalar>::create(src, M, K, ld, t, streamed_format(precision)));
     PackedWeights w;
-    w.m_ = std::move(m).value();
+    w.m_ = std::move(m);
     return w;
   }
 
@@ -55,8 +56,7 @@ class PackedWeights {
   }
   /// Scratch elements of the packed B [K, ldb(N)].
   [[nodiscard]] std::size_t scratch_size(didx N) const noexcept {
-    return align_workspace(static_cast<std::size_t>(m_.depth() * ldb(N)) * sizeof(Scalar)) /
-           sizeof(Scalar);
+    return align_workspace(to_size(m_.depth() * ldb(N)) * sizeof(Scalar)) / sizeof(Scalar);
   }
 
   /// C[M, N] = epilogue(W · B) for B packed k-major with row stride ldb(N) (padding zeroed).
@@ -80,8 +80,7 @@ class DiffusionConvBase {
  protected:
   [[nodiscard]] VoidResult init(Result<PackedWeights<Scalar>> w, std::vector<Scalar> bias, didx cin,
                                 didx cout, didx kernel, didx stride, didx pad) {
-    if (!w) return w.error();
-    w_ = std::move(w).value();
+    ADAPT3R_TRY(w_, std::move(w));
     bias_ = std::move(bias);
     cin_ = cin;
     cout_ = cout;
@@ -109,10 +108,10 @@ class DiffusionConv1d : public DiffusionConvBase<Scalar> {
                                                       didx kernel, didx stride, didx pad,
                                                       WeightPrecision precision) {
     DiffusionConv1d c;
-    auto r = c.init(PackedWeights<Scalar>::create(weight.data(), cout, cin * kernel, cin * kernel,
-                                                  Transpose::no, precision),
-                    std::move(bias), cin, cout, kernel, stride, pad);
-    if (!r) return r.error();
+    ADAPT3R_RETURN_IF_ERROR(
+        c.init(PackedWeights<Scalar>::create(weight.data(), cout, cin * kernel, cin * kernel,
+                                             Transpose::no, precision),
+               std::move(bias), cin, cout, kernel, stride, pad));
     return c;
   }
 
@@ -164,10 +163,10 @@ class DiffusionConvTranspose1d : public DiffusionConvBase<Scalar> {
                                                                WeightPrecision precision) {
     // A[(o, k), i] = w[i, o, k]: the stored [Cin, Cout·k] matrix, transposed.
     DiffusionConvTranspose1d c;
-    auto r = c.init(PackedWeights<Scalar>::create(weight.data(), cout * kernel, cin, cout * kernel,
-                                                  Transpose::yes, precision),
-                    std::move(bias), cin, cout, kernel, stride, pad);
-    if (!r) return r.error();
+    ADAPT3R_RETURN_IF_ERROR(
+        c.init(PackedWeights<Scalar>::create(weight.data(), cout * kernel, cin, cout * kernel,
+                                             Transpose::yes, precision),
+               std::move(bias), cin, cout, kernel, stride, pad));
     return c;
   }
 
@@ -193,7 +192,7 @@ class DiffusionConvTranspose1d : public DiffusionConvBase<Scalar> {
     w_.run(T, b, cols, T, epi, pool);
     for (didx o = 0; o < cout_; ++o) {
       Scalar* yo = y + o * To;
-      for (didx t = 0; t < To; ++t) yo[t] = bias_[static_cast<std::size_t>(o)];
+      for (didx t = 0; t < To; ++t) yo[t] = bias_[to_size(o)];
       for (didx kk = 0; kk < k_; ++kk) {
         const Scalar* c = cols + (o * k_ + kk) * T;
         for (didx t = 0; t < T; ++t) {
@@ -206,8 +205,7 @@ class DiffusionConvTranspose1d : public DiffusionConvBase<Scalar> {
 
  private:
   [[nodiscard]] std::size_t cols_size(didx T) const noexcept {
-    return align_workspace(static_cast<std::size_t>(cout_ * k_ * T) * sizeof(Scalar)) /
-           sizeof(Scalar);
+    return align_workspace(to_size(cout_ * k_ * T) * sizeof(Scalar)) / sizeof(Scalar);
   }
 };
 

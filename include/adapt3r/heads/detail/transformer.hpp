@@ -12,6 +12,7 @@
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
@@ -30,8 +31,6 @@ using model::load_layer_norm;
 using model::load_linear;
 using model::tensor_shape;
 
-[[nodiscard]] inline std::size_t count(Index v) noexcept { return static_cast<std::size_t>(v); }
-
 /// out[i] = a[i] + b[i] (a residual sum in PyTorch's operand order; out may alias a or b).
 template <class Scalar>
 inline void sum_into(const Scalar* a, const Scalar* b, Scalar* out, std::size_t n) noexcept {
@@ -47,18 +46,12 @@ class PostNormEncoderLayer {
                                                          const std::string& prefix, Index D,
                                                          Index heads, Index ffn) {
     PostNormEncoderLayer l;
-    if (auto e = move_into(
-            l.attn_, model::load_multihead_attention<Scalar>(ws, prefix + "self_attn.", D, heads));
-        !e)
-      return e.error();
-    if (auto e = move_into(l.linear1_, load_linear<Scalar>(ws, prefix + "linear1.", D, ffn)); !e)
-      return e.error();
-    if (auto e = move_into(l.linear2_, load_linear<Scalar>(ws, prefix + "linear2.", ffn, D)); !e)
-      return e.error();
-    if (auto e = move_into(l.norm1_, load_layer_norm<Scalar>(ws, prefix + "norm1.", D)); !e)
-      return e.error();
-    if (auto e = move_into(l.norm2_, load_layer_norm<Scalar>(ws, prefix + "norm2.", D)); !e)
-      return e.error();
+    ADAPT3R_TRY(l.attn_,
+                model::load_multihead_attention<Scalar>(ws, prefix + "self_attn.", D, heads));
+    ADAPT3R_TRY(l.linear1_, load_linear<Scalar>(ws, prefix + "linear1.", D, ffn));
+    ADAPT3R_TRY(l.linear2_, load_linear<Scalar>(ws, prefix + "linear2.", ffn, D));
+    ADAPT3R_TRY(l.norm1_, load_layer_norm<Scalar>(ws, prefix + "norm1.", D));
+    ADAPT3R_TRY(l.norm2_, load_layer_norm<Scalar>(ws, prefix + "norm2.", D));
     l.D_ = D;
     l.F_ = ffn;
     return l;
@@ -66,9 +59,9 @@ class PostNormEncoderLayer {
 
   [[nodiscard]] WorkspaceSize workspace_size(Index S, int threads) const noexcept {
     WorkspaceSize s;
-    s.add<Scalar>(count(S * D_));
-    s.add<Scalar>(count(S * D_));
-    s.add<Scalar>(count(S * F_));
+    s.add<Scalar>(to_size(S * D_));
+    s.add<Scalar>(to_size(S * D_));
+    s.add<Scalar>(to_size(S * F_));
     return s.add<Scalar>(scratch(S, threads));
   }
 
@@ -77,11 +70,11 @@ class PostNormEncoderLayer {
                                ThreadPool* pool) const noexcept {
     const int threads = pool ? pool->threads() : 1;
     Arena arena(workspace);
-    Scalar* xp = arena.allocate<Scalar>(count(S * D_)).data();
-    Scalar* a = arena.allocate<Scalar>(count(S * D_)).data();
-    Scalar* h = arena.allocate<Scalar>(count(S * F_)).data();
+    Scalar* xp = arena.allocate<Scalar>(to_size(S * D_)).data();
+    Scalar* a = arena.allocate<Scalar>(to_size(S * D_)).data();
+    Scalar* h = arena.allocate<Scalar>(to_size(S * F_)).data();
     const Span<Scalar> s = arena.allocate<Scalar>(scratch(S, threads));
-    const std::size_t n = count(S * D_);
+    const std::size_t n = to_size(S * D_);
     sum_into(x, pos, xp, n);
     const Status st = attn_.forward(xp, S, xp, x, S, a, nn::AttentionMasks{}, s, pool);
     sum_into(x, a, a, n);
@@ -124,22 +117,15 @@ class PostNormDecoderLayer {
                                                          const std::string& prefix, Index D,
                                                          Index heads, Index ffn) {
     PostNormDecoderLayer l;
-    if (auto e = move_into(l.self_attn_, model::load_multihead_attention<Scalar>(
-                                             ws, prefix + "self_attn.", D, heads));
-        !e)
-      return e.error();
-    if (auto e = move_into(l.cross_attn_, model::load_multihead_attention<Scalar>(
-                                              ws, prefix + "multihead_attn.", D, heads));
-        !e)
-      return e.error();
-    if (auto e = move_into(l.linear1_, load_linear<Scalar>(ws, prefix + "linear1.", D, ffn)); !e)
-      return e.error();
-    if (auto e = move_into(l.linear2_, load_linear<Scalar>(ws, prefix + "linear2.", ffn, D)); !e)
-      return e.error();
+    ADAPT3R_TRY(l.self_attn_,
+                model::load_multihead_attention<Scalar>(ws, prefix + "self_attn.", D, heads));
+    ADAPT3R_TRY(l.cross_attn_,
+                model::load_multihead_attention<Scalar>(ws, prefix + "multihead_attn.", D, heads));
+    ADAPT3R_TRY(l.linear1_, load_linear<Scalar>(ws, prefix + "linear1.", D, ffn));
+    ADAPT3R_TRY(l.linear2_, load_linear<Scalar>(ws, prefix + "linear2.", ffn, D));
     for (int i = 0; i < 3; ++i) {
       const std::string name = prefix + "norm" + std::to_string(i + 1) + ".";
-      if (auto e = move_into(l.norm_[i], load_layer_norm<Scalar>(ws, name, D)); !e)
-        return e.error();
+      ADAPT3R_TRY(l.norm_[i], load_layer_norm<Scalar>(ws, name, D));
     }
     l.D_ = D;
     l.F_ = ffn;
@@ -148,10 +134,10 @@ class PostNormDecoderLayer {
 
   [[nodiscard]] WorkspaceSize workspace_size(Index L, Index S, int threads) const noexcept {
     WorkspaceSize s;
-    s.add<Scalar>(count(L * D_));
-    s.add<Scalar>(count(L * D_));
-    s.add<Scalar>(count(S * D_));
-    s.add<Scalar>(count(L * F_));
+    s.add<Scalar>(to_size(L * D_));
+    s.add<Scalar>(to_size(L * D_));
+    s.add<Scalar>(to_size(S * D_));
+    s.add<Scalar>(to_size(L * F_));
     return s.add<Scalar>(scratch(L, S, threads));
   }
 
@@ -162,18 +148,18 @@ class PostNormDecoderLayer {
                                ThreadPool* pool) const noexcept {
     const int threads = pool ? pool->threads() : 1;
     Arena arena(workspace);
-    Scalar* tq = arena.allocate<Scalar>(count(L * D_)).data();
-    Scalar* a = arena.allocate<Scalar>(count(L * D_)).data();
-    Scalar* mk = arena.allocate<Scalar>(count(S * D_)).data();
-    Scalar* h = arena.allocate<Scalar>(count(L * F_)).data();
+    Scalar* tq = arena.allocate<Scalar>(to_size(L * D_)).data();
+    Scalar* a = arena.allocate<Scalar>(to_size(L * D_)).data();
+    Scalar* mk = arena.allocate<Scalar>(to_size(S * D_)).data();
+    Scalar* h = arena.allocate<Scalar>(to_size(L * F_)).data();
     const Span<Scalar> s = arena.allocate<Scalar>(scratch(L, S, threads));
-    const std::size_t n = count(L * D_);
+    const std::size_t n = to_size(L * D_);
     sum_into(t, qpos, tq, n);
     Status st = self_attn_.forward(tq, L, tq, t, L, a, nn::AttentionMasks{}, s, pool);
     sum_into(t, a, a, n);
     norm_[0].forward(a, L, t);
     sum_into(t, qpos, tq, n);
-    sum_into(memory, pos, mk, count(S * D_));
+    sum_into(memory, pos, mk, to_size(S * D_));
     const Status st2 = cross_attn_.forward(tq, L, mk, memory, S, a, nn::AttentionMasks{}, s, pool);
     if (st == Status::ok) st = st2;
     sum_into(t, a, a, n);
@@ -221,24 +207,12 @@ class GptBlock {
                                                        " does not divide the width " +
                                                        std::to_string(E));
     GptBlock b;
-    auto n1 = load_layer_norm<Scalar>(ws, prefix + "ln_1.", E);
-    if (!n1) return n1.error();
-    b.ln1_ = std::move(n1).value();
-    auto qkv = load_linear<Scalar>(ws, prefix + "attn.c_attn.", E, 3 * E);
-    if (!qkv) return qkv.error();
-    b.c_attn_ = std::move(qkv).value();
-    auto cp = load_linear<Scalar>(ws, prefix + "attn.c_proj.", E, E);
-    if (!cp) return cp.error();
-    b.attn_proj_ = std::move(cp).value();
-    auto n2 = load_layer_norm<Scalar>(ws, prefix + "ln_2.", E);
-    if (!n2) return n2.error();
-    b.ln2_ = std::move(n2).value();
-    auto fc = load_linear<Scalar>(ws, prefix + "mlp.c_fc.", E, 4 * E);
-    if (!fc) return fc.error();
-    b.fc_ = std::move(fc).value();
-    auto mp = load_linear<Scalar>(ws, prefix + "mlp.c_proj.", 4 * E, E);
-    if (!mp) return mp.error();
-    b.mlp_proj_ = std::move(mp).value();
+    ADAPT3R_TRY(b.ln1_, load_layer_norm<Scalar>(ws, prefix + "ln_1.", E));
+    ADAPT3R_TRY(b.c_attn_, load_linear<Scalar>(ws, prefix + "attn.c_attn.", E, 3 * E));
+    ADAPT3R_TRY(b.attn_proj_, load_linear<Scalar>(ws, prefix + "attn.c_proj.", E, E));
+    ADAPT3R_TRY(b.ln2_, load_layer_norm<Scalar>(ws, prefix + "ln_2.", E));
+    ADAPT3R_TRY(b.fc_, load_linear<Scalar>(ws, prefix + "mlp.c_fc.", E, 4 * E));
+    ADAPT3R_TRY(b.mlp_proj_, load_linear<Scalar>(ws, prefix + "mlp.c_proj.", 4 * E, E));
     b.E_ = E;
     b.H_ = heads;
     return b;
@@ -246,11 +220,11 @@ class GptBlock {
 
   [[nodiscard]] WorkspaceSize workspace_size(Index T, int threads) const noexcept {
     WorkspaceSize s;
-    s.add<Scalar>(count(T * E_));
-    s.add<Scalar>(count(T * 3 * E_));
-    s.add<Scalar>(count(T * E_));
-    s.add<Scalar>(count(T * 4 * E_));
-    s.add<bool>(count(T * T));
+    s.add<Scalar>(to_size(T * E_));
+    s.add<Scalar>(to_size(T * 3 * E_));
+    s.add<Scalar>(to_size(T * E_));
+    s.add<Scalar>(to_size(T * 4 * E_));
+    s.add<bool>(to_size(T * T));
     return s.add<Scalar>(scratch(T, threads));
   }
 
@@ -261,11 +235,11 @@ class GptBlock {
     const int threads = pool ? pool->threads() : 1;
     const Index E = E_, hd = E_ / H_;
     Arena arena(workspace);
-    Scalar* h = arena.allocate<Scalar>(count(T * E)).data();
-    Scalar* qkv = arena.allocate<Scalar>(count(T * 3 * E)).data();
-    Scalar* y = arena.allocate<Scalar>(count(T * E)).data();
-    Scalar* m = arena.allocate<Scalar>(count(T * 4 * E)).data();
-    bool* blocked = arena.allocate<bool>(count(T * T)).data();
+    Scalar* h = arena.allocate<Scalar>(to_size(T * E)).data();
+    Scalar* qkv = arena.allocate<Scalar>(to_size(T * 3 * E)).data();
+    Scalar* y = arena.allocate<Scalar>(to_size(T * E)).data();
+    Scalar* m = arena.allocate<Scalar>(to_size(T * 4 * E)).data();
+    bool* blocked = arena.allocate<bool>(to_size(T * T)).data();
     const Span<Scalar> s = arena.allocate<Scalar>(scratch(T, threads));
     for (Index i = 0; i < T; ++i)
       for (Index j = 0; j < T; ++j) blocked[i * T + j] = j > i;
@@ -287,7 +261,7 @@ class GptBlock {
       if (sh != Status::ok) st = sh;
     }
     Scalar* xr = x + r0 * E;
-    const std::size_t n = count(L * E);
+    const std::size_t n = to_size(L * E);
     attn_proj_.forward(y, L, h, s, pool);
     sum_into(xr, h, xr, n);
     ln2_.forward(xr, L, h);

@@ -7,6 +7,7 @@
 
 #include "adapt3r/compute/gemm.hpp"
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/index.hpp"
 
 namespace adapt3r::nn::detail {
 
@@ -55,8 +56,7 @@ struct Im2colOperand {
             const int lo = static_cast<int>(ix < 0 ? (-ix < NR ? -ix : NR) : 0);
             const int hi = static_cast<int>(W - ix < NR ? (W - ix > lo ? W - ix : lo) : NR);
             for (int r = 0; r < lo; ++r) d[r] = Scalar(0);
-            if (hi > lo)
-              std::memcpy(d + lo, s + ix + lo, static_cast<std::size_t>(hi - lo) * sizeof(Scalar));
+            if (hi > lo) std::memcpy(d + lo, s + ix + lo, to_size(hi - lo) * sizeof(Scalar));
             for (int r = hi; r < NR; ++r) d[r] = Scalar(0);
           }
         } else {

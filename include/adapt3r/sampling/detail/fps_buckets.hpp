@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/index.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/sampling/detail/fps_kernels.hpp"
 #include "adapt3r/sampling/point_view.hpp"
@@ -37,10 +38,10 @@ class BucketIndex {
   static constexpr int kMaxDepth = 16;
 
   void reserve(std::ptrdiff_t max_points, std::ptrdiff_t max_dims) {
-    const auto n = static_cast<std::size_t>(max_points);
-    const auto d = static_cast<std::size_t>(max_dims);
+    const auto n = to_size(max_points);
+    const auto d = to_size(max_dims);
     max_points_ = max_points;
-    const auto pad = static_cast<std::size_t>(kRangePadding<Scalar>);
+    const auto pad = to_size(kRangePadding<Scalar>);
     soa_.resize(n * d + pad);
     dist_.resize(n + pad);
     order_.resize(n);
@@ -72,23 +73,23 @@ class BucketIndex {
     max_bucket_ = max < target_ ? target_ : max;
     std::ptrdiff_t m = 0;
     for (std::ptrdiff_t j = 0; j < points.rows(); ++j) {
-      if (!exclude.empty() && exclude[static_cast<std::size_t>(j)] != 0) continue;
+      if (!exclude.empty() && exclude[to_size(j)] != 0) continue;
       bool finite = true;
       for (std::ptrdiff_t k = 0; k < dims; ++k) finite = finite && std::isfinite(points(j, k));
       if (!finite) {
         if (!drop_non_finite) return false;
         continue;
       }
-      order_[static_cast<std::size_t>(m++)] = j;
+      order_[to_size(m++)] = j;
     }
     n_positions_ = m;
     n_buckets_ = 0;
     if (m > 0) split(points, 0, m, 0, 0);
     Scalar* soa = soa_.data();
     for (std::ptrdiff_t pos = 0; pos < m; ++pos) {
-      const std::ptrdiff_t j = order_[static_cast<std::size_t>(pos)];
+      const std::ptrdiff_t j = order_[to_size(pos)];
       for (std::ptrdiff_t k = 0; k < dims; ++k) soa[k * max_points_ + pos] = points(j, k);
-      dist_[static_cast<std::size_t>(pos)] = Scalar(0);
+      dist_[to_size(pos)] = Scalar(0);
     }
     leaves_ = 1;
     while (leaves_ < n_buckets_) leaves_ *= 2;
@@ -104,11 +105,10 @@ class BucketIndex {
     if (first) {
       for (std::ptrdiff_t b = 0; b < n_buckets_; ++b) update_bucket(b, s, true);
       for (std::ptrdiff_t b = 0; b < leaves_; ++b) {
-        tree_[static_cast<std::size_t>(leaves_ + b)] = b < n_buckets_ ? b : -1;
+        tree_[to_size(leaves_ + b)] = b < n_buckets_ ? b : -1;
       }
       for (std::ptrdiff_t v = leaves_ - 1; v >= 1; --v) {
-        tree_[static_cast<std::size_t>(v)] = winner(tree_[static_cast<std::size_t>(2 * v)],
-                                                    tree_[static_cast<std::size_t>(2 * v + 1)]);
+        tree_[to_size(v)] = winner(tree_[to_size(2 * v)], tree_[to_size(2 * v + 1)]);
       }
     } else {
       if (dims_ == 3) {
@@ -117,42 +117,40 @@ class BucketIndex {
         lower_bounds<-1>(s);
       }
       for (std::ptrdiff_t b = 0; b < n_buckets_; ++b) {
-        const auto ub = static_cast<std::size_t>(b);
+        const auto ub = to_size(b);
         // Every dist in the bucket is <= its max <= lb <= its new distance: nothing changes.
         if (bucket_max_[ub] <= lower_bound_[ub]) continue;
         update_bucket(b, s, false);
         for (std::ptrdiff_t v = (leaves_ + b) / 2; v >= 1; v /= 2) {
-          tree_[static_cast<std::size_t>(v)] = winner(tree_[static_cast<std::size_t>(2 * v)],
-                                                      tree_[static_cast<std::size_t>(2 * v + 1)]);
+          tree_[to_size(v)] = winner(tree_[to_size(2 * v)], tree_[to_size(2 * v + 1)]);
         }
       }
     }
     // The root is node 1 (with a single bucket, node 1 is that bucket's leaf).
     const std::ptrdiff_t top = n_buckets_ > 0 ? tree_[1] : -1;
-    if (top < 0 || bucket_pos_[static_cast<std::size_t>(top)] < 0) return {Scalar(-1), -1};
-    return {bucket_max_[static_cast<std::size_t>(top)], index_of(top)};
+    if (top < 0 || bucket_pos_[to_size(top)] < 0) return {Scalar(-1), -1};
+    return {bucket_max_[to_size(top)], index_of(top)};
   }
 
   /// Scatters the distance field to original order: out[j] for every selectable row, -1 else.
   void write_distances(std::ptrdiff_t n, Span<Scalar> out) const noexcept {
-    for (std::ptrdiff_t j = 0; j < n; ++j) out[static_cast<std::size_t>(j)] = Scalar(-1);
+    for (std::ptrdiff_t j = 0; j < n; ++j) out[to_size(j)] = Scalar(-1);
     for (std::ptrdiff_t pos = 0; pos < n_positions_; ++pos) {
-      out[static_cast<std::size_t>(order_[static_cast<std::size_t>(pos)])] =
-          dist_[static_cast<std::size_t>(pos)];
+      out[to_size(order_[to_size(pos)])] = dist_[to_size(pos)];
     }
   }
 
  private:
   [[nodiscard]] std::ptrdiff_t index_of(std::ptrdiff_t b) const noexcept {
-    return order_[static_cast<std::size_t>(bucket_pos_[static_cast<std::size_t>(b)])];
+    return order_[to_size(bucket_pos_[to_size(b)])];
   }
 
   // Tournament: larger max wins; equal maxima go to the lower (or higher) original index.
   [[nodiscard]] std::ptrdiff_t winner(std::ptrdiff_t a, std::ptrdiff_t b) const noexcept {
-    if (a < 0 || bucket_pos_[static_cast<std::size_t>(a)] < 0) return b;
-    if (b < 0 || bucket_pos_[static_cast<std::size_t>(b)] < 0) return a;
-    const Scalar va = bucket_max_[static_cast<std::size_t>(a)];
-    const Scalar vb = bucket_max_[static_cast<std::size_t>(b)];
+    if (a < 0 || bucket_pos_[to_size(a)] < 0) return b;
+    if (b < 0 || bucket_pos_[to_size(b)] < 0) return a;
+    const Scalar va = bucket_max_[to_size(a)];
+    const Scalar vb = bucket_max_[to_size(b)];
     if (va > vb) return a;
     if (vb > va) return b;
     const bool a_lower = index_of(a) < index_of(b);
@@ -160,7 +158,7 @@ class BucketIndex {
   }
 
   void update_bucket(std::ptrdiff_t b, const Scalar* s, bool first) noexcept {
-    const auto ub = static_cast<std::size_t>(b);
+    const auto ub = to_size(b);
     const std::ptrdiff_t lo = bucket_begin_[ub], hi = bucket_end_[ub];
     RangeMax<Scalar> r;
     // Buckets are small: short blocks waste less on the masked last block.
@@ -206,7 +204,7 @@ class BucketIndex {
 
   void make_bucket(const PointsView<Scalar>& p, std::ptrdiff_t begin, std::ptrdiff_t end) noexcept {
     const std::ptrdiff_t b = n_buckets_++;
-    const auto ub = static_cast<std::size_t>(b);
+    const auto ub = to_size(b);
     const std::ptrdiff_t ldb = max_points_ + 1;
     bucket_begin_[ub] = begin;
     bucket_end_[ub] = end;
@@ -216,12 +214,12 @@ class BucketIndex {
       Scalar lo = std::numeric_limits<Scalar>::infinity();
       Scalar hi = -lo;
       for (std::ptrdiff_t q = begin; q < end; ++q) {
-        const Scalar v = p(order_[static_cast<std::size_t>(q)], k);
+        const Scalar v = p(order_[to_size(q)], k);
         lo = v < lo ? v : lo;
         hi = v > hi ? v : hi;
       }
-      box_lo_[static_cast<std::size_t>(k * ldb + b)] = lo;
-      box_hi_[static_cast<std::size_t>(k * ldb + b)] = hi;
+      box_lo_[to_size(k * ldb + b)] = lo;
+      box_hi_[to_size(k * ldb + b)] = hi;
     }
   }
 
@@ -240,7 +238,7 @@ class BucketIndex {
     for (std::ptrdiff_t k = 0; k < gd; ++k) {
       Scalar a = std::numeric_limits<Scalar>::infinity(), b = -a;
       for (std::ptrdiff_t q = begin; q < end; ++q) {
-        const Scalar v = p(order_[static_cast<std::size_t>(q)], k);
+        const Scalar v = p(order_[to_size(q)], k);
         a = v < a ? v : a;
         b = v > b ? v : b;
       }
@@ -301,23 +299,23 @@ class BucketIndex {
     std::ptrdiff_t* hist = hist_.data() + hist_base;
     for (std::ptrdiff_t c = 0; c <= cells; ++c) hist[c] = 0;
     for (std::ptrdiff_t q = begin; q < end; ++q) {
-      const std::ptrdiff_t j = order_[static_cast<std::size_t>(q)];
+      const std::ptrdiff_t j = order_[to_size(q)];
       std::ptrdiff_t c = 0;
       for (std::ptrdiff_t k = 0; k < gd; ++k) {
         auto ck = static_cast<std::ptrdiff_t>((p(j, k) - lo[k]) * scale[k]);
         ck = ck < 0 ? 0 : (ck >= grid[k] ? grid[k] - 1 : ck);
         c = c * grid[k] + ck;
       }
-      cell_[static_cast<std::size_t>(q)] = static_cast<std::int32_t>(c);
+      cell_[to_size(q)] = static_cast<std::int32_t>(c);
       ++hist[c + 1];
     }
     for (std::ptrdiff_t c = 0; c < cells; ++c) hist[c + 1] += hist[c];
     for (std::ptrdiff_t q = begin; q < end; ++q) {
-      const std::ptrdiff_t c = cell_[static_cast<std::size_t>(q)];
-      scratch_[static_cast<std::size_t>(begin + hist[c]++)] = order_[static_cast<std::size_t>(q)];
+      const std::ptrdiff_t c = cell_[to_size(q)];
+      scratch_[to_size(begin + hist[c]++)] = order_[to_size(q)];
     }
     for (std::ptrdiff_t q = begin; q < end; ++q) {
-      order_[static_cast<std::size_t>(q)] = scratch_[static_cast<std::size_t>(q)];
+      order_[to_size(q)] = scratch_[to_size(q)];
     }
     // Now hist[c] is the end of cell c (relative to begin).
     std::ptrdiff_t cell_begin = 0;

@@ -8,6 +8,7 @@
 #include <type_traits>
 
 #include "adapt3r/config.hpp"
+#include "adapt3r/core/index.hpp"
 
 namespace adapt3r::sampling::detail {
 
@@ -65,7 +66,7 @@ ADAPT3R_NO_FP_CONTRACT RangeMax<Scalar> update_range(const Scalar* ADAPT3R_RESTR
   using Int = std::conditional_t<sizeof(Scalar) == 4, std::int32_t, std::int64_t>;
   // Several vectors per block: independent accumulator chains hide the add latency.
   constexpr std::ptrdiff_t B = BlockVectors * kLanes<Scalar>;
-  constexpr auto kB = static_cast<std::size_t>(B);  // array bounds are unsigned
+  constexpr auto kB = to_size(B);  // array bounds are unsigned
   static_assert(B <= kRangePadding<Scalar>, "update_range: block larger than the padding");
   const std::ptrdiff_t n_dims = Dims > 0 ? Dims : dims;
 

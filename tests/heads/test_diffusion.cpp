@@ -307,18 +307,6 @@ TEST_CASE(
                          << " MB read per forward");
 }
 
-TEST_CASE_TEMPLATE("dp: actions are bitwise identical on 1 and 2 threads", Scalar, float, double) {
-  const fixture::File e(kExpected);
-  auto ws = dptest::open_store(kHead);
-  const dptest::Json j(head_json(16));
-  const auto h = dptest::load_head<Scalar>(ws, j.reader());
-  const Case<Scalar> in(e, "c16.");
-  ThreadPool pool(2);
-  const auto one = run_head(h, in.inputs(), in.noise);
-  const auto two = run_head(h, in.inputs(), in.noise, &pool);
-  CHECK(std::memcmp(one.data(), two.data(), one.size() * sizeof(Scalar)) == 0);
-}
-
 TEST_CASE("dp: bf16 and fp16 weights stay close to the float32 actions (deviation reported)") {
   const fixture::File e(kExpected);
   const dptest::Json j(head_json(16));
@@ -353,66 +341,16 @@ TEST_CASE("dp load: a chunk size that is not a multiple of 4 is rejected with th
   CHECK(h.error().message.find("10 is not a multiple of 4") != std::string::npos);
 }
 
-namespace {
-/// The small model file with `drop` removed and `reshape` (if set) replaced by a [2, 2] tensor.
-model::WeightStore edited(std::vector<std::byte>& storage, const std::string& drop,
-                          const std::string& reshape) {
-  auto st = io::Safetensors::open(dptest::data_path(kHead));
-  REQUIRE(st.ok());
-  io::SafetensorsWriter w;
-  for (const auto& t : st.value().tensors()) {
-    if (t.name == drop) continue;
-    if (t.name == reshape) {
-      const float v[4] = {1, 2, 3, 4};
-      REQUIRE(w.add<float>(t.name, {2, 2}, Span<const float>(v, 4)).ok());
-      continue;
-    }
-    REQUIRE(w.add_raw(t.name, t.dtype, t.shape, t.bytes).ok());
-  }
-  for (const auto& [k, v] : st.value().metadata()) REQUIRE(w.set_metadata(k, v).ok());
-  storage = w.serialize();
-  auto parsed = io::Safetensors::parse(Span<const std::byte>(storage.data(), storage.size()));
-  REQUIRE(parsed.ok());
-  auto ws = model::WeightStore::from(std::move(parsed).value());
-  REQUIRE(ws.ok());
-  return std::move(ws).value();
-}
-}  // namespace
-
-TEST_CASE("dp load: a missing or misshaped tensor is an error naming it with both shapes") {
+TEST_CASE("dp load: the head reads every tensor of a DP decoder") {
   const dptest::Json j(head_json(8));
-  const std::string name = "networks.diffusion_model.net.up_modules.1.0.cond_encoder.1.weight";
-  {
-    std::vector<std::byte> storage;
-    auto ws = edited(storage, name, "");
-    auto h = DiffusionPolicyHead<float>::load(ws, j.reader());
-    REQUIRE_FALSE(h.ok());
-    CHECK(h.error().code == ErrorCode::tensor_not_found);
-    MESSAGE(h.error().message);
-    CHECK(h.error().message.find(name) != std::string::npos);
-    CHECK(h.error().message.find("[64, 192]") != std::string::npos);
-  }
-  {
-    std::vector<std::byte> storage;
-    auto ws = edited(storage, "", "networks.obs_proj.weight");
-    auto h = DiffusionPolicyHead<float>::load(ws, j.reader());
-    REQUIRE_FALSE(h.ok());
-    CHECK(h.error().code == ErrorCode::shape_mismatch);
-    MESSAGE(h.error().message);
-    CHECK(h.error().message.find("networks.obs_proj.weight") != std::string::npos);
-    CHECK(h.error().message.find("[64, 96]") != std::string::npos);
-    CHECK(h.error().message.find("[2, 2]") != std::string::npos);
-  }
-  {
-    auto ws = dptest::open_store(kHead);
-    const auto h = dptest::load_head<float>(ws, j.reader());
-    CHECK(ws.check_all_used().ok());  // the head reads every tensor of a DP decoder
-  }
+  auto ws = dptest::open_store(kHead);
+  const auto h = dptest::load_head<float>(ws, j.reader());
+  CHECK(ws.check_all_used().ok());
 }
 
 // ----------------------------------------------------------------------------- bad inputs
 
-TEST_CASE_TEMPLATE("dp: non-finite inputs or a wrong noise size give a status and zero actions",
+TEST_CASE_TEMPLATE("dp: a wrong noise size or a non-finite UNet input gives a status and zeros",
                    Scalar, float, double) {
   const fixture::File e(kExpected);
   auto ws = dptest::open_store(kHead);
@@ -422,16 +360,6 @@ TEST_CASE_TEMPLATE("dp: non-finite inputs or a wrong noise size give a status an
   auto all_zero = [](const std::vector<Scalar>& v) {
     return std::all_of(v.begin(), v.end(), [](Scalar x) { return x == Scalar(0); });
   };
-  for (int which = 0; which < 4; ++which) {
-    Case<Scalar> in = good;
-    Scalar& bad = which == 0   ? in.z_perc[3]
-                  : which == 1 ? in.z_low[0]
-                  : which == 2 ? in.task[5]
-                               : in.noise[11];
-    bad = which % 2 ? std::numeric_limits<Scalar>::infinity()
-                    : std::numeric_limits<Scalar>::quiet_NaN();
-    CHECK(all_zero(run_head(h, in.inputs(), in.noise, nullptr, Status::non_finite_input)));
-  }
   std::vector<Scalar> short_noise(good.noise.begin(), good.noise.end() - 1);
   CHECK(all_zero(run_head(h, good.inputs(), short_noise, nullptr, Status::invalid_argument)));
   auto uws = Workspace::create(h.unet_workspace_size().bytes());

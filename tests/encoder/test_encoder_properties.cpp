@@ -1,16 +1,27 @@
 // SPDX-License-Identifier: MIT
-// The encoder parts' forward passes allocate nothing: a counting global operator new (this TU
-// replaces it for the whole executable) and Eigen's malloc check, on 1 and 2 threads.
+// The encoder's properties, checked the same way for every configuration of the end-to-end
+// fixtures (crop on/off, fp16 and native deprojection, hidden 60 and 120, feature and no
+// downsampling): encode allocates nothing, gives the same bits on 1 and 3 threads, and a pose
+// that is not rigid or not finite gives invalid_pose with finite outputs; and the parts' forward
+// passes allocate nothing at the reference size. A counting global operator new (this TU
+// replaces it for the whole executable) and Eigen's malloc check.
 #include <doctest/doctest.h>
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <cstdlib>
+#include <cstring>
+#include <string>
+#include <type_traits>
+#include <limits>
 #include <new>
 #include <vector>
 
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/encoder/adapt3r_encoder.hpp"
 #include "adapt3r/encoder/attention_extractor.hpp"
 #include "adapt3r/encoder/lang_proj.hpp"
 #include "adapt3r/encoder/mlp_proj.hpp"
@@ -90,5 +101,68 @@ TEST_CASE("the lowdim MLPProj, task encoder and lang_proj allocate nothing") {
     CHECK(s2 == Status::ok);
     CHECK(s3 == Status::ok);
     CHECK(n == 0);
+  }
+}
+
+namespace {
+template <class Scalar>
+bool all_finite(Span<const Scalar> v) {
+  for (Scalar x : v)
+    if (!std::isfinite(x)) return false;
+  return true;
+}
+}  // namespace
+
+// Every configuration in float; double (twice the time) on the reference configuration. One and
+// three threads: an uneven split of every parallel loop on this 2-core machine.
+TEST_CASE_TEMPLATE("every fixture configuration encodes without allocating, the same bits on 1 and 3 threads",
+                   Scalar, float, double) {
+  for (const char* cfg : encoder_test::kConfigs) {
+    if (std::is_same_v<Scalar, double> && std::string(cfg) != "reference") continue;
+    CAPTURE(cfg);
+    encoder_test::Fixture f = encoder_test::open_fixture(cfg);
+    const auto enc = encoder_test::load_encoder<Scalar>(f);
+    std::vector<Scalar> z1;
+    std::vector<std::int64_t> idx1;
+    for (int threads : {1, 3}) {
+      CAPTURE(threads);
+      auto w = enc.make_workspace(threads);
+      REQUIRE(w.ok());
+      Status s = Status::invalid_argument;
+      const long allocs =
+          adapt3r::test::allocations_during([&] { s = enc.encode(f.obs.view, w.value()); });
+      CHECK((s == Status::ok || s == Status::too_few_points));
+      CHECK_MESSAGE(allocs == 0, allocs << " allocations");
+      const auto z = w.value().perception();
+      const auto idx = w.value().fps_indices();
+      REQUIRE(all_finite<Scalar>(z));
+      if (z1.empty()) {
+        z1.assign(z.begin(), z.end());
+        idx1.assign(idx.begin(), idx.end());
+      } else {
+        CHECK(std::memcmp(z1.data(), z.data(), z.size() * sizeof(Scalar)) == 0);
+        CHECK(std::equal(idx1.begin(), idx1.end(), idx.begin(), idx.end()));
+      }
+    }
+  }
+}
+
+TEST_CASE_TEMPLATE("every fixture configuration answers a non-rigid or non-finite pose with invalid_pose",
+                   Scalar, float, double) {
+  for (const char* cfg : encoder_test::kConfigs) {
+    CAPTURE(cfg);
+    encoder_test::Fixture f = encoder_test::open_fixture(cfg);
+    const auto enc = encoder_test::load_encoder<Scalar>(f);
+    auto w = enc.make_workspace(1);
+    REQUIRE(w.ok());
+    for (float bad : {std::numeric_limits<float>::quiet_NaN(), 2.0f}) {
+      CAPTURE(bad);
+      std::vector<float> extrinsics(f.obs.view.extrinsics.begin(), f.obs.view.extrinsics.end());
+      extrinsics[0] = bad;  // R[0][0]: NaN, or a scale that makes R not a rotation
+      Observation obs = f.obs.view;
+      obs.extrinsics = Span<const float>(extrinsics.data(), extrinsics.size());
+      CHECK(enc.encode(obs, w.value()) == Status::invalid_pose);
+      CHECK(all_finite<Scalar>(w.value().perception()));
+    }
   }
 }
