@@ -13,10 +13,10 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
-#include <string>
-#include <type_traits>
 #include <limits>
 #include <new>
+#include <string>
+#include <type_traits>
 #include <vector>
 
 #include "adapt3r/compute/thread_pool.hpp"
@@ -115,8 +115,9 @@ bool all_finite(Span<const Scalar> v) {
 
 // Every configuration in float; double (twice the time) on the reference configuration. One and
 // three threads: an uneven split of every parallel loop on this 2-core machine.
-TEST_CASE_TEMPLATE("every fixture configuration encodes without allocating, the same bits on 1 and 3 threads",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "every fixture configuration encodes without allocating, the same bits on 1 and 3 threads",
+    Scalar, float, double) {
   for (const char* cfg : encoder_test::kConfigs) {
     if (std::is_same_v<Scalar, double> && std::string(cfg) != "reference") continue;
     CAPTURE(cfg);
@@ -147,8 +148,9 @@ TEST_CASE_TEMPLATE("every fixture configuration encodes without allocating, the 
   }
 }
 
-TEST_CASE_TEMPLATE("every fixture configuration answers a non-rigid or non-finite pose with invalid_pose",
-                   Scalar, float, double) {
+TEST_CASE_TEMPLATE(
+    "every fixture configuration answers a non-rigid or non-finite pose with invalid_pose", Scalar,
+    float, double) {
   for (const char* cfg : encoder_test::kConfigs) {
     CAPTURE(cfg);
     encoder_test::Fixture f = encoder_test::open_fixture(cfg);

@@ -153,7 +153,7 @@ bool contains(const std::string& s, const std::string& part) {
 
 }  // namespace
 
-#define ADAPT3R_HEAD_CASES                                                                 \
+#define ADAPT3R_HEAD_CASES                                                                  \
   ActCase<float>, ActCase<double>, BakuCase<float>, BakuCase<double>, DiffusionCase<float>, \
       DiffusionCase<double>
 
@@ -166,8 +166,9 @@ TEST_CASE("the allocation counter sees a heap allocation (so a zero below means 
   CHECK(n >= 2);
 }
 
-TEST_CASE_TEMPLATE("a head's forward allocates nothing and gives the same bits on 1, 2 and 3 threads",
-                   C, ADAPT3R_HEAD_CASES) {
+TEST_CASE_TEMPLATE(
+    "a head's forward allocates nothing and gives the same bits on 1, 2 and 3 threads", C,
+    ADAPT3R_HEAD_CASES) {
   using Scalar = typename C::Scalar;
   const auto& h = shared<C>();
   CHECK(h.flops() > 0);
@@ -205,8 +206,8 @@ TEST_CASE_TEMPLATE("a NaN or inf in any input gives non_finite_input and all-zer
   const int fields = std::is_same_v<typename C::Head, heads::DiffusionPolicyHead<Scalar>> ? 4 : 3;
   std::vector<Scalar> out;
   for (int field = 0; field < fields; ++field) {
-    for (Scalar bad : {std::numeric_limits<Scalar>::quiet_NaN(),
-                       std::numeric_limits<Scalar>::infinity()}) {
+    for (Scalar bad :
+         {std::numeric_limits<Scalar>::quiet_NaN(), std::numeric_limits<Scalar>::infinity()}) {
       CAPTURE(field);
       Inputs<Scalar> in = good;
       std::vector<Scalar>& v = field == 0   ? in.perception

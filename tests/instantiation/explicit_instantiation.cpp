@@ -5,7 +5,7 @@
 // fails when a public header declares a class template this file does not name.
 #include "adapt3r/adapt3r.hpp"
 
-#define ADAPT3R_INSTANTIATE(...)   \
+#define ADAPT3R_INSTANTIATE(...)     \
   template class __VA_ARGS__<float>; \
   template class __VA_ARGS__<double>
 

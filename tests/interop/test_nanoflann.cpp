@@ -66,7 +66,8 @@ std::vector<std::int64_t> library_fps(const std::vector<double>& rows, std::ptrd
   const auto n = static_cast<std::ptrdiff_t>(rows.size()) / dims;
   // col_stride 2: the same values interleaved with padding, the strided-row path.
   std::vector<double> buf(rows.size() * static_cast<std::size_t>(col_stride), -99.0);
-  for (std::size_t i = 0; i < rows.size(); ++i) buf[i * static_cast<std::size_t>(col_stride)] = rows[i];
+  for (std::size_t i = 0; i < rows.size(); ++i)
+    buf[i * static_cast<std::size_t>(col_stride)] = rows[i];
   const PointsView<double> view(buf.data(), n, dims, dims * col_stride, col_stride);
   REQUIRE(Metric::accepts(view));
   FarthestPointSampler<double, Metric> fps(n, dims);
@@ -94,8 +95,10 @@ TEST_CASE("FPS with nanoflann's L1, L2 and SO3 adaptors selects what brute force
   for (std::ptrdiff_t dims : {1, 3, 4, 7}) {
     CAPTURE(dims);
     const auto rows = lattice(300, dims, -40, 40, 1.0, 11u + static_cast<unsigned>(dims));
-    const auto l1_ref = brute_fps(rows, dims, 40, [dims](auto a, auto b) { return l1(a, b, dims); });
-    const auto l2_ref = brute_fps(rows, dims, 40, [dims](auto a, auto b) { return sq_l2(a, b, dims); });
+    const auto l1_ref =
+        brute_fps(rows, dims, 40, [dims](auto a, auto b) { return l1(a, b, dims); });
+    const auto l2_ref =
+        brute_fps(rows, dims, 40, [dims](auto a, auto b) { return sq_l2(a, b, dims); });
     for (std::ptrdiff_t stride : {1, 2}) {
       CAPTURE(stride);
       CHECK(library_fps<adapt3r::interop::NanoflannL1>(rows, dims, 40, stride) == l1_ref);
@@ -114,7 +117,7 @@ TEST_CASE("FPS with nanoflann's SO2 adaptor spreads angles by their geodesic dis
   // returns the signed wrapped difference: the metric uses its magnitude.
   const double pi = 3.14159265358979323846;
   std::vector<double> rows = lattice(240, 2, -24, 24, 1.0 / 8, 9u);  // angles within +-3
-  for (std::size_t i = 0; i < rows.size(); i += 2) rows[i] = 1e6;  // not an angle: ignored
+  for (std::size_t i = 0; i < rows.size(); i += 2) rows[i] = 1e6;    // not an angle: ignored
   const auto geodesic = [pi](const double* a, const double* b) {
     const double d = std::abs(b[1] - a[1]);
     return std::min(d, 2 * pi - d);
@@ -124,7 +127,8 @@ TEST_CASE("FPS with nanoflann's SO2 adaptor spreads angles by their geodesic dis
   // The second sample is the angle farthest around the circle from the first (row 0), not the
   // one farthest along the line (which the wrap brings close again).
   double farthest = 0;
-  for (std::size_t i = 0; i < rows.size(); i += 2) farthest = std::max(farthest, geodesic(&rows[0], &rows[i]));
+  for (std::size_t i = 0; i < rows.size(); i += 2)
+    farthest = std::max(farthest, geodesic(&rows[0], &rows[i]));
   CHECK(geodesic(&rows[0], &rows[static_cast<std::size_t>(got[1]) * 2]) == farthest);
 }
 
@@ -146,9 +150,8 @@ TEST_CASE("a kd-tree over a PointsView finds the brute-force neighbours, whateve
   for (Eigen::Index i = 0; i < n; ++i)
     for (int k = 0; k < 6; ++k) wide(i, k) = u(rng);
   const Eigen::MatrixXf col_major = wide.leftCols(3);
-  for (const PointsView<float> view :
-       {PointsView<float>(wide.data(), n, 3, 6, 1),
-        PointsView<float>(col_major.data(), n, 3, 1, n)}) {
+  for (const PointsView<float> view : {PointsView<float>(wide.data(), n, 3, 6, 1),
+                                       PointsView<float>(col_major.data(), n, 3, 1, n)}) {
     const NanoflannCloud<float> cloud(view);
     const adapt3r::interop::NanoflannKdTree<float, 3> tree(3, cloud);
     for (int q = 0; q < 25; ++q) {
@@ -156,7 +159,8 @@ TEST_CASE("a kd-tree over a PointsView finds the brute-force neighbours, whateve
       std::vector<std::pair<double, std::uint32_t>> brute;
       for (std::uint32_t i = 0; i < n; ++i) {
         double s = 0;
-        for (int k = 0; k < 3; ++k) s += double(query[k] - view(i, k)) * double(query[k] - view(i, k));
+        for (int k = 0; k < 3; ++k)
+          s += double(query[k] - view(i, k)) * double(query[k] - view(i, k));
         brute.emplace_back(s, i);
       }
       std::sort(brute.begin(), brute.end());
@@ -165,7 +169,8 @@ TEST_CASE("a kd-tree over a PointsView finds the brute-force neighbours, whateve
       REQUIRE(tree.knnSearch(query, 8, idx, sq_dist) == 8);
       for (int k = 0; k < 8; ++k) {
         CHECK(idx[k] == brute[static_cast<std::size_t>(k)].second);
-        CHECK(sq_dist[k] == doctest::Approx(brute[static_cast<std::size_t>(k)].first).epsilon(1e-5));
+        CHECK(sq_dist[k] ==
+              doctest::Approx(brute[static_cast<std::size_t>(k)].first).epsilon(1e-5));
       }
       // Radius search (squared radius, as nanoflann's L2): the same set, away from the boundary.
       const float r2 = 0.09f;

@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: MIT
-# Every C++ file git tracks is formatted with the committed .clang-format (clang-format 14).
+# Every C++ file of the repository (tracked, or new and not ignored) is formatted with the committed
+# .clang-format (clang-format 14).
 # Usage: tools/ci/check_format.sh [--fix]     (--fix rewrites the files in place)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 fmt=$(command -v clang-format-14 || command -v clang-format || true)
 [ -n "$fmt" ] || { echo "check_format: clang-format not found (Debian: clang-format)" >&2; exit 2; }
-mapfile -t files < <(git ls-files '*.hpp' '*.cpp' '*.h')
+# Tracked files and new ones not yet added (not ignored): a new file is checked before its commit.
+mapfile -t files < <(git ls-files --cached --others --exclude-standard '*.hpp' '*.cpp' '*.h')
 if [ "${1:-}" = --fix ]; then
   "$fmt" -i --style=file "${files[@]}"
   exit 0

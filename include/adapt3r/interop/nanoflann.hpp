@@ -115,8 +115,8 @@ class NanoflannCloud {
 /// distances), `Dims` columns known at compile time or -1 (then pass the count to the
 /// constructor). Building and searching are nanoflann's: they allocate and may throw.
 template <class Scalar, int Dims = -1>
-using NanoflannKdTree =
-    nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<Scalar, NanoflannCloud<Scalar>>,
-                                        NanoflannCloud<Scalar>, Dims, std::uint32_t>;
+using NanoflannKdTree = nanoflann::KDTreeSingleIndexAdaptor<
+    nanoflann::L2_Simple_Adaptor<Scalar, NanoflannCloud<Scalar>>, NanoflannCloud<Scalar>, Dims,
+    std::uint32_t>;
 
 }  // namespace adapt3r::interop
