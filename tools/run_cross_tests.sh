@@ -42,7 +42,9 @@ for a in $arches; do
   # Named tests build through one goal (CMakeLists.txt, ADAPT3R_BUILD_SET), so they build in parallel.
   set=(-UADAPT3R_BUILD_SET) goal=()
   if [ -n "${ADAPT3R_CROSS_TESTS:-}" ]; then
-    set=("-DADAPT3R_BUILD_SET=$(echo "$ADAPT3R_CROSS_TESTS" | tr -s ' ' ';')")
+    # Word splitting turns spaces and newlines alike into one separator each.
+    # shellcheck disable=SC2086
+    set=("-DADAPT3R_BUILD_SET=$(printf '%s\n' $ADAPT3R_CROSS_TESTS | paste -sd ';')")
     goal=(--target adapt3r_build_set)
   fi
   t0=$(date +%s)
