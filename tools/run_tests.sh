@@ -9,14 +9,15 @@
 #   tsan      clang 14, -fsanitize=thread: tests/threads, compute and nn (thread pool users)
 #   cxx20     g++ 12 and clang 14 in C++20, warnings as errors: a subset (--full: everything)
 #   cross     cross builds under qemu-user (aarch64, armhf, s390x): a subset (--full: all areas)
-#             (default: aarch64 numeric kernels + encoder, heads, policy; s390x
-#             core/io/model/observation; armhf core/io/model)
+#             (default: aarch64 numeric areas + observation, s390x core/io/model/observation,
+#             armhf core/io/model; ADAPT3R_TEST_CROSS=policy adds encoder/heads/policy on aarch64)
 # Usage: tools/run_tests.sh [--full]    (docs/ci.md: what each stage proves, times, subsets)
 # Environment:
 #   ADAPT3R_TEST_FULL=1        same as --full
 #   ADAPT3R_TEST_STAGES="..."  run only these stages (space-separated names from the list above)
 #   ADAPT3R_FUZZ_SECONDS=N     seconds per fuzz target (default 30)
 #   ADAPT3R_TEST_CROSS=all     every area on the three cross targets (also implied by --full)
+#   ADAPT3R_TEST_CROSS=policy  aarch64 also runs the encoder, heads and policy tests
 #   ADAPT3R_TEST_CROSS=none    skip the cross stage
 #   ADAPT3R_BUILD_ROOT=dir     where the build trees live (default build/); re-runs are incremental
 #   ADAPT3R_TEST_JOBS=N        parallel jobs (default nproc)
@@ -27,7 +28,7 @@ full=${ADAPT3R_TEST_FULL:-0}
 for arg in "$@"; do
   case "$arg" in
     --full) full=1 ;;
-    -h|--help) sed -n '3,22p' "$0"; exit 0 ;;
+    -h|--help) sed -n '3,23p' "$0"; exit 0 ;;
     *) echo "usage: $0 [--full]" >&2; exit 2 ;;
   esac
 done
@@ -233,15 +234,17 @@ stage_cxx20() {
   return $rc
 }
 
-# Default: aarch64, the controllers we target, runs the whole policy: the numeric kernels and their
-# exactness tests (deprojection, FPS, the GEMMs' thread identity), the observation reader, and the
-# encoder, heads and policy tests (fixture parity, the head properties, whole policies on 1 and 2
-# threads); the no-exceptions example is left to --full there (test_policy runs the same policies).
-# s390x (big-endian) on the areas that read bytes (core, io, model, observation); armhf (32-bit) on
-# core, io and model. ADAPT3R_TEST_CROSS=all (or --full): all three targets, every test of every
-# area (adds backbone, nn, threads and the native and no-alloc copies on aarch64).
-cross_aarch64_areas="core;camera;geometry;sampling;compute;observation;encoder;heads;policy"
-cross_aarch64_tests="test_core test_camera test_geometry test_geometry_exact test_geometry_noalloc
+# Default (the whole policy on aarch64 does not fit the 30-minute budget next to the other stages:
+# its encoder, heads and policy tests took 244 s to build and 617 s under qemu, docs/ci.md):
+# aarch64, the controllers we target, on the numeric kernels every model runs and their exactness
+# tests (deprojection, FPS, the GEMMs' thread identity), plus the observation reader and the
+# no-exceptions policy example (a whole ACT policy); s390x (big-endian) on the areas that read
+# bytes (core, io, model, observation); armhf (32-bit) on core, io and model.
+# ADAPT3R_TEST_CROSS=policy adds the encoder, heads and policy tests on aarch64; =all (or --full):
+# all three targets, every area.
+cross_aarch64_areas="core;camera;geometry;sampling;compute;observation"
+cross_aarch64_policy_areas="core;camera;geometry;sampling;compute;observation;encoder;heads;policy"
+cross_aarch64_policy_tests="test_core test_camera test_geometry test_geometry_exact test_geometry_noalloc
   test_sampling test_sampling_native test_compute test_observation test_encoder test_heads
   test_head_properties test_policy"
 stage_cross() {
@@ -250,7 +253,12 @@ stage_cross() {
     tools/run_cross_tests.sh "aarch64 armhf s390x" "" >&3
   else
     local rc=0
-    ADAPT3R_CROSS_TESTS="$cross_aarch64_tests" tools/run_cross_tests.sh aarch64 "$cross_aarch64_areas" >&3 || rc=1
+    if [ "$cross" = policy ]; then
+      ADAPT3R_CROSS_TESTS="$cross_aarch64_policy_tests" \
+        tools/run_cross_tests.sh aarch64 "$cross_aarch64_policy_areas" >&3 || rc=1
+    else
+      tools/run_cross_tests.sh aarch64 "$cross_aarch64_areas" >&3 || rc=1
+    fi
     # The whole-policy example takes 150-440 s under qemu-s390x; it runs on aarch64 here and on
     # s390x with --full (the byte-swapping reads it relies on are test_observation's and test_io's).
     ADAPT3R_CROSS_EXCLUDE='^no_exceptions_example$' \
