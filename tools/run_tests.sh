@@ -243,7 +243,7 @@ stage_cxx20() {
 # ADAPT3R_TEST_CROSS=policy adds the encoder, heads and policy tests on aarch64; =all (or --full):
 # all three targets, every area.
 cross_aarch64_areas="core;camera;geometry;sampling;compute;observation"
-cross_aarch64_policy_areas="core;camera;geometry;sampling;compute;observation;encoder;heads;policy"
+cross_aarch64_policy_areas="$cross_aarch64_areas;encoder;heads;policy"
 cross_aarch64_policy_tests="test_core test_camera test_geometry test_geometry_exact test_geometry_noalloc
   test_sampling test_sampling_native test_compute test_observation test_encoder test_heads
   test_head_properties test_policy"

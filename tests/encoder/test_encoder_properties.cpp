@@ -21,6 +21,7 @@
 
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/core/finite.hpp"
 #include "adapt3r/encoder/adapt3r_encoder.hpp"
 #include "adapt3r/encoder/attention_extractor.hpp"
 #include "adapt3r/encoder/lang_proj.hpp"
@@ -104,15 +105,6 @@ TEST_CASE("the lowdim MLPProj, task encoder and lang_proj allocate nothing") {
   }
 }
 
-namespace {
-template <class Scalar>
-bool all_finite(Span<const Scalar> v) {
-  for (Scalar x : v)
-    if (!std::isfinite(x)) return false;
-  return true;
-}
-}  // namespace
-
 // Every configuration in float; double (twice the time) on the reference configuration. One and
 // three threads: an uneven split of every parallel loop on this 2-core machine.
 TEST_CASE_TEMPLATE(
@@ -136,7 +128,7 @@ TEST_CASE_TEMPLATE(
       CHECK_MESSAGE(allocs == 0, allocs << " allocations");
       const auto z = w.value().perception();
       const auto idx = w.value().fps_indices();
-      REQUIRE(all_finite<Scalar>(z));
+      REQUIRE(adapt3r::all_finite(z));
       if (z1.empty()) {
         z1.assign(z.begin(), z.end());
         idx1.assign(idx.begin(), idx.end());
@@ -164,7 +156,7 @@ TEST_CASE_TEMPLATE(
       Observation obs = f.obs.view;
       obs.extrinsics = Span<const float>(extrinsics.data(), extrinsics.size());
       CHECK(enc.encode(obs, w.value()) == Status::invalid_pose);
-      CHECK(all_finite<Scalar>(w.value().perception()));
+      CHECK(adapt3r::all_finite(w.value().perception()));
     }
   }
 }

@@ -53,6 +53,18 @@ struct SmallModel {
   }
 };
 
+/// Every value is exactly zero (what a head writes on a non-ok status).
+template <class Scalar>
+bool all_zero(const std::vector<Scalar>& v) {
+  for (Scalar x : v)
+    if (x != Scalar(0)) return false;
+  return true;
+}
+
+inline bool contains(const std::string& s, const std::string& part) {
+  return s.find(part) != std::string::npos;
+}
+
 /// make_store, failing the test on error.
 inline adapt3r::model::WeightStore store(const std::vector<Tensor>& tensors,
                                          const std::string& config) {

@@ -18,6 +18,7 @@
 
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/core/finite.hpp"
 #include "adapt3r/heads/act.hpp"
 #include "adapt3r/heads/baku.hpp"
 #include "adapt3r/heads/diffusion_policy.hpp"
@@ -33,6 +34,8 @@ using heads_test::Tensor;
 
 namespace {
 
+using heads_test::all_zero;
+using heads_test::contains;
 using heads_test::SmallModel;
 
 template <class Head>
@@ -132,23 +135,12 @@ struct Inputs {
   }
 };
 
-template <class Scalar>
-bool all_zero(const std::vector<Scalar>& v) {
-  for (Scalar x : v)
-    if (x != Scalar(0)) return false;
-  return true;
-}
-
 /// forward with a fresh output (filled with 7s, so zeros are written, not left) on `threads`.
 template <class Head, class Scalar>
 Status run(const Head& h, const heads::HeadInputs<Scalar>& in, std::vector<Scalar>& out,
            Span<std::byte> workspace, ThreadPool* pool) {
   out.assign(static_cast<std::size_t>(h.chunk_size() * h.action_dim()), Scalar(7));
   return h.forward(in, out.data(), workspace, pool);
-}
-
-bool contains(const std::string& s, const std::string& part) {
-  return s.find(part) != std::string::npos;
 }
 
 }  // namespace
@@ -186,7 +178,7 @@ TEST_CASE_TEMPLATE(
         allocations_during([&] { s = h.forward(in.view(), out.data(), w.value().bytes(), p); });
     CHECK(s == Status::ok);
     CHECK_MESSAGE(allocs == 0, allocs << " allocations");
-    for (Scalar a : out) REQUIRE(std::isfinite(a));
+    REQUIRE(adapt3r::all_finite(out.data(), out.size()));
     if (first.empty()) {
       first = out;
     } else {

@@ -38,9 +38,7 @@ Error load_error(const Case& c) {
   return h.error();
 }
 
-bool contains(const std::string& s, const std::string& part) {
-  return s.find(part) != std::string::npos;
-}
+using heads_test::contains;
 
 template <class Head>
 std::vector<float> run(const Case& c, const std::vector<float>& token, Status expected) {
@@ -57,11 +55,7 @@ std::vector<float> run(const Case& c, const std::vector<float>& token, Status ex
   return out;
 }
 
-bool all_zero(const std::vector<float>& v) {
-  for (float x : v)
-    if (x != 0.0f) return false;
-  return true;
-}
+using heads_test::all_zero;
 
 }  // namespace
 

@@ -26,17 +26,12 @@
 namespace adapt3r::interop {
 
 namespace detail {
-/// A one-point nanoflann dataset: the row a distance adaptor reads as its second argument.
+/// The row a distance adaptor reads as its second argument (adaptors only call kdtree_get_pt).
 template <class Scalar>
 struct NanoflannRow {
   sampling::RowView<Scalar> row;
-  [[nodiscard]] std::size_t kdtree_get_point_count() const noexcept { return 1; }
   [[nodiscard]] Scalar kdtree_get_pt(std::size_t /*idx*/, std::size_t dim) const noexcept {
     return row[static_cast<std::ptrdiff_t>(dim)];
-  }
-  template <class BBox>
-  bool kdtree_get_bbox(BBox& /*bb*/) const noexcept {
-    return false;
   }
 };
 }  // namespace detail
