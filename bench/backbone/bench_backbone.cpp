@@ -45,10 +45,12 @@ void BM_backbone(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(1));
   const Backbone& b = backbone();
   adapt3r::ThreadPool pool(threads);
-  auto workspace = adapt3r::Workspace::create(
-      std::max(b.resnet.workspace_bytes(H, W, threads), b.fpn.workspace_bytes(h, w, threads)));
+  auto workspace = adapt3r::Workspace::create(adapt3r::WorkspaceSize()
+                                                  .max(b.resnet.workspace_size(H, W, threads))
+                                                  .max(b.fpn.workspace_size(h, w, threads))
+                                                  .bytes());
   if (!workspace) std::abort();
-  adapt3r::Arena arena(workspace.value().bytes());
+  const adapt3r::Span<std::byte> memory = workspace.value().memory();
   std::vector<std::uint8_t> rgb(static_cast<std::size_t>(H * W * 3));
   for (std::size_t i = 0; i < rgb.size(); ++i)
     rgb[i] = static_cast<std::uint8_t>((i * 2654435761u) >> 24);
@@ -60,8 +62,8 @@ void BM_backbone(benchmark::State& state) {
     if (stage == 2)
       (void)adapt3r::backbone::clip_normalize<float>(adapt3r::Span<const std::uint8_t>(rgb), H, W,
                                                      adapt3r::Span<float>(x));
-    if (stage != 1) b.resnet.forward(x.data(), H, W, l1.data(), arena, &pool);
-    if (stage != 0) b.fpn.forward(l1.data(), h, w, out.data(), arena, &pool);
+    if (stage != 1) b.resnet.forward(x.data(), H, W, l1.data(), memory, &pool);
+    if (stage != 0) b.fpn.forward(l1.data(), h, w, out.data(), memory, &pool);
     benchmark::DoNotOptimize(out.data());
     benchmark::DoNotOptimize(l1.data());
     benchmark::ClobberMemory();

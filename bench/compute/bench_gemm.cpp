@@ -58,7 +58,7 @@ void BM_ours(benchmark::State& state) {
   const auto A = random_vector<Scalar>(static_cast<std::size_t>(p.M * p.K));
   const auto B = random_vector<Scalar>(static_cast<std::size_t>(p.K * p.N));
   std::vector<Scalar> C(static_cast<std::size_t>(p.M * p.N));
-  std::vector<Scalar> scratch(adapt3r::gemm_scratch_size<Scalar>(p.M, p.N, p.K, threads));
+  std::vector<Scalar> scratch(adapt3r::gemm_scratch_count<Scalar>(p.M, p.N, p.K, threads));
   ThreadPool pool(threads);
   const GemmEpilogue<Scalar> epi;
   for (auto _ : state) {
@@ -83,7 +83,7 @@ void BM_ours_prepacked_b(benchmark::State& state) {
   }
   std::vector<Scalar> C(static_cast<std::size_t>(p.M * p.N));
   std::vector<Scalar> scratch(
-      adapt3r::gemm_scratch_size<Scalar>(p.M, p.N, p.K, threads, false, true));
+      adapt3r::gemm_scratch_count<Scalar>(p.M, p.N, p.K, threads, false, true));
   ThreadPool pool(threads);
   const GemmEpilogue<Scalar> epi;
   for (auto _ : state) {

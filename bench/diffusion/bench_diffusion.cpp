@@ -89,7 +89,7 @@ void BM_unet_pass(benchmark::State& state) {
   const Inputs in;
   std::vector<float> eps(in.noise.size());
   for (auto _ : state) {
-    if (h.unet_forward(in.noise.data(), 90, in.cond.data(), eps.data(), ws.value().bytes(),
+    if (h.unet_forward(in.noise.data(), 90, in.cond.data(), eps.data(), ws.value().memory(),
                        &pool) != Status::ok)
       state.SkipWithError("unet_forward failed");
     benchmark::DoNotOptimize(eps.data());
@@ -112,7 +112,7 @@ void BM_dp_forward(benchmark::State& state) {
   const heads::HeadInputs<float> x{in.perc.data(), in.low.data(), in.task.data(),
                                    Span<const float>(in.noise.data(), in.noise.size())};
   for (auto _ : state) {
-    if (h.forward(x, actions.data(), ws.value().bytes(), &pool) != Status::ok)
+    if (h.forward(x, actions.data(), ws.value().memory(), &pool) != Status::ok)
       state.SkipWithError("forward failed");
     benchmark::DoNotOptimize(actions.data());
     benchmark::ClobberMemory();

@@ -92,14 +92,14 @@ void BM_backbone_camera(benchmark::State& state) {
   ThreadPool pool(threads);
   const auto& bb = s.encoder.clip_backbone();
   const std::ptrdiff_t H = 128, W = 128;
-  auto ws = Workspace::create(bb.workspace_bytes(H, W, threads));
+  auto ws = Workspace::create(bb.workspace_size(H, W, threads).bytes());
   if (!ws) std::abort();
-  Arena arena(ws.value().bytes());
+  const adapt3r::Span<std::byte> memory = ws.value().memory();
   std::vector<float> x(3 * 128 * 128), l1(256 * 32 * 32);
   for (auto _ : state) {
     (void)backbone::clip_normalize<float>(
         Span<const std::uint8_t>(s.obs.view.rgb.data(), 3 * 128 * 128), H, W, Span<float>(x));
-    bb.forward(x.data(), H, W, l1.data(), arena, &pool);
+    bb.forward(x.data(), H, W, l1.data(), memory, &pool);
     benchmark::DoNotOptimize(l1.data());
   }
 }
@@ -109,12 +109,12 @@ void BM_fpn_camera(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(0));
   ThreadPool pool(threads);
   const auto& fpn = s.encoder.feature_pyramid();
-  auto ws = Workspace::create(fpn.workspace_bytes(32, 32, threads));
+  auto ws = Workspace::create(fpn.workspace_size(32, 32, threads).bytes());
   if (!ws) std::abort();
-  Arena arena(ws.value().bytes());
+  const adapt3r::Span<std::byte> memory = ws.value().memory();
   std::vector<float> l1(256 * 32 * 32, 0.5f), out(60 * 32 * 32);
   for (auto _ : state) {
-    fpn.forward(l1.data(), 32, 32, out.data(), arena, &pool);
+    fpn.forward(l1.data(), 32, 32, out.data(), memory, &pool);
     benchmark::DoNotOptimize(out.data());
   }
 }
@@ -147,7 +147,7 @@ void BM_pooling(benchmark::State& state) {
   std::vector<float> z(256);
   for (auto _ : state) {
     (void)ex.forward(w.point_features().data(), static_cast<std::ptrdiff_t>(M), mask.get(),
-                     z.data(), scratch.value().bytes(), w.pool());
+                     z.data(), scratch.value().memory(), w.pool());
     benchmark::DoNotOptimize(z.data());
   }
 }

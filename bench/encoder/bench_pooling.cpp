@@ -99,7 +99,7 @@ void BM_pooling_reference(benchmark::State& state) {
   std::vector<Scalar> y(kOut);
   for (auto _ : state) {
     const Status s =
-        ex.value().forward(x.data(), kPoints, mask.get(), y.data(), mem.value().bytes(), &pool);
+        ex.value().forward(x.data(), kPoints, mask.get(), y.data(), mem.value().memory(), &pool);
     benchmark::DoNotOptimize(s);
     benchmark::DoNotOptimize(y.data());
     benchmark::ClobberMemory();
@@ -127,7 +127,7 @@ void BM_lowdim_mlpproj(benchmark::State& state) {
   auto mem = Workspace::create(mlp.value().workspace_size(1).bytes());
   std::vector<float> x(5, 0.3f), y(256);
   for (auto _ : state) {
-    const Status s = mlp.value().forward(x.data(), 1, y.data(), mem.value().bytes());
+    const Status s = mlp.value().forward(x.data(), 1, y.data(), mem.value().memory());
     benchmark::DoNotOptimize(s);
     benchmark::DoNotOptimize(y.data());
   }

@@ -54,7 +54,7 @@ void run(benchmark::State& state, const char* fixture) {
   std::vector<float> actions(static_cast<std::size_t>(l.head.chunk_size() * l.head.action_dim()));
   const adapt3r::heads::HeadInputs<float> in{l.z_perc.data(), l.z_low.data(), l.lang.data()};
   for (auto _ : state) {
-    if (l.head.forward(in, actions.data(), workspace.value().bytes(),
+    if (l.head.forward(in, actions.data(), workspace.value().memory(),
                        threads > 1 ? &pool : nullptr) != adapt3r::Status::ok)
       state.SkipWithError("forward failed");
     benchmark::DoNotOptimize(actions.data());

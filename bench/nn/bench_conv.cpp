@@ -75,7 +75,7 @@ void BM_conv2d(benchmark::State& state) {
   }
   const auto x = random_vector(static_cast<std::size_t>(s.cin * s.hw * s.hw));
   std::vector<float> y(static_cast<std::size_t>(s.cout * o.out_h(s.hw) * o.out_w(s.hw)));
-  std::vector<float> scratch(conv.value().scratch_size(s.hw, s.hw, threads));
+  std::vector<float> scratch(conv.value().scratch_count(s.hw, s.hw, threads));
   adapt3r::ThreadPool pool(threads);
   for (auto _ : state) {
     conv.value().forward(x.data(), 1, s.hw, s.hw, y.data(),
@@ -97,7 +97,8 @@ void BM_conv2d_explicit_im2col(benchmark::State& state) {
       adapt3r::PackedMatrix<float>::pack_a(w.data(), s.cout, K, K, adapt3r::Transpose::no);
   const auto x = random_vector(static_cast<std::size_t>(s.cin * s.hw * s.hw));
   std::vector<float> cols(static_cast<std::size_t>(K * N)), y(static_cast<std::size_t>(s.cout * N));
-  std::vector<float> scratch(adapt3r::gemm_scratch_size<float>(s.cout, N, K, threads, true, false));
+  std::vector<float> scratch(
+      adapt3r::gemm_scratch_count<float>(s.cout, N, K, threads, true, false));
   adapt3r::ThreadPool pool(threads);
   const adapt3r::GemmEpilogue<float> epi;
   for (auto _ : state) {
@@ -165,7 +166,7 @@ void BM_conv1d(benchmark::State& state) {
     auto conv = adapt3r::nn::ConvTranspose1d<float>::create(
         adapt3r::Span<const float>(w.data(), w.size()), {}, o);
     std::vector<float> y(static_cast<std::size_t>(s.cout * o.out_length(s.T)));
-    std::vector<float> scratch(conv.value().scratch_size(s.T, threads));
+    std::vector<float> scratch(conv.value().scratch_count(s.T, threads));
     for (auto _ : state) {
       conv.value().forward(x.data(), 1, s.T, y.data(),
                            adapt3r::Span<float>(scratch.data(), scratch.size()), &pool);
@@ -183,7 +184,7 @@ void BM_conv1d(benchmark::State& state) {
     auto conv =
         adapt3r::nn::Conv1d<float>::create(adapt3r::Span<const float>(w.data(), w.size()), {}, o);
     std::vector<float> y(static_cast<std::size_t>(s.cout * s.T));
-    std::vector<float> scratch(conv.value().scratch_size(s.T, threads));
+    std::vector<float> scratch(conv.value().scratch_count(s.T, threads));
     for (auto _ : state) {
       conv.value().forward(x.data(), 1, s.T, y.data(),
                            adapt3r::Span<float>(scratch.data(), scratch.size()), &pool);

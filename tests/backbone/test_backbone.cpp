@@ -67,7 +67,7 @@ void run_case(adapt3r::model::WeightStore& ws, const std::string& prefix, std::p
   auto workspace = adapt3r::Workspace::create(std::max(
       resnet.value().workspace_bytes(H, W, threads), fpn.value().workspace_bytes(h, w, threads)));
   REQUIRE(workspace.ok());
-  adapt3r::Arena arena(workspace.value().bytes());
+  const adapt3r::Span<std::byte> memory = workspace.value().memory();
   const auto rgb = tensor<std::uint8_t>(ws, prefix + ".rgb");
   std::vector<Scalar> x(static_cast<std::size_t>(3 * H * W));
   layer1.assign(static_cast<std::size_t>(cameras * 256 * h * w), Scalar(0));
@@ -79,10 +79,9 @@ void run_case(adapt3r::model::WeightStore& ws, const std::string& prefix, std::p
                 Span<Scalar>(x.data(), x.size())) == adapt3r::Status::ok);
     Scalar* l1 = layer1.data() + c * 256 * h * w;
     const long allocations = adapt3r::test::allocation_count();
-    resnet.value().forward(x.data(), H, W, l1, arena, pool);
-    fpn.value().forward(l1, h, w, fpn_out.data() + c * 60 * h * w, arena, pool);
+    resnet.value().forward(x.data(), H, W, l1, memory, pool);
+    fpn.value().forward(l1, h, w, fpn_out.data() + c * 60 * h * w, memory, pool);
     CHECK(adapt3r::test::allocation_count() == allocations);  // the forward passes allocate nothing
-    CHECK(arena.used_bytes() == 0);
   }
 }
 

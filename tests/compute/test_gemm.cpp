@@ -99,7 +99,7 @@ TEST_CASE_TEMPLATE(
     const auto C0 = random_vector<Scalar>(static_cast<std::size_t>(ldc * c.M), rng);
     const auto rb = random_vector<Scalar>(static_cast<std::size_t>(c.M), rng);
     const auto cb = random_vector<Scalar>(static_cast<std::size_t>(c.N), rng);
-    std::vector<Scalar> scratch(gemm_scratch_size<Scalar>(c.M, c.N, c.K, 1));
+    std::vector<Scalar> scratch(gemm_scratch_count<Scalar>(c.M, c.N, c.K, 1));
 
     GemmEpilogue<Scalar> plain;
     GemmEpilogue<Scalar> full;
@@ -135,7 +135,7 @@ TEST_CASE_TEMPLATE("gemm: a prepacked operand gives bitwise the same result as p
     const auto cb = random_vector<Scalar>(static_cast<std::size_t>(c.N), rng);
     GemmEpilogue<Scalar> epi;
     epi.col_bias = cb.data();
-    std::vector<Scalar> scratch(gemm_scratch_size<Scalar>(c.M, c.N, c.K, 1));
+    std::vector<Scalar> scratch(gemm_scratch_count<Scalar>(c.M, c.N, c.K, 1));
     const Span<Scalar> s(scratch.data(), scratch.size());
     std::vector<Scalar> ref(static_cast<std::size_t>(c.M * c.N)), pa(ref.size()), pb(ref.size());
     gemm<Scalar>(c.M, c.N, c.K, A.data(), lda, c.ta, B.data(), ldb, c.tb, ref.data(), c.N, epi, s);
@@ -144,8 +144,8 @@ TEST_CASE_TEMPLATE("gemm: a prepacked operand gives bitwise the same result as p
     auto packed_b = PackedMatrix<Scalar>::pack_b(B.data(), c.K, c.N, ldb, c.tb);
     REQUIRE(packed_a.ok());
     REQUIRE(packed_b.ok());
-    std::vector<Scalar> small_a(gemm_scratch_size<Scalar>(c.M, c.N, c.K, 1, true, false));
-    std::vector<Scalar> small_b(gemm_scratch_size<Scalar>(c.M, c.N, c.K, 1, false, true));
+    std::vector<Scalar> small_a(gemm_scratch_count<Scalar>(c.M, c.N, c.K, 1, true, false));
+    std::vector<Scalar> small_b(gemm_scratch_count<Scalar>(c.M, c.N, c.K, 1, false, true));
     gemm<Scalar>(packed_a.value(), c.N, B.data(), ldb, c.tb, pa.data(), c.N, epi,
                  Span<Scalar>(small_a.data(), small_a.size()));
     gemm<Scalar>(c.M, A.data(), lda, c.ta, packed_b.value(), pb.data(), c.N, epi,
@@ -180,7 +180,7 @@ TEST_CASE_TEMPLATE("gemm: results are bitwise identical for 1, 2, 3 and 4 thread
     for (int threads = 1; threads <= 4; ++threads) {
       CAPTURE(threads);
       ThreadPool pool(threads);
-      std::vector<Scalar> scratch(gemm_scratch_size<Scalar>(c.M, c.N, c.K, threads));
+      std::vector<Scalar> scratch(gemm_scratch_count<Scalar>(c.M, c.N, c.K, threads));
       std::vector<Scalar> C(static_cast<std::size_t>(c.M * c.N)), Cp(C.size());
       gemm<Scalar>(c.M, c.N, c.K, A.data(), lda, c.ta, B.data(), ldb, c.tb, C.data(), c.N, epi,
                    Span<Scalar>(scratch.data(), scratch.size()), &pool);

@@ -13,7 +13,7 @@ TEST_CASE("workspace: WorkspaceSize predicts exactly the bytes the Arena hands o
   need.add<float>(3).add<double>(17).add<char>(1);
   auto ws = Workspace::create(need.bytes());
   REQUIRE(ws.ok());
-  Arena arena(ws.value().bytes());
+  Arena arena(ws.value().memory());
   auto a = arena.allocate<float>(3);
   auto b = arena.allocate<double>(17);
   auto c = arena.allocate<char>(1);
@@ -27,7 +27,7 @@ TEST_CASE("workspace: WorkspaceSize predicts exactly the bytes the Arena hands o
 TEST_CASE("workspace: rewind frees what was allocated after the mark, reset frees everything") {
   auto ws = Workspace::create(1024);
   REQUIRE(ws.ok());
-  Arena arena(ws.value().bytes());
+  Arena arena(ws.value().memory());
   (void)arena.allocate<float>(10);
   const auto m = arena.mark();
   auto x = arena.allocate<float>(100);

@@ -48,7 +48,7 @@ PoolingRun run_pooling(const AttentionExtractor<Scalar>& ex, const std::vector<S
   std::vector<Scalar> y(static_cast<std::size_t>(ex.config().out_channels));
   std::vector<Scalar> attn(static_cast<std::size_t>(ex.config().num_heads * M));
   PoolingRun r;
-  r.status = ex.forward(x.data(), M, mask, y.data(), ws.value().bytes(), pool, attn.data());
+  r.status = ex.forward(x.data(), M, mask, y.data(), ws.value().memory(), pool, attn.data());
   r.y.assign(y.begin(), y.end());
   r.attn.assign(attn.begin(), attn.end());
   return r;
@@ -206,7 +206,7 @@ TEST_CASE_TEMPLATE(
     REQUIRE(mem.ok());
 
     std::vector<Scalar> z(static_cast<std::size_t>(pc.out_channels));
-    CHECK(parts.pooling.forward(x.data(), M, mask.get(), z.data(), mem.value().bytes()) ==
+    CHECK(parts.pooling.forward(x.data(), M, mask.get(), z.data(), mem.value().memory()) ==
           Status::ok);
     CHECK(rel_err(to_double(z), exp.get<double>("z_perc")) <= 1e-5);
 
@@ -214,7 +214,7 @@ TEST_CASE_TEMPLATE(
     REQUIRE(exp.dim("lowdim", 1) == static_cast<std::uint64_t>(lc.input_size));
     const auto low = exp.get<Scalar>("lowdim");
     std::vector<Scalar> zl(static_cast<std::size_t>(lc.output_size));
-    CHECK(parts.lowdim.forward(low.data(), 1, zl.data(), mem.value().bytes()) == Status::ok);
+    CHECK(parts.lowdim.forward(low.data(), 1, zl.data(), mem.value().memory()) == Status::ok);
     CHECK(rel_err(to_double(zl), exp.get<double>("z_low")) <= 1e-5);
 
     const auto& tc = parts.task.config();
@@ -222,7 +222,7 @@ TEST_CASE_TEMPLATE(
     if (tc.type == encoder::TaskInput::vector) {
       REQUIRE(exp.dim("task_emb", 0) == static_cast<std::uint64_t>(tc.input_dim));
       const auto e = exp.get<Scalar>("task_emb");
-      CHECK(parts.task.forward(e.data(), t.data(), mem.value().bytes()) == Status::ok);
+      CHECK(parts.task.forward(e.data(), t.data(), mem.value().memory()) == Status::ok);
     } else {
       const auto id = exp.get<std::int64_t>("task_id");
       REQUIRE(id.size() == 1);
@@ -231,7 +231,7 @@ TEST_CASE_TEMPLATE(
     CHECK(rel_err(to_double(t), exp.get<double>("task_token")) <= 1e-5);
 
     std::vector<Scalar> l(static_cast<std::size_t>(parts.lang.out_features()));
-    CHECK(parts.lang.forward(t.data(), l.data(), mem.value().bytes()) == Status::ok);
+    CHECK(parts.lang.forward(t.data(), l.data(), mem.value().memory()) == Status::ok);
     CHECK(rel_err(to_double(l), exp.get<double>("lang_feature")) <= 1e-5);
   }
 }

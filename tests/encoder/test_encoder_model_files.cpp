@@ -147,7 +147,7 @@ TEST_CASE_TEMPLATE("NaN in the points gives non_finite_input and a zero output, 
   // Even a masked NaN point reaches the output through 0·NaN in the value sum, as in PyTorch.
   auto mask = std::make_unique<bool[]>(M);
   for (std::size_t i = 0; i < static_cast<std::size_t>(M); ++i) mask[i] = i != 3;
-  CHECK(ex.value().forward(x.data(), M, mask.get(), y.data(), mem.value().bytes()) ==
+  CHECK(ex.value().forward(x.data(), M, mask.get(), y.data(), mem.value().memory()) ==
         Status::non_finite_input);
   for (Scalar v : y) CHECK(v == Scalar(0));
 }
@@ -176,7 +176,7 @@ TEST_CASE_TEMPLATE("an all-masked cloud gives fully_masked, zero attention and f
   auto mem = Workspace::create(ex.value().workspace_size(M).bytes());
   REQUIRE(mem.ok());
   std::vector<Scalar> y(16), attn(static_cast<std::size_t>(8 * M), Scalar(9));
-  CHECK(ex.value().forward(x.data(), M, mask.get(), y.data(), mem.value().bytes(), nullptr,
+  CHECK(ex.value().forward(x.data(), M, mask.get(), y.data(), mem.value().memory(), nullptr,
                            attn.data()) == Status::fully_masked);
   for (Scalar a : attn) CHECK(a == Scalar(0));
   for (std::size_t i = 0; i < 16; ++i) {
@@ -184,7 +184,7 @@ TEST_CASE_TEMPLATE("an all-masked cloud gives fully_masked, zero attention and f
     CHECK(static_cast<double>(y[i]) == doctest::Approx(expect).epsilon(1e-5));
   }
   // Zero points behave as all masked.
-  CHECK(ex.value().forward(x.data(), 0, nullptr, y.data(), mem.value().bytes()) ==
+  CHECK(ex.value().forward(x.data(), 0, nullptr, y.data(), mem.value().memory()) ==
         Status::fully_masked);
   for (Scalar v : y) CHECK(std::isfinite(v));
 }
@@ -204,7 +204,7 @@ TEST_CASE(
   REQUIRE(mem.ok());
   std::vector<double> y(static_cast<std::size_t>(cfg.out_channels)),
       attn(static_cast<std::size_t>(cfg.num_heads * M));
-  REQUIRE(ex.value().forward(x.data(), M, mask.get(), y.data(), mem.value().bytes(), nullptr,
+  REQUIRE(ex.value().forward(x.data(), M, mask.get(), y.data(), mem.value().memory(), nullptr,
                              attn.data()) == Status::ok);
   for (std::ptrdiff_t q = 0; q < cfg.num_heads; ++q) {
     double sum = 0;
@@ -262,7 +262,7 @@ TEST_CASE(
     auto mem = Workspace::create(ex.workspace_size(512).bytes());
     if (!mem) return;
     for (int i = 0; i < 5; ++i)
-      s = ex.forward(x.data(), 512, mask.get(), y.data(), mem.value().bytes());
+      s = ex.forward(x.data(), 512, mask.get(), y.data(), mem.value().memory());
   };
   std::vector<float> serial(256), a(256), b(256);
   Status ss = Status::invalid_argument, sa = ss, sb = ss;

@@ -67,7 +67,7 @@ TEST_CASE_TEMPLATE("the reference-size pooling (512 x 180, hidden 256, 4 heads) 
     REQUIRE(mem.ok());
     Status s = Status::invalid_argument;
     const long n = allocations_during([&] {
-      s = ex.value().forward(x.data(), 512, mask.get(), y.data(), mem.value().bytes(), &pool,
+      s = ex.value().forward(x.data(), 512, mask.get(), y.data(), mem.value().memory(), &pool,
                              attn.data());
     });
     CHECK(s == Status::ok);
@@ -94,9 +94,9 @@ TEST_CASE("the lowdim MLPProj, task encoder and lang_proj allocate nothing") {
     std::vector<float> low(5, 0.25f), z(24), emb(512, 0.1f), t(24), l(12);
     Status s1 = Status::invalid_argument, s2 = s1, s3 = s1;
     const long n = allocations_during([&] {
-      s1 = mlp.value().forward(low.data(), 1, z.data(), mem.value().bytes(), &pool);
-      s2 = task.value().forward(emb.data(), t.data(), mem.value().bytes(), &pool);
-      s3 = lang.value().forward(t.data(), l.data(), mem.value().bytes(), &pool);
+      s1 = mlp.value().forward(low.data(), 1, z.data(), mem.value().memory(), &pool);
+      s2 = task.value().forward(emb.data(), t.data(), mem.value().memory(), &pool);
+      s3 = lang.value().forward(t.data(), l.data(), mem.value().memory(), &pool);
     });
     CHECK(s1 == Status::ok);
     CHECK(s2 == Status::ok);

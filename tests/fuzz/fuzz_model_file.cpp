@@ -76,7 +76,7 @@ void run_task_encoder(model::WeightStore& ws, const model::ConfigReader& enc) {
     const std::vector<float> x(static_cast<std::size_t>(c.input_dim), 0.25f);
     const std::size_t bytes = te.value().workspace_size().bytes();
     auto buf = workspace_for(bytes);
-    const Status s = te.value().forward(x.data(), out.data(), buf.bytes());
+    const Status s = te.value().forward(x.data(), out.data(), buf.memory());
     require(status_ok_or_nonfinite(s), "TaskEncoder::forward status");
   } else {
     const Status in = te.value().forward(std::int64_t{0}, out.data());
@@ -106,7 +106,7 @@ void run_mlp_proj(model::WeightStore& ws, const model::ConfigReader& enc) {
   std::vector<float> y(static_cast<std::size_t>(rows * c.output_size));
   const std::size_t bytes = mp.value().workspace_size(rows).bytes();
   auto buf = workspace_for(bytes);
-  const Status s = mp.value().forward(x.data(), rows, y.data(), buf.bytes());
+  const Status s = mp.value().forward(x.data(), rows, y.data(), buf.memory());
   require(status_ok_or_nonfinite(s), "MLPProj::forward status");
   require(all_finite(y.data(), y.size()), "MLPProj output finite");
 }
@@ -132,10 +132,10 @@ void run_extractor(model::WeightStore& ws, const model::ConfigReader& enc) {
   const std::size_t bytes = ex.value().workspace_size(M).bytes();
   auto buf = workspace_for(bytes);
   const Status s =
-      ex.value().forward(x.data(), M, mask, out.data(), buf.bytes(), nullptr, attn.data());
+      ex.value().forward(x.data(), M, mask, out.data(), buf.memory(), nullptr, attn.data());
   require(status_ok_or_nonfinite(s), "AttentionExtractor::forward status");
   require(all_finite(out.data(), out.size()), "AttentionExtractor output finite");
-  const Status masked = ex.value().forward(x.data(), M, none, out.data(), buf.bytes());
+  const Status masked = ex.value().forward(x.data(), M, none, out.data(), buf.memory());
   require(masked == Status::fully_masked || masked == Status::non_finite_input,
           "AttentionExtractor::forward with every point masked is fully_masked");
   require(all_finite(out.data(), out.size()), "AttentionExtractor fully-masked output finite");
@@ -152,7 +152,7 @@ void run_lang_proj(model::WeightStore& ws, const model::ConfigReader& enc) {
   std::vector<float> out(static_cast<std::size_t>(p.out_features()));
   const std::size_t bytes = p.workspace_size().bytes();
   auto buf = workspace_for(bytes);
-  const Status s = p.forward(t.data(), out.data(), buf.bytes());
+  const Status s = p.forward(t.data(), out.data(), buf.memory());
   require(status_ok_or_nonfinite(s), "LangProj::forward status");
   require(all_finite(out.data(), out.size()), "LangProj output finite");
 }
@@ -229,7 +229,7 @@ void run_transformer_head(const Head& h, const char* name) {
   const Tokens tok(D, D, D);
   std::vector<float> actions(static_cast<std::size_t>(h.chunk_size() * h.action_dim()), 7.0f);
   auto buf = workspace_for(h.workspace_size(1).bytes());
-  const Status s = h.forward(tok.inputs(), actions.data(), buf.bytes());
+  const Status s = h.forward(tok.inputs(), actions.data(), buf.memory());
   require(s == Status::ok || s == Status::non_finite_output, name);
   require(all_finite(actions.data(), actions.size()), "head actions finite");
   if (s != Status::ok) require(all_zero(actions), "head actions zero after non_finite_output");
@@ -237,7 +237,7 @@ void run_transformer_head(const Head& h, const char* name) {
     for (float a : actions) require(a >= -1.0f && a <= 1.0f, "BAKU actions in [-1, 1]");
   Tokens bad(D, D, D);
   bad.lowdim[0] = std::numeric_limits<float>::quiet_NaN();
-  const Status n = h.forward(bad.inputs(), actions.data(), buf.bytes());
+  const Status n = h.forward(bad.inputs(), actions.data(), buf.memory());
   require(n == Status::non_finite_input && all_zero(actions),
           "head NaN input gives non_finite_input and zeros");
 }
@@ -253,7 +253,7 @@ void run_dp(const heads::DiffusionPolicyHead<float>& h) {
   auto buf = workspace_for(h.workspace_size(1).bytes());
   heads::HeadInputs<float> in = tok.inputs();
   in.noise = Span<const float>(noise.data(), n);
-  const Status s = h.forward(in, actions.data(), buf.bytes());
+  const Status s = h.forward(in, actions.data(), buf.memory());
   require(s == Status::ok || s == Status::non_finite_input, "DP forward status");
   require(all_finite(actions.data(), n), "DP actions finite");
   if (s != Status::ok) require(all_zero(actions), "DP actions zero when not ok");
@@ -266,7 +266,7 @@ void run_dp(const heads::DiffusionPolicyHead<float>& h) {
     for (float a : actions) require(a >= -r && a <= r, "DP actions within clip_sample_range");
   }
   in.noise = Span<const float>(noise.data(), n - 1);
-  const Status wrong = h.forward(in, actions.data(), buf.bytes());
+  const Status wrong = h.forward(in, actions.data(), buf.memory());
   require(wrong == Status::invalid_argument, "DP forward with short noise is invalid_argument");
 }
 

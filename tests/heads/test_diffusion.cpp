@@ -79,7 +79,7 @@ std::vector<Scalar> run_head(const DiffusionPolicyHead<Scalar>& h, const HeadInp
   std::vector<Scalar> actions(static_cast<std::size_t>(h.chunk_size() * h.action_dim()), Scalar(7));
   HeadInputs<Scalar> with_noise = in;
   with_noise.noise = Span<const Scalar>(noise.data(), noise.size());
-  const Status s = h.forward(with_noise, actions.data(), ws.value().bytes(), pool);
+  const Status s = h.forward(with_noise, actions.data(), ws.value().memory(), pool);
   CHECK_MESSAGE(s == expect, to_string(s));
   return actions;
 }
@@ -90,7 +90,7 @@ std::vector<Scalar> run_pass(const DiffusionPolicyHead<Scalar>& h, const Scalar*
   auto ws = Workspace::create(h.unet_workspace_size(pool ? pool->threads() : 1).bytes());
   REQUIRE(ws.ok());
   std::vector<Scalar> eps(static_cast<std::size_t>(h.chunk_size() * h.action_dim()));
-  CHECK(h.unet_forward(x, t, cond, eps.data(), ws.value().bytes(), pool) == Status::ok);
+  CHECK(h.unet_forward(x, t, cond, eps.data(), ws.value().memory(), pool) == Status::ok);
   return eps;
 }
 
@@ -367,7 +367,7 @@ TEST_CASE_TEMPLATE("dp: a wrong noise size or a non-finite UNet input gives a st
   std::vector<Scalar> x = good.x_pass, eps(x.size(), Scalar(3));
   x[2] = std::numeric_limits<Scalar>::quiet_NaN();
   const auto cond = reference<Scalar>(e, "c8.cond");
-  CHECK(h.unet_forward(x.data(), 50, cond.data(), eps.data(), uws.value().bytes()) ==
+  CHECK(h.unet_forward(x.data(), 50, cond.data(), eps.data(), uws.value().memory()) ==
         Status::non_finite_input);
   CHECK(all_zero(eps));
 }

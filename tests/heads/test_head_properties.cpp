@@ -175,7 +175,7 @@ TEST_CASE_TEMPLATE(
     out.assign(static_cast<std::size_t>(h.chunk_size() * h.action_dim()), Scalar(7));
     Status s = Status::invalid_argument;
     const long allocs =
-        allocations_during([&] { s = h.forward(in.view(), out.data(), w.value().bytes(), p); });
+        allocations_during([&] { s = h.forward(in.view(), out.data(), w.value().memory(), p); });
     CHECK(s == Status::ok);
     CHECK_MESSAGE(allocs == 0, allocs << " allocations");
     REQUIRE(adapt3r::all_finite(out.data(), out.size()));
@@ -207,7 +207,7 @@ TEST_CASE_TEMPLATE("a NaN or inf in any input gives non_finite_input and all-zer
                                : field == 2 ? in.task
                                             : in.noise;
       v[v.size() / 2] = bad;
-      CHECK(run(h, in.view(), out, w.value().bytes(), nullptr) == Status::non_finite_input);
+      CHECK(run(h, in.view(), out, w.value().memory(), nullptr) == Status::non_finite_input);
       CHECK(all_zero(out));
     }
   }
@@ -224,12 +224,12 @@ TEST_CASE_TEMPLATE("a null input or an undersized workspace gives invalid_argume
     const std::size_t need = h.workspace_size(p ? p->threads() : 1).bytes();
     auto w = Workspace::create(need);
     REQUIRE(w.ok());
-    CHECK(run(h, in.view(), out, w.value().bytes().subspan(0, need - 1), p) ==
+    CHECK(run(h, in.view(), out, w.value().memory().subspan(0, need - 1), p) ==
           Status::invalid_argument);
     CHECK(all_zero(out));
     heads::HeadInputs<Scalar> missing = in.view();
     missing.lowdim = nullptr;
-    CHECK(run(h, missing, out, w.value().bytes(), p) == Status::invalid_argument);
+    CHECK(run(h, missing, out, w.value().memory(), p) == Status::invalid_argument);
     CHECK(all_zero(out));
   }
 }
@@ -286,8 +286,8 @@ TEST_CASE("dp: with bf16 weights, forward and a UNet pass allocate nothing on 1 
     REQUIRE((work.ok() && uwork.ok()));
     Status s = Status::invalid_argument, u = Status::invalid_argument;
     const long allocs = allocations_during([&] {
-      s = h.forward(in.view(), actions.data(), work.value().bytes(), &pool);
-      u = h.unet_forward(in.noise.data(), 90, cond.data(), eps.data(), uwork.value().bytes(),
+      s = h.forward(in.view(), actions.data(), work.value().memory(), &pool);
+      u = h.unet_forward(in.noise.data(), 90, cond.data(), eps.data(), uwork.value().memory(),
                          &pool);
     });
     CHECK(s == Status::ok);

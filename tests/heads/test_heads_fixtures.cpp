@@ -57,13 +57,13 @@ void check_head(const std::string& rel) {
   {
     auto w = Workspace::create(h.workspace_size(1).bytes());
     REQUIRE(w.ok());
-    CHECK(h.forward(in, one.data(), w.value().bytes()) == Status::ok);
+    CHECK(h.forward(in, one.data(), w.value().memory()) == Status::ok);
   }
   ThreadPool pool(2);
   {
     auto w = Workspace::create(h.workspace_size(pool.threads()).bytes());
     REQUIRE(w.ok());
-    CHECK(h.forward(in, two.data(), w.value().bytes(), &pool) == Status::ok);
+    CHECK(h.forward(in, two.data(), w.value().memory(), &pool) == Status::ok);
   }
   if (std::is_same_v<Scalar, float>) {
     fixture::check_close(rel, one.data(), f.get<float>("actions"));

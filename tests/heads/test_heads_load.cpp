@@ -51,7 +51,7 @@ std::vector<float> run(const Case& c, const std::vector<float>& token, Status ex
   REQUIRE(w.ok());
   const std::vector<float> ok_token(token.size(), 0.5f);
   const heads::HeadInputs<float> in{token.data(), ok_token.data(), ok_token.data()};
-  CHECK(h.value().forward(in, out.data(), w.value().bytes()) == expected);
+  CHECK(h.value().forward(in, out.data(), w.value().memory()) == expected);
   return out;
 }
 
@@ -134,5 +134,5 @@ TEST_CASE(
   auto w = Workspace::create(h.value().workspace_size(1).bytes());
   REQUIRE(w.ok());
   CHECK(h.value().forward({token.data(), token.data(), token.data()}, out.data(),
-                          w.value().bytes()) == Status::ok);
+                          w.value().memory()) == Status::ok);
 }

@@ -39,7 +39,7 @@ TEST_CASE_TEMPLATE("nn fixtures: Linear matches torch.nn.Linear", Scalar, float,
   REQUIRE(lin.ok());
   for (int threads : {1, 2}) {
     ThreadPool pool(threads);
-    std::vector<Scalar> y(ref.size()), scratch(lin.value().scratch_size(rows, threads));
+    std::vector<Scalar> y(ref.size()), scratch(lin.value().scratch_count(rows, threads));
     lin.value().forward(x.data(), rows, y.data(), span(scratch), &pool);
     check_close("Linear", y.data(), ref);
   }
@@ -116,7 +116,7 @@ void run_conv2d_fixture(const char* file, std::ptrdiff_t pad_h, std::ptrdiff_t p
   const auto act = meta_int(f, "relu") ? nn::Activation::relu : nn::Activation::none;
   for (int threads : {1, 2}) {
     ThreadPool pool(threads);
-    std::vector<Scalar> y(ref.size()), scratch(conv.value().scratch_size(H, W, threads));
+    std::vector<Scalar> y(ref.size()), scratch(conv.value().scratch_count(H, W, threads));
     if (residual) y = as<Scalar>(f.get<float>("residual"));
     conv.value().forward(x.data(), 1, H, W, y.data(), span(scratch), &pool, act, residual);
     check_close(file, y.data(), ref);
@@ -152,7 +152,7 @@ TEST_CASE_TEMPLATE("nn fixtures: Conv1d matches torch.nn.Conv1d (k3 and DP's str
     const auto T = static_cast<std::ptrdiff_t>(xs[2]);
     auto conv = nn::Conv1d<Scalar>::create(cspan(w), cspan(b), o);
     REQUIRE(conv.ok());
-    std::vector<Scalar> y(ref.size()), scratch(conv.value().scratch_size(T, 1));
+    std::vector<Scalar> y(ref.size()), scratch(conv.value().scratch_count(T, 1));
     REQUIRE(ref.size() == static_cast<std::size_t>(o.out_channels * o.out_length(T)));
     conv.value().forward(x.data(), 1, T, y.data(), span(scratch));
     check_close(file, y.data(), ref);
@@ -177,7 +177,7 @@ TEST_CASE_TEMPLATE("nn fixtures: ConvTranspose1d matches DP's Upsample1d (k4, s2
   CHECK(o.out_length(T) == 2 * T);
   auto conv = nn::ConvTranspose1d<Scalar>::create(cspan(w), cspan(b), o);
   REQUIRE(conv.ok());
-  std::vector<Scalar> y(ref.size()), scratch(conv.value().scratch_size(T, 1));
+  std::vector<Scalar> y(ref.size()), scratch(conv.value().scratch_count(T, 1));
   conv.value().forward(x.data(), 1, T, y.data(), span(scratch));
   check_close("ConvTranspose1d", y.data(), ref);
 }
@@ -248,7 +248,7 @@ TEST_CASE_TEMPLATE("nn fixtures: MultiheadAttention matches torch.nn.MultiheadAt
   for (int threads : {1, 2}) {
     ThreadPool pool(threads);
     std::vector<Scalar> y(static_cast<std::size_t>(L * E)),
-        scratch(mha.value().scratch_size(L, S, threads));
+        scratch(mha.value().scratch_count(L, S, threads));
     nn::AttentionMasks masks;
     masks.key_padding = kpm.get();
     masks.attn = am.get();
@@ -277,7 +277,7 @@ TEST_CASE_TEMPLATE(
   std::unique_ptr<bool[]> blocked(new bool[n]);
   for (std::size_t i = 0; i < n; ++i) blocked[i] = !keep[i];
   std::vector<Scalar> y(static_cast<std::size_t>(L * E)),
-      scratch(nn::attention_scratch_size<Scalar>(L, S, E, E, 1));
+      scratch(nn::attention_scratch_count<Scalar>(L, S, E, E, 1));
   nn::AttentionMasks masks;
   masks.key_padding = blocked.get();
   const Scalar scale = Scalar(1) / std::sqrt(static_cast<Scalar>(E));

@@ -58,14 +58,14 @@ TEST_CASE_TEMPLATE(
     // GEMM at the pooling's 512x256 . 256x256 (Eigen's product allocates here).
     const Index M = 512, N = 256, K = 256;
     const auto A = rand_vec<Scalar>(M * K), B = rand_vec<Scalar>(K * N);
-    std::vector<Scalar> C(M * N), gs(gemm_scratch_size<Scalar>(M, N, K, threads));
+    std::vector<Scalar> C(M * N), gs(gemm_scratch_count<Scalar>(M, N, K, threads));
     CHECK(allocations_during([&] {
             gemm<Scalar>(M, N, K, A.data(), K, Transpose::no, B.data(), N, Transpose::no, C.data(),
                          N, GemmEpilogue<Scalar>{}, span(gs), &pool);
           }) == 0);
 
     auto lin = nn::Linear<Scalar>::create(cspan(B), {}, K, N).value();
-    std::vector<Scalar> ls(lin.scratch_size(M, threads));
+    std::vector<Scalar> ls(lin.scratch_count(M, threads));
     CHECK(allocations_during([&] {
             lin.forward(A.data(), M, C.data(), span(ls), &pool, nn::Activation::gelu_tanh);
           }) == 0);
@@ -79,7 +79,7 @@ TEST_CASE_TEMPLATE(
     const auto bias = rand_vec<Scalar>(64);
     auto conv = nn::Conv2d<Scalar>::create(cspan(wc), cspan(bias), o).value();
     const auto x = rand_vec<Scalar>(32 * 24 * 24);
-    std::vector<Scalar> y(64 * 24 * 24), cs(conv.scratch_size(24, 24, threads));
+    std::vector<Scalar> y(64 * 24 * 24), cs(conv.scratch_count(24, 24, threads));
     CHECK(allocations_during([&] {
             conv.forward(x.data(), 1, 24, 24, y.data(), span(cs), &pool, nn::Activation::relu);
           }) == 0);
@@ -92,7 +92,7 @@ TEST_CASE_TEMPLATE(
     to.padding = 1;
     auto up =
         nn::ConvTranspose1d<Scalar>::create(cspan(rand_vec<Scalar>(32 * 16 * 4)), {}, to).value();
-    std::vector<Scalar> uy(16 * 16), us(up.scratch_size(8, threads));
+    std::vector<Scalar> uy(16 * 16), us(up.scratch_count(8, threads));
     nn::Conv1dOptions c1;
     c1.in_channels = 32;
     c1.out_channels = 32;
@@ -100,7 +100,7 @@ TEST_CASE_TEMPLATE(
     c1.stride = 2;
     c1.padding = 1;
     auto down = nn::Conv1d<Scalar>::create(cspan(rand_vec<Scalar>(32 * 32 * 3)), {}, c1).value();
-    std::vector<Scalar> dy(32 * 4), ds(down.scratch_size(8, threads));
+    std::vector<Scalar> dy(32 * 4), ds(down.scratch_count(8, threads));
     CHECK(allocations_during([&] {
             up.forward(x.data(), 1, 8, uy.data(), span(us), &pool);
             down.forward(x.data(), 1, 8, dy.data(), span(ds), &pool, nn::Activation::mish);
@@ -120,7 +120,7 @@ TEST_CASE_TEMPLATE(
     auto mha = nn::MultiheadAttention<Scalar>::create(cspan(rand_vec<Scalar>(3 * E * E)), {},
                                                       cspan(rand_vec<Scalar>(E * E)), {}, E, 8)
                    .value();
-    std::vector<Scalar> ms(mha.scratch_size(L, S, threads)), my(L * E);
+    std::vector<Scalar> ms(mha.scratch_count(L, S, threads)), my(L * E);
     bool kpm[S] = {};
     kpm[3] = true;
     nn::AttentionMasks masks;

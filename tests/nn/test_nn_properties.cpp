@@ -90,7 +90,7 @@ TEST_CASE_TEMPLATE("conv2d: matches a direct long-double convolution over random
     auto conv = nn::Conv2d<Scalar>::create(cspan(w), cspan(b), o);
     REQUIRE(conv.ok());
     const auto ref = conv_oracle(x, w, b, o, H, W);
-    std::vector<Scalar> y(ref.size()), scratch(conv.value().scratch_size(H, W, 1));
+    std::vector<Scalar> y(ref.size()), scratch(conv.value().scratch_count(H, W, 1));
     conv.value().forward(x.data(), 1, H, W, y.data(), span(scratch));
     const long double eps = std::numeric_limits<Scalar>::epsilon();
     const long double K =
@@ -131,7 +131,7 @@ TEST_CASE_TEMPLATE(
       CAPTURE(threads);
       ThreadPool pool(threads);
       std::vector<Scalar> y(static_cast<std::size_t>(s.cout * o.out_h(s.hw) * o.out_w(s.hw)));
-      std::vector<Scalar> scratch(conv.value().scratch_size(s.hw, s.hw, threads));
+      std::vector<Scalar> scratch(conv.value().scratch_count(s.hw, s.hw, threads));
       conv.value().forward(x.data(), 1, s.hw, s.hw, y.data(), span(scratch), &pool,
                            nn::Activation::relu);
       if (threads == 1) {
@@ -162,7 +162,7 @@ TEST_CASE_TEMPLATE("batchnorm folding: conv + folded BN equals conv followed by 
                                                           cspan(mean), cspan(var), 1e-5, o);
   REQUIRE(folded.ok());
   const auto plain = conv_oracle(x, w, std::vector<Scalar>{}, o, H, W);
-  std::vector<Scalar> y(plain.size()), scratch(folded.value().scratch_size(H, W, 1));
+  std::vector<Scalar> y(plain.size()), scratch(folded.value().scratch_count(H, W, 1));
   folded.value().forward(x.data(), 1, H, W, y.data(), span(scratch));
   const double tol = std::is_same_v<Scalar, float> ? 2e-5 : 1e-12;
   for (Index c = 0; c < 6; ++c) {
@@ -216,7 +216,7 @@ TEST_CASE_TEMPLATE(
   for (Index s = 0; s < S; ++s) attn[1 * S + s] = true;  // query 1 may attend nothing
   nn::AttentionMasks masks;
   masks.attn = attn;
-  std::vector<Scalar> y(L * E), scratch(mha.value().scratch_size(L, S, 1));
+  std::vector<Scalar> y(L * E), scratch(mha.value().scratch_count(L, S, 1));
   CHECK(mha.value().forward(q.data(), L, kv.data(), kv.data(), S, y.data(), masks, span(scratch)) ==
         Status::fully_masked);
   for (const Scalar v : y) CHECK(std::isfinite(v));
@@ -305,7 +305,7 @@ TEST_CASE_TEMPLATE(
         }
       }
     }
-    std::vector<Scalar> y(ref.size()), scratch(conv.value().scratch_size(T, 1));
+    std::vector<Scalar> y(ref.size()), scratch(conv.value().scratch_count(T, 1));
     conv.value().forward(x.data(), 1, T, y.data(), span(scratch));
     const long double tol = 8.0L * std::numeric_limits<Scalar>::epsilon() *
                             static_cast<long double>(o.in_channels * o.kernel + 1);
@@ -326,7 +326,7 @@ TEST_CASE_TEMPLATE(
   auto lin = nn::Linear<Scalar>::create(cspan(w), cspan(b), in, out);
   REQUIRE(lin.ok());
   ThreadPool pool(2);
-  std::vector<Scalar> y = y0, scratch(lin.value().scratch_size(rows, 2));
+  std::vector<Scalar> y = y0, scratch(lin.value().scratch_count(rows, 2));
   lin.value().forward(x.data(), rows, y.data(), span(scratch), &pool, nn::Activation::gelu_tanh,
                       true, ldx);
   for (Index r = 0; r < rows; ++r) {
@@ -362,7 +362,8 @@ TEST_CASE_TEMPLATE("conv1d: dilation and groups map onto the 2-D convolution as 
   auto conv = nn::Conv1d<Scalar>::create(cspan(w), cspan(b), o);
   REQUIRE(conv.ok());
   const Index To = o.out_length(T);
-  std::vector<Scalar> y(static_cast<std::size_t>(9 * To)), scratch(conv.value().scratch_size(T, 1));
+  std::vector<Scalar> y(static_cast<std::size_t>(9 * To)),
+      scratch(conv.value().scratch_count(T, 1));
   conv.value().forward(x.data(), 1, T, y.data(), span(scratch));
   for (Index oc = 0; oc < 9; ++oc) {
     const Index g = oc / 3;
@@ -399,7 +400,7 @@ TEST_CASE_TEMPLATE("conv2d: a batch of two images equals two single-image calls,
   auto conv = nn::Conv2d<Scalar>::create(cspan(w), cspan(b), o);
   REQUIRE(conv.ok());
   const std::size_t per = static_cast<std::size_t>(10 * H * W);
-  std::vector<Scalar> both(2 * per), one(2 * per), scratch(conv.value().scratch_size(H, W, 1));
+  std::vector<Scalar> both(2 * per), one(2 * per), scratch(conv.value().scratch_count(H, W, 1));
   conv.value().forward(x.data(), 2, H, W, both.data(), span(scratch), nullptr,
                        nn::Activation::silu);
   for (std::size_t i = 0; i < 2; ++i) {

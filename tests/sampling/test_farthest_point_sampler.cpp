@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "adapt3r/compute/thread_pool.hpp"
+#include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/sampling/farthest_point_sampler.hpp"
 #include "adapt3r/sampling/fps_batch.hpp"
 #include "fps_oracle.hpp"
@@ -95,6 +96,35 @@ TEST_CASE_TEMPLATE("fps: brute force and generic paths equal the DGL oracle on r
         CHECK(run(c, 130, o) == expected);
       }
       CHECK(run(c, 130) == expected);
+    }
+  }
+}
+
+TEST_CASE_TEMPLATE(
+    "fps: a sampler carved from a caller's block uses workspace_size bytes and "
+    "equals the owning one, on every path",
+    Scalar, float, double) {
+  for (std::ptrdiff_t dims : {3, 30}) {
+    CAPTURE(dims);
+    const Cloud<Scalar> c = fps_test::clustered<Scalar>(2600, dims, 5);
+    const std::size_t need = FarthestPointSampler<Scalar>::workspace_size(2600, dims).bytes();
+    auto block = adapt3r::Workspace::create(need + 4096);
+    REQUIRE(block.ok());
+    std::fill(block.value().memory().begin(), block.value().memory().end(), std::byte{0x5A});
+    adapt3r::BufferLayout layout(block.value().memory());
+    FarthestPointSampler<Scalar> carved(2600, dims, layout);
+    CHECK(layout.size_bytes() == need);
+    FarthestPointSampler<Scalar> owned(2600, dims);
+    CHECK(owned.max_points() == 2600);
+    for (FpsPath path : {FpsPath::brute_force, FpsPath::pruned, FpsPath::generic}) {
+      if (path == FpsPath::pruned && dims > FarthestPointSampler<Scalar>::kPrunedMaxDims) continue;
+      FpsOptions o;
+      o.path = path;
+      Indices a(300), b(300);
+      REQUIRE(carved.sample(view(c), 300, Span<std::int64_t>(a.data(), a.size()), o).ok());
+      REQUIRE(owned.sample(view(c), 300, Span<std::int64_t>(b.data(), b.size()), o).ok());
+      CHECK(a == b);
+      CHECK(a == dgl_fps(c, 300));
     }
   }
 }

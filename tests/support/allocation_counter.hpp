@@ -23,6 +23,23 @@ inline std::atomic<long>& allocation_counter() noexcept {
 inline long allocation_count() noexcept {
   return allocation_counter().load(std::memory_order_relaxed);
 }
+inline std::atomic<std::size_t>& allocated_bytes_counter() noexcept {
+  static std::atomic<std::size_t> n{0};
+  return n;
+}
+/// Bytes requested by operator new calls since the program started.
+inline std::size_t allocated_bytes() noexcept {
+  return allocated_bytes_counter().load(std::memory_order_relaxed);
+}
+inline std::atomic<long>& refused_counter() noexcept {
+  static std::atomic<long> n{0};
+  return n;
+}
+/// Makes the next `n` operator new calls fail as an exhausted system would (nullptr from the
+/// nothrow forms, std::bad_alloc from the others).
+inline void refuse_next_allocations(long n) noexcept {
+  refused_counter().store(n, std::memory_order_relaxed);
+}
 
 /// Returns the heap allocations f() makes, counted here, with Eigen's malloc check armed too
 /// (tests are built with EIGEN_RUNTIME_NO_MALLOC and without NDEBUG, so an Eigen allocation asserts).
@@ -47,6 +64,10 @@ long allocations_during(F&& f) {
 namespace adapt3r::test::detail {
 inline void* counted_alloc(std::size_t n, std::size_t align) noexcept {
   allocation_counter().fetch_add(1, std::memory_order_relaxed);
+  allocated_bytes_counter().fetch_add(n, std::memory_order_relaxed);
+  if (refused_counter().load(std::memory_order_relaxed) > 0 &&
+      refused_counter().fetch_sub(1, std::memory_order_relaxed) > 0)
+    return nullptr;
   if (align <= alignof(std::max_align_t)) return std::malloc(n ? n : 1);
   return std::aligned_alloc(align, (n + align - 1) / align * align);
 }

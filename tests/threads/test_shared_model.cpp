@@ -98,10 +98,12 @@ SharedCase make_backbone_case() {
       "backbone (CLIP stem + layer1 + FPN, 2 x 32x32)", [m](ThreadPool* pool) {
         const Index H = 32, W = 32, h = H / 4, w = W / 4, cameras = 2;
         const int threads = pool ? pool->threads() : 1;
-        auto workspace = Workspace::create(std::max(m->resnet.workspace_bytes(H, W, threads),
-                                                    m->fpn.workspace_bytes(h, w, threads)));
+        auto workspace = Workspace::create(adapt3r::WorkspaceSize()
+                                               .max(m->resnet.workspace_size(H, W, threads))
+                                               .max(m->fpn.workspace_size(h, w, threads))
+                                               .bytes());
         if (!workspace.ok()) return Bytes{};  // no REQUIRE off the main thread: a mismatch instead
-        Arena arena(workspace.value().bytes());
+        const adapt3r::Span<std::byte> memory = workspace.value().memory();
         const auto n_in = static_cast<std::size_t>(3 * H * W);
         std::vector<float> x(n_in), layer1(static_cast<std::size_t>(256 * h * w));
         std::vector<float> out(static_cast<std::size_t>(cameras * 60 * h * w));
@@ -111,8 +113,8 @@ SharedCase make_backbone_case() {
               Span<const std::uint8_t>(m->rgb.data() + static_cast<std::size_t>(c) * n_in, n_in), H,
               W, test::span(x));
           if (s != Status::ok) status = s;
-          m->resnet.forward(x.data(), H, W, layer1.data(), arena, pool);
-          m->fpn.forward(layer1.data(), h, w, out.data() + c * 60 * h * w, arena, pool);
+          m->resnet.forward(x.data(), H, W, layer1.data(), memory, pool);
+          m->fpn.forward(layer1.data(), h, w, out.data() + c * 60 * h * w, memory, pool);
         }
         return bytes_of(status, out);
       }};
@@ -154,7 +156,7 @@ SharedCase make_extractor_case(const std::string& fixture) {
             std::vector<Scalar> out(static_cast<std::size_t>(c.out_channels));
             std::vector<Scalar> attention(static_cast<std::size_t>(c.num_heads * m->points));
             const Status s = m->ex.forward(m->x.data(), m->points, m->mask.get(), out.data(),
-                                           workspace.value().bytes(), pool, attention.data());
+                                           workspace.value().memory(), pool, attention.data());
             out.insert(out.end(), attention.begin(), attention.end());
             return bytes_of(s, out);
           }};

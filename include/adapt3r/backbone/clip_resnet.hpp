@@ -14,7 +14,7 @@
 // `<prefix>layer1.0.downsample.1.running_var`, ...); layers 2–4 and the attention pool of the
 // CLIP checkpoint are marked as ignored.
 //
-// Thread-safety: immutable after load(); forward() may run concurrently with distinct arenas.
+// Thread-safety: immutable after load(); forward() may run concurrently with distinct workspaces.
 #pragma once
 
 #include <cstddef>
@@ -110,28 +110,30 @@ class ClipResNetLayer1 {
     return m;
   }
 
-  /// Returns the arena bytes forward() needs for an H×W input on `threads` participants.
-  [[nodiscard]] std::size_t workspace_bytes(std::ptrdiff_t H, std::ptrdiff_t W,
-                                            int threads) const noexcept {
+  /// Returns the workspace forward() needs for an H×W input on `threads` participants.
+  [[nodiscard]] WorkspaceSize workspace_size(std::ptrdiff_t H, std::ptrdiff_t W,
+                                             int threads) const noexcept {
     const Dims d = dims(H, W);
     WorkspaceSize s;
-    s.add<Scalar>(scratch_elems(H, W, threads));
+    s.add<Scalar>(scratch_count(H, W, threads));
     const auto n2 = to_size(d.h2 * d.w2), n4 = to_size(d.h4 * d.w4);
     for (std::size_t n : {32 * n2, 32 * n2, 64 * n2, 64 * n4, 64 * n4, 64 * n4}) s.add<Scalar>(n);
-    return s.bytes();
+    return s;
   }
 
-  /// out[256, H/4, W/4] = layer1(stem(x[3, H, W])). @pre H, W multiples of 4, ≥ 8; the arena has
-  /// workspace_bytes(H, W, threads) free (it is rewound on return). No allocation, no exception.
-  void forward(const Scalar* x, std::ptrdiff_t H, std::ptrdiff_t W, Scalar* out, Arena& arena,
-               ThreadPool* pool = nullptr) const noexcept {
+  /// out[256, H/4, W/4] = layer1(stem(x[3, H, W])). @pre H, W multiples of 4, ≥ 8; `workspace` holds
+  /// workspace_size(H, W, threads). No allocation, no exception.
+  void forward(const Scalar* x, std::ptrdiff_t H, std::ptrdiff_t W, Scalar* out,
+               Span<std::byte> workspace, ThreadPool* pool = nullptr) const noexcept {
     ADAPT3R_ASSERT(H % 4 == 0 && W % 4 == 0 && H >= 8 && W >= 8,
                    "ClipResNetLayer1::forward: H and W must be multiples of 4, at least 8");
-    const std::size_t mark = arena.mark();
+    ADAPT3R_ASSERT(workspace.size() >= workspace_size(H, W, pool ? pool->threads() : 1).bytes(),
+                   "ClipResNetLayer1::forward: workspace smaller than workspace_size()");
+    Arena arena(workspace);
     const int threads = pool ? pool->threads() : 1;
     const Dims d = dims(H, W);
     const auto n2 = to_size(d.h2 * d.w2), n4 = to_size(d.h4 * d.w4);
-    Span<Scalar> scratch = arena.allocate<Scalar>(scratch_elems(H, W, threads));
+    Span<Scalar> scratch = arena.allocate<Scalar>(scratch_count(H, W, threads));
     Scalar* s1 = arena.allocate<Scalar>(32 * n2).data();
     Scalar* s2 = arena.allocate<Scalar>(32 * n2).data();
     Scalar* s3 = arena.allocate<Scalar>(64 * n2).data();
@@ -158,7 +160,6 @@ class ClipResNetLayer1 {
                         /*accumulate=*/true);
       in = out;
     }
-    arena.rewind(mark);
   }
 
   /// Multiply-accumulates of one forward pass at H×W (the reference count: every convolution).
@@ -181,17 +182,17 @@ class ClipResNetLayer1 {
   static Dims dims(std::ptrdiff_t H, std::ptrdiff_t W) noexcept {
     return {H / 2, W / 2, H / 4, W / 4};
   }
-  [[nodiscard]] std::size_t scratch_elems(std::ptrdiff_t H, std::ptrdiff_t W,
+  [[nodiscard]] std::size_t scratch_count(std::ptrdiff_t H, std::ptrdiff_t W,
                                           int threads) const noexcept {
     const Dims d = dims(H, W);
-    std::size_t n = stem_[0].scratch_size(H, W, threads);
-    n = std::max(n, stem_[1].scratch_size(d.h2, d.w2, threads));
-    n = std::max(n, stem_[2].scratch_size(d.h2, d.w2, threads));
-    n = std::max(n, downsample_.scratch_size(d.h4, d.w4, threads));
+    std::size_t n = stem_[0].scratch_count(H, W, threads);
+    n = std::max(n, stem_[1].scratch_count(d.h2, d.w2, threads));
+    n = std::max(n, stem_[2].scratch_count(d.h2, d.w2, threads));
+    n = std::max(n, downsample_.scratch_count(d.h4, d.w4, threads));
     for (const Block& b : blocks_) {
-      n = std::max(n, b.conv1.scratch_size(d.h4, d.w4, threads));
-      n = std::max(n, b.conv2.scratch_size(d.h4, d.w4, threads));
-      n = std::max(n, b.conv3.scratch_size(d.h4, d.w4, threads));
+      n = std::max(n, b.conv1.scratch_count(d.h4, d.w4, threads));
+      n = std::max(n, b.conv2.scratch_count(d.h4, d.w4, threads));
+      n = std::max(n, b.conv3.scratch_count(d.h4, d.w4, threads));
     }
     return n;
   }

@@ -7,7 +7,7 @@
 // `<prefix>layer_blocks.0.0.{weight,bias}`; the older `inner_blocks.0.weight` form is accepted
 // too (torchvision remaps it the same way at load).
 //
-// Thread-safety: immutable after load(); forward() may run concurrently with distinct arenas.
+// Thread-safety: immutable after load(); forward() may run concurrently with distinct workspaces.
 #pragma once
 
 #include <string>
@@ -44,27 +44,29 @@ class FeaturePyramid {
   [[nodiscard]] std::ptrdiff_t in_channels() const noexcept { return in_; }
   [[nodiscard]] std::ptrdiff_t out_channels() const noexcept { return hidden_; }
 
-  /// Returns the arena bytes forward() needs for h×w inputs on `threads` participants.
-  [[nodiscard]] std::size_t workspace_bytes(std::ptrdiff_t h, std::ptrdiff_t w,
-                                            int threads) const noexcept {
+  /// Returns the workspace forward() needs for h×w inputs on `threads` participants.
+  [[nodiscard]] WorkspaceSize workspace_size(std::ptrdiff_t h, std::ptrdiff_t w,
+                                             int threads) const noexcept {
     WorkspaceSize s;
-    s.add<Scalar>(std::max(inner_.scratch_size(h, w, threads), layer_.scratch_size(h, w, threads)));
+    s.add<Scalar>(
+        std::max(inner_.scratch_count(h, w, threads), layer_.scratch_count(h, w, threads)));
     s.add<Scalar>(to_size(hidden_ * h * w));
-    return s.bytes();
+    return s;
   }
 
-  /// out[hidden, h, w] = layer(inner(x[in, h, w])). No allocation, no exception; the arena is
-  /// rewound on return.
-  void forward(const Scalar* x, std::ptrdiff_t h, std::ptrdiff_t w, Scalar* out, Arena& arena,
-               ThreadPool* pool = nullptr) const noexcept {
-    const std::size_t mark = arena.mark();
+  /// out[hidden, h, w] = layer(inner(x[in, h, w])). @pre workspace holds workspace_size(h, w,
+  /// threads). No allocation, no exception.
+  void forward(const Scalar* x, std::ptrdiff_t h, std::ptrdiff_t w, Scalar* out,
+               Span<std::byte> workspace, ThreadPool* pool = nullptr) const noexcept {
+    ADAPT3R_ASSERT(workspace.size() >= workspace_size(h, w, pool ? pool->threads() : 1).bytes(),
+                   "FeaturePyramid::forward: workspace smaller than workspace_size()");
+    Arena arena(workspace);
     const int threads = pool ? pool->threads() : 1;
     Span<Scalar> scratch = arena.allocate<Scalar>(
-        std::max(inner_.scratch_size(h, w, threads), layer_.scratch_size(h, w, threads)));
+        std::max(inner_.scratch_count(h, w, threads), layer_.scratch_count(h, w, threads)));
     Scalar* mid = arena.allocate<Scalar>(to_size(hidden_ * h * w)).data();
     inner_.forward(x, 1, h, w, mid, scratch, pool);
     layer_.forward(mid, 1, h, w, out, scratch, pool);
-    arena.rewind(mark);
   }
 
   /// Multiply-accumulates of one forward pass at h×w.

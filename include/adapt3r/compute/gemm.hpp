@@ -408,7 +408,7 @@ void gemm_run(gidx M, gidx N, gidx K, const AOp& a, const BOp& b, Scalar* C, gid
   const std::size_t per =
       gemm_scratch_per_thread<Scalar>(M, N, K, AOp::needs_scratch, BOp::needs_scratch);
   ADAPT3R_ASSERT(scratch.size() >= per * to_size(parts),
-                 "gemm: scratch smaller than gemm_scratch_size()");
+                 "gemm: scratch smaller than gemm_scratch_count()");
   auto region = [&](std::size_t begin, std::size_t end) {
     for (std::size_t p = begin; p < end; ++p) {
       const auto [t0, t1] = ThreadPool::partition(to_size(tiles), to_size(parts), p);
@@ -461,16 +461,16 @@ StridedOperand<Scalar, R> strided_b(const Scalar* B, gidx N, gidx ldb, Transpose
 /// Returns the scratch elements gemm() needs for an M×N×K product on `threads` participants.
 /// Pass a_packed / b_packed when that operand is a PackedMatrix (it needs no packing buffer).
 template <class Scalar>
-[[nodiscard]] constexpr std::size_t gemm_scratch_size(std::ptrdiff_t M, std::ptrdiff_t N,
-                                                      std::ptrdiff_t K, int threads,
-                                                      bool a_packed = false,
-                                                      bool b_packed = false) noexcept {
+[[nodiscard]] constexpr std::size_t gemm_scratch_count(std::ptrdiff_t M, std::ptrdiff_t N,
+                                                       std::ptrdiff_t K, int threads,
+                                                       bool a_packed = false,
+                                                       bool b_packed = false) noexcept {
   return detail::gemm_scratch_per_thread<Scalar>(M, N, K, !a_packed, !b_packed) *
          to_size(threads < 1 ? 1 : threads);
 }
 
 /// C[M,N] = epilogue(op(A)[M,K] · op(B)[K,N]); all row-major with leading dimensions.
-/// @param scratch at least gemm_scratch_size<Scalar>(M, N, K, pool ? pool->threads() : 1)
+/// @param scratch at least gemm_scratch_count<Scalar>(M, N, K, pool ? pool->threads() : 1)
 /// @param pool    nullptr or a pool; results do not depend on its thread count.
 /// @pre C does not alias A or B. Never allocates, never throws.
 template <class Scalar>

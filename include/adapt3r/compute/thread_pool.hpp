@@ -8,10 +8,10 @@
 #include <cstddef>
 #include <memory>
 #include <mutex>
+#include <new>
 #include <thread>
 #include <type_traits>
 #include <utility>
-#include <vector>
 
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/index.hpp"
@@ -37,26 +37,38 @@ namespace adapt3r {
 class ThreadPool {
  public:
   /// Creates a pool of `n_threads` participants (the caller plus n_threads - 1 workers).
-  /// `n_threads` <= 0 means std::thread::hardware_concurrency(). If the system refuses to create
-  /// a thread, the pool keeps the ones it got: threads() reports the count actually available.
-  explicit ThreadPool(int n_threads = 1) : state_(std::make_unique<State>()) {
+  /// `n_threads` <= 0 means std::thread::hardware_concurrency(). Never throws: if the system
+  /// refuses memory for the pool's state or a thread, the pool keeps what it got and threads()
+  /// reports the count actually available (1 without state). (Without exceptions, a std::thread
+  /// the system refuses terminates in the standard library; nothing else does.)
+  explicit ThreadPool(int n_threads = 1) noexcept {
     if (n_threads <= 0) n_threads = static_cast<int>(std::thread::hardware_concurrency());
-    if (n_threads <= 0) n_threads = 1;
-    workers_.reserve(to_size(n_threads - 1));
+    if (n_threads <= 1) return;
+    state_.reset(new (std::nothrow) State);
+    workers_.reset(new (std::nothrow) std::thread[to_size(n_threads - 1)]);
+    if (!state_ || !workers_) {
+      state_.reset();
+      workers_.reset();
+      return;
+    }
     for (int w = 1; w < n_threads; ++w) {
       if (!spawn(w)) break;
     }
-    state_->n_participants = static_cast<int>(workers_.size()) + 1;
+    state_->n_participants = n_workers_ + 1;
   }
 
   ThreadPool(const ThreadPool&) = delete;
   ThreadPool& operator=(const ThreadPool&) = delete;
-  ThreadPool(ThreadPool&&) noexcept = default;
+  ThreadPool(ThreadPool&& other) noexcept
+      : state_(std::move(other.state_)),
+        workers_(std::move(other.workers_)),
+        n_workers_(std::exchange(other.n_workers_, 0)) {}
   ThreadPool& operator=(ThreadPool&& other) noexcept {
     if (this != &other) {
       shutdown();
       state_ = std::move(other.state_);
       workers_ = std::move(other.workers_);
+      n_workers_ = std::exchange(other.n_workers_, 0);
     }
     return *this;
   }
@@ -115,16 +127,18 @@ class ThreadPool {
     bool stop = false;
   };
 
-  bool spawn(int index) {
+  bool spawn(int index) noexcept {
+    std::thread& slot = workers_[to_size(n_workers_)];
 #if ADAPT3R_HAS_EXCEPTIONS
     try {
-      workers_.emplace_back(&ThreadPool::worker_loop, state_.get(), index);
+      slot = std::thread(&ThreadPool::worker_loop, state_.get(), index);
     } catch (...) {
       return false;
     }
 #else
-    workers_.emplace_back(&ThreadPool::worker_loop, state_.get(), index);
+    slot = std::thread(&ThreadPool::worker_loop, state_.get(), index);
 #endif
+    ++n_workers_;
     return true;
   }
 
@@ -202,14 +216,16 @@ class ThreadPool {
       state_->stop = true;
     }
     state_->wake.notify_all();
-    for (auto& t : workers_) {
-      if (t.joinable()) t.join();
+    for (int w = 0; w < n_workers_; ++w) {
+      if (workers_[to_size(w)].joinable()) workers_[to_size(w)].join();
     }
-    workers_.clear();
+    workers_.reset();
+    n_workers_ = 0;
   }
 
   std::unique_ptr<State> state_;
-  std::vector<std::thread> workers_;
+  std::unique_ptr<std::thread[]> workers_;
+  int n_workers_ = 0;
 };
 
 }  // namespace adapt3r

@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: MIT
-// Workspace (one aligned allocation made at construction) and Arena (a bump allocator over it).
+// The memory model: a size query (WorkspaceSize, BufferLayout measuring), one 64-byte-aligned
+// block (Workspace: allocated once, or the caller's own memory) and two ways to cut it: a
+// BufferLayout for the buffers that live as long as the workspace, an Arena for per-call scratch.
 #pragma once
 
 #include <cstddef>
@@ -8,6 +10,7 @@
 #include <memory>
 #include <new>
 #include <string>
+#include <type_traits>
 
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/result.hpp"
@@ -49,7 +52,9 @@ class WorkspaceSize {
   std::size_t bytes_ = 0;
 };
 
-/// One 64-byte-aligned buffer, allocated once (cold path) and reused by every forward pass.
+/// One 64-byte-aligned block, made once (cold path) and reused by every call: allocated and owned
+/// (create), or the caller's own memory (borrow: a controller with a static pool hands its block
+/// in after a size query). Either way it is zero-filled when made.
 class Workspace {
  public:
   Workspace() = default;
@@ -60,31 +65,109 @@ class Workspace {
     Workspace w;
     const std::size_t n = align_workspace(bytes);
     if (n == 0) return w;
-    w.data_.reset(new (std::align_val_t(workspace_alignment), std::nothrow) std::byte[n]);
-    if (!w.data_) {
+    w.owned_.reset(new (std::align_val_t(workspace_alignment), std::nothrow) std::byte[n]);
+    if (!w.owned_) {
       return make_error(ErrorCode::invalid_argument,
                         "Workspace::create: cannot allocate " + std::to_string(n) + " bytes");
     }
-    // Touch every page now: a first touch in the hot path is a page fault (latency), and the
-    // resident set would keep growing as rarer paths reach new parts of the buffer.
-    std::memset(w.data_.get(), 0, n);
-    w.size_ = n;
+    w.adopt(w.owned_.get(), n);
     return w;
   }
 
-  [[nodiscard]] std::byte* data() noexcept { return data_.get(); }
-  [[nodiscard]] const std::byte* data() const noexcept { return data_.get(); }
+  /// Uses `block` (not owned: it must outlive the workspace), zero-filled here. Fails with
+  /// invalid_argument, naming both sizes, if it holds fewer than `bytes` (rounded up to the
+  /// alignment) or is not workspace_alignment-aligned.
+  [[nodiscard]] static Result<Workspace> borrow(Span<std::byte> block, std::size_t bytes) {
+    Workspace w;
+    const std::size_t n = align_workspace(bytes);
+    if (reinterpret_cast<std::uintptr_t>(block.data()) % workspace_alignment != 0)
+      return make_error(ErrorCode::invalid_argument, "Workspace::borrow: the block must be " +
+                                                         std::to_string(workspace_alignment) +
+                                                         "-byte aligned");
+    if (block.size() < n)
+      return make_error(ErrorCode::invalid_argument,
+                        "Workspace::borrow: the block holds " + std::to_string(block.size()) +
+                            " bytes, the workspace needs " + std::to_string(n));
+    if (n > 0) w.adopt(block.data(), n);
+    return w;
+  }
+
+  [[nodiscard]] std::byte* data() noexcept { return data_; }
+  [[nodiscard]] const std::byte* data() const noexcept { return data_; }
   [[nodiscard]] std::size_t size_bytes() const noexcept { return size_; }
-  [[nodiscard]] Span<std::byte> bytes() noexcept { return {data_.get(), size_}; }
+  /// The whole block.
+  [[nodiscard]] Span<std::byte> memory() noexcept { return {data_, size_}; }
+  /// True when the block was allocated by create() (and is freed with the workspace).
+  [[nodiscard]] bool owns_memory() const noexcept { return owned_ != nullptr; }
 
  private:
+  void adopt(std::byte* p, std::size_t n) noexcept {
+    // Touch every page now: a first touch in the hot path is a page fault (latency), and the
+    // resident set would keep growing as rarer paths reach new parts of the block.
+    std::memset(p, 0, n);
+    data_ = p;
+    size_ = n;
+  }
   struct AlignedDelete {
     void operator()(std::byte* p) const noexcept {
       ::operator delete[](p, std::align_val_t(workspace_alignment));
     }
   };
-  std::unique_ptr<std::byte[], AlignedDelete> data_;
+  std::unique_ptr<std::byte[], AlignedDelete> owned_;
+  std::byte* data_ = nullptr;
   std::size_t size_ = 0;
+};
+
+/// Lays the buffers of a workspace out in one block. The same layout code runs twice: measuring
+/// (a default-constructed BufferLayout: take() returns spans without memory and only counts) and
+/// carving (over the block: take() returns slices of it, in the same order), so the size a
+/// workspace reports is by construction the memory its buffers use. Every slice starts on
+/// workspace_alignment, as Arena's do.
+class BufferLayout {
+ public:
+  /// Measuring.
+  BufferLayout() = default;
+  /// Carving `block` (Workspace::memory()).
+  explicit BufferLayout(Span<std::byte> block) noexcept
+      : base_(block.data()), capacity_(block.size()) {
+    ADAPT3R_ASSERT(base_ != nullptr || capacity_ == 0, "BufferLayout: null block");
+    ADAPT3R_ASSERT(reinterpret_cast<std::uintptr_t>(base_) % workspace_alignment == 0,
+                   "BufferLayout: block must be 64-byte aligned");
+    carving_ = true;
+  }
+
+  /// Returns room for `count` T: a slice of the block (carving; its bytes are what the block
+  /// held, zero in a fresh Workspace, for trivial types; default-constructed elements otherwise),
+  /// or {nullptr, count} (measuring).
+  /// @pre carving: the block holds the measured size.
+  template <class T>
+  [[nodiscard]] Span<T> take(std::size_t count) noexcept {
+    static_assert(std::is_trivially_destructible_v<T>,
+                  "BufferLayout: no destructor ever runs on a buffer's elements");
+    static_assert(alignof(T) <= workspace_alignment, "BufferLayout: over-aligned type");
+    const std::size_t start = align_workspace(used_);
+    used_ = start + count * sizeof(T);
+    if (!carving_) return {nullptr, count};
+    ADAPT3R_ASSERT(used_ <= capacity_, "BufferLayout::take: block smaller than the measured size");
+    T* p = reinterpret_cast<T*>(base_ + start);
+    if constexpr (!std::is_trivially_default_constructible_v<T>)
+      for (std::size_t i = 0; i < count; ++i) new (p + i) T;
+    return {p, count};
+  }
+  /// Returns the bytes of a per-call scratch request, for an Arena.
+  [[nodiscard]] Span<std::byte> take(const WorkspaceSize& scratch) noexcept {
+    return take<std::byte>(scratch.bytes());
+  }
+
+  [[nodiscard]] bool carving() const noexcept { return carving_; }
+  /// Bytes laid out so far (rounded up to the alignment): after a measuring pass, the block size.
+  [[nodiscard]] std::size_t size_bytes() const noexcept { return align_workspace(used_); }
+
+ private:
+  std::byte* base_ = nullptr;
+  std::size_t capacity_ = 0;
+  std::size_t used_ = 0;
+  bool carving_ = false;
 };
 
 /// A bump allocator over caller memory: allocate() hands out aligned slices, reset()/rewind()
@@ -93,7 +176,7 @@ class Workspace {
 class Arena {
  public:
   Arena() = default;
-  /// @pre `memory` is workspace_alignment-aligned (Workspace::bytes() is).
+  /// @pre `memory` is workspace_alignment-aligned (Workspace::memory() and BufferLayout's are).
   explicit Arena(Span<std::byte> memory) noexcept : base_(memory.data()), capacity_(memory.size()) {
     ADAPT3R_ASSERT(reinterpret_cast<std::uintptr_t>(base_) % workspace_alignment == 0,
                    "Arena: memory must be 64-byte aligned");

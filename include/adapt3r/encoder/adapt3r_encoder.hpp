@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <cstring>
 #include <memory>
+#include <new>
 #include <string>
 #include <utility>
 #include <vector>
@@ -142,78 +143,107 @@ class Adapt3REncoder {
   [[nodiscard]] Index lowdim_dim() const noexcept { return cfg_.lowdim_encoder.output_size; }
   [[nodiscard]] Index task_dim() const noexcept { return cfg_.task.embed_dim; }
 
-  /// Allocates a workspace that runs on `pool` (borrowed: it must outlive the workspace; nullptr
-  /// = the calling thread alone). With the pool's thread count a divisor of a camera count > 1,
-  /// cameras run side by side. The Policy hands in the pool its own workspace owns.
-  [[nodiscard]] Result<EncoderWorkspace<Scalar>> make_workspace(ThreadPool* pool) const {
-    const EncoderConfig& c = cfg_;
+  /// The memory of a workspace for `threads` participants: exact, EncoderWorkspace::memory_bytes()
+  /// of a workspace made for that count (its buffers, the per-call scratch, the FPS sampler).
+  [[nodiscard]] WorkspaceSize workspace_size(int threads = 1) const noexcept {
+    BufferLayout measure;
     EncoderWorkspace<Scalar> w;
-    w.pool_ = pool;
+    carve_workspace(w, measure, threads);
+    WorkspaceSize size;
+    size.add<std::byte>(measure.size_bytes());
+    return size;
+  }
+
+  /// Makes a workspace that runs on `pool` (borrowed: it must outlive the workspace; nullptr = the
+  /// calling thread alone), its buffers in one block it allocates. With the pool's thread count a
+  /// divisor of a camera count > 1, cameras run side by side. An allocation failure is an error.
+  [[nodiscard]] Result<EncoderWorkspace<Scalar>> make_workspace(ThreadPool* pool) const {
     const int T = pool ? pool->threads() : 1;
-    const Index C = c.n_cam(), H = c.height, W = c.width, h = c.feature_height(),
-                wd = c.feature_width();
-    const Index N = c.cloud_points(), M = c.num_points, D = c.hidden_dim;
-    const auto n = [](Index v) { return to_size(v); };
-    w.camera_parallel_ = c.do_image && T > 1 && C >= T && C % T == 0;
-    const Index cam_bufs = w.camera_parallel_ ? C : 1;
-    std::size_t cam_scratch = 0;
-    if (c.do_image) {
-      const int per_cam_threads = w.camera_parallel_ ? 1 : T;
-      cam_scratch = std::max(backbone_.workspace_bytes(H, W, per_cam_threads),
-                             fpn_.workspace_bytes(h, wd, per_cam_threads));
-    }
-    w.camera_scratch_bytes_ = align_workspace(cam_scratch);
-    WorkspaceSize rest;
-    rest.max(extractor_.workspace_size(M, T))
-        .max(lowdim_.workspace_size(1, T))
-        .max(task_.workspace_size(T));
-    rest.max(lang_proj_.workspace_size(T));
-    const std::size_t scratch = std::max(w.camera_scratch_bytes_ * n(cam_bufs), rest.bytes());
-    ADAPT3R_TRY(w.scratch_, Workspace::create(scratch));
-    w.cams_.resize(n(C));
-    w.depth_m_.resize(n(C * H * W));
-    if (c.do_image) {
-      w.image_.resize(n(cam_bufs * 3 * H * W));
-      w.layer1_.resize(n(cam_bufs * backbone::ClipResNetLayer1<Scalar>::out_channels * h * wd));
-      w.fpn_.resize(n(C * D * h * wd));
-    }
-    w.points_world_.resize(n(N * 3));
-    w.pos_.resize(n(N * 3));
-    w.points_hand_.resize(n(N * 3));
-    w.features_.assign(n(N * D), Scalar(0));
-    w.keep_.resize(n(N));
-    w.fps_idx_.resize(n(M));
-    w.sel_pos_.resize(n(M * 3));
-    if (c.do_pos && c.nerf) w.nerf_.resize(n(M * D));
-    w.point_feat_.resize(n(M * c.extractor.in_channels));
-    w.attention_.assign(n(c.extractor.num_heads * M), Scalar(0));
-    w.sel_mask_ = std::make_unique<bool[]>(n(M));
-    w.task_in_.resize(n(c.task.type == TaskInput::vector ? c.task.input_dim : 0));
-    w.task_token_.resize(n(c.task.embed_dim));
-    w.lang_.resize(n(D));
-    w.lowdim_in_.resize(n(c.lowdim_dim));
-    w.z_.resize(n(c.extractor.out_channels));
-    w.z_low_.resize(n(c.lowdim_encoder.output_size));
-    if (c.downsample != DownsampleMode::none)
-      w.sampler_ = std::make_unique<sampling::FarthestPointSampler<Scalar>>(N, c.fps_dims());
-    std::size_t bytes = w.scratch_.size_bytes();
-    for (const auto* v :
-         {&w.depth_m_, &w.image_, &w.layer1_, &w.fpn_, &w.points_world_, &w.pos_, &w.points_hand_,
-          &w.features_, &w.sel_pos_, &w.nerf_, &w.point_feat_, &w.attention_, &w.task_in_,
-          &w.task_token_, &w.lang_, &w.lowdim_in_, &w.z_, &w.z_low_})
-      bytes += v->size() * sizeof(Scalar);
-    w.bytes_ = bytes + w.keep_.size() + w.fps_idx_.size() * sizeof(std::int64_t) + n(M);
-    return w;
+    ADAPT3R_TRY(Workspace block, Workspace::create(workspace_size(T).bytes()));
+    return adopt_workspace(pool, std::move(block));
+  }
+
+  /// As make_workspace(pool), in the caller's `block` (not owned; at least workspace_size(pool
+  /// threads).bytes(), 64-byte aligned: an error otherwise). Allocates nothing.
+  [[nodiscard]] Result<EncoderWorkspace<Scalar>> make_workspace(ThreadPool* pool,
+                                                                Span<std::byte> block) const {
+    const int T = pool ? pool->threads() : 1;
+    ADAPT3R_TRY(Workspace borrowed, Workspace::borrow(block, workspace_size(T).bytes()));
+    return adopt_workspace(pool, std::move(borrowed));
   }
 
   /// As make_workspace(ThreadPool*), with a pool of `threads` participants that the workspace
   /// owns (1 = no pool): for running the encoder on its own.
   [[nodiscard]] Result<EncoderWorkspace<Scalar>> make_workspace(int threads = 1) const {
     std::unique_ptr<ThreadPool> owned;
-    if (threads > 1) owned = std::make_unique<ThreadPool>(threads);
+    if (threads > 1) {
+      owned.reset(new (std::nothrow) ThreadPool(threads));
+      if (!owned)
+        return make_error(ErrorCode::invalid_argument,
+                          "Adapt3REncoder::make_workspace: cannot allocate a thread pool");
+    }
     auto w = make_workspace(owned.get());
     if (w) w.value().owned_pool_ = std::move(owned);
     return w;
+  }
+
+  /// Lays w's buffers out in `layout` for `threads` participants and sets the pool w runs on
+  /// (borrowed; nullptr = the calling thread): measuring (workspace_size) or carving a block. A
+  /// composite workspace (the Policy's) calls it inside its own layout; w then uses that block.
+  void carve_workspace(EncoderWorkspace<Scalar>& w, BufferLayout& layout, int threads,
+                       ThreadPool* pool = nullptr) const noexcept {
+    w.pool_ = pool;
+    const EncoderConfig& c = cfg_;
+    const int T = threads < 1 ? 1 : threads;
+    const Index C = c.n_cam(), H = c.height, W = c.width, h = c.feature_height(),
+                wd = c.feature_width();
+    const Index N = c.cloud_points(), M = c.num_points, D = c.hidden_dim;
+    const auto n = [](Index v) { return to_size(v); };
+    w.camera_parallel_ = c.do_image && T > 1 && C >= T && C % T == 0;
+    const Index cam_bufs = w.camera_parallel_ ? C : 1;
+    WorkspaceSize cam_scratch;
+    if (c.do_image) {
+      const int per_cam_threads = w.camera_parallel_ ? 1 : T;
+      cam_scratch.max(backbone_.workspace_size(H, W, per_cam_threads))
+          .max(fpn_.workspace_size(h, wd, per_cam_threads));
+    }
+    w.camera_scratch_bytes_ = cam_scratch.bytes();
+    WorkspaceSize rest;
+    rest.max(extractor_.workspace_size(M, T))
+        .max(lowdim_.workspace_size(1, T))
+        .max(task_.workspace_size(T))
+        .max(lang_proj_.workspace_size(T));
+    const std::size_t start = layout.size_bytes();
+    w.scratch_ =
+        layout.take<std::byte>(std::max(w.camera_scratch_bytes_ * n(cam_bufs), rest.bytes()));
+    w.cams_ = layout.take<CameraSetup<Scalar>>(n(C));
+    w.depth_m_ = layout.take<Scalar>(n(C * H * W));
+    if (c.do_image) {
+      w.image_ = layout.take<Scalar>(n(cam_bufs * 3 * H * W));
+      w.layer1_ = layout.take<Scalar>(
+          n(cam_bufs * backbone::ClipResNetLayer1<Scalar>::out_channels * h * wd));
+      w.fpn_ = layout.take<Scalar>(n(C * D * h * wd));
+    }
+    w.points_world_ = layout.take<Scalar>(n(N * 3));
+    w.pos_ = layout.take<Scalar>(n(N * 3));
+    w.points_hand_ = layout.take<Scalar>(n(N * 3));
+    w.features_ = layout.take<Scalar>(n(N * D));
+    w.keep_ = layout.take<std::uint8_t>(n(N));
+    w.fps_idx_ = layout.take<std::int64_t>(n(M));
+    w.sel_pos_ = layout.take<Scalar>(n(M * 3));
+    if (c.do_pos && c.nerf) w.nerf_ = layout.take<Scalar>(n(M * D));
+    w.point_feat_ = layout.take<Scalar>(n(M * c.extractor.in_channels));
+    w.attention_ = layout.take<Scalar>(n(c.extractor.num_heads * M));
+    w.sel_mask_ = layout.take<bool>(n(M));
+    w.task_in_ = layout.take<Scalar>(n(c.task.type == TaskInput::vector ? c.task.input_dim : 0));
+    w.task_token_ = layout.take<Scalar>(n(c.task.embed_dim));
+    w.lang_ = layout.take<Scalar>(n(D));
+    w.lowdim_in_ = layout.take<Scalar>(n(c.lowdim_dim));
+    w.z_ = layout.take<Scalar>(n(c.extractor.out_channels));
+    w.z_low_ = layout.take<Scalar>(n(c.lowdim_encoder.output_size));
+    if (c.downsample != DownsampleMode::none)
+      w.sampler_ = sampling::FarthestPointSampler<Scalar>(N, c.fps_dims(), layout);
+    w.bytes_ = layout.size_bytes() - start;
   }
 
   /// Encodes one observation into w.perception(), w.lowdim() and w.task_token().
@@ -427,7 +457,7 @@ class Adapt3REncoder {
               ? sampling::PointsView<Scalar>(w.features_.data(), N, c.fps_dims(), D, 1)
               : sampling::PointsView<Scalar>(w.points_hand_.data(), N, 3, 3, 1);
       const sampling::FpsResult r =
-          w.sampler_->sample(pts, M, Span<std::int64_t>(w.fps_idx_.data(), n(M)), fo);
+          w.sampler_.sample(pts, M, Span<std::int64_t>(w.fps_idx_.data(), n(M)), fo);
       if (!r.ok()) return r.status;
     }
     for (Index m = 0; m < M; ++m) {
@@ -461,7 +491,7 @@ class Adapt3REncoder {
                 P = c.pos_channels();
     const auto n = [](Index v) { return to_size(v); };
     ThreadPool* pool = w.pool_;
-    Span<std::byte> scratch = w.scratch_.bytes();
+    const Span<std::byte> scratch = w.scratch_;
     Status s = Status::ok;
     if (c.task.type == TaskInput::vector) {
       std::transform(obs.task_emb.begin(), obs.task_emb.end(), w.task_in_.begin(),
@@ -492,8 +522,8 @@ class Adapt3REncoder {
 
   // Attention pooling of the sampled points into z.
   Status pool_points(EncoderWorkspace<Scalar>& w) const noexcept {
-    return extractor_.forward(w.point_feat_.data(), cfg_.num_points, w.sel_mask_.get(), w.z_.data(),
-                              w.scratch_.bytes(), w.pool_,
+    return extractor_.forward(w.point_feat_.data(), cfg_.num_points, w.sel_mask_.data(),
+                              w.z_.data(), w.scratch_, w.pool_,
                               w.record_attention ? w.attention_.data() : nullptr);
   }
 
@@ -514,13 +544,11 @@ class Adapt3REncoder {
       (void)backbone::clip_normalize<Scalar>(
           Span<const std::uint8_t>(obs.rgb.data() + n(cam * H * W * 3), n(H * W * 3)), H, W,
           Span<Scalar>(image, n(3 * H * W)), opt_.rgb_division);
-      Arena arena(Span<std::byte>(w.scratch_.data() + n(buf) * w.camera_scratch_bytes_,
-                                  w.camera_scratch_bytes_));
-      backbone_.forward(image, H, W, l1, arena, p);
-      Arena arena2(Span<std::byte>(w.scratch_.data() + n(buf) * w.camera_scratch_bytes_,
-                                   w.camera_scratch_bytes_));
+      const Span<std::byte> scratch =
+          w.scratch_.subspan(n(buf) * w.camera_scratch_bytes_, w.camera_scratch_bytes_);
+      backbone_.forward(image, H, W, l1, scratch, p);
       fpn_.forward(l1, c.feature_height(), c.feature_width(),
-                   w.fpn_.data() + cam * c.hidden_dim * hw, arena2, p);
+                   w.fpn_.data() + cam * c.hidden_dim * hw, scratch, p);
     };
     if (w.camera_parallel_) {
       pool->for_each_task(n(c.n_cam()), [&](std::size_t cam) {
@@ -541,6 +569,15 @@ class Adapt3REncoder {
       for (Index d = 0; d < D; ++d)
         for (Index p = 0; p < hw; ++p) dst[p * D + d] = src[d * hw + p];
     }
+  }
+
+  // Carves a workspace out of `block` (owned or borrowed).
+  Result<EncoderWorkspace<Scalar>> adopt_workspace(ThreadPool* pool, Workspace block) const {
+    EncoderWorkspace<Scalar> w;
+    w.block_ = std::move(block);
+    BufferLayout layout(w.block_.memory());
+    carve_workspace(w, layout, pool ? pool->threads() : 1, pool);
+    return w;
   }
 
   EncoderConfig cfg_;

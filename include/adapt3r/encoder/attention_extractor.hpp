@@ -267,12 +267,12 @@ class AttentionExtractor {
  private:
   [[nodiscard]] std::size_t gemm_scratch(Index M, int threads) const noexcept {
     const Index h = cfg_.hidden_dim, nq = cfg_.num_heads;
-    std::size_t s = layer0_.scratch_size(M, threads);
+    std::size_t s = layer0_.scratch_count(M, threads);
     for (int m = 0; m < 2; ++m)
-      for (int i = 0; i < 3; ++i) s = std::max(s, mlp_[m][i].scratch_size(M, threads));
-    s = std::max(s, gemm_scratch_size<Scalar>(nq, M, h, threads, true, false));
-    s = std::max(s, gemm_scratch_size<Scalar>(nq, h, M, threads));
-    s = std::max(s, final_.scratch_size(1, threads));
+      for (int i = 0; i < 3; ++i) s = std::max(s, mlp_[m][i].scratch_count(M, threads));
+    s = std::max(s, gemm_scratch_count<Scalar>(nq, M, h, threads, true, false));
+    s = std::max(s, gemm_scratch_count<Scalar>(nq, h, M, threads));
+    s = std::max(s, final_.scratch_count(1, threads));
     return s;
   }
   static void relu(Scalar* x, std::size_t count) noexcept {

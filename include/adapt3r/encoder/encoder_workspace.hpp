@@ -6,7 +6,6 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
-#include <vector>
 
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
@@ -34,8 +33,10 @@ template <class Scalar>
 class Adapt3REncoder;
 
 /// Everything one encode() call writes: its outputs, its inspectable intermediates and its
-/// scratch. Sized once by Adapt3REncoder::make_workspace(); one per thread; encode() never
-/// allocates. The spans stay valid (and keep the last call's values) until the next encode().
+/// scratch, all carved from one block (Adapt3REncoder::workspace_size() says how big; the block is
+/// owned, the caller's, or part of a PolicyWorkspace's). Made by Adapt3REncoder::make_workspace();
+/// one per thread; encode() never allocates. The spans stay valid (and keep the last call's
+/// values) until the next encode().
 template <class Scalar>
 class EncoderWorkspace {
  public:
@@ -68,8 +69,9 @@ class EncoderWorkspace {
   [[nodiscard]] int threads() const noexcept { return pool_ ? pool_->threads() : 1; }
   /// The pool encode() runs on (borrowed, or owned when made by make_workspace(threads)).
   [[nodiscard]] ThreadPool* pool() const noexcept { return pool_; }
-  /// Bytes this workspace holds (buffers + scratch).
-  [[nodiscard]] std::size_t bytes() const noexcept { return bytes_; }
+  /// Bytes of the block this workspace's buffers, scratch and FPS sampler are carved from:
+  /// exactly Adapt3REncoder::workspace_size(threads).bytes().
+  [[nodiscard]] std::size_t memory_bytes() const noexcept { return bytes_; }
 
   bool record_attention = false;  ///< copy the attention weights out (4·M values)
   bool time_stages = false;       ///< fill timings() (a clock read per stage)
@@ -77,26 +79,27 @@ class EncoderWorkspace {
  private:
   friend class Adapt3REncoder<Scalar>;
   template <class T>
-  static Span<const T> cspan(const std::vector<T>& v) noexcept {
-    return Span<const T>(v.data(), v.size());
+  static Span<const T> cspan(Span<T> v) noexcept {
+    return v;
   }
 
   ThreadPool* pool_ = nullptr;
   std::unique_ptr<ThreadPool> owned_pool_;  // only for an encoder run on its own
-  Workspace scratch_;
+  Workspace block_;  // owned or the caller's; empty inside a PolicyWorkspace (whose block it is)
+  Span<std::byte> scratch_;
   std::size_t camera_scratch_bytes_ =
       0;  // per-camera slice of scratch_ when cameras run side by side
   bool camera_parallel_ = false;
-  std::vector<CameraSetup<Scalar>> cams_;  // the observation's poses in Scalar, set by check()
+  Span<CameraSetup<Scalar>> cams_;  // the observation's poses in Scalar, set by check()
   RigidTransform<Scalar> T_hand_world_;
-  std::vector<Scalar> depth_m_, image_, layer1_, fpn_;
-  std::vector<Scalar> points_world_, pos_, points_hand_, features_;
-  std::vector<std::uint8_t> keep_;
-  std::vector<std::int64_t> fps_idx_;
-  std::vector<Scalar> sel_pos_, nerf_, point_feat_, attention_;
-  std::unique_ptr<bool[]> sel_mask_;
-  std::vector<Scalar> task_in_, task_token_, lang_, lowdim_in_, z_, z_low_;
-  std::unique_ptr<sampling::FarthestPointSampler<Scalar>> sampler_;
+  Span<Scalar> depth_m_, image_, layer1_, fpn_;
+  Span<Scalar> points_world_, pos_, points_hand_, features_;
+  Span<std::uint8_t> keep_;
+  Span<std::int64_t> fps_idx_;
+  Span<Scalar> sel_pos_, nerf_, point_feat_, attention_;
+  Span<bool> sel_mask_;
+  Span<Scalar> task_in_, task_token_, lang_, lowdim_in_, z_, z_low_;
+  sampling::FarthestPointSampler<Scalar> sampler_;
   Index kept_ = 0;
   EncoderTimings timings_;
   std::size_t bytes_ = 0;

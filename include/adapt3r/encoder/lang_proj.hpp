@@ -61,7 +61,7 @@ class LangProj {
 
   [[nodiscard]] WorkspaceSize workspace_size(int threads = 1) const noexcept {
     WorkspaceSize s;
-    if (!identity_) s.add<Scalar>(linear_.scratch_size(1, threads));
+    if (!identity_) s.add<Scalar>(linear_.scratch_count(1, threads));
     return s;
   }
 
@@ -78,7 +78,7 @@ class LangProj {
       ADAPT3R_ASSERT(workspace.size() >= workspace_size(threads).bytes(),
                      "LangProj::forward: workspace too small");
       Arena arena(workspace);
-      linear_.forward(t, 1, out, arena.allocate<Scalar>(linear_.scratch_size(1, threads)), pool);
+      linear_.forward(t, 1, out, arena.allocate<Scalar>(linear_.scratch_count(1, threads)), pool);
     }
     return finite_or_zero(out, d) ? Status::ok : Status::non_finite_input;
   }

@@ -105,7 +105,7 @@ class MLPProj {
       s.add<Scalar>(to_size(max_rows * cfg_.hidden_size));
     }
     std::size_t g = 0;
-    for (const auto& l : layers_) g = std::max(g, l.scratch_size(max_rows, threads));
+    for (const auto& l : layers_) g = std::max(g, l.scratch_count(max_rows, threads));
     s.add<Scalar>(g);
     return s;
   }
@@ -125,7 +125,7 @@ class MLPProj {
       buf[1] = arena.allocate<Scalar>(to_size(rows * cfg_.hidden_size)).data();
     }
     std::size_t g = 0;
-    for (const auto& l : layers_) g = std::max(g, l.scratch_size(rows, threads));
+    for (const auto& l : layers_) g = std::max(g, l.scratch_count(rows, threads));
     const Span<Scalar> scratch = arena.allocate<Scalar>(g);
     const Scalar* in = x;
     const auto L = layers_.size();

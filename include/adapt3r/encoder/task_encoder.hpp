@@ -85,7 +85,7 @@ class TaskEncoder {
   /// Returns the workspace forward() needs (vector type; the Embedding needs none).
   [[nodiscard]] WorkspaceSize workspace_size(int threads = 1) const noexcept {
     WorkspaceSize s;
-    if (cfg_.type == TaskInput::vector) s.add<Scalar>(linear_.scratch_size(1, threads));
+    if (cfg_.type == TaskInput::vector) s.add<Scalar>(linear_.scratch_count(1, threads));
     return s;
   }
 
@@ -103,7 +103,7 @@ class TaskEncoder {
     ADAPT3R_ASSERT(workspace.size() >= workspace_size(threads).bytes(),
                    "TaskEncoder::forward: workspace too small");
     Arena arena(workspace);
-    const Span<Scalar> scratch = arena.allocate<Scalar>(linear_.scratch_size(1, threads));
+    const Span<Scalar> scratch = arena.allocate<Scalar>(linear_.scratch_count(1, threads));
     linear_.forward(task_emb, 1, out, scratch, pool);
     return finite_or_zero(out, d) ? Status::ok : Status::non_finite_input;
   }

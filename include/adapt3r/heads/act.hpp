@@ -141,7 +141,7 @@ class ActHead {
     for (const auto& e : encoder_) inner.max(e.workspace_size(S, threads));
     inner.max(decoder0_.workspace_size(C, S, threads));
     WorkspaceSize head;
-    head.add<Scalar>(action_head_.scratch_size(C, threads));
+    head.add<Scalar>(action_head_.scratch_count(C, threads));
     inner.max(head);
     return s.add(inner);
   }
@@ -183,7 +183,7 @@ class ActHead {
     decoder_norm_.forward(t, C, t);
     Arena head_arena(rest);
     const Span<Scalar> scratch =
-        head_arena.allocate<Scalar>(action_head_.scratch_size(C, pool ? pool->threads() : 1));
+        head_arena.allocate<Scalar>(action_head_.scratch_count(C, pool ? pool->threads() : 1));
     action_head_.forward(t, C, actions, scratch, pool);
     if (!finite_or_zero(actions, n_out)) return Status::non_finite_output;
     return Status::ok;

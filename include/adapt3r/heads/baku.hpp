@@ -146,9 +146,9 @@ class BakuHead {
     s.add<Scalar>(to_size(w));
     WorkspaceSize inner;
     for (const auto& blk : blocks_) inner.max(blk.workspace_size(T, threads));
-    std::size_t g = wte_.scratch_size(T, threads);
-    g = std::max(g, lm_head_.scratch_size(1, threads));
-    for (const auto& l : net_) g = std::max(g, l.scratch_size(1, threads));
+    std::size_t g = wte_.scratch_count(T, threads);
+    g = std::max(g, lm_head_.scratch_count(1, threads));
+    for (const auto& l : net_) g = std::max(g, l.scratch_count(1, threads));
     WorkspaceSize lin;
     lin.add<Scalar>(g);
     inner.max(lin);
@@ -191,7 +191,7 @@ class BakuHead {
 
     {
       Arena a(rest);
-      const Span<Scalar> s = a.allocate<Scalar>(wte_.scratch_size(T, threads));
+      const Span<Scalar> s = a.allocate<Scalar>(wte_.scratch_count(T, threads));
       wte_.forward(u, T, x, s, pool);
     }
     detail::sum_into(x, wpe_.data(), x, to_size(T * H));
@@ -200,8 +200,8 @@ class BakuHead {
     for (std::size_t l = 0; l < L; ++l) (void)blocks_[l].forward(x, T, l + 1 == L, rest, pool);
 
     Arena a(rest);
-    std::size_t g = lm_head_.scratch_size(1, threads);
-    for (const auto& lin : net_) g = std::max(g, lin.scratch_size(1, threads));
+    std::size_t g = lm_head_.scratch_count(1, threads);
+    for (const auto& lin : net_) g = std::max(g, lin.scratch_count(1, threads));
     const Span<Scalar> s = a.allocate<Scalar>(g);
     ln_f_.forward(x + (T - 1) * H, 1, f[0]);
     lm_head_.forward(f[0], 1, f[1], s, pool);

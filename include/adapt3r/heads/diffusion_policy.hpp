@@ -120,7 +120,7 @@ class DiffusionPolicyHead {
     s.add<Scalar>(to_size(unet_.film_size() * S));
     s.add<Scalar>(to_size(chunk_size() * action_dim()));
     WorkspaceSize inner;
-    inner.add<Scalar>(obs_proj_.scratch_size(1, threads));
+    inner.add<Scalar>(obs_proj_.scratch_count(1, threads));
     inner.max(unet_.step_embedding_workspace_size(S, threads))
         .max(unet_.film_workspace_size(S, threads))
         .max(unet_.pass_workspace_size(threads));
@@ -166,7 +166,7 @@ class DiffusionPolicyHead {
     for (Index i = 0; i < lowdim_; ++i) obs[embed_ + i] = in.lowdim[i];
     {
       Arena inner(rest);
-      obs_proj_.forward(obs, 1, cond, inner.allocate<Scalar>(obs_proj_.scratch_size(1, threads)),
+      obs_proj_.forward(obs, 1, cond, inner.allocate<Scalar>(obs_proj_.scratch_count(1, threads)),
                         pool);
     }
     for (Index i = 0; i < task_; ++i) cond[embed_ + i] = in.task[i];

@@ -165,7 +165,8 @@ class ConditionalUnet1D {
     WorkspaceSize s;
     s.add<Scalar>(to_size(rows * cfg_.step_embed_dim));
     s.add<Scalar>(to_size(rows * 4 * cfg_.step_embed_dim));
-    s.add<Scalar>(std::max(step1_.scratch_size(rows, threads), step2_.scratch_size(rows, threads)));
+    s.add<Scalar>(
+        std::max(step1_.scratch_count(rows, threads), step2_.scratch_count(rows, threads)));
     return s;
   }
 
@@ -182,7 +183,7 @@ class ConditionalUnet1D {
     Scalar* sin_cos = arena.allocate<Scalar>(to_size(rows * dsed)).data();
     Scalar* hidden = arena.allocate<Scalar>(to_size(rows * 4 * dsed)).data();
     const Span<Scalar> scratch = arena.allocate<Scalar>(
-        std::max(step1_.scratch_size(rows, threads), step2_.scratch_size(rows, threads)));
+        std::max(step1_.scratch_count(rows, threads), step2_.scratch_count(rows, threads)));
     const double c = std::log(10000.0) / static_cast<double>(half - 1);
     for (Index r = 0; r < rows; ++r) {
       for (Index j = 0; j < half; ++j) {
@@ -202,7 +203,7 @@ class ConditionalUnet1D {
   /// Workspace of film() for `rows` global features.
   [[nodiscard]] WorkspaceSize film_workspace_size(Index rows, int /*threads*/) const noexcept {
     WorkspaceSize s;
-    s.add<Scalar>(film_.scratch_size(rows));
+    s.add<Scalar>(film_.scratch_count(rows));
     return s;
   }
 
@@ -215,7 +216,8 @@ class ConditionalUnet1D {
                    "ConditionalUnet1D::film: workspace too small");
     Arena arena(workspace);
     const Index gd = global_feature_dim(), ld = detail::PackedWeights<Scalar>::ldb(rows);
-    Scalar* b = arena.allocate<Scalar>(film_.scratch_size(rows)).data();  // B[k][r] = Mish(g[r, k])
+    Scalar* b =
+        arena.allocate<Scalar>(film_.scratch_count(rows)).data();  // B[k][r] = Mish(g[r, k])
     for (Index k = 0; k < gd; ++k)
       for (Index r = 0; r < ld; ++r) b[k * ld + r] = r < rows ? nn::mish(g[r * gd + k]) : Scalar(0);
     GemmEpilogue<Scalar> epi;
@@ -471,7 +473,7 @@ class ConditionalUnet1D {
 
   [[nodiscard]] std::size_t max_scratch(int threads) const noexcept {
     std::size_t m = 0;
-    walk([&](const auto& conv, Index T) { m = std::max(m, conv.scratch_size(T, threads)); });
+    walk([&](const auto& conv, Index T) { m = std::max(m, conv.scratch_count(T, threads)); });
     return m;
   }
 

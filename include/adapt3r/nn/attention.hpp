@@ -26,13 +26,13 @@ struct AttentionMasks {
 
 /// Returns the scratch elements attention() needs (scores [L, S] and the two GEMMs' buffers).
 template <class Scalar>
-[[nodiscard]] std::size_t attention_scratch_size(std::ptrdiff_t L, std::ptrdiff_t S,
-                                                 std::ptrdiff_t d, std::ptrdiff_t dv,
-                                                 int threads) noexcept {
+[[nodiscard]] std::size_t attention_scratch_count(std::ptrdiff_t L, std::ptrdiff_t S,
+                                                  std::ptrdiff_t d, std::ptrdiff_t dv,
+                                                  int threads) noexcept {
   const std::size_t scores = align_workspace(to_size(L * S) * sizeof(Scalar)) / sizeof(Scalar);
   const std::size_t keep = align_workspace(to_size(L * S)) / sizeof(Scalar) + 1;
-  const std::size_t g1 = gemm_scratch_size<Scalar>(L, S, d, threads);
-  const std::size_t g2 = gemm_scratch_size<Scalar>(L, dv, S, threads);
+  const std::size_t g1 = gemm_scratch_count<Scalar>(L, S, d, threads);
+  const std::size_t g2 = gemm_scratch_count<Scalar>(L, dv, S, threads);
   return scores + keep + (g1 > g2 ? g1 : g2);
 }
 
@@ -50,7 +50,7 @@ template <class Scalar>
                                const AttentionMasks& masks, Span<Scalar> scratch,
                                ThreadPool* pool = nullptr) noexcept {
   const int threads = pool ? pool->threads() : 1;
-  ADAPT3R_ASSERT(scratch.size() >= attention_scratch_size<Scalar>(L, S, d, dv, threads),
+  ADAPT3R_ASSERT(scratch.size() >= attention_scratch_count<Scalar>(L, S, d, dv, threads),
                  "nn::attention: scratch too small");
   const std::size_t n_scores = to_size(L * S);
   Scalar* scores = scratch.data();
@@ -132,12 +132,13 @@ class MultiheadAttention {
   [[nodiscard]] std::ptrdiff_t num_heads() const noexcept { return H_; }
 
   /// Returns the scratch elements forward() needs for L queries and S keys.
-  [[nodiscard]] std::size_t scratch_size(std::ptrdiff_t L, std::ptrdiff_t S,
-                                         int threads) const noexcept {
+  [[nodiscard]] std::size_t scratch_count(std::ptrdiff_t L, std::ptrdiff_t S,
+                                          int threads) const noexcept {
     const std::ptrdiff_t hd = E_ / H_;
     const std::size_t proj = buf(L) + 2 * buf(S) + buf(L);
-    const std::size_t g_in = gemm_scratch_size<Scalar>(L > S ? L : S, E_, E_, threads, false, true);
-    const std::size_t g_att = attention_scratch_size<Scalar>(L, S, hd, hd, threads);
+    const std::size_t g_in =
+        gemm_scratch_count<Scalar>(L > S ? L : S, E_, E_, threads, false, true);
+    const std::size_t g_att = attention_scratch_count<Scalar>(L, S, hd, hd, threads);
     return proj + (g_in > g_att ? g_in : g_att);
   }
 
@@ -150,7 +151,7 @@ class MultiheadAttention {
                                const AttentionMasks& masks, Span<Scalar> scratch,
                                ThreadPool* pool = nullptr) const noexcept {
     const int threads = pool ? pool->threads() : 1;
-    ADAPT3R_ASSERT(scratch.size() >= scratch_size(L, S, threads),
+    ADAPT3R_ASSERT(scratch.size() >= scratch_count(L, S, threads),
                    "nn::MultiheadAttention::forward: scratch too small");
     const std::ptrdiff_t E = E_, hd = E_ / H_;
     Scalar* q = scratch.data();

@@ -106,15 +106,15 @@ class Conv2d {
   [[nodiscard]] const Conv2dOptions& options() const noexcept { return opt_; }
 
   /// Returns the scratch elements forward() needs for H×W inputs on `threads` participants.
-  [[nodiscard]] std::size_t scratch_size(std::ptrdiff_t H, std::ptrdiff_t W,
-                                         int threads) const noexcept {
-    return gemm_scratch_size<Scalar>(opt_.out_channels / opt_.groups, opt_.out_h(H) * opt_.out_w(W),
-                                     depth(), threads, true, false);
+  [[nodiscard]] std::size_t scratch_count(std::ptrdiff_t H, std::ptrdiff_t W,
+                                          int threads) const noexcept {
+    return gemm_scratch_count<Scalar>(opt_.out_channels / opt_.groups,
+                                      opt_.out_h(H) * opt_.out_w(W), depth(), threads, true, false);
   }
 
   /// y[batch, out, Ho, Wo] = act(conv(x[batch, in, H, W]) + bias (+ y if accumulate)).
   /// ReLU is fused; other activations run as a second pass over y.
-  /// @pre y does not alias x; scratch.size() >= scratch_size(H, W, threads). No allocation.
+  /// @pre y does not alias x; scratch.size() >= scratch_count(H, W, threads). No allocation.
   void forward(const Scalar* x, std::ptrdiff_t batch, std::ptrdiff_t H, std::ptrdiff_t W, Scalar* y,
                Span<Scalar> scratch, ThreadPool* pool = nullptr, Activation act = Activation::none,
                bool accumulate = false) const noexcept {
@@ -212,8 +212,8 @@ class Conv1d {
   }
 
   [[nodiscard]] const Conv1dOptions& options() const noexcept { return opt_; }
-  [[nodiscard]] std::size_t scratch_size(std::ptrdiff_t T, int threads) const noexcept {
-    return conv_.scratch_size(1, T, threads);
+  [[nodiscard]] std::size_t scratch_count(std::ptrdiff_t T, int threads) const noexcept {
+    return conv_.scratch_count(1, T, threads);
   }
   /// y[batch, out, T_out] = act(conv1d(x[batch, in, T]) + bias (+ y if accumulate)).
   void forward(const Scalar* x, std::ptrdiff_t batch, std::ptrdiff_t T, Scalar* y,
@@ -276,16 +276,16 @@ class ConvTranspose1d {
   [[nodiscard]] const ConvTranspose1dOptions& options() const noexcept { return opt_; }
 
   /// Returns the scratch elements forward() needs for length-T inputs on `threads` participants.
-  [[nodiscard]] std::size_t scratch_size(std::ptrdiff_t T, int threads) const noexcept {
-    return cols_size(T) + gemm_scratch_size<Scalar>(opt_.out_channels * opt_.kernel, T,
-                                                    opt_.in_channels, threads, true, false);
+  [[nodiscard]] std::size_t scratch_count(std::ptrdiff_t T, int threads) const noexcept {
+    return cols_size(T) + gemm_scratch_count<Scalar>(opt_.out_channels * opt_.kernel, T,
+                                                     opt_.in_channels, threads, true, false);
   }
 
   /// y[batch, out, T_out] = convtranspose1d(x[batch, in, T]) + bias. No allocation.
   void forward(const Scalar* x, std::ptrdiff_t batch, std::ptrdiff_t T, Scalar* y,
                Span<Scalar> scratch, ThreadPool* pool = nullptr) const noexcept {
     const std::ptrdiff_t Co = opt_.out_channels, k = opt_.kernel, To = opt_.out_length(T);
-    ADAPT3R_ASSERT(scratch.size() >= scratch_size(T, pool ? pool->threads() : 1),
+    ADAPT3R_ASSERT(scratch.size() >= scratch_count(T, pool ? pool->threads() : 1),
                    "nn::ConvTranspose1d::forward: scratch too small");
     Scalar* cols = scratch.data();
     const Span<Scalar> gemm_scratch = scratch.subspan(cols_size(T), scratch.size() - cols_size(T));

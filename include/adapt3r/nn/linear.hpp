@@ -52,13 +52,13 @@ class Linear {
   [[nodiscard]] std::ptrdiff_t out_features() const noexcept { return out_; }
 
   /// Returns the scratch elements forward() needs for `rows` rows on `threads` participants.
-  [[nodiscard]] std::size_t scratch_size(std::ptrdiff_t rows, int threads) const noexcept {
-    return gemm_scratch_size<Scalar>(rows, out_, in_, threads, false, true);
+  [[nodiscard]] std::size_t scratch_count(std::ptrdiff_t rows, int threads) const noexcept {
+    return gemm_scratch_count<Scalar>(rows, out_, in_, threads, false, true);
   }
 
   /// y[rows, out] = act(x[rows, in]·Wᵀ + b (+ y if accumulate)). ReLU is fused into the GEMM;
   /// other activations run as a second pass. x rows are `ldx` apart (default: in_features).
-  /// @pre y does not alias x; scratch.size() >= scratch_size(rows, threads). No allocation.
+  /// @pre y does not alias x; scratch.size() >= scratch_count(rows, threads). No allocation.
   void forward(const Scalar* x, std::ptrdiff_t rows, Scalar* y, Span<Scalar> scratch,
                ThreadPool* pool = nullptr, Activation act = Activation::none,
                bool accumulate = false, std::ptrdiff_t ldx = 0) const noexcept {

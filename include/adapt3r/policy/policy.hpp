@@ -7,6 +7,8 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <new>
+#include <optional>
 #include <string>
 #include <type_traits>
 #include <utility>
@@ -91,8 +93,9 @@ class Policy;
 
 /// Everything one controller thread needs: its ThreadPool (which the encoder and the head
 /// borrow), the encoder's workspace, the head's scratch, the chunk buffers and the episode state
-/// (temporal aggregation or the action queue, the noise generator). Made by Policy::make_workspace(); one per thread; act() and
-/// predict_chunk() never allocate.
+/// (temporal aggregation or the action queue, the noise generator). Every buffer is carved from
+/// one block (Policy::workspace_size(threads) bytes), allocated by Policy::make_workspace or handed
+/// in by the caller. One per thread; act() and predict_chunk() never allocate.
 template <class Scalar>
 class PolicyWorkspace {
  public:
@@ -100,10 +103,8 @@ class PolicyWorkspace {
   [[nodiscard]] encoder::EncoderWorkspace<Scalar>& encoder() noexcept { return enc_; }
   [[nodiscard]] const encoder::EncoderWorkspace<Scalar>& encoder() const noexcept { return enc_; }
   /// The last predicted chunk [C, A], un-normalised / in the normalised space.
-  [[nodiscard]] Span<const Scalar> chunk() const noexcept { return {chunk_.data(), chunk_.size()}; }
-  [[nodiscard]] Span<const Scalar> chunk_normalized() const noexcept {
-    return {chunk_norm_.data(), chunk_norm_.size()};
-  }
+  [[nodiscard]] Span<const Scalar> chunk() const noexcept { return chunk_; }
+  [[nodiscard]] Span<const Scalar> chunk_normalized() const noexcept { return chunk_norm_; }
   [[nodiscard]] const PolicyTimings& timings() const noexcept { return timings_; }
   /// Participants of the workspace's ThreadPool (1: the calling thread alone).
   [[nodiscard]] int threads() const noexcept { return pool_ ? pool_->threads() : 1; }
@@ -112,28 +113,24 @@ class PolicyWorkspace {
     enc_.time_stages = on;
     time_ = on;
   }
-  /// Bytes of the buffers this workspace holds: the encoder's (EncoderWorkspace::bytes()), the
-  /// head's scratch, the chunk buffers and the episode state (aggregation history of C·C·A
-  /// doubles, action queue). The thread pool's threads and their stacks are not counted.
-  [[nodiscard]] std::size_t memory_bytes() const noexcept {
-    std::size_t n = enc_.bytes() + head_.size_bytes() +
-                    (chunk_norm_.size() + chunk_.size() + noise_.size()) * sizeof(Scalar);
-    if (agg_ && queue_) {  // made by make_workspace; a default-constructed workspace has neither
-      const auto C = to_size(agg_->chunk_size()), A = to_size(agg_->action_dim());
-      n += C * C * A * sizeof(double) + to_size(queue_->action_horizon()) * A * sizeof(Scalar);
-    }
-    return n;
-  }
+  /// Bytes of the block every buffer is carved from (the encoder's buffers, scratch and FPS
+  /// sampler, the head's scratch, the chunk buffers, the aggregation history of C·C·A doubles and
+  /// the action queue): exactly Policy::workspace_size(threads()).bytes(). The thread pool's
+  /// threads and their stacks are not counted.
+  [[nodiscard]] std::size_t memory_bytes() const noexcept { return block_.size_bytes(); }
+  /// False when the block is the caller's (make_workspace(block, threads)).
+  [[nodiscard]] bool owns_memory() const noexcept { return block_.owns_memory(); }
 
  private:
   friend class Policy<Scalar>;
   std::unique_ptr<ThreadPool> pool_;  // declared first: destroyed after everything that borrows it
+  Workspace block_;
   encoder::EncoderWorkspace<Scalar> enc_;
-  Workspace head_;
-  std::vector<Scalar> chunk_norm_, chunk_, noise_;
+  Span<std::byte> head_;
+  Span<Scalar> chunk_norm_, chunk_, noise_;
   policy::NormalNoise rng_;
-  std::unique_ptr<TemporalAggregator<Scalar>> agg_;
-  std::unique_ptr<ActionQueue<Scalar>> queue_;
+  std::optional<TemporalAggregator<Scalar>> agg_;  // set by make_workspace
+  std::optional<ActionQueue<Scalar>> queue_;
   PolicyTimings timings_;
   bool time_ = false;
 };
@@ -166,6 +163,15 @@ class Policy {
       return e;
     }
     return load(ws.value(), options);
+  }
+
+  /// Loads from model-file bytes already in memory (no file system: e.g. a model linked into the
+  /// binary or read from flash). The tensors are copied; `model_bytes` may be dropped afterwards.
+  [[nodiscard]] static Result<Policy> load_from_memory(Span<const std::byte> model_bytes,
+                                                       const PolicyOptions& options = {}) {
+    ADAPT3R_TRY(auto file, io::Safetensors::parse(model_bytes));
+    ADAPT3R_TRY(auto ws, model::WeightStore::from(std::move(file)));
+    return load(ws, options);
   }
 
   /// Loads from an opened store (the tensors are copied; the store may be dropped afterwards).
@@ -222,31 +228,42 @@ class Policy {
     return encoder_.flops() + visit_head([](const auto& h) { return h.flops(); });
   }
 
-  /// Allocates a workspace for `threads` participants (1 = no threads) and resets its episode.
+  /// The memory of a workspace for `threads` participants (exact: PolicyWorkspace::memory_bytes()).
+  /// A controller with a static memory pool asks this first and hands make_workspace its block.
+  [[nodiscard]] WorkspaceSize workspace_size(int threads = 1) const noexcept {
+    BufferLayout measure;
+    PolicyWorkspace<Scalar> w;
+    carve_workspace(w, measure, threads < 1 ? 1 : threads);
+    WorkspaceSize size;
+    size.add<std::byte>(measure.size_bytes());
+    return size;
+  }
+
+  /// Makes a workspace for `threads` participants (1 = no threads), its buffers in one block it
+  /// allocates, and resets its episode. An allocation failure is an error, never a throw.
   [[nodiscard]] Result<PolicyWorkspace<Scalar>> make_workspace(int threads = 1) const {
     PolicyWorkspace<Scalar> w;
-    if (threads > 1) w.pool_ = std::make_unique<ThreadPool>(threads);
-    ADAPT3R_TRY(w.enc_, encoder_.make_workspace(w.pool_.get()));
-    const int T = w.threads();
-    const WorkspaceSize hs = visit_head([T](const auto& h) { return h.workspace_size(T); });
-    ADAPT3R_TRY(auto head, Workspace::create(hs.bytes()));
-    w.head_ = std::move(head);
-    const auto n = to_size(chunk_size() * action_dim());
-    w.chunk_norm_.assign(n, Scalar(0));
-    w.chunk_.assign(n, Scalar(0));
-    if (this->template head<heads::DiffusionPolicyHead<Scalar>>() != nullptr)
-      w.noise_.assign(n, Scalar(0));
-    w.agg_ = std::make_unique<TemporalAggregator<Scalar>>(chunk_size(), action_dim());
-    w.queue_ = std::make_unique<ActionQueue<Scalar>>(action_horizon(), action_dim());
-    reset(w);
-    return w;
+    ADAPT3R_RETURN_IF_ERROR(make_pool(w, threads));
+    ADAPT3R_TRY(w.block_, Workspace::create(workspace_size(w.threads()).bytes()));
+    return adopt(std::move(w));
+  }
+
+  /// As make_workspace(threads), in the caller's `block` (not owned: it must outlive the
+  /// workspace; at least workspace_size(threads).bytes(), 64-byte aligned, else an error naming
+  /// both sizes). With threads = 1 this allocates nothing at all.
+  [[nodiscard]] Result<PolicyWorkspace<Scalar>> make_workspace(Span<std::byte> block,
+                                                               int threads = 1) const {
+    PolicyWorkspace<Scalar> w;
+    ADAPT3R_RETURN_IF_ERROR(make_pool(w, threads));
+    ADAPT3R_TRY(w.block_, Workspace::borrow(block, workspace_size(w.threads()).bytes()));
+    return adopt(std::move(w));
   }
 
   /// Starts a new episode on `w` (the reference's policy.reset()): forgets the aggregation
   /// history / the queued actions and restarts the noise stream.
   void reset(PolicyWorkspace<Scalar>& w) const noexcept {
-    w.agg_->reset();
-    w.queue_->reset();
+    if (w.agg_) w.agg_->reset();
+    if (w.queue_) w.queue_->reset();
     w.rng_.reseed(opt_.noise_seed);
   }
 
@@ -321,9 +338,8 @@ class Policy {
       }
       in.noise = Span<const Scalar>(w.noise_.data(), n);
     }
-    const Status sh = visit_head([&](const auto& h) noexcept {
-      return h.forward(in, w.chunk_norm_.data(), w.head_.bytes(), pool);
-    });
+    const Status sh = visit_head(
+        [&](const auto& h) noexcept { return h.forward(in, w.chunk_norm_.data(), w.head_, pool); });
     if (sh != Status::ok) return fail(sh);
     if (const Status su = actions_.unnormalize(w.chunk_norm_.data(), w.chunk_.data());
         su != Status::ok)
@@ -334,6 +350,38 @@ class Policy {
       w.timings_.head = std::chrono::duration<double, std::milli>(t2 - t1).count();
     }
     return se;
+  }
+
+  static VoidResult make_pool(PolicyWorkspace<Scalar>& w, int threads) {
+    if (threads <= 1) return Ok{};
+    w.pool_.reset(new (std::nothrow) ThreadPool(threads));
+    if (!w.pool_)
+      return make_error(ErrorCode::invalid_argument,
+                        "Policy::make_workspace: cannot allocate a thread pool");
+    return Ok{};
+  }
+
+  // Carves w's buffers out of its block, hands the pool to the encoder and starts an episode.
+  Result<PolicyWorkspace<Scalar>> adopt(PolicyWorkspace<Scalar> w) const {
+    BufferLayout layout(w.block_.memory());
+    carve_workspace(w, layout, w.threads());
+    reset(w);
+    return w;
+  }
+
+  // The one layout of a PolicyWorkspace: measuring (workspace_size) or carving its block.
+  void carve_workspace(PolicyWorkspace<Scalar>& w, BufferLayout& layout,
+                       int threads) const noexcept {
+    encoder_.carve_workspace(w.enc_, layout, threads, w.pool_.get());
+    w.head_ =
+        layout.take(visit_head([threads](const auto& h) { return h.workspace_size(threads); }));
+    const auto n = to_size(chunk_size() * action_dim());
+    w.chunk_norm_ = layout.take<Scalar>(n);
+    w.chunk_ = layout.take<Scalar>(n);
+    if (this->template head<heads::DiffusionPolicyHead<Scalar>>() != nullptr)
+      w.noise_ = layout.take<Scalar>(n);
+    w.agg_.emplace(chunk_size(), action_dim(), layout);
+    w.queue_.emplace(action_horizon(), action_dim(), layout);
   }
 
   PolicyOptions opt_;

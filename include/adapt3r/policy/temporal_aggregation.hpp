@@ -7,8 +7,10 @@
 #include <cstring>
 #include <vector>
 
+#include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/index.hpp"
+#include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
 
 namespace adapt3r::policy {
@@ -24,18 +26,32 @@ namespace adapt3r::policy {
 /// history rows (rows past m contribute +0.0, so signed zeros come out as numpy's), is divided by
 /// m in double and rounded to Scalar once. History is limited to the last C chunks.
 ///
-/// Memory: C·C·A doubles, allocated at construction; push/current never allocate.
+/// Memory: C·C·A doubles (workspace_size), owned or carved from a workspace's block at
+/// construction; push/current never allocate.
 template <class Scalar>
 class TemporalAggregator {
  public:
   using Index = std::ptrdiff_t;
 
-  /// @pre chunk_size >= 1, action_dim >= 1
+  /// Owns its history (a std::vector, allocated here). @pre chunk_size >= 1, action_dim >= 1
   TemporalAggregator(Index chunk_size, Index action_dim)
-      : C_(chunk_size), A_(action_dim), history_(to_size(chunk_size * chunk_size * action_dim)) {
+      : C_(chunk_size), A_(action_dim), owned_(history_count(chunk_size, action_dim)) {
+    ADAPT3R_ASSERT(chunk_size >= 1 && action_dim >= 1,
+                   "TemporalAggregator: chunk_size and action_dim must be >= 1");
+    history_ = Span<double>(owned_.data(), owned_.size());
+  }
+  /// Carves its history from `layout` (a workspace's block, or a measuring pass).
+  TemporalAggregator(Index chunk_size, Index action_dim, BufferLayout& layout) noexcept
+      : C_(chunk_size),
+        A_(action_dim),
+        history_(layout.take<double>(history_count(chunk_size, action_dim))) {
     ADAPT3R_ASSERT(chunk_size >= 1 && action_dim >= 1,
                    "TemporalAggregator: chunk_size and action_dim must be >= 1");
   }
+  TemporalAggregator(TemporalAggregator&&) noexcept = default;
+  TemporalAggregator& operator=(TemporalAggregator&&) noexcept = default;
+  TemporalAggregator(const TemporalAggregator&) = delete;  // the copy would share the history
+  TemporalAggregator& operator=(const TemporalAggregator&) = delete;
 
   [[nodiscard]] Index chunk_size() const noexcept { return C_; }
   [[nodiscard]] Index action_dim() const noexcept { return A_; }
@@ -93,28 +109,47 @@ class TemporalAggregator {
   }
 
  private:
+  static std::size_t history_count(Index C, Index A) noexcept {
+    return C >= 1 && A >= 1 ? to_size(C * C * A) : 0;
+  }
+
   Index C_, A_;
-  Index n_ = 0;                  // valid history rows, min(pushes since reset, C)
-  Index newest_ = 0;             // ring slot of the newest chunk
-  std::vector<double> history_;  // C ring slots of C·A values
+  Index n_ = 0;                // valid history rows, min(pushes since reset, C)
+  Index newest_ = 0;           // ring slot of the newest chunk
+  std::vector<double> owned_;  // the history, when the aggregator owns it
+  Span<double> history_;       // C ring slots of C·A values
 };
 
 /// The authors' no-aggregation path (`ChunkPolicy._get_action_no_agg`, heads.md §1.4), batch 1:
 /// when the queue is empty the model is queried and the first min(action_horizon, C) actions of
 /// its chunk are queued; every step pops the front one.
 ///
-/// Memory: action_horizon·A values, allocated at construction; refill/pop never allocate.
+/// Memory: action_horizon·A values, owned or carved from a workspace's block at construction;
+/// refill/pop never allocate.
 template <class Scalar>
 class ActionQueue {
  public:
   using Index = std::ptrdiff_t;
 
-  /// @pre action_horizon >= 1, action_dim >= 1
+  /// Owns its actions (a std::vector, allocated here). @pre action_horizon >= 1, action_dim >= 1
   ActionQueue(Index action_horizon, Index action_dim)
-      : H_(action_horizon), A_(action_dim), actions_(to_size(action_horizon * action_dim)) {
+      : H_(action_horizon), A_(action_dim), owned_(actions_count(action_horizon, action_dim)) {
+    ADAPT3R_ASSERT(action_horizon >= 1 && action_dim >= 1,
+                   "ActionQueue: action_horizon and action_dim must be >= 1");
+    actions_ = Span<Scalar>(owned_.data(), owned_.size());
+  }
+  /// Carves its actions from `layout` (a workspace's block, or a measuring pass).
+  ActionQueue(Index action_horizon, Index action_dim, BufferLayout& layout) noexcept
+      : H_(action_horizon),
+        A_(action_dim),
+        actions_(layout.take<Scalar>(actions_count(action_horizon, action_dim))) {
     ADAPT3R_ASSERT(action_horizon >= 1 && action_dim >= 1,
                    "ActionQueue: action_horizon and action_dim must be >= 1");
   }
+  ActionQueue(ActionQueue&&) noexcept = default;
+  ActionQueue& operator=(ActionQueue&&) noexcept = default;
+  ActionQueue(const ActionQueue&) = delete;  // the copy would share the actions
+  ActionQueue& operator=(const ActionQueue&) = delete;
 
   [[nodiscard]] Index action_horizon() const noexcept { return H_; }
   /// True when the model must be queried before the next pop().
@@ -154,9 +189,14 @@ class ActionQueue {
   }
 
  private:
+  static std::size_t actions_count(Index H, Index A) noexcept {
+    return H >= 1 && A >= 1 ? to_size(H * A) : 0;
+  }
+
   Index H_, A_;
   Index next_ = 0, size_ = 0;
-  std::vector<Scalar> actions_;
+  std::vector<Scalar> owned_;  // the actions, when the queue owns them
+  Span<Scalar> actions_;
 };
 
 }  // namespace adapt3r::policy

@@ -53,8 +53,8 @@
 #include <limits>
 #include <type_traits>
 #include <utility>
-#include <vector>
 
+#include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/index.hpp"
 #include "adapt3r/core/span.hpp"
@@ -165,22 +165,39 @@ class FarthestPointSampler {
   /// zero-masked clouds, bench/RESULTS.md; below it brute force is as fast or faster).
   static constexpr std::ptrdiff_t kPrunedMinPoints = 2048;
 
-  /// Allocates the workspace for clouds of up to `max_points` rows with up to `max_dims` columns
-  /// used by the metric. Allocation failure behaves as std::vector's.
+  /// A sampler for clouds of up to `max_points` rows with up to `max_dims` columns used by the
+  /// metric, owning its buffers (one block of workspace_size(max_points, max_dims)). Never
+  /// throws: if the block cannot be allocated, max_points() is 0 and sample() refuses every
+  /// non-empty cloud (invalid_argument).
   explicit FarthestPointSampler(std::ptrdiff_t max_points, std::ptrdiff_t max_dims,
-                                Metric metric = Metric{})
-      : metric_(std::move(metric)),
-        max_points_(max_points < 0 ? 0 : max_points),
-        max_dims_(max_dims < 0 ? 0 : max_dims) {
-    const auto n = to_size(max_points_);
-    const auto d = to_size(max_dims_);
-    const auto pad = to_size(detail::kRangePadding<Scalar>);
-    dist_.resize(n + pad);
-    if constexpr (kSeparable) {
-      soa_.resize(n * d + pad);
-      sample_.resize(d);
-      buckets_.reserve(max_points_, std::min(max_dims_, kPrunedMaxDims));
-    }
+                                Metric metric = Metric{}) noexcept
+      : metric_(std::move(metric)) {
+    const auto mp = max_points < 0 ? 0 : max_points, md = max_dims < 0 ? 0 : max_dims;
+    auto block = Workspace::create(workspace_size(mp, md).bytes());
+    if (!block) return;
+    owned_ = std::move(block.value());
+    BufferLayout layout(owned_.memory());
+    carve(layout, mp, md);
+  }
+
+  /// The same sampler with its buffers carved from `layout` (a workspace's block, or a
+  /// measuring pass): allocates nothing.
+  FarthestPointSampler(std::ptrdiff_t max_points, std::ptrdiff_t max_dims, BufferLayout& layout,
+                       Metric metric = Metric{}) noexcept
+      : metric_(std::move(metric)) {
+    carve(layout, max_points < 0 ? 0 : max_points, max_dims < 0 ? 0 : max_dims);
+  }
+
+  FarthestPointSampler() noexcept = default;
+
+  /// The memory a sampler for `max_points` × `max_dims` uses (exact).
+  [[nodiscard]] static WorkspaceSize workspace_size(std::ptrdiff_t max_points,
+                                                    std::ptrdiff_t max_dims) noexcept {
+    BufferLayout measure;
+    FarthestPointSampler s(max_points, max_dims, measure);
+    WorkspaceSize size;
+    size.add<std::byte>(measure.size_bytes());
+    return size;
   }
 
   [[nodiscard]] std::ptrdiff_t max_points() const noexcept { return max_points_; }
@@ -499,12 +516,27 @@ class FarthestPointSampler {
     }
   }
 
+  void carve(BufferLayout& layout, std::ptrdiff_t max_points, std::ptrdiff_t max_dims) noexcept {
+    max_points_ = max_points;
+    max_dims_ = max_dims;
+    const auto n = to_size(max_points_);
+    const auto d = to_size(max_dims_);
+    const auto pad = to_size(detail::kRangePadding<Scalar>);
+    dist_ = layout.take<Scalar>(n + pad);
+    if constexpr (kSeparable) {
+      soa_ = layout.take<Scalar>(n * d + pad);
+      sample_ = layout.take<Scalar>(d);
+      buckets_.carve(layout, max_points_, std::min(max_dims_, kPrunedMaxDims));
+    }
+  }
+
   Metric metric_;
-  std::ptrdiff_t max_points_;
-  std::ptrdiff_t max_dims_;
-  std::vector<Scalar> dist_;
-  std::vector<Scalar> soa_;     // coordinate k of position j at soa_[k * max_points_ + j]
-  std::vector<Scalar> sample_;  // the current sample's coordinates
+  Workspace owned_;  // the block, when the sampler owns its buffers
+  std::ptrdiff_t max_points_ = 0;
+  std::ptrdiff_t max_dims_ = 0;
+  Span<Scalar> dist_;
+  Span<Scalar> soa_;     // coordinate k of position j at soa_[k * max_points_ + j]
+  Span<Scalar> sample_;  // the current sample's coordinates
   struct NoBuckets {};
   std::conditional_t<kSeparable, detail::BucketIndex<Scalar, Metric>, NoBuckets> buckets_;
 };

@@ -55,7 +55,7 @@ class PackedWeights {
     return StreamedMatrix<Scalar>::padded_columns(N);
   }
   /// Scratch elements of the packed B [K, ldb(N)].
-  [[nodiscard]] std::size_t scratch_size(didx N) const noexcept {
+  [[nodiscard]] std::size_t scratch_count(didx N) const noexcept {
     return align_workspace(to_size(m_.depth() * ldb(N)) * sizeof(Scalar)) / sizeof(Scalar);
   }
 
@@ -117,8 +117,8 @@ class DiffusionConv1d : public DiffusionConvBase<Scalar> {
 
   [[nodiscard]] didx out_length(didx T) const noexcept { return (T + 2 * pad_ - k_) / stride_ + 1; }
   [[nodiscard]] didx out_channels() const noexcept { return cout_; }
-  [[nodiscard]] std::size_t scratch_size(didx T, int /*threads*/) const noexcept {
-    return w_.scratch_size(out_length(T));
+  [[nodiscard]] std::size_t scratch_count(didx T, int /*threads*/) const noexcept {
+    return w_.scratch_count(out_length(T));
   }
   [[nodiscard]] double macs(didx T) const noexcept {
     return static_cast<double>(cout_) * static_cast<double>(cin_ * k_) *
@@ -172,8 +172,8 @@ class DiffusionConvTranspose1d : public DiffusionConvBase<Scalar> {
 
   [[nodiscard]] didx out_length(didx T) const noexcept { return (T - 1) * stride_ - 2 * pad_ + k_; }
   /// Scratch elements: the column buffer plus the GEMM's.
-  [[nodiscard]] std::size_t scratch_size(didx T, int /*threads*/) const noexcept {
-    return cols_size(T) + w_.scratch_size(T);
+  [[nodiscard]] std::size_t scratch_count(didx T, int /*threads*/) const noexcept {
+    return cols_size(T) + w_.scratch_count(T);
   }
   [[nodiscard]] double macs(didx T) const noexcept {
     return static_cast<double>(cout_ * k_) * static_cast<double>(cin_) * static_cast<double>(T);

@@ -95,9 +95,9 @@ class PostNormEncoderLayer {
 
  private:
   [[nodiscard]] std::size_t scratch(Index S, int threads) const noexcept {
-    std::size_t g = attn_.scratch_size(S, S, threads);
-    g = std::max(g, linear1_.scratch_size(S, threads));
-    return std::max(g, linear2_.scratch_size(S, threads));
+    std::size_t g = attn_.scratch_count(S, S, threads);
+    g = std::max(g, linear1_.scratch_count(S, threads));
+    return std::max(g, linear2_.scratch_count(S, threads));
   }
 
   nn::MultiheadAttention<Scalar> attn_;
@@ -180,10 +180,10 @@ class PostNormDecoderLayer {
 
  private:
   [[nodiscard]] std::size_t scratch(Index L, Index S, int threads) const noexcept {
-    std::size_t g = self_attn_.scratch_size(L, L, threads);
-    g = std::max(g, cross_attn_.scratch_size(L, S, threads));
-    g = std::max(g, linear1_.scratch_size(L, threads));
-    return std::max(g, linear2_.scratch_size(L, threads));
+    std::size_t g = self_attn_.scratch_count(L, L, threads);
+    g = std::max(g, cross_attn_.scratch_count(L, S, threads));
+    g = std::max(g, linear1_.scratch_count(L, threads));
+    return std::max(g, linear2_.scratch_count(L, threads));
   }
 
   nn::MultiheadAttention<Scalar> self_attn_, cross_attn_;
@@ -279,11 +279,11 @@ class GptBlock {
  private:
   [[nodiscard]] std::size_t scratch(Index T, int threads) const noexcept {
     const Index hd = E_ / H_;
-    std::size_t g = nn::attention_scratch_size<Scalar>(T, T, hd, hd, threads);
-    g = std::max(g, c_attn_.scratch_size(T, threads));
-    g = std::max(g, attn_proj_.scratch_size(T, threads));
-    g = std::max(g, fc_.scratch_size(T, threads));
-    return std::max(g, mlp_proj_.scratch_size(T, threads));
+    std::size_t g = nn::attention_scratch_count<Scalar>(T, T, hd, hd, threads);
+    g = std::max(g, c_attn_.scratch_count(T, threads));
+    g = std::max(g, attn_proj_.scratch_count(T, threads));
+    g = std::max(g, fc_.scratch_count(T, threads));
+    return std::max(g, mlp_proj_.scratch_count(T, threads));
   }
 
   nn::LayerNorm<Scalar> ln1_, ln2_;

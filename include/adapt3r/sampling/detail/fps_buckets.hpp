@@ -6,8 +6,8 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
-#include <vector>
 
+#include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/index.hpp"
 #include "adapt3r/core/span.hpp"
@@ -33,38 +33,39 @@ namespace adapt3r::sampling::detail {
 template <class Scalar, class Metric>
 class BucketIndex {
  public:
-  /// Smallest accepted target bucket size: it bounds the counting-sort scratch (reserve()).
+  /// Smallest accepted target bucket size: it bounds the counting-sort scratch (carve()).
   static constexpr std::ptrdiff_t kMinTargetBucket = 16;
   static constexpr int kMaxDepth = 16;
 
-  void reserve(std::ptrdiff_t max_points, std::ptrdiff_t max_dims) {
+  /// Lays out the buffers for clouds of up to max_points rows and max_dims columns.
+  void carve(BufferLayout& layout, std::ptrdiff_t max_points, std::ptrdiff_t max_dims) noexcept {
     const auto n = to_size(max_points);
     const auto d = to_size(max_dims);
     max_points_ = max_points;
     const auto pad = to_size(kRangePadding<Scalar>);
-    soa_.resize(n * d + pad);
-    dist_.resize(n + pad);
-    order_.resize(n);
-    scratch_.resize(n);
-    cell_.resize(n);
+    soa_ = layout.take<Scalar>(n * d + pad);
+    dist_ = layout.take<Scalar>(n + pad);
+    order_ = layout.take<std::ptrdiff_t>(n);
+    scratch_ = layout.take<std::ptrdiff_t>(n);
+    cell_ = layout.take<std::int32_t>(n);
     // Each level of the split stack holds <= n / kMinTargetBucket + 2 cells; kMaxDepth levels.
-    hist_.resize(n + 2 * kMaxDepth + 8);
+    hist_ = layout.take<std::ptrdiff_t>(n + 2 * kMaxDepth + 8);
     const std::size_t nb = n + 1;
-    bucket_begin_.resize(nb);
-    bucket_end_.resize(nb);
-    bucket_pos_.resize(nb);
-    bucket_max_.resize(nb);
-    lower_bound_.resize(nb);
-    box_lo_.resize(nb * d);
-    box_hi_.resize(nb * d);
+    bucket_begin_ = layout.take<std::ptrdiff_t>(nb);
+    bucket_end_ = layout.take<std::ptrdiff_t>(nb);
+    bucket_pos_ = layout.take<std::ptrdiff_t>(nb);
+    bucket_max_ = layout.take<Scalar>(nb);
+    lower_bound_ = layout.take<Scalar>(nb);
+    box_lo_ = layout.take<Scalar>(nb * d);
+    box_hi_ = layout.take<Scalar>(nb * d);
     std::size_t p = 1;
     while (p < nb) p *= 2;
-    tree_.resize(2 * p);
+    tree_ = layout.take<std::ptrdiff_t>(2 * p);
   }
 
   /// Groups the selectable rows of `points` (first `dims` columns) into buckets. Returns false,
   /// building nothing, when a row has a NaN/inf coordinate and `drop_non_finite` is false.
-  /// @pre points.rows() <= max_points, dims <= max_dims of reserve()
+  /// @pre points.rows() <= max_points, dims <= max_dims of carve()
   bool build(const PointsView<Scalar>& points, std::ptrdiff_t dims,
              Span<const std::uint8_t> exclude, bool drop_non_finite, std::ptrdiff_t target,
              std::ptrdiff_t max) noexcept {
@@ -336,17 +337,16 @@ class BucketIndex {
   std::ptrdiff_t target_ = 128;
   std::ptrdiff_t max_bucket_ = 384;
   bool highest_ = false;
-  std::vector<Scalar> soa_;              // coordinate k of position q at soa_[k * max_points_ + q]
-  std::vector<Scalar> dist_;             // by position
-  std::vector<std::ptrdiff_t> order_;    // position -> original index
-  std::vector<std::ptrdiff_t> scratch_;  // counting-sort buffer
-  std::vector<std::int32_t> cell_;
-  std::vector<std::ptrdiff_t> hist_;
-  std::vector<std::ptrdiff_t> bucket_begin_, bucket_end_, bucket_pos_;
-  std::vector<Scalar> bucket_max_, lower_bound_;
-  std::vector<Scalar> box_lo_, box_hi_;  // coordinate k of bucket b at [k * (max_points_ + 1) + b]
-  std::vector<std::ptrdiff_t>
-      tree_;  // tournament tree over buckets, leaves at [leaves_, 2 leaves_)
+  Span<Scalar> soa_;              // coordinate k of position q at soa_[k * max_points_ + q]
+  Span<Scalar> dist_;             // by position
+  Span<std::ptrdiff_t> order_;    // position -> original index
+  Span<std::ptrdiff_t> scratch_;  // counting-sort buffer
+  Span<std::int32_t> cell_;
+  Span<std::ptrdiff_t> hist_;
+  Span<std::ptrdiff_t> bucket_begin_, bucket_end_, bucket_pos_;
+  Span<Scalar> bucket_max_, lower_bound_;
+  Span<Scalar> box_lo_, box_hi_;  // coordinate k of bucket b at [k * (max_points_ + 1) + b]
+  Span<std::ptrdiff_t> tree_;     // tournament tree over buckets, leaves at [leaves_, 2 leaves_)
 };
 
 }  // namespace adapt3r::sampling::detail
