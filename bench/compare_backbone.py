@@ -21,8 +21,8 @@ sys.path.insert(0, os.path.join(ROOT, "tools"))
 import torch  # noqa: E402
 from torchvision.ops import FeaturePyramidNetwork  # noqa: E402
 
-import st_io  # noqa: E402
 from fixtures.backbone import ClipStemLayer1  # noqa: E402
+from reference import st_io  # noqa: E402
 
 
 def run_ours(build):

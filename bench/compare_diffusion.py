@@ -24,9 +24,9 @@ sys.path.insert(0, os.path.join(ROOT, "tools"))
 
 import torch  # noqa: E402
 
-import authors_diffusion as ad  # noqa: E402
-import st_io  # noqa: E402
 from fixtures.diffusion import lattice_tensor, PREFIX  # noqa: E402
+from reference import authors_diffusion as ad  # noqa: E402
+from reference import st_io  # noqa: E402
 
 PRECISION = {0: "float32", 1: "bf16", 2: "fp16"}
 

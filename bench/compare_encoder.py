@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 # SPDX-License-Identifier: MIT
 """The whole Adapt3R encoder and its stages: adapt3r's bench_encoder beside the PyTorch reference
-(tools/reference_encoder.py) on the same model and observation files
+(tools/reference/reference_encoder.py) on the same model and observation files
 (tests/data/encoder/e2e_reference.*: 2 cameras 128x128, hidden 60, 512 points, feat FPS), on 1
 and 2 threads, in the same run, with the GEMM peak measured in that run.
 
@@ -85,8 +85,8 @@ def torch_worker(threads, reps):
     import torch
     torch.set_num_threads(threads)
     sys.path.insert(0, os.path.join(ROOT, "tools"))
-    import reference_encoder as ref
-    import st_io
+    from reference import reference_encoder as ref
+    from reference import st_io
     model, obs = st_io.load(MODEL), st_io.load(OBS)
     L = ref.LoadedEncoder(model)
     e = L.cfg["encoder"]
@@ -176,7 +176,7 @@ def main():
     if not args.torch_only and not args.build:
         ap.error("BUILD_DIR is required unless --torch-only")
     sys.path.insert(0, os.path.join(ROOT, "tools"))
-    import st_io
+    from reference import st_io
     cfg = json.loads(st_io.load(MODEL)[1]["adapt3r.config"])
     flops, stage_flops = reference_flops(cfg)
     before = load1()

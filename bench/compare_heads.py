@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
 # SPDX-License-Identifier: MIT
 """The ACT head (chunk 10) and the BAKU head (chunk 15) at the paper sizes, batch 1, in adapt3r and in
-PyTorch (CPU, the authors' modules of tools/authors_heads.py as they execute, i.e. ACT with all 7
-decoder layers), with the same weights and inputs (the parity fixtures' hash recipe), on 1 and 2
-threads, in the same run; plus the GEMM peak measured in the same run (bench_gemm at 1024³).
+PyTorch (CPU, the authors' modules of tools/reference/authors_heads.py as they execute, i.e. ACT
+with all 7 decoder layers), with the same weights and inputs (the parity fixtures' hash recipe), on
+1 and 2 threads, in the same run; plus the GEMM peak measured in the same run (bench_gemm at 1024³).
 
   /usr/bin/python3 bench/compare_heads.py BUILD_DIR     (BUILD_DIR: a Release -DADAPT3R_NATIVE=ON build
                                                           with the bench_heads and bench_gemm targets)
@@ -24,10 +24,10 @@ sys.path.insert(0, HERE)
 
 import torch  # noqa: E402
 
-import authors_heads as ah  # noqa: E402
-import st_io  # noqa: E402
 from compare_backbone import gemm_peak  # noqa: E402
 from fixtures import heads as fx  # noqa: E402
+from reference import authors_heads as ah  # noqa: E402
+from reference import st_io  # noqa: E402
 
 CASES = {"act_c10": "BM_act_c10", "baku_c15": "BM_baku_c15"}
 

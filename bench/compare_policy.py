@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 # SPDX-License-Identifier: MIT
 """The whole pipeline, RGB-D observation → action chunk, in adapt3r (bench/policy/bench_policy) and in
-PyTorch CPU (the authors' modules: tools/reference_encoder.py + tools/authors_heads.py /
-tools/authors_diffusion.py, FPS as a vectorised torch loop), with the same weights (the demo model
-files bench_policy writes) on the same observation (data/sample), on 1 and 2 threads, in the same
-run; plus the GEMM peak of that run (bench_gemm at 1024³, best of ours, Eigen and OpenBLAS).
+PyTorch CPU (the authors' modules: tools/reference/reference_encoder.py +
+tools/reference/authors_heads.py / tools/reference/authors_diffusion.py, FPS as a vectorised torch
+loop), with the same weights (the demo model files bench_policy writes) on the same observation
+(data/sample), on 1 and 2 threads, in the same run; plus the GEMM peak of that run (bench_gemm at
+1024³, best of ours, Eigen and OpenBLAS).
 
   /usr/bin/python3 bench/compare_policy.py BUILD_DIR [--heads act,baku,diffusion_policy]
 
@@ -27,12 +28,12 @@ sys.path.insert(0, HERE)
 
 import torch  # noqa: E402
 
-import authors_diffusion  # noqa: E402
-import authors_format as af  # noqa: E402
-import authors_heads  # noqa: E402
-import reference_encoder as ref  # noqa: E402
-import st_io  # noqa: E402
 from compare_backbone import gemm_peak  # noqa: E402
+from reference import authors_diffusion  # noqa: E402
+from reference import authors_format as af  # noqa: E402
+from reference import authors_heads  # noqa: E402
+from reference import reference_encoder as ref  # noqa: E402
+from reference import st_io  # noqa: E402
 
 CHUNK = {"act": 10, "baku": 15, "diffusion_policy": 8}
 

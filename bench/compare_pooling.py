@@ -9,8 +9,9 @@ on 1 and 2 threads.
   /usr/bin/python3 bench/compare_pooling.py --build-dir DIR --no-build
 
 Builds (unless --no-build) `bench_pooling` and `bench_gemm` in a Release + ADAPT3R_NATIVE=ON tree,
-runs them with repetitions (median of real time), runs PyTorch's module (tools/authors_format.py,
-fp32, no_grad, one process per thread count with OMP_NUM_THREADS set before torch loads), and
+runs them with repetitions (median of real time), runs PyTorch's module
+(tools/reference/authors_format.py, fp32, no_grad, one process per thread count with
+OMP_NUM_THREADS set before torch loads), and
 prints: time per forward, speed ratio (PyTorch time / our time; >= 1 means not slower; PyTorch
 is timed with its default OpenMP waiting and with OMP_WAIT_POLICY=PASSIVE, the faster counts), our
 GFLOP/s, the GEMM peak (best of ours / Eigen / OpenBLAS at 1024^3 from bench_gemm, same threads,
@@ -37,7 +38,7 @@ def torch_worker(threads, min_time, repetitions):
     import torch
     torch.set_num_threads(threads)
     sys.path.insert(0, os.path.join(ROOT, "tools"))
-    import authors_format as af
+    from reference import authors_format as af
     torch.manual_seed(0)
     m = af.AttentionExtractor(IN, OUT, False, "none", HIDDEN, HEADS).eval()
     x = torch.randn(1, 1, POINTS, IN)

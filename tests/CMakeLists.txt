@@ -50,7 +50,7 @@ function(adapt3r_add_native_test name)
 endfunction()
 
 # The committed fixtures of `area` still match what PyTorch produces (only where Debian's torch
-# exists): tools/gen_fixtures.py --check --area <area>.
+# exists): tools/fixtures/gen_fixtures.py --check --area <area>.
 find_program(ADAPT3R_SYSTEM_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(ADAPT3R_SYSTEM_PYTHON)
   execute_process(COMMAND ${ADAPT3R_SYSTEM_PYTHON} -c "import torch, numpy"
@@ -59,7 +59,7 @@ endif()
 function(adapt3r_add_fixture_check area)
   if(ADAPT3R_SYSTEM_PYTHON AND _adapt3r_no_torch EQUAL 0)
     add_test(NAME ${area}_fixtures_up_to_date
-             COMMAND ${ADAPT3R_SYSTEM_PYTHON} ${PROJECT_SOURCE_DIR}/tools/gen_fixtures.py --check --area ${area})
+             COMMAND ${ADAPT3R_SYSTEM_PYTHON} ${PROJECT_SOURCE_DIR}/tools/fixtures/gen_fixtures.py --check --area ${area})
     set_tests_properties(${area}_fixtures_up_to_date PROPERTIES TIMEOUT 600)
   endif()
 endfunction()

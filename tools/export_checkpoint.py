@@ -24,10 +24,9 @@ import sys
 
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # tools/, the import root
 
-import st_io  # noqa: E402
+from reference import st_io  # noqa: E402
 
 FORMAT_VERSION = "1"
 SOURCE = "pairlab/Adapt3R@9563f06"

@@ -99,13 +99,13 @@ stage_fixtures() {
   # PyTorch modules (gen_fixtures.py --check, see its docstring).
   (
     set -e
-    /usr/bin/python3 tools/gen_io_fixtures.py "$tmp/io"
+    /usr/bin/python3 tools/fixtures/gen_io_fixtures.py "$tmp/io"
     diff -r "$tmp/io" tests/data/io
-    /usr/bin/python3 tools/fixtures_geometry.py "$tmp/geometry"
+    /usr/bin/python3 tools/fixtures/fixtures_geometry.py "$tmp/geometry"
     cmp "$tmp/geometry/geometry_fixture.safetensors" tests/data/geometry/geometry_fixture.safetensors
-    /usr/bin/python3 tools/make_sample.py "$tmp/sample"
+    /usr/bin/python3 tools/fixtures/make_sample.py "$tmp/sample"
     cmp "$tmp/sample/observation.safetensors" data/sample/observation.safetensors
-    /usr/bin/python3 tools/gen_fixtures.py --check
+    /usr/bin/python3 tools/fixtures/gen_fixtures.py --check
   )
   local rc=$?
   rm -rf "$tmp"
@@ -250,20 +250,20 @@ cross_aarch64_policy_tests="test_core test_camera test_geometry test_geometry_ex
 stage_cross() {
   export ADAPT3R_BUILD_ROOT="$builds" ADAPT3R_TEST_JOBS="$jobs"
   if [ "$cross" = all ]; then
-    tools/run_cross_tests.sh "aarch64 armhf s390x" "" >&3
+    tools/ci/run_cross_tests.sh "aarch64 armhf s390x" "" >&3
   else
     local rc=0
     if [ "$cross" = policy ]; then
       ADAPT3R_CROSS_TESTS="$cross_aarch64_policy_tests" \
-        tools/run_cross_tests.sh aarch64 "$cross_aarch64_policy_areas" >&3 || rc=1
+        tools/ci/run_cross_tests.sh aarch64 "$cross_aarch64_policy_areas" >&3 || rc=1
     else
-      tools/run_cross_tests.sh aarch64 "$cross_aarch64_areas" >&3 || rc=1
+      tools/ci/run_cross_tests.sh aarch64 "$cross_aarch64_areas" >&3 || rc=1
     fi
     # The whole-policy example takes 150-440 s under qemu-s390x; it runs on aarch64 here and on
     # s390x with --full (the byte-swapping reads it relies on are test_observation's and test_io's).
     ADAPT3R_CROSS_EXCLUDE='^no_exceptions_example$' \
-      tools/run_cross_tests.sh s390x "core;io;model;observation" >&3 || rc=1
-    tools/run_cross_tests.sh armhf "core;io;model" >&3 || rc=1
+      tools/ci/run_cross_tests.sh s390x "core;io;model;observation" >&3 || rc=1
+    tools/ci/run_cross_tests.sh armhf "core;io;model" >&3 || rc=1
     return $rc
   fi
 }

@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 # SPDX-License-Identifier: MIT
 """Tests of tools/export_checkpoint.py on authors'-format checkpoints built by
-tools/authors_format.py: every unsupported configuration is rejected with its reason, DP's EMA
-shadow parameters map to the right names, the duplicate encoder copy is checked and dropped, and
-the CLI's exit codes. (Drift of the committed fixtures is checked by tools/run_tests.sh with
-`tools/gen_fixtures.py --check`.) Run: /usr/bin/python3 tests/encoder/test_export_checkpoint.py"""
+tools/reference/authors_format.py: every unsupported configuration is rejected with its reason,
+DP's EMA shadow parameters map to the right names, the duplicate encoder copy is checked and
+dropped, and the CLI's exit codes. (Drift of the committed fixtures is checked by
+tools/run_tests.sh with `tools/fixtures/gen_fixtures.py --check`.)
+Run: /usr/bin/python3 tests/encoder/test_export_checkpoint.py"""
 import copy
 import os
 import subprocess
@@ -19,9 +20,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 TOOLS = os.path.join(ROOT, "tools")
 sys.path.insert(0, TOOLS)
 
-import authors_format as af  # noqa: E402
 import export_checkpoint as ex  # noqa: E402
-import st_io  # noqa: E402
+from reference import authors_format as af  # noqa: E402
+from reference import st_io  # noqa: E402
 
 SMALL = dict(hidden_dim=12, embed_dim=24, chunk_size=8, n_tasks=2, num_points=16,
              extractor=dict(hidden_dim=16, num_heads=2))

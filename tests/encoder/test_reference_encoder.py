@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 # SPDX-License-Identifier: MIT
-"""Self-checks of tools/reference_encoder.py, the PyTorch oracle of the end-to-end encoder
+"""Self-checks of tools/reference/reference_encoder.py, the PyTorch oracle of the end-to-end encoder
 fixtures: each stage against an independent computation (numpy float16/float32 emulation, a
 scalar DGL loop, float64 maths), never against the reference itself. Needs Debian's python3-torch
 and python3-torchvision. Run: /usr/bin/python3 tests/encoder/test_reference_encoder.py"""
@@ -17,10 +17,10 @@ TOOLS = os.path.join(ROOT, "tools")
 DATA = os.path.join(ROOT, "tests", "data", "encoder")
 sys.path.insert(0, TOOLS)
 
-import authors_format as af  # noqa: E402
-import fixtures_geometry as fg  # noqa: E402
-import reference_encoder as ref  # noqa: E402
-import st_io  # noqa: E402
+from fixtures import fixtures_geometry as fg  # noqa: E402
+from reference import authors_format as af  # noqa: E402
+from reference import reference_encoder as ref  # noqa: E402
+from reference import st_io  # noqa: E402
 
 f32 = np.float32
 CONFIGS = ("reference", "h120_pos_ln", "mimicgen_none", "native_fp32")
@@ -93,7 +93,8 @@ class Deprojection(unittest.TestCase):
             depth_m = o["depth"].astype(f32) / f32(1000)
             want = []
             for c in range(depth_m.shape[0]):
-                if depth_m.shape[1] == fg.H:   # tools/fixtures_geometry.py's emulation (128 x 128 only)
+                # tools/fixtures/fixtures_geometry.py's emulation (128 x 128 only)
+                if depth_m.shape[1] == fg.H:
                     w16, _ = fg.world_points(fg.camera_points(depth_m[c], o["intrinsics"][c]), o["extrinsics"][c])
                 else:
                     w16 = fp16_world(depth_m[c], o["intrinsics"][c], o["extrinsics"][c])

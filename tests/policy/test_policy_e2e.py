@@ -1,10 +1,10 @@
 #!/usr/bin/env python3
 # SPDX-License-Identifier: MIT
 """End to end, from authors'-format checkpoints to actions: for each configuration below, build a
-seeded authors'-format policy (tools/authors_format.py), torch.save it as a .pth checkpoint, export
-it with tools/export_checkpoint.py (the CLI), run the C++ `adapt3r-run` on a rendered observation,
-and compare its action chunk and z with PyTorch (tools/reference_encoder.py + the authors' head
-modules + the normalizer, numpy float32).
+seeded authors'-format policy (tools/reference/authors_format.py), torch.save it as a .pth
+checkpoint, export it with tools/export_checkpoint.py (the CLI), run the C++ `adapt3r-run` on a
+rendered observation, and compare its action chunk and z with PyTorch
+(tools/reference/reference_encoder.py + the authors' head modules + the normalizer, numpy float32).
 
   /usr/bin/python3 tests/policy/test_policy_e2e.py PATH/TO/adapt3r-run [--keep DIR]
 
@@ -27,14 +27,14 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 TOOLS = os.path.join(ROOT, "tools")
 sys.path.insert(0, TOOLS)
 
-import authors_format as af  # noqa: E402
-import authors_diffusion  # noqa: E402
-import authors_heads  # noqa: E402
-import reference_encoder as ref  # noqa: E402
-import st_io  # noqa: E402
 from fixtures import encoder_e2e as e2e  # noqa: E402
 from fixtures.backbone import _randomize as randomize_cnn  # noqa: E402
 from fixtures.common import generator  # noqa: E402
+from reference import authors_diffusion  # noqa: E402
+from reference import authors_format as af  # noqa: E402
+from reference import authors_heads  # noqa: E402
+from reference import reference_encoder as ref  # noqa: E402
+from reference import st_io  # noqa: E402
 
 LIBERO_ROWS = ["KITCHEN", "LIVING_ROOM", "STUDY"]
 # name: algo, task, chunk, resolved_config overrides, scene, task_id, seed, tolerance on actions.

@@ -3,10 +3,10 @@
 """PyTorch reference of the whole Adapt3R encoder (pairlab/Adapt3R@9563f06), run from an adapt3r
 model file and an observation file (the parity oracle of the C++ Adapt3REncoder).
 
-    import st_io, reference_encoder as ref
+    from reference import st_io, reference_encoder as ref    # with tools/ on sys.path
     stages = ref.encode(st_io.load("model.safetensors"), st_io.load("obs.safetensors"))
 
-The networks are the authors' module classes as tools/authors_format.py writes them (CLIP
+The networks are the authors' module classes as tools/reference/authors_format.py writes them (CLIP
 stem + layer1, AttentionExtractor, MLPProj, task encoder, lang_proj) and torchvision's own
 FeaturePyramidNetwork, with the model file's tensors loaded *strictly*: the only names allowed
 to be missing are the ones the exporter drops (CLIP layer2-4, attnpool, num_batches_tracked).
@@ -46,8 +46,9 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import authors_format as af  # noqa: E402
+# tools/ is the import root (also when this file runs as a script).
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from reference import authors_format as af  # noqa: E402
 
 CLIP_MEAN = (0.48145466, 0.4578275, 0.40821073)   # encoder.md §3.1
 CLIP_STD = (0.26862954, 0.26130258, 0.27577711)
@@ -428,7 +429,7 @@ def precision_report(model, obs):
 
 def main(argv=None):
     import argparse
-    import st_io
+    from reference import st_io
     ap = argparse.ArgumentParser(description="Prints the reference's stage shapes and its precision report.")
     ap.add_argument("model", help="adapt3r model file (.safetensors)")
     ap.add_argument("obs", help="observation file (.safetensors)")

@@ -1,5 +1,7 @@
 # SPDX-License-Identifier: MIT
 """Minimal safetensors read/write for adapt3r's tools (stdlib + numpy only; no safetensors package).
+Imported as `reference.st_io` by every tool (one copy); it is also the independent writer the C++
+reader is tested against (tools/fixtures/gen_io_fixtures.py).
 
 Writes files the way the Rust reference does: header padded with spaces to a multiple of 8,
 tensors ordered by descending dtype alignment then name, so every tensor is naturally aligned.

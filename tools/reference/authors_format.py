@@ -232,13 +232,14 @@ class Adapt3REncoder(nn.Module):
 
 
 # ------------------------------------------------------------------------------ heads (partial)
-# ACT and BAKU: the full module trees live in tools/authors_heads.py (heads.md §2-§3).
-from authors_heads import act_model_from_config as _act_model_from_config  # noqa: E402
-from authors_heads import baku_modules as _baku_modules  # noqa: E402
+# ACT and BAKU: the full module trees live in tools/reference/authors_heads.py (heads.md §2-§3).
+from reference.authors_heads import act_model_from_config as _act_model_from_config  # noqa: E402
+from reference.authors_heads import baku_modules as _baku_modules  # noqa: E402
 
 
-# Diffusion Policy: the full UNet and DDIM live in tools/authors_diffusion.py (heads.md §4).
-from authors_diffusion import DiffusionModel as _DiffusionModel  # noqa: E402
+# Diffusion Policy: the full UNet and DDIM live in tools/reference/authors_diffusion.py
+# (heads.md §4).
+from reference.authors_diffusion import DiffusionModel as _DiffusionModel  # noqa: E402
 
 
 class _DiffusionPolicyNetwork(nn.Module):

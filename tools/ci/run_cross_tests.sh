@@ -3,7 +3,7 @@
 # Cross-compiles unit tests with Debian's cross toolchains and runs them under qemu-user:
 # aarch64 and armhf (the controllers we target) and s390x (big-endian: the tensor reader's byte
 # swapping). Usage:
-#   tools/run_cross_tests.sh [ARCHES] [AREAS]
+#   tools/ci/run_cross_tests.sh [ARCHES] [AREAS]
 #   ARCHES  space-separated subset of "aarch64 armhf s390x"   (default: all three)
 #   AREAS   test areas (folders of tests/), ';'-separated       (default: every area)
 #   ADAPT3R_CROSS_EXCLUDE=regex  tests not to run (announced in the output), e.g. known failures
@@ -12,7 +12,7 @@
 # the tests demand exactness: the same assertions run, unchanged. Prints one line per
 # architecture (build and test times); the full output is in $ADAPT3R_BUILD_ROOT/logs/cross-<arch>.log.
 set -uo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 arches=${1:-"aarch64 armhf s390x"}
 areas=${2:-}
 builds=${ADAPT3R_BUILD_ROOT:-build}
