@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: MIT
-// Test helper: opens tests/data/geometry/geometry_fixture.safetensors (tools/fixtures_geometry.py).
+// Test helper: opens tests/data/geometry/geometry_fixture.safetensors
+// (tools/fixtures/fixtures_geometry.py).
 #pragma once
 
 #include <cstdint>

@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: MIT
 // Bit-exactness of the reference fp16 deprojection and the pinned hand-frame transform against
-// an independent numpy computation (tools/fixtures_geometry.py). This file is compiled with
-// -ffp-contract=fast (and -march=native where available) so that an unguarded a*b+c would be
+// an independent numpy computation (tools/fixtures/fixtures_geometry.py). This file is compiled
+// with -ffp-contract=fast (and -march=native where available) so that an unguarded a*b+c would be
 // contracted into an FMA and the comparison would fail. (The fp16 world transform is immune to
 // contraction by construction: every product of two binary16 values is exact in float, so a
 // fused and an unfused multiply-add round identically; the hand frame is not, and the last test

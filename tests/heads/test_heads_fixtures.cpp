@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
-// ActHead and BakuHead match the authors' modules (tools/authors_heads.py, run by PyTorch) at the
-// paper sizes (C = 10, 16 / 15, 16) and at small non-default configurations, in float and double.
+// ActHead and BakuHead match the authors' modules (tools/reference/authors_heads.py, run by
+// PyTorch) at the paper sizes (C = 10, 16 / 15, 16) and at small non-default configurations, in
+// float and double.
 #include <doctest/doctest.h>
 
 #include <cstring>

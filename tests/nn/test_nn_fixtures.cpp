@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: MIT
-// Every nn primitive against PyTorch fixtures (tools/gen_fixtures.py), float32 and float64.
+// Every nn primitive against PyTorch fixtures (tools/fixtures/gen_fixtures.py), float32 and
+// float64.
 #include <doctest/doctest.h>
 
 #include <cstdint>
