@@ -11,11 +11,28 @@ target_compile_definitions(adapt3r_bench_main PRIVATE
   ADAPT3R_BENCH_BUILD_TYPE="${CMAKE_BUILD_TYPE}"
   ADAPT3R_BENCH_NATIVE=$<BOOL:${ADAPT3R_NATIVE}>)
 
-# adapt3r_add_benchmark(<name> <sources...> [LIBS <libs...>])
+# ADAPT3R_BENCHMARKS_COMPILE_ONLY: compile the benchmark programs front-end only (-fsyntax-only,
+# the tree's -Werror diagnostics) instead of building them; the CI g++ stage's default, where no
+# benchmark runs (bench/README.md builds them for real).
+option(ADAPT3R_BENCHMARKS_COMPILE_ONLY "Compile-check the benchmarks instead of building them" OFF)
+
+# adapt3r_add_bench_program(<name> <sources...> [LIBS <libs...>]): a benchmark executable, or its
+# compile check.
+function(adapt3r_add_bench_program name)
+  cmake_parse_arguments(ARG "" "" "LIBS" ${ARGN})
+  if(ADAPT3R_BENCHMARKS_COMPILE_ONLY)
+    add_library(${name} OBJECT ${ARG_UNPARSED_ARGUMENTS})
+    target_compile_options(${name} PRIVATE -fsyntax-only)
+  else()
+    add_executable(${name} ${ARG_UNPARSED_ARGUMENTS})
+  endif()
+  target_link_libraries(${name} PRIVATE adapt3r_dev_flags adapt3r_native_flags ${ARG_LIBS})
+endfunction()
+
+# adapt3r_add_benchmark(<name> <sources...> [LIBS <libs...>]): a Google Benchmark program.
 function(adapt3r_add_benchmark name)
   cmake_parse_arguments(ARG "" "" "LIBS" ${ARGN})
-  add_executable(${name} ${ARG_UNPARSED_ARGUMENTS})
-  target_link_libraries(${name} PRIVATE adapt3r_bench_main adapt3r_dev_flags adapt3r_native_flags ${ARG_LIBS})
+  adapt3r_add_bench_program(${name} ${ARG_UNPARSED_ARGUMENTS} LIBS adapt3r_bench_main ${ARG_LIBS})
 endfunction()
 
 foreach(area io geometry sampling compute nn backbone model encoder heads diffusion policy)

@@ -16,14 +16,38 @@ target_link_libraries(adapt3r_test_main PRIVATE adapt3r_dev_flags)
 
 # adapt3r_add_test(<name> <sources...> [LIBS <libs...>])
 # Builds one test executable and registers it with CTest under <name>.
+# ADAPT3R_TESTS_TO_BUILD: empty (the default) builds and registers every C++ test. Otherwise only
+# the tests it names are built and run; every other test's sources are compiled front-end only
+# (-fsyntax-only, the tree's -Werror diagnostics) and registered as nothing. The CI g++ stage
+# builds only the tests whose claims are about g++'s code generation or the production allocator
+# this way; all of them run in the sanitizer stage (docs/ci.md).
+set(ADAPT3R_TESTS_TO_BUILD "" CACHE STRING "C++ tests to build and run (empty: all); the others are compile-checked")
+# ADAPT3R_TESTS_AT_O0: tests compiled at -O0 whatever the tree's flags. The sanitizer stage
+# lists the ones that run in a few seconds: -O0 makes their build about 4x cheaper under ASan
+# and their run about 4x slower (docs/ci.md).
+set(ADAPT3R_TESTS_AT_O0 "" CACHE STRING "C++ tests compiled at -O0")
 function(adapt3r_add_test name)
-  cmake_parse_arguments(ARG "" "" "LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "" "COST" "LIBS" ${ARGN})
+  if(ADAPT3R_TESTS_TO_BUILD AND NOT name IN_LIST ADAPT3R_TESTS_TO_BUILD)
+    add_library(${name} OBJECT ${ARG_UNPARSED_ARGUMENTS})
+    set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
+    target_link_libraries(${name} PRIVATE adapt3r_test_main adapt3r_dev_flags ${ARG_LIBS})
+    target_compile_options(${name} PRIVATE -fsyntax-only)
+    return()
+  endif()
   add_executable(${name} ${ARG_UNPARSED_ARGUMENTS})
   # One TU per executable: its sources share the headers' parse and the instantiations of the
   # templates they test (test_encoder's three files: 54 s -> 41 s at g++ -O1); each stays a file to read.
   set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
   target_link_libraries(${name} PRIVATE adapt3r_test_main adapt3r_dev_flags ${ARG_LIBS})
+  if(name IN_LIST ADAPT3R_TESTS_AT_O0)
+    target_compile_options(${name} PRIVATE -O0)
+  endif()
   add_test(NAME ${name} COMMAND ${name})
+  # COST: seconds measured under ASan, so ctest -j starts the longest tests first.
+  if(ARG_COST)
+    set_tests_properties(${name} PROPERTIES COST ${ARG_COST})
+  endif()
 endfunction()
 
 # The code generation the exactness tests make their claims under, as a user's optimised build

@@ -86,11 +86,19 @@ stage_gcc17() {
   # The exactness tests (native copies, geometry_exact, sampling_native) still compile at -O2
   # (tests/CMakeLists.txt: adapt3r_build_like_users), as does the cxx20 stage's g++ subset.
   # The fixture checks run in the fixtures stage (all areas at once), not again here.
+  # By default the tests whose claims are about g++'s code generation or the production allocator
+  # are built and run (the native and exact copies, the allocation counts; the soak, the examples,
+  # the Python end-to-end and the consumers are always built); every other test TU and every
+  # benchmark is compiled front-end only with -Werror here: all of them run in the asan stage.
+  local subset=(-DADAPT3R_TESTS_TO_BUILD="$gcc17_tests" -DADAPT3R_BENCHMARKS_COMPILE_ONLY=ON)
+  [ "$full" = 1 ] && subset=(-DADAPT3R_TESTS_TO_BUILD= -DADAPT3R_BENCHMARKS_COMPILE_ONLY=OFF)
   configure "$builds/test" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 \
     -DCMAKE_CXX_COMPILER=g++ -DCMAKE_COMPILE_WARNING_AS_ERROR=ON -DADAPT3R_BUILD_TESTS=ON \
-    -DADAPT3R_BUILD_EXAMPLES=ON -DADAPT3R_BUILD_BENCHMARKS=ON && build "$builds/test" &&
+    -DADAPT3R_BUILD_EXAMPLES=ON -DADAPT3R_BUILD_BENCHMARKS=ON "${subset[@]}" && build "$builds/test" &&
     run_ctest "$builds/test" -E '_fixtures_up_to_date$'
 }
+gcc17_tests="test_geometry_exact;test_sampling_native;test_nn_native;test_heads_native;test_diffusion_native"
+gcc17_tests+=";test_temporal_aggregation_native;test_policy_no_alloc"
 
 stage_fixtures() {
   local tmp
@@ -113,6 +121,11 @@ stage_fixtures() {
   return $rc
 }
 
+# Compiled at -O0 in the sanitized tree: each runs in seconds under ASan at -O1, and its -O1 build
+# costs 4x its -O0 build (clang 14 ASan: test_head_properties 70 s vs 17 s; its run 26 s vs 101 s).
+asan_o0_tests="test_diffusion;test_heads;test_geometry;test_nn;test_io;test_backbone;test_observation"
+asan_o0_tests+=";test_model;test_nn_no_alloc;test_camera;test_core;test_temporal_aggregation"
+asan_o0_tests+=";test_geometry_noalloc;test_interop"
 stage_asan() {
   # -O1 with line tables: sanitizer reports keep file:line, the build is much cheaper than -O2 -g.
   # Python-driven checks and the ci_ checks of the tools ran in the g++ stage; here only the C++
@@ -124,7 +137,8 @@ stage_asan() {
   configure "$builds/asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -gline-tables-only" \
     -DCMAKE_CXX_COMPILER=clang++ \
     -DCMAKE_COMPILE_WARNING_AS_ERROR=ON -DADAPT3R_SANITIZE=address,undefined -DADAPT3R_BUILD_TESTS=ON \
-    -DADAPT3R_BUILD_EXAMPLES=OFF -DADAPT3R_BUILD_BENCHMARKS=OFF -DADAPT3R_BUILD_FUZZERS=ON &&
+    -DADAPT3R_BUILD_EXAMPLES=OFF -DADAPT3R_BUILD_BENCHMARKS=OFF -DADAPT3R_BUILD_FUZZERS=ON \
+    -DADAPT3R_TESTS_AT_O0="$asan_o0_tests" &&
     build "$builds/asan" &&
     ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
       run_ctest "$builds/asan" -E '^consumer_|^ci_|^test_export_checkpoint$|^test_reference_encoder$|_fixtures_up_to_date$'
@@ -204,10 +218,12 @@ stage_tsan() {
       run_named_tests "$builds/tsan" test_threads test_compute test_nn tsan_detects_a_deliberate_race
 }
 
-# C++20: by default the umbrella without exceptions/RTTI (every public header in one TU) and the
-# tests that instantiate the most headers; --full builds and runs everything in C++20.
-cxx20_subset_targets="adapt3r_header_no_exceptions test_threads test_observation test_io"
-cxx20_subset_tests="test_threads test_observation test_io"
+# C++20, by default the compiler's diagnostics on every header and every public class template:
+# the umbrella without exceptions/RTTI (every public header in one TU) and the explicit
+# instantiation of every public class template for float and double (front end only) with both
+# compilers; with g++ also the whole no-exceptions ACT policy built at -O2 (where its flow-based
+# warnings see the most) and run. --full builds and runs everything in C++20.
+cxx20_subset_targets="adapt3r_header_no_exceptions adapt3r_explicit_instantiation"
 stage_cxx20() {
   local cxx dir rc=0 crc
   for cxx in g++ clang++; do
@@ -225,10 +241,16 @@ stage_cxx20() {
       configure "$dir" "${common[@]}" -DADAPT3R_BUILD_EXAMPLES=ON -DADAPT3R_BUILD_BENCHMARKS=ON &&
         build "$dir" && run_ctest "$dir" -E '^consumer_|^test_export_checkpoint$' || crc=1
     else
-      configure "$dir" "${common[@]}" "-DADAPT3R_TEST_AREAS=threads;observation;io" &&
-        build "$dir" $cxx20_subset_targets && run_named_tests "$dir" $cxx20_subset_tests || crc=1
+      if [ "$cxx" = g++ ]; then
+        configure "$dir" "${common[@]}" -DADAPT3R_TEST_AREAS=core &&
+          build "$dir" $cxx20_subset_targets no_exceptions_example &&
+          run_named_tests "$dir" no_exceptions_example || crc=1
+      else
+        configure "$dir" "${common[@]}" -DADAPT3R_TEST_AREAS=core &&
+          build "$dir" $cxx20_subset_targets || crc=1
+      fi
     fi
-    note "$cxx -std=c++20: $([ $crc = 0 ] && echo warning-free, tests pass || echo FAILED)"
+    note "$cxx -std=c++20: $([ $crc = 0 ] && echo "warning-free$([ "$cxx" = g++ ] || [ "$full" = 1 ] && echo ', tests pass')" || echo FAILED)"
     [ $crc = 0 ] || rc=1
   done
   return $rc

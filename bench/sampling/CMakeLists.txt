@@ -2,8 +2,7 @@
 adapt3r_add_benchmark(bench_fps bench_fps.cpp)
 
 # adapt3r's side of bench/compare_fps.py (same flags as the benchmarks; no Google Benchmark).
-add_executable(fps_ours fps_ours.cpp)
-target_link_libraries(fps_ours PRIVATE adapt3r::adapt3r adapt3r_dev_flags adapt3r_native_flags)
+adapt3r_add_bench_program(fps_ours fps_ours.cpp LIBS adapt3r::adapt3r)
 
 # Opt-in: the PCL peer program, for people who want it built with the project. The comparison
 # script builds it by itself with bench/peers/build_pcl_peer.sh; the library never needs PCL.

@@ -1,7 +1,6 @@
 # SPDX-License-Identifier: MIT
 find_package(Threads REQUIRED)
-adapt3r_add_test(test_policy test_policy.cpp LIBS Threads::Threads)
-set_tests_properties(test_policy PROPERTIES COST 50)  # 50 s under ASan: started first
+adapt3r_add_test(test_policy test_policy.cpp LIBS Threads::Threads COST 50)  # 50 s under ASan
 adapt3r_add_test(test_temporal_aggregation test_temporal_aggregation.cpp)
 # The aggregation bit for bit with FMA contraction forced on and the widest vectors of this machine.
 adapt3r_add_native_test(test_temporal_aggregation_native test_temporal_aggregation.cpp)
