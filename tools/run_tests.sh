@@ -2,12 +2,14 @@
 # SPDX-License-Identifier: MIT
 # The whole test suite (README and CI: .ci/run). Installs what is missing, then runs the stages
 # below; each prints one PASS/FAIL line with its time, and a table of all stages ends the run.
-#   gcc17     g++ 12, C++17, warnings as errors: everything (tests, examples, benchmarks) + CTest
+#   gcc17     g++ 12, C++17, warnings as errors: every TU compiled; the g++-specific tests, the
+#             examples, the soak and the Python/CMake checks built and run (--full: every test)
 #   fixtures  the PyTorch/numpy fixtures regenerate identically
 #   asan      clang 14, C++17, ASan + UBSan: every test, plus the fuzzers' regression/seed replays
 #   fuzz      each libFuzzer target for ADAPT3R_FUZZ_SECONDS from its seed corpus
 #   tsan      clang 14, -fsanitize=thread: tests/threads, compute and nn (thread pool users)
-#   cxx20     g++ 12 and clang 14 in C++20, warnings as errors: a subset (--full: everything)
+#   cxx20     g++ 12 and clang 14 in C++20, warnings as errors: every header and public template
+#             (front end), the no-exceptions policy with g++ (--full: everything)
 #   cross     cross builds under qemu-user (aarch64, armhf, s390x): a subset (--full: all areas)
 #             (default: aarch64 numeric areas + observation, s390x core/io/model/observation,
 #             armhf core/io/model; ADAPT3R_TEST_CROSS=policy adds encoder/heads/policy on aarch64)

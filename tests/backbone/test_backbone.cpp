@@ -64,8 +64,10 @@ void run_case(adapt3r::model::WeightStore& ws, const std::string& prefix, std::p
   REQUIRE_MESSAGE(fpn.ok(), (fpn.ok() ? "" : fpn.error().what()));
   const int threads = pool ? pool->threads() : 1;
   const std::ptrdiff_t h = H / 4, w = W / 4;
-  auto workspace = adapt3r::Workspace::create(std::max(
-      resnet.value().workspace_bytes(H, W, threads), fpn.value().workspace_bytes(h, w, threads)));
+  auto workspace = adapt3r::Workspace::create(adapt3r::WorkspaceSize()
+                                                  .max(resnet.value().workspace_size(H, W, threads))
+                                                  .max(fpn.value().workspace_size(h, w, threads))
+                                                  .bytes());
   REQUIRE(workspace.ok());
   const adapt3r::Span<std::byte> memory = workspace.value().memory();
   const auto rgb = tensor<std::uint8_t>(ws, prefix + ".rgb");
