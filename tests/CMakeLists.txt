@@ -13,6 +13,12 @@ target_compile_definitions(adapt3r_test_main PUBLIC
 target_compile_options(adapt3r_test_main PUBLIC -UNDEBUG)
 target_compile_definitions(adapt3r_test_main PUBLIC EIGEN_RUNTIME_NO_MALLOC)
 target_link_libraries(adapt3r_test_main PRIVATE adapt3r_dev_flags)
+# Cross builds run under qemu-user, 10-50x slower: the whole-policy suites then run at reduced
+# sizes (tests/support/reduced.hpp says what each one reduces).
+option(ADAPT3R_TEST_REDUCED "Run the whole-policy test suites at reduced sizes" ${CMAKE_CROSSCOMPILING})
+if(ADAPT3R_TEST_REDUCED)
+  target_compile_definitions(adapt3r_test_main PUBLIC ADAPT3R_TEST_REDUCED=1)
+endif()
 
 # adapt3r_add_test(<name> <sources...> [LIBS <libs...>])
 # Builds one test executable and registers it with CTest under <name>.

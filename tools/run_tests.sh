@@ -11,15 +11,14 @@
 #   cxx20     g++ 12 and clang 14 in C++20, warnings as errors: every header and public template
 #             (front end), the no-exceptions policy with g++ (--full: everything)
 #   cross     cross builds under qemu-user (aarch64, armhf, s390x): a subset (--full: all areas)
-#             (default: aarch64 numeric areas + observation, s390x core/io/model/observation,
-#             armhf core/io/model; ADAPT3R_TEST_CROSS=policy adds encoder/heads/policy on aarch64)
+#             (default: aarch64 the whole policy at reduced sizes, s390x core/io/model/observation,
+#             armhf core/io/model)
 # Usage: tools/run_tests.sh [--full]    (docs/ci.md: what each stage proves, times, subsets)
 # Environment:
 #   ADAPT3R_TEST_FULL=1        same as --full
 #   ADAPT3R_TEST_STAGES="..."  run only these stages (space-separated names from the list above)
 #   ADAPT3R_FUZZ_SECONDS=N     seconds per fuzz target (default 30)
 #   ADAPT3R_TEST_CROSS=all     every area on the three cross targets (also implied by --full)
-#   ADAPT3R_TEST_CROSS=policy  aarch64 also runs the encoder, heads and policy tests
 #   ADAPT3R_TEST_CROSS=none    skip the cross stage
 #   ADAPT3R_BUILD_ROOT=dir     where the build trees live (default build/); re-runs are incremental
 #   ADAPT3R_TEST_JOBS=N        parallel jobs (default nproc)
@@ -258,31 +257,26 @@ stage_cxx20() {
   return $rc
 }
 
-# Default (the whole policy on aarch64 does not fit the 30-minute budget next to the other stages:
-# its encoder, heads and policy tests took 244 s to build and 617 s under qemu, docs/ci.md):
-# aarch64, the controllers we target, on the numeric kernels every model runs and their exactness
-# tests (deprojection, FPS, the GEMMs' thread identity), plus the observation reader and the
-# no-exceptions policy example (a whole ACT policy); s390x (big-endian) on the areas that read
-# bytes (core, io, model, observation); armhf (32-bit) on core, io and model.
-# ADAPT3R_TEST_CROSS=policy adds the encoder, heads and policy tests on aarch64; =all (or --full):
-# all three targets, every area.
-cross_aarch64_areas="core;camera;geometry;sampling;compute;observation"
-cross_aarch64_policy_areas="$cross_aarch64_areas;encoder;heads;policy"
-cross_aarch64_policy_tests="test_core test_camera test_geometry test_geometry_exact test_geometry_noalloc
-  test_sampling test_sampling_native test_compute test_observation test_encoder test_heads
-  test_head_properties test_policy"
+# Default: aarch64, the controllers we target, runs the whole policy: the numeric kernels every
+# model runs and their exactness tests (deprojection, FPS, the GEMMs' thread identity), the
+# observation reader, the encoder, heads and policy suites (at reduced sizes: cross builds set
+# ADAPT3R_TEST_REDUCED, tests/support/reduced.hpp) and the no-exceptions policy example (a whole
+# ACT policy at paper size); s390x (big-endian) on the areas that read bytes (core, io, model,
+# observation); armhf (32-bit) on core, io and model. ADAPT3R_TEST_CROSS=all (or --full): all
+# three targets, every area.
+cross_aarch64_areas="core;camera;geometry;sampling;compute;observation;encoder;heads;policy"
+cross_aarch64_tests="test_core test_camera test_geometry test_geometry_exact test_geometry_noalloc
+  test_sampling test_sampling_native test_compute test_observation test_encoder
+  test_encoder_properties test_heads test_diffusion test_head_properties test_policy
+  no_exceptions_example"
 stage_cross() {
   export ADAPT3R_BUILD_ROOT="$builds" ADAPT3R_TEST_JOBS="$jobs"
   if [ "$cross" = all ]; then
     tools/ci/run_cross_tests.sh "aarch64 armhf s390x" "" >&3
   else
     local rc=0
-    if [ "$cross" = policy ]; then
-      ADAPT3R_CROSS_TESTS="$cross_aarch64_policy_tests" \
-        tools/ci/run_cross_tests.sh aarch64 "$cross_aarch64_policy_areas" >&3 || rc=1
-    else
+    ADAPT3R_CROSS_TESTS="$cross_aarch64_tests" \
       tools/ci/run_cross_tests.sh aarch64 "$cross_aarch64_areas" >&3 || rc=1
-    fi
     # The whole-policy example takes 150-440 s under qemu-s390x; it runs on aarch64 here and on
     # s390x with --full (the byte-swapping reads it relies on are test_observation's and test_io's).
     ADAPT3R_CROSS_EXCLUDE='^no_exceptions_example$' \

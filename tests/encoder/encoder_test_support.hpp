@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <iterator>
 #include <map>
 #include <memory>
 #include <string>
@@ -21,6 +22,7 @@
 #include "adapt3r/observation/observation.hpp"
 #include "adapt3r/policy/action_normalizer.hpp"
 #include "adapt3r/policy/policy_config.hpp"
+#include "support/reduced.hpp"
 
 namespace encoder_test {
 
@@ -225,6 +227,14 @@ bool bitwise_equal(const A& a, const std::vector<B>& b) {
 /// The end-to-end fixture configurations (tools/fixtures/encoder_e2e.py).
 inline constexpr const char* kConfigs[] = {"reference", "h120_pos_ln", "mimicgen_none",
                                            "native_fp32"};
+/// The configurations the suites run: all four, or reduced (support/reduced.hpp) the two 64x64
+/// ones, which still cover the fp16 and native deprojection and every exact stage.
+inline std::vector<const char*> configs() {
+  if (adapt3r::test::kReduced) return {"h120_pos_ln", "mimicgen_none"};
+  return std::vector<const char*>(std::begin(kConfigs), std::end(kConfigs));
+}
+/// The configuration the double-precision and thread-count checks run on.
+inline const char* main_config() { return adapt3r::test::kReduced ? "h120_pos_ln" : "reference"; }
 
 /// An end-to-end fixture (tests/data/encoder/e2e_<cfg>.*): model, observation, expected stages.
 struct Fixture {

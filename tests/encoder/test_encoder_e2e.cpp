@@ -30,8 +30,6 @@ using encoder_test::load_encoder;
 using encoder_test::open_fixture;
 using encoder_test::rel_err;
 
-using encoder_test::kConfigs;
-
 // The selected set, with every cropped point (zeroed, identical to the pooling) as one class.
 std::set<std::int64_t> selected_set(Span<const std::int64_t> idx, Span<const std::uint8_t> mask) {
   std::set<std::int64_t> s;
@@ -44,7 +42,7 @@ std::set<std::int64_t> selected_set(Span<const std::int64_t> idx, Span<const std
 TEST_CASE(
     "the float encoder reproduces every stage of the PyTorch reference, exact where the reference "
     "is exact") {
-  for (const char* cfg : kConfigs) {
+  for (const char* cfg : encoder_test::configs()) {
     CAPTURE(cfg);
     Fixture f = open_fixture(cfg);
     const auto enc = load_encoder<float>(f);
@@ -109,7 +107,7 @@ TEST_CASE(
 TEST_CASE(
     "with the reference's FPS indices injected, z matches PyTorch within 1e-5 relative in float "
     "and double") {
-  for (const char* cfg : kConfigs) {
+  for (const char* cfg : encoder_test::configs()) {
     CAPTURE(cfg);
     Fixture f = open_fixture(cfg);
     const auto ref_idx = f.expected.get<std::int64_t>("fps_indices");
@@ -147,7 +145,7 @@ TEST_CASE(
 }
 
 TEST_CASE("encode gives the same bits on one thread and on two") {
-  Fixture f = open_fixture("reference");
+  Fixture f = open_fixture(encoder_test::main_config());
   const auto enc = load_encoder<float>(f);
   auto w1 = enc.make_workspace(1);
   auto w2 = enc.make_workspace(2);

@@ -110,8 +110,8 @@ TEST_CASE("the lowdim MLPProj, task encoder and lang_proj allocate nothing") {
 TEST_CASE_TEMPLATE(
     "every fixture configuration encodes without allocating, the same bits on 1 and 3 threads",
     Scalar, float, double) {
-  for (const char* cfg : encoder_test::kConfigs) {
-    if (std::is_same_v<Scalar, double> && std::string(cfg) != "reference") continue;
+  for (const char* cfg : encoder_test::configs()) {
+    if (std::is_same_v<Scalar, double> && std::string(cfg) != encoder_test::main_config()) continue;
     CAPTURE(cfg);
     encoder_test::Fixture f = encoder_test::open_fixture(cfg);
     const auto enc = encoder_test::load_encoder<Scalar>(f);
@@ -143,7 +143,7 @@ TEST_CASE_TEMPLATE(
 TEST_CASE_TEMPLATE(
     "every fixture configuration answers a non-rigid or non-finite pose with invalid_pose", Scalar,
     float, double) {
-  for (const char* cfg : encoder_test::kConfigs) {
+  for (const char* cfg : encoder_test::configs()) {
     CAPTURE(cfg);
     encoder_test::Fixture f = encoder_test::open_fixture(cfg);
     const auto enc = encoder_test::load_encoder<Scalar>(f);

@@ -27,6 +27,7 @@
 #include "heads_test_support.hpp"
 #include "nn/fixture.hpp"
 #include "support/allocation_counter.hpp"  // replaces operator new/delete for this executable
+#include "support/reduced.hpp"
 
 using namespace adapt3r;
 using adapt3r::test::allocations_during;
@@ -53,6 +54,14 @@ Head load_recipe(const char* rel) {
   return load_from<Head>(ws, heads_test::head_config(ws));
 }
 
+// A small fixture head of tests/data (what every case runs at reduced sizes, support/reduced.hpp).
+template <class Head>
+Head load_small(const char* rel) {
+  const SmallModel m(rel);
+  auto ws = heads_test::store(m.tensors, m.config);
+  return load_from<Head>(ws, heads_test::head_config(ws));
+}
+
 // What each head's case supplies: how to load it, and one tensor for the load-error claims.
 struct TensorClaim {
   const char* name;
@@ -66,7 +75,10 @@ struct ActCase {
   static constexpr const char* kSmall = "heads/act_small.safetensors";
   static constexpr TensorClaim kTensor{"act_model.transformer.encoder.layers.1.linear2.weight",
                                        "[32, 48]"};
-  static Head load() { return load_recipe<Head>("heads/act_c10.safetensors"); }
+  static Head load() {
+    return test::kReduced ? load_small<Head>(kSmall)
+                          : load_recipe<Head>("heads/act_c10.safetensors");
+  }
 };
 
 template <class S>
@@ -76,7 +88,10 @@ struct BakuCase {
   static constexpr const char* kSmall = "heads/baku_small.safetensors";
   static constexpr TensorClaim kTensor{"trunk._policy.transformer.h.1.mlp.c_fc.weight",
                                        "[128, 32]"};
-  static Head load() { return load_recipe<Head>("heads/baku_c15.safetensors"); }
+  static Head load() {
+    return test::kReduced ? load_small<Head>(kSmall)
+                          : load_recipe<Head>("heads/baku_c15.safetensors");
+  }
 };
 
 template <class S>
@@ -86,18 +101,17 @@ struct DiffusionCase {
   static constexpr const char* kSmall = "diffusion/dp_small.safetensors";
   static constexpr TensorClaim kTensor{
       "networks.diffusion_model.net.up_modules.1.0.cond_encoder.1.weight", "[64, 192]"};
-  // float: the paper-size UNet (down_dims 256/512/1024, lattice weights); double: the small one.
+  // float: the paper-size UNet (down_dims 256/512/1024, lattice weights); double (and float at
+  // reduced sizes): the small one.
   static Head load() {
-    if constexpr (std::is_same_v<S, float>) {
+    if constexpr (std::is_same_v<S, float> && !test::kReduced) {
       std::vector<std::byte> storage;
       std::string head;
       auto ws = dptest::paper_store(storage, head);
       const dptest::Json j(head);
       return load_from<Head>(ws, j.reader());
     } else {
-      const SmallModel m(kSmall);
-      auto ws = heads_test::store(m.tensors, m.config);
-      return load_from<Head>(ws, heads_test::head_config(ws));
+      return load_small<Head>(kSmall);
     }
   }
 };
@@ -273,12 +287,17 @@ TEST_CASE_TEMPLATE("a missing or misshaped tensor is a load error naming it and 
 TEST_CASE("dp: with bf16 weights, forward and a UNet pass allocate nothing on 1 and 2 threads") {
   std::vector<std::byte> storage;
   std::string head;
-  auto ws = dptest::paper_store(storage, head);
-  const dptest::Json j(head);
-  const auto h = dptest::load_head<float>(ws, j.reader(), heads::WeightPrecision::bfloat16);
+  const SmallModel small(DiffusionCase<float>::kSmall);
+  auto ws = test::kReduced ? heads_test::store(small.tensors, small.config)
+                           : dptest::paper_store(storage, head);
+  const auto h = test::kReduced ? dptest::load_head<float>(ws, heads_test::head_config(ws),
+                                                           heads::WeightPrecision::bfloat16)
+                                : dptest::load_head<float>(ws, dptest::Json(head).reader(),
+                                                           heads::WeightPrecision::bfloat16);
   const Inputs<float> in(h);
   const auto n = static_cast<std::size_t>(h.chunk_size() * h.action_dim());
-  std::vector<float> actions(n), eps(n), cond(512, 0.1f);
+  std::vector<float> actions(n), eps(n),
+      cond(static_cast<std::size_t>(h.unet().config().global_cond_dim), 0.1f);
   for (int threads : {1, 2}) {
     ThreadPool pool(threads);
     auto work = Workspace::create(h.workspace_size(threads).bytes());

@@ -8,25 +8,29 @@
 #define ADAPT3R_INSTANTIATE(...)     \
   template class __VA_ARGS__<float>; \
   template class __VA_ARGS__<double>
+// The same for a template declared `struct` (clang's -Wmismatched-tags holds us to the keyword).
+#define ADAPT3R_INSTANTIATE_STRUCT(...) \
+  template struct __VA_ARGS__<float>;   \
+  template struct __VA_ARGS__<double>
 
 namespace adapt3r {
 ADAPT3R_INSTANTIATE(Span);
-ADAPT3R_INSTANTIATE(TensorView);
-ADAPT3R_INSTANTIATE(GemmBlocking);
-ADAPT3R_INSTANTIATE(GemmEpilogue);
+ADAPT3R_INSTANTIATE_STRUCT(TensorView);
+ADAPT3R_INSTANTIATE_STRUCT(GemmBlocking);
+ADAPT3R_INSTANTIATE_STRUCT(GemmEpilogue);
 ADAPT3R_INSTANTIATE(PackedMatrix);
 ADAPT3R_INSTANTIATE(StreamedMatrix);
 template class Result<float>;
 template class Result<double>;
-ADAPT3R_INSTANTIATE(DepthDecoding);
-ADAPT3R_INSTANTIATE(Distortion);
-ADAPT3R_INSTANTIATE(Pinhole);
-ADAPT3R_INSTANTIATE(Box3);
-ADAPT3R_INSTANTIATE(CameraSetup);
-ADAPT3R_INSTANTIATE(RigidTransform);
+ADAPT3R_INSTANTIATE_STRUCT(DepthDecoding);
+ADAPT3R_INSTANTIATE_STRUCT(Distortion);
+ADAPT3R_INSTANTIATE_STRUCT(Pinhole);
+ADAPT3R_INSTANTIATE_STRUCT(Box3);
+ADAPT3R_INSTANTIATE_STRUCT(CameraSetup);
+ADAPT3R_INSTANTIATE_STRUCT(RigidTransform);
 ADAPT3R_INSTANTIATE(sampling::RowView);
 ADAPT3R_INSTANTIATE(sampling::PointsView);
-ADAPT3R_INSTANTIATE(sampling::FpsOutputs);
+ADAPT3R_INSTANTIATE_STRUCT(sampling::FpsOutputs);
 ADAPT3R_INSTANTIATE(sampling::FarthestPointSampler);
 template class sampling::FarthestPointSampler<float, sampling::SquaredL2Prefix>;
 template class sampling::FarthestPointSampler<double, sampling::L1>;
@@ -40,7 +44,7 @@ ADAPT3R_INSTANTIATE(nn::ConvTranspose1d);
 ADAPT3R_INSTANTIATE(nn::Embedding);
 ADAPT3R_INSTANTIATE(nn::MultiheadAttention);
 ADAPT3R_INSTANTIATE(model::Limits);
-ADAPT3R_INSTANTIATE(model::LayerWeights);
+ADAPT3R_INSTANTIATE_STRUCT(model::LayerWeights);
 ADAPT3R_INSTANTIATE(backbone::ClipResNetLayer1);
 ADAPT3R_INSTANTIATE(backbone::FeaturePyramid);
 ADAPT3R_INSTANTIATE(encoder::AttentionExtractor);
@@ -50,7 +54,7 @@ ADAPT3R_INSTANTIATE(encoder::ProprioNormalizer);
 ADAPT3R_INSTANTIATE(encoder::TaskEncoder);
 ADAPT3R_INSTANTIATE(encoder::EncoderWorkspace);
 ADAPT3R_INSTANTIATE(encoder::Adapt3REncoder);
-ADAPT3R_INSTANTIATE(heads::HeadInputs);
+ADAPT3R_INSTANTIATE_STRUCT(heads::HeadInputs);
 ADAPT3R_INSTANTIATE(heads::ActHead);
 ADAPT3R_INSTANTIATE(heads::BakuHead);
 ADAPT3R_INSTANTIATE(heads::DdimScheduler);

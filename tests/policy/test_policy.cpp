@@ -171,7 +171,8 @@ TEST_CASE("bad observations give their specific status and zero, finite actions"
   bad_hand.assign(good.view.hand_mat_inv.begin(), good.view.hand_mat_inv.end());
   bad_hand[3] = std::numeric_limits<float>::infinity();
   std::vector<std::uint16_t> no_depth(good.view.depth_mm.size(), 0);
-  std::vector<std::int64_t> bad_idx(512, 5000);
+  std::vector<std::int64_t> bad_idx(static_cast<std::size_t>(p.encoder().config().num_points),
+                                    5000);  // beyond every point
   struct Case {
     const char* what;
     Status expected;
