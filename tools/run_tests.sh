@@ -265,10 +265,11 @@ stage_cxx20() {
 # observation); armhf (32-bit) on core, io and model. ADAPT3R_TEST_CROSS=all (or --full): all
 # three targets, every area.
 cross_aarch64_areas="core;camera;geometry;sampling;compute;observation;encoder;heads;policy"
+# (test_encoder_properties stays native: its thread-count identity is test_encoder's too, and it
+# took 63 s under qemu at reduced sizes.)
 cross_aarch64_tests="test_core test_camera test_geometry test_geometry_exact test_geometry_noalloc
-  test_sampling test_sampling_native test_compute test_observation test_encoder
-  test_encoder_properties test_heads test_diffusion test_head_properties test_policy
-  no_exceptions_example"
+  test_sampling test_sampling_native test_compute test_observation test_encoder test_heads
+  test_diffusion test_head_properties test_policy no_exceptions_example"
 stage_cross() {
   export ADAPT3R_BUILD_ROOT="$builds" ADAPT3R_TEST_JOBS="$jobs"
   if [ "$cross" = all ]; then

@@ -14,6 +14,7 @@
 #include "adapt3r/encoder/mlp_proj.hpp"
 #include "adapt3r/encoder/task_encoder.hpp"
 #include "encoder_test_support.hpp"
+#include "support/reduced.hpp"
 
 using namespace adapt3r;
 using namespace encoder_test;
@@ -261,7 +262,7 @@ TEST_CASE(
   auto run = [&](std::vector<float>& y, Status& s) {
     auto mem = Workspace::create(ex.workspace_size(512).bytes());
     if (!mem) return;
-    for (int i = 0; i < 5; ++i)
+    for (int i = 0; i < (adapt3r::test::kReduced ? 1 : 5); ++i)
       s = ex.forward(x.data(), 512, mask.get(), y.data(), mem.value().memory());
   };
   std::vector<float> serial(256), a(256), b(256);

@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: MIT
 // Shared by the policy tests: in-memory demo policies (model/demo_model.hpp's values served by a
 // recording WeightStore, no file) and the bundled sample observation; at reduced sizes
-// (support/reduced.hpp) both at 64x64 with smaller heads.
+// (support/reduced.hpp) both at 32x32 with smaller heads.
 #pragma once
 
 #include <doctest/doctest.h>
@@ -28,14 +28,14 @@ inline void replace_once(std::string& c, const std::string& from, const std::str
 }
 
 /// demo_config(head) with `from` replaced by `to` (e.g. to switch temporal aggregation off). At
-/// reduced sizes: 64x64 images, 256 of the 512 points, ACT with 2 + 2 layers and a 256-wide
+/// reduced sizes: 32x32 images, 64 of the 128 points, ACT with 2 + 2 layers and a 256-wide
 /// feed-forward, BAKU with 2 layers, a Diffusion Policy UNet of 64/128/256 channels.
 inline std::string edited_config(const std::string& head, const std::string& from = "",
                                  const std::string& to = "") {
   std::string c = model::demo_config(head);
   if (adapt3r::test::kReduced) {
-    replace_once(c, "\"image_size\": [128, 128]", "\"image_size\": [64, 64]");
-    replace_once(c, "\"num_points\": 512", "\"num_points\": 256");
+    replace_once(c, "\"image_size\": [128, 128]", "\"image_size\": [32, 32]");
+    replace_once(c, "\"num_points\": 512", "\"num_points\": 64");
     if (head == "act") {
       replace_once(c, "\"enc_layers\": 4", "\"enc_layers\": 2");
       replace_once(c, "\"dec_layers\": 7", "\"dec_layers\": 2");
@@ -62,8 +62,8 @@ policy::Policy<Scalar> demo_policy(const std::string& config) {
   return std::move(p).value();
 }
 
-/// The bundled sample observation (128x128), or at reduced sizes the same scene at 64x64: every
-/// second pixel of every second row, the intrinsics halved to match (the reference's cx = W/2).
+/// The bundled sample observation (128x128), or at reduced sizes the same scene at 32x32: every
+/// fourth pixel of every fourth row, the intrinsics scaled to match (the reference's cx = W/2).
 struct SampleObservation {
   LoadedObservation loaded;
   std::vector<std::uint8_t> rgb;
@@ -81,18 +81,19 @@ inline SampleObservation sample_observation() {
   s.view = s.loaded.view;
   if (!adapt3r::test::kReduced) return s;
   const Observation& full = s.loaded.view;
-  const std::size_t C = full.n_cam, H = full.height / 2, W = full.width / 2;
+  constexpr std::size_t kStep = 4;
+  const std::size_t C = full.n_cam, H = full.height / kStep, W = full.width / kStep;
   for (std::size_t c = 0; c < C; ++c)
     for (std::size_t y = 0; y < H; ++y)
       for (std::size_t x = 0; x < W; ++x) {
-        const std::size_t src = (c * full.height + 2 * y) * full.width + 2 * x;
+        const std::size_t src = (c * full.height + kStep * y) * full.width + kStep * x;
         s.depth_mm.push_back(full.depth_mm[src]);
         for (std::size_t k = 0; k < 3; ++k) s.rgb.push_back(full.rgb[3 * src + k]);
       }
   s.intrinsics.assign(full.intrinsics.begin(), full.intrinsics.end());
   for (std::size_t c = 0; c < C; ++c)
     for (const std::size_t k : {std::size_t{0}, std::size_t{2}, std::size_t{4}, std::size_t{5}})
-      s.intrinsics[9 * c + k] *= 0.5f;  // fx, cx, fy, cy
+      s.intrinsics[9 * c + k] /= static_cast<float>(kStep);  // fx, cx, fy, cy
   s.view.height = H;
   s.view.width = W;
   s.view.rgb = Span<const std::uint8_t>(s.rgb.data(), s.rgb.size());
