@@ -32,8 +32,33 @@ set(ADAPT3R_TESTS_TO_BUILD "" CACHE STRING "C++ tests to build and run (empty: a
 # lists the ones that run in a few seconds: -O0 makes their build about 4x cheaper under ASan
 # and their run about 4x slower (docs/ci.md).
 set(ADAPT3R_TESTS_AT_O0 "" CACHE STRING "C++ tests compiled at -O0")
+# ADAPT3R_MERGED_TESTS: tests compiled into one executable (adapt3r_merged_tests, one unity TU),
+# each still its own CTest test that runs only the cases of its own source files (doctest
+# --source-file). The sanitizer stage merges the tests that instantiate the whole pipeline: each
+# of them alone instantiates the policy, encoder and heads again (Policy<float> alone is 43 s of
+# clang ASan -O1 per TU), merged they are instantiated once (docs/ci.md).
+set(ADAPT3R_MERGED_TESTS "" CACHE STRING "C++ tests built into one executable, each still its own CTest test")
 function(adapt3r_add_test name)
   cmake_parse_arguments(ARG "" "COST" "LIBS" ${ARGN})
+  if(name IN_LIST ADAPT3R_MERGED_TESTS)
+    set(sources "")
+    set(filter "")
+    foreach(src IN LISTS ARG_UNPARSED_ARGUMENTS)
+      get_filename_component(abs "${src}" ABSOLUTE BASE_DIR "${CMAKE_CURRENT_SOURCE_DIR}")
+      list(APPEND sources "${abs}")
+      list(APPEND filter "*${abs}")
+    endforeach()
+    set_property(GLOBAL APPEND PROPERTY ADAPT3R_MERGED_SOURCES ${sources})
+    set_property(GLOBAL APPEND PROPERTY ADAPT3R_MERGED_LIBS ${ARG_LIBS})
+    list(JOIN filter "," filter)
+    add_test(NAME ${name} COMMAND adapt3r_merged_tests "--source-file=${filter}")
+    # A filter that matches no test case would pass in silence: zero cases is a failure.
+    set_tests_properties(${name} PROPERTIES FAIL_REGULAR_EXPRESSION "test cases: +0 [|]")
+    if(ARG_COST)
+      set_tests_properties(${name} PROPERTIES COST ${ARG_COST})
+    endif()
+    return()
+  endif()
   if(ADAPT3R_TESTS_TO_BUILD AND NOT name IN_LIST ADAPT3R_TESTS_TO_BUILD)
     add_library(${name} OBJECT ${ARG_UNPARSED_ARGUMENTS})
     set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
@@ -105,6 +130,14 @@ foreach(area IN LISTS ADAPT3R_TEST_AREAS)
   endif()
   add_subdirectory(${area})
 endforeach()
+get_property(adapt3r_merged_sources GLOBAL PROPERTY ADAPT3R_MERGED_SOURCES)
+if(adapt3r_merged_sources)
+  get_property(adapt3r_merged_libs GLOBAL PROPERTY ADAPT3R_MERGED_LIBS)
+  list(REMOVE_DUPLICATES adapt3r_merged_libs)
+  add_executable(adapt3r_merged_tests ${adapt3r_merged_sources})
+  set_target_properties(adapt3r_merged_tests PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
+  target_link_libraries(adapt3r_merged_tests PRIVATE adapt3r_test_main adapt3r_dev_flags ${adapt3r_merged_libs})
+endif()
 
 # --- Every public header compiles on its own, with and without exceptions/RTTI --------------
 # (architecture-independent compile checks: host builds only; the per-header check once, in the

@@ -124,7 +124,12 @@ stage_fixtures() {
 
 # Compiled at -O0 in the sanitized tree: each runs in seconds under ASan at -O1, and its -O1 build
 # costs 4x its -O0 build (clang 14 ASan: test_head_properties 70 s vs 17 s; its run 26 s vs 101 s).
-asan_o0_tests="test_diffusion;test_heads;test_geometry;test_nn;test_io;test_backbone;test_observation"
+# Built as one executable there (ADAPT3R_MERGED_TESTS, tests/CMakeLists.txt): the tests that
+# instantiate the pipeline (policy, encoder, heads) share one instantiation; each keeps its CTest
+# test, which runs the cases of its own files.
+asan_merged_tests="test_encoder;test_encoder_properties;test_heads;test_diffusion;test_head_properties"
+asan_merged_tests+=";test_policy;test_threads"
+asan_o0_tests="test_geometry;test_nn;test_io;test_backbone;test_observation"
 asan_o0_tests+=";test_model;test_nn_no_alloc;test_camera;test_core;test_temporal_aggregation"
 asan_o0_tests+=";test_geometry_noalloc;test_interop"
 stage_asan() {
@@ -139,7 +144,7 @@ stage_asan() {
     -DCMAKE_CXX_COMPILER=clang++ \
     -DCMAKE_COMPILE_WARNING_AS_ERROR=ON -DADAPT3R_SANITIZE=address,undefined -DADAPT3R_BUILD_TESTS=ON \
     -DADAPT3R_BUILD_EXAMPLES=OFF -DADAPT3R_BUILD_BENCHMARKS=OFF -DADAPT3R_BUILD_FUZZERS=ON \
-    -DADAPT3R_TESTS_AT_O0="$asan_o0_tests" &&
+    -DADAPT3R_TESTS_AT_O0="$asan_o0_tests" -DADAPT3R_MERGED_TESTS="$asan_merged_tests" &&
     build "$builds/asan" &&
     ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
       run_ctest "$builds/asan" -E '^consumer_|^ci_|^test_export_checkpoint$|^test_reference_encoder$|_fixtures_up_to_date$'

@@ -57,10 +57,10 @@ std::string replace_once(std::string s, const std::string& from, const std::stri
 }
 
 template <class Scalar>
-struct Case {
+struct FixtureCase {
   std::vector<Scalar> z_perc, z_low, task, noise, x_pass;
   int t_pass = 0;
-  explicit Case(const fixture::File& f, const std::string& c)
+  explicit FixtureCase(const fixture::File& f, const std::string& c)
       : z_perc(fixture::as<Scalar>(f.get<float>(c + "z_perc"))),
         z_low(fixture::as<Scalar>(f.get<float>(c + "z_low"))),
         task(fixture::as<Scalar>(f.get<float>(c + "task"))),
@@ -239,7 +239,7 @@ TEST_CASE_TEMPLATE("dp: one UNet pass matches PyTorch within 1e-5 relative (chun
     const auto h = dptest::load_head<Scalar>(ws, j.reader());
     CHECK(h.chunk_size() == chunk);
     const std::string c = "c" + std::to_string(chunk) + ".";
-    const Case<Scalar> in(e, c);
+    const FixtureCase<Scalar> in(e, c);
     const auto cond = reference<Scalar>(e, c + "cond");
     const auto eps = run_pass(h, in.x_pass.data(), in.t_pass, cond.data());
     fixture::check_close(c + "eps_pass", eps.data(), reference<Scalar>(e, c + "eps_pass"),
@@ -255,7 +255,7 @@ TEST_CASE_TEMPLATE(
   const dptest::Json j(head_json(16));
   const auto h = dptest::load_head<Scalar>(ws, j.reader());
   const std::string c = "c16.";
-  const Case<Scalar> in(e, c);
+  const FixtureCase<Scalar> in(e, c);
   const auto cond = reference<Scalar>(e, c + "cond");
   std::vector<Scalar> x = in.noise;
   for (int s = 0; s < 10; ++s) {
@@ -277,7 +277,7 @@ TEST_CASE_TEMPLATE(
     const dptest::Json j(head_json(chunk));
     const auto h = dptest::load_head<Scalar>(ws, j.reader());
     const std::string c = "c" + std::to_string(chunk) + ".";
-    const Case<Scalar> in(e, c);
+    const FixtureCase<Scalar> in(e, c);
     const auto actions = run_head(h, in.inputs(), in.noise);
     fixture::check_close(c + "actions", actions.data(), reference<Scalar>(e, c + "actions"),
                          std::is_same_v<Scalar, float> ? 1e-4 : 1e-10);
@@ -310,7 +310,7 @@ TEST_CASE(
 TEST_CASE("dp: bf16 and fp16 weights stay close to the float32 actions (deviation reported)") {
   const fixture::File e(kExpected);
   const dptest::Json j(head_json(16));
-  const Case<float> in(e, "c16.");
+  const FixtureCase<float> in(e, "c16.");
   auto ws = dptest::open_store(kHead);
   const auto full = run_head(dptest::load_head<float>(ws, j.reader()), in.inputs(), in.noise);
   for (auto p : {WeightPrecision::bfloat16, WeightPrecision::float16}) {
@@ -356,7 +356,7 @@ TEST_CASE_TEMPLATE("dp: a wrong noise size or a non-finite UNet input gives a st
   auto ws = dptest::open_store(kHead);
   const dptest::Json j(head_json(8));
   const auto h = dptest::load_head<Scalar>(ws, j.reader());
-  const Case<Scalar> good(e, "c8.");
+  const FixtureCase<Scalar> good(e, "c8.");
   auto all_zero = [](const std::vector<Scalar>& v) {
     return std::all_of(v.begin(), v.end(), [](Scalar x) { return x == Scalar(0); });
   };
