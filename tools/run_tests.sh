@@ -272,6 +272,8 @@ stage_cxx20() {
 cross_aarch64_areas="core;camera;geometry;sampling;compute;observation;encoder;heads;policy"
 # (test_encoder_properties stays native: its thread-count identity is test_encoder's too, and it
 # took 63 s under qemu at reduced sizes.)
+# The pipeline suites build as one executable (as in the asan stage): one instantiation of the policy.
+cross_aarch64_merged="test_encoder test_heads test_diffusion test_head_properties test_policy"
 cross_aarch64_tests="test_core test_camera test_geometry test_geometry_exact test_geometry_noalloc
   test_sampling test_sampling_native test_compute test_observation test_encoder test_heads
   test_diffusion test_head_properties test_policy no_exceptions_example"
@@ -281,13 +283,18 @@ stage_cross() {
     tools/ci/run_cross_tests.sh "aarch64 armhf s390x" "" >&3
   else
     local rc=0
-    ADAPT3R_CROSS_TESTS="$cross_aarch64_tests" \
+    ADAPT3R_CROSS_TESTS="$cross_aarch64_tests" ADAPT3R_CROSS_MERGED="$cross_aarch64_merged" \
       tools/ci/run_cross_tests.sh aarch64 "$cross_aarch64_areas" >&3 || rc=1
     # The whole-policy example takes 150-440 s under qemu-s390x; it runs on aarch64 here and on
-    # s390x with --full (the byte-swapping reads it relies on are test_observation's and test_io's).
-    ADAPT3R_CROSS_EXCLUDE='^no_exceptions_example$' \
+    # s390x with --full (the byte-swapping reads it relies on are test_observation's and test_io's),
+    # so s390x builds only the tests it runs.
+    ADAPT3R_CROSS_TESTS="test_core test_io test_model test_observation" \
       tools/ci/run_cross_tests.sh s390x "core;io;model;observation" >&3 || rc=1
-    tools/ci/run_cross_tests.sh armhf "core;io;model" >&3 || rc=1
+    # armhf also compiles the whole no-exceptions policy (32-bit -Wconversion, -Werror); it runs on
+    # aarch64 (94 s more under qemu-arm; --full runs it here too).
+    ADAPT3R_CROSS_TESTS="test_core test_io test_model no_exceptions_example" \
+      ADAPT3R_CROSS_EXCLUDE='^no_exceptions_example$' \
+      tools/ci/run_cross_tests.sh armhf "core;io;model" >&3 || rc=1
     return $rc
   fi
 }

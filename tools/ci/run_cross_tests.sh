@@ -8,6 +8,8 @@
 #   AREAS   test areas (folders of tests/), ';'-separated       (default: every area)
 #   ADAPT3R_CROSS_EXCLUDE=regex  tests not to run (announced in the output), e.g. known failures
 #   ADAPT3R_CROSS_TESTS="a b"    build and run only these tests of the areas (each must exist)
+#   ADAPT3R_CROSS_MERGED="a b"   of those, the ones built into one executable (ADAPT3R_MERGED_TESTS,
+#                                tests/CMakeLists.txt), each still its own test
 # Installs the cross toolchains and qemu-user if missing (root). Results are identical to x86 where
 # the tests demand exactness: the same assertions run, unchanged. Prints one line per
 # architecture (build and test times); the full output is in $ADAPT3R_BUILD_ROOT/logs/cross-<arch>.log.
@@ -41,10 +43,18 @@ for a in $arches; do
   if [ -n "$areas" ]; then extra+=("-DADAPT3R_TEST_AREAS=$areas"); else extra+=(-UADAPT3R_TEST_AREAS); fi
   # Named tests build through one goal (CMakeLists.txt, ADAPT3R_BUILD_SET), so they build in parallel.
   set=(-UADAPT3R_BUILD_SET) goal=()
+  merged=${ADAPT3R_CROSS_MERGED:-}
+  # shellcheck disable=SC2086
+  extra+=("-DADAPT3R_MERGED_TESTS=$(printf '%s\n' $merged | paste -sd ';')")
   if [ -n "${ADAPT3R_CROSS_TESTS:-}" ]; then
-    # Word splitting turns spaces and newlines alike into one separator each.
+    # Word splitting turns spaces and newlines alike into one separator each; merged tests build
+    # as the one executable they share.
+    targets=()
     # shellcheck disable=SC2086
-    set=("-DADAPT3R_BUILD_SET=$(printf '%s\n' $ADAPT3R_CROSS_TESTS | paste -sd ';')")
+    for t in $ADAPT3R_CROSS_TESTS; do
+      if grep -qw -- "$t" <<<"$merged"; then targets+=(adapt3r_merged_tests); else targets+=("$t"); fi
+    done
+    set=("-DADAPT3R_BUILD_SET=$(printf '%s\n' "${targets[@]}" | sort -u | paste -sd ';')")
     goal=(--target adapt3r_build_set)
   fi
   t0=$(date +%s)
