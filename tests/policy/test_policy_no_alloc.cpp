@@ -5,8 +5,6 @@
 // This TU replaces the global operator new for the whole executable.
 #include <doctest/doctest.h>
 
-#include <cstdint>
-#include <cstdio>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -87,33 +85,22 @@ namespace {
 // The demo model of `head` as a model file's bytes in memory (what a controller links into its
 // binary or reads from flash at start-up).
 std::vector<std::byte> demo_model_bytes(const std::string& head) {
-  const std::string path = "policy_memory_" + head + ".safetensors";
-  const std::string config = policy_test::edited_config(head);
-  REQUIRE(model::write_demo_model(path, config, 1, [](model::WeightStore& ws) -> VoidResult {
-            ADAPT3R_RETURN_IF_ERROR(policy::Policy<float>::load(ws));
-            return Ok{};
-          }).ok());
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  REQUIRE(f != nullptr);
-  std::vector<std::byte> bytes;
-  std::byte buf[1 << 16];
-  for (std::size_t n; (n = std::fread(buf, 1, sizeof buf, f)) > 0;)
-    bytes.insert(bytes.end(), buf, buf + n);
-  std::fclose(f);
-  std::remove(path.c_str());
-  return bytes;
+  auto bytes = model::demo_model_bytes(policy_test::edited_config(head), 1,
+                                       [](model::WeightStore& ws) -> VoidResult {
+                                         ADAPT3R_RETURN_IF_ERROR(policy::Policy<float>::load(ws));
+                                         return Ok{};
+                                       });
+  REQUIRE_MESSAGE(bytes.ok(), (bytes.ok() ? "" : bytes.error().what()));
+  return std::move(bytes).value();
 }
 
-struct AlignedBlock {
-  explicit AlignedBlock(std::size_t n) : storage(n + workspace_alignment) {}
-  Span<std::byte> span(std::size_t offset, std::size_t n) {
-    auto base = reinterpret_cast<std::uintptr_t>(storage.data());
-    const std::size_t pad =
-        (workspace_alignment - base % workspace_alignment) % workspace_alignment;
-    return {storage.data() + pad + offset, n};
-  }
-  std::vector<std::byte> storage;
-};
+// A caller's 64-byte-aligned block of at least `n` bytes (its own allocation, made before the
+// allocations are counted).
+Workspace caller_block(std::size_t n) {
+  auto block = Workspace::create(n);
+  REQUIRE(block.ok());
+  return std::move(block).value();
+}
 
 }  // namespace
 
@@ -129,15 +116,14 @@ TEST_CASE(
     REQUIRE_MESSAGE(loaded.ok(), (loaded.ok() ? "" : loaded.error().what()));
     const policy::Policy<float>& p = loaded.value();
     const std::size_t need = p.workspace_size(1).bytes();
-    AlignedBlock pool(need);
-    std::fill(pool.storage.begin(), pool.storage.end(),
-              std::byte{0xA5});  // the block may hold anything
+    Workspace pool = caller_block(need);
+    std::fill(pool.memory().begin(), pool.memory().end(), std::byte{0xA5});  // it may hold anything
 
     std::vector<float> action(static_cast<std::size_t>(p.action_dim())), reference(action.size());
     Status s = Status::invalid_argument;
     bool made = false;
     const long n = allocations_during([&] {
-      auto w = p.make_workspace(pool.span(0, need), 1);
+      auto w = p.make_workspace(pool.memory(), 1);
       made = w.ok();
       if (!made) return;
       for (int i = 0; i < 3; ++i) s = p.act(obs.view, w.value(), Span<float>(action));
@@ -190,13 +176,13 @@ TEST_CASE(
     "allocation, as errors") {
   const auto p = policy_test::demo_policy<float>(policy_test::edited_config("act"));
   const std::size_t need = p.workspace_size(1).bytes();
-  AlignedBlock block(need + workspace_alignment);
-  auto small = p.make_workspace(block.span(0, need - 1), 1);
+  Workspace block = caller_block(need + workspace_alignment);
+  auto small = p.make_workspace(block.memory().subspan(0, need - 1), 1);
   REQUIRE_FALSE(small.ok());
   CHECK(small.error().code == ErrorCode::invalid_argument);
   CHECK(small.error().message.find(std::to_string(need - 1)) != std::string::npos);
   CHECK(small.error().message.find(std::to_string(need)) != std::string::npos);
-  auto odd = p.make_workspace(block.span(8, need), 1);
+  auto odd = p.make_workspace(block.memory().subspan(8, need), 1);
   REQUIRE_FALSE(odd.ok());
   CHECK(odd.error().message.find("aligned") != std::string::npos);
 

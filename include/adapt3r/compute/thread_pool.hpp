@@ -15,6 +15,7 @@
 
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/index.hpp"
+#include "adapt3r/core/result.hpp"
 
 namespace adapt3r {
 
@@ -55,6 +56,17 @@ class ThreadPool {
       if (!spawn(w)) break;
     }
     state_->n_participants = n_workers_ + 1;
+  }
+
+  /// A pool of `n_threads` participants on the heap, for a workspace to own: nullptr when
+  /// n_threads <= 1 (the caller alone needs no pool), an error when the system has no memory for
+  /// it. Never throws.
+  [[nodiscard]] static Result<std::unique_ptr<ThreadPool>> create(int n_threads) {
+    std::unique_ptr<ThreadPool> pool;
+    if (n_threads <= 1) return pool;
+    pool.reset(new (std::nothrow) ThreadPool(n_threads));
+    if (!pool) return make_error(ErrorCode::invalid_argument, "cannot allocate a thread pool");
+    return pool;
   }
 
   ThreadPool(const ThreadPool&) = delete;

@@ -159,9 +159,12 @@ class BufferLayout {
     return take<std::byte>(scratch.bytes());
   }
 
-  [[nodiscard]] bool carving() const noexcept { return carving_; }
   /// Bytes laid out so far (rounded up to the alignment): after a measuring pass, the block size.
   [[nodiscard]] std::size_t size_bytes() const noexcept { return align_workspace(used_); }
+  /// The same, as a size query's answer.
+  [[nodiscard]] WorkspaceSize size() const noexcept {
+    return WorkspaceSize().add<std::byte>(used_);
+  }
 
  private:
   std::byte* base_ = nullptr;

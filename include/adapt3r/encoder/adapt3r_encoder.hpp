@@ -12,7 +12,6 @@
 #include <cstdint>
 #include <cstring>
 #include <memory>
-#include <new>
 #include <string>
 #include <utility>
 #include <vector>
@@ -149,9 +148,7 @@ class Adapt3REncoder {
     BufferLayout measure;
     EncoderWorkspace<Scalar> w;
     carve_workspace(w, measure, threads);
-    WorkspaceSize size;
-    size.add<std::byte>(measure.size_bytes());
-    return size;
+    return measure.size();
   }
 
   /// Makes a workspace that runs on `pool` (borrowed: it must outlive the workspace; nullptr = the
@@ -175,13 +172,7 @@ class Adapt3REncoder {
   /// As make_workspace(ThreadPool*), with a pool of `threads` participants that the workspace
   /// owns (1 = no pool): for running the encoder on its own.
   [[nodiscard]] Result<EncoderWorkspace<Scalar>> make_workspace(int threads = 1) const {
-    std::unique_ptr<ThreadPool> owned;
-    if (threads > 1) {
-      owned.reset(new (std::nothrow) ThreadPool(threads));
-      if (!owned)
-        return make_error(ErrorCode::invalid_argument,
-                          "Adapt3REncoder::make_workspace: cannot allocate a thread pool");
-    }
+    ADAPT3R_TRY(std::unique_ptr<ThreadPool> owned, ThreadPool::create(threads));
     auto w = make_workspace(owned.get());
     if (w) w.value().owned_pool_ = std::move(owned);
     return w;

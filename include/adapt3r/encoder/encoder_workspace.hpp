@@ -44,25 +44,25 @@ class EncoderWorkspace {
 
   /// Outputs: the perception token z [extractor.out_channels], the proprioception token
   /// [lowdim_encoder.output_size] and the task token [lang_embed_dim].
-  [[nodiscard]] Span<const Scalar> perception() const noexcept { return cspan(z_); }
-  [[nodiscard]] Span<const Scalar> lowdim() const noexcept { return cspan(z_low_); }
-  [[nodiscard]] Span<const Scalar> task_token() const noexcept { return cspan(task_token_); }
+  [[nodiscard]] Span<const Scalar> perception() const noexcept { return z_; }
+  [[nodiscard]] Span<const Scalar> lowdim() const noexcept { return z_low_; }
+  [[nodiscard]] Span<const Scalar> task_token() const noexcept { return task_token_; }
 
   /// Inspection (free: these are the buffers the stages work in).
   /// World-frame point map after the nearest resize, before zeroing: [N, 3], camera-major.
-  [[nodiscard]] Span<const Scalar> points_world() const noexcept { return cspan(points_world_); }
+  [[nodiscard]] Span<const Scalar> points_world() const noexcept { return points_world_; }
   /// Points after zeroing and the hand-frame transform, [N, 3].
-  [[nodiscard]] Span<const Scalar> points_hand() const noexcept { return cspan(points_hand_); }
+  [[nodiscard]] Span<const Scalar> points_hand() const noexcept { return points_hand_; }
   /// 1 = kept by the crops, [N].
-  [[nodiscard]] Span<const std::uint8_t> mask() const noexcept { return cspan(keep_); }
+  [[nodiscard]] Span<const std::uint8_t> mask() const noexcept { return keep_; }
   /// FPN features, point-major [N, hidden] (zeroed where masked).
-  [[nodiscard]] Span<const Scalar> features() const noexcept { return cspan(features_); }
+  [[nodiscard]] Span<const Scalar> features() const noexcept { return features_; }
   /// The sampled point indices, [num_points].
-  [[nodiscard]] Span<const std::int64_t> fps_indices() const noexcept { return cspan(fps_idx_); }
+  [[nodiscard]] Span<const std::int64_t> fps_indices() const noexcept { return fps_idx_; }
   /// The per-point inputs of the pooling, [num_points, channels].
-  [[nodiscard]] Span<const Scalar> point_features() const noexcept { return cspan(point_feat_); }
+  [[nodiscard]] Span<const Scalar> point_features() const noexcept { return point_feat_; }
   /// Softmax weights per head, [heads, num_points]; written only when record_attention is set.
-  [[nodiscard]] Span<const Scalar> attention() const noexcept { return cspan(attention_); }
+  [[nodiscard]] Span<const Scalar> attention() const noexcept { return attention_; }
   /// Points kept by the crops in the last call.
   [[nodiscard]] Index kept_points() const noexcept { return kept_; }
   [[nodiscard]] const EncoderTimings& timings() const noexcept { return timings_; }
@@ -78,10 +78,6 @@ class EncoderWorkspace {
 
  private:
   friend class Adapt3REncoder<Scalar>;
-  template <class T>
-  static Span<const T> cspan(Span<T> v) noexcept {
-    return v;
-  }
 
   ThreadPool* pool_ = nullptr;
   std::unique_ptr<ThreadPool> owned_pool_;  // only for an encoder run on its own

@@ -16,6 +16,16 @@
 
 namespace adapt3r::io {
 
+/// Writes `bytes` to `path` (created or truncated); io_error naming the file on failure.
+[[nodiscard]] inline VoidResult write_bytes(const std::string& path, Span<const std::byte> bytes) {
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  if (!f) return make_error(ErrorCode::io_error, "cannot create '" + path + "'");
+  const bool ok = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
+  const bool closed = std::fclose(f) == 0;
+  if (!ok || !closed) return make_error(ErrorCode::io_error, "error while writing '" + path + "'");
+  return Ok{};
+}
+
 /// Collects tensors (copied on add) and metadata, then serialises them. Not thread-safe.
 class SafetensorsWriter {
  public:
@@ -149,13 +159,7 @@ class SafetensorsWriter {
   /// Writes the file to `path` (replacing it). @returns io_error naming the path on failure.
   [[nodiscard]] VoidResult write_file(const std::string& path) const {
     const std::vector<std::byte> bytes = serialize();
-    std::FILE* f = std::fopen(path.c_str(), "wb");
-    if (!f) return make_error(ErrorCode::io_error, "cannot create '" + path + "'");
-    const bool ok = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
-    const bool closed = std::fclose(f) == 0;
-    if (!ok || !closed)
-      return make_error(ErrorCode::io_error, "error while writing '" + path + "'");
-    return Ok{};
+    return write_bytes(path, Span<const std::byte>(bytes.data(), bytes.size()));
   }
 
  private:

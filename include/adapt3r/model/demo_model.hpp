@@ -125,13 +125,14 @@ inline void demo_values(std::string_view name, const std::vector<std::uint64_t>&
   }
 }
 
-/// Writes a demo model file for `config_json` to `path`: `load_model(WeightStore&)` (which must
+/// A demo model file for `config_json`, as bytes in memory: `load_model(WeightStore&)` (which must
 /// return VoidResult) is run on a recording store that serves demo_values(seed) for every tensor
-/// the configuration asks for; those tensors are written with the format's metadata plus
+/// the configuration asks for; those tensors are serialised with the format's metadata plus
 /// `adapt3r.demo`. The result loads like any exported checkpoint. Not a hot path.
 template <class LoadModel>
-[[nodiscard]] VoidResult write_demo_model(const std::string& path, const std::string& config_json,
-                                          std::uint64_t seed, LoadModel&& load_model) {
+[[nodiscard]] Result<std::vector<std::byte>> demo_model_bytes(const std::string& config_json,
+                                                              std::uint64_t seed,
+                                                              LoadModel&& load_model) {
   ADAPT3R_TRY(auto rec, WeightStore::recorder(
                             config_json,
                             [seed](std::string_view name, const std::vector<std::uint64_t>& shape,
@@ -139,15 +140,24 @@ template <class LoadModel>
   ADAPT3R_RETURN_IF_ERROR(load_model(rec));
   io::SafetensorsWriter writer;
   for (const auto& [name, shape] : rec.recorded())
-    if (auto r = writer.add<float>(name, shape, rec.recorded_values(name)); !r) return r;
+    ADAPT3R_RETURN_IF_ERROR(writer.add<float>(name, shape, rec.recorded_values(name)));
   for (const auto& [key, value] :
        {std::pair<std::string, std::string>{kFormatVersionKey, std::to_string(kFormatVersion)},
         {kConfigKey, config_json},
         {kDemoKey, "UNTRAINED demo weights (deterministic random values, seed " +
                        std::to_string(seed) +
                        "): for running and timing the pipeline only; its actions mean nothing"}})
-    if (auto r = writer.set_metadata(key, value); !r) return r;
-  return writer.write_file(path);
+    ADAPT3R_RETURN_IF_ERROR(writer.set_metadata(key, value));
+  return writer.serialize();
+}
+
+/// demo_model_bytes written to `path`.
+template <class LoadModel>
+[[nodiscard]] VoidResult write_demo_model(const std::string& path, const std::string& config_json,
+                                          std::uint64_t seed, LoadModel&& load_model) {
+  ADAPT3R_TRY(const std::vector<std::byte> bytes,
+              demo_model_bytes(config_json, seed, std::forward<LoadModel>(load_model)));
+  return io::write_bytes(path, Span<const std::byte>(bytes.data(), bytes.size()));
 }
 
 }  // namespace adapt3r::model

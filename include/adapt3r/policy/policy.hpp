@@ -7,7 +7,6 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
-#include <new>
 #include <optional>
 #include <string>
 #include <type_traits>
@@ -234,16 +233,14 @@ class Policy {
     BufferLayout measure;
     PolicyWorkspace<Scalar> w;
     carve_workspace(w, measure, threads < 1 ? 1 : threads);
-    WorkspaceSize size;
-    size.add<std::byte>(measure.size_bytes());
-    return size;
+    return measure.size();
   }
 
   /// Makes a workspace for `threads` participants (1 = no threads), its buffers in one block it
   /// allocates, and resets its episode. An allocation failure is an error, never a throw.
   [[nodiscard]] Result<PolicyWorkspace<Scalar>> make_workspace(int threads = 1) const {
     PolicyWorkspace<Scalar> w;
-    ADAPT3R_RETURN_IF_ERROR(make_pool(w, threads));
+    ADAPT3R_TRY(w.pool_, ThreadPool::create(threads));
     ADAPT3R_TRY(w.block_, Workspace::create(workspace_size(w.threads()).bytes()));
     return adopt(std::move(w));
   }
@@ -254,7 +251,7 @@ class Policy {
   [[nodiscard]] Result<PolicyWorkspace<Scalar>> make_workspace(Span<std::byte> block,
                                                                int threads = 1) const {
     PolicyWorkspace<Scalar> w;
-    ADAPT3R_RETURN_IF_ERROR(make_pool(w, threads));
+    ADAPT3R_TRY(w.pool_, ThreadPool::create(threads));
     ADAPT3R_TRY(w.block_, Workspace::borrow(block, workspace_size(w.threads()).bytes()));
     return adopt(std::move(w));
   }
@@ -350,15 +347,6 @@ class Policy {
       w.timings_.head = std::chrono::duration<double, std::milli>(t2 - t1).count();
     }
     return se;
-  }
-
-  static VoidResult make_pool(PolicyWorkspace<Scalar>& w, int threads) {
-    if (threads <= 1) return Ok{};
-    w.pool_.reset(new (std::nothrow) ThreadPool(threads));
-    if (!w.pool_)
-      return make_error(ErrorCode::invalid_argument,
-                        "Policy::make_workspace: cannot allocate a thread pool");
-    return Ok{};
   }
 
   // Carves w's buffers out of its block, hands the pool to the encoder and starts an episode.

@@ -26,7 +26,7 @@ namespace adapt3r::policy {
 /// history rows (rows past m contribute +0.0, so signed zeros come out as numpy's), is divided by
 /// m in double and rounded to Scalar once. History is limited to the last C chunks.
 ///
-/// Memory: C·C·A doubles (workspace_size), owned or carved from a workspace's block at
+/// Memory: C·C·A doubles, owned or carved from a workspace's block at
 /// construction; push/current never allocate.
 template <class Scalar>
 class TemporalAggregator {

@@ -195,9 +195,7 @@ class FarthestPointSampler {
                                                     std::ptrdiff_t max_dims) noexcept {
     BufferLayout measure;
     FarthestPointSampler s(max_points, max_dims, measure);
-    WorkspaceSize size;
-    size.add<std::byte>(measure.size_bytes());
-    return size;
+    return measure.size();
   }
 
   [[nodiscard]] std::ptrdiff_t max_points() const noexcept { return max_points_; }
