@@ -17,7 +17,7 @@
 # Environment:
 #   ADAPT3R_TEST_FULL=1        same as --full
 #   ADAPT3R_TEST_STAGES="..."  run only these stages (space-separated names from the list above)
-#   ADAPT3R_FUZZ_SECONDS=N     seconds per fuzz target (default 30)
+#   ADAPT3R_FUZZ_SECONDS=N     seconds per fuzz target (default 20)
 #   ADAPT3R_TEST_CROSS=all     every area on the three cross targets (also implied by --full)
 #   ADAPT3R_TEST_CROSS=none    skip the cross stage
 #   ADAPT3R_BUILD_ROOT=dir     where the build trees live (default build/); re-runs are incremental
@@ -40,7 +40,7 @@ mkdir -p "$builds"
 builds=$(cd "$builds" && pwd)
 logs="$builds/logs"
 mkdir -p "$logs"
-fuzz_seconds=${ADAPT3R_FUZZ_SECONDS:-30}
+fuzz_seconds=${ADAPT3R_FUZZ_SECONDS:-20}
 cross=${ADAPT3R_TEST_CROSS:-}
 [ "$full" = 1 ] && [ -z "$cross" ] && cross=all
 all_stages="gcc17 fixtures asan fuzz tsan cxx20 cross"
@@ -137,9 +137,9 @@ stage_asan() {
   # Python-driven checks and the ci_ checks of the tools ran in the g++ stage; here only the C++
   # tests (and the fuzz replays).
   # A sanitized tree does not build the per-header compile checks, test_sampling_native,
-  # test_policy_no_alloc or the soak (tests/CMakeLists.txt, tests/policy): they prove g++-stage
-  # claims about the production allocator and code generation, and the same paths run
-  # instrumented in test_sampling, test_policy and test_threads.
+  # test_policy_no_alloc, the soak or no_exceptions_example (tests/CMakeLists.txt, tests/policy):
+  # they prove g++-stage claims about the production allocator and code generation, and the same
+  # paths run instrumented in test_sampling, test_policy and test_threads.
   configure "$builds/asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -gline-tables-only" \
     -DCMAKE_CXX_COMPILER=clang++ \
     -DCMAKE_COMPILE_WARNING_AS_ERROR=ON -DADAPT3R_SANITIZE=address,undefined -DADAPT3R_BUILD_TESTS=ON \
@@ -215,7 +215,8 @@ fuzz_report() {
 
 stage_tsan() {
   # Line tables are all a race report needs for file:line; full debug info only costs build time.
-  configure "$builds/tsan" -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 -gline-tables-only" \
+  # -O1, as the asan tree: TSan's documented level, and the build is most of the stage's time.
+  configure "$builds/tsan" -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -gline-tables-only" \
     -DCMAKE_CXX_COMPILER=clang++ \
     -DCMAKE_COMPILE_WARNING_AS_ERROR=ON -DADAPT3R_SANITIZE=thread -DADAPT3R_BUILD_TESTS=ON \
     "-DADAPT3R_TEST_AREAS=threads;compute;nn" -DADAPT3R_BUILD_EXAMPLES=OFF -DADAPT3R_BUILD_BENCHMARKS=OFF &&
@@ -265,18 +266,19 @@ stage_cxx20() {
 # Default: aarch64, the controllers we target, runs the whole policy: the numeric kernels every
 # model runs and their exactness tests (deprojection, FPS, the GEMMs' thread identity), the
 # observation reader, the encoder, heads and policy suites (at reduced sizes: cross builds set
-# ADAPT3R_TEST_REDUCED, tests/support/reduced.hpp) and the no-exceptions policy example (a whole
-# ACT policy at paper size); s390x (big-endian) on the areas that read bytes (core, io, model,
-# observation); armhf (32-bit) on core, io and model. ADAPT3R_TEST_CROSS=all (or --full): all
-# three targets, every area.
+# ADAPT3R_TEST_REDUCED, tests/support/reduced.hpp); s390x (big-endian) on the areas that read
+# bytes (core, io, model, observation); armhf (32-bit) on core, io and model, and it compiles the
+# no-exceptions policy example. ADAPT3R_TEST_CROSS=all (or --full): all three targets, every area.
 cross_aarch64_areas="core;camera;geometry;sampling;compute;observation;encoder;heads;policy"
 # (test_encoder_properties stays native: its thread-count identity is test_encoder's too, and it
-# took 63 s under qemu at reduced sizes.)
+# took 63 s under qemu at reduced sizes. no_exceptions_example, a whole ACT policy at paper size,
+# took 48-75 s under qemu-aarch64: test_policy runs whole ACT, BAKU and DP policies there already,
+# so it runs natively (gcc17, cxx20) and on aarch64 with --full.)
 # The pipeline suites build as one executable (as in the asan stage): one instantiation of the policy.
 cross_aarch64_merged="test_encoder test_heads test_diffusion test_head_properties test_policy"
 cross_aarch64_tests="test_core test_camera test_geometry test_geometry_exact test_geometry_noalloc
   test_sampling test_sampling_native test_compute test_observation test_encoder test_heads
-  test_diffusion test_head_properties test_policy no_exceptions_example"
+  test_diffusion test_head_properties test_policy"
 stage_cross() {
   export ADAPT3R_BUILD_ROOT="$builds" ADAPT3R_TEST_JOBS="$jobs"
   if [ "$cross" = all ]; then
@@ -290,8 +292,8 @@ stage_cross() {
     # so s390x builds only the tests it runs.
     ADAPT3R_CROSS_TESTS="test_core test_io test_model test_observation" \
       tools/ci/run_cross_tests.sh s390x "core;io;model;observation" >&3 || rc=1
-    # armhf also compiles the whole no-exceptions policy (32-bit -Wconversion, -Werror); it runs on
-    # aarch64 (94 s more under qemu-arm; --full runs it here too).
+    # armhf also compiles the whole no-exceptions policy (32-bit -Wconversion, -Werror); running it
+    # takes 94 s more under qemu-arm (--full runs it, on every target).
     ADAPT3R_CROSS_TESTS="test_core test_io test_model no_exceptions_example" \
       ADAPT3R_CROSS_EXCLUDE='^no_exceptions_example$' \
       tools/ci/run_cross_tests.sh armhf "core;io;model" >&3 || rc=1

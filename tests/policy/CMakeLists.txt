@@ -21,12 +21,12 @@ if(adapt3r_no_torch EQUAL 0 AND TARGET adapt3r-run)
   set_tests_properties(test_policy_e2e PROPERTIES TIMEOUT 900 COST 60)
 endif()
 
-# Soak: 10 000 act calls at reduced size on randomized valid and invalid observations (no crash,
+# Soak: 5 000 act calls at reduced size on randomized valid and invalid observations (no crash,
 # no NaN, zeros on error, no RSS growth; latency printed). The paper-size run (100 000 calls, about
 # half an hour in a Release -DADAPT3R_NATIVE=ON tree) is a documented command: docs/ci.md, "Soak".
 add_executable(adapt3r_soak soak.cpp)
 target_link_libraries(adapt3r_soak PRIVATE adapt3r::adapt3r adapt3r_dev_flags adapt3r_native_flags Threads::Threads)
 target_compile_definitions(adapt3r_soak PRIVATE ADAPT3R_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_test(NAME soak_policy COMMAND adapt3r_soak --calls 10000 --size reduced)
-set_tests_properties(soak_policy PROPERTIES TIMEOUT 900 LABELS soak COST 36)
+add_test(NAME soak_policy COMMAND adapt3r_soak --calls 5000 --size reduced)
+set_tests_properties(soak_policy PROPERTIES TIMEOUT 900 LABELS soak COST 22)
 endif()

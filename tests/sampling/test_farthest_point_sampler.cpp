@@ -15,6 +15,7 @@
 #include "adapt3r/sampling/farthest_point_sampler.hpp"
 #include "adapt3r/sampling/fps_batch.hpp"
 #include "fps_oracle.hpp"
+#include "support/reduced.hpp"
 
 using adapt3r::Span;
 using adapt3r::Status;
@@ -368,10 +369,13 @@ TEST_CASE_TEMPLATE("fps: NaN rows are never picked, excluded or rejected on requ
 TEST_CASE_TEMPLATE(
     "fps: the pruned path equals brute force on uniform, clustered and planar clouds", Scalar,
     float, double) {
+  // Reduced (cross builds under qemu): a quarter of the points, still hundreds of buckets.
+  const std::ptrdiff_t n = adapt3r::test::kReduced ? 5000 : 20000;
+  const std::ptrdiff_t n_low = adapt3r::test::kReduced ? 3000 : 9000;
   const Cloud<Scalar> clouds[] = {
-      fps_test::uniform<Scalar>(20000, 3, 31u), fps_test::clustered<Scalar>(20000, 3, 32u),
-      fps_test::planar<Scalar>(20000, 33u),     fps_test::fp16_lattice<Scalar>(20000, 3, 34u),
-      fps_test::uniform<Scalar>(9000, 2, 35u),  fps_test::clustered<Scalar>(9000, 4, 36u)};
+      fps_test::uniform<Scalar>(n, 3, 31u),     fps_test::clustered<Scalar>(n, 3, 32u),
+      fps_test::planar<Scalar>(n, 33u),         fps_test::fp16_lattice<Scalar>(n, 3, 34u),
+      fps_test::uniform<Scalar>(n_low, 2, 35u), fps_test::clustered<Scalar>(n_low, 4, 36u)};
   for (const Cloud<Scalar>& c : clouds) {
     CAPTURE(c.dims);
     FpsOptions brute, pruned;

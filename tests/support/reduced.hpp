@@ -6,7 +6,8 @@
 // thread in the shared-extractor test instead of five, the head suite runs the small fixture
 // heads (ACT, BAKU, and the small Diffusion Policy UNet in float as well as in double), and the
 // policy suites run the demo models at 32x32 on the sample observation subsampled to 32x32, with
-// smaller heads (policy_test_support.hpp).
+// smaller heads (policy_test_support.hpp); the FPS pruned-path comparison runs 5000-point clouds
+// instead of 20000.
 #pragma once
 
 namespace adapt3r::test {
