@@ -190,11 +190,11 @@ add_test(NAME umbrella_includes_every_public_header
 # --- The runtime headers work in a controller built with -fno-exceptions -fno-rtti -----------
 # Not in sanitized trees: a paper-size ACT policy whose paths test_policy runs instrumented (its
 # ASan build cost 38 s of CPU for a 5 s run); the g++ and C++20 stages build and run it.
+find_package(Threads REQUIRED)
 if(NOT ADAPT3R_SANITIZE)
 add_executable(no_exceptions_example no_exceptions/no_exceptions_example.cpp)
 target_link_libraries(no_exceptions_example PRIVATE adapt3r::adapt3r adapt3r_dev_flags)
 target_compile_options(no_exceptions_example PRIVATE -fno-exceptions -fno-rtti -UNDEBUG)
-find_package(Threads REQUIRED)
 target_link_libraries(no_exceptions_example PRIVATE Threads::Threads)
 add_test(NAME no_exceptions_example COMMAND no_exceptions_example ${CMAKE_CURRENT_BINARY_DIR}/no_exceptions_demo.safetensors
                                             ${PROJECT_SOURCE_DIR}/data/sample/observation.safetensors)
