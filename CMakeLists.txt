@@ -11,6 +11,7 @@ option(ADAPT3R_BUILD_BENCHMARKS "Build the adapt3r benchmarks (needs Google Benc
 option(ADAPT3R_INSTALL "Generate adapt3r install rules" ${PROJECT_IS_TOP_LEVEL})
 option(ADAPT3R_NATIVE "Compile adapt3r's own benchmarks and examples with -march=native" OFF)
 option(ADAPT3R_BUILD_FUZZERS "Build the libFuzzer targets (clang; ASan + UBSan)" OFF)
+option(ADAPT3R_BUILD_PYTHON "Build the Python package (needs pybind11-dev, python3-dev; not with sanitizers)" ${PROJECT_IS_TOP_LEVEL})
 set(ADAPT3R_SANITIZE "" CACHE STRING "Sanitizers for adapt3r's own targets, e.g. address,undefined")
 
 include(GNUInstallDirs)
@@ -41,8 +42,22 @@ else()
   message(STATUS "adapt3r: nanoflann not found: no adapt3r::nanoflann target (Debian: libnanoflann-dev)")
 endif()
 
+# PNG writing (include/adapt3r/interop/stb_png.hpp) where Debian's libstb-dev is found.
+find_path(ADAPT3R_STB_INCLUDE_DIR stb/stb_image_write.h)
+if(ADAPT3R_STB_INCLUDE_DIR)
+  add_library(adapt3r_png INTERFACE)
+  add_library(adapt3r::png ALIAS adapt3r_png)
+  set_target_properties(adapt3r_png PROPERTIES EXPORT_NAME png)
+  # The consumer's own stb location is found by adapt3rConfig.cmake.
+  target_include_directories(adapt3r_png SYSTEM INTERFACE "$<BUILD_INTERFACE:${ADAPT3R_STB_INCLUDE_DIR}>")
+  target_link_libraries(adapt3r_png INTERFACE adapt3r)
+else()
+  message(STATUS "adapt3r: stb_image_write.h not found: no adapt3r::png target (Debian: libstb-dev)")
+endif()
+
 # Our own targets only: warnings, sanitizers and (opt-in) native code generation. Never exported.
-if(ADAPT3R_BUILD_TESTS OR ADAPT3R_BUILD_EXAMPLES OR ADAPT3R_BUILD_BENCHMARKS OR ADAPT3R_BUILD_FUZZERS)
+if(ADAPT3R_BUILD_TESTS OR ADAPT3R_BUILD_EXAMPLES OR ADAPT3R_BUILD_BENCHMARKS OR ADAPT3R_BUILD_FUZZERS OR
+   ADAPT3R_BUILD_PYTHON)
   include(cmake/adapt3rDevelopment.cmake)
 endif()
 
@@ -55,6 +70,11 @@ if(ADAPT3R_BUILD_EXAMPLES)
 endif()
 if(ADAPT3R_BUILD_TESTS)
   add_subdirectory(tests)
+endif()
+# A sanitized extension would need the sanitizer runtime preloaded into python3; a cross build
+# has no target interpreter to build against.
+if(ADAPT3R_BUILD_PYTHON AND NOT ADAPT3R_SANITIZE AND NOT CMAKE_CROSSCOMPILING)
+  add_subdirectory(python)
 endif()
 if(ADAPT3R_BUILD_FUZZERS)
   add_subdirectory(tests/fuzz)
@@ -78,6 +98,10 @@ if(ADAPT3R_INSTALL)
   if(TARGET adapt3r_nanoflann)
     install(TARGETS adapt3r_nanoflann EXPORT adapt3rNanoflannTargets)
     install(EXPORT adapt3rNanoflannTargets NAMESPACE adapt3r:: DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/adapt3r)
+  endif()
+  if(TARGET adapt3r_png)
+    install(TARGETS adapt3r_png EXPORT adapt3rPngTargets)
+    install(EXPORT adapt3rPngTargets NAMESPACE adapt3r:: DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/adapt3r)
   endif()
   configure_package_config_file(cmake/adapt3rConfig.cmake.in
     "${CMAKE_CURRENT_BINARY_DIR}/adapt3rConfig.cmake"

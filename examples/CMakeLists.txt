@@ -16,6 +16,10 @@ add_test(NAME 02_sample_pipeline
 # adapt3r-run: the command-line runner (no Python needed).
 adapt3r_add_example(adapt3r-run adapt3r_run.cpp)
 target_link_libraries(adapt3r-run PRIVATE Threads::Threads)
+if(TARGET adapt3r::png)  # --png
+  target_link_libraries(adapt3r-run PRIVATE adapt3r::png)
+  target_compile_definitions(adapt3r-run PRIVATE ADAPT3R_RUN_HAVE_PNG=1)
+endif()
 if(ADAPT3R_INSTALL)
   install(TARGETS adapt3r-run RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()

@@ -3,13 +3,17 @@
 //
 //   adapt3r-run --model M.safetensors --obs O.safetensors --out R.safetensors
 //               [--stages] [--repeat N] [--threads T] [--double] [--memory]
+//               [--ply OUT.ply] [--png OUT.png]
 //
 // Writes `actions` float32 [C, A] (un-normalised, before temporal aggregation) and `z` float32
 // [embed]; with --stages also `points` float32 [N, 3] (world frame after the resize, before
 // zeroing), `mask` uint8 [N], `fps_indices` int64 [p], `attention` float32 [heads, p].
 // With --repeat N, prints latency percentiles over N runs after warm-up. With --memory, prints the
 // model file's tensor bytes, the heap the loaded Policy holds (glibc only), the workspace's
-// PolicyWorkspace::memory_bytes() and the process's peak RSS (VmHWM, Linux only).
+// PolicyWorkspace::memory_bytes() and the process's peak RSS (VmHWM, Linux only). --ply writes the
+// kept cloud in the hand frame with colour, `selected` and `attention` (viz/point_cloud_ply.hpp);
+// --png the attention picture of each camera, OUT_cam<c>.png (viz/attention_overlay.hpp; needs
+// libstb-dev at build time).
 // Exit status: 0 ok (a warning for degenerate but finite outputs goes to stderr), 1 a bad file,
 // tensor or observation (one line on stderr naming it), 2 bad usage.
 #include <algorithm>
@@ -30,6 +34,10 @@
 #include "adapt3r/io/safetensors_writer.hpp"
 #include "adapt3r/observation/observation.hpp"
 #include "adapt3r/policy/policy.hpp"
+#include "adapt3r/viz/point_cloud_ply.hpp"
+#if ADAPT3R_RUN_HAVE_PNG
+#  include "adapt3r/interop/stb_png.hpp"
+#endif
 
 namespace {
 
@@ -39,7 +47,8 @@ int usage(const char* msg) {
   std::fprintf(stderr,
                "adapt3r-run: %s\nusage: adapt3r-run --model M.safetensors --obs O.safetensors "
                "--out R.safetensors"
-               " [--stages] [--repeat N] [--threads T] [--double] [--memory]\n",
+               " [--stages] [--repeat N] [--threads T] [--double] [--memory] [--ply OUT.ply]"
+               " [--png OUT.png]\n",
                msg);
   return 2;
 }
@@ -86,7 +95,8 @@ std::string file_tensor_bytes(const std::string& path) {
 
 template <class Scalar>
 int run(const std::string& model_path, const std::string& obs_path, const std::string& out_path,
-        bool stages, int repeat, int threads, bool memory) {
+        bool stages, int repeat, int threads, bool memory, const std::string& ply,
+        const std::string& png) {
   const long long heap0 = heap_in_use();
   auto policy = policy::Policy<Scalar>::load(model_path);
   if (!policy) return fail(model_path + ": " + policy.error().what());
@@ -100,7 +110,7 @@ int run(const std::string& model_path, const std::string& obs_path, const std::s
   if (!w) return fail(w.error().what());
   const long long heap3 = heap_in_use();
   auto& ws = w.value();
-  ws.encoder().record_attention = stages;
+  ws.encoder().record_attention = stages || !ply.empty() || !png.empty();
   const auto C = static_cast<std::uint64_t>(p.chunk_size()),
              A = static_cast<std::uint64_t>(p.action_dim());
   std::vector<Scalar> chunk(C * A);
@@ -133,6 +143,17 @@ int run(const std::string& model_path, const std::string& obs_path, const std::s
   for (const auto& x : r)
     if (!x) return fail(x.error().what());
   if (auto wr = out.write_file(out_path); !wr) return fail(wr.error().what());
+  const auto views = viz::stage_views(p.encoder().config(), obs.value().view, ws.encoder());
+  if (!ply.empty())
+    if (auto wr = viz::write_point_cloud_ply(ply, views); !wr) return fail(wr.error().what());
+  if (!png.empty()) {
+#if ADAPT3R_RUN_HAVE_PNG
+    auto files = viz::write_attention_pngs(png, views);
+    if (!files) return fail(files.error().what());
+#else
+    return fail("--png: this adapt3r-run was built without stb_image_write (Debian: libstb-dev)");
+#endif
+  }
 
   if (memory) {
     std::printf("memory: model file tensors   %s\n", file_tensor_bytes(model_path).c_str());
@@ -171,18 +192,21 @@ int run(const std::string& model_path, const std::string& obs_path, const std::s
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string model, obs, out;
+  std::string model, obs, out, ply, png;
   bool stages = false, use_double = false, memory = false;
   int repeat = 0, threads = 1;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     const auto value = [&]() -> const char* { return i + 1 < argc ? argv[++i] : nullptr; };
-    if (a == "--model" || a == "--obs" || a == "--out" || a == "--repeat" || a == "--threads") {
+    if (a == "--model" || a == "--obs" || a == "--out" || a == "--repeat" || a == "--threads" ||
+        a == "--ply" || a == "--png") {
       const char* v = value();
       if (!v) return usage((a + " needs a value").c_str());
       if (a == "--model") model = v;
       if (a == "--obs") obs = v;
       if (a == "--out") out = v;
+      if (a == "--ply") ply = v;
+      if (a == "--png") png = v;
       if (a == "--repeat" || a == "--threads") {
         char* end = nullptr;
         const long n = std::strtol(v, &end, 10);
@@ -204,6 +228,6 @@ int main(int argc, char** argv) {
   }
   if (model.empty() || obs.empty() || out.empty())
     return usage("--model, --obs and --out are required");
-  return use_double ? run<double>(model, obs, out, stages, repeat, threads, memory)
-                    : run<float>(model, obs, out, stages, repeat, threads, memory);
+  return use_double ? run<double>(model, obs, out, stages, repeat, threads, memory, ply, png)
+                    : run<float>(model, obs, out, stages, repeat, threads, memory, ply, png);
 }

@@ -149,6 +149,9 @@ file(GLOB_RECURSE adapt3r_public_headers CONFIGURE_DEPENDS
 if(NOT TARGET adapt3r::nanoflann)  # interop headers compile where their dependency exists
   list(FILTER adapt3r_public_headers EXCLUDE REGEX "^adapt3r/interop/nanoflann")
 endif()
+if(NOT TARGET adapt3r::png)
+  list(FILTER adapt3r_public_headers EXCLUDE REGEX "^adapt3r/interop/stb_png")
+endif()
 set(header_tus "")
 foreach(h IN LISTS adapt3r_public_headers)
   string(MAKE_C_IDENTIFIER "${h}" id)
@@ -158,7 +161,7 @@ foreach(h IN LISTS adapt3r_public_headers)
 endforeach()
 add_library(adapt3r_header_self_contained OBJECT ${header_tus})
 target_link_libraries(adapt3r_header_self_contained PRIVATE adapt3r::adapt3r adapt3r_dev_flags
-                      $<TARGET_NAME_IF_EXISTS:adapt3r::nanoflann>)
+                      $<TARGET_NAME_IF_EXISTS:adapt3r::nanoflann> $<TARGET_NAME_IF_EXISTS:adapt3r::png>)
 endif()
 # Without exceptions and RTTI: one TU through the umbrella (which includes every public header,
 # see the umbrella check below) keeps this check cheap.

@@ -2,8 +2,10 @@
 # SPDX-License-Identifier: MIT
 # Installs the Debian packages adapt3r needs for a job, only those that are missing.
 #   tools/install_deps.sh main    build and run the example pipeline
-#   tools/install_deps.sh test    everything the test suite runs (compilers, fuzzers, PyTorch)
+#   tools/install_deps.sh test    everything the test suite runs (compilers, fuzzers, PyTorch,
+#                                 the Python package's pybind11 and pytest, stb for PNG)
 #   tools/install_deps.sh bench   the test set plus the benchmark peers (Open3D, PCL)
+#   tools/install_deps.sh docs    the test set plus matplotlib (tools/make_pictures.sh)
 # Idempotent and quiet when everything is present; needs root (or sudo) only to install.
 set -euo pipefail
 
@@ -11,12 +13,14 @@ job=${1:-test}
 main_pkgs=(cmake make g++ libeigen3-dev libnanoflann-dev)
 test_pkgs=("${main_pkgs[@]}" clang clang-format libclang-rt-14-dev doctest-dev libbenchmark-dev libopenblas-dev qemu-user g++-s390x-linux-gnu
            g++-aarch64-linux-gnu g++-arm-linux-gnueabihf
-           python3 python3-numpy python3-torch python3-torchvision)
+           python3 python3-numpy python3-torch python3-torchvision
+           python3-dev pybind11-dev python3-pytest python3-pil libstb-dev)
 case "$job" in
   main) pkgs=("${main_pkgs[@]}") ;;
   test) pkgs=("${test_pkgs[@]}") ;;
   bench) pkgs=("${test_pkgs[@]}" python3-open3d libpcl-dev) ;;
-  *) echo "usage: $0 main|test|bench" >&2; exit 2 ;;
+  docs) pkgs=("${test_pkgs[@]}" python3-matplotlib) ;;
+  *) echo "usage: $0 main|test|bench|docs" >&2; exit 2 ;;
 esac
 
 missing=()

@@ -77,6 +77,11 @@
 #include "adapt3r/policy/policy.hpp"
 #include "adapt3r/policy/policy_config.hpp"
 
+// pictures of what the encoder attends to (PNG files: interop/stb_png.hpp, adapt3r::png)
+#include "adapt3r/viz/attention_overlay.hpp"
+#include "adapt3r/viz/colormap.hpp"
+#include "adapt3r/viz/point_cloud_ply.hpp"
+
 // compute and nn
 #include "adapt3r/compute/gemm.hpp"
 #include "adapt3r/compute/streamed_gemm.hpp"

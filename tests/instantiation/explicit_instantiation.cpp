@@ -65,4 +65,5 @@ ADAPT3R_INSTANTIATE(policy::TemporalAggregator);
 ADAPT3R_INSTANTIATE(policy::ActionQueue);
 ADAPT3R_INSTANTIATE(policy::PolicyWorkspace);
 ADAPT3R_INSTANTIATE(policy::Policy);
+ADAPT3R_INSTANTIATE_STRUCT(viz::StageViews);
 }  // namespace adapt3r

@@ -30,9 +30,8 @@ sys.path.insert(0, TOOLS)
 from fixtures import encoder_e2e as e2e  # noqa: E402
 from fixtures.backbone import _randomize as randomize_cnn  # noqa: E402
 from fixtures.common import generator  # noqa: E402
-from reference import authors_diffusion  # noqa: E402
 from reference import authors_format as af  # noqa: E402
-from reference import authors_heads  # noqa: E402
+from reference import authors_policy  # noqa: E402
 from reference import reference_encoder as ref  # noqa: E402
 from reference import st_io  # noqa: E402
 
@@ -106,23 +105,13 @@ def observation(c, model, chunk, action_dim, seed):
 
 def reference_actions(c, policy, stats, model, obs, chunk):
     stages = ref.encode(model, (obs, {}))
-    z, z_low, lang = stages["z"][None], stages["z_low"][None], stages["task_token"][None]
-    with torch.no_grad():
-        if c["algo"] == "act":
-            y = authors_heads.act_forward(policy, z[:, None], z_low[:, None], lang)
-        elif c["algo"] == "baku":
-            y = authors_heads.baku_forward(policy, z[:, None], z_low[:, None], lang, chunk)
-        else:
-            if c.get("weights") == "ema":  # the exported EMA weights are what the C++ runs
-                shadow = iter(policy_ema_params(policy))
-                for p in policy.networks.parameters():
-                    p.data.copy_(next(shadow))
-            y = authors_diffusion.dp_forward(policy, z, z_low, lang, torch.from_numpy(obs["noise"])[None])
-    y = y[0].numpy().astype(np.float32)
-    if "actions" in stats and c["algo"] != "baku":
-        lo, hi = stats["actions"]["min"].astype(np.float32), stats["actions"]["max"].astype(np.float32)
-        y = ((y - np.float32(-1)) * (hi - lo)) / np.float32(2) + lo
-    return stages, y
+    cfg = json.loads(model[1]["adapt3r.config"])
+    if c.get("weights") == "ema":  # the exported EMA weights are what the C++ runs
+        shadow = iter(policy_ema_params(policy))
+        for p in policy.networks.parameters():
+            p.data.copy_(next(shadow))
+    y = authors_policy.reference_chunk(policy, cfg, stages, obs.get("noise"))
+    return stages, authors_policy.unnormalize(y, model[0], cfg)
 
 
 _EMA = {}

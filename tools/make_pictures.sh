@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# SPDX-License-Identifier: MIT
+# Regenerates the README's pictures (docs/images/attention.png, docs/images/cloud.png): the demo
+# ACT model (untrained weights, model/demo_model.hpp) on the bundled sample, through the Python
+# package's Policy.save_pictures (the same files adapt3r-run --ply/--png writes) and
+# tools/docs/pictures.py. Installs what is missing (tools/install_deps.sh docs), builds a Release
+# tree in build/pictures (ADAPT3R_BUILD_DIR overrides).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+tools/install_deps.sh docs
+build=${ADAPT3R_BUILD_DIR:-build/pictures}
+cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DADAPT3R_BUILD_TESTS=OFF -DADAPT3R_BUILD_BENCHMARKS=OFF \
+      -DADAPT3R_BUILD_EXAMPLES=ON -DADAPT3R_BUILD_PYTHON=ON >/dev/null
+cmake --build "$build" -j"$(nproc)" --target 02_sample_pipeline adapt3r_python adapt3r_python_files >/dev/null
+"$build/examples/02_sample_pipeline" --head act --threads 1 --demo-dir "$build" data/sample/observation.safetensors >/dev/null
+PYTHONPATH="$build/python" /usr/bin/python3 tools/docs/pictures.py "$build/demo_act.safetensors" \
+  data/sample/observation.safetensors docs/images
