@@ -11,6 +11,7 @@ option(ADAPT3R_BUILD_BENCHMARKS "Build the adapt3r benchmarks (needs Google Benc
 option(ADAPT3R_INSTALL "Generate adapt3r install rules" ${PROJECT_IS_TOP_LEVEL})
 option(ADAPT3R_NATIVE "Compile adapt3r's own benchmarks and examples with -march=native" OFF)
 option(ADAPT3R_BUILD_FUZZERS "Build the libFuzzer targets (clang; ASan + UBSan)" OFF)
+option(ADAPT3R_BUILD_SIM "Build the simulated task, adapt3r-sim (needs libmujoco-dev, libhdf5-dev, libstb-dev)" ${PROJECT_IS_TOP_LEVEL})
 option(ADAPT3R_BUILD_PYTHON "Build the Python package (needs pybind11-dev, python3-dev; not with sanitizers)" ${PROJECT_IS_TOP_LEVEL})
 set(ADAPT3R_SANITIZE "" CACHE STRING "Sanitizers for adapt3r's own targets, e.g. address,undefined")
 
@@ -57,7 +58,7 @@ endif()
 
 # Our own targets only: warnings, sanitizers and (opt-in) native code generation. Never exported.
 if(ADAPT3R_BUILD_TESTS OR ADAPT3R_BUILD_EXAMPLES OR ADAPT3R_BUILD_BENCHMARKS OR ADAPT3R_BUILD_FUZZERS OR
-   ADAPT3R_BUILD_PYTHON)
+   ADAPT3R_BUILD_PYTHON OR ADAPT3R_BUILD_SIM)
   include(cmake/adapt3rDevelopment.cmake)
 endif()
 
@@ -70,6 +71,10 @@ if(ADAPT3R_BUILD_EXAMPLES)
 endif()
 if(ADAPT3R_BUILD_TESTS)
   add_subdirectory(tests)
+endif()
+# The simulator links MuJoCo and HDF5, which a cross build does not have.
+if(ADAPT3R_BUILD_SIM AND NOT CMAKE_CROSSCOMPILING)
+  add_subdirectory(sim)
 endif()
 # A sanitized extension would need the sanitizer runtime preloaded into python3; a cross build
 # has no target interpreter to build against.

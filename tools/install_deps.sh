@@ -3,7 +3,8 @@
 # Installs the Debian packages adapt3r needs for a job, only those that are missing.
 #   tools/install_deps.sh main    build and run the example pipeline
 #   tools/install_deps.sh test    everything the test suite runs (compilers, fuzzers, PyTorch,
-#                                 the Python package's pybind11 and pytest, stb for PNG)
+#                                 the Python package's pybind11 and pytest, stb for PNG, the
+#                                 simulator's MuJoCo and HDF5)
 #   tools/install_deps.sh bench   the test set plus the benchmark peers (Open3D, PCL)
 #   tools/install_deps.sh docs    the test set plus matplotlib (tools/make_pictures.sh)
 # Idempotent and quiet when everything is present; needs root (or sudo) only to install.
@@ -14,7 +15,8 @@ main_pkgs=(cmake make g++ libeigen3-dev libnanoflann-dev)
 test_pkgs=("${main_pkgs[@]}" clang clang-format libclang-rt-14-dev doctest-dev libbenchmark-dev libopenblas-dev qemu-user g++-s390x-linux-gnu
            g++-aarch64-linux-gnu g++-arm-linux-gnueabihf
            python3 python3-numpy python3-torch python3-torchvision
-           python3-dev pybind11-dev python3-pytest python3-pil libstb-dev)
+           python3-dev pybind11-dev python3-pytest python3-pil libstb-dev
+           libmujoco-dev libhdf5-dev python3-h5py)
 case "$job" in
   main) pkgs=("${main_pkgs[@]}") ;;
   test) pkgs=("${test_pkgs[@]}") ;;

@@ -1,0 +1,175 @@
+// SPDX-License-Identifier: MIT
+// adapt3r-sim: the simulated "lift the cube" task (docs/sim.md).
+//
+//   adapt3r-sim demos --n N --seed S --out demos.hdf5      scripted demonstrations (robomimic HDF5)
+//   adapt3r-sim replay demos.hdf5 --episode K --png DIR    the stored camera frames as PNG files
+//   adapt3r-sim obs --seed S --out obs.safetensors         one observation for adapt3r-run
+//
+// Common option: --scene FILE.xml (default: the installed sim/assets/lift_cube.xml).
+// Exit status: 0 ok, 1 a file or the physics failed (one line on stderr naming it), 2 bad usage.
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "adapt3r/interop/stb_png.hpp"
+#include "src/demo_recorder.hpp"
+#include "src/episode.hpp"
+#include "src/lift_cube_env.hpp"
+
+using namespace adapt3r::sim;
+
+namespace {
+
+int usage(const std::string& msg) {
+  std::fprintf(stderr,
+               "adapt3r-sim: %s\nusage:\n"
+               "  adapt3r-sim demos --n N --seed S --out demos.hdf5 [--scene FILE.xml]\n"
+               "  adapt3r-sim replay demos.hdf5 --episode K --png DIR\n"
+               "  adapt3r-sim obs --seed S --out obs.safetensors [--scene FILE.xml]\n",
+               msg.c_str());
+  return 2;
+}
+
+int fail(const std::string& what) {
+  std::fprintf(stderr, "adapt3r-sim: %s\n", what.c_str());
+  return 1;
+}
+
+bool parse_int(const char* s, long lo, long hi, long& out) {
+  char* end = nullptr;
+  out = std::strtol(s, &end, 10);
+  return end != s && *end == '\0' && out >= lo && out <= hi;
+}
+
+int demos(long n, long seed, const std::string& out, const std::string& scene) {
+  LiftCubeEnv env;
+  std::string err;
+  if (!LiftCubeEnv::load(scene, EnvConfig{}, env, err)) return fail(err);
+  DemoWriter writer;
+  const std::string env_args =
+      "{\"env_name\": \"adapt3r_lift_cube\", \"type\": 1, \"env_kwargs\": {\"scene\": \"" + scene +
+      "\", \"control_freq\": 20, \"camera_names\": [\"agentview\", \"robot0_eye_in_hand\"], "
+      "\"camera_heights\": 128, \"camera_widths\": 128, \"action\": \"delta eef position x 0.05 m "
+      "+ "
+      "gripper\"}}";
+  if (!writer.open(out, env_args, err)) return fail(err);
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<StepRecord> steps;
+  long successes = 0, kept = 0, kept_steps = 0;
+  std::string failures;
+  for (long k = 0; k < n; ++k) {
+    const EpisodeStatus s = record_expert_episode(env, static_cast<std::uint64_t>(seed + k), steps);
+    const bool ok = s == EpisodeStatus::success;
+    successes += ok;
+    // Demonstrations are the successful episodes (robomimic keeps only those).
+    if (ok) {
+      if (!writer.add_demo(steps, true, err)) return fail(err);
+      ++kept;
+      kept_steps += static_cast<long>(steps.size());
+    } else {
+      const auto cube = env.cube_pos();
+      char line[160];
+      std::snprintf(line, sizeof line,
+                    "\n  seed %ld: %s after %d steps, cube at (%.3f, %.3f, %.3f)", seed + k,
+                    to_string(s), env.steps(), cube[0], cube[1], cube[2]);
+      failures += line;
+    }
+    const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::fprintf(stderr,
+                 "\rdemos: episode %ld/%ld, %ld successful (%.1f %%), %.1f s, ETA %.0f s   ", k + 1,
+                 n, successes, 100.0 * static_cast<double>(successes) / static_cast<double>(k + 1),
+                 sec, sec / static_cast<double>(k + 1) * static_cast<double>(n - k - 1));
+  }
+  std::fprintf(stderr, "\n");
+  if (!writer.close()) return fail(out + ": closing the HDF5 file failed");
+  const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::printf(
+      "expert success %ld of %ld episodes (%.1f %%); wrote %ld demonstrations (%.1f steps on "
+      "average) to %s in %.1f s%s%s\n",
+      successes, n, 100.0 * static_cast<double>(successes) / static_cast<double>(n), kept,
+      kept ? static_cast<double>(kept_steps) / static_cast<double>(kept) : 0.0, out.c_str(), sec,
+      failures.empty() ? "" : "\nfailed episodes:", failures.c_str());
+  return 0;
+}
+
+int replay(const std::string& file, long episode, const std::string& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) return fail(dir + ": cannot create the directory: " + ec.message());
+  int written = 0;
+  for (const char* cam : {"agentview", "robot0_eye_in_hand"}) {
+    std::vector<std::uint8_t> img;
+    std::array<hsize_t, 4> d{};
+    std::string err;
+    if (!read_demo_images(file, static_cast<int>(episode), std::string(cam) + "_image", img, d,
+                          err))
+      return fail(err);
+    const std::size_t frame = static_cast<std::size_t>(d[1] * d[2] * 3);
+    for (hsize_t t = 0; t < d[0]; ++t) {
+      char name[64];
+      std::snprintf(name, sizeof name, "/%s_%04llu.png", cam, static_cast<unsigned long long>(t));
+      auto r = adapt3r::viz::write_png(
+          dir + name, static_cast<std::size_t>(d[2]), static_cast<std::size_t>(d[1]),
+          adapt3r::Span<const std::uint8_t>(img.data() + t * frame, frame));
+      if (!r) return fail(r.error().message);
+      ++written;
+    }
+  }
+  std::printf("wrote %d PNG files to %s\n", written, dir.c_str());
+  return 0;
+}
+
+int obs(long seed, const std::string& out, const std::string& scene) {
+  LiftCubeEnv env;
+  std::string err;
+  if (!LiftCubeEnv::load(scene, EnvConfig{}, env, err)) return fail(err);
+  env.reset(static_cast<std::uint64_t>(seed));
+  if (env.status() == EpisodeStatus::unstable) return fail("the physics became unstable in reset");
+  if (auto r = write_observation(out, snapshot(env)); !r)
+    return fail(out + ": " + r.error().what());
+  std::printf("wrote %s (seed %ld)\n", out.c_str(), seed);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) return usage("a subcommand is required");
+  const std::string cmd = argv[1];
+  std::string out, png, scene = ADAPT3R_SIM_SCENE, file;
+  long n = -1, seed = 0, episode = -1;
+  for (int i = 2; i < argc; ++i) {
+    const std::string a = argv[i];
+    const bool has_value = i + 1 < argc;
+    if (a == "--n" || a == "--seed" || a == "--episode") {
+      if (!has_value) return usage(a + " needs a value");
+      long& dst = a == "--n" ? n : a == "--seed" ? seed : episode;
+      if (!parse_int(argv[++i], a == "--seed" ? 0 : (a == "--n" ? 1 : 0), 100000000, dst))
+        return usage(a + ": expected a non-negative integer, got '" + argv[i] + "'");
+    } else if (a == "--out" || a == "--png" || a == "--scene") {
+      if (!has_value) return usage(a + " needs a value");
+      (a == "--out" ? out : a == "--png" ? png : scene) = argv[++i];
+    } else if (a.rfind("--", 0) != 0 && file.empty()) {
+      file = a;
+    } else {
+      return usage("unknown argument '" + a + "'");
+    }
+  }
+  if (cmd == "demos") {
+    if (n < 1 || out.empty()) return usage("demos needs --n N and --out FILE");
+    return demos(n, seed, out, scene);
+  }
+  if (cmd == "replay") {
+    if (file.empty() || episode < 0 || png.empty())
+      return usage("replay needs a file, --episode K and --png DIR");
+    return replay(file, episode, png);
+  }
+  if (cmd == "obs") {
+    if (out.empty()) return usage("obs needs --out FILE");
+    return obs(seed, out, scene);
+  }
+  return usage("unknown subcommand '" + cmd + "'");
+}
