@@ -3,7 +3,7 @@
 //
 //   adapt3r-run --model M.safetensors --obs O.safetensors --out R.safetensors
 //               [--stages] [--repeat N] [--threads T] [--double] [--memory]
-//               [--ply OUT.ply] [--png OUT.png]
+//               [--ply OUT.ply] [--png OUT.png] [--arithmetic cpu|cuda]
 //
 // Writes `actions` float32 [C, A] (un-normalised, before temporal aggregation) and `z` float32
 // [embed]; with --stages also `points` float32 [N, 3] (world frame after the resize, before
@@ -13,7 +13,8 @@
 // PolicyWorkspace::memory_bytes() and the process's peak RSS (VmHWM, Linux only). --ply writes the
 // kept cloud in the hand frame with colour, `selected` and `attention` (viz/point_cloud_ply.hpp);
 // --png the attention picture of each camera, OUT_cam<c>.png (viz/attention_overlay.hpp; needs
-// libstb-dev at build time).
+// libstb-dev at build time). --arithmetic cuda reproduces a CUDA evaluation of the same checkpoint
+// (PolicyOptions::for_arithmetic: CUDA's divisions and FPS tie rule; default cpu).
 // Exit status: 0 ok (a warning for degenerate but finite outputs goes to stderr), 1 a bad file,
 // tensor or observation (one line on stderr naming it), 2 bad usage.
 #include <algorithm>
@@ -48,7 +49,7 @@ int usage(const char* msg) {
                "adapt3r-run: %s\nusage: adapt3r-run --model M.safetensors --obs O.safetensors "
                "--out R.safetensors"
                " [--stages] [--repeat N] [--threads T] [--double] [--memory] [--ply OUT.ply]"
-               " [--png OUT.png]\n",
+               " [--png OUT.png] [--arithmetic cpu|cuda]\n",
                msg);
   return 2;
 }
@@ -96,9 +97,10 @@ std::string file_tensor_bytes(const std::string& path) {
 template <class Scalar>
 int run(const std::string& model_path, const std::string& obs_path, const std::string& out_path,
         bool stages, int repeat, int threads, bool memory, const std::string& ply,
-        const std::string& png) {
+        const std::string& png, encoder::Arithmetic arithmetic) {
   const long long heap0 = heap_in_use();
-  auto policy = policy::Policy<Scalar>::load(model_path);
+  auto policy =
+      policy::Policy<Scalar>::load(model_path, policy::PolicyOptions::for_arithmetic(arithmetic));
   if (!policy) return fail(model_path + ": " + policy.error().what());
   const long long heap1 = heap_in_use();
   const std::string rss_after_load = peak_rss();
@@ -193,13 +195,14 @@ int run(const std::string& model_path, const std::string& obs_path, const std::s
 
 int main(int argc, char** argv) {
   std::string model, obs, out, ply, png;
+  encoder::Arithmetic arithmetic = encoder::Arithmetic::cpu;
   bool stages = false, use_double = false, memory = false;
   int repeat = 0, threads = 1;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     const auto value = [&]() -> const char* { return i + 1 < argc ? argv[++i] : nullptr; };
     if (a == "--model" || a == "--obs" || a == "--out" || a == "--repeat" || a == "--threads" ||
-        a == "--ply" || a == "--png") {
+        a == "--ply" || a == "--png" || a == "--arithmetic") {
       const char* v = value();
       if (!v) return usage((a + " needs a value").c_str());
       if (a == "--model") model = v;
@@ -207,6 +210,11 @@ int main(int argc, char** argv) {
       if (a == "--out") out = v;
       if (a == "--ply") ply = v;
       if (a == "--png") png = v;
+      if (a == "--arithmetic") {
+        const auto parsed = encoder::parse_arithmetic(v);
+        if (!parsed) return usage("--arithmetic needs cpu or cuda");
+        arithmetic = *parsed;
+      }
       if (a == "--repeat" || a == "--threads") {
         char* end = nullptr;
         const long n = std::strtol(v, &end, 10);
@@ -228,6 +236,7 @@ int main(int argc, char** argv) {
   }
   if (model.empty() || obs.empty() || out.empty())
     return usage("--model, --obs and --out are required");
-  return use_double ? run<double>(model, obs, out, stages, repeat, threads, memory, ply, png)
-                    : run<float>(model, obs, out, stages, repeat, threads, memory, ply, png);
+  return use_double
+             ? run<double>(model, obs, out, stages, repeat, threads, memory, ply, png, arithmetic)
+             : run<float>(model, obs, out, stages, repeat, threads, memory, ply, png, arithmetic);
 }

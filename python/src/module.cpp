@@ -308,9 +308,11 @@ class PyPolicy {
   PyPolicy(PolicyF p, int threads) : policy_(std::move(p)), threads_(threads) {}
 
   static std::shared_ptr<PyPolicy> load(const std::string& path, int threads,
-                                        std::uint64_t noise_seed) {
+                                        std::uint64_t noise_seed, const std::string& arithmetic) {
     if (threads < 1) value_error("threads: must be >= 1, got " + std::to_string(threads));
-    adapt3r::policy::PolicyOptions o;
+    const auto a = adapt3r::encoder::parse_arithmetic(arithmetic);
+    if (!a) value_error("arithmetic: expected 'cpu' or 'cuda', got '" + arithmetic + "'");
+    auto o = adapt3r::policy::PolicyOptions::for_arithmetic(*a);
     o.noise_seed = noise_seed;
     auto p = PolicyF::load(path, o);  // its errors start with the path already
     if (!p) raise(p.error());
@@ -515,9 +517,11 @@ PYBIND11_MODULE(_adapt3r, m) {
       "An exported Adapt3R policy. Each Python thread that calls it gets its own workspace "
       "(episode state included); several threads may share one Policy.")
       .def_static("load", &PyPolicy::load, py::arg("path"), py::arg("threads") = 1,
-                  py::arg("noise_seed") = 0,
+                  py::arg("noise_seed") = 0, py::arg("arithmetic") = "cpu",
                   "Loads a model file (tools/export_checkpoint.py). Raises adapt3r.Error naming "
-                  "the field or tensor on a bad file. `threads`: participants per workspace.")
+                  "the field or tensor on a bad file. `threads`: participants per workspace. "
+                  "`arithmetic`: 'cpu' (default) or 'cuda', which reproduces a CUDA evaluation of "
+                  "the same checkpoint (CUDA's divisions and FPS tie rule).")
       .def("reset", &PyPolicy::reset, "Starts a new episode on the calling thread's workspace.")
       .def("act", &PyPolicy::act, py::arg("obs"),
            "One control step: (action float32 [action_dim], Status). Zeros when not usable.")

@@ -281,3 +281,16 @@ def test_integer_conversions_that_would_change_values_are_refused(models):
         adapt3r.Observation({**t, "depth": t["depth"].astype(np.int16)})
     obs = adapt3r.Observation({**t, "depth": t["depth"].astype(np.uint8)})  # every uint8 fits
     assert not obs.is_view("depth") and obs["depth"].dtype == np.uint16
+
+
+def test_cuda_arithmetic_is_one_switch_shared_with_adapt3r_run(models, adapt3r_run, tmp_path):
+    case = models["act"]
+    cpp = run_cpp(adapt3r_run, case, tmp_path, "--arithmetic", "cuda")
+    cuda = adapt3r.Policy.load(case.model, arithmetic="cuda")
+    chunk, _ = cuda.predict_chunk(adapt3r.load_observation(case.obs, cuda))
+    assert np.array_equal(chunk, cpp["actions"])
+    cpu = adapt3r.Policy.load(case.model)
+    assert not np.array_equal(cuda.encode(adapt3r.load_observation(case.obs))["z"],
+                              cpu.encode(adapt3r.load_observation(case.obs))["z"])
+    with pytest.raises(ValueError, match="arithmetic: expected 'cpu' or 'cuda', got 'gpu'"):
+        adapt3r.Policy.load(case.model, arithmetic="gpu")

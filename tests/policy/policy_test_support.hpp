@@ -51,13 +51,14 @@ inline std::string edited_config(const std::string& head, const std::string& fro
 }
 
 template <class Scalar>
-policy::Policy<Scalar> demo_policy(const std::string& config) {
+policy::Policy<Scalar> demo_policy(const std::string& config,
+                                   const policy::PolicyOptions& options = {}) {
   auto rec = model::WeightStore::recorder(
       config, [](std::string_view name, const std::vector<std::uint64_t>& shape, Span<float> out) {
         model::demo_values(name, shape, 1, out);
       });
   REQUIRE(rec.ok());
-  auto p = policy::Policy<Scalar>::load(rec.value());
+  auto p = policy::Policy<Scalar>::load(rec.value(), options);
   REQUIRE_MESSAGE(p.ok(), (p.ok() ? std::string() : p.error().what()));
   return std::move(p).value();
 }

@@ -8,6 +8,7 @@
 #include <functional>
 #include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "policy_test_support.hpp"
@@ -153,6 +154,50 @@ TEST_CASE(
         Status::ok);
   CHECK(in_memory.predict_chunk(obs.view, wb.value(), Span<float>(b.data(), n)) == Status::ok);
   CHECK(a == b);
+}
+
+TEST_CASE(
+    "PolicyOptions::for_arithmetic(cuda) is CUDA's divisions and FPS tie rule, the one switch for "
+    "them") {
+  using encoder::Arithmetic;
+  const policy::PolicyOptions cpu = policy::PolicyOptions::for_arithmetic(Arithmetic::cpu);
+  const policy::PolicyOptions cuda = policy::PolicyOptions::for_arithmetic(Arithmetic::cuda);
+  const policy::PolicyOptions defaults;
+  CHECK(cpu.encoder.rgb_division == defaults.encoder.rgb_division);
+  CHECK(cpu.encoder.depth_division == defaults.encoder.depth_division);
+  CHECK(cpu.encoder.fps_tie_rule == defaults.encoder.fps_tie_rule);
+  CHECK(cuda.encoder.rgb_division == DivisionMode::reciprocal_product);
+  CHECK(cuda.encoder.depth_division == DivisionMode::reciprocal_product);
+  CHECK(cuda.encoder.fps_tie_rule == sampling::TieRule::cuda_blocks);
+  CHECK(cuda.encoder.fp16 == defaults.encoder.fp16);
+  CHECK(cuda.encoder.fourier == defaults.encoder.fourier);
+  CHECK(encoder::parse_arithmetic("cuda") == Arithmetic::cuda);
+  CHECK(encoder::parse_arithmetic("cpu") == Arithmetic::cpu);
+  CHECK_FALSE(encoder::parse_arithmetic("gpu").has_value());
+  CHECK(std::string(encoder::to_string(Arithmetic::cuda)) == "cuda");
+
+  // Through a whole policy: the switch gives the bits of the same options set by hand, and they
+  // are not the CPU's (the sample's colours and depths include values whose reciprocal product
+  // rounds differently from the division).
+  policy::PolicyOptions manual;
+  manual.encoder.rgb_division = manual.encoder.depth_division = DivisionMode::reciprocal_product;
+  manual.encoder.fps_tie_rule = sampling::TieRule::cuda_blocks;
+  const auto obs = policy_test::sample_observation();
+  const auto chunk_of = [&](const policy::PolicyOptions& o) {
+    const auto p = demo_policy<float>(edited_config("act"), o);
+    auto w = p.make_workspace(1);
+    REQUIRE(w.ok());
+    std::vector<float> chunk(static_cast<std::size_t>(p.chunk_size() * p.action_dim()));
+    REQUIRE(p.predict_chunk(obs.view, w.value(), Span<float>(chunk.data(), chunk.size())) ==
+            Status::ok);
+    std::vector<float> z(w.value().encoder().perception().begin(),
+                         w.value().encoder().perception().end());
+    return std::make_pair(chunk, z);
+  };
+  const auto by_switch = chunk_of(cuda), by_hand = chunk_of(manual), on_cpu = chunk_of(cpu);
+  CHECK(by_switch.first == by_hand.first);
+  CHECK(by_switch.second == by_hand.second);
+  CHECK(by_switch.second != on_cpu.second);
 }
 
 TEST_CASE("bad observations give their specific status and zero, finite actions") {

@@ -6,7 +6,10 @@
 
 #include <algorithm>
 #include <cstddef>
+#include <cstdint>
+#include <optional>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -156,6 +159,22 @@ struct EncoderConfig {
   return s;
 }
 
+/// Whose arithmetic the encoder reproduces where PyTorch's CPU and CUDA kernels differ: the CPU's
+/// (the default, what the parity fixtures check) or CUDA's, which the authors evaluate on
+/// (`cuda:0`): use it to reproduce a CUDA evaluation of the same checkpoint, e.g. to compare with
+/// the authors' evaluation logs.
+enum class Arithmetic : std::uint8_t { cpu, cuda };
+
+[[nodiscard]] constexpr const char* to_string(Arithmetic a) noexcept {
+  return a == Arithmetic::cuda ? "cuda" : "cpu";
+}
+/// "cpu" or "cuda"; anything else is nullopt.
+[[nodiscard]] inline std::optional<Arithmetic> parse_arithmetic(std::string_view s) noexcept {
+  if (s == "cpu") return Arithmetic::cpu;
+  if (s == "cuda") return Arithmetic::cuda;
+  return std::nullopt;
+}
+
 /// Conventions the model file does not fix (every default is the reference's CPU behaviour).
 struct EncoderOptions {
   /// u8 → [0, 1]: true division (PyTorch CPU) or the reciprocal product (CUDA).
@@ -168,6 +187,18 @@ struct EncoderOptions {
   enum class Fp16 { from_model, on, off } fp16 = Fp16::from_model;
   /// Positional encoding: the reference's (no π, default) or the paper's.
   FourierVariant fourier = FourierVariant::reference;
+
+  /// The options of one device's arithmetic, everything else default. cuda: the u8 colour and
+  /// u16 depth divisions as PyTorch CUDA's reciprocal product (x · fp32(1/255), x · fp32(1/1000))
+  /// and FPS ties broken as DGL's CUDA kernel does (TieRule::cuda_blocks).
+  [[nodiscard]] static EncoderOptions for_arithmetic(Arithmetic a) noexcept {
+    EncoderOptions o;
+    if (a == Arithmetic::cuda) {
+      o.rgb_division = o.depth_division = DivisionMode::reciprocal_product;
+      o.fps_tie_rule = sampling::TieRule::cuda_blocks;
+    }
+    return o;
+  }
 };
 
 }  // namespace adapt3r::encoder

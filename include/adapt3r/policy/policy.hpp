@@ -79,6 +79,17 @@ struct PolicyOptions {
   /// Diffusion Policy: seed of the initial-noise generator used when the observation carries no
   /// `noise` (reset() restarts the stream).
   std::uint64_t noise_seed = 0;
+
+  /// The one switch for a device's arithmetic (encoder::Arithmetic): cuda reproduces a CUDA
+  /// evaluation of the same checkpoint where its result is decided by a rule, not by rounding
+  /// (EncoderOptions::for_arithmetic: the divisions and the FPS ties, which move masks and the
+  /// sampled set); the GPU's summation orders (and TF32 convolutions on GPUs that use them) are
+  /// not reproduced, so the floats agree with a CUDA run to tolerance, not bit for bit.
+  [[nodiscard]] static PolicyOptions for_arithmetic(encoder::Arithmetic a) noexcept {
+    PolicyOptions o;
+    o.encoder = encoder::EncoderOptions::for_arithmetic(a);
+    return o;
+  }
 };
 
 /// Wall time of the last call, milliseconds.
