@@ -4,10 +4,13 @@
 //   adapt3r-sim demos --n N --seed S --out demos.hdf5      scripted demonstrations (robomimic HDF5)
 //   adapt3r-sim replay demos.hdf5 --episode K --png DIR    the stored camera frames as PNG files
 //   adapt3r-sim obs --seed S --out obs.safetensors         one observation for adapt3r-run
+//   adapt3r-sim eval --model M --episodes N --seed S [--camera-shift-deg A] [--camera-height-m H]
+//                    [--threads T] [--video DIR]            a policy in the loop (Policy::act)
 //
 // Common option: --scene FILE.xml (default: the installed sim/assets/lift_cube.xml).
 // Exit status: 0 ok, 1 a file or the physics failed (one line on stderr naming it), 2 bad usage.
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -15,6 +18,8 @@
 #include <vector>
 
 #include "adapt3r/interop/stb_png.hpp"
+#include "adapt3r/viz/attention_overlay.hpp"
+#include "src/closed_loop.hpp"
 #include "src/demo_recorder.hpp"
 #include "src/episode.hpp"
 #include "src/lift_cube_env.hpp"
@@ -24,12 +29,15 @@ using namespace adapt3r::sim;
 namespace {
 
 int usage(const std::string& msg) {
-  std::fprintf(stderr,
-               "adapt3r-sim: %s\nusage:\n"
-               "  adapt3r-sim demos --n N --seed S --out demos.hdf5 [--scene FILE.xml]\n"
-               "  adapt3r-sim replay demos.hdf5 --episode K --png DIR\n"
-               "  adapt3r-sim obs --seed S --out obs.safetensors [--scene FILE.xml]\n",
-               msg.c_str());
+  std::fprintf(
+      stderr,
+      "adapt3r-sim: %s\nusage:\n"
+      "  adapt3r-sim demos --n N --seed S --out demos.hdf5 [--scene FILE.xml]\n"
+      "  adapt3r-sim replay demos.hdf5 --episode K --png DIR\n"
+      "  adapt3r-sim obs --seed S --out obs.safetensors [--scene FILE.xml]\n"
+      "  adapt3r-sim eval --model M --episodes N --seed S [--camera-shift-deg A]\n"
+      "                   [--camera-height-m H] [--threads T] [--video DIR] [--scene FILE.xml]\n",
+      msg.c_str());
   return 2;
 }
 
@@ -134,6 +142,70 @@ int obs(long seed, const std::string& out, const std::string& scene) {
   return 0;
 }
 
+struct EvalArgs {
+  std::string model, video;
+  long episodes = 10, seed = 0, threads = 1;
+  double shift_deg = 0, height_m = 0;
+};
+
+int eval(const EvalArgs& a, const std::string& scene) {
+  LiftCubeEnv env;
+  std::string err;
+  if (!LiftCubeEnv::load(scene, EnvConfig{}, env, err)) return fail(err);
+  if (!move_camera(env.mutable_model(), "agentview", a.shift_deg, a.height_m))
+    return fail(scene + ": no world camera named 'agentview' to move");
+  auto policy = adapt3r::policy::Policy<float>::load(a.model);
+  if (!policy) return fail(policy.error().what());
+  const auto& p = policy.value();
+  if (p.action_dim() < 4)
+    return fail(a.model + ": action_dim " + std::to_string(p.action_dim()) +
+                ", the task needs at least 4 (delta position, gripper)");
+  auto w = p.make_workspace(static_cast<int>(a.threads));
+  if (!w) return fail(w.error().what());
+  w.value().encoder().record_attention = !a.video.empty();
+  if (!a.video.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(a.video, ec);
+    if (ec) return fail(a.video + ": cannot create the directory: " + ec.message());
+  }
+  int episode = -1, step = 0;
+  std::string video_error;
+  const auto on_step = [&](const LiftCubeEnv& e, const StepRecord& s,
+                           const adapt3r::policy::PolicyWorkspace<float>& ws) {
+    if (a.video.empty() || !video_error.empty()) return;
+    if (e.steps() == 0) ++episode, step = 0;  // the first step of an episode
+    const ObservationBuffers b(s);
+    const auto views = adapt3r::viz::stage_views(p.encoder().config(), b.view(), ws.encoder());
+    char name[96];
+    std::snprintf(name, sizeof name, "/episode%03d_step%03d.png", episode, step++);
+    if (auto r = adapt3r::viz::write_attention_pngs(a.video + name, views); !r)
+      video_error = r.error().message;
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  const EvalResult r = evaluate(env, p, w.value(), static_cast<int>(a.episodes),
+                                static_cast<std::uint64_t>(a.seed), on_step);
+  if (!video_error.empty()) return fail(video_error);
+  const double period_ms = 1000.0 * env.control_period_s();
+  std::printf(
+      "%s: %d of %d episodes succeeded (%.1f %%); agentview moved %.1f deg around the table, "
+      "%+.3f m up; %d unstable, %d unusable steps (held still)\n"
+      "latency of Policy::act over %zu steps, %ld thread(s): p50 %.2f ms, p99 %.2f ms = %.1f %% "
+      "and %.1f %% of the %.0f ms control period; %.1f s in all\n",
+      a.model.c_str(), r.successes, r.episodes,
+      100.0 * static_cast<double>(r.successes) / static_cast<double>(r.episodes), a.shift_deg,
+      a.height_m, r.unstable, r.unusable_steps, r.latency_ms.size(), a.threads, r.percentile(0.5),
+      r.percentile(0.99), 100.0 * r.percentile(0.5) / period_ms,
+      100.0 * r.percentile(0.99) / period_ms, period_ms,
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  return 0;
+}
+
+bool parse_double(const char* s, double lo, double hi, double& out) {
+  char* end = nullptr;
+  out = std::strtod(s, &end);
+  return end != s && *end == '\0' && std::isfinite(out) && out >= lo && out <= hi;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -141,10 +213,25 @@ int main(int argc, char** argv) {
   const std::string cmd = argv[1];
   std::string out, png, scene = ADAPT3R_SIM_SCENE, file;
   long n = -1, seed = 0, episode = -1;
+  EvalArgs ev;
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
     const bool has_value = i + 1 < argc;
-    if (a == "--n" || a == "--seed" || a == "--episode") {
+    if (a == "--model" || a == "--video") {
+      if (!has_value) return usage(a + " needs a value");
+      (a == "--model" ? ev.model : ev.video) = argv[++i];
+    } else if (a == "--episodes" || a == "--threads") {
+      if (!has_value) return usage(a + " needs a value");
+      if (!parse_int(argv[++i], 1, 100000, a == "--episodes" ? ev.episodes : ev.threads))
+        return usage(a + ": expected a positive integer, got '" + argv[i] + "'");
+    } else if (a == "--camera-shift-deg" || a == "--camera-height-m") {
+      if (!has_value) return usage(a + " needs a value");
+      const bool deg = a == "--camera-shift-deg";
+      if (!parse_double(argv[++i], deg ? -180 : -0.3, deg ? 180 : 0.5,
+                        deg ? ev.shift_deg : ev.height_m))
+        return usage(a + ": expected a number in " + (deg ? "[-180, 180]" : "[-0.3, 0.5]") +
+                     ", got '" + argv[i] + "'");
+    } else if (a == "--n" || a == "--seed" || a == "--episode") {
       if (!has_value) return usage(a + " needs a value");
       long& dst = a == "--n" ? n : a == "--seed" ? seed : episode;
       if (!parse_int(argv[++i], a == "--seed" ? 0 : (a == "--n" ? 1 : 0), 100000000, dst))
@@ -166,6 +253,11 @@ int main(int argc, char** argv) {
     if (file.empty() || episode < 0 || png.empty())
       return usage("replay needs a file, --episode K and --png DIR");
     return replay(file, episode, png);
+  }
+  if (cmd == "eval") {
+    if (ev.model.empty()) return usage("eval needs --model M");
+    ev.seed = seed;
+    return eval(ev, scene);
   }
   if (cmd == "obs") {
     if (out.empty()) return usage("obs needs --out FILE");

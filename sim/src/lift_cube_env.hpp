@@ -206,6 +206,8 @@ class LiftCubeEnv {
   }
 
   [[nodiscard]] const mjModel* model() const { return m_.get(); }
+  /// For changes of the scene between episodes (e.g. a camera moved: closed_loop.hpp).
+  [[nodiscard]] mjModel* mutable_model() { return m_.get(); }
   [[nodiscard]] const mjData* data() const { return d_.get(); }
   [[nodiscard]] mjData* mutable_data() { return d_.get(); }
   [[nodiscard]] const EnvConfig& config() const { return cfg_; }

@@ -12,7 +12,10 @@
 #include <vector>
 
 #include "adapt3r/geometry/deproject.hpp"
+#include "adapt3r/model/demo_model.hpp"
 #include "adapt3r/observation/observation.hpp"
+#include "adapt3r/policy/policy.hpp"
+#include "src/closed_loop.hpp"
 #include "src/demo_recorder.hpp"
 #include "src/episode.hpp"
 #include "src/lift_cube_env.hpp"
@@ -216,4 +219,77 @@ TEST_CASE("sim: an observation of the simulator reads back through the library's
   CHECK(obs.value().view.find_proprio("robot0_eef_pos")[2] ==
         doctest::Approx(env.eef_pos()[2]).epsilon(1e-6));
   std::remove(path.c_str());
+}
+
+TEST_CASE("sim: move_camera turns agentview around the table and keeps it aimed at the centre") {
+  LiftCubeEnv env = make_env();
+  env.reset(0);
+  CameraFrame before, after, hand;
+  env.render(before, hand);
+  REQUIRE(move_camera(env.mutable_model(), "agentview", 30.0, 0.1));
+  CHECK_FALSE(
+      move_camera(env.mutable_model(), "robot0_eye_in_hand", 30.0, 0.0));  // not a world camera
+  mj_forward(env.model(), env.mutable_data());
+  env.render(after, hand);
+  const double a = 30.0 * M_PI / 180.0;
+  const auto& T0 = before.T_world_camera;
+  const auto& T1 = after.T_world_camera;
+  CHECK(T1[3] == doctest::Approx(T0[3] * std::cos(a) - T0[7] * std::sin(a)).epsilon(1e-5));
+  CHECK(T1[7] == doctest::Approx(T0[3] * std::sin(a) + T0[7] * std::cos(a)).epsilon(1e-5));
+  CHECK(T1[11] == doctest::Approx(T0[11] + 0.1).epsilon(1e-5));
+  // The optical axis (third column) passes through the table centre: the camera position plus
+  // t times the axis reaches the origin.
+  const double t = -T1[11] / T1[10];
+  CHECK(std::fabs(T1[3] + t * T1[2]) < 1e-5);
+  CHECK(std::fabs(T1[7] + t * T1[6]) < 1e-5);
+}
+
+TEST_CASE(
+    "sim: evaluate runs Policy::act once per step, resets each episode, and is deterministic") {
+  // A small untrained ACT at the environment's 32x32 (its actions mean nothing; the loop does).
+  std::string config = model::demo_config("act");
+  for (const auto& [from, to] : {std::pair<std::string, std::string>{"\"image_size\": [128, 128]",
+                                                                     "\"image_size\": [32, 32]"},
+                                 {"\"num_points\": 512", "\"num_points\": 64"},
+                                 {"\"enc_layers\": 4", "\"enc_layers\": 1"},
+                                 {"\"dec_layers\": 7", "\"dec_layers\": 1"}}) {
+    const auto at = config.find(from);
+    REQUIRE(at != std::string::npos);
+    config.replace(at, from.size(), to);
+  }
+  auto bytes = model::demo_model_bytes(config, 1, [](model::WeightStore& ws) -> VoidResult {
+    ADAPT3R_RETURN_IF_ERROR(policy::Policy<float>::load(ws));
+    return Ok{};
+  });
+  REQUIRE(bytes.ok());
+  auto p = policy::Policy<float>::load_from_memory(
+      Span<const std::byte>(bytes.value().data(), bytes.value().size()));
+  REQUIRE_MESSAGE(p.ok(), (p.ok() ? std::string() : p.error().what()));
+  EnvConfig cfg;
+  cfg.image_size = 32;
+  cfg.max_steps = 12;
+  LiftCubeEnv env;
+  std::string err;
+  REQUIRE_MESSAGE(LiftCubeEnv::load(ADAPT3R_SIM_SCENE, cfg, env, err), err);
+  auto w = p.value().make_workspace(1);
+  REQUIRE(w.ok());
+  int calls = 0, first_steps = 0;
+  std::vector<std::array<double, 3>> ends;
+  const auto on_step = [&](const LiftCubeEnv& e, const StepRecord&,
+                           const policy::PolicyWorkspace<float>&) {
+    ++calls;
+    first_steps += e.steps() == 0;
+  };
+  const EvalResult r1 = evaluate(env, p.value(), w.value(), 3, 7, on_step);
+  ends.push_back(env.eef_pos());
+  const EvalResult r2 = evaluate(env, p.value(), w.value(), 3, 7, on_step);
+  ends.push_back(env.eef_pos());
+  CHECK(r1.episodes == 3);
+  CHECK(first_steps == 6);  // every episode starts at step 0
+  CHECK(r1.latency_ms.size() + r2.latency_ms.size() == static_cast<std::size_t>(calls));
+  CHECK(r1.latency_ms.size() <= 3u * 12u);
+  CHECK(r1.unusable_steps == 0);
+  CHECK(r1.successes == r2.successes);
+  CHECK(ends[0] == ends[1]);  // the same seeds and a reset workspace: same end
+  CHECK(r1.percentile(0.99) >= r1.percentile(0.5));
 }
