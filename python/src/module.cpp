@@ -233,6 +233,12 @@ class PyObservation {
                           {std::size_t(C), std::size_t(t.shape(1)), std::size_t(t.shape(2)),
                            std::size_t(t.shape(3))},
                           4};
+      } else if (name == "depth_units_per_metre") {  // a scalar the Observation holds by value
+        const auto t = take<float>(name, item.second, "f");
+        if (t.size() != 1)
+          value_error(name + ": expected one number, got shape " + shape_string(t));
+        view_.depth_units_per_metre = *t.data();
+        is_view_[name] = false;
       } else if (name == "fps_indices") {
         const auto t = take<std::int64_t>(name, item.second, "iu");
         expect_rank(name, t, {-1}, "[num_points]");
@@ -293,6 +299,12 @@ class PyObservation {
     *id.mutable_data() = view_.task_id;
     arrays_["task_id"] = id;
     is_view_["task_id"] = false;  // the Observation holds it by value
+    if (file.find("depth_units_per_metre") != nullptr) {
+      py::array_t<float> units(1);
+      *units.mutable_data() = view_.depth_units_per_metre;
+      arrays_["depth_units_per_metre"] = units;
+      is_view_["depth_units_per_metre"] = false;
+    }
   }
 
   adapt3r::Observation view_;
@@ -495,7 +507,8 @@ PYBIND11_MODULE(_adapt3r, m) {
            "From a dict of arrays named as in the observation file: rgb uint8 [n_cam, H, W, 3], "
            "depth uint16 mm or float32 m [n_cam, H, W], intrinsics [n_cam, 3, 3], extrinsics "
            "(T_world_camera) [n_cam, 4, 4], hand_mat_inv (T_hand_world) [4, 4], task_id, "
-           "task_emb, proprioception vectors by name, optional noise/features/fps_indices.")
+           "task_emb, proprioception vectors by name, optional noise/features/fps_indices and "
+           "depth_units_per_metre (uint16 depth units per metre, default 1000).")
       .def("__getitem__", &PyObservation::get, py::arg("name"))
       .def("keys", &PyObservation::keys)
       .def("is_view", &PyObservation::is_view, py::arg("name"),

@@ -294,3 +294,22 @@ def test_cuda_arithmetic_is_one_switch_shared_with_adapt3r_run(models, adapt3r_r
                               cpu.encode(adapt3r.load_observation(case.obs))["z"])
     with pytest.raises(ValueError, match="arithmetic: expected 'cpu' or 'cuda', got 'gpu'"):
         adapt3r.Policy.load(case.model, arithmetic="gpu")
+
+
+def test_depth_in_other_units_gives_the_millimetre_bits(models, tmp_path):
+    case = models["act"]
+    policy = adapt3r.Policy.load(case.model)
+    t = case.obs_tensors
+    ref, _ = policy.predict_chunk(adapt3r.Observation(t))
+    assert int(t["depth"].max()) <= 6553
+    tenths = {**t, "depth": (t["depth"].astype(np.uint32) * 10).astype(np.uint16), "depth_units_per_metre": 10000.0}
+    obs = adapt3r.Observation(tenths)
+    chunk, status = policy.predict_chunk(obs)
+    assert status.usable and np.array_equal(chunk, ref)
+    path = str(tmp_path / "tenths.safetensors")
+    obs.save(path)
+    back = adapt3r.load_observation(path)
+    assert back["depth_units_per_metre"][0] == 10000.0
+    assert np.array_equal(policy.predict_chunk(back)[0], ref)
+    assert policy.act(adapt3r.Observation({**tenths, "depth_units_per_metre": 0.0}))[1] == \
+        adapt3r.Status.observation_mismatch

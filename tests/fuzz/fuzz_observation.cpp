@@ -7,6 +7,7 @@
 // zeroing, the hand-frame transform and the Fourier encoding.
 // Invariants beyond "no crash, no UB": every call returns a status; every value written to an
 // output (depth, points, masks, encoding) is finite whatever the status (NaN never leaks out).
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -46,10 +47,14 @@ void geometry_stage(const Observation& obs) {
   if (C == 0 || H * W > kMaxPixels) return;
   std::vector<float> depth_m(pixels);
   std::vector<std::uint8_t> valid(pixels);
+  DepthDecoding<float> dd;
+  dd.u16_units_per_metre = obs.depth_units_per_metre;  // the reader accepts only finite, > 0
+  require(obs.depth_units_per_metre > 0.0f && std::isfinite(obs.depth_units_per_metre),
+          "depth_units_per_metre finite and > 0");
   const Status ds =
       obs.depth_format == DepthFormat::u16_millimetres
-          ? decode_depth<float>(obs.depth_mm, Span<float>(depth_m), Span<std::uint8_t>(valid))
-          : decode_depth<float>(obs.depth_m, Span<float>(depth_m), Span<std::uint8_t>(valid));
+          ? decode_depth<float>(obs.depth_mm, Span<float>(depth_m), Span<std::uint8_t>(valid), dd)
+          : decode_depth<float>(obs.depth_m, Span<float>(depth_m), Span<std::uint8_t>(valid), dd);
   require(ds == Status::ok || ds == Status::no_valid_depth, "decode_depth status");
   require(all_finite(depth_m.data(), depth_m.size()), "decoded depth finite");
 

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -250,6 +251,45 @@ TEST_CASE("observation: unknown tensors are rejected unless allowed, and task_id
     Held f;
     check_error(read(b.bytes(), f), ErrorCode::invalid_argument, {"'task_id'", "-1"});
   }
+}
+
+TEST_CASE("observation: depth_units_per_metre is read, written back and validated") {
+  ObservationSpec spec = ObservationSpec::libero();
+  spec.height = 4;
+  spec.width = 6;
+  {
+    Builder b;
+    b.base();
+    Held f;
+    auto r = read(b.bytes(), f, spec);
+    REQUIRE(r.ok());
+    CHECK(r.value().depth_units_per_metre == 1000.0f);  // absent: millimetres
+  }
+  const auto with_units = [&](float units, bool metres_depth) {
+    Builder b;
+    b.base(metres_depth);
+    if (metres_depth) b.add<float>("depth", {2, 4, 6});
+    REQUIRE(b.w.add<float>("depth_units_per_metre", {1}, Span<const float>(&units, 1)).ok());
+    return b.bytes();
+  };
+  Held f;
+  auto r = read(with_units(10000.0f, false), f, spec);
+  REQUIRE(r.ok());
+  CHECK(r.value().depth_units_per_metre == 10000.0f);
+  io::SafetensorsWriter w;
+  REQUIRE(add_observation(w, r.value()).ok());
+  Held g;
+  auto back = read(w.serialize(), g, spec);
+  REQUIRE(back.ok());
+  CHECK(back.value().depth_units_per_metre == 10000.0f);
+  for (const float bad : {0.0f, -1.0f, std::numeric_limits<float>::infinity()}) {
+    Held h;
+    check_error(read(with_units(bad, false), h, spec), ErrorCode::invalid_argument,
+                {"depth_units_per_metre", "finite and > 0"});
+  }
+  Held h;
+  check_error(read(with_units(1000.0f, true), h, spec), ErrorCode::invalid_argument,
+              {"depth_units_per_metre", "uint16 depth only"});  // metres need no units
 }
 
 TEST_CASE("observation: writing an observation and reading it back gives the same tensors") {

@@ -200,6 +200,41 @@ TEST_CASE(
   CHECK(by_switch.second != on_cpu.second);
 }
 
+TEST_CASE(
+    "a u16 depth in other units (depth_units_per_metre) gives the millimetre image's bits; a bad "
+    "scale is observation_mismatch") {
+  const auto p = demo_policy<float>(edited_config("act"));
+  const auto obs = policy_test::sample_observation();
+  auto w = p.make_workspace(1);
+  REQUIRE(w.ok());
+  std::vector<float> ref(static_cast<std::size_t>(p.chunk_size() * p.action_dim())),
+      got(ref.size());
+  REQUIRE(p.predict_chunk(obs.view, w.value(), Span<float>(ref.data(), ref.size())) == Status::ok);
+  const std::vector<float> ref_points(w.value().encoder().points_world().begin(),
+                                      w.value().encoder().points_world().end());
+  // The same scene in 0.1 mm units (a RealSense D405's depth scale): x·10 / 10000 and x / 1000
+  // are the same real number, so the correctly rounded quotients are the same floats.
+  std::vector<std::uint16_t> tenths(obs.view.depth_mm.size());
+  for (std::size_t i = 0; i < tenths.size(); ++i) {
+    REQUIRE(obs.view.depth_mm[i] <= 6553);
+    tenths[i] = static_cast<std::uint16_t>(10 * obs.view.depth_mm[i]);
+  }
+  Observation o = obs.view;
+  o.depth_mm = Span<const std::uint16_t>(tenths.data(), tenths.size());
+  o.depth_units_per_metre = 10000.0f;
+  REQUIRE(p.predict_chunk(o, w.value(), Span<float>(got.data(), got.size())) == Status::ok);
+  CHECK(got == ref);
+  CHECK(std::vector<float>(w.value().encoder().points_world().begin(),
+                           w.value().encoder().points_world().end()) == ref_points);
+  for (const float bad : {0.0f, -1000.0f, std::numeric_limits<float>::quiet_NaN(),
+                          std::numeric_limits<float>::infinity()}) {
+    o.depth_units_per_metre = bad;
+    CHECK(p.predict_chunk(o, w.value(), Span<float>(got.data(), got.size())) ==
+          Status::observation_mismatch);
+    for (const float v : got) CHECK(v == 0.0f);
+  }
+}
+
 TEST_CASE("bad observations give their specific status and zero, finite actions") {
   const auto p = demo_policy<float>(edited_config("act"));
   const auto good = policy_test::sample_observation();

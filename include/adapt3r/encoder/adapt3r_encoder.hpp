@@ -373,6 +373,7 @@ class Adapt3REncoder {
     const auto n = [](Index v) { return to_size(v); };
     DepthDecoding<Scalar> dd;
     dd.division = opt_.depth_division;
+    dd.u16_units_per_metre = static_cast<Scalar>(obs.depth_units_per_metre);
     const Span<Scalar> depth_m(w.depth_m_.data(), w.depth_m_.size());
     const Status sd = obs.depth_format == DepthFormat::u16_millimetres
                           ? decode_depth<Scalar>(obs.depth_mm, depth_m, Span<std::uint8_t>(), dd)

@@ -23,6 +23,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
@@ -76,10 +77,14 @@ struct Observation {
   Span<const std::uint8_t> rgb;  ///< [n_cam, H, W, 3]
   DepthFormat depth_format = DepthFormat::u16_millimetres;
   Span<const std::uint16_t> depth_mm;  ///< [n_cam, H, W] when u16_millimetres
-  Span<const float> depth_m;           ///< [n_cam, H, W] when f32_metres
-  Span<const float> intrinsics;        ///< [n_cam, 3, 3], row-major K
-  Span<const float> extrinsics;        ///< [n_cam, 4, 4], row-major T_world_camera
-  Span<const float> hand_mat_inv;      ///< [4, 4], row-major T_hand_world
+  /// u16 depth units per metre: 1000 for millimetres (the reference's, the default); a RealSense
+  /// D4xx reports its depth scale in metres per unit (0.001 on a D435, 0.0001 on a D405): this is
+  /// its inverse. Finite and > 0, else encode() gives observation_mismatch. Unused for f32 metres.
+  float depth_units_per_metre = 1000.0f;
+  Span<const float> depth_m;       ///< [n_cam, H, W] when f32_metres
+  Span<const float> intrinsics;    ///< [n_cam, 3, 3], row-major K
+  Span<const float> extrinsics;    ///< [n_cam, 4, 4], row-major T_world_camera
+  Span<const float> hand_mat_inv;  ///< [4, 4], row-major T_hand_world
   std::array<ProprioView, kMaxProprio> proprio{};
   std::size_t n_proprio = 0;
   Span<const float> task_emb;  ///< [task_emb_dim], may be empty
@@ -238,7 +243,7 @@ inline VoidResult obs_shape(const io::TensorInfo& t, std::vector<std::size_t*> d
 
 inline bool obs_known_name(std::string_view n) {
   for (const char* k : {"rgb", "depth", "intrinsics", "extrinsics", "hand_mat_inv", "task_emb",
-                        "task_id", "noise", "features", "fps_indices"})
+                        "task_id", "noise", "features", "fps_indices", "depth_units_per_metre"})
     if (n == k) return true;
   return false;
 }
@@ -292,6 +297,20 @@ inline bool obs_known_name(std::string_view n) {
     return detail::obs_error(ErrorCode::dtype_mismatch, "depth",
                              "expected dtype U16 (millimetres) or F32 (metres), got " +
                                  std::string(io::dtype_name(depth->dtype)));
+  }
+
+  if (const io::TensorInfo* t = file.find("depth_units_per_metre")) {
+    ADAPT3R_RETURN_IF_ERROR(detail::obs_shape(*t, {}, {1}));
+    ADAPT3R_RETURN_IF_ERROR(detail::obs_dtype(*t, io::DType::F32));
+    float units = 0;
+    ADAPT3R_RETURN_IF_ERROR(io::read_into<float>(*t, Span<float>(&units, 1)));
+    if (!(units > 0.0f) || !std::isfinite(units))
+      return detail::obs_error(ErrorCode::invalid_argument, "depth_units_per_metre",
+                               "must be finite and > 0, got " + std::to_string(units));
+    if (obs.depth_format != DepthFormat::u16_millimetres)
+      return detail::obs_error(ErrorCode::invalid_argument, "depth_units_per_metre",
+                               "applies to uint16 depth only; this depth is F32 metres");
+    obs.depth_units_per_metre = units;
   }
 
   struct Required {
@@ -452,6 +471,9 @@ struct LoadedObservation {
   if (!obs.fps_indices.empty())
     results.push_back(
         writer.add<std::int64_t>("fps_indices", Shape{obs.fps_indices.size()}, obs.fps_indices));
+  if (u16 && obs.depth_units_per_metre != 1000.0f)
+    results.push_back(writer.add<float>("depth_units_per_metre", Shape{1},
+                                        Span<const float>(&obs.depth_units_per_metre, 1)));
   for (const VoidResult& r : results)
     if (!r) return r;
   return Ok{};
