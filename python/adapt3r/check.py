@@ -21,8 +21,8 @@ rounding), both sides are re-run with the reference's indices injected and the t
 Diffusion Policy starts from the observation's `noise` [chunk, action_dim]; an observation
 without it gets seeded Gaussian noise (both sides get the same).
 
-Not here: running the authors' own policy class (their repository imports DGL, Hydra and
-robomimic, which Debian does not package); docs/python.md says what the reference is.
+Not here: running the authors' own policy class (their encoders import dgl.geometry, OpenAI's
+clip and diffusers, which Debian does not package); docs/python.md says what the reference is.
 """
 import argparse
 import os
