@@ -53,9 +53,9 @@ bool parse_int(const char* s, long lo, long hi, long& out) {
 }
 
 int demos(long n, long seed, const std::string& out, const std::string& scene) {
-  LiftCubeEnv env;
-  std::string err;
-  if (!LiftCubeEnv::load(scene, EnvConfig{}, env, err)) return fail(err);
+  auto loaded = LiftCubeEnv::load(scene);
+  if (!loaded) return fail(loaded.error().message);
+  LiftCubeEnv& env = loaded.value();
   DemoWriter writer;
   const std::string env_args =
       "{\"env_name\": \"adapt3r_lift_cube\", \"type\": 1, \"env_kwargs\": {\"scene\": \"" + scene +
@@ -63,7 +63,7 @@ int demos(long n, long seed, const std::string& out, const std::string& scene) {
       "\"camera_heights\": 128, \"camera_widths\": 128, \"action\": \"delta eef position x 0.05 m "
       "+ "
       "gripper\"}}";
-  if (!writer.open(out, env_args, err)) return fail(err);
+  if (auto r = writer.open(out, env_args); !r) return fail(r.error().message);
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<StepRecord> steps;
   long successes = 0, kept = 0, kept_steps = 0;
@@ -74,7 +74,7 @@ int demos(long n, long seed, const std::string& out, const std::string& scene) {
     successes += ok;
     // Demonstrations are the successful episodes (robomimic keeps only those).
     if (ok) {
-      if (!writer.add_demo(steps, true, err)) return fail(err);
+      if (auto r = writer.add_demo(steps, true); !r) return fail(r.error().message);
       ++kept;
       kept_steps += static_cast<long>(steps.size());
     } else {
@@ -111,10 +111,10 @@ int replay(const std::string& file, long episode, const std::string& dir) {
   for (const char* cam : {"agentview", "robot0_eye_in_hand"}) {
     std::vector<std::uint8_t> img;
     std::array<hsize_t, 4> d{};
-    std::string err;
-    if (!read_demo_images(file, static_cast<int>(episode), std::string(cam) + "_image", img, d,
-                          err))
-      return fail(err);
+    if (auto r =
+            read_demo_images(file, static_cast<int>(episode), std::string(cam) + "_image", img, d);
+        !r)
+      return fail(r.error().message);
     const std::size_t frame = static_cast<std::size_t>(d[1] * d[2] * 3);
     for (hsize_t t = 0; t < d[0]; ++t) {
       char name[64];
@@ -131,9 +131,9 @@ int replay(const std::string& file, long episode, const std::string& dir) {
 }
 
 int obs(long seed, const std::string& out, const std::string& scene) {
-  LiftCubeEnv env;
-  std::string err;
-  if (!LiftCubeEnv::load(scene, EnvConfig{}, env, err)) return fail(err);
+  auto loaded = LiftCubeEnv::load(scene);
+  if (!loaded) return fail(loaded.error().message);
+  LiftCubeEnv& env = loaded.value();
   env.reset(static_cast<std::uint64_t>(seed));
   if (env.status() == EpisodeStatus::unstable) return fail("the physics became unstable in reset");
   if (auto r = write_observation(out, snapshot(env)); !r)
@@ -149,9 +149,9 @@ struct EvalArgs {
 };
 
 int eval(const EvalArgs& a, const std::string& scene) {
-  LiftCubeEnv env;
-  std::string err;
-  if (!LiftCubeEnv::load(scene, EnvConfig{}, env, err)) return fail(err);
+  auto loaded = LiftCubeEnv::load(scene);
+  if (!loaded) return fail(loaded.error().message);
+  LiftCubeEnv& env = loaded.value();
   if (!move_camera(env.mutable_model(), "agentview", a.shift_deg, a.height_m))
     return fail(scene + ": no world camera named 'agentview' to move");
   auto policy = adapt3r::policy::Policy<float>::load(a.model);
@@ -170,12 +170,11 @@ int eval(const EvalArgs& a, const std::string& scene) {
   }
   int episode = -1, step = 0;
   std::string video_error;
-  const auto on_step = [&](const LiftCubeEnv& e, const StepRecord& s,
+  const auto on_step = [&](const LiftCubeEnv& e, const adapt3r::Observation& obs,
                            const adapt3r::policy::PolicyWorkspace<float>& ws) {
     if (a.video.empty() || !video_error.empty()) return;
     if (e.steps() == 0) ++episode, step = 0;  // the first step of an episode
-    const ObservationBuffers b(s);
-    const auto views = adapt3r::viz::stage_views(p.encoder().config(), b.view(), ws.encoder());
+    const auto views = adapt3r::viz::stage_views(p.encoder().config(), obs, ws.encoder());
     char name[96];
     std::snprintf(name, sizeof name, "/episode%03d_step%03d.png", episode, step++);
     if (auto r = adapt3r::viz::write_attention_pngs(a.video + name, views); !r)

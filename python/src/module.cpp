@@ -343,7 +343,6 @@ class PyPolicy {
       auto w = policy_.make_workspace(threads_);
       if (!w) raise(w.error());
       it = workspaces_.emplace(id, std::make_unique<WorkspaceF>(std::move(w.value()))).first;
-      it->second->time_stages(true);
     }
     return *it->second;
   }
@@ -385,16 +384,26 @@ class PyPolicy {
     return out;
   }
 
-  // Runs the encoder alone and returns its stages as numpy copies.
-  py::dict encode(const PyObservation& obs) {
-    WorkspaceF& w = workspace();
+  // The encoder alone on the calling thread's workspace, recording what encode() and
+  // save_pictures() return (attention, stage times); act() and predict_chunk() run without that
+  // work, as adapt3r-run does.
+  Status run_encoder(const PyObservation& obs, WorkspaceF& w) {
     auto& e = w.encoder();
-    e.record_attention = true;
+    e.record_attention = e.time_stages = true;
     Status s;
     {
       py::gil_scoped_release release;
       s = policy_.encoder().encode(obs.view(), e);
     }
+    e.record_attention = e.time_stages = false;
+    return s;
+  }
+
+  // Runs the encoder alone and returns its stages as numpy copies.
+  py::dict encode(const PyObservation& obs) {
+    WorkspaceF& w = workspace();
+    const Status s = run_encoder(obs, w);
+    const auto& e = w.encoder();
     const auto copy = [](auto span, std::vector<py::ssize_t> shape) {
       using T = std::remove_const_t<typename decltype(span)::value_type>;
       py::array_t<T> a(shape);
@@ -434,9 +443,9 @@ class PyPolicy {
   // Encodes `obs` and writes the pictures adapt3r-run --ply/--png writes; returns the files.
   std::vector<std::string> save_pictures(const PyObservation& obs, const std::string& ply,
                                          const std::string& png) {
-    (void)encode(obs);
-    const auto v =
-        adapt3r::viz::stage_views(policy_.encoder().config(), obs.view(), workspace().encoder());
+    WorkspaceF& w = workspace();
+    (void)run_encoder(obs, w);
+    const auto v = adapt3r::viz::stage_views(policy_.encoder().config(), obs.view(), w.encoder());
     std::vector<std::string> files;
     if (!ply.empty()) {
       if (auto r = adapt3r::viz::write_point_cloud_ply(ply, v); !r) raise(r.error());

@@ -63,7 +63,8 @@ inline std::array<double, 4> env_action(Span<const float> a) {
 }
 
 /// Runs `episodes` episodes from seeds seed, seed + 1, ... through `policy` with workspace `w`.
-/// `on_step(env, step_record, workspace)` is called after each act (e.g. to write video frames).
+/// `on_step(env, observation, workspace)` is called after each act, before the step (e.g. to
+/// write video frames of what the policy saw).
 template <class OnStep>
 EvalResult evaluate(LiftCubeEnv& env, const policy::Policy<float>& policy,
                     policy::PolicyWorkspace<float>& w, int episodes, std::uint64_t seed,
@@ -81,7 +82,7 @@ EvalResult evaluate(LiftCubeEnv& env, const policy::Policy<float>& policy,
       r.latency_ms.push_back(
           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       if (!is_usable(st)) ++r.unusable_steps;  // act gave zeros: the hand holds still
-      on_step(env, s, w);
+      on_step(env, b.view(), w);
       env.step(env_action(Span<const float>(action.data(), action.size())));
     }
     ++r.episodes;

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "adapt3r/core/result.hpp"
 #include "lift_cube_env.hpp"
 
 namespace adapt3r::sim {
@@ -52,26 +53,24 @@ class DemoWriter {
   DemoWriter& operator=(const DemoWriter&) = delete;
   ~DemoWriter() { close(); }
 
-  /// Creates (truncates) `path`. False with `error` naming the file on failure.
-  bool open(const std::string& path, const std::string& env_args_json, std::string& error) {
+  /// Creates (truncates) `path`. Errors name the file.
+  VoidResult open(const std::string& path, const std::string& env_args_json) {
     path_ = path;
     H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // our messages, not HDF5's stack dumps
     file_ = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
-    if (file_ < 0) {
-      error = path + ": cannot create the HDF5 file";
-      return false;
-    }
+    if (file_ < 0) return make_error(ErrorCode::io_error, path + ": cannot create the HDF5 file");
     gcpl_ = H5Pcreate(H5P_GROUP_CREATE);
     H5Pset_obj_track_times(gcpl_, false);
     dcpl_ = H5Pcreate(H5P_DATASET_CREATE);
     H5Pset_obj_track_times(dcpl_, false);
     data_ = H5Gcreate2(file_, "data", H5P_DEFAULT, gcpl_, H5P_DEFAULT);
     env_args_ = env_args_json;
-    return data_ >= 0;
+    if (data_ < 0) return make_error(ErrorCode::io_error, path + ": cannot create group /data");
+    return Ok{};
   }
 
   /// Appends one demonstration.
-  bool add_demo(const std::vector<StepRecord>& steps, bool success, std::string& error) {
+  VoidResult add_demo(const std::vector<StepRecord>& steps, bool success) {
     const std::string name = "demo_" + std::to_string(demos_);
     const hid_t g = H5Gcreate2(data_, name.c_str(), H5P_DEFAULT, gcpl_, H5P_DEFAULT);
     const hid_t obs = H5Gcreate2(g, "obs", H5P_DEFAULT, gcpl_, H5P_DEFAULT);
@@ -130,13 +129,10 @@ class DemoWriter {
     ok = ok && attribute(g, "num_samples", n);
     if (obs >= 0) H5Gclose(obs);
     if (g >= 0) H5Gclose(g);
-    if (!ok) {
-      error = path_ + ": writing " + name + " failed";
-      return false;
-    }
+    if (!ok) return make_error(ErrorCode::io_error, path_ + ": writing " + name + " failed");
     ++demos_;
     total_ += n;
-    return true;
+    return Ok{};
   }
 
   /// Writes /data's attributes and closes the file.
@@ -200,52 +196,52 @@ class DemoWriter {
   long long total_ = 0;
 };
 
-/// Reads dataset /data/demo_<demo>/obs/<key> (uint8, [T, H, W, 3]) of `path`. False with `error`
-/// naming the file and the dataset when it is missing or has another type or shape.
-inline bool read_demo_images(const std::string& path, int demo, const std::string& key,
-                             std::vector<std::uint8_t>& out, std::array<hsize_t, 4>& dims,
-                             std::string& error) {
+/// Reads dataset /data/demo_<demo>/obs/<key> (uint8, [T, H, W, 3]) of `path` into `out` and its
+/// dimensions into `dims`. Errors name the file and the dataset when it is missing or has another
+/// type or shape.
+inline VoidResult read_demo_images(const std::string& path, int demo, const std::string& key,
+                                   std::vector<std::uint8_t>& out, std::array<hsize_t, 4>& dims) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   const std::string name = "/data/demo_" + std::to_string(demo) + "/obs/" + key;
   const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
-  if (f < 0) {
-    error = path + ": not an HDF5 file (or cannot be opened)";
-    return false;
-  }
-  bool ok = false;
+  if (f < 0)
+    return make_error(ErrorCode::io_error, path + ": not an HDF5 file (or cannot be opened)");
   const hid_t set = H5Lexists(f, ("/data/demo_" + std::to_string(demo)).c_str(), H5P_DEFAULT) > 0 &&
                             H5Lexists(f, name.c_str(), H5P_DEFAULT) > 0
                         ? H5Dopen2(f, name.c_str(), H5P_DEFAULT)
                         : -1;
   if (set < 0) {
-    error = path + ": no dataset " + name;
-  } else {
-    const hid_t space = H5Dget_space(set);
-    const hid_t type = H5Dget_type(set);
-    const int rank = H5Sget_simple_extent_ndims(space);
-    hsize_t d[4] = {0, 0, 0, 0};
-    if (rank != 4 || H5Tget_class(type) != H5T_INTEGER || H5Tget_size(type) != 1) {
-      error = path + ": " + name + ": expected uint8 [T, H, W, 3], got rank " +
-              std::to_string(rank) + " with " + std::to_string(H5Tget_size(type)) +
-              "-byte elements";
-    } else {
-      H5Sget_simple_extent_dims(space, d, nullptr);
-      if (d[3] != 3 || d[0] * d[1] * d[2] > (hsize_t{1} << 32)) {
-        error = path + ": " + name + ": expected [T, H, W, 3], got last dimension " +
-                std::to_string(d[3]);
-      } else {
-        out.resize(static_cast<std::size_t>(d[0] * d[1] * d[2] * d[3]));
-        ok = H5Dread(set, H5T_NATIVE_UINT8, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) >= 0;
-        if (!ok) error = path + ": " + name + ": read failed";
-        dims = {d[0], d[1], d[2], d[3]};
-      }
-    }
-    H5Tclose(type);
-    H5Sclose(space);
-    H5Dclose(set);
+    H5Fclose(f);
+    return make_error(ErrorCode::tensor_not_found, path + ": no dataset " + name);
   }
+  const hid_t space = H5Dget_space(set);
+  const hid_t type = H5Dget_type(set);
+  const int rank = H5Sget_simple_extent_ndims(space);
+  hsize_t d[4] = {0, 0, 0, 0};
+  VoidResult r = Ok{};
+  if (rank != 4 || H5Tget_class(type) != H5T_INTEGER || H5Tget_size(type) != 1) {
+    r = make_error(ErrorCode::dtype_mismatch,
+                   path + ": " + name + ": expected uint8 [T, H, W, 3], got rank " +
+                       std::to_string(rank) + " with " + std::to_string(H5Tget_size(type)) +
+                       "-byte elements");
+  } else {
+    H5Sget_simple_extent_dims(space, d, nullptr);
+    if (d[3] != 3 || d[0] * d[1] * d[2] > (hsize_t{1} << 32)) {
+      r = make_error(ErrorCode::shape_mismatch, path + ": " + name +
+                                                    ": expected [T, H, W, 3], got last dimension " +
+                                                    std::to_string(d[3]));
+    } else {
+      out.resize(static_cast<std::size_t>(d[0] * d[1] * d[2] * d[3]));
+      if (H5Dread(set, H5T_NATIVE_UINT8, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0)
+        r = make_error(ErrorCode::io_error, path + ": " + name + ": read failed");
+      dims = {d[0], d[1], d[2], d[3]};
+    }
+  }
+  H5Tclose(type);
+  H5Sclose(space);
+  H5Dclose(set);
   H5Fclose(f);
-  return ok;
+  return r;
 }
 
 }  // namespace adapt3r::sim

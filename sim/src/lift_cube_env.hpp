@@ -19,6 +19,7 @@
 #include <random>
 #include <string>
 
+#include "adapt3r/core/result.hpp"
 #include "ray_camera.hpp"
 
 namespace adapt3r::sim {
@@ -67,49 +68,42 @@ class LiftCubeEnv {
  public:
   /// Loads the MJCF. Errors name the file and what is missing or malformed (MuJoCo's own message
   /// for XML and model errors, then the named element this task needs).
-  static bool load(const std::string& mjcf_path, const EnvConfig& cfg, LiftCubeEnv& out,
-                   std::string& error) {
+  static Result<LiftCubeEnv> load(const std::string& mjcf_path, const EnvConfig& cfg = {}) {
     char msg[1024] = {0};
     std::unique_ptr<mjModel, Deleter> m(mj_loadXML(mjcf_path.c_str(), nullptr, msg, sizeof msg));
-    if (!m) {
-      error = mjcf_path + ": " + (msg[0] ? msg : "MuJoCo could not load the model");
-      return false;
-    }
+    if (!m)
+      return make_error(ErrorCode::io_error,
+                        mjcf_path + ": " + (msg[0] ? msg : "MuJoCo could not load the model"));
     LiftCubeEnv e;
     e.cfg_ = cfg;
-    const auto need = [&](int type, const char* name, const char* what, int& id) {
+    const auto find = [&](int type, const char* name, const char* what, int& id) -> VoidResult {
       id = mj_name2id(m.get(), type, name);
-      if (id < 0) error = mjcf_path + ": no " + what + " named '" + name + "' (the task needs it)";
-      return id >= 0;
+      if (id >= 0) return Ok{};
+      return make_error(ErrorCode::invalid_config,
+                        mjcf_path + ": no " + what + " named '" + name + "' (the task needs it)");
     };
-    int joint = -1;
-    if (!need(mjOBJ_BODY, "cube", "body", e.cube_body_) ||
-        !need(mjOBJ_JOINT, "cube_joint", "joint", joint) ||
-        !need(mjOBJ_JOINT, "distractor_joint", "joint", e.distractor_joint_) ||
-        !need(mjOBJ_SITE, "eef", "site", e.eef_site_) ||
-        !need(mjOBJ_CAMERA, "agentview", "camera", e.agentview_) ||
-        !need(mjOBJ_CAMERA, "robot0_eye_in_hand", "camera", e.eye_in_hand_) ||
-        !need(mjOBJ_JOINT, "hand_x", "joint", e.hand_joint_[0]) ||
-        !need(mjOBJ_JOINT, "hand_y", "joint", e.hand_joint_[1]) ||
-        !need(mjOBJ_JOINT, "hand_z", "joint", e.hand_joint_[2]) ||
-        !need(mjOBJ_JOINT, "finger_left", "joint", e.finger_joint_[0]) ||
-        !need(mjOBJ_JOINT, "finger_right", "joint", e.finger_joint_[1]))
-      return false;
-    e.cube_joint_ = joint;
-    if (m->nu != 4) {
-      error = mjcf_path + ": expected 4 actuators (hand_x, hand_y, hand_z, gripper), got " +
-              std::to_string(m->nu);
-      return false;
-    }
-    if (m->jnt_type[e.cube_joint_] != mjJNT_FREE ||
-        m->jnt_type[e.distractor_joint_] != mjJNT_FREE) {
-      error = mjcf_path + ": cube_joint and distractor_joint must be free joints";
-      return false;
-    }
+    ADAPT3R_RETURN_IF_ERROR(find(mjOBJ_BODY, "cube", "body", e.cube_body_));
+    ADAPT3R_RETURN_IF_ERROR(find(mjOBJ_JOINT, "cube_joint", "joint", e.cube_joint_));
+    ADAPT3R_RETURN_IF_ERROR(find(mjOBJ_JOINT, "distractor_joint", "joint", e.distractor_joint_));
+    ADAPT3R_RETURN_IF_ERROR(find(mjOBJ_SITE, "eef", "site", e.eef_site_));
+    ADAPT3R_RETURN_IF_ERROR(find(mjOBJ_CAMERA, "agentview", "camera", e.agentview_));
+    ADAPT3R_RETURN_IF_ERROR(find(mjOBJ_CAMERA, "robot0_eye_in_hand", "camera", e.eye_in_hand_));
+    ADAPT3R_RETURN_IF_ERROR(find(mjOBJ_JOINT, "hand_x", "joint", e.hand_joint_[0]));
+    ADAPT3R_RETURN_IF_ERROR(find(mjOBJ_JOINT, "hand_y", "joint", e.hand_joint_[1]));
+    ADAPT3R_RETURN_IF_ERROR(find(mjOBJ_JOINT, "hand_z", "joint", e.hand_joint_[2]));
+    ADAPT3R_RETURN_IF_ERROR(find(mjOBJ_JOINT, "finger_left", "joint", e.finger_joint_[0]));
+    ADAPT3R_RETURN_IF_ERROR(find(mjOBJ_JOINT, "finger_right", "joint", e.finger_joint_[1]));
+    if (m->nu != 4)
+      return make_error(ErrorCode::invalid_config,
+                        mjcf_path +
+                            ": expected 4 actuators (hand_x, hand_y, hand_z, gripper), got " +
+                            std::to_string(m->nu));
+    if (m->jnt_type[e.cube_joint_] != mjJNT_FREE || m->jnt_type[e.distractor_joint_] != mjJNT_FREE)
+      return make_error(ErrorCode::invalid_config,
+                        mjcf_path + ": cube_joint and distractor_joint must be free joints");
     e.d_.reset(mj_makeData(m.get()));
     e.m_ = std::move(m);
-    out = std::move(e);
-    return true;
+    return e;
   }
 
   /// A new episode from `seed`: cube, distractor and hand placed in cfg.region, gripper open,

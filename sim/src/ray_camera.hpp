@@ -118,8 +118,8 @@ inline void render(const mjModel* m, const mjData* d, int cam, int width, int he
   const std::array<double, 16> T = camera_pose_cv(d, cam);
   for (std::size_t i = 0; i < 16; ++i) out.T_world_camera[i] = static_cast<float>(T[i]);
   const int table = mj_name2id(m, mjOBJ_GEOM, "table");
-  const double light[3] = {0.3 / 1.0630145812734649, 0.2 / 1.0630145812734649,
-                           1.0 / 1.0630145812734649};  // (0.3, 0.2, 1) normalised
+  const double light_norm = std::sqrt(0.3 * 0.3 + 0.2 * 0.2 + 1.0);
+  const double light[3] = {0.3 / light_norm, 0.2 / light_norm, 1.0 / light_norm};
   const mjtNum origin[3] = {T[3], T[7], T[11]};
   for (std::size_t v = 0; v < H; ++v)
     for (std::size_t u = 0; u < W; ++u) {

@@ -25,11 +25,10 @@ using namespace adapt3r::sim;
 
 namespace {
 
-LiftCubeEnv make_env() {
-  LiftCubeEnv env;
-  std::string err;
-  REQUIRE_MESSAGE(LiftCubeEnv::load(ADAPT3R_SIM_SCENE, EnvConfig{}, env, err), err);
-  return env;
+LiftCubeEnv make_env(const EnvConfig& cfg = {}) {
+  auto env = LiftCubeEnv::load(ADAPT3R_SIM_SCENE, cfg);
+  REQUIRE_MESSAGE(env.ok(), (env.ok() ? std::string() : env.error().message));
+  return std::move(env).value();
 }
 
 std::vector<char> bytes_of(const std::string& path) {
@@ -151,9 +150,8 @@ TEST_CASE("sim: the same seed gives the same episode and the same HDF5 bytes") {
   const std::string p1 = "test_sim_a.hdf5", p2 = "test_sim_b.hdf5";
   for (const std::string& p : {p1, p2}) {
     DemoWriter w;
-    std::string err;
-    REQUIRE_MESSAGE(w.open(p, "{}", err), err);
-    REQUIRE_MESSAGE(w.add_demo(a, true, err), err);
+    REQUIRE(w.open(p, "{}").ok());
+    REQUIRE(w.add_demo(a, true).ok());
     REQUIRE(w.close());
   }
   const auto x = bytes_of(p1), y = bytes_of(p2);
@@ -176,24 +174,26 @@ TEST_CASE("sim: the scripted expert lifts the cube in at least 95 % of seeded ep
 }
 
 TEST_CASE("sim: a missing or malformed scene is an error naming the file and the element") {
-  LiftCubeEnv env;
-  std::string err;
-  CHECK_FALSE(LiftCubeEnv::load("/nonexistent/scene.xml", EnvConfig{}, env, err));
-  CHECK(err.find("/nonexistent/scene.xml") != std::string::npos);
+  auto missing = LiftCubeEnv::load("/nonexistent/scene.xml");
+  REQUIRE_FALSE(missing.ok());
+  CHECK(missing.error().message.find("/nonexistent/scene.xml") != std::string::npos);
   const std::string bad = "test_sim_bad.xml";
   {
     std::ofstream f(bad);
     f << "<mujoco><worldbody><body name='cube'><geom type='box' size='1 1 "
          "1'/></body></worldbody></mujoco>";
   }
-  CHECK_FALSE(LiftCubeEnv::load(bad, EnvConfig{}, env, err));
-  CHECK(err == bad + ": no joint named 'cube_joint' (the task needs it)");
+  auto no_joint = LiftCubeEnv::load(bad);
+  REQUIRE_FALSE(no_joint.ok());
+  CHECK(no_joint.error().code == ErrorCode::invalid_config);
+  CHECK(no_joint.error().message == bad + ": no joint named 'cube_joint' (the task needs it)");
   {
     std::ofstream f(bad);
     f << "<mujoco><worldbody><body name='cube'>";
   }
-  CHECK_FALSE(LiftCubeEnv::load(bad, EnvConfig{}, env, err));
-  CHECK(err.rfind(bad + ": ", 0) == 0);
+  auto malformed = LiftCubeEnv::load(bad);
+  REQUIRE_FALSE(malformed.ok());
+  CHECK(malformed.error().message.rfind(bad + ": ", 0) == 0);
   std::remove(bad.c_str());
 }
 
@@ -268,14 +268,12 @@ TEST_CASE(
   EnvConfig cfg;
   cfg.image_size = 32;
   cfg.max_steps = 12;
-  LiftCubeEnv env;
-  std::string err;
-  REQUIRE_MESSAGE(LiftCubeEnv::load(ADAPT3R_SIM_SCENE, cfg, env, err), err);
+  LiftCubeEnv env = make_env(cfg);
   auto w = p.value().make_workspace(1);
   REQUIRE(w.ok());
   int calls = 0, first_steps = 0;
   std::vector<std::array<double, 3>> ends;
-  const auto on_step = [&](const LiftCubeEnv& e, const StepRecord&,
+  const auto on_step = [&](const LiftCubeEnv& e, const Observation&,
                            const policy::PolicyWorkspace<float>&) {
     ++calls;
     first_steps += e.steps() == 0;

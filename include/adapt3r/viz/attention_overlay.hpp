@@ -14,6 +14,7 @@
 #include <numeric>
 #include <vector>
 
+#include "adapt3r/core/finite.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
 #include "adapt3r/encoder/encoder_config.hpp"
@@ -41,12 +42,14 @@ struct StageViews {
   [[nodiscard]] std::size_t cloud_points() const noexcept {
     return n_cam * grid_height * grid_width;
   }
-  /// invalid_argument unless every view has the size the others imply and every index is in range.
+  /// invalid_argument unless every view has the size the others imply, every index is in range
+  /// and the attention is finite (it is sorted: a NaN would break the ordering).
   [[nodiscard]] Status validate() const noexcept {
     const std::size_t N = cloud_points(), P = fps_indices.size();
     if (N == 0 || grid_height > height || grid_width > width ||
         rgb.size() != n_cam * height * width * 3 || mask.size() != N ||
-        points_hand.size() != 3 * N || P == 0 || attention.size() % P != 0 || attention.empty())
+        points_hand.size() != 3 * N || P == 0 || attention.size() % P != 0 || attention.empty() ||
+        !all_finite(attention))
       return Status::invalid_argument;
     for (const std::int64_t i : fps_indices)
       if (i < 0 || static_cast<std::size_t>(i) >= N) return Status::invalid_argument;
