@@ -9,7 +9,7 @@ option(ADAPT3R_BUILD_TESTS "Build the adapt3r unit tests" ${PROJECT_IS_TOP_LEVEL
 option(ADAPT3R_BUILD_EXAMPLES "Build the adapt3r examples and tools (adapt3r-run)" ${PROJECT_IS_TOP_LEVEL})
 option(ADAPT3R_BUILD_BENCHMARKS "Build the adapt3r benchmarks (needs Google Benchmark)" ${PROJECT_IS_TOP_LEVEL})
 option(ADAPT3R_INSTALL "Generate adapt3r install rules" ${PROJECT_IS_TOP_LEVEL})
-option(ADAPT3R_NATIVE "Compile adapt3r's own benchmarks and examples with -march=native" OFF)
+option(ADAPT3R_NATIVE "Compile adapt3r's own benchmarks, examples and adapt3r-sim with -march=native" OFF)
 option(ADAPT3R_BUILD_FUZZERS "Build the libFuzzer targets (clang; ASan + UBSan)" OFF)
 option(ADAPT3R_BUILD_SIM "Build the simulated task, adapt3r-sim (needs libmujoco-dev, libhdf5-dev, libstb-dev)" ${PROJECT_IS_TOP_LEVEL})
 option(ADAPT3R_BUILD_PYTHON "Build the Python package (needs pybind11-dev, python3-dev; not with sanitizers)" ${PROJECT_IS_TOP_LEVEL})

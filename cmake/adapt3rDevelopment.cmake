@@ -15,7 +15,7 @@ if(ADAPT3R_SANITIZE)
   target_link_options(adapt3r_dev_flags INTERFACE -fsanitize=${ADAPT3R_SANITIZE})
 endif()
 
-# -march=native: benchmarks and examples only, and only when asked for (ADAPT3R_NATIVE).
+# -march=native: benchmarks, examples and adapt3r-sim only, and only when asked for (ADAPT3R_NATIVE).
 add_library(adapt3r_native_flags INTERFACE)
 if(ADAPT3R_NATIVE AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(adapt3r_native_flags INTERFACE -march=native)

@@ -23,7 +23,7 @@ target_compile_definitions(adapt3r_sim INTERFACE
                            ADAPT3R_SIM_SCENE="${CMAKE_CURRENT_SOURCE_DIR}/assets/lift_cube.xml")
 
 add_executable(adapt3r-sim adapt3r_sim.cpp)
-target_link_libraries(adapt3r-sim PRIVATE adapt3r_sim adapt3r_dev_flags)
+target_link_libraries(adapt3r-sim PRIVATE adapt3r_sim adapt3r_dev_flags adapt3r_native_flags)
 
 if(ADAPT3R_BUILD_TESTS)
   adapt3r_add_test(test_sim tests/test_sim.cpp LIBS adapt3r_sim)
@@ -32,6 +32,12 @@ if(ADAPT3R_BUILD_TESTS)
     add_test(NAME test_sim_hdf5_layout
              COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_hdf5_layout.py $<TARGET_FILE:adapt3r-sim>)
     set_tests_properties(test_sim_hdf5_layout PROPERTIES TIMEOUT 300)
+    if(TARGET adapt3r-run)
+      add_test(NAME test_train_act
+               COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_train_act.py
+                       $<TARGET_FILE:adapt3r-sim> $<TARGET_FILE:adapt3r-run>)
+      set_tests_properties(test_train_act PROPERTIES TIMEOUT 300)
+    endif()
   else()
     message(STATUS "adapt3r: python3-h5py not found: no test_sim_hdf5_layout")
   endif()

@@ -5,10 +5,12 @@
 //   adapt3r-sim replay demos.hdf5 --episode K --png DIR    the stored camera frames as PNG files
 //   adapt3r-sim obs --seed S --out obs.safetensors         one observation for adapt3r-run
 //   adapt3r-sim eval --model M --episodes N --seed S [--camera-shift-deg A] [--camera-height-m H]
-//                    [--threads T] [--video DIR]            a policy in the loop (Policy::act)
+//                    [--threads T] [--video DIR] [--episode-png FILE] [--json FILE]
+//                                                         a policy in the loop (Policy::act)
 //
 // Common option: --scene FILE.xml (default: the installed sim/assets/lift_cube.xml).
 // Exit status: 0 ok, 1 a file or the physics failed (one line on stderr naming it), 2 bad usage.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -36,7 +38,9 @@ int usage(const std::string& msg) {
       "  adapt3r-sim replay demos.hdf5 --episode K --png DIR\n"
       "  adapt3r-sim obs --seed S --out obs.safetensors [--scene FILE.xml]\n"
       "  adapt3r-sim eval --model M --episodes N --seed S [--camera-shift-deg A]\n"
-      "                   [--camera-height-m H] [--threads T] [--video DIR] [--scene FILE.xml]\n",
+      "                   [--camera-height-m H] [--threads T] [--video DIR] [--episode-png FILE]\n"
+      "                   [--json FILE]\n"
+      "                   [--scene FILE.xml]\n",
       msg.c_str());
   return 2;
 }
@@ -142,8 +146,46 @@ int obs(long seed, const std::string& out, const std::string& scene) {
   return 0;
 }
 
+/// A contact sheet of one episode: per step the attention picture of every camera (a column),
+/// written as one PNG of every k-th step and the last, columns left to right.
+class Strip {
+ public:
+  template <class Scalar>
+  bool add(const adapt3r::viz::StageViews<Scalar>& v) {
+    w_ = v.width, h_ = v.height, n_cam_ = v.n_cam;
+    std::vector<std::uint8_t> col(n_cam_ * h_ * w_ * 3);
+    for (std::size_t c = 0; c < n_cam_; ++c)
+      if (adapt3r::viz::draw_attention(
+              v, c, adapt3r::Span<std::uint8_t>(col.data() + c * h_ * w_ * 3, h_ * w_ * 3)) !=
+          adapt3r::Status::ok)
+        return false;
+    columns_.push_back(std::move(col));
+    return true;
+  }
+  [[nodiscard]] adapt3r::VoidResult write(const std::string& path, std::size_t every) const {
+    std::vector<std::size_t> keep;
+    for (std::size_t t = 0; t < columns_.size(); t += every) keep.push_back(t);
+    if (!columns_.empty() && keep.back() != columns_.size() - 1)
+      keep.push_back(columns_.size() - 1);
+    const std::size_t gap = 3, W = keep.size() * (w_ + gap) - (keep.empty() ? 0 : gap);
+    const std::size_t H = n_cam_ * (h_ + gap) - (n_cam_ ? gap : 0);
+    std::vector<std::uint8_t> img(W * H * 3, 255);
+    for (std::size_t k = 0; k < keep.size(); ++k)
+      for (std::size_t c = 0; c < n_cam_; ++c)
+        for (std::size_t y = 0; y < h_; ++y)
+          std::copy_n(columns_[keep[k]].data() + ((c * h_ + y) * w_) * 3, w_ * 3,
+                      img.data() + ((c * (h_ + gap) + y) * W + k * (w_ + gap)) * 3);
+    return adapt3r::viz::write_png(path, W, H,
+                                   adapt3r::Span<const std::uint8_t>(img.data(), img.size()));
+  }
+
+ private:
+  std::size_t w_ = 0, h_ = 0, n_cam_ = 0;
+  std::vector<std::vector<std::uint8_t>> columns_;
+};
+
 struct EvalArgs {
-  std::string model, video;
+  std::string model, video, json, strip;
   long episodes = 10, seed = 0, threads = 1;
   double shift_deg = 0, height_m = 0;
 };
@@ -162,7 +204,7 @@ int eval(const EvalArgs& a, const std::string& scene) {
                 ", the task needs at least 4 (delta position, gripper)");
   auto w = p.make_workspace(static_cast<int>(a.threads));
   if (!w) return fail(w.error().what());
-  w.value().encoder().record_attention = !a.video.empty();
+  w.value().encoder().record_attention = !a.video.empty() || !a.strip.empty();
   if (!a.video.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(a.video, ec);
@@ -170,20 +212,36 @@ int eval(const EvalArgs& a, const std::string& scene) {
   }
   int episode = -1, step = 0;
   std::string video_error;
+  Strip strip;
   const auto on_step = [&](const LiftCubeEnv& e, const adapt3r::Observation& obs,
                            const adapt3r::policy::PolicyWorkspace<float>& ws) {
-    if (a.video.empty() || !video_error.empty()) return;
     if (e.steps() == 0) ++episode, step = 0;  // the first step of an episode
-    const auto views = adapt3r::viz::stage_views(p.encoder().config(), obs, ws.encoder());
-    char name[96];
-    std::snprintf(name, sizeof name, "/episode%03d_step%03d.png", episode, step++);
-    if (auto r = adapt3r::viz::write_attention_pngs(a.video + name, views); !r)
-      video_error = r.error().message;
+    const bool to_video = !a.video.empty() && video_error.empty();
+    const bool to_strip = !a.strip.empty() && episode == 0;
+    if (to_video || to_strip) {
+      const auto views = adapt3r::viz::stage_views(p.encoder().config(), obs, ws.encoder());
+      if (to_video) {
+        char name[96];
+        std::snprintf(name, sizeof name, "/episode%03d_step%03d.png", episode, step);
+        if (auto r = adapt3r::viz::write_attention_pngs(a.video + name, views); !r)
+          video_error = r.error().message;
+      }
+      if (to_strip && !strip.add(views))
+        video_error = a.strip + ": the stage views are inconsistent";
+    }
+    ++step;
   };
   const auto t0 = std::chrono::steady_clock::now();
   const EvalResult r = evaluate(env, p, w.value(), static_cast<int>(a.episodes),
                                 static_cast<std::uint64_t>(a.seed), on_step);
   if (!video_error.empty()) return fail(video_error);
+  if (!a.strip.empty()) {
+    if (auto w2 = strip.write(a.strip, 3); !w2) return fail(w2.error().message);
+    std::printf(
+        "wrote %s: the first episode (seed %ld), every 3rd step, attention drawn over "
+        "each camera\n",
+        a.strip.c_str(), a.seed);
+  }
   const double period_ms = 1000.0 * env.control_period_s();
   std::printf(
       "%s: %d of %d episodes succeeded (%.1f %%); agentview moved %.1f deg around the table, "
@@ -196,6 +254,29 @@ int eval(const EvalArgs& a, const std::string& scene) {
       r.percentile(0.99), 100.0 * r.percentile(0.5) / period_ms,
       100.0 * r.percentile(0.99) / period_ms, period_ms,
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  if (!a.json.empty()) {
+    // One object, for scripts (tools/train/viewpoint_sweep.py): what the lines above say.
+    std::FILE* f = std::fopen(a.json.c_str(), "w");
+    if (!f) return fail(a.json + ": cannot open for writing");
+    std::string model;  // the path, escaped for a JSON string
+    for (const char c : a.model) {
+      if (c == '"' || c == '\\') model += '\\';
+      model += c;
+    }
+    std::string outcomes;
+    for (std::size_t i = 0; i < r.outcome.size(); ++i)
+      outcomes += (i ? ", \"" : "\"") + std::string(to_string(r.outcome[i])) + "\"";
+    std::fprintf(f,
+                 "{\"model\": \"%s\", \"episodes\": %d, \"successes\": %d, \"seed\": %ld, "
+                 "\"camera_shift_deg\": %.17g, \"camera_height_m\": %.17g, \"unstable\": %d, "
+                 "\"unusable_steps\": %d, \"threads\": %ld, \"act_calls\": %zu, "
+                 "\"latency_ms_p50\": %.6g, \"latency_ms_p99\": %.6g, \"control_period_ms\": %.6g, "
+                 "\"outcomes\": [%s]}\n",
+                 model.c_str(), r.episodes, r.successes, a.seed, a.shift_deg, a.height_m,
+                 r.unstable, r.unusable_steps, a.threads, r.latency_ms.size(), r.percentile(0.5),
+                 r.percentile(0.99), period_ms, outcomes.c_str());
+    if (std::fclose(f) != 0) return fail(a.json + ": write failed");
+  }
   return 0;
 }
 
@@ -216,9 +297,12 @@ int main(int argc, char** argv) {
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
     const bool has_value = i + 1 < argc;
-    if (a == "--model" || a == "--video") {
+    if (a == "--model" || a == "--video" || a == "--json" || a == "--episode-png") {
       if (!has_value) return usage(a + " needs a value");
-      (a == "--model" ? ev.model : ev.video) = argv[++i];
+      (a == "--model"   ? ev.model
+       : a == "--video" ? ev.video
+       : a == "--json"  ? ev.json
+                        : ev.strip) = argv[++i];
     } else if (a == "--episodes" || a == "--threads") {
       if (!has_value) return usage(a + " needs a value");
       if (!parse_int(argv[++i], 1, 100000, a == "--episodes" ? ev.episodes : ev.threads))

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: MIT
 # Installs the Debian packages adapt3r needs for a job, only those that are missing.
-#   tools/install_deps.sh main    build and run the example pipeline
+#   tools/install_deps.sh main    build and run the example pipeline and the trained policy in
+#                                 the simulator (MuJoCo, HDF5, stb for PNG)
 #   tools/install_deps.sh test    everything the test suite runs (compilers, fuzzers, PyTorch,
 #                                 the Python package's pybind11 and pytest, stb for PNG, the
 #                                 simulator's MuJoCo and HDF5)
@@ -11,12 +12,11 @@
 set -euo pipefail
 
 job=${1:-test}
-main_pkgs=(cmake make g++ libeigen3-dev libnanoflann-dev)
+main_pkgs=(cmake make g++ libeigen3-dev libnanoflann-dev libmujoco-dev libhdf5-dev libstb-dev)
 test_pkgs=("${main_pkgs[@]}" clang clang-format libclang-rt-14-dev doctest-dev libbenchmark-dev libopenblas-dev qemu-user g++-s390x-linux-gnu
            g++-aarch64-linux-gnu g++-arm-linux-gnueabihf
            python3 python3-numpy python3-torch python3-torchvision
-           python3-dev pybind11-dev python3-pytest python3-pil libstb-dev
-           libmujoco-dev libhdf5-dev python3-h5py)
+           python3-dev pybind11-dev python3-pytest python3-pil python3-h5py)
 case "$job" in
   main) pkgs=("${main_pkgs[@]}") ;;
   test) pkgs=("${test_pkgs[@]}") ;;

@@ -38,7 +38,9 @@
       <joint name="hand_z" type="slide" axis="0 0 1" range="0.0 0.6" damping="40"/>
       <body name="hand" pos="0 0 0">
         <inertial pos="0 0 0.04" mass="0.8" diaginertia="0.002 0.002 0.002"/>
-        <site name="eef" pos="0 0 0" size="0.005"/>
+        <!-- robosuite's eef convention: +z out along the fingers (down), so the authors' hand box
+             (0 < z_hand < 1 m) keeps what lies in front of the gripper. -->
+        <site name="eef" pos="0 0 0" quat="0 1 0 0" size="0.005"/>
         <geom name="palm" type="box" pos="0 0 0.055" size="0.02 0.05 0.01" rgba="0.30 0.30 0.33 1" contype="0" conaffinity="0"/>
         <camera name="robot0_eye_in_hand" pos="0.05 0 0.07" xyaxes="0 -1 0 0.866 0 -0.5" fovy="75"/>
         <body name="finger_left" pos="0 0.04 0.025">

@@ -46,7 +46,8 @@ inline bool move_camera(mjModel* m, const char* name, double azimuth_deg, double
 
 struct EvalResult {
   int episodes = 0, successes = 0, unstable = 0, unusable_steps = 0;
-  std::vector<double> latency_ms;  // one per act() call
+  std::vector<EpisodeStatus> outcome;  // one per episode, in seed order
+  std::vector<double> latency_ms;      // one per act() call
   [[nodiscard]] double percentile(double q) const {
     if (latency_ms.empty()) return 0;
     std::vector<double> v = latency_ms;
@@ -86,6 +87,7 @@ EvalResult evaluate(LiftCubeEnv& env, const policy::Policy<float>& policy,
       env.step(env_action(Span<const float>(action.data(), action.size())));
     }
     ++r.episodes;
+    r.outcome.push_back(env.status());
     r.successes += env.status() == EpisodeStatus::success;
     r.unstable += env.status() == EpisodeStatus::unstable;
   }

@@ -186,8 +186,8 @@ class LiftCubeEnv {
     const mjtNum* p = d_->xpos + 3 * cube_body_;
     return {p[0], p[1], p[2]};
   }
-  /// T_world_hand: the eef site's pose (the hand frame; its rotation is the world's, the hand
-  /// does not turn).
+  /// T_world_hand: the eef site's pose (the hand frame: robosuite's convention, x along world x,
+  /// z out along the fingers, i.e. world −z; the hand does not turn).
   [[nodiscard]] std::array<double, 16> T_world_hand() const {
     const mjtNum* R = d_->site_xmat + 9 * eef_site_;
     const mjtNum* p = d_->site_xpos + 3 * eef_site_;

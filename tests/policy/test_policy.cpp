@@ -3,7 +3,9 @@
 // files, and bad observations reported as statuses with finite (zero) outputs.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <functional>
 #include <limits>
@@ -11,6 +13,7 @@
 #include <utility>
 #include <vector>
 
+#include "adapt3r/io/safetensors.hpp"
 #include "policy_test_support.hpp"
 
 using namespace adapt3r;
@@ -347,4 +350,46 @@ TEST_CASE(
     CHECK(p.error().message.find("tensor '" + name + "' row 0, axis 1: lo = ") == 0);
     CHECK(p.error().message.find("(a crop box needs finite lo < hi)") != std::string::npos);
   }
+}
+
+TEST_CASE(
+    "the committed trained model (data/models/lift_cube_act) gives the actions its training "
+    "code's torch modules computed on the committed observation, on 1 and 2 threads alike") {
+  // parity_expected.safetensors is written by tools/train/train_act.py from the checkpoint it
+  // trains, through adapt3r.check's reference pipeline: not by this library.
+  const std::string dir = std::string(ADAPT3R_SOURCE_DIR) + "/data/models/lift_cube_act/";
+  auto p = policy::Policy<float>::load(dir + "model.safetensors");
+  REQUIRE_MESSAGE(p.ok(), (p.ok() ? std::string() : p.error().what()));
+  auto obs = load_observation(dir + "parity_observation.safetensors");
+  REQUIRE_MESSAGE(obs.ok(), (obs.ok() ? std::string() : obs.error().what()));
+  auto expected = io::Safetensors::open(dir + "parity_expected.safetensors");
+  REQUIRE(expected.ok());
+  const auto want = [&](const char* name) {
+    auto t = expected.value().get(name);
+    REQUIRE_MESSAGE(t.ok(), name);
+    return t.value();
+  };
+  auto actions = io::read_vector<float>(*want("actions"));
+  auto fps = io::read_vector<std::int64_t>(*want("fps_indices"));
+  REQUIRE(actions.ok());
+  REQUIRE(fps.ok());
+  std::vector<float> chunk[2];
+  for (int threads : {1, 2}) {
+    auto w = p.value().make_workspace(threads);
+    REQUIRE(w.ok());
+    auto& out = chunk[threads - 1];
+    out.resize(actions.value().size());
+    REQUIRE(p.value().predict_chunk(obs.value().view, w.value(),
+                                    Span<float>(out.data(), out.size())) == Status::ok);
+    const auto idx = w.value().encoder().fps_indices();
+    CHECK(std::vector<std::int64_t>(idx.begin(), idx.end()) == fps.value());  // FPS exact
+  }
+  double err = 0, scale = 0;
+  for (std::size_t i = 0; i < chunk[0].size(); ++i) {
+    err = std::max(err, std::abs(static_cast<double>(chunk[0][i]) - actions.value()[i]));
+    scale = std::max(scale, std::abs(static_cast<double>(actions.value()[i])));
+  }
+  INFO("max |C++ - torch| = " << err << ", max |torch| = " << scale);
+  CHECK(err <= 1e-5 * scale);
+  CHECK(chunk[0] == chunk[1]);
 }

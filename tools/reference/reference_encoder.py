@@ -272,12 +272,13 @@ def points_stage(L, obs):
     return points_world, mask, points_hand
 
 
-def encode(model, obs, inject_fps=None, loaded=None, fps_margin=True, perturb_features=None):
+def encode(model, obs, inject_fps=None, loaded=None, fps_margin=True, perturb_features=None, until=None):
     """Runs the authors' encoder on one observation. `model` and `obs` are st_io.load() results;
     `inject_fps` (int64 [M]) replaces the sampler's indices (encoder.md §15: the end-to-end mode
     with reference indices); `loaded` may pass a LoadedEncoder built once for `model`;
     fps_margin=False skips the margin bookkeeping (timing runs); perturb_features (a function of
-    the [N, D] FPN output) models another implementation's rounding (precision_report).
+    the [N, D] FPN output) models another implementation's rounding (precision_report);
+    until="fps_indices" returns once the sampler has run (tools/train caches these stages).
     Returns an OrderedDict of torch tensors named as the fixture contract (docs/encoder_parity.md),
     plus `fps_margin` / `fps_ties` when the sampler ran."""
     L = loaded if loaded is not None else LoadedEncoder(model)
@@ -315,6 +316,8 @@ def encode(model, obs, inject_fps=None, loaded=None, fps_margin=True, perturb_fe
             out["fps_margin"] = torch.tensor([margin], dtype=torch.float64)
             out["fps_ties"] = torch.tensor([ties], dtype=torch.int64)
         out["fps_indices"] = idx
+        if until == "fps_indices":
+            return out
         ph, fe, mk = points_hand[idx], fz[idx], mask[idx]
 
         # Per-point features: [pos-encoding, image features, language] (§9).
