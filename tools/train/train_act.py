@@ -173,10 +173,9 @@ def calibrate_backbone_bn(policy, demos, frames=96, seed=0):
     (a cumulative average over `frames` random frames of both cameras, train-mode BN)."""
     bb = policy.encoder.backbone
     g = np.random.default_rng(seed)
-    picks = [(int(i), None) for i in g.integers(0, len(demos), frames)]
     batch = []
-    for i, _ in picks:
-        d = demos[i]
+    for i in g.integers(0, len(demos), frames):
+        d = demos[int(i)]
         t = int(g.integers(0, d["actions"].shape[0]))
         batch.append(np.stack([d[f"{c}_image"][t] for c in CAMERAS]))
     x = ref.clip_normalize(ref.rgb_to_unit(np.concatenate(batch)))
@@ -457,9 +456,8 @@ def main(argv=None):
     t0 = time.time()
     if args.cache and os.path.exists(args.cache):
         saved = torch.load(args.cache)
-        front = {k: v for k, v in saved["front"].items()}
-        policy.encoder.backbone.load_state_dict(front["backbone"])
-        policy.encoder.feature_pyramid.load_state_dict(front["feature_pyramid"])
+        policy.encoder.backbone.load_state_dict(saved["front"]["backbone"])
+        policy.encoder.feature_pyramid.load_state_dict(saved["front"]["feature_pyramid"])
         cache = saved["cache"]
         if cache[0].shape[0] != chunks.shape[0]:
             raise SystemExit(f"--cache {args.cache}: {cache[0].shape[0]} clouds, the demos have {chunks.shape[0]}")
