@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "adapt3r/interop/stb_png.hpp"
+#include "adapt3r/io/json.hpp"
 #include "adapt3r/viz/attention_overlay.hpp"
 #include "src/closed_loop.hpp"
 #include "src/demo_recorder.hpp"
@@ -62,8 +63,9 @@ int demos(long n, long seed, const std::string& out, const std::string& scene) {
   LiftCubeEnv& env = loaded.value();
   DemoWriter writer;
   const std::string env_args =
-      "{\"env_name\": \"adapt3r_lift_cube\", \"type\": 1, \"env_kwargs\": {\"scene\": \"" + scene +
-      "\", \"control_freq\": 20, \"camera_names\": [\"agentview\", \"robot0_eye_in_hand\"], "
+      "{\"env_name\": \"adapt3r_lift_cube\", \"type\": 1, \"env_kwargs\": {\"scene\": " +
+      adapt3r::io::json_quote(scene) +
+      ", \"control_freq\": 20, \"camera_names\": [\"agentview\", \"robot0_eye_in_hand\"], "
       "\"camera_heights\": 128, \"camera_widths\": 128, \"action\": \"delta eef position x 0.05 m "
       "+ "
       "gripper\"}}";
@@ -258,23 +260,19 @@ int eval(const EvalArgs& a, const std::string& scene) {
     // One object, for scripts (tools/train/viewpoint_sweep.py): what the lines above say.
     std::FILE* f = std::fopen(a.json.c_str(), "w");
     if (!f) return fail(a.json + ": cannot open for writing");
-    std::string model;  // the path, escaped for a JSON string
-    for (const char c : a.model) {
-      if (c == '"' || c == '\\') model += '\\';
-      model += c;
-    }
     std::string outcomes;
     for (std::size_t i = 0; i < r.outcome.size(); ++i)
-      outcomes += (i ? ", \"" : "\"") + std::string(to_string(r.outcome[i])) + "\"";
+      outcomes += (i ? ", " : "") + adapt3r::io::json_quote(to_string(r.outcome[i]));
     std::fprintf(f,
-                 "{\"model\": \"%s\", \"episodes\": %d, \"successes\": %d, \"seed\": %ld, "
+                 "{\"model\": %s, \"episodes\": %d, \"successes\": %d, \"seed\": %ld, "
                  "\"camera_shift_deg\": %.17g, \"camera_height_m\": %.17g, \"unstable\": %d, "
                  "\"unusable_steps\": %d, \"threads\": %ld, \"act_calls\": %zu, "
                  "\"latency_ms_p50\": %.6g, \"latency_ms_p99\": %.6g, \"control_period_ms\": %.6g, "
                  "\"outcomes\": [%s]}\n",
-                 model.c_str(), r.episodes, r.successes, a.seed, a.shift_deg, a.height_m,
-                 r.unstable, r.unusable_steps, a.threads, r.latency_ms.size(), r.percentile(0.5),
-                 r.percentile(0.99), period_ms, outcomes.c_str());
+                 adapt3r::io::json_quote(a.model).c_str(), r.episodes, r.successes, a.seed,
+                 a.shift_deg, a.height_m, r.unstable, r.unusable_steps, a.threads,
+                 r.latency_ms.size(), r.percentile(0.5), r.percentile(0.99), period_ms,
+                 outcomes.c_str());
     if (std::fclose(f) != 0) return fail(a.json + ": write failed");
   }
   return 0;
