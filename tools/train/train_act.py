@@ -198,10 +198,17 @@ def export_model(policy, cfg, stats):
     return ckpt, export_checkpoint.export(copy.deepcopy(ckpt))
 
 
-def _cache_demos(args):
-    model, demos = args
+_WORKER = {}
+
+
+def _init_worker(model):
+    """Each worker process gets the model and builds its encoder once, not once per batch of demos."""
     torch.set_num_threads(1)
-    loaded = ref.LoadedEncoder(model)
+    _WORKER["model"], _WORKER["loaded"] = model, ref.LoadedEncoder(model)
+
+
+def _cache_demos(demos):
+    model, loaded = _WORKER["model"], _WORKER["loaded"]
     out = []
     for d in demos:
         for t in range(d["actions"].shape[0]):
@@ -222,8 +229,8 @@ def cache_point_clouds(model, demos, workers, progress):
     groups = [demos[i:i + 8] for i in range(0, len(demos), 8)]
     n = sum(d["actions"].shape[0] for d in demos)
     rows, done = [], 0
-    with mp.get_context("fork").Pool(workers) as pool:
-        for part in pool.imap(_cache_demos, [(model, g) for g in groups]):
+    with mp.get_context("fork").Pool(workers, initializer=_init_worker, initargs=(model,)) as pool:
+        for part in pool.imap(_cache_demos, groups):
             rows.extend(part)
             done += len(part)
             progress(done, n)
@@ -285,7 +292,7 @@ def param_groups(module, trainable):
     """The authors' separate_no_decay: weight decay on Linear/Conv weights only."""
     no_decay_types = (torch.nn.LayerNorm, torch.nn.Embedding, torch.nn.BatchNorm2d, torch.nn.GroupNorm)
     decay, no_decay = [], []
-    for mn, m in module.named_modules():
+    for m in module.modules():
         for pn, p in m.named_parameters(recurse=False):
             if id(p) not in trainable:
                 continue
