@@ -142,7 +142,7 @@ int main(int argc, char** argv) {
       std::printf(" %8.4f", chunk[static_cast<std::size_t>(r * p.action_dim() + a)]);
     std::printf("\n");
   }
-  std::vector<float> action(static_cast<std::size_t>(p.action_dim()));
+  std::vector<float> action(static_cast<std::size_t>(p.output_dim()));
   p.reset(w);
   s = p.act(obs, w, Span<float>(action.data(), action.size()));
   std::printf("first action of an episode (temporal aggregation %s): [",

@@ -5,8 +5,10 @@
 //               [--stages] [--repeat N] [--threads T] [--double] [--memory]
 //               [--ply OUT.ply] [--png OUT.png] [--arithmetic cpu|cuda]
 //
-// Writes `actions` float32 [C, A] (un-normalised, before temporal aggregation) and `z` float32
-// [embed]; with --stages also `points` float32 [N, 3] (world frame after the resize, before
+// Writes `actions` float32 [C, A_net] (un-normalised and post-processed: what enters temporal
+// aggregation), `actions_out` [C, A_out] (each row in the output representation: a 6-D rotation
+// as axis-angle with abs_action; equal to `actions` otherwise), `action_agg` [A_out] (what the
+// first act() after a reset returns) and `z` float32 [embed]; with --stages also `points` float32 [N, 3] (world frame after the resize, before
 // zeroing), `mask` uint8 [N], `fps_indices` int64 [p], `attention` float32 [heads, p].
 // With --repeat N, prints latency percentiles over N runs after warm-up. With --memory, prints the
 // model file's tensor bytes, the heap the loaded Policy holds (glibc only), the workspace's
@@ -128,6 +130,24 @@ int run(const std::string& model_path, const std::string& obs_path, const std::s
   const auto z = to_f32(e.perception());
   std::vector<VoidResult> r;
   r.push_back(out.add<float>("actions", {C, A}, Span<const float>(actions.data(), actions.size())));
+  // actions_out: each row in the output representation (configs.md §1.7, no aggregation);
+  // action_agg: what the first act() after a reset returns.
+  const auto Ao = static_cast<std::uint64_t>(p.output_dim());
+  std::vector<Scalar> rows_out(C * Ao), first(Ao);
+  Status conv = Status::ok;
+  for (std::uint64_t c = 0; c < C && conv == Status::ok; ++c)
+    conv = p.to_output(chunk.data() + c * A, rows_out.data() + c * Ao);
+  if (conv != Status::ok) return fail(obs_path + ": actions_out: " + to_string(conv));
+  p.reset(ws);
+  if (const Status a = p.act(obs.value().view, ws, Span<Scalar>(first.data(), first.size()));
+      !is_usable(a))
+    return fail(obs_path + ": action_agg: " + to_string(a));
+  const auto actions_out = to_f32(Span<const Scalar>(rows_out.data(), rows_out.size()));
+  const auto action_agg = to_f32(Span<const Scalar>(first.data(), first.size()));
+  r.push_back(out.add<float>("actions_out", {C, Ao},
+                             Span<const float>(actions_out.data(), actions_out.size())));
+  r.push_back(
+      out.add<float>("action_agg", {Ao}, Span<const float>(action_agg.data(), action_agg.size())));
   r.push_back(out.add<float>("z", {z.size()}, Span<const float>(z.data(), z.size())));
   if (stages) {
     const auto points = to_f32(e.points_world());

@@ -27,6 +27,11 @@ target_link_libraries(adapt3r-sim PRIVATE adapt3r_sim adapt3r_dev_flags adapt3r_
 
 if(ADAPT3R_BUILD_TESTS)
   adapt3r_add_test(test_sim tests/test_sim.cpp LIBS adapt3r_sim)
+  # A claim about the production build's trajectories (a sanitized or -O0 build rounds differently
+  # and runs each episode 10x slower); test_sim runs the same loop under the sanitizers.
+  if(NOT ADAPT3R_SANITIZE)
+    adapt3r_add_test(test_sim_closed_loop tests/test_closed_loop.cpp LIBS adapt3r_sim)
+  endif()
   execute_process(COMMAND /usr/bin/python3 -c "import h5py" RESULT_VARIABLE adapt3r_no_h5py OUTPUT_QUIET ERROR_QUIET)
   if(adapt3r_no_h5py EQUAL 0)
     add_test(NAME test_sim_hdf5_layout

@@ -6,6 +6,7 @@
 //   adapt3r-sim obs --seed S --out obs.safetensors         one observation for adapt3r-run
 //   adapt3r-sim eval --model M --episodes N --seed S [--camera-shift-deg A] [--camera-height-m H]
 //                    [--threads T] [--video DIR] [--episode-png FILE] [--json FILE]
+//                    [--temporal-agg on|off] [--action-horizon N]
 //                                                         a policy in the loop (Policy::act)
 //
 // Common option: --scene FILE.xml (default: the installed sim/assets/lift_cube.xml).
@@ -40,7 +41,7 @@ int usage(const std::string& msg) {
       "  adapt3r-sim obs --seed S --out obs.safetensors [--scene FILE.xml]\n"
       "  adapt3r-sim eval --model M --episodes N --seed S [--camera-shift-deg A]\n"
       "                   [--camera-height-m H] [--threads T] [--video DIR] [--episode-png FILE]\n"
-      "                   [--json FILE]\n"
+      "                   [--json FILE] [--temporal-agg on|off] [--action-horizon N]\n"
       "                   [--scene FILE.xml]\n",
       msg.c_str());
   return 2;
@@ -190,6 +191,7 @@ struct EvalArgs {
   std::string model, video, json, strip;
   long episodes = 10, seed = 0, threads = 1;
   double shift_deg = 0, height_m = 0;
+  adapt3r::policy::PolicyOptions options;  // the execution overrides; unset: the model file's
 };
 
 int eval(const EvalArgs& a, const std::string& scene) {
@@ -198,11 +200,11 @@ int eval(const EvalArgs& a, const std::string& scene) {
   LiftCubeEnv& env = loaded.value();
   if (!move_camera(env.mutable_model(), "agentview", a.shift_deg, a.height_m))
     return fail(scene + ": no world camera named 'agentview' to move");
-  auto policy = adapt3r::policy::Policy<float>::load(a.model);
+  auto policy = adapt3r::policy::Policy<float>::load(a.model, a.options);
   if (!policy) return fail(policy.error().what());
   const auto& p = policy.value();
-  if (p.action_dim() < 4)
-    return fail(a.model + ": action_dim " + std::to_string(p.action_dim()) +
+  if (p.output_dim() < 4)
+    return fail(a.model + ": action_dim " + std::to_string(p.output_dim()) +
                 ", the task needs at least 4 (delta position, gripper)");
   auto w = p.make_workspace(static_cast<int>(a.threads));
   if (!w) return fail(w.error().what());
@@ -245,15 +247,20 @@ int eval(const EvalArgs& a, const std::string& scene) {
         a.strip.c_str(), a.seed);
   }
   const double period_ms = 1000.0 * env.control_period_s();
+  const std::string execution =
+      p.temporal_agg()
+          ? "temporal aggregation over " + std::to_string(p.chunk_size()) + "-step chunks"
+          : std::to_string(p.action_horizon()) + " action(s) of each " +
+                std::to_string(p.chunk_size()) + "-step chunk per query";
   std::printf(
       "%s: %d of %d episodes succeeded (%.1f %%); agentview moved %.1f deg around the table, "
-      "%+.3f m up; %d unstable, %d unusable steps (held still)\n"
+      "%+.3f m up; %d unstable, %d unusable steps (held still); %s\n"
       "latency of Policy::act over %zu steps, %ld thread(s): p50 %.2f ms, p99 %.2f ms = %.1f %% "
       "and %.1f %% of the %.0f ms control period; %.1f s in all\n",
       a.model.c_str(), r.successes, r.episodes,
       100.0 * static_cast<double>(r.successes) / static_cast<double>(r.episodes), a.shift_deg,
-      a.height_m, r.unstable, r.unusable_steps, r.latency_ms.size(), a.threads, r.percentile(0.5),
-      r.percentile(0.99), 100.0 * r.percentile(0.5) / period_ms,
+      a.height_m, r.unstable, r.unusable_steps, execution.c_str(), r.latency_ms.size(), a.threads,
+      r.percentile(0.5), r.percentile(0.99), 100.0 * r.percentile(0.5) / period_ms,
       100.0 * r.percentile(0.99) / period_ms, period_ms,
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   if (!a.json.empty()) {
@@ -268,11 +275,11 @@ int eval(const EvalArgs& a, const std::string& scene) {
                  "\"camera_shift_deg\": %.17g, \"camera_height_m\": %.17g, \"unstable\": %d, "
                  "\"unusable_steps\": %d, \"threads\": %ld, \"act_calls\": %zu, "
                  "\"latency_ms_p50\": %.6g, \"latency_ms_p99\": %.6g, \"control_period_ms\": %.6g, "
-                 "\"outcomes\": [%s]}\n",
+                 "\"temporal_agg\": %s, \"action_horizon\": %td, \"outcomes\": [%s]}\n",
                  adapt3r::io::json_quote(a.model).c_str(), r.episodes, r.successes, a.seed,
                  a.shift_deg, a.height_m, r.unstable, r.unusable_steps, a.threads,
                  r.latency_ms.size(), r.percentile(0.5), r.percentile(0.99), period_ms,
-                 outcomes.c_str());
+                 p.temporal_agg() ? "true" : "false", p.action_horizon(), outcomes.c_str());
     if (std::fclose(f) != 0) return fail(a.json + ": write failed");
   }
   return 0;
@@ -305,6 +312,17 @@ int main(int argc, char** argv) {
       if (!has_value) return usage(a + " needs a value");
       if (!parse_int(argv[++i], 1, 100000, a == "--episodes" ? ev.episodes : ev.threads))
         return usage(a + ": expected a positive integer, got '" + argv[i] + "'");
+    } else if (a == "--temporal-agg") {
+      if (!has_value) return usage(a + " needs a value");
+      const std::string v = argv[++i];
+      if (v != "on" && v != "off") return usage(a + ": expected 'on' or 'off', got '" + v + "'");
+      ev.options.temporal_agg = v == "on";
+    } else if (a == "--action-horizon") {
+      long h = 0;
+      if (!has_value) return usage(a + " needs a value");
+      if (!parse_int(argv[++i], 1, 1 << 16, h))
+        return usage(a + ": expected a positive integer, got '" + argv[i] + "'");
+      ev.options.action_horizon = h;
     } else if (a == "--camera-shift-deg" || a == "--camera-height-m") {
       if (!has_value) return usage(a + " needs a value");
       const bool deg = a == "--camera-shift-deg";

@@ -80,9 +80,16 @@ def resolve(config, norm_stats, weights):
     if enc.get("_target_") != ENCODER_TARGET:
         _reject("algo.policy.encoder._target_", enc.get("_target_"),
                 "only the Adapt3R encoder is implemented (dp3, rgb, rgbd and diffuser_actor are other encoders)")
-    if pol.get("abs_action", False):
-        _reject("algo.policy.abs_action", True,
-                "absolute actions need rotation_6d outputs and 6-D aggregation, which the runtime does not implement")
+    abs_action = bool(pol.get("abs_action", False))
+    # configs.md §1.1: the network's rotation representation defaults to rotation_6d with
+    # absolute actions and axis_angle otherwise; the environment's is shape_meta.rotation_rep_out.
+    rot_rep = pol.get("rot_rep") or ("rotation_6d" if abs_action else "axis_angle")
+    rot_out = _get(config, "algo.policy.shape_meta", {}).get("rotation_rep_out", "axis_angle")
+    if rot_out != "axis_angle":
+        _reject("task.shape_meta.rotation_rep_out", rot_out, "only axis_angle outputs are implemented")
+    if rot_rep != ("rotation_6d" if abs_action else "axis_angle"):
+        _reject("algo.policy.rot_rep", rot_rep,
+                "implemented: rotation_6d with abs_action, axis_angle (identity) without")
     if pol.get("eecf", False):
         _reject("algo.policy.eecf", True, "end-effector-frame action post-processing is not implemented")
     if pol.get("bimanual", False):
@@ -170,7 +177,9 @@ def resolve(config, norm_stats, weights):
     }
 
     chunk = int(pol["chunk_size"])
-    action_dim = int(shape_meta["actions"]["actions"])
+    # A_net (configs.md §1.1): absolute actions are Σ abs_actions + 3 wide (6-D instead of 3).
+    action_dim = (int(sum(shape_meta["abs_actions"].values())) + 3 if abs_action
+                  else int(shape_meta["actions"]["actions"]))
     embed = int(algo.get("embed_dim", pe.get("out_channels")))
     head = {"type": head_type, "chunk_size": chunk, "action_dim": action_dim, "embed_dim": embed}
     if head_type == "act":
@@ -226,6 +235,8 @@ def resolve(config, norm_stats, weights):
                 raise ExportError(f"norm_stats has no min/max for '{k}' (normalizer mode limits needs it)")
     policy = {"chunk_size": chunk, "action_dim": action_dim, "temporal_agg": bool(pol.get("temporal_agg", True)),
               "action_horizon": int(pol.get("action_horizon", algo.get("action_horizon", 8))), "frame_stack": 1}
+    if abs_action:
+        policy.update({"abs_action": True, "rot_rep": "rotation_6d", "rot_rep_out": "axis_angle"})
     return {"source": SOURCE, "weights": weights, "head": head, "encoder": encoder, "normalizer": normalizer,
             "policy": policy}
 

@@ -57,6 +57,7 @@
 #include "adapt3r/encoder/encoder_workspace.hpp"
 #include "adapt3r/encoder/lang_proj.hpp"
 #include "adapt3r/encoder/mlp_proj.hpp"
+#include "adapt3r/encoder/point_rgb.hpp"
 #include "adapt3r/encoder/proprio_normalizer.hpp"
 #include "adapt3r/encoder/task_encoder.hpp"
 

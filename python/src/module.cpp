@@ -354,7 +354,7 @@ class PyPolicy {
 
   std::pair<py::array_t<float>, Status> act(const PyObservation& obs) {
     WorkspaceF& w = workspace();
-    py::array_t<float> out(policy_.action_dim());
+    py::array_t<float> out(policy_.output_dim());
     Span<float> action(out.mutable_data(), static_cast<std::size_t>(out.size()));
     Status s;
     {
@@ -504,6 +504,7 @@ PYBIND11_MODULE(_adapt3r, m) {
       .value("observation_mismatch", Status::observation_mismatch)
       .value("missing_input", Status::missing_input)
       .value("non_finite_output", Status::non_finite_output)
+      .value("degenerate_rotation", Status::degenerate_rotation)
       .def_property_readonly(
           "usable", [](Status s) { return adapt3r::is_usable(s); },
           "True when the outputs are meaningful (ok or a degenerate but finite cloud).");
@@ -566,6 +567,10 @@ PYBIND11_MODULE(_adapt3r, m) {
                              [](const PyPolicy& p) { return p.policy().chunk_size(); })
       .def_property_readonly("action_dim",
                              [](const PyPolicy& p) { return p.policy().action_dim(); })
+      .def_property_readonly(
+          "output_dim", [](const PyPolicy& p) { return p.policy().output_dim(); },
+          "Width of act()'s action: action_dim, or action_dim - 3 when the policy converts a "
+          "6-D rotation to axis-angle (abs_action).")
       .def_property_readonly("temporal_agg",
                              [](const PyPolicy& p) { return p.policy().temporal_agg(); })
       .def_property_readonly("threads", &PyPolicy::threads)

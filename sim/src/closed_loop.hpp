@@ -71,7 +71,7 @@ EvalResult evaluate(LiftCubeEnv& env, const policy::Policy<float>& policy,
                     policy::PolicyWorkspace<float>& w, int episodes, std::uint64_t seed,
                     OnStep&& on_step) {
   EvalResult r;
-  std::vector<float> action(static_cast<std::size_t>(policy.action_dim()));
+  std::vector<float> action(static_cast<std::size_t>(policy.output_dim()));
   for (int e = 0; e < episodes; ++e) {
     env.reset(seed + static_cast<std::uint64_t>(e));
     policy.reset(w);

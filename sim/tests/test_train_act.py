@@ -7,6 +7,7 @@ computed (the same check the committed model passes, here on a model trained sec
 
   /usr/bin/python3 sim/tests/test_train_act.py ADAPT3R_SIM ADAPT3R_RUN
 """
+import json
 import os
 import subprocess
 import sys
@@ -36,7 +37,10 @@ def main():
         for prefix in ("encoder.backbone.", "encoder.feature_pyramid.", "encoder.pointcloud_extractor.",
                        "encoder.lowdim_encoder.", "act_model.transformer.", "act_model.encoder."):
             assert any(k.startswith(prefix) for k in names), prefix
-        assert ckpt["config"]["algo"]["policy"]["_target_"] == "adapt3r.algos.act.ACT"
+        pol = ckpt["config"]["algo"]["policy"]
+        assert pol["_target_"] == "adapt3r.algos.act.ACT"
+        # The execution the tool chooses for this task travels in the authors' keys to the model file.
+        assert (pol["temporal_agg"], pol["action_horizon"]) == (False, 1), (pol["temporal_agg"], pol["action_horizon"])
         # The tool re-exports with the unchanged exporter; the exporter run by hand gives the same file.
         again = os.path.join(tmp, "again.safetensors")
         subprocess.run([sys.executable, os.path.join(ROOT, "tools", "export_checkpoint.py"),
@@ -47,6 +51,9 @@ def main():
         subprocess.run([run, "--model", again, "--obs", os.path.join(out, "parity_observation.safetensors"),
                         "--out", res, "--stages"], check=True, capture_output=True)
         got, _ = st_io.load(res)
+        _, meta = st_io.load(again)
+        exported = json.loads(meta["adapt3r.config"])["policy"]
+        assert (exported["temporal_agg"], exported["action_horizon"]) == (False, 1), exported
         want, _ = st_io.load(os.path.join(out, "parity_expected.safetensors"))
         assert np.array_equal(got["fps_indices"], want["fps_indices"])
         err = np.abs(got["actions"].astype(np.float64) - want["actions"]).max() / np.abs(want["actions"]).max()

@@ -155,3 +155,40 @@ TEST_CASE("encode gives the same bits on one thread and on two") {
   const auto z1 = w1.value().perception();
   CHECK(bitwise_equal(w2.value().perception(), std::vector<float>(z1.begin(), z1.end())));
 }
+
+TEST_CASE(
+    "with do_rgb, a sampled point ends with its cell's colour: the mean of the 2x2 centre pixels "
+    "of its 4x4 block over 255, zero where cropped") {
+  // configs.md §3: bilinear to H/4 x W/4 with align_corners=False reads rows 4i+1, 4i+2 and
+  // columns 4j+1, 4j+2 with weights 1/2 each; computed here from the u8 image in double.
+  Fixture f = open_fixture("rgb");
+  const auto enc = load_encoder<float>(f);
+  const encoder::EncoderConfig& c = enc.config();
+  REQUIRE(c.do_rgb);
+  auto w = enc.make_workspace(1);
+  REQUIRE(w.ok());
+  REQUIRE(enc.encode(f.obs.view, w.value()) == Status::ok);
+  const auto& ws = w.value();
+  const std::ptrdiff_t H = c.height, W = c.width, h = c.feature_height(), wd = c.feature_width();
+  const std::ptrdiff_t F = c.extractor.in_channels;
+  REQUIRE(F == 3 * c.hidden_dim + 3);
+  int cropped = 0;
+  double err = 0;
+  for (std::ptrdiff_t m = 0; m < c.num_points; ++m) {
+    const auto i = static_cast<std::ptrdiff_t>(ws.fps_indices()[static_cast<std::size_t>(m)]);
+    const std::ptrdiff_t cam = i / (h * wd), row = i % (h * wd) / wd, col = i % wd;
+    const bool kept = ws.mask()[static_cast<std::size_t>(i)] != 0;
+    cropped += !kept;
+    for (std::ptrdiff_t ch = 0; ch < 3; ++ch) {
+      double sum = 0;
+      for (std::ptrdiff_t y : {4 * row + 1, 4 * row + 2})
+        for (std::ptrdiff_t x : {4 * col + 1, 4 * col + 2})
+          sum += f.obs.view.rgb[static_cast<std::size_t>(((cam * H + y) * W + x) * 3 + ch)];
+      const double want = kept ? sum / 4.0 / 255.0 : 0.0;
+      const float got = ws.point_features()[static_cast<std::size_t>(m * F + F - 3 + ch)];
+      err = std::max(err, std::abs(static_cast<double>(got) - want));
+    }
+  }
+  CHECK(err <= 1e-7);
+  CHECK(cropped > 0);  // the fixture's crops reach the sampled set: the zero branch runs
+}

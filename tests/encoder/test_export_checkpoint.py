@@ -7,6 +7,7 @@ dropped, and the CLI's exit codes. (Drift of the committed fixtures is checked b
 tools/run_tests.sh with `tools/fixtures/gen_fixtures.py --check`.)
 Run: /usr/bin/python3 tests/encoder/test_export_checkpoint.py"""
 import copy
+import json
 import os
 import subprocess
 import sys
@@ -56,10 +57,20 @@ class Rejections(unittest.TestCase):
         for w in words:
             self.assertIn(w, str(cm.exception))
 
-    def test_abs_action_is_rejected_with_its_reason(self):
-        ckpt, _ = make()
-        self.assertRejected(with_config(ckpt, lambda c: c["algo"]["policy"].update(abs_action=True)),
-                            "abs_action", "rotation_6d")
+    def test_abs_action_exports_the_rotation_6d_conversion(self):
+        ckpt, _ = make(abs_action=True)
+        _, meta = ex.export(ckpt, "raw")
+        pol = json.loads(meta["adapt3r.config"])["policy"]
+        self.assertEqual((pol["abs_action"], pol["rot_rep"], pol["rot_rep_out"], pol["action_dim"]),
+                         (True, "rotation_6d", "axis_angle", 10))
+
+    def test_other_rotation_representations_are_rejected(self):
+        ckpt, _ = make(abs_action=True)
+        self.assertRejected(with_config(ckpt, lambda c: c["algo"]["policy"].update(rot_rep="quaternion")),
+                            "rot_rep", "quaternion")
+        self.assertRejected(
+            with_config(ckpt, lambda c: c["algo"]["policy"]["shape_meta"].update(rotation_rep_out="euler_angles")),
+            "rotation_rep_out", "axis_angle")
 
     def test_eecf_is_rejected(self):
         ckpt, _ = make()

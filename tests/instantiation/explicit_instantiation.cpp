@@ -54,6 +54,7 @@ ADAPT3R_INSTANTIATE(encoder::ProprioNormalizer);
 ADAPT3R_INSTANTIATE(encoder::TaskEncoder);
 ADAPT3R_INSTANTIATE(encoder::EncoderWorkspace);
 ADAPT3R_INSTANTIATE(encoder::Adapt3REncoder);
+ADAPT3R_INSTANTIATE_STRUCT(encoder::BilinearTap);
 ADAPT3R_INSTANTIATE_STRUCT(heads::HeadInputs);
 ADAPT3R_INSTANTIATE(heads::ActHead);
 ADAPT3R_INSTANTIATE(heads::BakuHead);

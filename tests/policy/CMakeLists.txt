@@ -2,6 +2,7 @@
 find_package(Threads REQUIRED)
 adapt3r_add_test(test_policy test_policy.cpp LIBS Threads::Threads COST 50)  # 50 s under ASan
 adapt3r_add_test(test_temporal_aggregation test_temporal_aggregation.cpp)
+adapt3r_add_test(test_rotation_6d test_rotation_6d.cpp)
 # The aggregation bit for bit with FMA contraction forced on and the widest vectors of this machine.
 adapt3r_add_native_test(test_temporal_aggregation_native test_temporal_aggregation.cpp)
 # Not under sanitizers, like the soak below: both make claims about the production allocator and

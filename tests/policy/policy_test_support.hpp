@@ -50,6 +50,19 @@ inline std::string edited_config(const std::string& head, const std::string& fro
   return c;
 }
 
+/// edited_config(head) as the authors' abs_rot6d configuration (configs.md §1): 10-d network rows
+/// [pos 3, rotation_6d 6, gripper 1] converted to axis-angle, optionally without aggregation.
+inline std::string abs_config(const std::string& head, bool temporal_agg = true) {
+  std::string c = edited_config(head);
+  replace_once(c, "\"action_dim\": 7", "\"action_dim\": 10");  // the head
+  replace_once(
+      c, "\"action_dim\": 7, \"temporal_agg\": true",
+      std::string("\"action_dim\": 10, \"abs_action\": true, \"rot_rep\": \"rotation_6d\", "
+                  "\"rot_rep_out\": \"axis_angle\", \"temporal_agg\": ") +
+          (temporal_agg ? "true" : "false"));
+  return c;
+}
+
 template <class Scalar>
 policy::Policy<Scalar> demo_policy(const std::string& config,
                                    const policy::PolicyOptions& options = {}) {

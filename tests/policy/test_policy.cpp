@@ -3,6 +3,7 @@
 // files, and bad observations reported as statuses with finite (zero) outputs.
 #include <doctest/doctest.h>
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -39,6 +40,28 @@ Shifted shifted(const Observation& obs) {
     if (s.view.proprio[i].name == "robot0_eef_pos")
       s.view.proprio[i].values = Span<const float>(s.eef.data(), 3);
   return s;
+}
+
+// `steps` act calls without aggregation (the sample, then another observation): each action is
+// row step % H of the last query's chunk, and the model is queried again exactly every H steps.
+void check_queue(const policy::Policy<float>& p, std::size_t steps) {
+  const auto obs = policy_test::sample_observation();
+  const Shifted other = shifted(obs.view);
+  auto w = p.make_workspace(1);
+  REQUIRE(w.ok());
+  const std::size_t A = static_cast<std::size_t>(p.action_dim()),
+                    H = static_cast<std::size_t>(p.action_horizon());
+  std::vector<float> a(A), first_chunk;
+  for (std::size_t step = 0; step < steps; ++step) {
+    CAPTURE(step);
+    REQUIRE(p.act(step == 0 ? obs.view : other.view, w.value(), Span<float>(a.data(), A)) ==
+            Status::ok);
+    if (step == 0) first_chunk.assign(w.value().chunk().begin(), w.value().chunk().end());
+    const auto row = w.value().chunk().begin() + static_cast<std::ptrdiff_t>((step % H) * A);
+    CHECK(std::equal(a.begin(), a.end(), row));
+    const std::vector<float> chunk(w.value().chunk().begin(), w.value().chunk().end());
+    CHECK((chunk == first_chunk) == (step < H));
+  }
 }
 
 }  // namespace
@@ -79,27 +102,42 @@ TEST_CASE(
       demo_policy<float>(edited_config("act", "\"temporal_agg\": true", "\"temporal_agg\": false"));
   REQUIRE_FALSE(p.temporal_agg());
   REQUIRE(p.action_horizon() == 8);
-  const auto obs = policy_test::sample_observation();
-  const Shifted other = shifted(obs.view);
-  auto w = p.make_workspace(1);
-  REQUIRE(w.ok());
-  const std::size_t A = static_cast<std::size_t>(p.action_dim());
-  std::vector<float> a(A), first_chunk;
-  for (int step = 0; step < 9; ++step) {
-    // From step 1 on the observation changes; only step 8 queries the model again.
-    REQUIRE(p.act(step == 0 ? obs.view : other.view, w.value(), Span<float>(a.data(), A)) ==
-            Status::ok);
-    if (step == 0) first_chunk.assign(w.value().chunk().begin(), w.value().chunk().end());
-    const std::vector<float> row(
-        w.value().chunk().begin() +
-            static_cast<std::ptrdiff_t>(static_cast<std::size_t>(step % 8) * A),
-        w.value().chunk().begin() +
-            static_cast<std::ptrdiff_t>(static_cast<std::size_t>(step % 8 + 1) * A));
-    CHECK(a == row);
-    if (step < 8)
-      CHECK(std::vector<float>(w.value().chunk().begin(), w.value().chunk().end()) == first_chunk);
+  check_queue(p, 9);
+}
+
+TEST_CASE(
+    "PolicyOptions override the file's temporal_agg and action_horizon, as the authors' evaluation "
+    "overrides do; a horizon outside [1, C] is an error naming the option") {
+  policy::PolicyOptions queue;
+  queue.temporal_agg = false;
+  queue.action_horizon = 3;
+  const auto p = demo_policy<float>(edited_config("act"), queue);  // the file says: aggregate
+  REQUIRE_FALSE(p.temporal_agg());
+  REQUIRE(p.action_horizon() == 3);
+  check_queue(p, 4);
+
+  policy::PolicyOptions agg;
+  agg.temporal_agg = true;
+  CHECK(demo_policy<float>(
+            edited_config("act", "\"temporal_agg\": true", "\"temporal_agg\": false"), agg)
+            .temporal_agg());
+
+  const std::string config = edited_config("act");
+  for (const std::ptrdiff_t h : {std::ptrdiff_t{0}, std::ptrdiff_t{-1}, p.chunk_size() + 1}) {
+    CAPTURE(h);
+    auto rec = model::WeightStore::recorder(
+        config, [](std::string_view name, const std::vector<std::uint64_t>& shape,
+                   Span<float> out) { model::demo_values(name, shape, 1, out); });
+    REQUIRE(rec.ok());
+    policy::PolicyOptions bad;
+    bad.action_horizon = h;
+    const auto r = policy::Policy<float>::load(rec.value(), bad);
+    REQUIRE_FALSE(r.ok());
+    CHECK(r.error().code == ErrorCode::invalid_argument);
+    CHECK(r.error().message == "PolicyOptions.action_horizon: expected in [1, " +
+                                   std::to_string(p.chunk_size()) + "] (the chunk size), got " +
+                                   std::to_string(h));
   }
-  CHECK(std::vector<float>(w.value().chunk().begin(), w.value().chunk().end()) != first_chunk);
 }
 
 TEST_CASE(
@@ -392,4 +430,68 @@ TEST_CASE(
   INFO("max |C++ - torch| = " << err << ", max |torch| = " << scale);
   CHECK(err <= 1e-5 * scale);
   CHECK(chunk[0] == chunk[1]);
+}
+
+TEST_CASE(
+    "absolute actions: act converts the float64 mean of the 10-d rows, or each queued row in "
+    "float, to [pos, axis-angle, gripper]; a degenerate 6-D row is a status with zeros") {
+  // The expected rotation is built another way: Gram–Schmidt of the 6-D in double, compared
+  // with Rodrigues' matrix of the returned axis-angle.
+  const auto gram_schmidt = [](const double* d) {
+    Eigen::Vector3d b1(d[0], d[1], d[2]), a2(d[3], d[4], d[5]);
+    b1.normalize();
+    const Eigen::Vector3d b2 = (a2 - b1.dot(a2) * b1).normalized();
+    Eigen::Matrix3d R;
+    R.row(0) = b1, R.row(1) = b2, R.row(2) = b1.cross(b2);
+    return R;
+  };
+  const auto rodrigues = [](const float* r) {
+    const Eigen::Vector3d v(r[0], r[1], r[2]);
+    return v.norm() == 0 ? Eigen::Matrix3d::Identity()
+                         : Eigen::AngleAxisd(v.norm(), v.normalized()).toRotationMatrix();
+  };
+  const auto obs = policy_test::sample_observation();
+  const Shifted other = shifted(obs.view);
+  for (bool agg : {true, false}) {
+    CAPTURE(agg);
+    const auto p = demo_policy<float>(policy_test::abs_config("act", agg));
+    REQUIRE(p.action_dim() == 10);
+    REQUIRE(p.output_dim() == 7);
+    auto w = p.make_workspace(1);
+    REQUIRE(w.ok());
+    std::vector<float> a1(7), a2(7);
+    REQUIRE(p.act(obs.view, w.value(), Span<float>(a1.data(), 7)) == Status::ok);
+    const std::vector<float> c1(w.value().chunk().begin(), w.value().chunk().end());
+    REQUIRE(p.act(other.view, w.value(), Span<float>(a2.data(), 7)) == Status::ok);
+    const std::vector<float> c2(w.value().chunk().begin(), w.value().chunk().end());
+    // Step 2's network row: the mean of this step's row 0 and step 1's row 1 (aggregation), or
+    // row 1 of the first chunk (the queue: action_horizon 8, no new query).
+    double row[10];
+    for (int i = 0; i < 10; ++i)
+      row[i] = agg ? (static_cast<double>(c2[i]) + c1[10 + i]) / 2.0 : c1[10 + i];
+    for (int i = 0; i < 3; ++i) CHECK(a2[i] == static_cast<float>(row[i]));
+    CHECK(a2[6] == static_cast<float>(row[9]));
+    CHECK((rodrigues(a2.data() + 3) - gram_schmidt(row + 3)).norm() <= 2e-6);
+  }
+  const auto p = demo_policy<float>(policy_test::abs_config("act"));
+  const float parallel[10] = {0.1f, 0.2f, 0.3f, 1, 2, 3, 2, 4, 6, 1};
+  float out[7] = {1, 1, 1, 1, 1, 1, 1};
+  CHECK(p.to_output(parallel, out) == Status::degenerate_rotation);
+  for (float v : out) CHECK(v == 0.0f);
+}
+
+TEST_CASE("a policy file with rot_rep rotation_6d but fewer than 10 action values is refused") {
+  std::string config = policy_test::edited_config("act");
+  policy_test::replace_once(config, "\"action_dim\": 7, \"temporal_agg\"",
+                            "\"action_dim\": 7, \"abs_action\": true, \"rot_rep\": "
+                            "\"rotation_6d\", \"rot_rep_out\": \"axis_angle\", \"temporal_agg\"");
+  auto rec = model::WeightStore::recorder(
+      config, [](std::string_view name, const std::vector<std::uint64_t>& shape, Span<float> out) {
+        model::demo_values(name, shape, 1, out);
+      });
+  REQUIRE(rec.ok());
+  const auto r = policy::Policy<float>::load(rec.value());
+  REQUIRE_FALSE(r.ok());
+  CHECK(r.error().message.find("policy.action_dim") != std::string::npos);
+  CHECK(r.error().message.find("got 7") != std::string::npos);
 }

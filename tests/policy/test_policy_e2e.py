@@ -9,7 +9,9 @@ rendered observation, and compare its action chunk and z with PyTorch
   /usr/bin/python3 tests/policy/test_policy_e2e.py PATH/TO/adapt3r-run [--keep DIR]
 
 Tolerances (relative to the max |value|): actions and z 1e-5 (Diffusion Policy actions 1e-4 after
-10 DDIM steps). FPS runs free; if its indices differ from the reference's (a near-tie within float
+10 DDIM steps). Absolute 6-D actions also: actions_out and action_agg at the actions' tolerance,
+their rotations within 1e-4 rad of the reference's (a row with a short 6-D vector amplifies
+the rows' rounding) and within 1e-5 rad of the reference conversion of the C++'s own rows. FPS runs free; if its indices differ from the reference's (a near-tie within float
 rounding decided the other way), the case is re-run with the reference's indices injected through
 the observation, and the table says so. Exit status 1 on any failure.
 """
@@ -33,6 +35,7 @@ from fixtures.common import generator  # noqa: E402
 from reference import authors_format as af  # noqa: E402
 from reference import authors_policy  # noqa: E402
 from reference import reference_encoder as ref  # noqa: E402
+from reference import rotation  # noqa: E402
 from reference import st_io  # noqa: E402
 
 LIBERO_ROWS = ["KITCHEN", "LIVING_ROOM", "STUDY"]
@@ -58,16 +61,33 @@ CASES = {
                                 task_id=0, weights="ema",
                                 scene=dict(size=64, cameras=2, tilt_deg=25.0, hand_pos=(-0.06, 0.05, 0.22), seed=11),
                                 tol=1e-4),
+    # configs.md §1, `abs_rot6d` (task=mimicgen algo.abs_action=true): 10-d network rows
+    # [pos, rotation_6d, gripper], converted to [pos, axis-angle, gripper] after aggregation.
+    "act_mimicgen_abs_rot6d": dict(
+        algo="act", task="mimicgen", chunk=10, task_id=0, over=dict(abs_action=True, num_points=256),
+        scene=dict(size=64, cameras=2, tilt_deg=25.0, hand_pos=(-0.06, 0.05, 0.22), seed=11)),
+    "baku_mimicgen_abs_rot6d": dict(
+        algo="baku", task="mimicgen", chunk=15, task_id=0, over=dict(abs_action=True, num_points=256),
+        scene=dict(size=64, cameras=2, tilt_deg=30.0, hand_pos=(0.05, 0.0, 0.3), seed=13)),
+    # configs.md §5 (three_cam, at half its 96x160) with per-point RGB (§3).
+    "act_libero_three_cam_rgb": dict(
+        algo="act", task="libero", chunk=10, task_id=0, over=dict(n_tasks=3, do_rgb=True, num_points=256),
+        scene=dict(size=(48, 80), cameras=3, tilt_deg=30.0, hand_pos=(0.03, -0.02, 0.26), seed=19)),
+    "dp_mimicgen_abs_rot6d_c8": dict(
+        algo="diffusion_policy", task="mimicgen", chunk=8, task_id=0,
+        over=dict(abs_action=True, num_points=256, down_dims=[32, 64, 128]),
+        scene=dict(size=64, cameras=2, tilt_deg=25.0, hand_pos=(-0.06, 0.05, 0.22), seed=11), tol=1e-4),
 }
 
 
 def build_checkpoint(name, c, seed):
     config = af.resolved_config(c["algo"], c["task"], chunk_size=c["chunk"], **dict(c["over"]))
     size, n_cam = c["scene"]["size"], c["scene"]["cameras"]
+    h, w = size if isinstance(size, tuple) else (size, size)
     obs = config["task"]["shape_meta"]["observation"]
-    obs["rgb"] = {f"{n}_image": [3, size, size] for n in e2e.CAMERA_NAMES[:n_cam]}
-    obs["depth"] = {f"{n}_depth": [1, size, size] for n in e2e.CAMERA_NAMES[:n_cam]}
-    config["task"]["img_height"] = config["task"]["img_width"] = size
+    obs["rgb"] = {f"{n}_image": [3, h, w] for n in e2e.CAMERA_NAMES[:n_cam]}
+    obs["depth"] = {f"{n}_depth": [1, h, w] for n in e2e.CAMERA_NAMES[:n_cam]}
+    config["task"]["img_height"], config["task"]["img_width"] = h, w
     if c["task"] == "libero":
         config["task"]["_box_rows"] = LIBERO_ROWS
         config["task"]["n_tasks"] = len(LIBERO_ROWS)
@@ -195,6 +215,29 @@ def main():
                 failures.append(f"{name}: z rel err {err_z:.3g} > 1e-5")
             if got["actions"].shape != expected.shape:
                 failures.append(f"{name}: actions shape {got['actions'].shape} != {expected.shape}")
+            if pol.get("abs_action"):
+                # Rows converted in float32 (the no-aggregation path) and the first aggregated
+                # action (float64 conversion), elementwise and as rotations.
+                # The angle end to end grows as 1/|a1| and 1/sin(a1, a2) of each row (configs.md
+                # §1.3), so the conversion alone is also held to the reference on the C++'s rows.
+                want_out = rotation.final_postprocess(torch.from_numpy(expected)).numpy()
+                want_agg = rotation.aggregate_then_convert(expected[None])[0]
+                err_o, err_g = rel(got["actions_out"], want_out), rel(got["action_agg"], want_agg)
+                ang = max(float(rotation.rotation_angle_between(got["actions_out"][:, 3:6], want_out[:, 3:6]).max()),
+                          float(rotation.rotation_angle_between(got["action_agg"][3:6], want_agg[3:6])))
+                own = rotation.final_postprocess(torch.from_numpy(got["actions"])).numpy()
+                own_agg = rotation.aggregate_then_convert(got["actions"][None])[0]
+                ang_own = max(float(rotation.rotation_angle_between(got["actions_out"][:, 3:6], own[:, 3:6]).max()),
+                              float(rotation.rotation_angle_between(got["action_agg"][3:6], own_agg[3:6])))
+                rows[-1] = rows[-1][:4] + (mode + f"; actions_out {err_o:.2e}, action_agg {err_g:.2e}; rotations "
+                                                  f"within {ang:.1e} rad (conversion alone {ang_own:.1e})",)
+                for what, e in (("actions_out", err_o), ("action_agg", err_g)):
+                    if not e <= tol:
+                        failures.append(f"{name}: {what} rel err {e:.3g} > {tol:g}")
+                if not ang <= 1e-4:
+                    failures.append(f"{name}: rotations differ by {ang:.3g} rad")
+                if not ang_own <= 1e-5:
+                    failures.append(f"{name}: the conversion of the same rows differs by {ang_own:.3g} rad")
     print("| configuration | chunk | actions rel err | z rel err | FPS indices |")
     print("|---|---|---|---|---|")
     for r in rows:

@@ -15,16 +15,20 @@
 using namespace adapt3r;
 using adapt3r::test::allocations_during;
 
-TEST_CASE("Policy::act allocates nothing in steady state for every head at paper size") {
+TEST_CASE(
+    "Policy::act allocates nothing in steady state for every head at paper size, and with "
+    "absolute 6-D actions converted to axis-angle") {
   const auto obs = policy_test::sample_observation();
-  for (const char* head : {"act", "baku", "diffusion_policy"}) {
+  for (const char* head : {"act", "baku", "diffusion_policy", "act abs_rot6d"}) {
     CAPTURE(head);
-    const auto p = policy_test::demo_policy<float>(policy_test::edited_config(head));
+    const bool abs = std::string(head) == "act abs_rot6d";
+    const auto p = policy_test::demo_policy<float>(abs ? policy_test::abs_config("act")
+                                                       : policy_test::edited_config(head));
     for (int threads : {1, 2}) {
       CAPTURE(threads);
       auto w = p.make_workspace(threads);
       REQUIRE(w.ok());
-      std::vector<float> action(static_cast<std::size_t>(p.action_dim()));
+      std::vector<float> action(static_cast<std::size_t>(p.output_dim()));
       Status s = p.act(obs.view, w.value(), Span<float>(action.data(), action.size()));  // warm-up
       REQUIRE(s == Status::ok);
       bool threw = false;

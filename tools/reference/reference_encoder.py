@@ -99,8 +99,6 @@ class LoadedEncoder:
             raise ValueError(f"not an adapt3r model file (format_version {meta.get('adapt3r.format_version')!r})")
         self.cfg = config_of(model)
         e = self.cfg["encoder"]
-        if e["do_rgb"]:
-            raise NotImplementedError("do_rgb: the reference does not implement the rgb block (no config uses it)")
         sd = {k[len("encoder."):]: torch.from_numpy(np.ascontiguousarray(v)) for k, v in tensors.items()
               if k.startswith("encoder.")}
         for k, v in sd.items():
@@ -291,7 +289,8 @@ def encode(model, obs, inject_fps=None, loaded=None, fps_margin=True, perturb_fe
         out["mask"] = mask.to(torch.uint8)
         # Image features: CLIP stem + layer1 on all cameras at once (the authors' (b, f, cam)
         # batch), then the single-level FPN ('out' key, §3.3); camera-major point order.
-        layer1 = enc.backbone(clip_normalize(rgb_to_unit(_obs_tensor(obs, "rgb"))))
+        unit_rgb = rgb_to_unit(_obs_tensor(obs, "rgb"))
+        layer1 = enc.backbone(clip_normalize(unit_rgb))
         feat_map = L.fpn(OrderedDict([("out", layer1)]))["out"]
         features = feat_map.permute(0, 2, 3, 1).reshape(-1, D).contiguous()
         if perturb_features is not None:
@@ -336,6 +335,15 @@ def encode(model, obs, inject_fps=None, loaded=None, fps_margin=True, perturb_fe
             blocks.append(fe)
         if e["do_lang"]:
             blocks.append(lang[None].expand(M, D))
+        if e["do_rgb"]:
+            # configs.md §3: the [0, 1] image before normalisation, bilinear to the feature grid
+            # (align_corners=False), camera-major like the points, zeroed by the crop mask.
+            h, w = layer1.shape[-2:]
+            rgb_small = torch.nn.functional.interpolate(unit_rgb, size=(h, w), mode="bilinear",
+                                                        align_corners=False)
+            rgb_points = rgb_small.permute(0, 2, 3, 1).reshape(-1, 3)
+            out["rgb_points"] = rgb_points
+            blocks.append((rgb_points * mask.to(torch.float32)[:, None])[idx])
         point_features = torch.cat(blocks, dim=-1).contiguous()
         out["point_features"] = point_features
 

@@ -55,8 +55,11 @@ def main(argv=None):
     w(f"| encoder | Adapt3R: CLIP RN50 stem + layer1 + FPN (**random, frozen**), {e['hidden_dim']} channels, "
       f"{e['num_points']} points by feature-space FPS, hand-frame crop, NeRF positions, attention pooling "
       f"(width {e['extractor']['hidden_dim']}, {e['extractor']['num_heads']} heads) → {e['extractor']['out_channels']} |")
-    w(f"| head | ACT (DETR VAE), d_model {h['embed_dim']}, chunk {p['chunk_size']}, temporal aggregation "
-      f"{'on' if p['temporal_agg'] else 'off'}, action dim {p['action_dim']} |")
+    execution = ("temporal aggregation on (the model is queried every step)" if p["temporal_agg"] else
+                 f"temporal aggregation off, {p['action_horizon']} action(s) of each chunk per query")
+    w(f"| head | ACT (DETR VAE), d_model {h['embed_dim']}, chunk {p['chunk_size']}, action dim {p['action_dim']} |")
+    w(f"| execution | {execution} (`policy.temporal_agg`, `policy.action_horizon`: the authors' "
+      f"inference keys; `adapt3r-sim eval --temporal-agg`, `--action-horizon` override them) |")
     w(f"| data | {log['demos']} successful scripted demonstrations (`{os.path.basename(args['demos'])}`), "
       f"{log['samples']} samples |")
     w(f"| training | {args['epochs']} epochs, {log['steps']} steps of batch {args['batch_size']}, AdamW lr "
@@ -87,13 +90,21 @@ def main(argv=None):
         w(f"## Evaluation: success over {sw['episodes']} episodes per viewpoint (seeds {sw['seed']}–"
           f"{sw['seed'] + sw['episodes'] - 1})")
         w("")
-        w("| agentview azimuth shift | height change | successes | rate | unstable | act p50 / p99 (1 thread) |")
-        w("|---:|---:|---:|---:|---:|---|")
-        for r in sw["conditions"]:
+        agg = sw.get("conditions_temporal_agg")
+        w("| agentview azimuth shift | height change | successes | rate | unstable | act p50 / p99 (1 thread) |"
+          + (" with temporal aggregation |" if agg else ""))
+        w("|---:|---:|---:|---:|---:|---|" + ("---:|" if agg else ""))
+        for k, r in enumerate(sw["conditions"]):
             w(f"| {r['camera_shift_deg']:+.0f}° | {100 * r['camera_height_m']:+.0f} cm | "
               f"{r['successes']}/{r['episodes']} | {100.0 * r['successes'] / r['episodes']:.0f} % | {r['unstable']} | "
-              f"{r['latency_ms_p50']:.1f} / {r['latency_ms_p99']:.1f} ms |")
+              f"{r['latency_ms_p50']:.1f} / {r['latency_ms_p99']:.1f} ms |"
+              + (f" {agg[k]['successes']}/{agg[k]['episodes']} |" if agg else ""))
         w("")
+        if agg:
+            w("The last column is the same weights executed as the authors' default does (`--temporal-agg on`:")
+            w("each step averages the predictions of the last chunk-size queries for it); docs/training.md")
+            w("says why it loses.")
+            w("")
         w(f"Measured by `tools/train/viewpoint_sweep.py` in {sw['wall_seconds']:.0f} s. "
           "![viewpoint robustness](../../../docs/images/viewpoint.png)")
         w("")

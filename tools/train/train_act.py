@@ -58,13 +58,15 @@ TASK_EMB_DIM = 512
 
 
 # ----------------------------------------------------------------------------------- the config
-def lift_cube_config(embed_dim, chunk_size, hidden_dim, num_points, pool_hidden, image_size, action_dim, seed):
+def lift_cube_config(embed_dim, chunk_size, hidden_dim, num_points, pool_hidden, image_size, action_dim, seed,
+                     temporal_agg, action_horizon):
     """The resolved config of the authors' train.yaml with algo=act, encoder=adapt3r, for the
     simulated task: a LIBERO-shaped task (two cameras, eef position + gripper proprioception, a
     512-d task embedding) with this scene's actions and crop box."""
     cfg = af.resolved_config("act", "libero", n_tasks=1, embed_dim=embed_dim, chunk_size=chunk_size,
                              hidden_dim=hidden_dim, num_points=num_points,
-                             extractor={"hidden_dim": pool_hidden})
+                             extractor={"hidden_dim": pool_hidden}, temporal_agg=temporal_agg,
+                             action_horizon=action_horizon)
     task = cfg["task"]
     task.update({"suite_name": "adapt3r_sim", "benchmark_name": "lift_cube", "img_height": image_size,
                  "img_width": image_size, "horizon": 100})
@@ -424,7 +426,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--demos", required=True, help="robomimic HDF5 from adapt3r-sim demos")
     ap.add_argument("--out", required=True, help="output directory")
-    ap.add_argument("--epochs", type=int, default=35, help="authors: 101")
+    ap.add_argument("--epochs", type=int, default=60, help="authors: 101")
     ap.add_argument("--batch-size", type=int, default=64)
     ap.add_argument("--lr", type=float, default=3e-4, help="authors: 1e-4 (docs/training.md)")
     ap.add_argument("--weight-decay", type=float, default=1e-6)
@@ -433,11 +435,17 @@ def main(argv=None):
     ap.add_argument("--embed-dim", type=int, default=128)
     ap.add_argument("--chunk-size", type=int, default=8)
     ap.add_argument("--hidden-dim", type=int, default=60)
-    ap.add_argument("--num-points", type=int, default=512)
+    ap.add_argument("--num-points", type=int, default=128, help="authors: 512 (docs/training.md)")
     ap.add_argument("--pool-hidden", type=int, default=128, help="the attention pooling's width (authors: 256)")
     ap.add_argument("--cache", help="point-cloud cache file: written if missing, else read (same demos, seed "
                     "and encoder settings)")
     ap.add_argument("--seed", type=int, default=0)
+    # Inference-only keys, saved in the config as the authors' algo.temporal_agg/action_horizon.
+    # Off: the authors' uniform average over the last C predictions lags by C/2 steps, most of a
+    # 15-step episode (docs/training.md measures both).
+    ap.add_argument("--temporal-agg", choices=("on", "off"), default="off",
+                    help="authors: on (their default); off executes --action-horizon actions per query")
+    ap.add_argument("--action-horizon", type=int, default=1, help="authors: 8 (used only with --temporal-agg off)")
     ap.add_argument("--threads", type=int, default=1,
                     help="torch threads of the training step (1 is fastest here: the step is small)")
     ap.add_argument("--workers", type=int, default=2, help="processes computing the point clouds")
@@ -452,8 +460,10 @@ def main(argv=None):
         demos = demos[:args.max_demos]
     image_size = demos[0]["agentview_image"].shape[1]
     A = demos[0]["actions"].shape[1]
+    if not 1 <= args.action_horizon <= args.chunk_size:
+        raise SystemExit(f"--action-horizon {args.action_horizon}: expected in [1, {args.chunk_size}] (--chunk-size)")
     cfg = lift_cube_config(args.embed_dim, args.chunk_size, args.hidden_dim, args.num_points, args.pool_hidden,
-                           image_size, A, args.seed)
+                           image_size, A, args.seed, args.temporal_agg == "on", args.action_horizon)
     chunks = action_chunks(demos, args.chunk_size)
     stats = norm_stats(demos, chunks)
     low = [np.concatenate([d[k] for d in demos]) for k, _ in LOWDIM]

@@ -21,8 +21,9 @@ enum class Status : std::uint8_t {
   fully_masked,          ///< a softmax/attention row had every entry masked (output row is zeros)
   index_out_of_range,    ///< an embedding index outside the table (output row is zeros)
   observation_mismatch,  ///< the observation's cameras, image size or a tensor's length differ from the model's
-  missing_input,      ///< an input the model needs is absent (a proprio key, task_emb)
-  non_finite_output,  ///< finite inputs overflowed to inf/NaN inside a model (outputs are zeros)
+  missing_input,        ///< an input the model needs is absent (a proprio key, task_emb)
+  non_finite_output,    ///< finite inputs overflowed to inf/NaN inside a model (outputs are zeros)
+  degenerate_rotation,  ///< a 6-D rotation with a zero or (nearly) parallel pair (outputs are zeros)
 };
 
 /// True for the statuses whose outputs are finite and meaningful (the call did its job on poor
@@ -64,6 +65,8 @@ enum class Status : std::uint8_t {
       return "missing_input";
     case Status::non_finite_output:
       return "non_finite_output";
+    case Status::degenerate_rotation:
+      return "degenerate_rotation";
   }
   return "unknown";
 }

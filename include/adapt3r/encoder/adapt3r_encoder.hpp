@@ -33,6 +33,7 @@
 #include "adapt3r/encoder/encoder_workspace.hpp"
 #include "adapt3r/encoder/lang_proj.hpp"
 #include "adapt3r/encoder/mlp_proj.hpp"
+#include "adapt3r/encoder/point_rgb.hpp"
 #include "adapt3r/encoder/proprio_normalizer.hpp"
 #include "adapt3r/encoder/task_encoder.hpp"
 #include "adapt3r/geometry/crop.hpp"
@@ -54,7 +55,7 @@ namespace adapt3r::encoder {
 ///     camera-major concatenation → N points;  mask = world box (row task_id) ∧ hand box, strict
 ///     P, F ← P·mask, F·mask (zeroed, not removed);  P_hand = T_hand_world · P (pinned order)
 ///     idx  = FPS(F[:, :30] | P_hand | all, M, start 0, DGL tie rule)   (or injected indices)
-///     X[m] = [NeRF(P_hand[idx_m]), F[idx_m], lang_proj(task token)]
+///     X[m] = [NeRF(P_hand[idx_m]), F[idx_m], lang_proj(task token)(, rgb[idx_m]·mask with do_rgb)]
 ///     z    = AttentionExtractor(X, mask[idx])
 ///     proprio token = MLPProj(normalise(proprio keys, config order));  task token = task_encoder(task)
 ///
@@ -471,6 +472,17 @@ class Adapt3REncoder {
       if (P > 0)
         std::copy_n(c.nerf ? w.nerf_.data() + m * D : w.sel_pos_.data() + m * 3, n(P), row);
       if (c.do_image) std::copy_n(w.features_.data() + w.fps_idx_[n(m)] * D, n(D), row + P);
+    }
+    if (c.do_rgb) {
+      // After position, image and language (configs.md §3); the language block is filled later.
+      const Index off = P + (c.do_image ? D : 0) + (c.do_lang ? D : 0);
+      const Status sr =
+          point_rgb<Scalar>(obs.rgb, c.n_cam(), c.height, c.width, c.feature_height(),
+                            c.feature_width(), Span<const std::int64_t>(w.fps_idx_.data(), n(M)),
+                            Span<const std::uint8_t>(w.keep_.data(), n(N)),
+                            Span<Scalar>(w.point_feat_.data() + off, w.point_feat_.size() - n(off)),
+                            F, opt_.rgb_division);
+      if (sr != Status::ok) return sr;
     }
     return Status::ok;
   }

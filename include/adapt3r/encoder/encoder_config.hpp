@@ -45,6 +45,8 @@ struct EncoderConfig {
   DownsampleMode downsample = DownsampleMode::feat;
   bool do_crop = true, do_hand_crop = true, hand_frame = true, nerf = true;
   bool do_image = true, do_lang = true, do_pos = true;
+  bool do_rgb =
+      false;  ///< 3 more per-point channels after language: the point's colour (point_rgb.hpp)
   std::vector<std::string> cameras;
   Index height = 128, width = 128;
   std::vector<std::pair<std::string, Index>> lowdim;  ///< proprio keys and widths, config order
@@ -67,7 +69,7 @@ struct EncoderConfig {
   [[nodiscard]] Index pos_channels() const noexcept { return do_pos ? (nerf ? hidden_dim : 3) : 0; }
 
   /// Reads the root of adapt3r.config. Errors name the field; configurations the runtime does
-  /// not implement (do_rgb, feature-space FPS without image features) are `unsupported`.
+  /// not implement (feature-space FPS without image features) are `unsupported`.
   [[nodiscard]] static Result<EncoderConfig> read(const model::ConfigReader& root) {
     EncoderConfig c;
     ADAPT3R_TRY(auto source, root.string("source"));
@@ -91,8 +93,7 @@ struct EncoderConfig {
                             {"do_pos", &c.do_pos}}) {
       ADAPT3R_TRY(*out, e.boolean(key));
     }
-    ADAPT3R_TRY(auto rgb, e.boolean("do_rgb"));
-    if (rgb) return e.unsupported("do_rgb", "is true: per-point RGB is not implemented");
+    ADAPT3R_TRY(c.do_rgb, e.boolean("do_rgb"));
     ADAPT3R_TRY(auto proj, e.choice("xyz_proj_type", {"nerf", "none"}));
     c.nerf = proj == "nerf";
     if (c.do_pos && c.nerf && c.hidden_dim % 6 != 0)

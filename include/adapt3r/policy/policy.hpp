@@ -29,6 +29,7 @@
 #include "adapt3r/policy/action_normalizer.hpp"
 #include "adapt3r/policy/noise.hpp"
 #include "adapt3r/policy/policy_config.hpp"
+#include "adapt3r/policy/rotation_6d.hpp"
 #include "adapt3r/policy/temporal_aggregation.hpp"
 
 namespace adapt3r::policy {
@@ -79,6 +80,11 @@ struct PolicyOptions {
   /// Diffusion Policy: seed of the initial-noise generator used when the observation carries no
   /// `noise` (reset() restarts the stream).
   std::uint64_t noise_seed = 0;
+  /// Evaluation-time overrides of the model file's `policy.temporal_agg` and
+  /// `policy.action_horizon` (the authors evaluate the same checkpoint with
+  /// `+overrides.temporal_agg=false` and `algo.action_horizon=N`); unset keeps the file's value.
+  std::optional<bool> temporal_agg;
+  std::optional<std::ptrdiff_t> action_horizon;  ///< in [1, chunk_size]
 
   /// The one switch for a device's arithmetic (encoder::Arithmetic): cuda reproduces a CUDA
   /// evaluation of the same checkpoint where its result is decided by a rule, not by rounding
@@ -138,6 +144,8 @@ class PolicyWorkspace {
   encoder::EncoderWorkspace<Scalar> enc_;
   Span<std::byte> head_;
   Span<Scalar> chunk_norm_, chunk_, noise_;
+  Span<Scalar> row_;   // a popped network row before its conversion (rotation_6d)
+  Span<double> mean_;  // the aggregated network row before its conversion (rotation_6d)
   policy::NormalNoise rng_;
   std::optional<TemporalAggregator<Scalar>> agg_;  // set by make_workspace
   std::optional<ActionQueue<Scalar>> queue_;
@@ -191,6 +199,16 @@ class Policy {
     p.opt_ = options;
     const model::ConfigReader root = ws.config();
     ADAPT3R_TRY(p.cfg_, PolicyConfig::read(root));
+    if (options.temporal_agg) p.cfg_.temporal_agg = *options.temporal_agg;
+    if (options.action_horizon) {
+      const std::ptrdiff_t h = *options.action_horizon;
+      if (h < 1 || h > p.cfg_.chunk_size)
+        return make_error(ErrorCode::invalid_argument,
+                          "PolicyOptions.action_horizon: expected in [1, " +
+                              std::to_string(p.cfg_.chunk_size) + "] (the chunk size), got " +
+                              std::to_string(h));
+      p.cfg_.action_horizon = h;
+    }
     ADAPT3R_TRY(p.encoder_, encoder::Adapt3REncoder<Scalar>::load(ws, options.encoder));
     ADAPT3R_TRY(auto head, root.object("head"));
     ADAPT3R_TRY(auto type, head.choice("type", detail::head_types<Scalar>()));
@@ -215,7 +233,11 @@ class Policy {
   }
   [[nodiscard]] const PolicyConfig& config() const noexcept { return cfg_; }
   [[nodiscard]] Index chunk_size() const noexcept { return cfg_.chunk_size; }
+  /// A_net: the width of the network's rows (predict_chunk, the aggregation history).
   [[nodiscard]] Index action_dim() const noexcept { return cfg_.action_dim; }
+  /// A_out: the width of act()'s action (A_net, or A_net − 3 when a 6-D rotation is converted
+  /// to axis-angle).
+  [[nodiscard]] Index output_dim() const noexcept { return cfg_.output_dim(); }
   [[nodiscard]] bool temporal_agg() const noexcept { return cfg_.temporal_agg; }
   [[nodiscard]] Index action_horizon() const noexcept { return cfg_.action_horizon; }
   /// The action side of the normalizer (the encoder has the proprioception side).
@@ -291,23 +313,34 @@ class Policy {
     return s;
   }
 
-  /// One environment step: the action [A] to execute now. With temporal aggregation, queries
-  /// the model and returns the mean of every still-valid prediction for this step; otherwise
-  /// queries only when the queue of action_horizon actions is empty.
-  /// @return as predict_chunk. When a query is not usable, nothing is added to the episode
-  ///   state and `action` is zeros (the delta-action "hold still"). Never allocates or throws.
+  /// One environment step: the action [A_out] to execute now. With temporal aggregation,
+  /// queries the model and returns the mean of every still-valid prediction for this step;
+  /// otherwise queries only when the queue of action_horizon actions is empty. Absolute actions
+  /// with a 6-D rotation are converted last, as the authors' final_postprocess_actions does: the
+  /// double mean in double, a queued float row in Scalar (configs.md §1.2).
+  /// @return as predict_chunk, or degenerate_rotation / non_finite_input from the conversion.
+  ///   When a query is not usable, nothing is added to the episode state and `action` is zeros
+  ///   (the delta-action "hold still"; with absolute actions the caller must not execute it).
+  ///   Never allocates or throws.
   [[nodiscard]] Status act(const Observation& obs, PolicyWorkspace<Scalar>& w,
                            Span<Scalar> action) const noexcept {
-    ADAPT3R_ASSERT(action.size() == to_size(action_dim()),
-                   "Policy::act: action must hold action_dim values");
+    ADAPT3R_ASSERT(action.size() == to_size(output_dim()),
+                   "Policy::act: action must hold output_dim values");
     const auto zero = [&](Status s) noexcept {
       std::fill(action.begin(), action.end(), Scalar(0));
       return s;
     };
+    const bool convert = cfg_.rotation != ActionRotation::none;
     if (cfg_.temporal_agg) {
       const Status s = query(obs, w);
       if (!is_usable(s)) return zero(s);
-      const Status a = w.agg_->step(w.chunk_.data(), action.data());
+      if (!convert) {
+        const Status a = w.agg_->step(w.chunk_.data(), action.data());
+        return a == Status::ok ? s : zero(a);
+      }
+      Status a = w.agg_->push(w.chunk_.data());
+      if (a == Status::ok) a = w.agg_->current(w.mean_.data());
+      if (a == Status::ok) a = to_output(w.mean_.data(), action.data());
       return a == Status::ok ? s : zero(a);
     }
     Status s = Status::ok;
@@ -317,8 +350,36 @@ class Policy {
       if (const Status q = w.queue_->refill(w.chunk_.data(), chunk_size()); q != Status::ok)
         return zero(q);
     }
-    const Status p = w.queue_->pop(action.data());
+    if (!convert) {
+      const Status p = w.queue_->pop(action.data());
+      return p == Status::ok ? s : zero(p);
+    }
+    Status p = w.queue_->pop(w.row_.data());
+    if (p == Status::ok) p = to_output(w.row_.data(), action.data());
     return p == Status::ok ? s : zero(p);
+  }
+
+  /// One network row [A_net] in the output representation [A_out], in T (double: the
+  /// aggregated mean; Scalar: a chunk row): [pos 3 | 6-D → axis-angle | gripper], rounded to
+  /// Scalar at the end. Without a rotation conversion, a copy.
+  /// @return ok, non_finite_input or degenerate_rotation (out is zeros then).
+  template <class T>
+  [[nodiscard]] Status to_output(const T* row, Scalar* out) const noexcept {
+    const Index A = action_dim(), Ao = output_dim();
+    if (cfg_.rotation == ActionRotation::none) {
+      for (Index i = 0; i < A; ++i) out[i] = static_cast<Scalar>(row[i]);
+      return Status::ok;
+    }
+    T aa[3];
+    const Status s = rotation_6d_to_axis_angle(row + 3, aa);
+    if (s != Status::ok) {
+      std::fill_n(out, to_size(Ao), Scalar(0));
+      return s;
+    }
+    for (Index i = 0; i < 3; ++i) out[i] = static_cast<Scalar>(row[i]);
+    for (Index i = 0; i < 3; ++i) out[3 + i] = static_cast<Scalar>(aa[i]);
+    for (Index i = 9; i < A; ++i) out[i - 3] = static_cast<Scalar>(row[i]);
+    return Status::ok;
   }
 
  private:
@@ -381,6 +442,10 @@ class Policy {
       w.noise_ = layout.take<Scalar>(n);
     w.agg_.emplace(chunk_size(), action_dim(), layout);
     w.queue_.emplace(action_horizon(), action_dim(), layout);
+    if (cfg_.rotation != ActionRotation::none) {
+      w.row_ = layout.take<Scalar>(to_size(action_dim()));
+      w.mean_ = layout.take<double>(to_size(action_dim()));
+    }
   }
 
   PolicyOptions opt_;

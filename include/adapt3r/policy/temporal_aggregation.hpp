@@ -2,6 +2,7 @@
 // TemporalAggregator (uniform mean of overlapping chunk predictions) and ActionQueue (no aggregation).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstring>
@@ -79,12 +80,14 @@ class TemporalAggregator {
     return Status::ok;
   }
 
-  /// Writes the aggregated action for the current step into action [A].
+  /// Writes the aggregated action for the current step into action [A], rounded to Out once
+  /// (Scalar; or double, the mean the authors convert absolute rotations from).
   /// @return ok, or invalid_argument if nothing was pushed since reset() (action is zeros).
-  [[nodiscard]] Status current(Scalar* action) const noexcept {
+  template <class Out = Scalar>
+  [[nodiscard]] Status current(Out* action) const noexcept {
     ADAPT3R_ASSERT(action != nullptr, "TemporalAggregator::current: null output");
     if (n_ == 0) {
-      std::memset(action, 0, to_size(A_) * sizeof(Scalar));
+      std::fill_n(action, to_size(A_), Out(0));
       return Status::invalid_argument;
     }
     const std::size_t n = to_size(C_ * A_);
@@ -96,7 +99,7 @@ class TemporalAggregator {
         const double v = i < n_ ? history_[to_size(slot) * n + to_size(i * A_ + a)] : 0.0;
         sum = i == 0 ? v : sum + v;
       }
-      action[a] = static_cast<Scalar>(sum / static_cast<double>(n_));
+      action[a] = static_cast<Out>(sum / static_cast<double>(n_));
     }
     return Status::ok;
   }
