@@ -90,8 +90,6 @@ def resolve(config, norm_stats, weights):
     if rot_rep != ("rotation_6d" if abs_action else "axis_angle"):
         _reject("algo.policy.rot_rep", rot_rep,
                 "implemented: rotation_6d with abs_action, axis_angle (identity) without")
-    if pol.get("eecf", False):
-        _reject("algo.policy.eecf", True, "end-effector-frame action post-processing is not implemented")
     if pol.get("bimanual", False):
         _reject("algo.policy.bimanual", True, "bimanual (several hands) is not implemented")
     fs = enc.get("frame_stack", algo.get("frame_stack", 1))
@@ -237,6 +235,8 @@ def resolve(config, norm_stats, weights):
               "action_horizon": int(pol.get("action_horizon", algo.get("action_horizon", 8))), "frame_stack": 1}
     if abs_action:
         policy.update({"abs_action": True, "rot_rep": "rotation_6d", "rot_rep_out": "axis_angle"})
+    if pol.get("eecf", False):   # configs.md §2: the observation must then carry hand_mat
+        policy["eecf"] = True
     return {"source": SOURCE, "weights": weights, "head": head, "encoder": encoder, "normalizer": normalizer,
             "policy": policy}
 

@@ -77,6 +77,7 @@
 #include "adapt3r/policy/noise.hpp"
 #include "adapt3r/policy/policy.hpp"
 #include "adapt3r/policy/policy_config.hpp"
+#include "adapt3r/policy/rotation_6d.hpp"
 
 // pictures of what the encoder attends to (PNG files: interop/stb_png.hpp, adapt3r::png)
 #include "adapt3r/viz/attention_overlay.hpp"

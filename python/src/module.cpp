@@ -222,6 +222,10 @@ class PyObservation {
         const auto t = take<float>(name, item.second, "f");
         expect_rank(name, t, {-1}, "[task_emb_dim]");
         view_.task_emb = span(t);
+      } else if (name == "hand_mat") {  // T_world_hand, for eecf policies
+        const auto t = take<float>(name, item.second, "f");
+        expect_rank(name, t, {4, 4}, "[4, 4]");
+        view_.hand_mat = span(t);
       } else if (name == "noise") {
         const auto t = take<float>(name, item.second, "f");
         expect_rank(name, t, {-1, -1}, "[chunk, action_dim]");
@@ -283,6 +287,7 @@ class PyObservation {
     add("intrinsics", view_.intrinsics, {C, 3, 3});
     add("extrinsics", view_.extrinsics, {C, 4, 4});
     add("hand_mat_inv", view_.hand_mat_inv, {4, 4});
+    add("hand_mat", view_.hand_mat, {4, 4});
     add("task_emb", view_.task_emb, {static_cast<S>(view_.task_emb.size())});
     for (std::size_t i = 0; i < view_.n_proprio; ++i)
       add(std::string(view_.proprio[i].name), view_.proprio[i].values,
@@ -517,7 +522,8 @@ PYBIND11_MODULE(_adapt3r, m) {
            "From a dict of arrays named as in the observation file: rgb uint8 [n_cam, H, W, 3], "
            "depth uint16 mm or float32 m [n_cam, H, W], intrinsics [n_cam, 3, 3], extrinsics "
            "(T_world_camera) [n_cam, 4, 4], hand_mat_inv (T_hand_world) [4, 4], task_id, "
-           "task_emb, proprioception vectors by name, optional noise/features/fps_indices and "
+           "task_emb, proprioception vectors by name, optional hand_mat (T_world_hand, eecf "
+           "policies), noise/features/fps_indices and "
            "depth_units_per_metre (uint16 depth units per metre, default 1000).")
       .def("__getitem__", &PyObservation::get, py::arg("name"))
       .def("keys", &PyObservation::keys)

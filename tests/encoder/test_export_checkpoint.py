@@ -72,9 +72,10 @@ class Rejections(unittest.TestCase):
             with_config(ckpt, lambda c: c["algo"]["policy"]["shape_meta"].update(rotation_rep_out="euler_angles")),
             "rotation_rep_out", "axis_angle")
 
-    def test_eecf_is_rejected(self):
-        ckpt, _ = make()
-        self.assertRejected(with_config(ckpt, lambda c: c["algo"]["policy"].update(eecf=True)), "eecf")
+    def test_eecf_exports_its_flag(self):
+        ckpt, _ = make(eecf=True)
+        _, meta = ex.export(ckpt, "raw")
+        self.assertIs(json.loads(meta["adapt3r.config"])["policy"]["eecf"], True)
 
     def test_frame_stack_above_one_is_rejected(self):
         ckpt, _ = make()
@@ -175,7 +176,7 @@ class CommandLine(unittest.TestCase):
         with tempfile.TemporaryDirectory() as d:
             good, bad, out = os.path.join(d, "good.pth"), os.path.join(d, "bad.pth"), os.path.join(d, "m.safetensors")
             torch.save(ckpt, good)
-            torch.save(with_config(ckpt, lambda c: c["algo"]["policy"].update(eecf=True)), bad)
+            torch.save(with_config(ckpt, lambda c: c["algo"]["policy"].update(bimanual=True)), bad)
             run = lambda *a: subprocess.run([sys.executable, os.path.join(TOOLS, "export_checkpoint.py"), *a],
                                             capture_output=True, text=True)
             r = run(good, out)
@@ -185,7 +186,7 @@ class CommandLine(unittest.TestCase):
             self.assertIn("encoder.pointcloud_extractor.queries", tensors)
             r = run(bad, os.path.join(d, "never.safetensors"))
             self.assertEqual(r.returncode, 2)
-            self.assertIn("eecf", r.stderr)
+            self.assertIn("bimanual", r.stderr)
             self.assertFalse(os.path.exists(os.path.join(d, "never.safetensors")))
 
 

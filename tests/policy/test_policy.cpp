@@ -142,12 +142,15 @@ TEST_CASE(
 
 TEST_CASE(
     "one shared policy gives the same bits on 1 and 2 threads, float and double agree to float "
-    "rounding") {
+    "rounding (absolute 6-D actions too)") {
   const auto obs = policy_test::sample_observation();
-  for (const char* head : {"act", "baku"}) {
+  for (const char* head : {"act", "baku", "baku abs_rot6d"}) {
     CAPTURE(head);
-    const auto p = demo_policy<float>(edited_config(head));
-    const auto pd = demo_policy<double>(edited_config(head));
+    const std::string config = std::string(head) == "baku abs_rot6d"
+                                   ? policy_test::abs_config("baku")
+                                   : edited_config(head);
+    const auto p = demo_policy<float>(config);
+    const auto pd = demo_policy<double>(config);
     const std::size_t n = static_cast<std::size_t>(p.chunk_size() * p.action_dim());
     std::vector<float> c1(n), c2(n);
     std::vector<double> cd(n);
@@ -467,9 +470,9 @@ TEST_CASE(
     // Step 2's network row: the mean of this step's row 0 and step 1's row 1 (aggregation), or
     // row 1 of the first chunk (the queue: action_horizon 8, no new query).
     double row[10];
-    for (int i = 0; i < 10; ++i)
+    for (std::size_t i = 0; i < 10; ++i)
       row[i] = agg ? (static_cast<double>(c2[i]) + c1[10 + i]) / 2.0 : c1[10 + i];
-    for (int i = 0; i < 3; ++i) CHECK(a2[i] == static_cast<float>(row[i]));
+    for (std::size_t i = 0; i < 3; ++i) CHECK(a2[i] == static_cast<float>(row[i]));
     CHECK(a2[6] == static_cast<float>(row[9]));
     CHECK((rodrigues(a2.data() + 3) - gram_schmidt(row + 3)).norm() <= 2e-6);
   }
@@ -494,4 +497,42 @@ TEST_CASE("a policy file with rot_rep rotation_6d but fewer than 10 action value
   REQUIRE_FALSE(r.ok());
   CHECK(r.error().message.find("policy.action_dim") != std::string::npos);
   CHECK(r.error().message.find("got 7") != std::string::npos);
+}
+
+TEST_CASE(
+    "eecf: each row's position turns into the world frame with the observation's hand_mat "
+    "(delta rows keep their rotation and gripper); no hand_mat or a non-rigid one is a status") {
+  std::string config = edited_config("act");
+  policy_test::replace_once(config, "\"temporal_agg\": true",
+                            "\"eecf\": true, \"temporal_agg\": true");
+  const auto p = demo_policy<float>(config);
+  const auto plain = demo_policy<float>(edited_config("act"));
+  const auto obs = policy_test::sample_observation();
+  // T_world_hand: 90 degrees about z, and a translation delta actions must ignore.
+  const float H[16] = {0, -1, 0, 0.3f, 1, 0, 0, -0.2f, 0, 0, 1, 0.5f, 0, 0, 0, 1};
+  Observation with = obs.view;
+  with.hand_mat = Span<const float>(H, 16);
+  const std::size_t n = static_cast<std::size_t>(p.chunk_size() * p.action_dim()),
+                    A = static_cast<std::size_t>(p.action_dim());
+  std::vector<float> got(n), hand(n);
+  auto w = p.make_workspace(1);
+  auto wp = plain.make_workspace(1);
+  REQUIRE((w.ok() && wp.ok()));
+  REQUIRE(p.predict_chunk(with, w.value(), Span<float>(got.data(), n)) == Status::ok);
+  REQUIRE(plain.predict_chunk(with, wp.value(), Span<float>(hand.data(), n)) == Status::ok);
+  for (std::size_t r = 0; r < n / A; ++r) {
+    const float* g = got.data() + r * A;
+    const float* h = hand.data() + r * A;
+    CHECK(g[0] == -h[1]);
+    CHECK(g[1] == h[0]);
+    CHECK(g[2] == h[2]);
+    for (std::size_t a = 3; a < A; ++a) CHECK(g[a] == h[a]);
+  }
+  std::vector<float> zeros(n, 0.0f);
+  CHECK(p.predict_chunk(obs.view, w.value(), Span<float>(got.data(), n)) == Status::missing_input);
+  CHECK(got == zeros);
+  const float skew[16] = {2, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  with.hand_mat = Span<const float>(skew, 16);
+  CHECK(p.predict_chunk(with, w.value(), Span<float>(got.data(), n)) == Status::invalid_pose);
+  CHECK(got == zeros);
 }

@@ -73,6 +73,14 @@ CASES = {
     "act_libero_three_cam_rgb": dict(
         algo="act", task="libero", chunk=10, task_id=0, over=dict(n_tasks=3, do_rgb=True, num_points=256),
         scene=dict(size=(48, 80), cameras=3, tilt_deg=30.0, hand_pos=(0.03, -0.02, 0.26), seed=19)),
+    # configs.md §2: eecf with delta actions (libero_eecf: only the position turns) and with
+    # absolute 6-D actions (abs_rot6d_eecf); the observation carries hand_mat.
+    "act_libero_eecf": dict(
+        algo="act", task="libero", chunk=10, task_id=1, over=dict(n_tasks=3, eecf=True, num_points=256),
+        scene=dict(size=64, cameras=2, tilt_deg=40.0, hand_pos=(0.02, -0.02, 0.25), seed=7)),
+    "baku_mimicgen_abs_rot6d_eecf": dict(
+        algo="baku", task="mimicgen", chunk=15, task_id=0, over=dict(abs_action=True, eecf=True, num_points=256),
+        scene=dict(size=64, cameras=2, tilt_deg=30.0, hand_pos=(0.05, 0.0, 0.3), seed=13)),
     "dp_mimicgen_abs_rot6d_c8": dict(
         algo="diffusion_policy", task="mimicgen", chunk=8, task_id=0,
         over=dict(abs_action=True, num_points=256, down_dims=[32, 64, 128]),
@@ -120,6 +128,8 @@ def observation(c, model, chunk, action_dim, seed):
         t["task_emb"] = rng.normal(size=cfg["encoder"]["task"]["dim"]).astype(np.float32)
     if c["algo"] == "diffusion_policy":
         t["noise"] = np.random.default_rng(seed).normal(size=(chunk, action_dim)).astype(np.float32)
+    if cfg["policy"].get("eecf"):
+        t["hand_mat"] = T_world_hand.astype(np.float32)   # cast from float64, as the wrappers do
     return t
 
 
@@ -131,7 +141,11 @@ def reference_actions(c, policy, stats, model, obs, chunk):
         for p in policy.networks.parameters():
             p.data.copy_(next(shadow))
     y = authors_policy.reference_chunk(policy, cfg, stages, obs.get("noise"))
-    return stages, authors_policy.unnormalize(y, model[0], cfg)
+    actions = authors_policy.unnormalize(y, model[0], cfg)
+    if cfg["policy"].get("eecf"):
+        actions = rotation.eecf_postprocess(torch.from_numpy(actions), torch.from_numpy(obs["hand_mat"]),
+                                            bool(cfg["policy"].get("abs_action"))).numpy()
+    return stages, actions
 
 
 _EMA = {}

@@ -17,28 +17,35 @@ using adapt3r::test::allocations_during;
 
 TEST_CASE(
     "Policy::act allocates nothing in steady state for every head at paper size, and with "
-    "absolute 6-D actions converted to axis-angle") {
+    "absolute 6-D actions in the hand frame (eecf) converted to axis-angle") {
   const auto obs = policy_test::sample_observation();
-  for (const char* head : {"act", "baku", "diffusion_policy", "act abs_rot6d"}) {
+  // T_world_hand for the eecf configuration: the hand 0.2 m above the origin, pointing down.
+  const float hand_mat[16] = {1, 0, 0, 0, 0, -1, 0, 0, 0, 0, -1, 0.2f, 0, 0, 0, 1};
+  Observation with_hand = obs.view;
+  with_hand.hand_mat = Span<const float>(hand_mat, 16);
+  for (const char* head : {"act", "baku", "diffusion_policy", "act abs_rot6d eecf"}) {
     CAPTURE(head);
-    const bool abs = std::string(head) == "act abs_rot6d";
-    const auto p = policy_test::demo_policy<float>(abs ? policy_test::abs_config("act")
-                                                       : policy_test::edited_config(head));
+    const bool abs = std::string(head) == "act abs_rot6d eecf";
+    std::string config = abs ? policy_test::abs_config("act") : policy_test::edited_config(head);
+    if (abs)
+      policy_test::replace_once(config, "\"temporal_agg\"", "\"eecf\": true, \"temporal_agg\"");
+    const auto p = policy_test::demo_policy<float>(config);
+    const Observation& view = abs ? with_hand : obs.view;
     for (int threads : {1, 2}) {
       CAPTURE(threads);
       auto w = p.make_workspace(threads);
       REQUIRE(w.ok());
       std::vector<float> action(static_cast<std::size_t>(p.output_dim()));
-      Status s = p.act(obs.view, w.value(), Span<float>(action.data(), action.size()));  // warm-up
+      Status s = p.act(view, w.value(), Span<float>(action.data(), action.size()));  // warm-up
       REQUIRE(s == Status::ok);
       bool threw = false;
       const int steps = std::string(head) == "diffusion_policy" ? 3 : 12;
       const long n = allocations_during([&] {
         try {
           for (int i = 0; i < steps; ++i)
-            s = p.act(obs.view, w.value(), Span<float>(action.data(), action.size()));
+            s = p.act(view, w.value(), Span<float>(action.data(), action.size()));
           p.reset(w.value());
-          s = p.act(obs.view, w.value(), Span<float>(action.data(), action.size()));
+          s = p.act(view, w.value(), Span<float>(action.data(), action.size()));
         } catch (...) {
           threw = true;
         }

@@ -1,8 +1,9 @@
 # SPDX-License-Identifier: MIT
-"""The authors' absolute-action post-processing (configs.md §1.2–§1.5), re-typed in torch from
+"""The authors' action post-processing (configs.md §1.2–§1.5, §2), re-typed in torch from
 that spec (the formulas of their copy of pytorch3d's transforms; not the authors' code): 6-D →
-matrix → quaternion → axis-angle, final_postprocess_actions on [pos 3 | 6-D | gripper] rows, and
-temporal aggregation of network rows in float64 followed by that conversion."""
+matrix → quaternion → axis-angle, final_postprocess_actions on [pos 3 | 6-D | gripper] rows,
+temporal aggregation of network rows in float64 followed by that conversion, and eecf's
+hand-frame → world-frame step."""
 import numpy as np
 import torch
 
@@ -54,6 +55,25 @@ def final_postprocess(rows):
     """[..., A_net] rows [pos 3 | 6-D | gripper] → [..., A_net − 3] with axis-angle, in rows' dtype."""
     aa = quaternion_to_axis_angle(matrix_to_quaternion(rotation_6d_to_matrix(rows[..., 3:9])))
     return torch.cat([rows[..., :3], aa, rows[..., 9:]], dim=-1)
+
+
+def eecf_postprocess(rows, hand_mat, absolute):
+    """configs.md §2: rows [C, A_net] (float32, un-normalised) into the world frame with hand_mat
+    (T_world_hand [4, 4], float32): delta rows rotate only the position; absolute rows become
+    hand_mat · [R(6-D), p; 0, 1], then p and the first two rows of its rotation."""
+    rows = torch.as_tensor(rows).clone()
+    H = torch.as_tensor(hand_mat)
+    if not absolute:
+        rows[:, :3] = torch.einsum("ij,cj->ci", H[:3, :3], rows[:, :3])
+        return rows
+    T = torch.zeros(rows.shape[0], 4, 4, dtype=rows.dtype)
+    T[:, :3, :3] = rotation_6d_to_matrix(rows[:, 3:9])
+    T[:, :3, 3] = rows[:, :3]
+    T[:, 3, 3] = 1
+    Tw = H[None] @ T
+    rows[:, :3] = Tw[:, :3, 3]
+    rows[:, 3:9] = Tw[:, :2, :3].reshape(-1, 6)
+    return rows
 
 
 def aggregate_then_convert(chunks):

@@ -8,6 +8,7 @@
 //   intrinsics     F32 [n, 3, 3]  K in pixels
 //   extrinsics     F32 [n, 4, 4]  T_world_camera (OpenCV camera axes)
 //   hand_mat_inv   F32 [4, 4]     T_hand_world
+//   hand_mat       F32 [4, 4]     optional: T_world_hand as the robot reports it (eecf policies)
 //   <proprio key>  F32 [d]        raw, un-normalised, named as in the checkpoint
 //                                 (robot0_eef_pos [3], robot0_gripper_qpos [2], ...)
 //   task_emb       F32 [512]      CLIP text embedding of the instruction (LIBERO checkpoints)
@@ -85,6 +86,10 @@ struct Observation {
   Span<const float> intrinsics;    ///< [n_cam, 3, 3], row-major K
   Span<const float> extrinsics;    ///< [n_cam, 4, 4], row-major T_world_camera
   Span<const float> hand_mat_inv;  ///< [4, 4], row-major T_hand_world
+  /// Optional [4, 4], row-major T_world_hand: eecf policies turn their actions into the world
+  /// frame with it. The authors' wrappers cast it from float64 separately from hand_mat_inv, so it
+  /// is not the float inverse of that (configs.md §2.1).
+  Span<const float> hand_mat;
   std::array<ProprioView, kMaxProprio> proprio{};
   std::size_t n_proprio = 0;
   Span<const float> task_emb;  ///< [task_emb_dim], may be empty
@@ -242,8 +247,9 @@ inline VoidResult obs_shape(const io::TensorInfo& t, std::vector<std::size_t*> d
 }
 
 inline bool obs_known_name(std::string_view n) {
-  for (const char* k : {"rgb", "depth", "intrinsics", "extrinsics", "hand_mat_inv", "task_emb",
-                        "task_id", "noise", "features", "fps_indices", "depth_units_per_metre"})
+  for (const char* k :
+       {"rgb", "depth", "intrinsics", "extrinsics", "hand_mat_inv", "hand_mat", "task_emb",
+        "task_id", "noise", "features", "fps_indices", "depth_units_per_metre"})
     if (n == k) return true;
   return false;
 }
@@ -347,6 +353,9 @@ inline bool obs_known_name(std::string_view n) {
   } else if (spec.require_task_emb) {
     return missing("task_emb");
   }
+  if (const io::TensorInfo* t = file.find("hand_mat")) {
+    ADAPT3R_TRY(obs.hand_mat, read_f32(*t, {}, {4, 4}));
+  }
   if (const io::TensorInfo* t = file.find("noise")) {
     std::size_t chunk = 0, action_dim = 0;
     ADAPT3R_TRY(auto v, read_f32(*t, {&chunk, &action_dim}, {}));
@@ -443,7 +452,8 @@ struct LoadedObservation {
         sized("depth", u16 ? obs.depth_mm.size() : obs.depth_m.size(), n * h * w),
         sized("intrinsics", obs.intrinsics.size(), n * 9),
         sized("extrinsics", obs.extrinsics.size(), n * 16),
-        sized("hand_mat_inv", obs.hand_mat_inv.size(), 16)})
+        sized("hand_mat_inv", obs.hand_mat_inv.size(), 16),
+        sized("hand_mat", obs.hand_mat.empty() ? 16 : obs.hand_mat.size(), 16)})
     if (!r) return r;
   std::vector<VoidResult> results;
   results.push_back(writer.add<std::uint8_t>("rgb", Shape{n, h, w, 3}, obs.rgb));
@@ -452,6 +462,8 @@ struct LoadedObservation {
   results.push_back(writer.add<float>("intrinsics", Shape{n, 3, 3}, obs.intrinsics));
   results.push_back(writer.add<float>("extrinsics", Shape{n, 4, 4}, obs.extrinsics));
   results.push_back(writer.add<float>("hand_mat_inv", Shape{4, 4}, obs.hand_mat_inv));
+  if (!obs.hand_mat.empty())
+    results.push_back(writer.add<float>("hand_mat", Shape{4, 4}, obs.hand_mat));
   results.push_back(
       writer.add<std::int64_t>("task_id", Shape{1}, Span<const std::int64_t>(&obs.task_id, 1)));
   if (!obs.task_emb.empty())

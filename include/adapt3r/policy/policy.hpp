@@ -15,11 +15,14 @@
 #include <vector>
 
 #include "adapt3r/compute/workspace.hpp"
+#include "adapt3r/config.hpp"
+#include "adapt3r/core/finite.hpp"
 #include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
 #include "adapt3r/encoder/adapt3r_encoder.hpp"
+#include "adapt3r/geometry/rigid_transform.hpp"
 #include "adapt3r/heads/act.hpp"
 #include "adapt3r/heads/baku.hpp"
 #include "adapt3r/heads/diffusion_policy.hpp"
@@ -413,12 +416,48 @@ class Policy {
     if (const Status su = actions_.unnormalize(w.chunk_norm_.data(), w.chunk_.data());
         su != Status::ok)
       return fail(su);
+    if (cfg_.eecf)
+      if (const Status sp = to_world_frame(obs, w.chunk_.data()); sp != Status::ok) return fail(sp);
     if (w.time_) {
       const auto t2 = Clock::now();
       w.timings_.encode = std::chrono::duration<double, std::milli>(t1 - t0).count();
       w.timings_.head = std::chrono::duration<double, std::milli>(t2 - t1).count();
     }
     return se;
+  }
+
+  // eecf (configs.md §2.2, §2.3), in Scalar on every row of the un-normalised chunk, with
+  // H = obs.hand_mat (T_world_hand): delta rows get p ← R_H·p only (their axis-angle and gripper
+  // stay as they are, the authors' quirk); absolute rows get T ← H·[R(6-D), p; 0, 1], then p and
+  // the first two rows of the rotation. missing_input without hand_mat, invalid_pose for a
+  // non-rigid one, degenerate_rotation / non_finite_input from a row's 6-D.
+  Status to_world_frame(const Observation& obs, Scalar* chunk) const noexcept {
+    ADAPT3R_FP_CONTRACT_OFF_SCOPE
+    if (obs.hand_mat.size() != 16) return Status::missing_input;
+    if (!all_finite(obs.hand_mat)) return Status::invalid_pose;
+    Scalar H[16];
+    for (std::size_t i = 0; i < 16; ++i) H[i] = static_cast<Scalar>(obs.hand_mat[i]);
+    if (RigidTransform<Scalar>::from_matrix(H).validate(Scalar(1e-3)) != Status::ok)
+      return Status::invalid_pose;
+    const Index A = action_dim();
+    for (Index c = 0; c < chunk_size(); ++c) {
+      Scalar* row = chunk + c * A;
+      const Scalar p[3] = {row[0], row[1], row[2]};
+      if (cfg_.rotation == ActionRotation::none) {
+        for (int i = 0; i < 3; ++i)
+          row[i] = H[4 * i] * p[0] + H[4 * i + 1] * p[1] + H[4 * i + 2] * p[2];
+        continue;
+      }
+      Scalar R[9];
+      if (const Status s = rotation_6d_to_matrix(row + 3, R); s != Status::ok) return s;
+      for (int i = 0; i < 3; ++i) {
+        row[i] = H[4 * i] * p[0] + H[4 * i + 1] * p[1] + H[4 * i + 2] * p[2] + H[4 * i + 3];
+        if (i == 2) break;  // the 6-D holds the first two rows of H·R
+        for (int j = 0; j < 3; ++j)
+          row[3 + 3 * i + j] = H[4 * i] * R[j] + H[4 * i + 1] * R[3 + j] + H[4 * i + 2] * R[6 + j];
+      }
+    }
+    return Status::ok;
   }
 
   // Carves w's buffers out of its block, hands the pool to the encoder and starts an episode.

@@ -24,6 +24,9 @@ struct PolicyConfig {
   std::ptrdiff_t action_horizon = 8;  ///< in [1, chunk_size]; used only without temporal_agg
   bool abs_action = false;
   ActionRotation rotation = ActionRotation::none;
+  /// The network predicts in the hand frame: each un-normalised row goes to the world frame with
+  /// the observation's hand_mat before aggregation (configs.md §2).
+  bool eecf = false;
 
   /// A_out: the width of what act() returns (A_net − 3 when a 6-D rotation becomes axis-angle).
   [[nodiscard]] std::ptrdiff_t output_dim() const noexcept {
@@ -43,6 +46,7 @@ struct PolicyConfig {
     c.temporal_agg = agg;
     c.action_horizon = static_cast<std::ptrdiff_t>(horizon);
     ADAPT3R_TRY(c.abs_action, p.boolean_or("abs_action", false));
+    ADAPT3R_TRY(c.eecf, p.boolean_or("eecf", false));
     if (p.json().find("rot_rep") != nullptr || c.abs_action) {
       ADAPT3R_TRY(auto rep, p.choice("rot_rep", {"rotation_6d", "axis_angle"}));
       ADAPT3R_TRY(auto out, p.choice("rot_rep_out", {"axis_angle"}));
