@@ -106,6 +106,9 @@ def resolve(config, norm_stats, weights):
     mode = enc.get("downsample_mode", "pos")
     if mode not in ("feat", "pos", "none"):
         _reject("algo.policy.encoder.downsample_mode", mode, "the authors' encoder knows feat, pos and none")
+    if mode == "feat" and not enc.get("do_image", True):
+        _reject("algo.policy.encoder.downsample_mode", mode,
+                "feature-space FPS needs image features, and do_image is false (the C++ loader refuses it too)")
     shape_meta = _get(config, "algo.policy.shape_meta")
     obs = shape_meta["observation"]
     rgb_keys, depth_keys = list(obs.get("rgb", {})), list(obs.get("depth", {}))
@@ -203,6 +206,12 @@ def resolve(config, norm_stats, weights):
                 _reject("noise_scheduler." + k, bad, "not implemented by the runtime's DDIM")
         if sched["trained_betas"] is not None:
             _reject("noise_scheduler.trained_betas", "...", "not implemented by the runtime's DDIM")
+        # What the runtime's DDIM implements (the authors' diffusion_policy.yaml); the loader
+        # refuses the rest too, but a file is never written for it.
+        for k, ok in (("beta_schedule", "squaredcos_cap_v2"), ("prediction_type", "epsilon"),
+                      ("timestep_spacing", "leading")):
+            if sched[k] != ok:
+                _reject("noise_scheduler." + k, sched[k], f"the runtime's DDIM implements {ok!r} only")
         head.update({
             "lowdim_embed_dim": int(lowdim_encoder["output_size"]), "down_dims": [int(d) for d in dm["down_dims"]],
             "kernel_size": int(dm.get("kernel_size", 3)), "n_groups": int(dm.get("n_groups", 8)),

@@ -64,6 +64,19 @@ class Rejections(unittest.TestCase):
         self.assertEqual((pol["abs_action"], pol["rot_rep"], pol["rot_rep_out"], pol["action_dim"]),
                          (True, "rotation_6d", "axis_angle", 10))
 
+    def test_ddim_schedule_prediction_and_spacing_other_than_the_runtimes_are_rejected_at_export(self):
+        ckpt, _ = make("diffusion_policy")
+        for key, value in (("beta_schedule", "linear"), ("prediction_type", "v_prediction"),
+                           ("timestep_spacing", "trailing")):
+            edit = (lambda k, v: lambda c: c["algo"]["policy"]["diffusion_model_factory"]["noise_scheduler"]
+                    .update({k: v}))(key, value)
+            self.assertRejected(with_config(ckpt, edit), "noise_scheduler." + key, value)
+
+    def test_feature_space_fps_without_image_features_is_rejected_at_export(self):
+        ckpt, _ = make()
+        self.assertRejected(with_config(ckpt, lambda c: c["algo"]["policy"]["encoder"].update(do_image=False)),
+                            "downsample_mode", "do_image")
+
     def test_other_rotation_representations_are_rejected(self):
         ckpt, _ = make(abs_action=True)
         self.assertRejected(with_config(ckpt, lambda c: c["algo"]["policy"].update(rot_rep="quaternion")),
