@@ -222,6 +222,27 @@ class PyObservation {
         const auto t = take<float>(name, item.second, "f");
         expect_rank(name, t, {-1}, "[task_emb_dim]");
         view_.task_emb = span(t);
+      } else if (name == "distortion") {  // a real sensor's lens: k1, k2, p1, p2, k3 per camera
+        const auto t = take<float>(name, item.second, "f");
+        expect_rank(name, t, {C, 5}, "[n_cam, 5]");
+        view_.distortion = span(t);
+      } else if (name == "distortion_model") {  // rs2_distortion codes, by value
+        const auto t = take<std::int32_t>(name, item.second, "iu");
+        expect_rank(name, t, {C}, "[n_cam]");
+        if (t.size() > static_cast<py::ssize_t>(view_.distortion_model.size()))
+          value_error(name + ": at most " + std::to_string(view_.distortion_model.size()) +
+                      " cameras");
+        for (py::ssize_t c = 0; c < t.size(); ++c) {
+          const std::int32_t m = t.data()[c];
+          if (m != 0 && m != 2 && m != 4)
+            value_error(name + ": rs2_distortion " + std::to_string(m) +
+                        " is not implemented (0 none, 2 inverse Brown-Conrady, 4 Brown-Conrady)");
+          view_.distortion_model[static_cast<std::size_t>(c)] =
+              m == 0   ? adapt3r::DistortionModel::none
+              : m == 2 ? adapt3r::DistortionModel::inverse_brown_conrady
+                       : adapt3r::DistortionModel::brown_conrady;
+        }
+        is_view_[name] = false;
       } else if (name == "hand_mat") {  // T_world_hand, for eecf policies
         const auto t = take<float>(name, item.second, "f");
         expect_rank(name, t, {4, 4}, "[4, 4]");
@@ -288,6 +309,18 @@ class PyObservation {
     add("extrinsics", view_.extrinsics, {C, 4, 4});
     add("hand_mat_inv", view_.hand_mat_inv, {4, 4});
     add("hand_mat", view_.hand_mat, {4, 4});
+    add("distortion", view_.distortion, {C, 5});
+    if (!view_.distortion.empty()) {  // the codes are held by value, as the file wrote them
+      py::array_t<std::int32_t> codes(C);
+      for (S c = 0; c < C; ++c) {
+        const adapt3r::DistortionModel m = view_.distortion_model[static_cast<std::size_t>(c)];
+        codes.mutable_data()[c] = m == adapt3r::DistortionModel::none                    ? 0
+                                  : m == adapt3r::DistortionModel::inverse_brown_conrady ? 2
+                                                                                         : 4;
+      }
+      arrays_["distortion_model"] = codes;
+      is_view_["distortion_model"] = false;
+    }
     add("task_emb", view_.task_emb, {static_cast<S>(view_.task_emb.size())});
     for (std::size_t i = 0; i < view_.n_proprio; ++i)
       add(std::string(view_.proprio[i].name), view_.proprio[i].values,

@@ -141,8 +141,10 @@ TEST_CASE_TEMPLATE(
 }
 
 TEST_CASE_TEMPLATE(
-    "every fixture configuration answers a non-rigid or non-finite pose with invalid_pose", Scalar,
-    float, double) {
+    "every fixture configuration answers bad camera data with a status and finite outputs: a "
+    "non-rigid or non-finite pose is invalid_pose, a non-finite lens coefficient "
+    "invalid_intrinsics; a finite lens encodes",
+    Scalar, float, double) {
   for (const char* cfg : encoder_test::configs()) {
     CAPTURE(cfg);
     encoder_test::Fixture f = encoder_test::open_fixture(cfg);
@@ -158,5 +160,17 @@ TEST_CASE_TEMPLATE(
       CHECK(enc.encode(obs, w.value()) == Status::invalid_pose);
       CHECK(adapt3r::all_finite(w.value().perception()));
     }
+    const std::size_t C = f.obs.view.n_cam;
+    std::vector<float> k(5 * C, 0.0f);
+    for (std::size_t c = 0; c < C; ++c) k[5 * c] = 0.1f, k[5 * c + 1] = -0.05f;
+    Observation obs = f.obs.view;
+    obs.distortion = Span<const float>(k.data(), k.size());
+    for (std::size_t c = 0; c < C; ++c) obs.distortion_model[c] = DistortionModel::brown_conrady;
+    const Status s = enc.encode(obs, w.value());
+    CHECK((s == Status::ok || s == Status::too_few_points));
+    CHECK(adapt3r::all_finite(w.value().perception()));
+    k[1] = std::numeric_limits<float>::quiet_NaN();
+    CHECK(enc.encode(obs, w.value()) == Status::invalid_intrinsics);
+    CHECK(adapt3r::all_finite(w.value().perception()));
   }
 }

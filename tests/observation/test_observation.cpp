@@ -292,6 +292,60 @@ TEST_CASE("observation: depth_units_per_metre is read, written back and validate
               {"depth_units_per_metre", "uint16 depth only"});  // metres need no units
 }
 
+TEST_CASE(
+    "observation: a lens (librealsense's coefficients and rs2_distortion codes) and hand_mat are "
+    "read, written back and validated") {
+  ObservationSpec spec = ObservationSpec::libero();
+  spec.height = 4;
+  spec.width = 6;
+  const auto with_lens = [](std::vector<std::int32_t> models, bool drop_models = false) {
+    Builder b;
+    b.base();
+    const std::vector<float> k = {0.1f, -0.2f, 0.001f, 0.002f, 0.05f, 0, 0, 0, 0, 0};
+    const std::vector<float> H = {1, 0, 0, 0, 0, -1, 0, 0, 0, 0, -1, 0.2f, 0, 0, 0, 1};
+    REQUIRE(b.w.add<float>("distortion", {2, 5}, Span<const float>(k.data(), k.size())).ok());
+    if (!drop_models)
+      REQUIRE(b.w.add<std::int32_t>("distortion_model", {models.size()},
+                                    Span<const std::int32_t>(models.data(), models.size()))
+                  .ok());
+    REQUIRE(b.w.add<float>("hand_mat", {4, 4}, Span<const float>(H.data(), H.size())).ok());
+    return b.bytes();
+  };
+  Held f;
+  auto r = read(with_lens({2, 0}), f, spec);
+  REQUIRE(r.ok());
+  const Observation& o = r.value();
+  CHECK(o.distortion_model[0] == DistortionModel::inverse_brown_conrady);
+  CHECK(o.distortion_model[1] == DistortionModel::none);
+  const CameraSetup<float> cam = o.camera<float>(0);
+  CHECK(cam.lens.model == DistortionModel::inverse_brown_conrady);
+  CHECK(cam.lens.k1() == 0.1f);
+  CHECK(cam.lens.k3() == 0.05f);
+  CHECK(o.hand_mat.size() == 16);
+  io::SafetensorsWriter w;
+  REQUIRE(add_observation(w, o).ok());
+  Held g;
+  auto back = read(w.serialize(), g, spec);
+  REQUIRE(back.ok());
+  CHECK(back.value().distortion_model[0] == DistortionModel::inverse_brown_conrady);
+  CHECK(std::equal(o.distortion.begin(), o.distortion.end(), back.value().distortion.begin()));
+  CHECK(std::equal(o.hand_mat.begin(), o.hand_mat.end(), back.value().hand_mat.begin()));
+  {
+    Held h;  // rs2_distortion 1 (modified Brown-Conrady) is not implemented
+    check_error(read(with_lens({1, 0}), h, spec), ErrorCode::invalid_argument,
+                {"distortion_model", "camera 0", "rs2_distortion 1"});
+  }
+  {
+    Held h;  // coefficients without their models
+    check_error(read(with_lens({}, true), h, spec), ErrorCode::tensor_not_found,
+                {"distortion_model"});
+  }
+  {
+    Held h;  // one model for two cameras
+    check_error(read(with_lens({2}), h, spec), ErrorCode::shape_mismatch, {"distortion_model"});
+  }
+}
+
 TEST_CASE("observation: writing an observation and reading it back gives the same tensors") {
   auto loaded = load_observation(kSample, ObservationSpec::libero());
   REQUIRE(loaded.ok());

@@ -73,6 +73,13 @@ CASES = {
     "act_libero_three_cam_rgb": dict(
         algo="act", task="libero", chunk=10, task_id=0, over=dict(n_tasks=3, do_rgb=True, num_points=256),
         scene=dict(size=(48, 80), cameras=3, tilt_deg=30.0, hand_pos=(0.03, -0.02, 0.26), seed=19)),
+    # The same three cameras as real sensors: a D4xx-like colour lens (inverse Brown-Conrady), a
+    # Brown-Conrady one and an ideal one, in librealsense's layout (the observation's distortion).
+    "act_libero_three_cam_rgb_lens": dict(
+        algo="act", task="libero", chunk=10, task_id=0, over=dict(n_tasks=3, do_rgb=True, num_points=256),
+        scene=dict(size=(48, 80), cameras=3, tilt_deg=30.0, hand_pos=(0.03, -0.02, 0.26), seed=19),
+        lens=dict(models=[2, 4, 0], coeffs=[[0.12, -0.25, 0.001, -0.0008, 0.1], [-0.05, 0.03, 0.0005, 0.0002, 0.0],
+                                            [0.0] * 5])),
     # configs.md §2: eecf with delta actions (libero_eecf: only the position turns) and with
     # absolute 6-D actions (abs_rot6d_eecf); the observation carries hand_mat.
     "act_libero_eecf": dict(
@@ -130,6 +137,9 @@ def observation(c, model, chunk, action_dim, seed):
         t["noise"] = np.random.default_rng(seed).normal(size=(chunk, action_dim)).astype(np.float32)
     if cfg["policy"].get("eecf"):
         t["hand_mat"] = T_world_hand.astype(np.float32)   # cast from float64, as the wrappers do
+    if "lens" in c:
+        t["distortion"] = np.asarray(c["lens"]["coeffs"], np.float32)
+        t["distortion_model"] = np.asarray(c["lens"]["models"], np.int32)
     return t
 
 

@@ -178,6 +178,35 @@ def deproject(depth_m, K, E, fp16):
     return pinned_transform(E, p)
 
 
+def undistort(x, y, model, k):
+    """librealsense's rs2_deproject_pixel_to_point lens inversion (float32, 10 fixed-point
+    iterations): normalised distorted (x, y) -> ideal. model: rs2_distortion (0 none, 2 inverse
+    Brown-Conrady, 4 Brown-Conrady); k = (k1, k2, p1, p2, k3). A transcription of librealsense's
+    documented formulas, not its code."""
+    if model == 0:
+        return x, y
+    k1, k2, p1, p2, k3 = (torch.tensor(float(v), dtype=torch.float32) for v in k)
+    xo, yo = x, y
+    for _ in range(10):
+        r2 = x * x + y * y
+        icdist = 1.0 / (1.0 + ((k3 * r2 + k2) * r2 + k1) * r2)
+        xq, yq = (x / icdist, y / icdist) if model == 2 else (x, y)
+        dx = 2 * p1 * xq * yq + p2 * (r2 + 2 * xq * xq)
+        dy = 2 * p2 * xq * yq + p1 * (r2 + 2 * yq * yq)
+        x, y = (xo - dx) * icdist, (yo - dy) * icdist
+    return x, y
+
+
+def deproject_lens(depth_m, K, E, model, k):
+    """One camera with a lens (a real sensor; the authors' code has none): undistort each pixel's
+    normalised coordinates, then p = d·(x, y, 1) in float32 and T_world_camera."""
+    H, W = depth_m.shape
+    u = torch.arange(W, dtype=torch.float32).view(1, W).expand(H, W)
+    v = torch.arange(H, dtype=torch.float32).view(H, 1).expand(H, W)
+    x, y = undistort((u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], model, k)
+    return pinned_transform(E, torch.stack([x * depth_m, y * depth_m, depth_m], dim=-1))
+
+
 def strict_inside(p, lo, hi):
     return ((p > lo) & (p < hi)).all(dim=-1)
 
@@ -255,7 +284,11 @@ def points_stage(L, obs):
     assert C == len(e["cameras"]) and [H, W] == e["image_size"], "observation does not match the model's cameras"
     h, w = H // 4, W // 4
     # Every pixel is deprojected, as the authors do, then the [C, 3, H, W] map is resized.
-    pw = torch.stack([deproject(depth[c], Ks[c], Es[c], L.fp16_geometry) for c in range(C)])
+    if "distortion" in obs[0]:   # a lens: the native float path (the fp16 path has no lens model)
+        lens, models = obs[0]["distortion"], obs[0]["distortion_model"]
+        pw = torch.stack([deproject_lens(depth[c], Ks[c], Es[c], int(models[c]), lens[c]) for c in range(C)])
+    else:
+        pw = torch.stack([deproject(depth[c], Ks[c], Es[c], L.fp16_geometry) for c in range(C)])
     p32 = F.interpolate(pw.permute(0, 3, 1, 2).contiguous(), size=(h, w), mode="nearest")
     points_world = p32.permute(0, 2, 3, 1).reshape(C * h * w, 3).contiguous()
     mask = torch.ones(points_world.shape[0], dtype=torch.bool)

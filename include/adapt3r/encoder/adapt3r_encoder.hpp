@@ -355,6 +355,10 @@ class Adapt3REncoder {
     if (!all_finite(obs.hand_mat_inv) || !all_finite(obs.extrinsics)) return Status::invalid_pose;
     w.T_hand_world_ = obs.T_hand_world<Scalar>();
     if (w.T_hand_world_.validate(Scalar(1e-3)) != Status::ok) return Status::invalid_pose;
+    // A lens (real sensors): finite coefficients for every camera, else invalid_intrinsics.
+    if (!obs.distortion.empty() && obs.distortion.size() != 5 * C)
+      return Status::observation_mismatch;
+    if (!all_finite(obs.distortion)) return Status::invalid_intrinsics;
     for (std::size_t cam = 0; cam < C; ++cam) {
       const CameraSetup<Scalar>& setup = w.cams_[cam] = obs.camera<Scalar>(cam);
       if (setup.T_world_camera.validate(Scalar(1e-3)) != Status::ok) return Status::invalid_pose;
@@ -381,11 +385,15 @@ class Adapt3REncoder {
                           : decode_depth<Scalar>(obs.depth_m, depth_m, Span<std::uint8_t>(), dd);
     if (sd == Status::invalid_argument) return Status::observation_mismatch;
     for (Scalar d : w.depth_m_) any_depth = any_depth || d != Scalar(0);
+    bool has_lens = false;
+    for (const CameraSetup<Scalar>& cam : w.cams_)
+      has_lens |= cam.lens.model != DistortionModel::none;
     const Status sg = deproject_to_world_resized(
         Span<const CameraSetup<Scalar>>(w.cams_.data(), w.cams_.size()), n(H), n(W),
         Span<const Scalar>(w.depth_m_.data(), w.depth_m_.size()), n(h), n(wd),
         Span<Scalar>(w.points_world_.data(), w.points_world_.size()), NearestRule::floor,
-        c.fp16 ? DeprojectPrecision::reference_fp16 : DeprojectPrecision::native);
+        // The reference's fp16 geometry has no lens model: with a lens, the native path.
+        c.fp16 && !has_lens ? DeprojectPrecision::reference_fp16 : DeprojectPrecision::native);
     if (sg != Status::ok && sg != Status::non_finite_input) return sg;
     const Span<const Scalar> world(w.points_world_.data(), w.points_world_.size());
     const Span<std::uint8_t> keep(w.keep_.data(), w.keep_.size());

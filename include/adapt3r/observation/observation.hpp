@@ -9,6 +9,9 @@
 //   extrinsics     F32 [n, 4, 4]  T_world_camera (OpenCV camera axes)
 //   hand_mat_inv   F32 [4, 4]     T_hand_world
 //   hand_mat       F32 [4, 4]     optional: T_world_hand as the robot reports it (eecf policies)
+//   distortion     F32 [n, 5]     optional: lens coefficients k1, k2, p1, p2, k3 (librealsense order)
+//   distortion_model I32 [n]      with distortion: rs2_distortion per camera (0 none,
+//                                 2 inverse Brown-Conrady, 4 Brown-Conrady)
 //   <proprio key>  F32 [d]        raw, un-normalised, named as in the checkpoint
 //                                 (robot0_eef_pos [3], robot0_gripper_qpos [2], ...)
 //   task_emb       F32 [512]      CLIP text embedding of the instruction (LIBERO checkpoints)
@@ -90,6 +93,11 @@ struct Observation {
   /// frame with it. The authors' wrappers cast it from float64 separately from hand_mat_inv, so it
   /// is not the float inverse of that (configs.md §2.1).
   Span<const float> hand_mat;
+  /// Optional per-camera lens (a real sensor's; the authors' renders have none): coefficients
+  /// [n_cam, 5] and models, librealsense's layout (Distortion in camera/distortion.hpp). The
+  /// encoder undistorts each pixel before deprojecting it.
+  Span<const float> distortion;
+  std::array<DistortionModel, 8> distortion_model{};  ///< per camera, with `distortion`
   std::array<ProprioView, kMaxProprio> proprio{};
   std::size_t n_proprio = 0;
   Span<const float> task_emb;  ///< [task_emb_dim], may be empty
@@ -105,7 +113,8 @@ struct Observation {
     return {};
   }
 
-  /// Writes camera c's setup (K, no lens, T_world_camera) as Scalar. @pre c < n_cam
+  /// Writes camera c's setup (K, its lens if the observation has one, T_world_camera) as Scalar.
+  /// @pre c < n_cam
   template <class Scalar>
   [[nodiscard]] CameraSetup<Scalar> camera(
       std::size_t c, PixelCentre centre = PixelCentre::integer_index) const noexcept {
@@ -116,6 +125,11 @@ struct Observation {
     CameraSetup<Scalar> cam;
     cam.intrinsics = Pinhole<Scalar>::from_matrix(k, centre);
     cam.T_world_camera = RigidTransform<Scalar>::from_matrix(e);
+    if (distortion.size() == 5 * n_cam && c < distortion_model.size()) {
+      cam.lens.model = distortion_model[c];
+      for (std::size_t i = 0; i < 5; ++i)
+        cam.lens.coeffs[i] = static_cast<Scalar>(distortion[5 * c + i]);
+    }
     return cam;
   }
 
@@ -247,9 +261,9 @@ inline VoidResult obs_shape(const io::TensorInfo& t, std::vector<std::size_t*> d
 }
 
 inline bool obs_known_name(std::string_view n) {
-  for (const char* k :
-       {"rgb", "depth", "intrinsics", "extrinsics", "hand_mat_inv", "hand_mat", "task_emb",
-        "task_id", "noise", "features", "fps_indices", "depth_units_per_metre"})
+  for (const char* k : {"rgb", "depth", "intrinsics", "extrinsics", "hand_mat_inv", "hand_mat",
+                        "distortion", "distortion_model", "task_emb", "task_id", "noise",
+                        "features", "fps_indices", "depth_units_per_metre"})
     if (n == k) return true;
   return false;
 }
@@ -355,6 +369,34 @@ inline bool obs_known_name(std::string_view n) {
   }
   if (const io::TensorInfo* t = file.find("hand_mat")) {
     ADAPT3R_TRY(obs.hand_mat, read_f32(*t, {}, {4, 4}));
+  }
+  const io::TensorInfo* lens = file.find("distortion");
+  const io::TensorInfo* lens_model = file.find("distortion_model");
+  if ((lens == nullptr) != (lens_model == nullptr))
+    return missing(lens == nullptr ? "distortion" : "distortion_model");
+  if (lens != nullptr) {
+    ADAPT3R_TRY(obs.distortion, read_f32(*lens, {&obs.n_cam}, {5}));
+    ADAPT3R_RETURN_IF_ERROR(detail::obs_shape(*lens_model, {&obs.n_cam}));
+    ADAPT3R_RETURN_IF_ERROR(detail::obs_dtype(*lens_model, io::DType::I32));
+    if (obs.n_cam > obs.distortion_model.size())
+      return detail::obs_error(ErrorCode::invalid_argument, "distortion_model",
+                               "at most " + std::to_string(obs.distortion_model.size()) +
+                                   " cameras carry a lens, got " + std::to_string(obs.n_cam));
+    std::array<std::int32_t, 8> codes{};
+    ADAPT3R_RETURN_IF_ERROR(
+        io::read_into<std::int32_t>(*lens_model, Span<std::int32_t>(codes.data(), obs.n_cam)));
+    for (std::size_t c = 0; c < obs.n_cam; ++c) {
+      const std::int32_t m = codes[c];
+      if (m != 0 && m != 2 && m != 4)
+        return detail::obs_error(ErrorCode::invalid_argument, "distortion_model",
+                                 "camera " + std::to_string(c) + ": rs2_distortion " +
+                                     std::to_string(m) +
+                                     " is not implemented (0 none, 2 inverse Brown-Conrady, 4 "
+                                     "Brown-Conrady)");
+      obs.distortion_model[c] = m == 0   ? DistortionModel::none
+                                : m == 2 ? DistortionModel::inverse_brown_conrady
+                                         : DistortionModel::brown_conrady;
+    }
   }
   if (const io::TensorInfo* t = file.find("noise")) {
     std::size_t chunk = 0, action_dim = 0;
@@ -464,6 +506,20 @@ struct LoadedObservation {
   results.push_back(writer.add<float>("hand_mat_inv", Shape{4, 4}, obs.hand_mat_inv));
   if (!obs.hand_mat.empty())
     results.push_back(writer.add<float>("hand_mat", Shape{4, 4}, obs.hand_mat));
+  std::array<std::int32_t, 8> codes{};
+  if (!obs.distortion.empty()) {
+    if (obs.distortion.size() != n * 5 || n > codes.size())
+      return detail::obs_error(ErrorCode::invalid_argument, "distortion",
+                               "view holds " + std::to_string(obs.distortion.size()) +
+                                   " values, the sizes need " + std::to_string(n * 5));
+    for (std::size_t c = 0; c < n; ++c)
+      codes[c] = obs.distortion_model[c] == DistortionModel::none                    ? 0
+                 : obs.distortion_model[c] == DistortionModel::inverse_brown_conrady ? 2
+                                                                                     : 4;
+    results.push_back(writer.add<float>("distortion", Shape{n, 5}, obs.distortion));
+    results.push_back(writer.add<std::int32_t>("distortion_model", Shape{n},
+                                               Span<const std::int32_t>(codes.data(), n)));
+  }
   results.push_back(
       writer.add<std::int64_t>("task_id", Shape{1}, Span<const std::int64_t>(&obs.task_id, 1)));
   if (!obs.task_emb.empty())
