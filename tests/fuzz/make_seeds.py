@@ -333,6 +333,10 @@ def observation(H=8, W=8, depth="u16", extras=False):
         t["noise"] = np.zeros((4, 7), dtype=np.float32)
         t["features"] = np.zeros((1, 6, 2, 2), dtype=np.float32)
         t["fps_indices"] = np.arange(4, dtype=np.int64)
+        # A real sensor's extras: T_world_hand (eecf) and a D4xx-like lens (inverse Brown-Conrady).
+        t["hand_mat"] = np.eye(4, dtype=np.float32)
+        t["distortion"] = np.array([[0.12, -0.25, 0.001, -0.0008, 0.1]], dtype=np.float32)
+        t["distortion_model"] = np.array([2], dtype=np.int32)
     return t
 
 
