@@ -112,6 +112,12 @@ def run(args, out=None):
         if same_set:
             stages, chunk, chunk_norm, status, r, y = both({**obs, "fps_indices": r["fps_indices"].astype(np.int64)})
     expected = unnormalize(y, ref_model[0], cfg)
+    if cfg["policy"].get("eecf"):  # hand frame -> world frame with the observation's hand_mat
+        from reference import rotation
+        if "hand_mat" not in obs:
+            raise SystemExit(f"{args.obs}: the policy is eecf and the observation has no hand_mat")
+        expected = rotation.eecf_postprocess(torch.from_numpy(expected), torch.from_numpy(obs["hand_mat"]),
+                                             bool(cfg["policy"].get("abs_action"))).numpy()
     tol_actions = 1e-4 if cfg["head"]["type"] == "diffusion_policy" else 1e-5
 
     rows = []

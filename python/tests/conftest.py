@@ -20,7 +20,10 @@ import test_policy_e2e as cases  # noqa: E402
 from reference import st_io  # noqa: E402
 
 # One small configuration per head (64x64 images, so each test runs in milliseconds).
-HEADS = {"act": "act_mimicgen_pos_ln", "baku": "baku_mimicgen_none", "diffusion_policy": "dp_mimicgen_c16_ema"}
+HEADS = {"act": "act_mimicgen_pos_ln", "baku": "baku_mimicgen_none", "diffusion_policy": "dp_mimicgen_c16_ema",
+         # the configurations beyond the defaults (configs.md): absolute 6-D actions in the hand
+         # frame; three non-square cameras with per-point RGB and real lenses
+         "baku_abs_rot6d_eecf": "baku_mimicgen_abs_rot6d_eecf", "act_three_cam_lens": "act_libero_three_cam_rgb_lens"}
 
 
 class Case:
