@@ -143,7 +143,8 @@ TEST_CASE_TEMPLATE(
 TEST_CASE_TEMPLATE(
     "every fixture configuration answers bad camera data with a status and finite outputs: a "
     "non-rigid or non-finite pose is invalid_pose, a non-finite lens coefficient "
-    "invalid_intrinsics; a finite lens encodes",
+    "invalid_intrinsics; a finite lens encodes without allocating, the same bits on 1 and 3 "
+    "threads",
     Scalar, float, double) {
   for (const char* cfg : encoder_test::configs()) {
     CAPTURE(cfg);
@@ -166,9 +167,19 @@ TEST_CASE_TEMPLATE(
     Observation obs = f.obs.view;
     obs.distortion = Span<const float>(k.data(), k.size());
     for (std::size_t c = 0; c < C; ++c) obs.distortion_model[c] = DistortionModel::brown_conrady;
-    const Status s = enc.encode(obs, w.value());
+    auto w3 = enc.make_workspace(3);
+    REQUIRE(w3.ok());
+    Status s = Status::invalid_argument, s3 = Status::invalid_argument;
+    const long allocs = adapt3r::test::allocations_during([&] {
+      s = enc.encode(obs, w.value());
+      s3 = enc.encode(obs, w3.value());
+    });
+    CHECK_MESSAGE(allocs == 0, allocs << " allocations with a lens");
     CHECK((s == Status::ok || s == Status::too_few_points));
-    CHECK(adapt3r::all_finite(w.value().perception()));
+    CHECK(s3 == s);
+    const auto z = w.value().perception(), z3 = w3.value().perception();
+    CHECK(adapt3r::all_finite(z));
+    CHECK(std::memcmp(z.data(), z3.data(), z.size() * sizeof(Scalar)) == 0);  // 1 and 3 threads
     k[1] = std::numeric_limits<float>::quiet_NaN();
     CHECK(enc.encode(obs, w.value()) == Status::invalid_intrinsics);
     CHECK(adapt3r::all_finite(w.value().perception()));
