@@ -78,13 +78,15 @@ void geometry_stage(const Observation& obs) {
   check_mask(keep, crop_box(Span<const float>(world.data(), world.size()), world_box,
                             Span<std::uint8_t>(keep)));
 
-  // The reference's fp16 path on the pixels a nearest resize to H/4 x W/4 keeps, then the rest
-  // of the stage the encoder runs on them.
+  // The reference's fp16 path (native with a lens, as the encoder) on the pixels a nearest
+  // resize to H/4 x W/4 keeps, then the rest of the stage the encoder runs on them.
   const std::size_t h = H >= 4 ? H / 4 : 1, w = W >= 4 ? W / 4 : 1, n = C * h * w;
   std::vector<float> small(n * 3), hand(n * 3), emb(n * 60);
-  const Status s_fp16 =
-      deproject_to_world_resized(cam_span, H, W, depth_span, h, w, Span<float>(small),
-                                 NearestRule::floor, DeprojectPrecision::reference_fp16);
+  bool lens = false;
+  for (const CameraSetup<float>& cam : cams) lens |= cam.lens.model != DistortionModel::none;
+  const Status s_fp16 = deproject_to_world_resized(
+      cam_span, H, W, depth_span, h, w, Span<float>(small), NearestRule::floor,
+      lens ? DeprojectPrecision::native : DeprojectPrecision::reference_fp16);
   require(s_fp16 == Status::ok || s_fp16 == Status::non_finite_input ||
               s_fp16 == Status::invalid_intrinsics || s_fp16 == Status::invalid_pose,
           "deproject_to_world_resized status");

@@ -58,6 +58,8 @@ template <class Scalar>
 [[nodiscard]] Status check_camera(const CameraSetup<Scalar>& cam,
                                   DeprojectPrecision precision) noexcept {
   if (cam.intrinsics.validate() != Status::ok) return Status::invalid_intrinsics;
+  for (const Scalar k : cam.lens.coeffs)  // a NaN coefficient would make every point NaN
+    if (!std::isfinite(k)) return Status::invalid_intrinsics;
   if (!cam.T_world_camera.R.allFinite() || !cam.T_world_camera.t.allFinite())
     return Status::invalid_pose;
   if (precision == DeprojectPrecision::reference_fp16 && cam.lens.model != DistortionModel::none)
@@ -272,7 +274,8 @@ template <bool World, bool Identity, class Scalar, class RowFn, class ColFn>
 /// Allocation-free; thread-compatible (distinct outputs may be filled concurrently).
 /// @return ok; non_finite_input if a depth was NaN/inf (that pixel is deprojected as depth 0) or
 ///         an output coordinate overflowed (binary16 beyond 65504, or float; written as 0);
-///         invalid_intrinsics / invalid_pose if a camera's K or pose is not finite (all outputs 0);
+///         invalid_intrinsics / invalid_pose if a camera's K, lens coefficients or pose are not
+///         finite (all outputs 0);
 ///         invalid_argument for mismatched sizes, or a lens model with reference_fp16.
 template <class Scalar>
 [[nodiscard]] Status deproject_to_world(

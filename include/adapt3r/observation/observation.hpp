@@ -518,7 +518,7 @@ struct LoadedObservation {
                                                                                      : 4;
     results.push_back(writer.add<float>("distortion", Shape{n, 5}, obs.distortion));
     results.push_back(writer.add<std::int32_t>("distortion_model", Shape{n},
-                                               Span<const std::int32_t>(codes.data(), n)));
+                                               Span<const std::int32_t>(codes.data(), obs.n_cam)));
   }
   results.push_back(
       writer.add<std::int64_t>("task_id", Shape{1}, Span<const std::int64_t>(&obs.task_id, 1)));
