@@ -8,8 +8,8 @@
 // Writes `actions` float32 [C, A_net] (un-normalised and post-processed: what enters temporal
 // aggregation), `actions_out` [C, A_out] (each row in the output representation: a 6-D rotation
 // as axis-angle with abs_action; equal to `actions` otherwise), `action_agg` [A_out] (what the
-// first act() after a reset returns) and `z` float32 [embed]; with --stages also `points` float32 [N, 3] (world frame after the resize, before
-// zeroing), `mask` uint8 [N], `fps_indices` int64 [p], `attention` float32 [heads, p].
+// first act() after a reset returns) and `z` float32 [embed]; with --stages also `points`
+// float32 [N, 3] (world frame after the resize, before zeroing), `mask` uint8 [N], `fps_indices` int64 [p], `attention` float32 [heads, p].
 // With --repeat N, prints latency percentiles over N runs after warm-up. With --memory, prints the
 // model file's tensor bytes, the heap the loaded Policy holds (glibc only), the workspace's
 // PolicyWorkspace::memory_bytes() and the process's peak RSS (VmHWM, Linux only). --ply writes the

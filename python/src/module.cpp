@@ -232,16 +232,11 @@ class PyObservation {
         if (t.size() > static_cast<py::ssize_t>(view_.distortion_model.size()))
           value_error(name + ": at most " + std::to_string(view_.distortion_model.size()) +
                       " cameras");
-        for (py::ssize_t c = 0; c < t.size(); ++c) {
-          const std::int32_t m = t.data()[c];
-          if (m != 0 && m != 2 && m != 4)
-            value_error(name + ": rs2_distortion " + std::to_string(m) +
+        for (py::ssize_t c = 0; c < t.size(); ++c)
+          if (!adapt3r::distortion_model_from_rs2(
+                  t.data()[c], view_.distortion_model[static_cast<std::size_t>(c)]))
+            value_error(name + ": rs2_distortion " + std::to_string(t.data()[c]) +
                         " is not implemented (0 none, 2 inverse Brown-Conrady, 4 Brown-Conrady)");
-          view_.distortion_model[static_cast<std::size_t>(c)] =
-              m == 0   ? adapt3r::DistortionModel::none
-              : m == 2 ? adapt3r::DistortionModel::inverse_brown_conrady
-                       : adapt3r::DistortionModel::brown_conrady;
-        }
         is_view_[name] = false;
       } else if (name == "hand_mat") {  // T_world_hand, for eecf policies
         const auto t = take<float>(name, item.second, "f");
@@ -312,12 +307,9 @@ class PyObservation {
     add("distortion", view_.distortion, {C, 5});
     if (!view_.distortion.empty()) {  // the codes are held by value, as the file wrote them
       py::array_t<std::int32_t> codes(C);
-      for (S c = 0; c < C; ++c) {
-        const adapt3r::DistortionModel m = view_.distortion_model[static_cast<std::size_t>(c)];
-        codes.mutable_data()[c] = m == adapt3r::DistortionModel::none                    ? 0
-                                  : m == adapt3r::DistortionModel::inverse_brown_conrady ? 2
-                                                                                         : 4;
-      }
+      for (S c = 0; c < C; ++c)
+        codes.mutable_data()[c] =
+            adapt3r::rs2_distortion_code(view_.distortion_model[static_cast<std::size_t>(c)]);
       arrays_["distortion_model"] = codes;
       is_view_["distortion_model"] = false;
     }

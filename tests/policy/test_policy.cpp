@@ -483,20 +483,28 @@ TEST_CASE(
   for (float v : out) CHECK(v == 0.0f);
 }
 
-TEST_CASE("a policy file with rot_rep rotation_6d but fewer than 10 action values is refused") {
-  std::string config = policy_test::edited_config("act");
-  policy_test::replace_once(config, "\"action_dim\": 7, \"temporal_agg\"",
-                            "\"action_dim\": 7, \"abs_action\": true, \"rot_rep\": "
-                            "\"rotation_6d\", \"rot_rep_out\": \"axis_angle\", \"temporal_agg\"");
-  auto rec = model::WeightStore::recorder(
-      config, [](std::string_view name, const std::vector<std::uint64_t>& shape, Span<float> out) {
-        model::demo_values(name, shape, 1, out);
-      });
-  REQUIRE(rec.ok());
-  const auto r = policy::Policy<float>::load(rec.value());
-  REQUIRE_FALSE(r.ok());
-  CHECK(r.error().message.find("policy.action_dim") != std::string::npos);
-  CHECK(r.error().message.find("got 7") != std::string::npos);
+TEST_CASE(
+    "a policy file with rot_rep rotation_6d but fewer than 10 action values, or a rotation_6d "
+    "network for delta actions, is refused naming the field") {
+  const auto load = [](const std::string& policy_keys) {
+    std::string config = policy_test::edited_config("act");
+    policy_test::replace_once(config, "\"action_dim\": 7, \"temporal_agg\"",
+                              "\"action_dim\": 7, " + policy_keys + ", \"temporal_agg\"");
+    auto rec = model::WeightStore::recorder(
+        config, [](std::string_view name, const std::vector<std::uint64_t>& shape,
+                   Span<float> out) { model::demo_values(name, shape, 1, out); });
+    REQUIRE(rec.ok());
+    return policy::Policy<float>::load(rec.value());
+  };
+  const auto narrow =
+      load("\"abs_action\": true, \"rot_rep\": \"rotation_6d\", \"rot_rep_out\": \"axis_angle\"");
+  REQUIRE_FALSE(narrow.ok());
+  CHECK(narrow.error().message.find("policy.action_dim") != std::string::npos);
+  CHECK(narrow.error().message.find("got 7") != std::string::npos);
+  const auto delta = load("\"rot_rep\": \"rotation_6d\", \"rot_rep_out\": \"axis_angle\"");
+  REQUIRE_FALSE(delta.ok());
+  CHECK(delta.error().message.find("policy.rot_rep") != std::string::npos);
+  CHECK(delta.error().message.find("rotation_6d") != std::string::npos);
 }
 
 TEST_CASE(

@@ -20,6 +20,23 @@ enum class DistortionModel : std::uint8_t {
                           ///< radially scaled point (the RealSense D4xx colour-stream model)
 };
 
+/// librealsense's `rs2_distortion` code of a model (RS2_DISTORTION_NONE 0,
+/// INVERSE_BROWN_CONRADY 2, BROWN_CONRADY 4): how observation files store it.
+[[nodiscard]] constexpr std::int32_t rs2_distortion_code(DistortionModel m) noexcept {
+  return m == DistortionModel::none ? 0 : m == DistortionModel::inverse_brown_conrady ? 2 : 4;
+}
+
+/// The model of rs2_distortion `code`; false for the codes not implemented here (1 modified
+/// Brown-Conrady, 3 F-theta, 5 Kannala-Brandt, anything else).
+[[nodiscard]] constexpr bool distortion_model_from_rs2(std::int32_t code,
+                                                       DistortionModel& out) noexcept {
+  if (code != 0 && code != 2 && code != 4) return false;
+  out = code == 0   ? DistortionModel::none
+        : code == 2 ? DistortionModel::inverse_brown_conrady
+                    : DistortionModel::brown_conrady;
+  return true;
+}
+
 /// A distortion model with coefficients in librealsense's order: k1, k2, p1, p2, k3.
 ///
 /// `distort` maps an ideal normalised point (x/z, y/z) to the distorted one (what

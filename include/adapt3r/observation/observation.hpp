@@ -37,6 +37,7 @@
 #include <utility>
 #include <vector>
 
+#include "adapt3r/camera/distortion.hpp"
 #include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 #include "adapt3r/core/span.hpp"
@@ -385,18 +386,13 @@ inline bool obs_known_name(std::string_view n) {
     std::array<std::int32_t, 8> codes{};
     ADAPT3R_RETURN_IF_ERROR(
         io::read_into<std::int32_t>(*lens_model, Span<std::int32_t>(codes.data(), obs.n_cam)));
-    for (std::size_t c = 0; c < obs.n_cam; ++c) {
-      const std::int32_t m = codes[c];
-      if (m != 0 && m != 2 && m != 4)
+    for (std::size_t c = 0; c < obs.n_cam; ++c)
+      if (!distortion_model_from_rs2(codes[c], obs.distortion_model[c]))
         return detail::obs_error(ErrorCode::invalid_argument, "distortion_model",
                                  "camera " + std::to_string(c) + ": rs2_distortion " +
-                                     std::to_string(m) +
+                                     std::to_string(codes[c]) +
                                      " is not implemented (0 none, 2 inverse Brown-Conrady, 4 "
                                      "Brown-Conrady)");
-      obs.distortion_model[c] = m == 0   ? DistortionModel::none
-                                : m == 2 ? DistortionModel::inverse_brown_conrady
-                                         : DistortionModel::brown_conrady;
-    }
   }
   if (const io::TensorInfo* t = file.find("noise")) {
     std::size_t chunk = 0, action_dim = 0;
@@ -512,10 +508,7 @@ struct LoadedObservation {
       return detail::obs_error(ErrorCode::invalid_argument, "distortion",
                                "view holds " + std::to_string(obs.distortion.size()) +
                                    " values, the sizes need " + std::to_string(n * 5));
-    for (std::size_t c = 0; c < n; ++c)
-      codes[c] = obs.distortion_model[c] == DistortionModel::none                    ? 0
-                 : obs.distortion_model[c] == DistortionModel::inverse_brown_conrady ? 2
-                                                                                     : 4;
+    for (std::size_t c = 0; c < n; ++c) codes[c] = rs2_distortion_code(obs.distortion_model[c]);
     results.push_back(writer.add<float>("distortion", Shape{n, 5}, obs.distortion));
     results.push_back(writer.add<std::int32_t>("distortion_model", Shape{n},
                                                Span<const std::int32_t>(codes.data(), obs.n_cam)));

@@ -333,7 +333,7 @@ class Policy {
       std::fill(action.begin(), action.end(), Scalar(0));
       return s;
     };
-    const bool convert = cfg_.rotation != ActionRotation::none;
+    const bool convert = cfg_.abs_action;
     if (cfg_.temporal_agg) {
       const Status s = query(obs, w);
       if (!is_usable(s)) return zero(s);
@@ -369,7 +369,7 @@ class Policy {
   template <class T>
   [[nodiscard]] Status to_output(const T* row, Scalar* out) const noexcept {
     const Index A = action_dim(), Ao = output_dim();
-    if (cfg_.rotation == ActionRotation::none) {
+    if (!cfg_.abs_action) {
       for (Index i = 0; i < A; ++i) out[i] = static_cast<Scalar>(row[i]);
       return Status::ok;
     }
@@ -443,7 +443,7 @@ class Policy {
     for (Index c = 0; c < chunk_size(); ++c) {
       Scalar* row = chunk + c * A;
       const Scalar p[3] = {row[0], row[1], row[2]};
-      if (cfg_.rotation == ActionRotation::none) {
+      if (!cfg_.abs_action) {
         for (int i = 0; i < 3; ++i)
           row[i] = H[4 * i] * p[0] + H[4 * i + 1] * p[1] + H[4 * i + 2] * p[2];
         continue;
@@ -481,7 +481,7 @@ class Policy {
       w.noise_ = layout.take<Scalar>(n);
     w.agg_.emplace(chunk_size(), action_dim(), layout);
     w.queue_.emplace(action_horizon(), action_dim(), layout);
-    if (cfg_.rotation != ActionRotation::none) {
+    if (cfg_.abs_action) {
       w.row_ = layout.take<Scalar>(to_size(action_dim()));
       w.mean_ = layout.take<double>(to_size(action_dim()));
     }
