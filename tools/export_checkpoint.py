@@ -37,9 +37,10 @@ HEAD_TARGETS = {
     "adapt3r.algos.diffusion_policy.DiffusionPolicy": "diffusion_policy",
 }
 # Tensors that never influence inference and are not written (docs/model_format.md, "Dropped"):
-# CLIP's layer2-4 and attention pool (only the stem and layer1 run) and BatchNorm step counters.
+# The backbone's layer2-4 and CLIP's attention pool or torchvision's fc (only the stem and layer1
+# run) and BatchNorm step counters.
 DROPPED_PREFIXES = ("encoder.backbone.layer2.", "encoder.backbone.layer3.", "encoder.backbone.layer4.",
-                    "encoder.backbone.attnpool.")
+                    "encoder.backbone.attnpool.", "encoder.backbone.fc.")
 DROPPED_SUFFIXES = (".num_batches_tracked",)
 # diffusers 0.30 DDIMScheduler defaults (heads.md §4.4) for keys the config does not set.
 DDIM_DEFAULTS = {"num_train_timesteps": 1000, "beta_schedule": "linear", "beta_start": 0.0001, "beta_end": 0.02,
@@ -96,10 +97,12 @@ def resolve(config, norm_stats, weights):
     if fs != 1:
         _reject("algo.frame_stack", fs, "the authors' encoder only works with frame_stack = 1 (encoder.md §1.4)")
     backbone = enc.get("backbone_type")
-    if backbone != "clip" or enc.get("clip_model", "RN50") != "RN50":
-        _reject("algo.policy.encoder.backbone_type", f"{backbone}/{enc.get('clip_model')}",
-                "only the CLIP RN50 backbone is implemented (resnet18/50 are random and frozen in the authors' "
-                "code, fusion cannot run with the FPN: encoder.md §3.7)")
+    if backbone not in ("clip", "resnet50", "resnet18"):
+        _reject("algo.policy.encoder.backbone_type", backbone,
+                "implemented: clip, resnet50, resnet18 (fusion cannot run with the FPN: encoder.md §3.7)")
+    if backbone == "clip" and enc.get("clip_model", "RN50") not in ("RN50", "RN101"):
+        _reject("algo.policy.encoder.clip_model", enc.get("clip_model"),
+                "implemented: RN50 and RN101 (the authors' load_clip reads these two: configs.md §4.2)")
     proj = enc.get("xyz_proj_type", "nerf")
     if proj not in ("nerf", "none"):
         _reject("algo.policy.encoder.xyz_proj_type", proj, "only 'nerf' and 'none' exist in the authors' encoder")
@@ -296,6 +299,13 @@ def check_against_config(tensors, cfg):
     if e["lang_embed_dim"] != D:
         _expect(tensors, "encoder.lang_proj.weight", [D, e["lang_embed_dim"]], "lang_embed_dim -> hidden_dim")
     _expect(tensors, "encoder.feature_pyramid.inner_blocks.0.0.weight", [D, 256, 1, 1], "FPN width = hidden_dim")
+    if e["do_image"]:   # configs.md §4.3: the stems tell the layouts apart
+        clip = e["backbone_type"] == "clip"
+        _expect(tensors, "encoder.backbone.conv1.weight", [32, 3, 3, 3] if clip else [64, 3, 7, 7],
+                f"backbone_type {e['backbone_type']}")
+        if e["backbone_type"] == "resnet18" and "encoder.backbone.layer1.2.conv1.weight" in tensors:
+            raise ExportError("tensor 'encoder.backbone.layer1.2.conv1.weight' exists but backbone_type resnet18 "
+                              "has two layer1 blocks: the config does not match the weights")
     if "encoder.boundaries" not in tensors:
         raise ExportError("tensor 'encoder.boundaries' (the crop boxes) is missing")
     b = list(tensors["encoder.boundaries"].shape)

@@ -1,15 +1,16 @@
 // SPDX-License-Identifier: MIT
-// The 2D backbone per camera at the reference size (128×128 → 256×32×32 → FPN 60×32×32):
-// CLIP RN50 stem + layer1, the FPN, and both, on 1 and 2 threads. Weights: the parity fixture's
-// (random, CLIP-shaped). bench/compare_backbone.py times PyTorch on the same network in the same run.
+// The 2D backbone per camera at the reference size (128×128 → 256×32×32 → FPN 60×32×32): stem +
+// layer1, the FPN, and both, on 1 and 2 threads, for each backbone (CLIP RN50 — RN101 runs the same
+// computation —, resnet50, the authors' Bottleneck "resnet18"). Weights: the parity fixtures'
+// (tests/data/backbone). bench/compare_backbone.py times PyTorch on the same networks in the same run.
 #include <benchmark/benchmark.h>
 
 #include <string>
 #include <vector>
 
-#include "adapt3r/backbone/clip_normalize.hpp"
-#include "adapt3r/backbone/clip_resnet.hpp"
 #include "adapt3r/backbone/feature_pyramid.hpp"
+#include "adapt3r/backbone/input_normalization.hpp"
+#include "adapt3r/backbone/resnet_layer1.hpp"
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/io/safetensors.hpp"
@@ -20,30 +21,38 @@ namespace {
 constexpr std::ptrdiff_t H = 128, W = 128, h = 32, w = 32, hidden = 60;
 
 struct Backbone {
-  adapt3r::backbone::ClipResNetLayer1<float> resnet;
+  adapt3r::backbone::ResNetLayer1<float> resnet;
   adapt3r::backbone::FeaturePyramid<float> fpn;
 };
 
-const Backbone& backbone() {
-  static const Backbone b = [] {
-    auto st = adapt3r::io::Safetensors::open(ADAPT3R_BENCH_DATA_DIR
-                                             "/backbone/clip_rn50_layer1_fpn.safetensors");
-    if (!st) std::abort();
-    auto ws = adapt3r::model::WeightStore::tensors_only(std::move(st).value());
-    auto r = adapt3r::backbone::ClipResNetLayer1<float>::load(ws, "encoder.backbone.");
-    auto f =
-        adapt3r::backbone::FeaturePyramid<float>::load(ws, "encoder.feature_pyramid.", 256, hidden);
-    if (!r || !f) std::abort();
-    return Backbone{std::move(r).value(), std::move(f).value()};
-  }();
-  return b;
+Backbone load(const char* file, adapt3r::backbone::BackboneType type) {
+  auto st = adapt3r::io::Safetensors::open(std::string(ADAPT3R_BENCH_DATA_DIR "/backbone/") + file +
+                                           "_layer1_fpn.safetensors");
+  if (!st) std::abort();
+  auto ws = adapt3r::model::WeightStore::tensors_only(std::move(st).value());
+  auto r = adapt3r::backbone::ResNetLayer1<float>::load(ws, "encoder.backbone.", type);
+  auto f =
+      adapt3r::backbone::FeaturePyramid<float>::load(ws, "encoder.feature_pyramid.", 256, hidden);
+  if (!r || !f) std::abort();
+  return Backbone{std::move(r).value(), std::move(f).value()};
+}
+
+// kind: 0 = clip_rn50, 1 = resnet50, 2 = resnet18 (the fixture files' names).
+const Backbone& backbone(int kind) {
+  static const char* files[3] = {"clip_rn50", "resnet50", "resnet18"};
+  static const adapt3r::backbone::BackboneType types[3] = {
+      adapt3r::backbone::BackboneType::clip, adapt3r::backbone::BackboneType::resnet50,
+      adapt3r::backbone::BackboneType::resnet18};
+  static const Backbone b[3] = {load(files[0], types[0]), load(files[1], types[1]),
+                                load(files[2], types[2])};
+  return b[kind];
 }
 
 // stage: 0 = stem + layer1, 1 = FPN, 2 = normalisation + stem + layer1 + FPN.
 void BM_backbone(benchmark::State& state) {
   const int stage = static_cast<int>(state.range(0));
   const int threads = static_cast<int>(state.range(1));
-  const Backbone& b = backbone();
+  const Backbone& b = backbone(static_cast<int>(state.range(2)));
   adapt3r::ThreadPool pool(threads);
   auto workspace = adapt3r::Workspace::create(adapt3r::WorkspaceSize()
                                                   .max(b.resnet.workspace_size(H, W, threads))
@@ -58,10 +67,11 @@ void BM_backbone(benchmark::State& state) {
       l1(static_cast<std::size_t>(256 * h * w)), out(static_cast<std::size_t>(hidden * h * w));
   (void)adapt3r::backbone::clip_normalize<float>(adapt3r::Span<const std::uint8_t>(rgb), H, W,
                                                  adapt3r::Span<float>(x));
+  const auto& norm = adapt3r::backbone::input_normalization(b.resnet.type());
   for (auto _ : state) {
     if (stage == 2)
-      (void)adapt3r::backbone::clip_normalize<float>(adapt3r::Span<const std::uint8_t>(rgb), H, W,
-                                                     adapt3r::Span<float>(x));
+      (void)adapt3r::backbone::normalize_input<float>(adapt3r::Span<const std::uint8_t>(rgb), H, W,
+                                                      adapt3r::Span<float>(x), norm);
     if (stage != 1) b.resnet.forward(x.data(), H, W, l1.data(), memory, &pool);
     if (stage != 0) b.fpn.forward(l1.data(), h, w, out.data(), memory, &pool);
     benchmark::DoNotOptimize(out.data());
@@ -69,7 +79,7 @@ void BM_backbone(benchmark::State& state) {
     benchmark::ClobberMemory();
   }
   double macs = 0;
-  if (stage != 1) macs += adapt3r::backbone::ClipResNetLayer1<float>::macs(H, W);
+  if (stage != 1) macs += b.resnet.macs(H, W);
   if (stage != 0) macs += b.fpn.macs(h, w);
   state.counters["GFLOP/s"] = benchmark::Counter(
       2 * macs, benchmark::Counter::kIsIterationInvariantRate, benchmark::Counter::kIs1000);
@@ -79,12 +89,7 @@ void BM_backbone(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(BM_backbone)
-    ->ArgNames({"stage", "threads"})
-    ->Args({0, 1})
-    ->Args({1, 1})
-    ->Args({2, 1})
-    ->Args({0, 2})
-    ->Args({1, 2})
-    ->Args({2, 2})
+    ->ArgNames({"stage", "threads", "kind"})
+    ->ArgsProduct({{0, 1, 2}, {1, 2}, {0, 1, 2}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();

@@ -90,7 +90,7 @@ void BM_backbone_camera(benchmark::State& state) {
   const Setup& s = setup();
   const int threads = static_cast<int>(state.range(0));
   ThreadPool pool(threads);
-  const auto& bb = s.encoder.clip_backbone();
+  const auto& bb = s.encoder.image_backbone();
   const std::ptrdiff_t H = 128, W = 128;
   auto ws = Workspace::create(bb.workspace_size(H, W, threads).bytes());
   if (!ws) std::abort();

@@ -46,9 +46,9 @@
 #include "adapt3r/sampling/point_view.hpp"
 
 // 2D backbone
-#include "adapt3r/backbone/clip_normalize.hpp"
-#include "adapt3r/backbone/clip_resnet.hpp"
 #include "adapt3r/backbone/feature_pyramid.hpp"
+#include "adapt3r/backbone/input_normalization.hpp"
+#include "adapt3r/backbone/resnet_layer1.hpp"
 
 // encoder: the whole Adapt3R encoder, attention pooling and small parts
 #include "adapt3r/encoder/adapt3r_encoder.hpp"

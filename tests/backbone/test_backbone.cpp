@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: MIT
-// backbone/: CLIP RN50 stem + layer1 and the one-level FPN match PyTorch (tools/fixtures/backbone.py).
+// backbone/: each backbone's stem + layer1 (CLIP RN50; torchvision's resnet50 and the authors'
+// Bottleneck "resnet18") and the one-level FPN match PyTorch (tools/fixtures/backbone.py).
 #include <doctest/doctest.h>
 
 #include <algorithm>
@@ -7,9 +8,9 @@
 #include <string>
 #include <vector>
 
-#include "adapt3r/backbone/clip_normalize.hpp"
-#include "adapt3r/backbone/clip_resnet.hpp"
 #include "adapt3r/backbone/feature_pyramid.hpp"
+#include "adapt3r/backbone/input_normalization.hpp"
+#include "adapt3r/backbone/resnet_layer1.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/io/safetensors.hpp"
 #include "adapt3r/model/weight_store.hpp"
@@ -19,10 +20,23 @@ using adapt3r::Span;
 
 namespace {
 
-const char* kFixture = ADAPT3R_TEST_DATA_DIR "/backbone/clip_rn50_layer1_fpn.safetensors";
+using adapt3r::backbone::BackboneType;
 
-adapt3r::model::WeightStore fixture() {
-  auto st = adapt3r::io::Safetensors::open(kFixture);
+// One fixture per backbone: its weights, two small cameras and one 128x128 camera.
+struct Case {
+  const char* file;
+  BackboneType type;
+  std::ptrdiff_t small_h, small_w;
+};
+constexpr Case kCases[] = {
+    {"clip_rn50_layer1_fpn", BackboneType::clip, 32, 32},
+    {"resnet50_layer1_fpn", BackboneType::resnet50, 32, 48},
+    {"resnet18_layer1_fpn", BackboneType::resnet18, 32, 48},
+};
+
+adapt3r::model::WeightStore fixture(const Case& c = kCases[0]) {
+  auto st = adapt3r::io::Safetensors::open(std::string(ADAPT3R_TEST_DATA_DIR "/backbone/") +
+                                           c.file + ".safetensors");
   REQUIRE_MESSAGE(st.ok(), (st.ok() ? "" : st.error().what()));
   return adapt3r::model::WeightStore::tensors_only(std::move(st).value());
 }
@@ -49,15 +63,16 @@ double rel_error(const std::vector<A>& a, const std::vector<B>& b) {
 }
 
 struct Net {
-  adapt3r::backbone::ClipResNetLayer1<float> resnet;
+  adapt3r::backbone::ResNetLayer1<float> resnet;
   adapt3r::backbone::FeaturePyramid<float> fpn;
 };
 
 template <class Scalar>
-void run_case(adapt3r::model::WeightStore& ws, const std::string& prefix, std::ptrdiff_t H,
-              std::ptrdiff_t W, std::ptrdiff_t cameras, std::vector<Scalar>& layer1,
-              std::vector<Scalar>& fpn_out, adapt3r::ThreadPool* pool = nullptr) {
-  auto resnet = adapt3r::backbone::ClipResNetLayer1<Scalar>::load(ws, "encoder.backbone.");
+void run_case(adapt3r::model::WeightStore& ws, BackboneType type, const std::string& prefix,
+              std::ptrdiff_t H, std::ptrdiff_t W, std::ptrdiff_t cameras,
+              std::vector<Scalar>& layer1, std::vector<Scalar>& fpn_out,
+              adapt3r::ThreadPool* pool = nullptr) {
+  auto resnet = adapt3r::backbone::ResNetLayer1<Scalar>::load(ws, "encoder.backbone.", type);
   REQUIRE_MESSAGE(resnet.ok(), (resnet.ok() ? "" : resnet.error().what()));
   auto fpn =
       adapt3r::backbone::FeaturePyramid<Scalar>::load(ws, "encoder.feature_pyramid.", 256, 60);
@@ -76,9 +91,10 @@ void run_case(adapt3r::model::WeightStore& ws, const std::string& prefix, std::p
   fpn_out.assign(static_cast<std::size_t>(cameras * 60 * h * w), Scalar(0));
   for (std::ptrdiff_t c = 0; c < cameras; ++c) {
     const auto n = static_cast<std::size_t>(3 * H * W);
-    REQUIRE(adapt3r::backbone::clip_normalize<Scalar>(
+    REQUIRE(adapt3r::backbone::normalize_input<Scalar>(
                 Span<const std::uint8_t>(rgb.data() + static_cast<std::size_t>(c) * n, n), H, W,
-                Span<Scalar>(x.data(), x.size())) == adapt3r::Status::ok);
+                Span<Scalar>(x.data(), x.size()),
+                adapt3r::backbone::input_normalization(type)) == adapt3r::Status::ok);
     Scalar* l1 = layer1.data() + c * 256 * h * w;
     const long allocations = adapt3r::test::allocation_count();
     resnet.value().forward(x.data(), H, W, l1, memory, pool);
@@ -89,55 +105,69 @@ void run_case(adapt3r::model::WeightStore& ws, const std::string& prefix, std::p
 
 }  // namespace
 
-TEST_CASE("clip_normalize: equals PyTorch's (u8/255 - mean)/std bit for bit") {
-  auto ws = fixture();
-  const auto rgb = tensor<std::uint8_t>(ws, "small.rgb");
-  const auto expected = tensor<float>(ws, "small.input_normalized");
-  const std::size_t per = rgb.size() / 2;
-  std::vector<float> x(per);
-  std::size_t mismatches = 0;
-  for (std::size_t c = 0; c < 2; ++c) {
-    REQUIRE(adapt3r::backbone::clip_normalize<float>(
-                Span<const std::uint8_t>(rgb.data() + c * per, per), 32, 32,
-                Span<float>(x.data(), x.size())) == adapt3r::Status::ok);
-    for (std::size_t i = 0; i < per; ++i) mismatches += x[i] != expected[c * per + i];
+TEST_CASE("normalize_input: equals PyTorch's (u8/255 - mean)/std bit for bit, per backbone") {
+  for (const Case& k : kCases) {
+    const std::string name = k.file;
+    CAPTURE(name);
+    auto ws = fixture(k);
+    const auto rgb = tensor<std::uint8_t>(ws, "small.rgb");
+    const auto expected = tensor<float>(ws, "small.input_normalized");
+    const std::size_t per = rgb.size() / 2;
+    std::vector<float> x(per);
+    std::size_t mismatches = 0;
+    for (std::size_t c = 0; c < 2; ++c) {
+      REQUIRE(adapt3r::backbone::normalize_input<float>(
+                  Span<const std::uint8_t>(rgb.data() + c * per, per), k.small_h, k.small_w,
+                  Span<float>(x.data(), x.size()),
+                  adapt3r::backbone::input_normalization(k.type)) == adapt3r::Status::ok);
+      for (std::size_t i = 0; i < per; ++i) mismatches += x[i] != expected[c * per + i];
+    }
+    CHECK(mismatches == 0);
+    std::vector<float> wrong(5);
+    CHECK(adapt3r::backbone::normalize_input<float>(
+              Span<const std::uint8_t>(rgb.data(), per), k.small_h, k.small_w,
+              Span<float>(wrong.data(), wrong.size()),
+              adapt3r::backbone::input_normalization(k.type)) == adapt3r::Status::invalid_argument);
   }
-  CHECK(mismatches == 0);
-  std::vector<float> wrong(5);
-  CHECK(adapt3r::backbone::clip_normalize<float>(Span<const std::uint8_t>(rgb.data(), per), 32, 32,
-                                                 Span<float>(wrong.data(), wrong.size())) ==
-        adapt3r::Status::invalid_argument);
 }
 
 TEST_CASE(
-    "backbone: stem + layer1 + FPN match PyTorch in float32 and float64 (two 32x32 cameras)") {
-  auto ws = fixture();
-  std::vector<float> l1, out;
-  run_case<float>(ws, "small", 32, 32, 2, l1, out);
-  const double e_l1 = rel_error(l1, tensor<float>(ws, "small.layer1"));
-  const double e_fpn = rel_error(out, tensor<float>(ws, "small.fpn"));
-  MESSAGE("float32 max abs error / max abs: layer1 " << e_l1 << ", fpn " << e_fpn);
-  CHECK(e_l1 <= 1e-5);
-  CHECK(e_fpn <= 1e-5);
-  std::vector<double> l1d, outd;
-  run_case<double>(ws, "small", 32, 32, 2, l1d, outd);
-  const double d_l1 = rel_error(l1d, tensor<double>(ws, "small.layer1_f64"));
-  const double d_fpn = rel_error(outd, tensor<double>(ws, "small.fpn_f64"));
-  MESSAGE("float64 max abs error / max abs: layer1 " << d_l1 << ", fpn " << d_fpn);
-  CHECK(d_l1 <= 1e-12);
-  CHECK(d_fpn <= 1e-12);
+    "backbone: stem + layer1 + FPN match PyTorch in float32 and float64 (two small cameras)") {
+  for (const Case& k : kCases) {
+    const std::string name = k.file;
+    CAPTURE(name);
+    auto ws = fixture(k);
+    std::vector<float> l1, out;
+    run_case<float>(ws, k.type, "small", k.small_h, k.small_w, 2, l1, out);
+    const double e_l1 = rel_error(l1, tensor<float>(ws, "small.layer1"));
+    const double e_fpn = rel_error(out, tensor<float>(ws, "small.fpn"));
+    MESSAGE(name << " float32 max abs error / max abs: layer1 " << e_l1 << ", fpn " << e_fpn);
+    CHECK(e_l1 <= 1e-5);
+    CHECK(e_fpn <= 1e-5);
+    std::vector<double> l1d, outd;
+    run_case<double>(ws, k.type, "small", k.small_h, k.small_w, 2, l1d, outd);
+    const double d_l1 = rel_error(l1d, tensor<double>(ws, "small.layer1_f64"));
+    const double d_fpn = rel_error(outd, tensor<double>(ws, "small.fpn_f64"));
+    MESSAGE(name << " float64 max abs error / max abs: layer1 " << d_l1 << ", fpn " << d_fpn);
+    CHECK(d_l1 <= 1e-12);
+    CHECK(d_fpn <= 1e-12);
+  }
 }
 
 TEST_CASE("backbone: the reference size 128x128 matches PyTorch, on 1 and 2 threads identically") {
-  auto ws = fixture();
-  std::vector<float> l1, out, l1_2, out_2;
-  run_case<float>(ws, "large", 128, 128, 1, l1, out);
-  const double e = rel_error(out, tensor<float>(ws, "large.fpn"));
-  MESSAGE("float32 128x128 fpn max abs error / max abs: " << e);
-  CHECK(e <= 1e-5);
-  adapt3r::ThreadPool pool(2);
-  run_case<float>(ws, "large", 128, 128, 1, l1_2, out_2, &pool);
-  CHECK(out_2 == out);  // bitwise: the work split does not change any reduction order
+  for (const Case& k : kCases) {
+    const std::string name = k.file;
+    CAPTURE(name);
+    auto ws = fixture(k);
+    std::vector<float> l1, out, l1_2, out_2;
+    run_case<float>(ws, k.type, "large", 128, 128, 1, l1, out);
+    const double e = rel_error(out, tensor<float>(ws, "large.fpn"));
+    MESSAGE(name << " float32 128x128 fpn max abs error / max abs: " << e);
+    CHECK(e <= 1e-5);
+    adapt3r::ThreadPool pool(2);
+    run_case<float>(ws, k.type, "large", 128, 128, 1, l1_2, out_2, &pool);
+    CHECK(out_2 == out);  // bitwise: the work split does not change any reduction order
+  }
 }
 
 TEST_CASE("backbone: a checkpoint with a misshaped or missing tensor is rejected naming it") {
@@ -148,8 +178,32 @@ TEST_CASE("backbone: a checkpoint with a misshaped or missing tensor is rejected
   CHECK(fpn.error().message ==
         "tensor 'encoder.feature_pyramid.inner_blocks.0.0.weight': expected shape [120, 256, 1, "
         "1], got [60, 256, 1, 1]");
-  auto resnet = adapt3r::backbone::ClipResNetLayer1<float>::load(ws, "encoder.other.");
+  auto resnet = adapt3r::backbone::ResNetLayer1<float>::load(ws, "encoder.other.");
   REQUIRE_FALSE(resnet.ok());
   CHECK(resnet.error().code == adapt3r::ErrorCode::tensor_not_found);
   CHECK(resnet.error().message.find("encoder.other.conv1.weight") != std::string::npos);
+}
+
+TEST_CASE("backbone: weights of another layout are rejected naming the tensor") {
+  auto clip = fixture(kCases[0]);  // a CLIP stem read as a torchvision one
+  auto as_resnet = adapt3r::backbone::ResNetLayer1<float>::load(clip, "encoder.backbone.",
+                                                                BackboneType::resnet50);
+  REQUIRE_FALSE(as_resnet.ok());
+  CHECK(as_resnet.error().message ==
+        "tensor 'encoder.backbone.conv1.weight': expected shape [64, 3, 7, 7], got [32, 3, 3, 3]");
+  auto r18 = fixture(kCases[2]);  // two blocks read as resnet50's three
+  auto as_r50 = adapt3r::backbone::ResNetLayer1<float>::load(r18, "encoder.backbone.",
+                                                             BackboneType::resnet50);
+  REQUIRE_FALSE(as_r50.ok());
+  CHECK(as_r50.error().message.find("encoder.backbone.layer1.2.conv1.weight") != std::string::npos);
+  auto r50 = fixture(kCases[1]);  // resnet50's third block is left over when read as resnet18
+  REQUIRE(
+      adapt3r::backbone::ResNetLayer1<float>::load(r50, "encoder.backbone.", BackboneType::resnet18)
+          .ok());
+  (void)adapt3r::backbone::FeaturePyramid<float>::load(r50, "encoder.feature_pyramid.", 256, 60);
+  for (const char* input : {"small.", "large."}) r50.ignore_prefix(input);
+  const auto used = r50.check_all_used();
+  REQUIRE_FALSE(used.ok());
+  CHECK(used.error().code == adapt3r::ErrorCode::unexpected_tensor);
+  CHECK(used.error().message.find("encoder.backbone.layer1.2.") != std::string::npos);
 }

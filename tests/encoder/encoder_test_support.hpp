@@ -225,13 +225,14 @@ bool bitwise_equal(const A& a, const std::vector<B>& b) {
 }
 
 /// The end-to-end fixture configurations (tools/fixtures/encoder_e2e.py).
-inline constexpr const char* kConfigs[] = {"reference",   "h120_pos_ln", "mimicgen_none",
-                                           "native_fp32", "rgb",         "three_cam"};
-/// The configurations the suites run: all six, or reduced (support/reduced.hpp) the four small
+inline constexpr const char* kConfigs[] = {
+    "reference", "h120_pos_ln", "mimicgen_none", "native_fp32", "rgb", "three_cam", "resnet50"};
+/// The configurations the suites run: all seven, or reduced (support/reduced.hpp) the five small
 /// ones, which still cover the fp16 and native deprojection, per-point RGB, three cameras at a
-/// non-square size and every exact stage.
+/// non-square size, the torchvision backbone and every exact stage.
 inline std::vector<const char*> configs() {
-  if (adapt3r::test::kReduced) return {"h120_pos_ln", "mimicgen_none", "rgb", "three_cam"};
+  if (adapt3r::test::kReduced)
+    return {"h120_pos_ln", "mimicgen_none", "rgb", "three_cam", "resnet50"};
   return std::vector<const char*>(std::begin(kConfigs), std::end(kConfigs));
 }
 /// The configuration the double-precision and thread-count checks run on.

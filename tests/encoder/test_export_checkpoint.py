@@ -105,10 +105,18 @@ class Rejections(unittest.TestCase):
         self.assertRejected(with_config(ckpt, lambda c: c["algo"]["policy"].update(
             _target_="adapt3r.algos.diffuser_actor.DiffuserActor")), "policy._target_")
 
-    def test_non_clip_backbones_are_rejected(self):
+    def test_unknown_backbones_are_rejected(self):
         ckpt, _ = make()
         self.assertRejected(with_config(ckpt, lambda c: c["algo"]["policy"]["encoder"].update(
-            backbone_type="resnet50")), "backbone_type", "CLIP RN50")
+            backbone_type="fusion")), "backbone_type", "fusion cannot run")
+        self.assertRejected(with_config(ckpt, lambda c: c["algo"]["policy"]["encoder"].update(
+            clip_model="ViT-B/32")), "clip_model", "RN50 and RN101")
+
+    def test_a_backbone_type_that_does_not_match_the_weights_is_rejected(self):
+        # A CLIP checkpoint relabelled as resnet50: configs.md §4.3's stem shapes tell them apart.
+        ckpt, _ = make()
+        self.assertRejected(with_config(ckpt, lambda c: c["algo"]["policy"]["encoder"].update(
+            backbone_type="resnet50")), "encoder.backbone.conv1.weight", "[64, 3, 7, 7]")
 
     def test_ema_weights_of_a_head_without_ema_are_rejected(self):
         ckpt, _ = make("act")

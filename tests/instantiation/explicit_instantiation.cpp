@@ -45,7 +45,7 @@ ADAPT3R_INSTANTIATE(nn::Embedding);
 ADAPT3R_INSTANTIATE(nn::MultiheadAttention);
 ADAPT3R_INSTANTIATE(model::Limits);
 ADAPT3R_INSTANTIATE_STRUCT(model::LayerWeights);
-ADAPT3R_INSTANTIATE(backbone::ClipResNetLayer1);
+ADAPT3R_INSTANTIATE(backbone::ResNetLayer1);
 ADAPT3R_INSTANTIATE(backbone::FeaturePyramid);
 ADAPT3R_INSTANTIATE(encoder::AttentionExtractor);
 ADAPT3R_INSTANTIATE(encoder::LangProj);

@@ -309,7 +309,7 @@ TEST_CASE_TEMPLATE("nn fixtures: avg_pool2d reproduces torch's AvgPool2d bit for
   const auto s = f.shape("x");
   const auto planes = static_cast<std::ptrdiff_t>(s[0] * s[1]);
   const auto H = static_cast<std::ptrdiff_t>(s[2]), W = static_cast<std::ptrdiff_t>(s[3]);
-  const nn::AvgPool2dOptions k2{2, 0, 0}, k3{3, 2, 1};
+  const nn::Pool2dOptions k2{2, 0, 0}, k3{3, 2, 1};
   for (const auto& [opt, name] : {std::make_pair(k2, "y_k2"), std::make_pair(k3, "y_k3s2p1")}) {
     const auto ref = f.get<Scalar>(out_name<Scalar>(name));
     std::vector<Scalar> y(

@@ -136,7 +136,7 @@ TEST_CASE_TEMPLATE(
     std::vector<Scalar> ey(48), py(64 * 12 * 12);
     CHECK(allocations_during([&] {
             st = emb.forward(cspan(idx), span(ey));
-            nn::avg_pool2d(y.data(), 64, 24, 24, nn::AvgPool2dOptions{2, 2, 0}, py.data());
+            nn::avg_pool2d(y.data(), 64, 24, 24, nn::Pool2dOptions{2, 2, 0}, py.data());
             (void)nn::softmax_rows(C.data(), 8, 256, 256);
           }) == 0);
     CHECK(st == Status::ok);

@@ -8,6 +8,7 @@ rendered observation, and compare its action chunk and z with PyTorch
 
   /usr/bin/python3 tests/policy/test_policy_e2e.py PATH/TO/adapt3r-run [--keep DIR]
 
+Every case also runs on 2 threads, whose actions and z must equal the 1-thread run's bit for bit.
 Tolerances (relative to the max |value|): actions and z 1e-5 (Diffusion Policy actions 1e-4 after
 10 DDIM steps). Absolute 6-D actions also: actions_out and action_agg at the actions' tolerance,
 their rotations within 1e-4 rad of the reference's (a row with a short 6-D vector amplifies
@@ -92,6 +93,19 @@ CASES = {
         algo="diffusion_policy", task="mimicgen", chunk=8, task_id=0,
         over=dict(abs_action=True, num_points=256, down_dims=[32, 64, 128]),
         scene=dict(size=64, cameras=2, tilt_deg=25.0, hand_pos=(-0.06, 0.05, 0.22), seed=11), tol=1e-4),
+    # configs.md §4: the other backbones. libero_resnet50 / the authors' Bottleneck "resnet18"
+    # (torchvision's own ResNet, random float32 weights, ImageNet normalisation) and CLIP RN101
+    # (the RN50 computation; the checkpoint's 23-block layer3 and 512-wide attnpool are dropped).
+    "act_libero_resnet50": dict(
+        algo="act", task="libero", chunk=10, task_id=1, over=dict(n_tasks=3, backbone_type="resnet50", num_points=256),
+        scene=dict(size=64, cameras=2, tilt_deg=40.0, hand_pos=(0.02, -0.02, 0.25), seed=7)),
+    "baku_mimicgen_resnet18": dict(
+        algo="baku", task="mimicgen", chunk=15, task_id=0, over=dict(backbone_type="resnet18", num_points=256),
+        scene=dict(size=(48, 80), cameras=2, tilt_deg=30.0, hand_pos=(0.05, 0.0, 0.3), seed=13)),
+    "dp_libero_rn101_c8": dict(
+        algo="diffusion_policy", task="libero", chunk=8, task_id=2,
+        over=dict(n_tasks=3, clip_model="RN101", num_points=256, down_dims=[32, 64, 128]),
+        scene=dict(size=64, cameras=2, tilt_deg=40.0, hand_pos=(0.02, -0.02, 0.25), seed=7), tol=1e-4),
 }
 
 
@@ -109,7 +123,8 @@ def build_checkpoint(name, c, seed):
     torch.manual_seed(seed)
     policy = af.randomize_(af.Policy(config), seed)
     g = generator(seed)
-    randomize_cnn(policy.encoder.backbone, g)
+    # CLIP convs are fp16 values (the released weights); the authors' ResNets are random float32.
+    randomize_cnn(policy.encoder.backbone, g, fp16_values=c["over"].get("backbone_type", "clip") == "clip")
     randomize_cnn(policy.encoder.feature_pyramid, g)
     policy.eval()
     stats = af.norm_stats(config, seed)
@@ -204,10 +219,10 @@ def main():
             obs_path = os.path.join(out_dir, f"{name}.obs.safetensors")
             out_path = os.path.join(out_dir, f"{name}.out.safetensors")
 
-            def run_cpp():
+            def run_cpp(threads=1, out=out_path):
                 st_io.save(obs_path, obs, {"description": f"test_policy_e2e {name}"})
-                return subprocess.run([args.adapt3r_run, "--model", model_path, "--obs", obs_path, "--out", out_path,
-                                       "--stages"], capture_output=True, text=True)
+                return subprocess.run([args.adapt3r_run, "--model", model_path, "--obs", obs_path, "--out", out,
+                                       "--stages", "--threads", str(threads)], capture_output=True, text=True)
             run = run_cpp()
             mode = "identical"
             ref_idx = stages["fps_indices"].numpy()
@@ -229,6 +244,15 @@ def main():
                 failures.append(f"{name}: adapt3r-run failed: {run.stderr.strip()}")
                 continue
             got = st_io.load(out_path)[0]
+            out2_path = os.path.join(out_dir, f"{name}.out2.safetensors")
+            run2 = run_cpp(2, out2_path)
+            if run2.returncode != 0:
+                failures.append(f"{name}: adapt3r-run --threads 2 failed: {run2.stderr.strip()}")
+            else:
+                two = st_io.load(out2_path)[0]
+                for k in ("actions", "z", "actions_out", "action_agg"):
+                    if k in got and not (k in two and got[k].tobytes() == two[k].tobytes()):
+                        failures.append(f"{name}: {k} on 2 threads is not bitwise the 1-thread result")
             err_a = rel(got["actions"], expected)
             err_z = rel(got["z"], stages["z"].numpy())
             tol = c.get("tol", 1e-5)

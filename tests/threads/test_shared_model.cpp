@@ -22,9 +22,9 @@
 #include <thread>
 #include <vector>
 
-#include "adapt3r/backbone/clip_normalize.hpp"
-#include "adapt3r/backbone/clip_resnet.hpp"
 #include "adapt3r/backbone/feature_pyramid.hpp"
+#include "adapt3r/backbone/input_normalization.hpp"
+#include "adapt3r/backbone/resnet_layer1.hpp"
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/core/status.hpp"
@@ -83,12 +83,12 @@ std::vector<T> tensor(const model::WeightStore& ws, const std::string& name) {
 // CLIP stem + layer1 and the FPN on the fixture's two 32x32 cameras.
 SharedCase make_backbone_case() {
   struct Model {
-    backbone::ClipResNetLayer1<float> resnet;
+    backbone::ResNetLayer1<float> resnet;
     backbone::FeaturePyramid<float> fpn;
     std::vector<std::uint8_t> rgb;
   };
   auto ws = open_tensors("backbone/clip_rn50_layer1_fpn.safetensors");
-  auto resnet = backbone::ClipResNetLayer1<float>::load(ws, "encoder.backbone.");
+  auto resnet = backbone::ResNetLayer1<float>::load(ws, "encoder.backbone.");
   REQUIRE(resnet.ok());
   auto fpn = backbone::FeaturePyramid<float>::load(ws, "encoder.feature_pyramid.", 256, 60);
   REQUIRE(fpn.ok());

@@ -9,7 +9,8 @@ authors' code, its dependencies (DGL, CLIP, diffusers) or a GPU.
 
 Structured per component so later issues can extend it:
   * encoder:  AttentionExtractor (complete, with forward), MLPProj (complete), CLIP
-    ModifiedResNet RN50 tree (names/shapes only), FeaturePyramidNetwork([256], D) tree,
+    ModifiedResNet RN50 / RN101 trees (stem + layer1 forward), torchvision's own ResNet for the
+    authors' resnet50 / "resnet18" (configs.md §4.1), FeaturePyramidNetwork([256], D) tree,
     Adapt3REncoder (the module tree; forward of the small parts only).
   * heads:    ACT, BAKU and DP *partial* trees: the top-level prefixes and a few exactly named
     tensors each (query_embed, action_head, ...), enough for the exporter's rules (DP's duplicate
@@ -171,6 +172,35 @@ class ClipModifiedResNet(nn.Module):
         return nn.Sequential(*layers)
 
 
+class TorchvisionResNetLayer1:
+    """The authors' `ResNetFeatures` (adapt3r/algos/encoders/resnet.py; configs.md §4.1): a
+    torchvision `ResNet` built with `Bottleneck` blocks, resnet50 [3, 4, 6, 3] and their "resnet18"
+    [2, 2, 2, 2] (not ImageNet's BasicBlock ResNet-18). The module is torchvision's own; forward()
+    runs what the authors' _forward_impl runs: conv1, bn1, relu, maxpool, layer1."""
+
+    LAYERS = {"resnet50": (3, 4, 6, 3), "resnet18": (2, 2, 2, 2)}
+
+    def __new__(cls, backbone_type):
+        from torchvision.models.resnet import Bottleneck, ResNet
+
+        class ResNetFeatures(ResNet):
+            def forward(self, x):
+                return self.layer1(self.maxpool(self.relu(self.bn1(self.conv1(x)))))
+
+        return ResNetFeatures(Bottleneck, list(cls.LAYERS[backbone_type]))
+
+
+def make_backbone(enc):
+    """The backbone module an encoder config builds (configs.md §4): CLIP RN50 or RN101 (layers
+    (3, 4, 23, 3), output 512: only the unused layer3 and attnpool differ), or a torchvision ResNet."""
+    kind = enc.get("backbone_type", "clip")
+    if kind == "clip":
+        if enc.get("clip_model", "RN50") == "RN101":
+            return ClipModifiedResNet(layers=(3, 4, 23, 3), output_dim=512)
+        return ClipModifiedResNet()
+    return TorchvisionResNetLayer1(kind)
+
+
 class FeaturePyramidNetwork(nn.Module):
     """torchvision.ops.FeaturePyramidNetwork([256], D)'s tree at torchvision 0.19:
     inner_blocks.0.0 (1x1 conv, bias) and layer_blocks.0.0 (3x3 conv, bias)."""
@@ -223,7 +253,7 @@ class Adapt3REncoder(nn.Module):
         pe = enc["pointcloud_extractor_factory"]
         self.pointcloud_extractor = AttentionExtractor(pc_in, pe["out_channels"], pe["use_layernorm"],
                                                        pe["final_norm"], pe["hidden_dim"], pe["num_heads"])
-        self.backbone = ClipModifiedResNet()
+        self.backbone = make_backbone(enc)
         self.feature_pyramid = FeaturePyramidNetwork(256, D)
         self.lang_proj = nn.Linear(lang, D) if lang != D else nn.Identity()
 
@@ -349,7 +379,7 @@ def resolved_config(algo="act", task="libero", **over):
         "hand_frame": True, "do_crop": True, "tight_crop": True, "do_hand_crop": True, "downsample_mode": "feat",
         "xyz_proj_type": "nerf", "do_image": True, "do_lang": True, "use_old_hand_frame_crop": False,
         "clip_model": "RN50"}
-    for k in ("do_pos", "do_rgb", "downsample_mode", "backbone_type", "hand_frame", "do_crop", "do_hand_crop",
+    for k in ("do_pos", "do_rgb", "downsample_mode", "backbone_type", "clip_model", "hand_frame", "do_crop", "do_hand_crop",
               "tight_crop", "xyz_proj_type", "do_image", "do_lang"):
         if k in over:
             encoder[k] = over.pop(k)

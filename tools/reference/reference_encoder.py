@@ -52,9 +52,11 @@ from reference import authors_format as af  # noqa: E402
 
 CLIP_MEAN = (0.48145466, 0.4578275, 0.40821073)   # encoder.md §3.1
 CLIP_STD = (0.26862954, 0.26130258, 0.27577711)
+IMAGENET_MEAN = (0.485, 0.456, 0.406)   # configs.md §4.1 (the authors' resnet.py)
+IMAGENET_STD = (0.229, 0.224, 0.225)
 FEAT_FPS_CHANNELS = 30                               # hard-coded in the authors' feat mode (§6.1)
 # Names the exporter never writes (docs/model_format.md §2.2): allowed to be missing, nothing else.
-DROPPED_PREFIXES = ("backbone.layer2.", "backbone.layer3.", "backbone.layer4.", "backbone.attnpool.")
+DROPPED_PREFIXES = ("backbone.layer2.", "backbone.layer3.", "backbone.layer4.", "backbone.attnpool.", "backbone.fc.")
 DROPPED_SUFFIXES = (".num_batches_tracked",)
 
 
@@ -84,6 +86,7 @@ def authors_encoder_config(cfg):
     return {"hidden_dim": e["hidden_dim"], "shape_meta": shape_meta, "lang_embed_dim": e["lang_embed_dim"],
             "lowdim_encoder_factory": low, "do_pos": e["do_pos"], "do_rgb": e["do_rgb"],
             "xyz_proj_type": e["xyz_proj_type"], "do_image": e["do_image"], "do_lang": e["do_lang"],
+            "backbone_type": e.get("backbone_type", "clip"), "clip_model": e.get("clip_model", "RN50"),
             "pointcloud_extractor_factory": {"out_channels": x["out_channels"], "use_layernorm": x["use_layernorm"],
                                              "final_norm": x["final_norm"], "hidden_dim": x["hidden_dim"],
                                              "num_heads": x["num_heads"]}}
@@ -147,8 +150,15 @@ def rgb_to_unit(rgb_u8):
 
 
 def clip_normalize(x01):
-    mean = torch.tensor(CLIP_MEAN, dtype=torch.float32).view(1, 3, 1, 1)
-    std = torch.tensor(CLIP_STD, dtype=torch.float32).view(1, 3, 1, 1)
+    return backbone_normalize(x01, "clip")
+
+
+def backbone_normalize(x01, backbone_type):
+    """(x01 - mean) / std with float32 constants: CLIP's for the CLIP backbones, ImageNet's for
+    the torchvision ResNets (the authors' resnet.py, configs.md §4.1)."""
+    m, s = (CLIP_MEAN, CLIP_STD) if backbone_type == "clip" else (IMAGENET_MEAN, IMAGENET_STD)
+    mean = torch.tensor(m, dtype=torch.float32).view(1, 3, 1, 1)
+    std = torch.tensor(s, dtype=torch.float32).view(1, 3, 1, 1)
     return ((x01 - mean) / std).contiguous()  # contiguous NCHW (correction 5)
 
 
@@ -323,7 +333,7 @@ def encode(model, obs, inject_fps=None, loaded=None, fps_margin=True, perturb_fe
         # Image features: CLIP stem + layer1 on all cameras at once (the authors' (b, f, cam)
         # batch), then the single-level FPN ('out' key, §3.3); camera-major point order.
         unit_rgb = rgb_to_unit(_obs_tensor(obs, "rgb"))
-        layer1 = enc.backbone(clip_normalize(unit_rgb))
+        layer1 = enc.backbone(backbone_normalize(unit_rgb, e.get("backbone_type", "clip")))
         feat_map = L.fpn(OrderedDict([("out", layer1)]))["out"]
         features = feat_map.permute(0, 2, 3, 1).reshape(-1, D).contiguous()
         if perturb_features is not None:
@@ -421,7 +431,7 @@ def precision_report(model, obs):
     enc64, fpn64 = copy.deepcopy(L.enc).double(), copy.deepcopy(L.fpn).double()
     T = torch.from_numpy(obs[0]["hand_mat_inv"]).to(torch.float32)
     with torch.no_grad():
-        x = clip_normalize(rgb_to_unit(obs[0]["rgb"])).double()
+        x = backbone_normalize(rgb_to_unit(obs[0]["rgb"]), e.get("backbone_type", "clip")).double()
         l64 = enc64.backbone(x)
         f64 = fpn64(OrderedDict([("out", st["layer1"].double())]))["out"]
         D = f64.shape[1]

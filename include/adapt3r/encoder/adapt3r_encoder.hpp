@@ -16,9 +16,9 @@
 #include <utility>
 #include <vector>
 
-#include "adapt3r/backbone/clip_normalize.hpp"
-#include "adapt3r/backbone/clip_resnet.hpp"
 #include "adapt3r/backbone/feature_pyramid.hpp"
+#include "adapt3r/backbone/input_normalization.hpp"
+#include "adapt3r/backbone/resnet_layer1.hpp"
 #include "adapt3r/camera/depth.hpp"
 #include "adapt3r/camera/division.hpp"
 #include "adapt3r/compute/thread_pool.hpp"
@@ -49,7 +49,8 @@ namespace adapt3r::encoder {
 
 /// The Adapt3R encoder at inference (encoder.md §18, with the corrections at its top):
 ///
-///     per camera c:  image = CLIP-normalise(rgb8 / 255);  F_c = FPN(layer1(stem(image)))   [D, H/4, W/4]
+///     per camera c:  image = normalise(rgb8 / 255);  F_c = FPN(layer1(stem(image)))   [D, H/4, W/4]
+///                    (CLIP or torchvision stem and normalisation: backbone/resnet_layer1.hpp)
 ///                    P_c   = world point map of the top-left pixel of every 4×4 block (fp16 path
 ///                            for the authors' checkpoints)
 ///     camera-major concatenation → N points;  mask = world box (row task_id) ∧ hand box, strict
@@ -60,7 +61,7 @@ namespace adapt3r::encoder {
 ///     proprio token = MLPProj(normalise(proprio keys, config order));  task token = task_encoder(task)
 ///
 /// Users with their own 2D backbone put its FPN-level maps in the observation's `features`
-/// [n_cam, D, H/4, W/4]; the CLIP backbone is then skipped. Injected `fps_indices` replace FPS.
+/// [n_cam, D, H/4, W/4]; the 2D backbone is then skipped. Injected `fps_indices` replace FPS.
 ///
 /// Thread-safety: immutable after load(); encode() is const, one EncoderWorkspace per thread.
 template <class Scalar>
@@ -111,10 +112,11 @@ class Adapt3REncoder {
       ADAPT3R_RETURN_IF_ERROR(check_box("encoder.hand_frame_boundaries", hand.data(), 0));
     ADAPT3R_TRY(e.extractor_, AttentionExtractor<Scalar>::load(ws, c.extractor));
     if (c.do_image) {
-      ADAPT3R_TRY(e.backbone_, backbone::ClipResNetLayer1<Scalar>::load(ws, "encoder.backbone."));
+      ADAPT3R_TRY(e.backbone_,
+                  backbone::ResNetLayer1<Scalar>::load(ws, "encoder.backbone.", c.backbone));
       ADAPT3R_TRY(e.fpn_, backbone::FeaturePyramid<Scalar>::load(
                               ws, "encoder.feature_pyramid.",
-                              backbone::ClipResNetLayer1<Scalar>::out_channels, c.hidden_dim));
+                              backbone::ResNetLayer1<Scalar>::out_channels, c.hidden_dim));
     } else {
       ws.ignore_prefix("encoder.backbone.");
       ws.ignore_prefix("encoder.feature_pyramid.");
@@ -132,7 +134,7 @@ class Adapt3REncoder {
     return proprio_norm_;
   }
   /// The loaded stages (benchmarks and tests run them alone).
-  [[nodiscard]] const backbone::ClipResNetLayer1<Scalar>& clip_backbone() const noexcept {
+  [[nodiscard]] const backbone::ResNetLayer1<Scalar>& image_backbone() const noexcept {
     return backbone_;
   }
   [[nodiscard]] const backbone::FeaturePyramid<Scalar>& feature_pyramid() const noexcept {
@@ -212,8 +214,8 @@ class Adapt3REncoder {
     w.depth_m_ = layout.take<Scalar>(n(C * H * W));
     if (c.do_image) {
       w.image_ = layout.take<Scalar>(n(cam_bufs * 3 * H * W));
-      w.layer1_ = layout.take<Scalar>(
-          n(cam_bufs * backbone::ClipResNetLayer1<Scalar>::out_channels * h * wd));
+      w.layer1_ =
+          layout.take<Scalar>(n(cam_bufs * backbone::ResNetLayer1<Scalar>::out_channels * h * wd));
       w.fpn_ = layout.take<Scalar>(n(C * D * h * wd));
     }
     w.points_world_ = layout.take<Scalar>(n(N * 3));
@@ -295,7 +297,7 @@ class Adapt3REncoder {
     const auto d = [](Index v) { return static_cast<double>(v); };
     double macs = 0;
     if (c.do_image)
-      macs += d(c.n_cam()) * (backbone::ClipResNetLayer1<Scalar>::macs(c.height, c.width) +
+      macs += d(c.n_cam()) * (backbone_.macs(c.height, c.width) +
                               fpn_.macs(c.feature_height(), c.feature_width()));
     const double M = d(c.num_points), Fi = d(c.extractor.in_channels),
                  hd = d(c.extractor.hidden_dim);
@@ -419,7 +421,7 @@ class Adapt3REncoder {
   }
 
   // Image features, point-major [N, D], zeroed where masked: the observation's own maps or the
-  // CLIP backbone + FPN.
+  // 2D backbone + FPN.
   void features(const Observation& obs, EncoderWorkspace<Scalar>& w) const noexcept {
     const EncoderConfig& c = cfg_;
     if (!c.do_image) return;
@@ -552,10 +554,11 @@ class Adapt3REncoder {
     const auto n = [](Index v) { return to_size(v); };
     const auto one = [&](Index cam, Index buf, ThreadPool* p) noexcept {
       Scalar* image = w.image_.data() + buf * 3 * H * W;
-      Scalar* l1 = w.layer1_.data() + buf * backbone::ClipResNetLayer1<Scalar>::out_channels * hw;
-      (void)backbone::clip_normalize<Scalar>(
+      Scalar* l1 = w.layer1_.data() + buf * backbone::ResNetLayer1<Scalar>::out_channels * hw;
+      (void)backbone::normalize_input<Scalar>(
           Span<const std::uint8_t>(obs.rgb.data() + n(cam * H * W * 3), n(H * W * 3)), H, W,
-          Span<Scalar>(image, n(3 * H * W)), opt_.rgb_division);
+          Span<Scalar>(image, n(3 * H * W)), backbone::input_normalization(c.backbone),
+          opt_.rgb_division);
       const Span<std::byte> scratch =
           w.scratch_.subspan(n(buf) * w.camera_scratch_bytes_, w.camera_scratch_bytes_);
       backbone_.forward(image, H, W, l1, scratch, p);
@@ -599,7 +602,7 @@ class Adapt3REncoder {
   std::vector<Scalar> boxes_;
   Box3<Scalar> hand_box_;
   AttentionExtractor<Scalar> extractor_;
-  backbone::ClipResNetLayer1<Scalar> backbone_;
+  backbone::ResNetLayer1<Scalar> backbone_;
   backbone::FeaturePyramid<Scalar> fpn_;
   LangProj<Scalar> lang_proj_;
   ProprioNormalizer<Scalar> proprio_norm_;

@@ -13,6 +13,7 @@
 #include <utility>
 #include <vector>
 
+#include "adapt3r/backbone/resnet_layer1.hpp"
 #include "adapt3r/camera/division.hpp"
 #include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
@@ -47,6 +48,8 @@ struct EncoderConfig {
   bool do_image = true, do_lang = true, do_pos = true;
   bool do_rgb =
       false;  ///< 3 more per-point channels after language: the point's colour (point_rgb.hpp)
+  /// `backbone_type` (+ `clip_model` for CLIP: RN50 and RN101 compute the same, configs.md §4.2).
+  backbone::BackboneType backbone = backbone::BackboneType::clip;
   std::vector<std::string> cameras;
   Index height = 128, width = 128;
   std::vector<std::pair<std::string, Index>> lowdim;  ///< proprio keys and widths, config order
@@ -94,6 +97,12 @@ struct EncoderConfig {
       ADAPT3R_TRY(*out, e.boolean(key));
     }
     ADAPT3R_TRY(c.do_rgb, e.boolean("do_rgb"));
+    ADAPT3R_TRY(auto bb, e.choice("backbone_type", {"clip", "resnet50", "resnet18"}));
+    c.backbone = bb == "clip"       ? backbone::BackboneType::clip
+                 : bb == "resnet50" ? backbone::BackboneType::resnet50
+                                    : backbone::BackboneType::resnet18;
+    if (c.backbone == backbone::BackboneType::clip)
+      ADAPT3R_RETURN_IF_ERROR(e.choice("clip_model", {"RN50", "RN101"}));
     ADAPT3R_TRY(auto proj, e.choice("xyz_proj_type", {"nerf", "none"}));
     c.nerf = proj == "nerf";
     if (c.do_pos && c.nerf && c.hidden_dim % 6 != 0)

@@ -1,16 +1,19 @@
 // SPDX-License-Identifier: MIT
-// Average pooling over NCHW images (torch.nn.AvgPool2d, count_include_pad=True, floor mode).
+// Average and max pooling over NCHW images (torch.nn.AvgPool2d with count_include_pad=True, and
+// torch.nn.MaxPool2d; floor mode).
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
+#include <limits>
 
 #include "adapt3r/config.hpp"
 
 namespace adapt3r::nn {
 
-/// Window, stride and zero padding of a 2-D average pool; stride 0 means "= kernel" (PyTorch's
-/// default). The CLIP stem's pool is {2, 2} (kernel 2, stride 2, no padding).
-struct AvgPool2dOptions {
+/// Window, stride and padding of a 2-D pool; stride 0 means "= kernel" (PyTorch's default).
+/// The CLIP stem's average pool is {2, 2} (kernel 2, stride 2, no padding).
+struct Pool2dOptions {
   int kernel = 2;
   int stride = 0;
   int padding = 0;
@@ -28,7 +31,7 @@ struct AvgPool2dOptions {
 /// @pre kernel >= 1, padding <= kernel / 2 (PyTorch's rule), H and W >= kernel - 2·padding.
 template <class Scalar>
 void avg_pool2d(const Scalar* x, std::ptrdiff_t planes, std::ptrdiff_t H, std::ptrdiff_t W,
-                const AvgPool2dOptions& opt, Scalar* y) noexcept {
+                const Pool2dOptions& opt, Scalar* y) noexcept {
   ADAPT3R_ASSERT(opt.kernel >= 1 && opt.padding >= 0 && 2 * opt.padding <= opt.kernel,
                  "nn::avg_pool2d: invalid kernel/padding");
   const std::ptrdiff_t k = opt.kernel, s = opt.effective_stride(), p = opt.padding;
@@ -51,6 +54,39 @@ void avg_pool2d(const Scalar* x, std::ptrdiff_t planes, std::ptrdiff_t H, std::p
           }
         }
         yp[oy * Wo + ox] = sum / divisor;
+      }
+    }
+  }
+}
+
+/// y[c, oy, ox] = max over the window of x, padded cells never winning (PyTorch pads with −∞);
+/// a NaN in the window propagates, as in PyTorch. The torchvision ResNet stem's pool is
+/// {3, 2, 1}. Same layout and output extent as avg_pool2d.
+/// @pre kernel >= 1, padding <= kernel / 2, H and W >= kernel - 2·padding.
+template <class Scalar>
+void max_pool2d(const Scalar* x, std::ptrdiff_t planes, std::ptrdiff_t H, std::ptrdiff_t W,
+                const Pool2dOptions& opt, Scalar* y) noexcept {
+  ADAPT3R_ASSERT(opt.kernel >= 1 && opt.padding >= 0 && 2 * opt.padding <= opt.kernel,
+                 "nn::max_pool2d: invalid kernel/padding");
+  const std::ptrdiff_t k = opt.kernel, s = opt.effective_stride(), p = opt.padding;
+  const std::ptrdiff_t Ho = opt.output_extent(H), Wo = opt.output_extent(W);
+  ADAPT3R_ASSERT(Ho >= 1 && Wo >= 1, "nn::max_pool2d: input smaller than the window");
+  for (std::ptrdiff_t c = 0; c < planes; ++c) {
+    const Scalar* xp = x + c * H * W;
+    Scalar* yp = y + c * Ho * Wo;
+    for (std::ptrdiff_t oy = 0; oy < Ho; ++oy) {
+      const std::ptrdiff_t y0 = std::max<std::ptrdiff_t>(oy * s - p, 0);
+      const std::ptrdiff_t y1 = std::min<std::ptrdiff_t>(oy * s - p + k, H);
+      for (std::ptrdiff_t ox = 0; ox < Wo; ++ox) {
+        const std::ptrdiff_t x0 = std::max<std::ptrdiff_t>(ox * s - p, 0);
+        const std::ptrdiff_t x1 = std::min<std::ptrdiff_t>(ox * s - p + k, W);
+        Scalar m = -std::numeric_limits<Scalar>::infinity();
+        for (std::ptrdiff_t iy = y0; iy < y1; ++iy)
+          for (std::ptrdiff_t ix = x0; ix < x1; ++ix) {
+            const Scalar v = xp[iy * W + ix];
+            if (!(v <= m) && m == m) m = v;  // takes a NaN, which then stays
+          }
+        yp[oy * Wo + ox] = m;
       }
     }
   }
