@@ -22,6 +22,11 @@ struct Pool2dOptions {
   [[nodiscard]] std::ptrdiff_t output_extent(std::ptrdiff_t in) const noexcept {
     return (in + 2 * padding - kernel) / effective_stride() + 1;
   }
+  /// PyTorch's rules (kernel >= 1, padding <= kernel / 2) and an H×W input that fits the window.
+  [[nodiscard]] bool fits(std::ptrdiff_t H, std::ptrdiff_t W) const noexcept {
+    return kernel >= 1 && padding >= 0 && 2 * padding <= kernel && H + 2 * padding >= kernel &&
+           W + 2 * padding >= kernel;
+  }
 };
 
 /// y[c, oy, ox] = (Σ over the window, row-major from its top-left, of x) / kernel²; padded cells
@@ -32,11 +37,9 @@ struct Pool2dOptions {
 template <class Scalar>
 void avg_pool2d(const Scalar* x, std::ptrdiff_t planes, std::ptrdiff_t H, std::ptrdiff_t W,
                 const Pool2dOptions& opt, Scalar* y) noexcept {
-  ADAPT3R_ASSERT(opt.kernel >= 1 && opt.padding >= 0 && 2 * opt.padding <= opt.kernel,
-                 "nn::avg_pool2d: invalid kernel/padding");
+  ADAPT3R_ASSERT(opt.fits(H, W), "nn::avg_pool2d: invalid kernel/padding or input smaller than it");
   const std::ptrdiff_t k = opt.kernel, s = opt.effective_stride(), p = opt.padding;
   const std::ptrdiff_t Ho = opt.output_extent(H), Wo = opt.output_extent(W);
-  ADAPT3R_ASSERT(Ho >= 1 && Wo >= 1, "nn::avg_pool2d: input smaller than the window");
   const Scalar divisor = static_cast<Scalar>(k * k);
   for (std::ptrdiff_t c = 0; c < planes; ++c) {
     const Scalar* xp = x + c * H * W;
@@ -66,11 +69,9 @@ void avg_pool2d(const Scalar* x, std::ptrdiff_t planes, std::ptrdiff_t H, std::p
 template <class Scalar>
 void max_pool2d(const Scalar* x, std::ptrdiff_t planes, std::ptrdiff_t H, std::ptrdiff_t W,
                 const Pool2dOptions& opt, Scalar* y) noexcept {
-  ADAPT3R_ASSERT(opt.kernel >= 1 && opt.padding >= 0 && 2 * opt.padding <= opt.kernel,
-                 "nn::max_pool2d: invalid kernel/padding");
+  ADAPT3R_ASSERT(opt.fits(H, W), "nn::max_pool2d: invalid kernel/padding or input smaller than it");
   const std::ptrdiff_t k = opt.kernel, s = opt.effective_stride(), p = opt.padding;
   const std::ptrdiff_t Ho = opt.output_extent(H), Wo = opt.output_extent(W);
-  ADAPT3R_ASSERT(Ho >= 1 && Wo >= 1, "nn::max_pool2d: input smaller than the window");
   for (std::ptrdiff_t c = 0; c < planes; ++c) {
     const Scalar* xp = x + c * H * W;
     Scalar* yp = y + c * Ho * Wo;
