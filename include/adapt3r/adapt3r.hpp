@@ -32,6 +32,7 @@
 #include "adapt3r/camera/distortion.hpp"
 #include "adapt3r/camera/division.hpp"
 #include "adapt3r/camera/pinhole.hpp"
+#include "adapt3r/camera/sensor_frame.hpp"
 #include "adapt3r/geometry/crop.hpp"
 #include "adapt3r/geometry/deproject.hpp"
 #include "adapt3r/geometry/fourier.hpp"

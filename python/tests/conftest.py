@@ -57,7 +57,7 @@ def models(tmp_path_factory):
         subprocess.run(cmd, check=True, capture_output=True, text=True)
         loaded = st_io.load(model)
         pol = __import__("json").loads(loaded[1]["adapt3r.config"])["policy"]
-        tensors = cases.observation(c, loaded, pol["chunk_size"], pol["action_dim"], seed)
+        tensors, _ = cases.observation(c, loaded, pol["chunk_size"], pol["action_dim"], seed)
         obs = str(d / f"{name}.obs.safetensors")
         st_io.save(obs, tensors, {"description": f"python tests {name}"})
         out[head] = Case(name, pth, model, obs, {k2: np.asarray(v) for k2, v in tensors.items()})

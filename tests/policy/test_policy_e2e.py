@@ -37,6 +37,7 @@ from reference import authors_format as af  # noqa: E402
 from reference import authors_policy  # noqa: E402
 from reference import reference_encoder as ref  # noqa: E402
 from reference import rotation  # noqa: E402
+from reference import sensor_frame as sensor_ref  # noqa: E402
 from reference import st_io  # noqa: E402
 
 LIBERO_ROWS = ["KITCHEN", "LIVING_ROOM", "STUDY"]
@@ -93,6 +94,20 @@ CASES = {
         algo="diffusion_policy", task="mimicgen", chunk=8, task_id=0,
         over=dict(abs_action=True, num_points=256, down_dims=[32, 64, 128]),
         scene=dict(size=64, cameras=2, tilt_deg=25.0, hand_pos=(-0.06, 0.05, 0.22), seed=11), tol=1e-4),
+    # Real sensors in front (camera/sensor_frame.hpp, adapt3r-run --sensor): three D4xx-like
+    # cameras at native sizes, 16:9 colour 144x256 with lenses and unaligned depth 120x212 (a wider
+    # field of view, 15 mm to the side, u16 at 10 000 units/m as a D405), stretched to the model's
+    # non-square 48x80. The frames are pinhole renders from the colour and the depth camera's poses;
+    # the lens coefficients are data that both sides apply (registration and deprojection).
+    "act_libero_three_cam_sensor_lens": dict(
+        algo="act", task="libero", chunk=10, task_id=0, over=dict(n_tasks=3, do_rgb=True, num_points=256),
+        scene=dict(size=(48, 80), cameras=3, tilt_deg=30.0, hand_pos=(0.03, -0.02, 0.26), seed=19),
+        sensor=dict(color=(144, 256), depth=(120, 212), depth_fovy_scale=1.3, units=10000.0,
+                    T_color_depth=((0.9998, -0.0175, 0.0, 0.015), (0.0175, 0.9998, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0)),
+                    color_lens=dict(models=[2, 4, 0], coeffs=[[0.12, -0.25, 0.001, -0.0008, 0.1],
+                                                              [-0.05, 0.03, 0.0005, 0.0002, 0.0], [0.0] * 5]),
+                    depth_lens=dict(models=[4, 0, 4], coeffs=[[0.01, -0.005, 0.0, 0.0, 0.0], [0.0] * 5,
+                                                              [-0.01, 0.002, 0.0001, 0.0, 0.0]]))),
     # configs.md §4: the other backbones. libero_resnet50 / the authors' Bottleneck "resnet18"
     # (torchvision's own ResNet, random float32 weights, ImageNet normalisation) and CLIP RN101
     # (the RN50 computation; the checkpoint's 23-block layer3 and 512-wide attnpool are dropped).
@@ -132,12 +147,64 @@ def build_checkpoint(name, c, seed):
     return config, policy, stats, af.checkpoint(config, policy, stats, ema)
 
 
+def sensor_frames(c):
+    """Native frames of c["sensor"] and, through tools/reference/sensor_frame.py (numpy, written
+    from the helper's specification), the model input they make: (sensor.* tensors, model
+    input tensors, T_world_color [n, 4, 4], T_world_hand, rng)."""
+    sc, sn = c["scene"], c["sensor"]
+    rng = np.random.default_rng(sc["seed"])
+    cams, T_world_hand = e2e.scene_cameras(sc["cameras"], sc["tilt_deg"], sc["hand_pos"])
+    (Hc, Wc), (Hd, Wd), (H, W) = sn["color"], sn["depth"], sc["size"]
+    T_color_depth = np.eye(4)
+    T_color_depth[:3] = np.asarray(sn["T_color_depth"])
+    T_color_depth = T_color_depth.astype(np.float32).astype(np.float64)   # the file holds float32
+    n = len(cams)
+    color = np.zeros((n, Hc, Wc, 3), np.uint8)
+    depth = np.zeros((n, Hd, Wd), np.uint16)
+    Kc, Kd = np.zeros((n, 3, 3), np.float32), np.zeros((n, 3, 3), np.float32)
+    for i, (T_world_color, fovy) in enumerate(cams):
+        img, _, _, K = e2e.render(e2e.ms.intrinsics, fovy, T_world_color, Hc, Wc)
+        _, depth_m, glossy, K2 = e2e.render(e2e.ms.intrinsics, min(fovy * sn["depth_fovy_scale"], 100.0),
+                                            T_world_color @ np.linalg.inv(T_color_depth), Hd, Wd)
+        raw = (depth_m * sn["units"]).astype(np.uint16)
+        raw[glossy] = 0
+        raw[rng.random(raw.shape) < 0.02] = 0
+        color[i], depth[i], Kc[i], Kd[i] = img, raw, K, K2
+    lc = np.asarray(sn["color_lens"]["coeffs"], np.float32)
+    ld = np.asarray(sn["depth_lens"]["coeffs"], np.float32)
+    mc = np.asarray(sn["color_lens"]["models"], np.int32)
+    md = np.asarray(sn["depth_lens"]["models"], np.int32)
+    tensors = {"sensor.color": color, "sensor.depth": depth, "sensor.color_intrinsics": Kc,
+               "sensor.depth_intrinsics": Kd, "sensor.color_distortion": lc, "sensor.color_distortion_model": mc,
+               "sensor.depth_distortion": ld, "sensor.depth_distortion_model": md,
+               "sensor.T_color_depth": np.repeat(T_color_depth[None].astype(np.float32), n, 0),
+               "sensor.depth_units_per_metre": np.array([sn["units"]], np.float32)}
+    model_in = {"rgb": np.zeros((n, H, W, 3), np.uint8), "depth": np.zeros((n, H, W), np.float32),
+                "intrinsics": np.zeros((n, 3, 3), np.float32), "distortion": lc, "distortion_model": mc}
+    f32 = np.float32
+    for i in range(n):
+        cfg = dict(Hc=Hc, Wc=Wc, Hd=Hd, Wd=Wd, H=H, W=W, aligned=False, fit=sensor_ref.STRETCH,
+                   resize=sensor_ref.AREA, units=f32(sn["units"]), K_color=Kc[i], lens_color_model=int(mc[i]),
+                   lens_color=lc[i], K_depth=Kd[i], lens_depth_model=int(md[i]), lens_depth=ld[i],
+                   T_color_depth=T_color_depth.astype(np.float32))
+        out = sensor_ref.prepare(cfg, color[i], depth[i], f32)
+        model_in["rgb"][i], model_in["depth"][i], model_in["intrinsics"][i] = out["rgb"], out["depth_m"], out["K"]
+    E = np.stack([T for T, _ in cams]).astype(np.float32)
+    return tensors, model_in, E, T_world_hand, rng
+
+
 def observation(c, model, chunk, action_dim, seed):
-    rgb, depth_mm, K, E, T_world_hand, rng = e2e._scene(**c["scene"])
+    """(the observation adapt3r-run reads, the one the reference encodes): the same dict, except
+    with sensor frames, where the C++ gets the native frames and the reference their model input."""
+    if "sensor" in c:
+        frames, model_in, E, T_world_hand, rng = sensor_frames(c)
+        t = {"extrinsics": E}
+    else:
+        rgb, depth_mm, K, E, T_world_hand, rng = e2e._scene(**c["scene"])
+        t = {"rgb": rgb, "depth": depth_mm, "intrinsics": K, "extrinsics": E}
     cfg = json.loads(model[1]["adapt3r.config"])
-    t = {"rgb": rgb, "depth": depth_mm, "intrinsics": K, "extrinsics": E,
-         "hand_mat_inv": np.linalg.inv(T_world_hand).astype(np.float32),
-         "task_id": np.array([c["task_id"]], dtype=np.int64)}
+    t.update({"hand_mat_inv": np.linalg.inv(T_world_hand).astype(np.float32),
+              "task_id": np.array([c["task_id"]], dtype=np.int64)})
     for low in cfg["encoder"]["lowdim"]:
         lo = model[0].get(f"normalizer.{low['key']}.min")
         hi = model[0].get(f"normalizer.{low['key']}.max")
@@ -155,7 +222,9 @@ def observation(c, model, chunk, action_dim, seed):
     if "lens" in c:
         t["distortion"] = np.asarray(c["lens"]["coeffs"], np.float32)
         t["distortion_model"] = np.asarray(c["lens"]["models"], np.int32)
-    return t
+    if "sensor" in c:
+        return dict(t, **frames), dict(t, **model_in)
+    return t, t
 
 
 def reference_actions(c, policy, stats, model, obs, chunk):
@@ -213,8 +282,8 @@ def main():
             subprocess.run(cmd, check=True, capture_output=True, text=True)
             model = st_io.load(model_path)
             pol = json.loads(model[1]["adapt3r.config"])["policy"]
-            obs = observation(c, model, pol["chunk_size"], pol["action_dim"], seed)
-            stages, expected = reference_actions(c, policy, stats, model, obs, pol["chunk_size"])
+            obs, obs_ref = observation(c, model, pol["chunk_size"], pol["action_dim"], seed)
+            stages, expected = reference_actions(c, policy, stats, model, obs_ref, pol["chunk_size"])
             margin = float(stages["fps_margin"][0]) if "fps_margin" in stages else float("inf")
             obs_path = os.path.join(out_dir, f"{name}.obs.safetensors")
             out_path = os.path.join(out_dir, f"{name}.out.safetensors")
@@ -222,7 +291,8 @@ def main():
             def run_cpp(threads=1, out=out_path):
                 st_io.save(obs_path, obs, {"description": f"test_policy_e2e {name}"})
                 return subprocess.run([args.adapt3r_run, "--model", model_path, "--obs", obs_path, "--out", out,
-                                       "--stages", "--threads", str(threads)], capture_output=True, text=True)
+                                       "--stages", "--threads", str(threads)] + (["--sensor"] if "sensor" in c else []),
+                                      capture_output=True, text=True)
             run = run_cpp()
             mode = "identical"
             ref_idx = stages["fps_indices"].numpy()
@@ -239,11 +309,23 @@ def main():
                     failures.append(f"{name}: FPS order differs although the margin is {margin:.1e}")
                 mode = f"injected (free-running differs, same set, margin {margin:.1e})"
                 obs["fps_indices"] = stages["fps_indices"].numpy().astype(np.int64)
+                obs_ref["fps_indices"] = obs["fps_indices"]
                 run = run_cpp()
             if run.returncode != 0:
                 failures.append(f"{name}: adapt3r-run failed: {run.stderr.strip()}")
                 continue
             got = st_io.load(out_path)[0]
+            if "sensor" in c:
+                # The model input SensorRig made, against the numpy reference's: colour within one
+                # u8 step (a rounding tie may fall the other way), depth and K to float rounding.
+                steps = np.abs(got["input_rgb"].astype(int) - obs_ref["rgb"].astype(int))
+                err_d = rel(got["input_depth_m"], obs_ref["depth"])
+                err_k = rel(got["input_intrinsics"], obs_ref["intrinsics"])
+                mode += (f"; sensor input: rgb {int((steps > 0).sum())} of {steps.size} values one step off, "
+                         f"depth {err_d:.1e}, K {err_k:.1e}")
+                if steps.max() > 1 or (steps > 0).mean() > 1e-3 or not err_d <= 1e-6 or not err_k <= 1e-6:
+                    failures.append(f"{name}: the sensor helper's model input differs from the reference's "
+                                    f"(rgb max step {steps.max()}, depth {err_d:.3g}, K {err_k:.3g})")
             out2_path = os.path.join(out_dir, f"{name}.out2.safetensors")
             run2 = run_cpp(2, out2_path)
             if run2.returncode != 0:

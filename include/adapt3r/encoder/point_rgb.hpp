@@ -12,31 +12,9 @@
 #include "adapt3r/core/index.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
+#include "adapt3r/geometry/resize.hpp"
 
 namespace adapt3r::encoder {
-
-/// One axis of torch's bilinear resize with align_corners=False and no antialiasing
-/// (F.interpolate, upsample_bilinear2d): output cell `dst` reads source cells i0 and i1 with
-/// weights l0 and l1, from src = max((dst + 0.5)·in/out − 0.5, 0) in Scalar.
-template <class Scalar>
-struct BilinearTap {
-  std::ptrdiff_t i0 = 0, i1 = 0;
-  Scalar l0 = 1, l1 = 0;
-
-  [[nodiscard]] static BilinearTap at(std::ptrdiff_t dst, std::ptrdiff_t in,
-                                      std::ptrdiff_t out) noexcept {
-    ADAPT3R_FP_CONTRACT_OFF_SCOPE
-    const Scalar scale = static_cast<Scalar>(in) / static_cast<Scalar>(out);
-    Scalar src = scale * (static_cast<Scalar>(dst) + Scalar(0.5)) - Scalar(0.5);
-    if (src < Scalar(0)) src = Scalar(0);
-    BilinearTap t;
-    t.i0 = static_cast<std::ptrdiff_t>(src);  // src >= 0: truncation is the floor
-    t.i1 = t.i0 + 1 < in ? t.i0 + 1 : in - 1;
-    t.l1 = src - static_cast<Scalar>(t.i0);
-    t.l0 = Scalar(1) - t.l1;
-    return t;
-  }
-};
 
 /// Writes, for each sampled point m, the RGB of its feature cell into out[m·stride + 0..2]:
 /// point index i (camera-major over the feature grid: i = cam·h·w + row·w + col, as the cloud is
