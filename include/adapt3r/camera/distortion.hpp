@@ -43,7 +43,9 @@ enum class DistortionModel : std::uint8_t {
 /// rs2_project_point_to_pixel applies); `undistort` inverts it by the fixed-point iteration of
 /// rs2_deproject_pixel_to_point, `undistort_iterations` times (librealsense: 10, "determined
 /// empirically"). The iteration converges for the coefficient magnitudes of RGB-D cameras;
-/// tests/camera report the round-trip error for larger ones.
+/// tests/camera report the round-trip error for larger ones. Every function here evaluates in
+/// the written order without FMA contraction, so hosts with and without FMA (aarch64, x86 with
+/// -march=native) give the same bits as the numpy references.
 template <class Scalar>
 struct Distortion {
   DistortionModel model = DistortionModel::none;
@@ -57,13 +59,15 @@ struct Distortion {
   [[nodiscard]] Scalar k3() const noexcept { return coeffs[4]; }
 
   /// Returns the radial factor 1 + k1 r^2 + k2 r^4 + k3 r^6 (Horner form).
-  [[nodiscard]] Scalar radial(Scalar r2) const noexcept {
+  [[nodiscard]] ADAPT3R_NO_FP_CONTRACT Scalar radial(Scalar r2) const noexcept {
+    ADAPT3R_FP_CONTRACT_OFF_SCOPE
     return Scalar(1) + ((k3() * r2 + k2()) * r2 + k1()) * r2;
   }
 
   /// Returns the distorted normalised point of the ideal normalised point n.
-  [[nodiscard]] Eigen::Matrix<Scalar, 2, 1> distort(
+  [[nodiscard]] ADAPT3R_NO_FP_CONTRACT Eigen::Matrix<Scalar, 2, 1> distort(
       const Eigen::Matrix<Scalar, 2, 1>& n) const noexcept {
+    ADAPT3R_FP_CONTRACT_OFF_SCOPE
     const Scalar x = n.x(), y = n.y();
     const Scalar r2 = x * x + y * y;
     const Scalar f = radial(r2);
@@ -81,8 +85,9 @@ struct Distortion {
   }
 
   /// Returns the ideal normalised point whose distortion is d (fixed-point iteration).
-  [[nodiscard]] Eigen::Matrix<Scalar, 2, 1> undistort(
+  [[nodiscard]] ADAPT3R_NO_FP_CONTRACT Eigen::Matrix<Scalar, 2, 1> undistort(
       const Eigen::Matrix<Scalar, 2, 1>& d) const noexcept {
+    ADAPT3R_FP_CONTRACT_OFF_SCOPE
     if (model == DistortionModel::none) return d;
     Scalar x = d.x(), y = d.y();
     for (int it = 0; it < undistort_iterations; ++it) {
@@ -100,8 +105,9 @@ struct Distortion {
 
  private:
   // (bx, by) + the tangential offset evaluated at (tx, ty) with radius^2 r2.
-  [[nodiscard]] Eigen::Matrix<Scalar, 2, 1> tangential(Scalar bx, Scalar by, Scalar tx, Scalar ty,
-                                                       Scalar r2) const noexcept {
+  [[nodiscard]] ADAPT3R_NO_FP_CONTRACT Eigen::Matrix<Scalar, 2, 1> tangential(
+      Scalar bx, Scalar by, Scalar tx, Scalar ty, Scalar r2) const noexcept {
+    ADAPT3R_FP_CONTRACT_OFF_SCOPE
     return {bx + Scalar(2) * p1() * tx * ty + p2() * (r2 + Scalar(2) * tx * tx),
             by + Scalar(2) * p2() * tx * ty + p1() * (r2 + Scalar(2) * ty * ty)};
   }
@@ -109,9 +115,10 @@ struct Distortion {
 
 /// Returns the continuous pixel of camera-frame point p (p.z() > 0) through `lens`.
 template <class Scalar>
-[[nodiscard]] Eigen::Matrix<Scalar, 2, 1> project_point(
+[[nodiscard]] ADAPT3R_NO_FP_CONTRACT Eigen::Matrix<Scalar, 2, 1> project_point(
     const Pinhole<Scalar>& intrinsics, const Distortion<Scalar>& lens,
     const Eigen::Matrix<Scalar, 3, 1>& p) noexcept {
+  ADAPT3R_FP_CONTRACT_OFF_SCOPE
   const Eigen::Matrix<Scalar, 2, 1> d = lens.distort({p.x() / p.z(), p.y() / p.z()});
   return {intrinsics.fx * d.x() + intrinsics.cx, intrinsics.fy * d.y() + intrinsics.cy};
 }
@@ -119,9 +126,10 @@ template <class Scalar>
 /// Returns the camera-frame point seen at continuous pixel (u, v) with depth z = depth_m.
 /// With DistortionModel::none this is exactly Pinhole::deproject (same operation order).
 template <class Scalar>
-[[nodiscard]] Eigen::Matrix<Scalar, 3, 1> deproject_pixel(const Pinhole<Scalar>& intrinsics,
-                                                          const Distortion<Scalar>& lens, Scalar u,
-                                                          Scalar v, Scalar depth_m) noexcept {
+[[nodiscard]] ADAPT3R_NO_FP_CONTRACT Eigen::Matrix<Scalar, 3, 1> deproject_pixel(
+    const Pinhole<Scalar>& intrinsics, const Distortion<Scalar>& lens, Scalar u, Scalar v,
+    Scalar depth_m) noexcept {
+  ADAPT3R_FP_CONTRACT_OFF_SCOPE
   if (lens.model == DistortionModel::none) return intrinsics.deproject(u, v, depth_m);
   const Eigen::Matrix<Scalar, 2, 1> n =
       lens.undistort({(u - intrinsics.cx) / intrinsics.fx, (v - intrinsics.cy) / intrinsics.fy});
