@@ -1,15 +1,18 @@
 #!/usr/bin/env python3
 # SPDX-License-Identifier: MIT
 """Diffusion Policy head at paper size (down_dims 256/512/1024, chunk 8) in adapt3r and in PyTorch
-(CPU), with the same weights (tools/fixtures/diffusion.py::lattice_tensor) and the same inputs, on 1
-and 2 threads, in the same run: one UNet pass and the 10-step DDIM loop (float32, and adapt3r's
-bf16/fp16 weights), plus the memory read bandwidth measured in that run (bench_diffusion's 1 GiB
-sum), against which the loop's weight traffic is compared.
+(CPU), with the same weights (tools/fixtures/diffusion.py::lattice_tensor) and the same inputs, in
+the same run: one UNet pass and the 10-step DDIM loop (float32, and adapt3r's bf16/fp16 weights).
+adapt3r: bench_diffusion on 1 and 2 threads (median of 5). PyTorch: each configuration in its own
+process (bench/peer_torch.py: 1 thread; 2 threads with OMP_WAIT_POLICY unset and PASSIVE); ratios
+are against the fastest of them. adapt3r's GFLOP/s are shown against the FMA peak and its weight
+traffic (GB/s; the loop streams every weight once per step) against the read bandwidth, both measured
+in the same run (bench/limits.py).
 
   /usr/bin/python3 bench/compare_diffusion.py BUILD_DIR     (BUILD_DIR: a Release -DADAPT3R_NATIVE=ON build)
 
-Prints a Markdown table; the load average at start and end is printed too (timings on a busy
-machine are not comparable).
+Prints a markdown section (with the load average at start and end: timings on a busy machine are
+not comparable).
 """
 import json
 import os
@@ -21,35 +24,33 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "tools"))
+sys.path.insert(0, HERE)
 
-import torch  # noqa: E402
-
-from fixtures.diffusion import lattice_tensor, PREFIX  # noqa: E402
-from reference import authors_diffusion as ad  # noqa: E402
-from reference import st_io  # noqa: E402
+import peer_torch  # noqa: E402
 
 PRECISION = {0: "float32", 1: "bf16", 2: "fp16"}
 
 
 def run_ours(build):
     exe = os.path.join(build, "bench", "diffusion", "bench_diffusion")
-    out = subprocess.run([exe, "--benchmark_format=json", "--benchmark_repetitions=5",
+    # The read bandwidth comes from bench_limits (bench/limits.py), not from bench_diffusion's own probe.
+    out = subprocess.run([exe, "--benchmark_format=json", "--benchmark_repetitions=5", "--benchmark_filter=-BM_read",
                           "--benchmark_report_aggregates_only=true"], check=True, capture_output=True, text=True)
-    res, bw = {}, {}
+    res = {}
     for b in json.loads(out.stdout)["benchmarks"]:
         if b.get("aggregate_name") != "median":
             continue
         name = b["run_name"].split("/")[0]
         fields = dict(part.split(":") for part in b["run_name"].split("/") if ":" in part)
-        threads = int(fields["threads"])
-        if name == "BM_read_bandwidth":
-            bw[threads] = b["GB/s"] / 1e9
-        else:
-            res[(name, int(fields["precision"]), threads)] = (b["real_time"], b["weight_GB/s"] / 1e9)
-    return res, bw
+        res[(name, int(fields["precision"]), int(fields["threads"]))] = (
+            b["real_time"], b["weight_GB/s"] / 1e9, b["GFLOP/s"] / 1e9)
+    return res
 
 
-def torch_model():
+def torch_model(torch):
+    from fixtures.diffusion import lattice_tensor, PREFIX
+    from reference import authors_diffusion as ad
+    from reference import st_io
     _, meta = st_io.load(os.path.join(ROOT, "tests", "data", "diffusion", "dp_paper_pass.safetensors"))
     head = json.loads(meta["head"])
     net = ad.ConditionalUnet1D(head["action_dim"], head["global_cond_dim"], head["diffusion_step_embed_dim"],
@@ -65,6 +66,7 @@ def torch_model():
 
 def inputs():
     """bench_diffusion.cpp's Inputs."""
+    from fixtures.diffusion import lattice_tensor
     return {"perc": lattice_tensor("input.z_perc", (256,)), "low": lattice_tensor("input.z_low", (128,)),
             "task": lattice_tensor("input.task", (256,)), "cond": lattice_tensor("input.cond", (512,)) * 4,
             "noise": lattice_tensor("input.noise", (8, 7)) * 4}
@@ -80,8 +82,11 @@ def time_ms(fn, reps):
     return statistics.median(samples)
 
 
-def run_torch(net, obs_proj, threads):
-    torch.set_num_threads(threads)
+def torch_worker():
+    """Runs in its own process: median ms of one UNet pass and of the DDIM loop."""
+    torch = peer_torch.worker_torch()
+    from reference import authors_diffusion as ad
+    net, obs_proj = torch_model(torch)
     x = inputs()
     sched = ad.DDIM(100)
 
@@ -97,34 +102,49 @@ def run_torch(net, obs_proj, threads):
             for t in sched.timesteps:
                 s = sched.step(net(s, t, cond), t, s)
 
-    return {"BM_unet_pass": time_ms(unet_pass, 20), "BM_dp_forward": time_ms(dp_loop, 5)}
+    peer_torch.reply({"BM_unet_pass": time_ms(unet_pass, 20), "BM_dp_forward": time_ms(dp_loop, 5)})
+
+
+WHAT = (("BM_unet_pass", "one UNet pass"), ("BM_dp_forward", "10-step DDIM loop"))
 
 
 def main():
+    if peer_torch.is_worker():
+        torch_worker()
+        return 0
+    if len(sys.argv) > 2:
+        print(__doc__)
+        return 2
     build = sys.argv[1] if len(sys.argv) > 1 else os.path.join(ROOT, "build-bench")
-    load0 = os.getloadavg()
-    ours, bw = run_ours(build)
-    net, obs_proj = torch_model()
-    theirs = {t: run_torch(net, obs_proj, t) for t in (1, 2)}
-    load1 = os.getloadavg()
-    print(f"load average at start {load0[0]:.2f}, at end {load1[0]:.2f} (1 min); torch {torch.__version__}")
-    print(f"memory read bandwidth (1 GiB sum): " + ", ".join(f"{t} thread(s) {bw[t]:.1f} GB/s" for t in sorted(bw)))
-    print()
-    print("| what | weights | threads | adapt3r ms | PyTorch ms | PyTorch / adapt3r | adapt3r Hz | weight GB/s | % of bandwidth |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for name, label in (("BM_unet_pass", "one UNet pass"), ("BM_dp_forward", "10-step DDIM loop")):
-        for threads in (1, 2):
+    report = peer_torch.Report("Diffusion Policy head (paper size, chunk 8): adapt3r vs PyTorch", build)
+    ours = run_ours(build)
+    torch_runs = peer_torch.run(__file__)
+    report.header()
+    rows = []
+    for name, label in WHAT:
+        ms = {t: ours[(name, 0, t)][0] for t in (1, 2)}
+        _, best_ms = peer_torch.best(torch_runs, lambda r: r[name])
+        rows.append([label, f"{ms[1]:.2f}", f"{ms[2]:.2f}"] + peer_torch.time_cells(torch_runs, lambda r: r[name], "{:.2f}")
+                    + [f"{best_ms / min(ms.values()):.2f}×"])
+    print("float32 weights on both sides.\n")
+    peer_torch.table(["what", "adapt3r 1 thr ms", "adapt3r 2 thr ms"] + peer_torch.time_headers("ms")
+                     + ["speed-up (torch best / adapt3r best)"], rows)
+    rows = []
+    for name, label in WHAT:
+        _, best_ms = peer_torch.best(torch_runs, lambda r: r[name])
+        for t in (1, 2):
             for p in (0, 1, 2):
-                if (name, p, threads) not in ours:
+                if (name, p, t) not in ours:
                     continue
-                ms, gbs = ours[(name, p, threads)]
-                ref = theirs[threads][name] if p == 0 else None
-                ratio = f"{ref / ms:.2f}" if ref else "–"
-                print(f"| {label} | {PRECISION[p]} | {threads} | {ms:.2f} | {ref:.2f} | {ratio} | {1e3 / ms:.1f} | "
-                      f"{gbs:.1f} | {100 * gbs / bw[threads]:.0f} % |" if ref else
-                      f"| {label} | {PRECISION[p]} | {threads} | {ms:.2f} | – | – | {1e3 / ms:.1f} | {gbs:.1f} | "
-                      f"{100 * gbs / bw[threads]:.0f} % |")
+                ms, gbs, gf = ours[(name, p, t)]
+                ratio = f"{best_ms / ms:.2f}×" if p == 0 else "–"  # PyTorch has no bf16/fp16-weight float32 path
+                rows.append([label, PRECISION[p], t, f"{ms:.2f}", f"{1e3 / ms:.1f}", ratio, f"{gf:.1f}",
+                             report.of_fma(gf, t), f"{gbs:.1f}", report.of_read(gbs, t)])
+    print("adapt3r per weight precision and thread count.\n")
+    peer_torch.table(["what", "weights", "threads", "adapt3r ms", "adapt3r Hz", "torch best / adapt3r", "GFLOP/s",
+                      "of FMA peak", "weight GB/s", "of read bandwidth"], rows)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -2,18 +2,20 @@
 # SPDX-License-Identifier: MIT
 """The whole Adapt3R encoder and its stages: adapt3r's bench_encoder beside the PyTorch reference
 (tools/reference/reference_encoder.py) on the same model and observation files
-(tests/data/encoder/e2e_reference.*: 2 cameras 128x128, hidden 60, 512 points, feat FPS), on 1
-and 2 threads, in the same run, with the GEMM peak measured in that run.
+(tests/data/encoder/e2e_reference.*: 2 cameras 128x128, hidden 60, 512 points, feat FPS), in the
+same run, with the FMA peak measured in that run (bench/limits.py) and the best GEMM measured.
+Prints a markdown section.
 
   /usr/bin/python3 bench/compare_encoder.py BUILD_DIR              # BUILD_DIR: Release, -DADAPT3R_NATIVE=ON
   /usr/bin/python3 bench/compare_encoder.py --torch-only           # PyTorch side only
   /usr/bin/python3 bench/compare_encoder.py BUILD_DIR --reps 50    # more PyTorch repetitions
 
 Ours: BUILD_DIR/bench/encoder/bench_encoder --benchmark_format=json, benchmarks named
-encoder/<stage>/threads:<t> (median of 5 repetitions, real time). PyTorch: one child process per
-thread count (OMP_NUM_THREADS and torch.set_num_threads set before the first op), float32 CPU,
-no_grad, 5 warm-up calls, then the median of --reps (>= 20) timed calls of each stage; with 2
-threads it runs twice (OMP_WAIT_POLICY active and passive) and keeps the faster per stage:
+encoder/<stage>/threads:<t> on 1 and 2 threads (median of 5 repetitions, real time). PyTorch: one
+child process per configuration (bench/peer_torch.py: 1 thread; 2 threads with OMP_WAIT_POLICY
+unset and PASSIVE; the environment set before torch is imported), float32 CPU, no_grad, 5 warm-up
+calls, then the median of --reps (>= 20) timed calls of each stage; every configuration is shown and
+the ratios are against the fastest one per stage:
 
   deproject_crop   depth mm -> m, deprojection of every pixel of both cameras (fp16 path, as the
                    authors), nearest resize, world + hand crops, zeroing, hand frame
@@ -32,9 +34,10 @@ GFLOP/s of the whole encoder use the REFERENCE FLOP count (2 x multiply-adds, fr
   attention   2 x heads x M x h        (scores and the weighted sum)
   final       heads*h x out
 BatchNorm, pooling, ReLU, NeRF, FPS (comparisons), the crops and the small task/proprio maps are
-not counted. The GEMM peak is the best of ours / Eigen / OpenBLAS at 1024^3 from
-BUILD_DIR/bench/compute/bench_gemm (bench/compare_backbone.py's definition).
-The 1-minute load average is printed before and after; figures taken at load >= 0.5 are noisy.
+not counted. "of FMA peak": against the float32 FMA peak measured by bench_limits in the same run;
+"of best GEMM measured": against the best of ours / Eigen / OpenBLAS at 1024^3 from
+BUILD_DIR/bench/compute/bench_gemm (bench/compare_backbone.py's gemm_peak).
+The load average is printed before and after; figures taken at a 1-minute load >= 0.5 are noisy.
 """
 import argparse
 import json
@@ -51,6 +54,9 @@ MODEL = os.path.join(ROOT, "tests", "data", "encoder", "e2e_reference.model.safe
 OBS = os.path.join(ROOT, "tests", "data", "encoder", "e2e_reference.obs.safetensors")
 STAGES = ("deproject_crop", "backbone_camera", "fpn_camera", "fps", "pooling", "encode")
 THREADS = (1, 2)
+
+sys.path.insert(0, HERE)
+import peer_torch  # noqa: E402
 
 
 def reference_flops(cfg):
@@ -80,10 +86,9 @@ def _median_ms(fn, reps, warmup=5):
     return statistics.median(ts)
 
 
-def torch_worker(threads, reps):
-    """Child process: times every stage with `threads` threads, prints one JSON line."""
-    import torch
-    torch.set_num_threads(threads)
+def torch_worker(reps):
+    """Child process: times every stage in its configuration, replies {stage: ms}."""
+    torch = peer_torch.worker_torch()
     sys.path.insert(0, os.path.join(ROOT, "tools"))
     from reference import reference_encoder as ref
     from reference import st_io
@@ -115,26 +120,7 @@ def torch_worker(threads, reps):
     with torch.no_grad():
         for name, fn in fns.items():
             res[name] = _median_ms(fn, reps if name not in ("fps", "encode") else max(20, reps // 2))
-    print(json.dumps({"threads": torch.get_num_threads(), "torch": torch.__version__, "ms": res}))
-
-
-def run_torch(threads, reps):
-    """Per stage, the faster of OpenMP's default (active) waiting and OMP_WAIT_POLICY=PASSIVE
-    (on a loaded 2-core machine active waiting can cost 10x); records which one won."""
-    best = None
-    for policy in (("ACTIVE", "PASSIVE") if threads > 1 else ("ACTIVE",)):
-        env = dict(os.environ, OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads), OMP_WAIT_POLICY=policy)
-        out = subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", str(threads), "--reps", str(reps)],
-                             check=True, capture_output=True, text=True, env=env)
-        r = json.loads(out.stdout.strip().splitlines()[-1])
-        r["policy"] = {s: policy for s in r["ms"]}
-        if best is None:
-            best = r
-            continue
-        for s, ms in r["ms"].items():
-            if ms < best["ms"][s]:
-                best["ms"][s], best["policy"][s] = ms, policy
-    return best
+    peer_torch.reply(res)
 
 
 def run_ours(build):
@@ -157,66 +143,60 @@ def run_ours(build):
     return res
 
 
-def load1():
-    return os.getloadavg()[0]
-
-
 def main():
+    if peer_torch.is_worker():
+        torch_worker(int(sys.argv[2]))
+        return 0
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("build", nargs="?", help="build directory with bench/encoder/bench_encoder and bench/compute/bench_gemm")
+    ap.add_argument("build", nargs="?", help="build directory with bench/encoder/bench_encoder, "
+                    "bench/compute/bench_gemm and bench/compute/bench_limits")
     ap.add_argument("--torch-only", action="store_true", help="time PyTorch only (no C++ build needed)")
     ap.add_argument("--reps", type=int, default=30, help="timed PyTorch calls per stage (>= 20; FPS and encode: half, >= 20)")
-    ap.add_argument("--worker", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.reps < 20:
         ap.error("--reps must be >= 20")
-    if args.worker is not None:
-        torch_worker(args.worker, args.reps)
-        return 0
     if not args.torch_only and not args.build:
         ap.error("BUILD_DIR is required unless --torch-only")
     sys.path.insert(0, os.path.join(ROOT, "tools"))
     from reference import st_io
     cfg = json.loads(st_io.load(MODEL)[1]["adapt3r.config"])
     flops, stage_flops = reference_flops(cfg)
-    before = load1()
+    report = peer_torch.Report("Whole Adapt3R encoder and its stages: adapt3r vs PyTorch",
+                               None if args.torch_only else args.build)
     ours, peak = {}, {}
     if not args.torch_only:
         from compare_backbone import gemm_peak
         ours = run_ours(args.build)
         peak = gemm_peak(args.build)
-    torch_res = {t: run_torch(t, args.reps) for t in THREADS}
-    after = load1()
-    noisy = " (NOISY: load >= 0.5)" if max(before, after) >= 0.5 else ""
-    print(f"torch {torch_res[1]['torch']}, cpus {os.cpu_count()}, load average (1 min) before {before:.2f}, "
-          f"after {after:.2f}{noisy}")
-    print(f"model {os.path.relpath(MODEL, ROOT)}; reference FLOPs of the encoder: {flops / 1e9:.3f} GFLOP")
-    print()
-    print("| stage | threads | ours ms | torch ms | torch / ours | torch OMP wait |")
-    print("|---|---:|---:|---:|---:|---|")
-    for t in THREADS:
-        for s in STAGES:
-            tm = torch_res[t]["ms"][s]
-            o = ours.get((s, t))
-            ratio = f"{tm / o:.2f}" if o else "n/a"
-            ostr = f"{o:.3f}" if o else "n/a"
-            print(f"| {s} | {t} | {ostr} | {tm:.3f} | {ratio} | {torch_res[t]['policy'][s].lower()} |")
-    print()
-    print("| whole encoder | threads | ms | GFLOP/s | GEMM peak GFLOP/s | of peak |")
-    print("|---|---:|---:|---:|---:|---:|")
-    for t in THREADS:
-        for who, ms in (("ours", ours.get(("encode", t))), ("torch", torch_res[t]["ms"]["encode"])):
-            if ms is None:
-                continue
-            gf = flops / (ms * 1e-3) / 1e9
-            pk = peak.get(t)
-            frac = f"{gf / pk:.0%}" if pk else "n/a"
-            print(f"| {who} | {t} | {ms:.3f} | {gf:.1f} | {pk:.1f} | {frac} |" if pk else
-                  f"| {who} | {t} | {ms:.3f} | {gf:.1f} | n/a | {frac} |")
-    print()
-    for s, f in stage_flops.items():
-        print(f"{s}: reference {f / 1e9:.3f} GFLOP per camera; torch "
-              + ", ".join(f"{t} thr {f / (torch_res[t]['ms'][s] * 1e-3) / 1e9:.1f} GFLOP/s" for t in THREADS))
+    torch_runs = peer_torch.run(__file__, [args.reps])
+    report.header(best_gemm=peak, note=f"Model {os.path.relpath(MODEL, ROOT)}; reference FLOPs of the encoder: "
+                  f"{flops / 1e9:.3f} GFLOP.")
+
+    def ms_cell(v):
+        return f"{v:.3f}" if v else "n/a"
+
+    rows = []
+    for s in STAGES:
+        o = {t: ours.get((s, t)) for t in THREADS}
+        _, best_t = peer_torch.best(torch_runs, lambda r: r[s])
+        ratio = f"{best_t / min(o.values()):.2f}×" if all(o.values()) else "n/a"
+        rows.append([s, ms_cell(o[1]), ms_cell(o[2])] + peer_torch.time_cells(torch_runs, lambda r: r[s]) + [ratio])
+    peer_torch.table(["stage", "adapt3r 1 thr ms", "adapt3r 2 thr ms"] + peer_torch.time_headers("ms")
+                     + ["torch best / adapt3r best"], rows)
+    rows = []
+    candidates = [("adapt3r", f"{t} thread" + "s" * (t > 1), t, ours.get(("encode", t))) for t in THREADS]
+    candidates += [("torch", label, threads, torch_runs[label]["encode"]) for label, threads, _ in peer_torch.CONFIGS]
+    for who, label, t, ms in candidates:
+        if ms is None:
+            continue
+        gf = flops / (ms * 1e-3) / 1e9
+        rows.append([who, label, f"{ms:.3f}", f"{gf:.1f}", report.of_fma(gf, t), peer_torch.fraction(gf, peak.get(t))])
+    peer_torch.table(["whole encoder", "configuration", "ms", "GFLOP/s", "of FMA peak", "of best GEMM measured"], rows,
+                     "llrrrr")
+    rows = [[s, f"{f / 1e9:.3f}"] + [f"{f / (torch_runs[label][s] * 1e-3) / 1e9:.1f}" for label in peer_torch.LABELS]
+            for s, f in stage_flops.items()]
+    peer_torch.table(["stage (per camera)", "reference GFLOP"] + [f"torch {label} GFLOP/s" for label in peer_torch.LABELS],
+                     rows)
     return 0
 
 

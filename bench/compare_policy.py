@@ -4,12 +4,15 @@
 PyTorch CPU (the authors' modules: tools/reference/reference_encoder.py +
 tools/reference/authors_heads.py / tools/reference/authors_diffusion.py, FPS as a vectorised torch
 loop), with the same weights (the demo model files bench_policy writes) on the same observation
-(data/sample), on 1 and 2 threads, in the same run; plus the GEMM peak of that run (bench_gemm at
-1024³, best of ours, Eigen and OpenBLAS).
+(data/sample), in the same run. adapt3r: 1 and 2 threads (median of 3). PyTorch: each configuration
+in its own process (bench/peer_torch.py: 1 thread; 2 threads with OMP_WAIT_POLICY unset and
+PASSIVE); speed-ups are against the fastest of them. adapt3r's GFLOP/s are shown against the FMA
+peak measured in the same run (bench/limits.py) and the best GEMM measured (bench_gemm at 1024³,
+best of ours, Eigen and OpenBLAS).
 
   /usr/bin/python3 bench/compare_policy.py BUILD_DIR [--heads act,baku,diffusion_policy]
 
-BUILD_DIR: a Release -DADAPT3R_NATIVE=ON build with benchmarks. Prints a markdown table.
+BUILD_DIR: a Release -DADAPT3R_NATIVE=ON build with benchmarks. Prints a markdown section.
 """
 import argparse
 import json
@@ -26,13 +29,8 @@ ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 sys.path.insert(0, HERE)
 
-import torch  # noqa: E402
-
+import peer_torch  # noqa: E402
 from compare_backbone import gemm_peak  # noqa: E402
-from reference import authors_diffusion  # noqa: E402
-from reference import authors_format as af  # noqa: E402
-from reference import authors_heads  # noqa: E402
-from reference import reference_encoder as ref  # noqa: E402
 from reference import st_io  # noqa: E402
 
 CHUNK = {"act": 10, "baku": 15, "diffusion_policy": 8}
@@ -52,6 +50,17 @@ def run_ours(build, demo_dir):
         head, threads = parts[1], int(parts[2].split(":")[1])
         res[(head, threads)] = (b["real_time"], b["GFLOP"])
     return res
+
+
+def import_torch_side():
+    """The torch-side modules, imported in the worker only: the parent process never loads torch."""
+    global torch, af, ref, authors_heads, authors_diffusion
+    peer_torch.worker_torch()
+    import torch
+    from reference import authors_diffusion
+    from reference import authors_format as af
+    from reference import authors_heads
+    from reference import reference_encoder as ref
 
 
 class TorchPolicy:
@@ -103,39 +112,56 @@ def median_ms(fn, reps, warmup=2):
     return statistics.median(t)
 
 
+def torch_worker(demo_dir, heads):
+    """Runs in its own process: the median ms of each head's whole pipeline."""
+    import_torch_side()
+    obs = st_io.load(os.path.join(ROOT, "data", "sample", "observation.safetensors"))
+    res = {}
+    for head in heads.split(","):
+        tp = TorchPolicy(head, os.path.join(demo_dir, f"demo_{head}.safetensors"))
+        res[head] = median_ms(lambda: tp(obs), 5 if head == "diffusion_policy" else 20)
+    peer_torch.reply(res)
+
+
 def main():
+    if peer_torch.is_worker():
+        torch_worker(*sys.argv[2:])
+        return 0
     ap = argparse.ArgumentParser()
     ap.add_argument("build")
     ap.add_argument("--heads", default="act,baku,diffusion_policy")
     args = ap.parse_args()
     heads = args.heads.split(",")
     demo_dir = os.path.join(args.build, "bench", "policy")
+    report = peer_torch.Report("Whole pipeline (RGB-D → action chunk): adapt3r vs PyTorch", args.build)
     ours = run_ours(args.build, demo_dir)
     peak = gemm_peak(args.build)
-    obs = st_io.load(os.path.join(ROOT, "data", "sample", "observation.safetensors"))
-    rows = []
+    torch_runs = peer_torch.run(__file__, [demo_dir, args.heads])
+    report.header(best_gemm=peak)
+    times, rates = [], []
     for head in heads:
-        tp = TorchPolicy(head, os.path.join(demo_dir, f"demo_{head}.safetensors"))
-        for threads in (1, 2):
-            torch.set_num_threads(threads)
-            reps = 5 if head == "diffusion_policy" else 20
-            t_torch = median_ms(lambda: tp(obs), reps)
-            t_ours, gflop = ours[(head, threads)]
-            rows.append((head, CHUNK[head], threads, t_ours, t_torch, gflop, peak.get(threads, float("nan"))))
-            if head == "diffusion_policy":  # adapt3r only: PyTorch has no bf16-weight float32 path to compare
-                t_bf16, _ = ours[("diffusion_policy_bf16", threads)]
-                rows.append(("diffusion_policy (bf16 weights)", CHUNK[head], threads, t_bf16, float("nan"), gflop,
-                             peak.get(threads, float("nan"))))
-    print(f"load average at the end: {os.getloadavg()[0]:.2f}; torch {torch.__version__}")
-    print("| pipeline (RGB-D → chunk) | chunk | threads | adapt3r ms | PyTorch ms | speed-up | adapt3r Hz |"
-          " GFLOP/query | adapt3r GFLOP/s | GEMM peak GFLOP/s | fraction of peak |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
-    for head, chunk, t, mo, mt, gflop, pk in rows:
-        rate = gflop / (mo * 1e-3)
-        torch_ms, ratio = (f"{mt:.2f}", f"{mt / mo:.2f}×") if mt == mt else ("–", "–")
-        print(f"| {head} | {chunk} | {t} | {mo:.2f} | {torch_ms} | {ratio} | {1e3 / mo:.1f} | {gflop:.3f} |"
-              f" {rate:.1f} | {pk:.1f} | {rate / pk:.0%} |")
+        variants = [(head, head)]
+        if head == "diffusion_policy":  # adapt3r only: PyTorch has no bf16-weight float32 path to compare
+            variants.append(("diffusion_policy (bf16 weights)", "diffusion_policy_bf16"))
+        for label, key in variants:
+            ms = {t: ours[(key, t)][0] for t in (1, 2)}
+            if key == head:
+                _, best_ms = peer_torch.best(torch_runs, lambda r: r[head])
+                theirs = peer_torch.time_cells(torch_runs, lambda r: r[head], "{:.2f}") + [f"{best_ms / min(ms.values()):.2f}×"]
+            else:
+                theirs = ["–"] * (len(peer_torch.LABELS) + 2)
+            times.append([label, CHUNK[head], f"{ms[1]:.2f}", f"{ms[2]:.2f}"] + theirs)
+            gflop = ours[(head, 1)][1]  # the float32 policy's count: the bf16 weights do the same arithmetic
+            for t in (1, 2):
+                rate = gflop / (ms[t] * 1e-3)
+                rates.append([label, t, f"{ms[t]:.2f}", f"{1e3 / ms[t]:.1f}", f"{gflop:.3f}", f"{rate:.1f}",
+                              report.of_fma(rate, t), peer_torch.fraction(rate, peak.get(t))])
+    peer_torch.table(["pipeline (RGB-D → chunk)", "chunk", "adapt3r 1 thr ms", "adapt3r 2 thr ms"]
+                     + peer_torch.time_headers("ms") + ["speed-up (torch best / adapt3r best)"], times)
+    peer_torch.table(["pipeline (RGB-D → chunk)", "threads", "adapt3r ms", "adapt3r Hz", "GFLOP/query",
+                      "adapt3r GFLOP/s", "of FMA peak", "of best GEMM measured"], rates)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

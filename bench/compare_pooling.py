@@ -2,21 +2,22 @@
 # SPDX-License-Identifier: MIT
 """One command for the attention-pooling figures (issue 6, "Must show"): our AttentionExtractor
 at the reference size (512 points x 180 channels, hidden 256, 4 heads, out 256) beside the same
-module in PyTorch CPU, and its GFLOP/s as a fraction of the GEMM peak measured in the same run,
-on 1 and 2 threads.
+module in PyTorch CPU, and its GFLOP/s as a fraction of the FMA peak and of the best GEMM measured
+in the same run, on 1 and 2 threads.
 
-  /usr/bin/python3 bench/compare_pooling.py            # configures + builds build-pool-native
+  /usr/bin/python3 bench/compare_pooling.py BUILD_DIR      # an existing Release -DADAPT3R_NATIVE=ON build
+  /usr/bin/python3 bench/compare_pooling.py                # configures + builds build-pool-native
   /usr/bin/python3 bench/compare_pooling.py --build-dir DIR --no-build
 
-Builds (unless --no-build) `bench_pooling` and `bench_gemm` in a Release + ADAPT3R_NATIVE=ON tree,
-runs them with repetitions (median of real time), runs PyTorch's module
-(tools/reference/authors_format.py, fp32, no_grad, one process per thread count with
-OMP_NUM_THREADS set before torch loads), and
-prints: time per forward, speed ratio (PyTorch time / our time; >= 1 means not slower; PyTorch
-is timed with its default OpenMP waiting and with OMP_WAIT_POLICY=PASSIVE, the faster counts), our
-GFLOP/s, the GEMM peak (best of ours / Eigen / OpenBLAS at 1024^3 from bench_gemm, same threads,
-the compute area's definition) and the fraction of it. The load average is printed before and
-after; figures taken with a 1-minute load >= 0.5 are marked as noisy.
+Builds (unless --no-build or BUILD_DIR) `bench_pooling`, `bench_gemm` and `bench_limits` in a
+Release + ADAPT3R_NATIVE=ON tree, runs them with repetitions (median of real time), runs PyTorch's
+module (tools/reference/authors_format.py, fp32, no_grad) in every configuration of
+bench/peer_torch.py, each in its own process (1 thread; 2 threads with OMP_WAIT_POLICY unset and
+PASSIVE; the environment set before torch loads), and prints a markdown section: time per forward
+of each, speed ratio (fastest PyTorch configuration / our faster time; >= 1 means not slower), our
+GFLOP/s as a fraction of the float32 FMA peak measured by bench_limits and of the best GEMM measured
+(best of ours / Eigen / OpenBLAS at 1024^3 from bench_gemm, same threads). The load average is
+printed before and after; figures taken with a 1-minute load >= 0.5 are marked as noisy.
 Needs Debian's python3-torch and Google Benchmark (libbenchmark-dev).
 """
 import argparse
@@ -28,15 +29,19 @@ import sys
 import tempfile
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+
+import peer_torch  # noqa: E402
+
 IN, HIDDEN, HEADS, OUT, POINTS = 180, 256, 4, 256, 512
 FLOPS = 2.0 * POINTS * (2 * IN * HIDDEN + 6 * HIDDEN * HIDDEN) + 4.0 * HEADS * POINTS * HIDDEN + 2.0 * HEADS * HIDDEN * OUT
 
 
-def torch_worker(threads, min_time, repetitions):
-    """Runs in a child process: times the PyTorch module, prints {"seconds": median}."""
-    import torch
-    torch.set_num_threads(threads)
+def torch_worker(min_time, repetitions):
+    """Runs in a child process: times the PyTorch module, replies the median seconds per forward."""
+    torch = peer_torch.worker_torch()
     sys.path.insert(0, os.path.join(ROOT, "tools"))
     from reference import authors_format as af
     torch.manual_seed(0)
@@ -56,26 +61,7 @@ def torch_worker(threads, min_time, repetitions):
                 if dt >= min_time:
                     break
             per_iter.append(dt / n)
-    print(json.dumps({"seconds": statistics.median(per_iter), "torch": torch.__version__,
-                      "threads": torch.get_num_threads()}))
-
-
-def run_torch(threads, min_time, repetitions):
-    """PyTorch's time with its default OpenMP waiting (spinning) and with OMP_WAIT_POLICY=PASSIVE;
-    the faster of the two is the one we compare against (spinning collapses on a busy machine)."""
-    runs = [dict(run_torch_once(threads, min_time, repetitions, policy), policy=policy or "default")
-            for policy in (None, "PASSIVE")]
-    return min(runs, key=lambda r: r["seconds"])
-
-
-def run_torch_once(threads, min_time, repetitions, wait_policy):
-    env = dict(os.environ, OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
-    if wait_policy:
-        env["OMP_WAIT_POLICY"] = wait_policy
-    out = subprocess.run([sys.executable, os.path.abspath(__file__), "--torch-worker", str(threads),
-                          "--min-time", str(min_time), "--repetitions", str(repetitions)],
-                         env=env, check=True, capture_output=True, text=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    peer_torch.reply(statistics.median(per_iter))
 
 
 def run_bench(binary, flt, min_time, repetitions):
@@ -97,47 +83,51 @@ def seconds(b):
 
 
 def main():
+    if peer_torch.is_worker():
+        return torch_worker(float(sys.argv[2]), int(sys.argv[3]))
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("build", nargs="?", help="an existing build directory (implies --no-build)")
     ap.add_argument("--build-dir", default=os.path.join(ROOT, "build-pool-native"))
     ap.add_argument("--no-build", action="store_true")
     ap.add_argument("--min-time", type=float, default=1.0)
     ap.add_argument("--repetitions", type=int, default=5)
-    ap.add_argument("--torch-worker", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
-    if args.torch_worker:
-        return torch_worker(args.torch_worker, args.min_time, args.repetitions)
 
-    b = args.build_dir
-    if not args.no_build:
+    b = args.build or args.build_dir
+    if not args.no_build and not args.build:
         subprocess.run(["cmake", "-S", ROOT, "-B", b, "-DCMAKE_BUILD_TYPE=Release", "-DADAPT3R_NATIVE=ON",
                         "-DADAPT3R_BUILD_BENCHMARKS=ON", "-DADAPT3R_BUILD_TESTS=OFF", "-DADAPT3R_BUILD_EXAMPLES=OFF"],
                        check=True, stdout=subprocess.DEVNULL)
-        subprocess.run(["cmake", "--build", b, "--target", "bench_pooling", "bench_gemm", "-j2"], check=True,
-                       stdout=subprocess.DEVNULL)
-    load_before = os.getloadavg()
+        subprocess.run(["cmake", "--build", b, "--target", "bench_pooling", "bench_gemm", "bench_limits", "-j2"],
+                       check=True, stdout=subprocess.DEVNULL)
+    report = peer_torch.Report("Attention pooling (reference size): adapt3r vs PyTorch", b)
     ours = run_bench(os.path.join(b, "bench", "encoder", "bench_pooling"), "BM_pooling_reference<float>",
                      args.min_time, args.repetitions)
     gemm = run_bench(os.path.join(b, "bench", "compute", "bench_gemm"), "<float>/M:1024/N:1024/K:1024/",
                      args.min_time, args.repetitions)
-    torch_runs = {t: run_torch(t, args.min_time, args.repetitions) for t in (1, 2)}
-    load_after = os.getloadavg()
-
-    noisy = max(load_before[0], load_after[0]) >= 0.5
-    print(f"load average before {load_before[0]:.2f}, after {load_after[0]:.2f}"
-          + ("  ** machine busy: figures are noisy, re-run on an idle machine **" if noisy else ""))
-    print(f"pooling {POINTS} x {IN} -> hidden {HIDDEN}, {HEADS} heads -> {OUT}: {FLOPS / 1e6:.1f} MFLOP per forward; "
-          f"PyTorch {torch_runs[1]['torch']}")
-    print(f"{'threads':>7} {'ours ms':>9} {'torch ms':>9} {'omp wait':>8} {'torch/ours':>10} {'ours GFLOP/s':>12} "
-          f"{'GEMM peak':>10} {'peak from':>16} {'of peak':>8}")
+    torch_runs = peer_torch.run(__file__, [args.min_time, args.repetitions])
+    o = {t: seconds(ours[f"BM_pooling_reference<float>/{t}/real_time"]) for t in (1, 2)}
+    best_gemm = {}
     for t in (1, 2):
-        o = ours[f"BM_pooling_reference<float>/{t}/real_time"]
-        ts = torch_runs[t]["seconds"]
-        peaks = {k.split("<")[0].replace("BM_", ""): 2.0 * 1024 ** 3 / seconds(v)
+        peaks = {k.split("<")[0].replace("BM_", ""): 2.0 * 1024 ** 3 / seconds(v) / 1e9
                  for k, v in gemm.items() if k.endswith(f"/t:{t}/real_time")}
-        src, peak = max(peaks.items(), key=lambda kv: kv[1])
-        gflops = FLOPS / seconds(o) / 1e9
-        print(f"{t:>7} {seconds(o) * 1e3:>9.3f} {ts * 1e3:>9.3f} {torch_runs[t]['policy']:>8} {ts / seconds(o):>10.2f} "
-              f"{gflops:>12.1f} {peak / 1e9:>10.1f} {src:>16} {gflops / (peak / 1e9):>8.1%}")
+        best_gemm[t] = max(peaks.items(), key=lambda kv: kv[1])
+    report.header(best_gemm={t: v for t, (_, v) in best_gemm.items()},
+                  note=f"Pooling {POINTS} x {IN} -> hidden {HIDDEN}, {HEADS} heads -> {OUT}: "
+                       f"{FLOPS / 1e6:.1f} MFLOP per forward.")
+    _, best_s = peer_torch.best(torch_runs)
+    peer_torch.table(["module", "adapt3r 1 thr ms", "adapt3r 2 thr ms"] + peer_torch.time_headers("ms")
+                     + ["speed ratio (torch best / adapt3r best)"],
+                     [["AttentionExtractor", f"{o[1] * 1e3:.3f}", f"{o[2] * 1e3:.3f}"]
+                      + peer_torch.time_cells(torch_runs, lambda r: r * 1e3) + [f"{best_s / min(o.values()):.2f}×"]])
+    rows = []
+    for t in (1, 2):
+        gflops = FLOPS / o[t] / 1e9
+        src, peak = best_gemm[t]
+        rows.append([t, f"{o[t] * 1e3:.3f}", f"{gflops:.1f}", report.of_fma(gflops, t), f"{peak:.1f} ({src})",
+                     peer_torch.fraction(gflops, peak)])
+    peer_torch.table(["threads", "adapt3r ms", "adapt3r GFLOP/s", "of FMA peak", "best GEMM measured GFLOP/s",
+                      "of best GEMM measured"], rows)
     return 0
 
 

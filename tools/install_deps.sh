@@ -6,7 +6,8 @@
 #   tools/install_deps.sh test    everything the test suite runs (compilers, fuzzers, PyTorch,
 #                                 the Python package's pybind11 and pytest, stb for PNG, the
 #                                 simulator's MuJoCo and HDF5)
-#   tools/install_deps.sh bench   the test set plus the benchmark peers (Open3D, PCL)
+#   tools/install_deps.sh bench   the test set plus the benchmark peers (Open3D, PCL) and matplotlib
+#                                 (bench/scaling.py's plot)
 #   tools/install_deps.sh docs    the test set plus matplotlib (tools/make_pictures.sh)
 # Idempotent and quiet when everything is present; needs root (or sudo) only to install.
 set -euo pipefail
@@ -20,7 +21,7 @@ test_pkgs=("${main_pkgs[@]}" clang clang-format libclang-rt-14-dev doctest-dev l
 case "$job" in
   main) pkgs=("${main_pkgs[@]}") ;;
   test) pkgs=("${test_pkgs[@]}") ;;
-  bench) pkgs=("${test_pkgs[@]}" python3-open3d libpcl-dev) ;;
+  bench) pkgs=("${test_pkgs[@]}" python3-open3d libpcl-dev python3-matplotlib) ;;
   docs) pkgs=("${test_pkgs[@]}" python3-matplotlib) ;;
   *) echo "usage: $0 main|test|bench|docs" >&2; exit 2 ;;
 esac

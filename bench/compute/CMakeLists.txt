@@ -24,3 +24,7 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
 endif()
 
 adapt3r_add_benchmark(bench_thread_pool bench_thread_pool.cpp LIBS Threads::Threads)
+
+# The hardware limits of the machine (float32 FMA peak, memory read bandwidth) that bench/limits.py
+# reads for the compare_*.py scripts' "of FMA peak" / "of read bandwidth" columns.
+adapt3r_add_benchmark(bench_limits bench_limits.cpp LIBS Threads::Threads)
