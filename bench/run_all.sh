@@ -53,7 +53,7 @@ for s in $sections; do
   case "$s" in
     limits) $py bench/limits.py "$build" ;;
     ort) $py bench/compare_ort.py "$build" ;;
-    fps) $py bench/compare_fps.py ;;
+    fps) echo "## Farthest point sampling (bench/compare_fps.py)"; echo; $py bench/compare_fps.py ;;
     scaling) $py bench/scaling.py "$build" ;;
     *) $py "bench/compare_$s.py" "$build" ;;
   esac >> "$out"
