@@ -131,26 +131,27 @@ TEST_CASE("normalize_input: equals PyTorch's (u8/255 - mean)/std bit for bit, pe
   }
 }
 
+// The small cameras in Scalar against the fixture's outputs of that precision (`suffix`).
+template <class Scalar>
+void check_small(adapt3r::model::WeightStore& ws, const Case& k, const char* suffix, double tol) {
+  std::vector<Scalar> l1, out;
+  run_case<Scalar>(ws, k.type, "small", k.small_h, k.small_w, 2, l1, out);
+  const double e_l1 = rel_error(l1, tensor<Scalar>(ws, std::string("small.layer1") + suffix));
+  const double e_fpn = rel_error(out, tensor<Scalar>(ws, std::string("small.fpn") + suffix));
+  MESSAGE(std::string(k.file) << (sizeof(Scalar) == 4 ? " float32" : " float64")
+                              << " max abs error / max abs: layer1 " << e_l1 << ", fpn " << e_fpn);
+  CHECK(e_l1 <= tol);
+  CHECK(e_fpn <= tol);
+}
+
 TEST_CASE(
     "backbone: stem + layer1 + FPN match PyTorch in float32 and float64 (two small cameras)") {
   for (const Case& k : kCases) {
     const std::string name = k.file;
     CAPTURE(name);
     auto ws = fixture(k);
-    std::vector<float> l1, out;
-    run_case<float>(ws, k.type, "small", k.small_h, k.small_w, 2, l1, out);
-    const double e_l1 = rel_error(l1, tensor<float>(ws, "small.layer1"));
-    const double e_fpn = rel_error(out, tensor<float>(ws, "small.fpn"));
-    MESSAGE(name << " float32 max abs error / max abs: layer1 " << e_l1 << ", fpn " << e_fpn);
-    CHECK(e_l1 <= 1e-5);
-    CHECK(e_fpn <= 1e-5);
-    std::vector<double> l1d, outd;
-    run_case<double>(ws, k.type, "small", k.small_h, k.small_w, 2, l1d, outd);
-    const double d_l1 = rel_error(l1d, tensor<double>(ws, "small.layer1_f64"));
-    const double d_fpn = rel_error(outd, tensor<double>(ws, "small.fpn_f64"));
-    MESSAGE(name << " float64 max abs error / max abs: layer1 " << d_l1 << ", fpn " << d_fpn);
-    CHECK(d_l1 <= 1e-12);
-    CHECK(d_fpn <= 1e-12);
+    check_small<float>(ws, k, "", 1e-5);
+    check_small<double>(ws, k, "_f64", 1e-12);
   }
 }
 
