@@ -223,10 +223,8 @@ Result<std::vector<std::byte>> sensor_observation(const std::string& path, std::
   r.push_back(w.add<float>("depth", {n, H, W}, rig.depth_m()));
   r.push_back(w.add<float>("intrinsics", {n, 3, 3}, rig.intrinsics()));
   if (!rig.distortion().empty()) {
-    Observation view;
-    rig.fill(view);
     std::vector<std::int32_t> codes(n);
-    for (std::size_t c = 0; c < n; ++c) codes[c] = rs2_distortion_code(view.distortion_model[c]);
+    for (std::size_t c = 0; c < n; ++c) codes[c] = rs2_distortion_code(rig.camera(c).lens().model);
     r.push_back(w.add<float>("distortion", {n, 5}, rig.distortion()));
     r.push_back(
         w.add<std::int32_t>("distortion_model", {n}, Span<const std::int32_t>(codes.data(), n)));
