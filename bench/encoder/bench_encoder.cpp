@@ -119,15 +119,16 @@ void BM_fpn_camera(benchmark::State& state) {
   }
 }
 
+// As the encoder runs it: the workspace's pool splits the cloud (sample(..., pool)).
 void BM_fps(benchmark::State& state) {
-  const auto w = workspace(1);
+  const auto w = workspace(static_cast<int>(state.range(0)));
   const auto feats = w.features();
   const std::ptrdiff_t N = static_cast<std::ptrdiff_t>(w.mask().size()), D = 60, M = 512;
   sampling::FarthestPointSampler<float> sampler(N, 30);
   std::vector<std::int64_t> idx(M);
   for (auto _ : state) {
     auto r = sampler.sample(sampling::PointsView<float>(feats.data(), N, 30, D, 1), M,
-                            Span<std::int64_t>(idx));
+                            Span<std::int64_t>(idx), {}, {}, w.pool());
     benchmark::DoNotOptimize(r.written);
   }
 }

@@ -9,6 +9,7 @@
 #include <random>
 #include <vector>
 
+#include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/sampling/farthest_point_sampler.hpp"
 #include "naive_fps.hpp"
 
@@ -56,6 +57,31 @@ void run_adapt3r(benchmark::State& state, std::ptrdiff_t n, std::ptrdiff_t count
   set_counters(state, n, count, dims);
 }
 
+// One cloud split over a pool's threads (FarthestPointSampler::sample(..., pool)); the indices
+// are checked against the one-thread call before timing. Timed in real time (UseRealTime).
+void run_adapt3r_pool(benchmark::State& state, std::ptrdiff_t n, std::ptrdiff_t count,
+                      std::ptrdiff_t dims, std::ptrdiff_t stride, int threads) {
+  const std::vector<float> pts = cloud<float>(n, stride, 1234u);
+  FarthestPointSampler<float> fps(n, dims);
+  adapt3r::ThreadPool pool(threads);
+  std::vector<std::int64_t> idx(static_cast<std::size_t>(count)), one(idx.size());
+  const PointsView<float> view(pts.data(), n, dims, stride);
+  if (!fps.sample(view, count, Span<std::int64_t>(one)).ok() ||
+      !fps.sample(view, count, Span<std::int64_t>(idx), {}, {}, &pool).ok() || idx != one) {
+    state.SkipWithError("the pooled sampler's indices differ from the one-thread ones");
+    return;
+  }
+  int used = 1;
+  for (auto _ : state) {
+    const FpsResult r = fps.sample(view, count, Span<std::int64_t>(idx), {}, {}, &pool);
+    used = r.threads;
+    benchmark::DoNotOptimize(idx.data());
+    benchmark::ClobberMemory();
+  }
+  set_counters(state, n, count, dims);
+  state.counters["threads_used"] = static_cast<double>(used);
+}
+
 template <class Scalar>
 void run_naive(benchmark::State& state, std::ptrdiff_t n, std::ptrdiff_t count, std::ptrdiff_t dims,
                std::ptrdiff_t stride) {
@@ -75,6 +101,8 @@ void BM_fps_2048_512_d30_adapt3r(benchmark::State& s) {
   run_adapt3r<float>(s, 2048, 512, 30, 60, FpsPath::automatic);
 }
 void BM_fps_2048_512_d30_naive(benchmark::State& s) { run_naive<float>(s, 2048, 512, 30, 60); }
+void BM_fps_2048_512_d30_pool1(benchmark::State& s) { run_adapt3r_pool(s, 2048, 512, 30, 60, 1); }
+void BM_fps_2048_512_d30_pool2(benchmark::State& s) { run_adapt3r_pool(s, 2048, 512, 30, 60, 2); }
 void BM_fps_2048_512_d30_adapt3r_double(benchmark::State& s) {
   run_adapt3r<double>(s, 2048, 512, 30, 60, FpsPath::automatic);
 }
@@ -110,6 +138,8 @@ void BM_fps_131072_4096_d3_naive(benchmark::State& s) { run_naive<float>(s, 1310
 
 BENCHMARK(BM_fps_2048_512_d30_adapt3r)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_fps_2048_512_d30_naive)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_fps_2048_512_d30_pool1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_fps_2048_512_d30_pool2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_fps_2048_512_d30_adapt3r_double)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_fps_2048_512_d30_naive_double)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_fps_2048_512_d3_adapt3r)->Unit(benchmark::kMillisecond);

@@ -600,6 +600,92 @@ TEST_CASE("fps batch: several clouds on a thread pool equal one-by-one sampling"
                      Span<FpsResult>(inline_res)) == Status::invalid_argument);
 }
 
+TEST_CASE_TEMPLATE(
+    "fps: one cloud split over a thread pool returns the one-thread indices, radii and "
+    "distances",
+    Scalar, float, double) {
+  using Sampler = FarthestPointSampler<Scalar>;
+  adapt3r::ThreadPool pool2(2), pool3(3);
+  struct Case {
+    const char* name;
+    Cloud<Scalar> cloud;
+  };
+  // Sizes straddle whole blocks, dimensions cover the 4- and 8-vector blocks and D = 3; the
+  // lattice has many exactly tied distances and a repeat tail (only 3^4 distinct points).
+  std::vector<Case> cases;
+  cases.push_back({"uniform 2048 x 30", fps_test::uniform<Scalar>(2048, 30, 7u)});
+  cases.push_back({"clustered 3001 x 8", fps_test::clustered<Scalar>(3001, 8, 8u)});
+  cases.push_back({"uniform 6000 x 3", fps_test::uniform<Scalar>(6000, 3, 9u)});
+  cases.push_back({"lattice 4100 x 4", fps_test::int_lattice<Scalar>(4100, 4, 10u, 1)});
+  for (const Case& k : cases) {
+    const Cloud<Scalar>& c = k.cloud;
+    CAPTURE(k.name);
+    REQUIRE(c.n * c.dims >= Sampler::kParallelMinWork);
+    std::vector<std::uint8_t> mask(static_cast<std::size_t>(c.n), 0);
+    mask[5] = mask[static_cast<std::size_t>(c.n / 2)] = mask[static_cast<std::size_t>(c.n - 1)] = 1;
+    const std::int64_t seeds[] = {3, static_cast<std::int64_t>(c.n - 7)};
+    for (int variant = 0; variant < 4; ++variant) {
+      CAPTURE(variant);
+      FpsOptions o;
+      o.path = FpsPath::brute_force;
+      if (variant == 1) o.tie_rule = TieRule::highest_index;
+      if (variant == 2) o.exclude = Span<const std::uint8_t>(mask.data(), mask.size());
+      if (variant == 3) o.seeds = Span<const std::int64_t>(seeds, 2);
+      const std::ptrdiff_t count = 600;
+      Sampler fps(c.n, c.dims);
+      Indices one(count), two(count), three(count);
+      std::vector<Scalar> radii1(count), radii2(count), dist1(static_cast<std::size_t>(c.n)),
+          dist2(static_cast<std::size_t>(c.n));
+      const FpsResult r1 = fps.sample(view(c), count, Span<std::int64_t>(one), o,
+                                      {Span<Scalar>(radii1), Span<Scalar>(dist1)});
+      const FpsResult r2 = fps.sample(view(c), count, Span<std::int64_t>(two), o,
+                                      {Span<Scalar>(radii2), Span<Scalar>(dist2)}, &pool2);
+      const FpsResult r3 = fps.sample(view(c), count, Span<std::int64_t>(three), o, {}, &pool3);
+      REQUIRE(r1.ok());
+      REQUIRE(r2.ok());
+      REQUIRE(r3.ok());
+      CHECK(r1.threads == 1);
+      CHECK(r2.threads == 2);
+      CHECK(r3.threads == 3);
+      CHECK(two == one);
+      CHECK(three == one);
+      CHECK(r2.distinct_found == r1.distinct_found);
+      CHECK(r3.distinct_found == r1.distinct_found);
+      CHECK(radii2 == radii1);
+      CHECK(dist2 == dist1);
+      if (variant == 0) CHECK(one == dgl_fps(c, count));
+    }
+  }
+}
+
+TEST_CASE("fps: the thread pool is not used where it cannot help or does not apply") {
+  adapt3r::ThreadPool pool(2);
+  const Cloud<float> small = fps_test::uniform<float>(500, 30, 11u);   // below kParallelMinWork
+  const Cloud<float> pruned = fps_test::uniform<float>(6000, 3, 12u);  // automatic: pruned
+  FarthestPointSampler<float> fps(6000, 30);
+  Indices idx(64);
+  FpsResult r = fps.sample(view(small), 64, Span<std::int64_t>(idx), {}, {}, &pool);
+  REQUIRE(r.ok());
+  CHECK(r.threads == 1);
+  CHECK(idx == dgl_fps(small, 64));
+  r = fps.sample(view(pruned), 64, Span<std::int64_t>(idx), {}, {}, &pool);
+  REQUIRE(r.ok());
+  CHECK(r.path == FpsPath::pruned);
+  CHECK(r.threads == 1);
+  FpsOptions cuda;
+  cuda.tie_rule = TieRule::cuda_blocks;
+  cuda.path = FpsPath::brute_force;
+  r = fps.sample(view(pruned), 64, Span<std::int64_t>(idx), cuda, {}, &pool);
+  REQUIRE(r.ok());
+  CHECK(r.threads == 1);
+  adapt3r::ThreadPool alone(1);
+  FpsOptions brute;
+  brute.path = FpsPath::brute_force;
+  r = fps.sample(view(pruned), 64, Span<std::int64_t>(idx), brute, {}, &alone);
+  REQUIRE(r.ok());
+  CHECK(r.threads == 1);
+}
+
 TEST_CASE("fps: a prefix metric wider than the view is invalid_argument, not a read past the row") {
   const Cloud<float> c = fps_test::uniform<float>(50, 3, 1u);
   FarthestPointSampler<float, SquaredL2Prefix> fps(50, 8, SquaredL2Prefix{4});

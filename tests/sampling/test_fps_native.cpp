@@ -12,6 +12,7 @@
 #include <new>
 #include <vector>
 
+#include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/sampling/farthest_point_sampler.hpp"
 #include "fps_oracle.hpp"
 
@@ -72,6 +73,16 @@ TEST_CASE_TEMPLATE(
     CHECK(run(c, 512, FpsPath::brute_force) == plain);
     CHECK(run(c, 512, FpsPath::generic) == plain);
     if (dims == 3) CHECK(run(c, 512, FpsPath::pruned) == plain);
+    if (dims == 30) {  // the cloud split over two threads (sample(..., pool))
+      adapt3r::ThreadPool pool(2);
+      FarthestPointSampler<Scalar> split(2048, dims);
+      Indices pooled(512);
+      const FpsResult r = split.sample(PointsView<Scalar>(c.data.data(), 2048, dims, dims), 512,
+                                       Span<std::int64_t>(pooled), {}, {}, &pool);
+      REQUIRE(r.ok());
+      CHECK(r.threads == 2);
+      CHECK(pooled == plain);
+    }
 
     FarthestPointSampler<Scalar, SquaredL2Fused> fma_sampler(2048, dims);
     Indices idx(512);
@@ -105,6 +116,7 @@ TEST_CASE_TEMPLATE("fps native: sample() allocates nothing on any path", Scalar,
   FpsOutputs<Scalar> out;
   out.radii = Span<Scalar>(radii.data(), radii.size());
   out.distances = Span<Scalar>(dist.data(), dist.size());
+  adapt3r::ThreadPool pool(2);
 
   {  // the counter sees allocations, so a silent pass below means none happened
     const long start = adapt3r::test::allocation_count();
@@ -128,6 +140,9 @@ TEST_CASE_TEMPLATE("fps native: sample() allocates nothing on any path", Scalar,
   all_ok &=
       fps.sample(PointsView<Scalar>(c30.data.data(), 2048, 30, 60), 512, Span<std::int64_t>(idx))
           .ok();
+  all_ok &= fps.sample(PointsView<Scalar>(c30.data.data(), 2048, 30, 60), 512,
+                       Span<std::int64_t>(idx), {}, {}, &pool)
+                .ok();
   all_ok &=
       cosine.sample(PointsView<Scalar>(c30.data.data(), 2048, 30, 60), 64, Span<std::int64_t>(idx))
           .ok();

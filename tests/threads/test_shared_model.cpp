@@ -194,6 +194,26 @@ SharedCase make_fps_case() {
           }};
 }
 
+// One shared 2048 x 30 cloud (the reference's feat-mode size), split over the pool's threads
+// inside one sampler call when there is a pool: the round-by-round exchange of
+// FarthestPointSampler::sample(..., pool), and its fall-back to one thread when a participant
+// stalls (four threads with their own pools oversubscribe this 2-core machine).
+SharedCase make_fps_split_case() {
+  constexpr Index n = 2048, dims = 30;
+  std::mt19937 rng(20261223u);
+  auto xyz = std::make_shared<const std::vector<float>>(
+      test::random_vector<float>(static_cast<std::size_t>(n * dims), rng));
+  return {"FPS of one 2048 x 30 cloud split over the pool", [xyz](ThreadPool* pool) {
+            const Index count = 512;
+            sampling::FarthestPointSampler<float> fps(n, dims);
+            std::vector<std::int64_t> idx(static_cast<std::size_t>(count));
+            const sampling::FpsResult r =
+                fps.sample(sampling::PointsView<float>(xyz->data(), n, dims, dims), count,
+                           test::span(idx), sampling::FpsOptions{}, {}, pool);
+            return bytes_of(r.status, idx);
+          }};
+}
+
 /// A whole Policy (encoder + `head`, demo weights, 64×64 cameras, 128 points) shared by every
 /// thread; each call makes its own PolicyWorkspace, which owns a 2-thread pool when the harness
 /// gives the thread one (the Policy's pools are per workspace, never shared).
@@ -236,6 +256,7 @@ std::vector<SharedCase> shared_cases() {
   cases.push_back(make_extractor_case<float>("pooling_heads8_final_ln.safetensors"));
   cases.push_back(make_extractor_case<double>("pooling_heads8_final_ln.safetensors"));
   cases.push_back(make_fps_case());
+  cases.push_back(make_fps_split_case());
   cases.push_back(make_policy_case("act"));
   cases.push_back(make_policy_case("baku"));
   return cases;
@@ -289,7 +310,7 @@ std::vector<int> mismatches_when_shared(const std::vector<SharedCase>& cases, in
 }
 
 constexpr int kThreads = 4;
-constexpr int kRounds = 7;  // with 7 cases: each thread runs every model once, 4 runs per model
+constexpr int kRounds = 8;  // with 8 cases: each thread runs every model once, 4 runs per model
 
 void check_all(Pools pools) {
   const std::vector<SharedCase> cases = shared_cases();

@@ -17,6 +17,15 @@
 #include "adapt3r/core/index.hpp"
 #include "adapt3r/core/result.hpp"
 
+// Worker placement (see ThreadPool): Linux with the GNU scheduling extensions (sched_getcpu,
+// cpu_set_t), unless ADAPT3R_THREAD_POOL_NO_PLACEMENT is defined.
+#if defined(__linux__) && defined(_GNU_SOURCE) && !defined(ADAPT3R_THREAD_POOL_NO_PLACEMENT)
+#  include <sched.h>
+#  define ADAPT3R_THREAD_POOL_PLACEMENT 1
+#else
+#  define ADAPT3R_THREAD_POOL_PLACEMENT 0
+#endif
+
 namespace adapt3r {
 
 /// A fixed set of worker threads that run `parallel_for` jobs; the calling thread takes part.
@@ -32,6 +41,14 @@ namespace adapt3r {
 /// blocking on a condition variable, so the dispatches of consecutive layers do not each pay
 /// a wake-up; an idle pool sleeps. The caller waits for the workers the same way.
 ///
+/// Placement (Linux): a worker that starts a job on the CPU the dispatching thread was on moves
+/// itself to the other CPUs the process had when the pool was made (sched_setaffinity; never
+/// outside that set, nothing if it is a single CPU). A polling worker that lands on the caller's
+/// CPU (a condition-variable wake-up often puts it there) is never migrated by the scheduler,
+/// being always cache-hot, and short jobs then ran one share after the other: two 19 µs tasks
+/// took 42 µs, 22 µs with the move (docs/compute.md). Define ADAPT3R_THREAD_POOL_NO_PLACEMENT to
+/// leave placement to the scheduler alone. Placement never changes results, only speed.
+///
 /// Thread-safety: one parallel_for at a time per pool (calls from several threads are
 /// serialised by an internal lock; a task must not call parallel_for on its own pool).
 /// Lifetime: the destructor joins the workers; no job may be running.
@@ -46,6 +63,14 @@ class ThreadPool {
     if (n_threads <= 0) n_threads = static_cast<int>(std::thread::hardware_concurrency());
     if (n_threads <= 1) return;
     state_.reset(new (std::nothrow) State);
+#if ADAPT3R_THREAD_POOL_PLACEMENT
+    if (state_) {
+      CPU_ZERO(&state_->process_cpus);
+      state_->placement =
+          sched_getaffinity(0, sizeof state_->process_cpus, &state_->process_cpus) == 0 &&
+          CPU_COUNT(&state_->process_cpus) > 1;
+    }
+#endif
     workers_.reset(new (std::nothrow) std::thread[to_size(n_threads - 1)]);
     if (!state_ || !workers_) {
       state_.reset();
@@ -137,6 +162,11 @@ class ThreadPool {
     std::atomic<unsigned> generation{0};
     std::atomic<int> remaining{0};
     bool stop = false;
+#if ADAPT3R_THREAD_POOL_PLACEMENT
+    bool placement = false;  // the process may run on more than one CPU
+    int caller_cpu = -1;     // where the current job was dispatched from
+    cpu_set_t process_cpus;  // the CPUs the process had when the pool was made
+#endif
   };
 
   bool spawn(int index) noexcept {
@@ -152,6 +182,19 @@ class ThreadPool {
 #endif
     ++n_workers_;
     return true;
+  }
+
+  // Placement (class comment): off the dispatching thread's CPU, within the process's CPUs.
+  static void keep_off_caller_cpu(const State* s) noexcept {
+#if ADAPT3R_THREAD_POOL_PLACEMENT
+    const int cpu = s->caller_cpu;
+    if (!s->placement || cpu < 0 || cpu >= CPU_SETSIZE || sched_getcpu() != cpu) return;
+    cpu_set_t target = s->process_cpus;
+    CPU_CLR(static_cast<std::size_t>(cpu), &target);
+    if (CPU_COUNT(&target) > 0) (void)sched_setaffinity(0, sizeof target, &target);
+#else
+    (void)s;
+#endif
   }
 
   static void run_share(State* s, int p) noexcept {
@@ -180,7 +223,10 @@ class ThreadPool {
         gen = s->generation.load(std::memory_order_acquire);
       }
       seen = gen;
-      if (index < s->n_active) run_share(s, index);
+      if (index < s->n_active) {
+        keep_off_caller_cpu(s);
+        run_share(s, index);
+      }
       if (s->remaining.fetch_sub(1, std::memory_order_acq_rel) == 1) {
         std::lock_guard<std::mutex> lock(s->mutex);
         s->done.notify_one();
@@ -206,6 +252,9 @@ class ThreadPool {
       // Every worker checks in, even the idle ones, so a job's state is never overwritten while
       // a slow worker is still reading it.
       s->remaining.store(n_part - 1, std::memory_order_relaxed);
+#if ADAPT3R_THREAD_POOL_PLACEMENT
+      if (s->placement) s->caller_cpu = sched_getcpu();
+#endif
       s->generation.fetch_add(1, std::memory_order_release);
     }
     s->wake.notify_all();

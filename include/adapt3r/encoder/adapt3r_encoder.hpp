@@ -460,7 +460,7 @@ class Adapt3REncoder {
               ? sampling::PointsView<Scalar>(w.features_.data(), N, c.fps_dims(), D, 1)
               : sampling::PointsView<Scalar>(w.points_hand_.data(), N, 3, 3, 1);
       const sampling::FpsResult r =
-          w.sampler_.sample(pts, M, Span<std::int64_t>(w.fps_idx_.data(), n(M)), fo);
+          w.sampler_.sample(pts, M, Span<std::int64_t>(w.fps_idx_.data(), n(M)), fo, {}, w.pool_);
       if (!r.ok()) return r.status;
     }
     for (Index m = 0; m < M; ++m) {

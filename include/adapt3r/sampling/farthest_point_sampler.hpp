@@ -31,8 +31,12 @@
 //
 // Paths (FpsPath, chosen by `automatic` from the metric, dimension and size; all exact):
 //  * brute_force — separable metrics (SquaredL2, SquaredL2Prefix, L1, ...): the cloud is copied
-//    once per call into a structure-of-arrays workspace, then one fused pass per sample updates
-//    the distances and finds the argmax, vectorised across points by the compiler (no intrinsics).
+//    once per call into a blocked workspace (blocks of 64-128 points, column by column), then one
+//    fused pass per sample updates the distances and takes their maximum, vectorised across
+//    points by the compiler (no intrinsics), and a short scan finds where the maximum is. Given a
+//    ThreadPool, the points are split into contiguous block ranges, one per participant, which
+//    exchange their maxima after each sample and combine them in participant order, so the
+//    indices are the one-thread ones exactly.
 //  * pruned — separable metrics at D <= 4 (automatic from 2048 points): a grid split into
 //    buckets with bounding boxes; a bucket whose largest distance cannot shrink (its box lower
 //    bound, computed in the same arithmetic, is >= that distance) is skipped. Indices identical
@@ -42,7 +46,10 @@
 // Allocation, errors, threads: the constructor allocates the workspace for at most `max_points`
 // rows of at most `max_dims` used columns; sample() never allocates and never throws, and
 // reports bad arguments as Status::invalid_argument (writing pad values). One sampler per
-// thread: sample() mutates the workspace. See fps_batch.hpp for several clouds on several threads.
+// thread: sample() mutates the workspace. sample(..., pool) runs one cloud on up to
+// kMaxParticipants of the pool's threads (brute force with the lowest- or highest-index rule, and
+// at least kParallelMinWork coordinates; everything else runs on the caller); it must not be
+// called from inside a job of that pool. See fps_batch.hpp for several clouds on several threads.
 #pragma once
 
 #include <Eigen/Core>
@@ -54,12 +61,14 @@
 #include <type_traits>
 #include <utility>
 
+#include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/index.hpp"
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/core/status.hpp"
 #include "adapt3r/sampling/detail/fps_buckets.hpp"
+#include "adapt3r/sampling/detail/fps_exchange.hpp"
 #include "adapt3r/sampling/detail/fps_kernels.hpp"
 #include "adapt3r/sampling/metrics.hpp"
 #include "adapt3r/sampling/point_view.hpp"
@@ -142,6 +151,8 @@ struct [[nodiscard]] FpsResult {
   std::ptrdiff_t written = 0;
   /// The path that ran (never automatic on success).
   FpsPath path = FpsPath::automatic;
+  /// Threads that ran the sampling loop: 1, or the participants of sample(..., pool).
+  int threads = 1;
   [[nodiscard]] bool ok() const noexcept { return status == Status::ok; }
 };
 
@@ -164,6 +175,14 @@ class FarthestPointSampler {
   /// ... and at least this many points (measured crossover on uniform, clustered, planar and
   /// zero-masked clouds, bench/RESULTS.md; below it brute force is as fast or faster).
   static constexpr std::ptrdiff_t kPrunedMinPoints = 2048;
+  /// sample(..., pool) uses at most this many of the pool's threads ...
+  static constexpr int kMaxParticipants = 4;
+  /// ... and only for clouds of at least this many points × columns: below it, a round's
+  /// exchange (~0.1-0.3 µs) costs more than the split saves (2048 × 30 takes ~1.7 µs a sample).
+  static constexpr std::ptrdiff_t kParallelMinWork = 16384;
+  /// ... and finishes on one thread once a participant has stalled (waited beyond a spin) in
+  /// this many rounds, which is what an oversubscribed machine does to every round.
+  static constexpr int kStallsBeforeOneThread = 8;
 
   /// A sampler for clouds of up to `max_points` rows with up to `max_dims` columns used by the
   /// metric, owning its buffers (one block of workspace_size(max_points, max_dims)). Never
@@ -207,8 +226,11 @@ class FarthestPointSampler {
   /// @param points rows = points; the metric sees RowViews of them.
   /// @param count samples wanted; may exceed N (the extra entries follow `on_exhausted`).
   /// @param out_indices at least `count` entries.
+  /// @param pool optional: the brute-force path splits the cloud over its threads (header
+  ///        comment); the indices, radii and distances do not depend on it.
   FpsResult sample(PointsView<Scalar> points, std::ptrdiff_t count, Span<std::int64_t> out_indices,
-                   const FpsOptions& options = {}, FpsOutputs<Scalar> outputs = {}) noexcept {
+                   const FpsOptions& options = {}, FpsOutputs<Scalar> outputs = {},
+                   ThreadPool* pool = nullptr) noexcept {
     FpsResult result;
     const std::ptrdiff_t n = points.rows();
     const auto fail = [&](Status s) noexcept {
@@ -299,37 +321,54 @@ class FarthestPointSampler {
       }
     }
     if (path != FpsPath::pruned) mark_excluded(points, dims, options, check_finite);
+    const int participants = parallel_participants(pool, path, n, dims, options);
     if constexpr (kSeparable) {
-      if (path == FpsPath::brute_force) fill_soa_identity(points, dims);
+      // With several participants each fills its own blocks, into its own core's cache.
+      if (path == FpsPath::brute_force && participants == 1)
+        fill_blocks(points, dims, 0, block_count(n, dims));
     }
     result.path = path;
 
-    // The sampling loop, shared by the paths through apply().
+    // The sampling loop, shared by the paths through `apply(s, first)`; with several
+    // participants each runs it (same control flow, same `best`), and only the writer writes.
     const Scalar inf = std::numeric_limits<Scalar>::infinity();
-    detail::RangeMax<Scalar> best{Scalar(-1), -1};
-    std::ptrdiff_t i = 0;
-    for (; i < n_initial; ++i) {
-      const std::ptrdiff_t s = initial(i);
-      out_indices[to_size(i)] = static_cast<std::int64_t>(s);
-      if (!outputs.radii.empty()) outputs.radii[to_size(i)] = inf;
-      if (i + 1 < count || !outputs.distances.empty()) {
-        best = apply(path, points, dims, s, i == 0, options);
+    const auto run_loop = [&](auto&& apply_sample, bool writer) noexcept {
+      detail::RangeMax<Scalar> best{Scalar(-1), -1};
+      std::ptrdiff_t i = 0;
+      for (; i < n_initial; ++i) {
+        const std::ptrdiff_t s = initial(i);
+        if (writer) {
+          out_indices[to_size(i)] = static_cast<std::int64_t>(s);
+          if (!outputs.radii.empty()) outputs.radii[to_size(i)] = inf;
+        }
+        if (i + 1 < count || !outputs.distances.empty()) best = apply_sample(s, i == 0);
       }
+      while (i < count) {
+        if (best.pos < 0 || !(best.value > Scalar(0))) return LoopEnd{i, best, true};
+        if (writer) {
+          out_indices[to_size(i)] = static_cast<std::int64_t>(best.pos);
+          if (!outputs.radii.empty()) outputs.radii[to_size(i)] = best.value;
+        }
+        ++i;
+        // The last sample only matters for the final distance field.
+        if (i < count || !outputs.distances.empty()) best = apply_sample(best.pos, false);
+      }
+      return LoopEnd{i, best, false};
+    };
+    LoopEnd end{0, {Scalar(-1), -1}, false};
+    result.threads = participants;
+    if (participants > 1) {
+      end = run_parallel(*pool, participants, points, dims, options, run_loop);
+    } else {
+      end = run_loop(
+          [&](std::ptrdiff_t s, bool first) noexcept {
+            return apply(path, points, dims, s, first, options);
+          },
+          true);
     }
-    bool exhausted = false;
-    while (i < count) {
-      if (best.pos < 0 || !(best.value > Scalar(0))) {
-        exhausted = true;
-        break;
-      }
-      out_indices[to_size(i)] = static_cast<std::int64_t>(best.pos);
-      if (!outputs.radii.empty()) outputs.radii[to_size(i)] = best.value;
-      ++i;
-      // The last sample only matters for the final distance field.
-      if (i < count || !outputs.distances.empty()) {
-        best = apply(path, points, dims, best.pos, false, options);
-      }
-    }
+    const detail::RangeMax<Scalar> best = end.best;
+    const std::ptrdiff_t i = end.taken;
+    const bool exhausted = end.exhausted;
     result.distinct_found = i;
     result.written = count;
     if (exhausted) {
@@ -360,13 +399,20 @@ class FarthestPointSampler {
   template <class Derived>
   FpsResult sample(const Eigen::DenseBase<Derived>& points, std::ptrdiff_t count,
                    Span<std::int64_t> out_indices, const FpsOptions& options = {},
-                   FpsOutputs<Scalar> outputs = {}) noexcept {
+                   FpsOutputs<Scalar> outputs = {}, ThreadPool* pool = nullptr) noexcept {
     static_assert(std::is_same_v<typename Derived::Scalar, Scalar>,
                   "adapt3r::sampling::FarthestPointSampler::sample: the matrix Scalar must match");
-    return sample(view_of(points), count, out_indices, options, outputs);
+    return sample(view_of(points), count, out_indices, options, outputs, pool);
   }
 
  private:
+  // Where the sampling loop stopped: samples taken, the last argmax, whether distances ran out.
+  struct LoopEnd {
+    std::ptrdiff_t taken;
+    detail::RangeMax<Scalar> best;
+    bool exhausted;
+  };
+
   [[nodiscard]] static bool row_is_finite(const PointsView<Scalar>& p, std::ptrdiff_t j,
                                           std::ptrdiff_t dims) noexcept {
     for (std::ptrdiff_t k = 0; k < dims; ++k) {
@@ -390,16 +436,48 @@ class FarthestPointSampler {
     }
   }
 
-  void fill_soa_identity(const PointsView<Scalar>& p, std::ptrdiff_t dims) noexcept {
-    const std::ptrdiff_t n = p.rows();
-    Scalar* soa = soa_.data();
-    for (std::ptrdiff_t k = 0; k < dims; ++k) {
-      for (std::ptrdiff_t j = 0; j < n; ++j) soa[k * max_points_ + j] = p(j, k);
+  // Participants' sample rows sit on separate cache lines: each rewrites its own every round.
+  [[nodiscard]] std::size_t sample_stride() const noexcept {
+    constexpr std::size_t per_line = workspace_alignment / sizeof(Scalar);
+    return (to_size(max_dims_) + per_line - 1) / per_line * per_line;
+  }
+
+  [[nodiscard]] static std::ptrdiff_t block_points(std::ptrdiff_t dims) noexcept {
+    return detail::brute_block_vectors(dims) * detail::kLanes<Scalar>;
+  }
+
+  [[nodiscard]] static std::ptrdiff_t block_count(std::ptrdiff_t n, std::ptrdiff_t dims) noexcept {
+    const std::ptrdiff_t B = block_points(dims);
+    return (n + B - 1) / B;
+  }
+
+  // Blocks [blk_begin, blk_end) of the brute-force layout (detail::update_blocks). The last
+  // block's padding has coordinates 0 and distance NaN: it is computed with the block but never
+  // assigned and never selected.
+  void fill_blocks(const PointsView<Scalar>& p, std::ptrdiff_t dims, std::ptrdiff_t blk_begin,
+                   std::ptrdiff_t blk_end) noexcept {
+    const std::ptrdiff_t n = p.rows(), B = block_points(dims), n_blk = block_count(n, dims);
+    Scalar* out = soa_.data() + blk_begin * dims * B;
+    for (std::ptrdiff_t blk = blk_begin; blk < blk_end; ++blk) {
+      for (std::ptrdiff_t k = 0; k < dims; ++k) {
+        for (std::ptrdiff_t b = 0; b < B; ++b, ++out) {
+          const std::ptrdiff_t j = blk * B + b;
+          *out = j < n ? p(j, k) : Scalar(0);
+        }
+      }
     }
+    if (blk_end < n_blk) return;
+    const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+    for (std::ptrdiff_t j = n; j < n_blk * B; ++j) dist_[to_size(j)] = nan;
+  }
+
+  static void load_sample(const PointsView<Scalar>& p, std::ptrdiff_t s, std::ptrdiff_t dims,
+                          Scalar* out) noexcept {
+    for (std::ptrdiff_t k = 0; k < dims; ++k) out[k] = p(s, k);
   }
 
   void load_sample(const PointsView<Scalar>& p, std::ptrdiff_t s, std::ptrdiff_t dims) noexcept {
-    for (std::ptrdiff_t k = 0; k < dims; ++k) sample_[to_size(k)] = p(s, k);
+    load_sample(p, s, dims, sample_.data());
   }
 
   // Returns the argmax (value, original index) after applying sample s.
@@ -412,49 +490,132 @@ class FarthestPointSampler {
     return apply_generic(p, s, first, o);
   }
 
-  template <int Dims, bool First, bool Highest>
-  detail::RangeMax<Scalar> run_range(std::ptrdiff_t dims, std::ptrdiff_t begin,
-                                     std::ptrdiff_t end) noexcept {
+  template <int Dims, bool First>
+  Scalar run_blocks(std::ptrdiff_t dims, const Scalar* sample, std::ptrdiff_t blk_begin,
+                    std::ptrdiff_t blk_end) noexcept {
     // Only separable metrics reach the vectorised kernels; the guard keeps an explicit
     // instantiation with any other metric compiling (members are instantiated even if unused).
     if constexpr (kSeparable) {
-      // Wide rows keep more accumulator chains busy per loaded sample coordinate; measured on
-      // AVX-512 (docs/sampling.md): 8 vectors per block at D = 30, 4 at D = 3.
-      if (Dims < 0 && dims >= 8) {
-        return detail::update_range<Metric, Dims, First, Highest, 8>(
-            soa_.data(), max_points_, dims, sample_.data(), dist_.data(), begin, end);
+      if (Dims < 0 && detail::brute_block_vectors(dims) == 8) {
+        return detail::update_blocks<Metric, Dims, First, 8>(soa_.data(), dims, sample,
+                                                             dist_.data(), blk_begin, blk_end);
       }
-      return detail::update_range<Metric, Dims, First, Highest, 4>(
-          soa_.data(), max_points_, dims, sample_.data(), dist_.data(), begin, end);
+      static_assert(detail::brute_block_vectors(3) == 4, "run_blocks: the D = 3 block width");
+      return detail::update_blocks<Metric, Dims, First, 4>(soa_.data(), dims, sample, dist_.data(),
+                                                           blk_begin, blk_end);
     } else {
-      return {Scalar(-1), -1};
+      return Scalar(-1);
     }
   }
 
-  detail::RangeMax<Scalar> update_dispatch(std::ptrdiff_t dims, std::ptrdiff_t begin,
-                                           std::ptrdiff_t end, bool first, bool highest) noexcept {
+  // One brute-force pass over blocks [blk_begin, blk_end) of an n-point cloud: the updated
+  // distances' maximum there and its lowest (or highest) position.
+  detail::RangeMax<Scalar> brute_range(std::ptrdiff_t dims, const Scalar* sample, std::ptrdiff_t n,
+                                       std::ptrdiff_t blk_begin, std::ptrdiff_t blk_end, bool first,
+                                       bool highest) noexcept {
+    Scalar m;
     if (dims == 3) {
-      if (first)
-        return highest ? run_range<3, true, true>(dims, begin, end)
-                       : run_range<3, true, false>(dims, begin, end);
-      return highest ? run_range<3, false, true>(dims, begin, end)
-                     : run_range<3, false, false>(dims, begin, end);
+      m = first ? run_blocks<3, true>(dims, sample, blk_begin, blk_end)
+                : run_blocks<3, false>(dims, sample, blk_begin, blk_end);
+    } else {
+      m = first ? run_blocks<-1, true>(dims, sample, blk_begin, blk_end)
+                : run_blocks<-1, false>(dims, sample, blk_begin, blk_end);
     }
-    if (first)
-      return highest ? run_range<-1, true, true>(dims, begin, end)
-                     : run_range<-1, true, false>(dims, begin, end);
-    return highest ? run_range<-1, false, true>(dims, begin, end)
-                   : run_range<-1, false, false>(dims, begin, end);
+    if (!(m > Scalar(-1))) return {Scalar(-1), -1};
+    const std::ptrdiff_t B = block_points(dims);
+    const std::ptrdiff_t begin = blk_begin * B, end = std::min(blk_end * B, n);
+    const std::ptrdiff_t pos = highest ? detail::find_value<true>(dist_.data(), begin, end, m)
+                                       : detail::find_value<false>(dist_.data(), begin, end, m);
+    return {m, pos};
   }
 
   detail::RangeMax<Scalar> apply_brute(const PointsView<Scalar>& p, std::ptrdiff_t dims,
                                        std::ptrdiff_t s, bool first, const FpsOptions& o) noexcept {
     load_sample(p, s, dims);
     const std::ptrdiff_t n = p.rows();
-    detail::RangeMax<Scalar> best =
-        update_dispatch(dims, 0, n, first, o.tie_rule == TieRule::highest_index);
+    detail::RangeMax<Scalar> best = brute_range(dims, sample_.data(), n, 0, block_count(n, dims),
+                                                first, o.tie_rule == TieRule::highest_index);
     if (o.tie_rule == TieRule::cuda_blocks && best.pos >= 0) best.pos = cuda_pick(best.value, n, o);
     return best;
+  }
+
+  // How many of the pool's threads sample() uses: 1 (the caller alone) unless the brute-force
+  // path with a scan tie rule has enough work for each participant.
+  [[nodiscard]] int parallel_participants(const ThreadPool* pool, FpsPath path, std::ptrdiff_t n,
+                                          std::ptrdiff_t dims, const FpsOptions& o) const noexcept {
+    if (pool == nullptr || path != FpsPath::brute_force || o.tie_rule == TieRule::cuda_blocks ||
+        n * dims < kParallelMinWork) {
+      return 1;
+    }
+    const std::ptrdiff_t limit = std::min<std::ptrdiff_t>(
+        {std::ptrdiff_t{pool->threads()}, std::ptrdiff_t{kMaxParticipants}, block_count(n, dims)});
+    return static_cast<int>(limit);
+  }
+
+  // The brute-force loop on `participants` threads of `pool`: participant q owns the block range
+  // ThreadPool::partition(blocks, participants, q) and runs the whole loop; after each sample
+  // the participants publish their range's (max, position) and all combine them in participant
+  // order, strict `>` (or `>=` for highest_index): the one-thread scan's answer, since the
+  // ranges are ascending. Once a participant has stalled in kStallsBeforeOneThread rounds (it
+  // had to yield waiting: a peer is off its core), participant 0 finishes alone on every block
+  // and the others stop; each point's arithmetic is the same on any split, so the results are.
+  template <class RunLoop>
+  LoopEnd run_parallel(ThreadPool& pool, int participants, const PointsView<Scalar>& p,
+                       std::ptrdiff_t dims, const FpsOptions& o, const RunLoop& run_loop) noexcept {
+    using Exchange = detail::RoundExchange<Scalar, kMaxParticipants>;
+    Exchange exchange;
+    const bool highest = o.tie_rule == TieRule::highest_index;
+    const std::ptrdiff_t n = p.rows(), n_blk = block_count(n, dims);
+    const auto T = to_size(participants);
+    LoopEnd end0{0, {Scalar(-1), -1}, false};
+    pool.parallel_for(T, [&](std::size_t q_begin, std::size_t q_end) noexcept {
+      for (std::size_t q = q_begin; q < q_end; ++q) {  // one participant per task: T <= threads
+        const auto range =
+            ThreadPool::partition(to_size(n_blk), T, q);  // C++17: no binding capture
+        const auto b0 = static_cast<std::ptrdiff_t>(range.first);
+        const auto b1 = static_cast<std::ptrdiff_t>(range.second);
+        Scalar* sample = sample_.data() + q * sample_stride();
+        fill_blocks(p, dims, b0, b1);
+        std::uint64_t round = 0;
+        int stalls = 0;
+        bool split = true;
+        const auto apply_part = [&](std::ptrdiff_t s, bool first) noexcept {
+          const detail::RangeMax<Scalar> none{Scalar(-1), -1};
+          if (!split) {  // participant 0 alone; the others' loops just end
+            if (q != 0) return none;
+            load_sample(p, s, dims, sample);
+            return brute_range(dims, sample, n, 0, n_blk, first, highest);
+          }
+          load_sample(p, s, dims, sample);
+          const detail::RangeMax<Scalar> mine =
+              brute_range(dims, sample, n, b0, b1, first, highest);
+          // Every participant decides from the same published values (a stall seen while reading
+          // this round is published with the next one), so all switch in the same round.
+          const typename Exchange::Value published{mine, stalls};
+          exchange.publish(static_cast<int>(q), round, published);
+          detail::RangeMax<Scalar> best = none;
+          int most_stalls = 0;
+          bool stalled = false;
+          for (std::size_t r = 0; r < T; ++r) {
+            const typename Exchange::Value c =
+                r == q ? published : exchange.read(static_cast<int>(r), round, stalled);
+            most_stalls = std::max(most_stalls, c.stalls);
+            if (c.max.pos >= 0 && (best.pos < 0 || (highest ? c.max.value >= best.value
+                                                            : c.max.value > best.value))) {
+              best = c.max;
+            }
+          }
+          // Round 0's wait includes the pool waking its workers: not a stall.
+          if (stalled && round > 0) ++stalls;
+          ++round;
+          split = most_stalls < kStallsBeforeOneThread;
+          return best;
+        };
+        const LoopEnd e = run_loop(apply_part, q == 0);
+        if (q == 0) end0 = e;
+      }
+    });
+    return end0;
   }
 
   // DGL CUDA: thread t scans j = t, t + T, ... keeping its first maximum; thread 0 then reduces
@@ -522,8 +683,8 @@ class FarthestPointSampler {
     const auto pad = to_size(detail::kRangePadding<Scalar>);
     dist_ = layout.take<Scalar>(n + pad);
     if constexpr (kSeparable) {
-      soa_ = layout.take<Scalar>(n * d + pad);
-      sample_ = layout.take<Scalar>(d);
+      soa_ = layout.take<Scalar>((n + pad) * d);  // whole blocks of at most `pad` points
+      sample_ = layout.take<Scalar>(sample_stride() * to_size(kMaxParticipants));
       buckets_.carve(layout, max_points_, std::min(max_dims_, kPrunedMaxDims));
     }
   }
@@ -533,8 +694,8 @@ class FarthestPointSampler {
   std::ptrdiff_t max_points_ = 0;
   std::ptrdiff_t max_dims_ = 0;
   Span<Scalar> dist_;
-  Span<Scalar> soa_;     // coordinate k of position j at soa_[k * max_points_ + j]
-  Span<Scalar> sample_;  // the current sample's coordinates
+  Span<Scalar> soa_;     // the blocked layout of fill_blocks
+  Span<Scalar> sample_;  // the current sample's coordinates, one row per participant
   struct NoBuckets {};
   std::conditional_t<kSeparable, detail::BucketIndex<Scalar, Metric>, NoBuckets> buckets_;
 };

@@ -46,6 +46,9 @@ ADAPT3R_NO_FP_CONTRACT Scalar separable_distance(RowView<Scalar> a, RowView<Scal
 /// precision without fused multiply-add: DGL's CPU FPS distance (the reference's `pos` mode).
 struct SquaredL2 {
   static constexpr bool separable = true;
+  /// accumulate is exactly `acc + diff * diff`, unfused: the brute-force kernel may compute it on
+  /// vector types itself (detail::update_blocks).
+  static constexpr bool sums_squared_differences = true;
   template <class Scalar>
   ADAPT3R_NO_FP_CONTRACT static Scalar accumulate(Scalar acc, Scalar diff) noexcept {
     ADAPT3R_FP_CONTRACT_OFF_SCOPE
@@ -66,6 +69,7 @@ struct SquaredL2Prefix {
   std::ptrdiff_t k = 0;
 
   static constexpr bool separable = true;
+  static constexpr bool sums_squared_differences = true;  // as SquaredL2
   template <class Scalar>
   ADAPT3R_NO_FP_CONTRACT static Scalar accumulate(Scalar acc, Scalar diff) noexcept {
     ADAPT3R_FP_CONTRACT_OFF_SCOPE
@@ -144,5 +148,16 @@ template <class Metric>
 struct is_separable_metric<Metric, std::enable_if_t<Metric::separable>> : std::true_type {};
 template <class Metric>
 inline constexpr bool is_separable_metric_v = is_separable_metric<Metric>::value;
+
+/// True when a separable Metric's accumulate is exactly `acc + diff * diff` without fusion (it
+/// declares `static constexpr bool sums_squared_differences = true`), so that a kernel may
+/// evaluate it on vector types with the same rounding; user metrics need not declare it.
+template <class Metric, class = void>
+struct sums_squared_differences : std::false_type {};
+template <class Metric>
+struct sums_squared_differences<Metric, std::enable_if_t<Metric::sums_squared_differences>>
+    : std::true_type {};
+template <class Metric>
+inline constexpr bool sums_squared_differences_v = sums_squared_differences<Metric>::value;
 
 }  // namespace adapt3r::sampling

@@ -4,11 +4,13 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <type_traits>
 
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/index.hpp"
+#include "adapt3r/sampling/metrics.hpp"
 
 namespace adapt3r::sampling::detail {
 
@@ -137,6 +139,143 @@ ADAPT3R_NO_FP_CONTRACT RangeMax<Scalar> update_range(const Scalar* ADAPT3R_RESTR
   }
   if (lane_pos[0] == kNone) return {Scalar(-1), -1};
   return {lane_best[0], begin + static_cast<std::ptrdiff_t>(lane_pos[0])};
+}
+
+/// Kernel vectors per block of the brute-force path's blocked layout for `dims` columns: wide
+/// blocks keep more accumulator chains busy per loaded sample coordinate; measured on AVX-512
+/// (docs/sampling.md): 8 vectors per block at D = 30, 4 at D = 3. Only speed depends on it.
+constexpr int brute_block_vectors(std::ptrdiff_t dims) noexcept { return dims >= 8 ? 8 : 4; }
+
+#if defined(__GNUC__)
+/// One kernel vector as a GCC/clang vector type (lane-wise arithmetic in the Scalar's own IEEE
+/// operations: exactly the scalar loop's rounding, lane by lane).
+template <class Scalar>
+struct KernelVector;
+template <>
+struct KernelVector<float> {
+  typedef float type __attribute__((vector_size(kVectorBytes)));
+};
+template <>
+struct KernelVector<double> {
+  typedef double type __attribute__((vector_size(kVectorBytes)));
+};
+
+#  define ADAPT3R_FPS_VECTOR_TYPES 1
+#else
+#  define ADAPT3R_FPS_VECTOR_TYPES 0
+#endif
+
+/// The brute-force path's pass over whole blocks [blk_begin, blk_end) of a blocked layout: B =
+/// BlockVectors * kLanes positions per block, coordinate k of position blk * B + b at
+/// blocks[(blk * dims + k) * B + b], so one sample's pass reads memory front to back (a
+/// column-per-row layout streams `dims` rows at once, which halved the speed out of L2).
+/// Per position j, as update_range: d = Metric::accumulate over k ascending of (x_k - sample_k);
+///   First:  dist[j] = d, except where dist[j] is NaN (excluded rows and the padding of the
+///           last block, which are never assigned and so never win);
+///   !First: if (dist[j] > d) dist[j] = d.
+/// Returns the largest updated dist over the blocks (scanning with `>` from -1, so NaN never
+/// counts; -1 when nothing beat it); find_value() then gives its position, which is cheaper
+/// than tracking positions lane by lane in the pass.
+///
+/// Metrics that sum squared differences (sums_squared_differences_v) run on GCC/clang vector
+/// types: GCC vectorises the plain loop too, but pairs two coordinates' rows per iteration,
+/// which measured 35 % slower out of L2 at D = 30 (docs/sampling.md). Other metrics and
+/// compilers run the plain loop, with the same results.
+template <class Metric, int Dims, bool First, int BlockVectors, class Scalar>
+ADAPT3R_NO_FP_CONTRACT Scalar update_blocks(const Scalar* ADAPT3R_RESTRICT blocks,
+                                            std::ptrdiff_t dims,
+                                            const Scalar* ADAPT3R_RESTRICT sample,
+                                            Scalar* ADAPT3R_RESTRICT dist, std::ptrdiff_t blk_begin,
+                                            std::ptrdiff_t blk_end) noexcept {
+  ADAPT3R_FP_CONTRACT_OFF_SCOPE
+  constexpr std::ptrdiff_t L = kLanes<Scalar>, B = BlockVectors * L;
+  const std::ptrdiff_t n_dims = Dims > 0 ? Dims : dims;
+#if ADAPT3R_FPS_VECTOR_TYPES
+  if constexpr (sums_squared_differences_v<Metric>) {
+    using V = typename KernelVector<Scalar>::type;
+    constexpr auto kV = to_size(BlockVectors);
+    constexpr std::size_t kBytes = sizeof(V);
+    V lane_max[kV];
+    for (std::size_t i = 0; i < kV; ++i) lane_max[i] = V{} - Scalar(1);
+    for (std::ptrdiff_t blk = blk_begin; blk < blk_end; ++blk) {
+      const Scalar* x = blocks + blk * n_dims * B;
+      V acc[kV];
+      for (std::size_t i = 0; i < kV; ++i) acc[i] = V{};
+      for (std::ptrdiff_t k = 0; k < n_dims; ++k, x += B) {
+        const Scalar s = sample[k];
+        for (std::size_t i = 0; i < kV; ++i) {
+          V xv;
+          std::memcpy(&xv, x + i * to_size(L), kBytes);
+          const V d = xv - s;
+          acc[i] = acc[i] + d * d;  // SquaredL2's accumulate, lane by lane
+        }
+      }
+      Scalar* dj = dist + blk * B;
+      for (std::size_t i = 0; i < kV; ++i) {
+        V old;
+        std::memcpy(&old, dj + i * to_size(L), kBytes);
+        const V v = First ? (old == old ? acc[i] : old) : (old > acc[i] ? acc[i] : old);
+        std::memcpy(dj + i * to_size(L), &v, kBytes);
+        lane_max[i] = v > lane_max[i] ? v : lane_max[i];
+      }
+    }
+    Scalar best = Scalar(-1);
+    for (std::size_t i = 0; i < kV; ++i) {
+      for (std::ptrdiff_t l = 0; l < L; ++l) best = lane_max[i][l] > best ? lane_max[i][l] : best;
+    }
+    return best;
+  } else
+#endif
+  {
+    constexpr auto kB = to_size(B);  // array bounds are unsigned
+    Scalar lane_max[kB];
+    for (std::ptrdiff_t b = 0; b < B; ++b) lane_max[b] = Scalar(-1);
+    for (std::ptrdiff_t blk = blk_begin; blk < blk_end; ++blk) {
+      const Scalar* x = blocks + blk * n_dims * B;
+      Scalar acc[kB];
+      for (std::ptrdiff_t b = 0; b < B; ++b) acc[b] = Scalar(0);
+      for (std::ptrdiff_t k = 0; k < n_dims; ++k, x += B) {
+        const Scalar s = sample[k];
+        for (std::ptrdiff_t b = 0; b < B; ++b) acc[b] = Metric::accumulate(acc[b], x[b] - s);
+      }
+      Scalar* dj = dist + blk * B;
+      for (std::ptrdiff_t b = 0; b < B; ++b) {
+        const Scalar old = dj[b];
+        const Scalar v = First ? ((old == old) ? acc[b] : old) : ((old > acc[b]) ? acc[b] : old);
+        dj[b] = v;
+        lane_max[b] = v > lane_max[b] ? v : lane_max[b];
+      }
+    }
+    Scalar best = Scalar(-1);
+    for (std::ptrdiff_t b = 0; b < B; ++b) best = lane_max[b] > best ? lane_max[b] : best;
+    return best;
+  }
+}
+
+/// The lowest (or, if Last, the highest) position j in [begin, end) with v[j] == value, or -1.
+/// With the largest value of a scan this is the scan's argmax under strict `>` (or `>=`).
+template <bool Last, class Scalar>
+std::ptrdiff_t find_value(const Scalar* ADAPT3R_RESTRICT v, std::ptrdiff_t begin,
+                          std::ptrdiff_t end, Scalar value) noexcept {
+  // Chunks tested branch-free first: the common case skips most of the range in vector compares.
+  constexpr std::ptrdiff_t C = 4 * kLanes<Scalar>;
+  const std::ptrdiff_t n = end - begin;
+  for (std::ptrdiff_t c = 0; c < n; c += C) {
+    const std::ptrdiff_t len = n - c < C ? n - c : C;
+    const std::ptrdiff_t c0 = Last ? end - c - len : begin + c;
+    if (len == C) {
+      // Same-width integers, so that the compiler vectorises the count (a bool `|=` it does not).
+      using Int = std::conditional_t<sizeof(Scalar) == 4, std::int32_t, std::int64_t>;
+      Int hits = 0;
+      for (std::ptrdiff_t b = 0; b < C; ++b) hits += v[c0 + b] == value ? Int(1) : Int(0);
+      if (hits == 0) continue;
+    }
+    for (std::ptrdiff_t b = 0; b < len; ++b) {
+      const std::ptrdiff_t j = Last ? c0 + len - 1 - b : c0 + b;
+      if (v[j] == value) return j;
+    }
+  }
+  return -1;
 }
 
 /// Lower bound, in the metric's own Scalar arithmetic, of the distance from `sample` to any
