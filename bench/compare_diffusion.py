@@ -6,8 +6,10 @@ the same run: one UNet pass and the 10-step DDIM loop (float32, and adapt3r's bf
 adapt3r: bench_diffusion on 1 and 2 threads (median of 5). PyTorch: each configuration in its own
 process (bench/peer_torch.py: 1 thread; 2 threads with OMP_WAIT_POLICY unset and PASSIVE); ratios
 are against the fastest of them. adapt3r's GFLOP/s are shown against the FMA peak and its weight
-traffic (GB/s; the loop streams every weight once per step) against the read bandwidth, both measured
-in the same run (bench/limits.py).
+traffic (GB/s; the loop streams every weight once per step) against the read bandwidth with the same
+working set: bench_limits' warm read of an array of that precision's weight bytes (bench/limits.py
+measure_cached; float32 ~200 MB, bf16/fp16 ~101 MB), on the same thread count; and, apart, against
+the DRAM read bandwidth (the 1 GiB array). All limits are measured in the same run.
 
   /usr/bin/python3 bench/compare_diffusion.py BUILD_DIR     (BUILD_DIR: a Release -DADAPT3R_NATIVE=ON build)
 
@@ -26,6 +28,7 @@ ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 sys.path.insert(0, HERE)
 
+import limits  # noqa: E402
 import peer_torch  # noqa: E402
 
 PRECISION = {0: "float32", 1: "bf16", 2: "fp16"}
@@ -43,7 +46,7 @@ def run_ours(build):
         name = b["run_name"].split("/")[0]
         fields = dict(part.split(":") for part in b["run_name"].split("/") if ":" in part)
         res[(name, int(fields["precision"]), int(fields["threads"]))] = (
-            b["real_time"], b["weight_GB/s"] / 1e9, b["GFLOP/s"] / 1e9)
+            b["real_time"], b["weight_GB/s"] / 1e9, b["GFLOP/s"] / 1e9, round(b["weight_MB"] * 1e6))
     return res
 
 
@@ -118,6 +121,9 @@ def main():
     build = sys.argv[1] if len(sys.argv) > 1 else os.path.join(ROOT, "build-bench")
     report = peer_torch.Report("Diffusion Policy head (paper size, chunk 8): adapt3r vs PyTorch", build)
     ours = run_ours(build)
+    # The read bandwidth at each precision's weight working set, right after our timings.
+    weight_bytes = {p: r[3] for (_, p, _), r in ours.items()}
+    cached = limits.measure_cached(build, weight_bytes.values())
     torch_runs = peer_torch.run(__file__)
     report.header()
     rows = []
@@ -136,13 +142,31 @@ def main():
             for p in (0, 1, 2):
                 if (name, p, t) not in ours:
                     continue
-                ms, gbs, gf = ours[(name, p, t)]
+                ms, gbs, gf, nbytes = ours[(name, p, t)]
                 ratio = f"{best_ms / ms:.2f}×" if p == 0 else "–"  # PyTorch has no bf16/fp16-weight float32 path
                 rows.append([label, PRECISION[p], t, f"{ms:.2f}", f"{1e3 / ms:.1f}", ratio, f"{gf:.1f}",
-                             report.of_fma(gf, t), f"{gbs:.1f}", report.of_read(gbs, t)])
-    print("adapt3r per weight precision and thread count.\n")
+                             report.of_fma(gf, t), f"{nbytes / 1e6:.1f}", f"{gbs:.1f}",
+                             peer_torch.fraction(gbs, limits.cached_at(cached, nbytes, t)), report.of_read(gbs, t)])
+    labels = {}
+    for p, nbytes in sorted(weight_bytes.items()):
+        labels[nbytes] = (labels[nbytes] + " / " if nbytes in labels else "weights, ") + PRECISION[p]
+    print("Read bandwidth at the weights' working sets, measured in this run right after adapt3r's timings "
+          "(bench_limits BM_read_cached, best of 5): the same sum as the 1 GiB read above, over an array of each "
+          "precision's weight bytes (the head's weight_bytes()), split between the threads and repeated after "
+          "one untimed pass, so that whatever part of it the caches can hold between passes is warm, as the "
+          f"weights are between denoising steps. Caches as the system reports them: {limits.cache_description()}."
+          "\n")
+    limits.print_cached_table(cached, labels)
+    print()
+    print("adapt3r per weight precision and thread count. \"weight GB/s\": the weight bytes one UNet pass / one "
+          "forward reads (convolution weights once per step, FiLM weights once) over its time. \"of read "
+          "bandwidth (same working set)\": against the read bandwidth above at that row's weight bytes, with "
+          "the row's thread count, the limit for weights that are re-read every step; \"of DRAM read "
+          "bandwidth\": against the 1 GiB read in the limits table, for comparison only. \"of FMA peak\": "
+          "against the FMA loop in the limits table.\n")
     peer_torch.table(["what", "weights", "threads", "adapt3r ms", "adapt3r Hz", "torch best / adapt3r", "GFLOP/s",
-                      "of FMA peak", "weight GB/s", "of read bandwidth"], rows)
+                      "of FMA peak", "weight MB", "weight GB/s", "of read bandwidth (same working set)",
+                      "of DRAM read bandwidth (1 GiB)"], rows)
     return 0
 
 

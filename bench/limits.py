@@ -7,12 +7,21 @@ the best repetition, not the median: whatever disturbs a run only ever lowers it
 
   /usr/bin/python3 bench/limits.py BUILD_DIR      (a Release -DADAPT3R_NATIVE=ON build with bench_limits)
 
-The compare_*.py scripts call measure() and report their rates as fractions of these.
+The compare_*.py scripts call measure() and report their rates as fractions of these. The read
+bandwidth of measure() is DRAM's (a 1 GiB array); measure_cached() is the same read at a given
+working-set size, warm (after an untimed pass), for a rate whose data may stay in the caches
+between calls (bench/compare_diffusion.py: the Diffusion Policy weights, at each precision's size).
+This script prints it at an L2-sized and an L3-sized set and at the Diffusion Policy's weight sizes
+(dp_weight_bytes()).
 """
 import json
+import math
 import os
 import subprocess
 import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
 
 # The /proc/cpuinfo flags that say which SIMD the core has, widest first.
 SIMD_FLAGS = ("avx512f", "avx512bw", "avx512vl", "avx512_vnni", "avx512_bf16", "avx512_fp16", "avx2", "fma",
@@ -44,31 +53,116 @@ def build_description(context):
     return f"{context.get('compiler', 'unknown compiler')}, {context.get('build_type', '?')} {flags}, {native}"
 
 
-def measure(build_dir, repetitions=5, min_time=0.2):
-    """{"fma_gflops": {1: .., 2: ..}, "read_gbs": {1: .., 2: ..}, "cpu": .., "build": .., "kernel": ..}:
-    the best of `repetitions` runs of bench_limits per benchmark and thread count."""
+def run_limits(build_dir, benchmark_filter, repetitions, min_time, read_bytes=()):
+    """bench_limits' JSON for the benchmarks matching `benchmark_filter`; read_bytes: the working sets
+    of BM_read_cached (bytes)."""
     exe = os.path.join(build_dir, "bench", "compute", "bench_limits")
     if not os.path.exists(exe):
         raise SystemExit(f"{exe} does not exist: build the bench_limits target")
+    env = dict(os.environ)
+    env.pop("ADAPT3R_READ_BYTES", None)
+    if read_bytes:
+        env["ADAPT3R_READ_BYTES"] = ",".join(str(int(b)) for b in read_bytes)
     out = subprocess.run([exe, "--benchmark_format=json", f"--benchmark_repetitions={repetitions}",
-                          f"--benchmark_min_time={min_time}"], check=True, capture_output=True, text=True)
-    data = json.loads(out.stdout)
-    res = {"fma_gflops": {}, "read_gbs": {}}
-    kernel = ""
+                          f"--benchmark_min_time={min_time}", f"--benchmark_filter={benchmark_filter}"],
+                         check=True, capture_output=True, text=True, env=env)
+    return json.loads(out.stdout)
+
+
+def iterations(data):
+    """(name, {arg: value}, seconds, benchmark) of every repetition in bench_limits' JSON."""
     for b in data["benchmarks"]:
         if b.get("run_type") != "iteration":
             continue
         parts = b["run_name"].split("/")
-        threads = int(dict(p.split(":") for p in parts if ":" in p)["threads"])
+        args = {k: int(v) for k, v in (p.split(":") for p in parts if ":" in p)}
         seconds = b["real_time"] * {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}[b["time_unit"]]
-        key, amount = ("fma_gflops", b["GFLOP"]) if parts[0] == "BM_fma_peak" else ("read_gbs", b["GB"])
+        yield parts[0], args, seconds, b
+
+
+def measure(build_dir, repetitions=5, min_time=0.2):
+    """{"fma_gflops": {1: .., 2: ..}, "read_gbs": {1: .., 2: ..}, "cpu": .., "build": .., "kernel": ..}:
+    the best of `repetitions` runs of bench_limits per benchmark and thread count (read_gbs: the
+    1 GiB array, DRAM)."""
+    data = run_limits(build_dir, "^BM_fma_peak/|^BM_read_bandwidth/", repetitions, min_time)
+    res = {"fma_gflops": {}, "read_gbs": {}}
+    kernel = ""
+    for name, args, seconds, b in iterations(data):
+        threads = args["threads"]
+        key, amount = ("fma_gflops", b["GFLOP"]) if name == "BM_fma_peak" else ("read_gbs", b["GB"])
         res[key][threads] = max(res[key].get(threads, 0.0), amount / seconds)
-        if parts[0] == "BM_fma_peak":
+        if name == "BM_fma_peak":
             kernel = f"{int(b['vectors'])} independent {int(b['lanes'])}-float vectors"
     res["cpu"] = cpu_description()
     res["build"] = build_description(data.get("context", {}))
     res["kernel"] = kernel
     return res
+
+
+def measure_cached(build_dir, read_bytes, repetitions=5, min_time=0.2):
+    """{bytes: {1: GB/s, 2: GB/s}}: the read bandwidth with each working set of `read_bytes` (bytes,
+    rounded down to whole floats), warm, best of `repetitions` (bench_limits' BM_read_cached)."""
+    sizes = sorted({int(b) for b in read_bytes})
+    if not sizes:
+        return {}
+    data = run_limits(build_dir, "^BM_read_cached/", repetitions, min_time, sizes)
+    res = {}
+    for name, args, seconds, b in iterations(data):
+        if name != "BM_read_cached":
+            continue
+        per = res.setdefault(args["bytes"], {})
+        per[args["threads"]] = max(per.get(args["threads"], 0.0), b["GB"] / seconds)
+    missing = [n for n in sizes if n not in res]
+    if missing:
+        raise SystemExit(f"bench_limits measured no BM_read_cached for {missing} bytes")
+    return res
+
+
+def cached_at(cached, nbytes, threads):
+    """The measure_cached() figure for the working set of `nbytes` bytes (None if not measured)."""
+    per = cached.get(int(nbytes)) if cached else None
+    return per.get(threads) if per else None
+
+
+def dp_weight_bytes():
+    """{"float32": bytes, "bf16": bytes}: the Diffusion Policy head's weights at paper size, from the
+    parameter shapes of tests/data/diffusion/dp_paper_pass.safetensors (what bench_diffusion loads)
+    plus obs_proj (256 x 384). bf16 (and fp16, the same size) stores the UNet's convolution and FiLM
+    weight matrices in 16 bits, every bias, norm, the step encoder and obs_proj in float32. Within
+    0.1 % of the head's own weight_bytes() (bench_diffusion's weight_MB, packing differs slightly),
+    which bench/compare_diffusion.py uses instead."""
+    path = os.path.join(ROOT, "tests", "data", "diffusion", "dp_paper_pass.safetensors")
+    with open(path, "rb") as f:
+        n = int.from_bytes(f.read(8), "little")
+        header = json.loads(f.read(n))
+    shapes = json.loads(header["__metadata__"]["parameters"])
+    shapes["networks.obs_proj.weight"] = [256, 384]
+    shapes["networks.obs_proj.bias"] = [256]
+    total = sum(math.prod(s) for s in shapes.values())
+    half = sum(math.prod(s) for name, s in shapes.items()
+               if len(s) >= 2 and ".diffusion_model." in name and "diffusion_step_encoder" not in name)
+    return {"float32": 4 * total, "bf16": 4 * total - 2 * half}
+
+
+def cache_description():
+    """'L1d 48 KiB, L2 1 MiB, L3 508 MiB' as getconf reports the caches (per core for L1 and L2)."""
+    sizes = []
+    for label, name in (("L1d", "LEVEL1_DCACHE_SIZE"), ("L2", "LEVEL2_CACHE_SIZE"), ("L3", "LEVEL3_CACHE_SIZE")):
+        try:
+            v = int(subprocess.run(["getconf", name], capture_output=True, text=True, check=True).stdout)
+        except (OSError, ValueError, subprocess.CalledProcessError):
+            continue
+        if v > 0:
+            sizes.append(f"{label} {format_bytes(v)}")
+    return ", ".join(sizes) or "cache sizes not reported"
+
+
+def format_bytes(n):
+    """1048576 -> '1 MiB', 101225000 -> '101.2 MB' (binary units only when exact)."""
+    for unit, scale in (("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
+        if n >= scale and n % scale == 0:
+            return f"{n // scale} {unit}"
+    return f"{n / 1e6:.1f} MB"
 
 
 def loadavg():
@@ -87,12 +181,33 @@ def print_table(lim, best_gemm=None):
         print(f"| {t} | {lim['fma_gflops'][t]:.1f} | {lim['read_gbs'].get(t, float('nan')):.1f} |{gemm}")
 
 
+def print_cached_table(cached, labels=None):
+    """The measure_cached() figures as a markdown table; labels: {bytes: what that working set is}."""
+    labels = labels or {}
+    threads = sorted({t for per in cached.values() for t in per})
+    print("| working set | what | " + " | ".join(f"read GB/s, {t} thr" for t in threads) + " |")
+    print("|---:|---|" + "---:|" * len(threads))
+    for nbytes in sorted(cached):
+        cells = " | ".join(f"{cached[nbytes][t]:.1f}" if t in cached[nbytes] else "n/a" for t in threads)
+        print(f"| {format_bytes(nbytes)} | {labels.get(nbytes, '')} | {cells} |")
+
+
+CACHED_TEXT = ("Read bandwidth with a W-byte working set (bench_limits BM_read_cached, best of 5): the same sum "
+               "over a W-byte array, split between the threads, repeated after one untimed pass, so that a set "
+               "which fits stays warm in the caches between passes; a larger one streams from wherever the last "
+               "pass left it. Caches as the system reports them: {caches}.")
+
+
 def main():
     if len(sys.argv) != 2:
         print(__doc__)
         return 2
     before = loadavg()
     lim = measure(sys.argv[1])
+    dp = dp_weight_bytes()
+    labels = {512 << 10: "L2-sized point", 16 << 20: "L3-sized point",
+              dp["float32"]: "Diffusion Policy weights, float32", dp["bf16"]: "Diffusion Policy weights, bf16 / fp16"}
+    cached = measure_cached(sys.argv[1], list(labels))
     after = loadavg()
     print("## Hardware limits (bench/limits.py)\n")
     print(f"Machine: {lim['cpu']}; build: {lim['build']}; load average (1, 5, 15 min) before {before}, after {after}.\n")
@@ -100,6 +215,9 @@ def main():
           "per thread, 2 FLOP per FMA. Read bandwidth: a sum over a 1 GiB float array (DRAM), split between the "
           "threads.\n")
     print_table(lim)
+    print()
+    print(CACHED_TEXT.format(caches=cache_description()) + "\n")
+    print_cached_table(cached, labels)
     return 0
 
 
