@@ -8,6 +8,17 @@ shapes, on 1 and 2 threads. ORT: onnxruntime-node's prebuilt CPU library, intra-
 runs; the DDIM loop driven step by step from JavaScript as a user would. adapt3r: medians of
 Google Benchmark repetitions. "ORT best / adapt3r best" compares each side's faster thread count.
 
+Then the whole pipeline (RGB-D -> action chunk) per head. FPS (a data-dependent sequential loop) and
+the geometry (depth decoding, deprojection, crops, frame transforms) cannot be exported to ONNX, so
+an ORT deployment runs the NN stages in ORT and the rest in its own code. The ORT column is a
+composite: ORT's medians of the NN stages the pipeline runs (backbone + FPN once per camera,
+pooling, the head; for Diffusion Policy the conditioning + 10-step DDIM loop) PLUS adapt3r's own
+medians of the non-NN stages (bench_encoder's deproject_crop and fps, as bench/compare_encoder.py
+runs it), at the same thread count: a lower bound on an ORT deployment, which would have to supply
+those stages itself. adapt3r: bench_policy's whole pipeline, as bench/compare_policy.py runs it
+(its run_ours). The configurations (cameras, image size, points, pooling width, chunk) are read from
+the pipeline's model files, the encoder benchmark's fixture and ORT's manifest and checked to match.
+
   /usr/bin/python3 bench/compare_ort.py BUILD_DIR [--reuse ORT_BUILD]
 
 --reuse takes ORT's results from an earlier bench/peers/ort/run_ort.sh into ORT_BUILD instead of
@@ -49,6 +60,160 @@ def ours(build):
             scale = {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}[b["time_unit"]]
             res[(binary, b["run_name"].replace("/real_time", ""))] = b["real_time"] * scale
     return res
+
+
+# The whole pipeline: (head, the ORT module that runs that head)
+PIPELINE_HEADS = [("act", "act_c10"), ("baku", "baku_c15"), ("diffusion_policy", "dp_ddim10")]
+ENCODER_MODEL = os.path.join(ROOT, "tests", "data", "encoder", "e2e_reference.model.safetensors")
+
+
+def _config(path):
+    """The adapt3r.config of a model file, read from its safetensors header only."""
+    with open(path, "rb") as f:
+        n = int.from_bytes(f.read(8), "little")
+        return json.loads(json.loads(f.read(n))["__metadata__"]["adapt3r.config"])
+
+
+def _encoder_shape(enc):
+    """What the encoder's NN stages see: cameras, image size, points, pooling input/hidden/heads/out."""
+    x = enc["extractor"]
+    D = enc["hidden_dim"]
+    F = (enc["do_image"] + enc["do_lang"]) * D + enc["do_pos"] * (D if enc["xyz_proj_type"] == "nerf" else 3)
+    return {"cameras": len(enc["cameras"]), "image_size": list(enc["image_size"]), "hidden_dim": D,
+            "num_points": enc["num_points"], "downsample_mode": enc["downsample_mode"], "pooling_in": F,
+            "pooling_hidden": x["hidden_dim"], "pooling_heads": x["num_heads"], "pooling_out": x["out_channels"],
+            "do_rgb": enc["do_rgb"]}
+
+
+def check_configs(demo_dir, ort_build):
+    """Compares the pipeline's model files (bench_policy's demo files) with ORT's exported shapes and
+    with the encoder benchmark's fixture. Returns (lines to print, list of mismatches, cameras)."""
+    with open(os.path.join(ort_build, "manifest.json")) as f:
+        mods = json.load(f)["modules"]
+
+    def shape(module, kind, name):
+        return next(t["shape"] for t in mods[module][kind] if t["name"] == name)
+
+    bb = shape("backbone_fpn", "inputs", "x")
+    bb_out = shape("backbone_fpn", "outputs", "output")
+    pts = shape("pooling", "inputs", "points")
+    ort_side = {"image_size": bb[2:], "hidden_dim": bb_out[1], "num_points": pts[2], "pooling_in": pts[3],
+                "pooling_out": shape("pooling", "outputs", "output")[-1]}
+    bad = []
+    if bb[0] != 1:
+        bad.append(f"ORT backbone_fpn is exported with batch {bb[0]}, not one camera")
+    fixture = _encoder_shape(_config(ENCODER_MODEL)["encoder"])
+    lines = []
+    for head, module in PIPELINE_HEADS:
+        cfg = _config(os.path.join(demo_dir, f"demo_{head}.safetensors"))
+        enc = _encoder_shape(cfg["encoder"])
+        for k, v in ort_side.items():
+            if enc[k] != v:
+                bad.append(f"{head}: {k} is {enc[k]} in the pipeline, {v} in ORT's export")
+        for k, v in fixture.items():
+            if enc[k] != v:
+                bad.append(f"{head}: {k} is {enc[k]} in the pipeline, {v} in bench_encoder's fixture")
+        chunk = cfg["policy"]["chunk_size"]
+        out = shape("dp_unet", "inputs", "sample") if head == "diffusion_policy" else shape(module, "outputs", "output")
+        if out[1] != chunk:
+            bad.append(f"{head}: chunk {chunk} in the pipeline, {out[1]} in ORT's {module}")
+        if head == "diffusion_policy":
+            h = cfg["head"]
+            if h["num_inference_steps"] != 10:
+                bad.append(f"diffusion_policy: {h['num_inference_steps']} DDIM steps in the pipeline, 10 in ORT's loop")
+            if shape("dp_unet", "inputs", "global_cond")[1] != h["global_cond_dim"]:
+                bad.append("diffusion_policy: global_cond width differs")
+            if shape("dp_cond", "inputs", "z_low")[0] != h["lowdim_embed_dim"]:
+                bad.append("diffusion_policy: lowdim embedding width differs")
+        lines.append(f"{head}: {enc['cameras']} cameras {enc['image_size'][0]}×{enc['image_size'][1]}, hidden "
+                     f"{enc['hidden_dim']}, {enc['num_points']} points ({enc['downsample_mode']} FPS), pooling "
+                     f"{enc['pooling_in']} → {enc['pooling_out']} ({enc['pooling_heads']} heads), chunk {chunk}")
+    lines.append(f"ORT exports: backbone_fpn {bb} → {bb_out} (one camera: counted once per camera), pooling "
+                 f"{pts} → {ort_side['pooling_out']}, act_c10 → {shape('act_c10', 'outputs', 'output')}, baku_c15 → "
+                 f"{shape('baku_c15', 'outputs', 'output')}, dp_unet sample "
+                 f"{shape('dp_unet', 'inputs', 'sample')} × 10 DDIM steps")
+    lines.append(f"bench_encoder's fixture ({os.path.relpath(ENCODER_MODEL, ROOT)}): {fixture['cameras']} cameras "
+                 f"{fixture['image_size'][0]}×{fixture['image_size'][1]}, hidden {fixture['hidden_dim']}, "
+                 f"{fixture['num_points']} points, pooling {fixture['pooling_in']} → {fixture['pooling_out']}")
+    return lines, bad, enc["cameras"]
+
+
+def pipeline_section(build, ort_build, rec):
+    """The whole-pipeline rows: adapt3r's bench_policy against ORT's NN stages + adapt3r's geometry and FPS."""
+    sys.path.insert(0, HERE)
+    from compare_encoder import run_ours as encoder_stages  # bench_encoder, median of 5
+    from compare_policy import CHUNK, run_ours as policy_runs  # bench_policy, median of 3
+    demo_dir = os.path.join(build, "bench", "policy")
+    load0 = open("/proc/loadavg").read().split()[:3]
+    pipe = policy_runs(build, demo_dir)
+    enc = encoder_stages(build)
+    load1 = open("/proc/loadavg").read().split()[:3]
+    lines, bad, n_cam = check_configs(demo_dir, ort_build)
+    rest = {t: enc[("encode", t)] - (enc[("deproject_crop", t)] + enc[("fps", t)] + enc[("pooling", t)]
+                                     + n_cam * (enc[("backbone_camera", t)] + enc[("fpn_camera", t)])) for t in (1, 2)}
+    print("### Whole pipeline (RGB-D → action chunk): adapt3r vs ORT NN stages + adapt3r's own geometry and FPS")
+    print()
+    print("adapt3r: the whole pipeline, `Policy::predict_chunk` on `data/sample` (bench/policy/bench_policy as "
+          "bench/compare_policy.py runs it, median of 3). ORT composite: **ORT NN stages + adapt3r's own geometry "
+          "and FPS: a lower bound on an ORT deployment, which would have to supply those stages itself.** Per thread "
+          f"count t: ORT's median of backbone + FPN (one [1,3,128,128] camera per session.run) × {n_cam} cameras + "
+          "ORT pooling + ORT head (ACT / BAKU; for Diffusion Policy the conditioning + 10-step DDIM loop driven "
+          "from JS) + adapt3r's bench_encoder medians of `deproject_crop` (depth decoding, deprojection of both "
+          "cameras, resize, world and hand crops, hand frame) and `fps` (512 of 2048 points), all at t threads. "
+          "Not in the composite (so it favours ORT): the CLIP normalisation of the u8 images (outside ORT's graph), "
+          "gathering the sampled points' features, their NeRF encoding, the task / proprioception token MLPs, "
+          "lang_proj and the action normalisation (bench_encoder's whole `encode` minus the sum of its separately "
+          "timed stages: " + ", ".join(f"{rest[t]:.3f} ms at {t} thr" for t in (1, 2)) + "; the stages timed alone "
+          "do not add up exactly, so this only says those pieces are small). Not the same moment: ORT's stages were "
+          "timed first (its runs above), adapt3r's pipeline and encoder stages minutes later, load before "
+          f"{load0}, after {load1}.")
+    print()
+    print("Configurations, read from the files: " + "; ".join(lines) + ". "
+          + ("They match." if not bad else "**MISMATCH: " + "; ".join(bad) + ".**")
+          + " What still differs: the weights' values (demo seed 1 in the pipeline, the comparison scripts' "
+          "fixtures in ORT: same shapes, and no stage's cost depends on them); the geometry and FPS are timed on "
+          "bench_encoder's fixture observation, the pipeline on `data/sample` (both 2 × 128² RGB-D, FPS over all "
+          "2048 points either way); ORT's ACT graph runs all 7 decoder layers as PyTorch does, adapt3r's pipeline "
+          "skips the 6 whose output is unused; ORT has no bfloat16-weight DP, so that variant is not compared.")
+    print()
+    rows, parts = [], []
+    for head, module in PIPELINE_HEADS:
+        ours_ms = {t: pipe[(head, t)][0] for t in (1, 2)}
+        comp = {}
+        for t in (1, 2):
+            used = [rec.get((m, t)) for m in ("backbone_fpn", "pooling", module)]
+            if not all(used) or not all(r["ok"] for r in used):
+                bad.append(f"{head}: an ORT stage is missing or failed its check at {t} thread(s)")
+                continue
+            nn = {r["module"]: r["ms"]["median"] for r in used}
+            geo, fps = enc[("deproject_crop", t)], enc[("fps", t)]
+            comp[t] = n_cam * nn["backbone_fpn"] + nn["pooling"] + nn[module] + geo + fps
+            parts.append([head, t, f"{n_cam} × {nn['backbone_fpn']:.3f}", f"{nn['pooling']:.3f}",
+                          f"{module} {nn[module]:.3f}", f"{geo:.3f}", f"{fps:.3f}", f"{comp[t]:.2f}",
+                          f"{ours_ms[t]:.2f}", f"{comp[t] / ours_ms[t]:.2f}×"])
+        if len(comp) < 2:
+            continue
+        rows.append([head, CHUNK[head], n_cam, f"{ours_ms[1]:.2f}", f"{ours_ms[2]:.2f}", f"{comp[1]:.2f}",
+                     f"{comp[2]:.2f}", f"{comp[1] / ours_ms[1]:.2f}×", f"{comp[2] / ours_ms[2]:.2f}×",
+                     f"**{min(comp.values()) / min(ours_ms.values()):.2f}×**"])
+    print("| pipeline (RGB-D → chunk) | chunk | cameras | adapt3r 1 thr ms | adapt3r 2 thr ms | ORT composite 1 thr ms | "
+          "ORT composite 2 thr ms | ORT composite / adapt3r, 1 thr | ORT composite / adapt3r, 2 thr | "
+          "ORT composite best / adapt3r best |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for r in rows:
+        print("| " + " | ".join(str(c) for c in r) + " |")
+    print()
+    print("What each composite is made of (ms; ORT medians, adapt3r medians):")
+    print()
+    print("| pipeline | threads | ORT backbone + FPN × cameras | ORT pooling | ORT head | adapt3r deproject_crop | "
+          "adapt3r FPS | ORT composite | adapt3r whole pipeline | ORT composite / adapt3r |")
+    print("|---|---:|---:|---:|---|---:|---:|---:|---:|---:|")
+    for r in parts:
+        print("| " + " | ".join(str(c) for c in r) + " |")
+    if bad:
+        print()
+        print("**FAILED: " + "; ".join(bad) + ".**")
+    return 1 if bad else 0
 
 
 def main():
@@ -102,7 +267,8 @@ def main():
         ratio = min(ort_ms) / min(ours_ms)
         print(f"| {label} | {agree:.1e}{'' if ok else ' FAILED'} | {ort_ms[0]:.3f} | {ort_ms[1]:.3f} | "
               f"{ours_ms[0]:.3f} | {ours_ms[1]:.3f} | {ratio:.2f}× |")
-    return 0
+    print()
+    return pipeline_section(build, ort_build, rec)
 
 
 if __name__ == "__main__":
