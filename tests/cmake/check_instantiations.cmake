@@ -4,7 +4,7 @@
 file(GLOB_RECURSE headers "${INCLUDE_DIR}/adapt3r/*.hpp")
 file(READ "${LIST}" listed)
 # Traits specialised per type, not instantiable as a whole.
-set(not_instantiable dtype_of is_separable_metric)
+set(not_instantiable dtype_of is_separable_metric sums_squared_differences)
 set(missing "")
 set(n 0)
 foreach(h IN LISTS headers)

@@ -252,6 +252,11 @@ inline void micro_kernel(gidx kc, const Scalar* ADAPT3R_RESTRICT a,
   static_assert(NR % L == 0 && (bytes & (bytes - 1)) == 0,
                 "gemm: NR must be a power-of-two multiple of the vector width");
   typedef Scalar V __attribute__((vector_size(bytes)));
+  // The splat of A's element is `x * ones`, which compilers fold to one broadcast load. The
+  // former `V{} + x` kept a scalar add of 0 per row and k (x + 0 is not x for x = -0), a fifth of
+  // the tile's instructions; the sums are the same bits (c starts at +0, so a -0 product never
+  // shows).
+  const V ones = V{} + Scalar(1);
   V c[MR][NV];
 #  pragma GCC unroll 16
   for (int i = 0; i < MR; ++i) {
@@ -264,7 +269,7 @@ inline void micro_kernel(gidx kc, const Scalar* ADAPT3R_RESTRICT a,
     for (int v = 0; v < NV; ++v) bv[v] = load_vector<V>(b + k * NR + v * L);
 #  pragma GCC unroll 16
     for (int i = 0; i < MR; ++i) {
-      const V ai = V{} + a[k * MR + i];
+      const V ai = a[k * MR + i] * ones;
 #  pragma GCC unroll 8
       for (int v = 0; v < NV; ++v) c[i][v] += ai * bv[v];
     }

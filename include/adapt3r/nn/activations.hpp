@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/core/span.hpp"
 
 namespace adapt3r::nn {
@@ -105,6 +106,29 @@ inline void apply_activation(Activation a, Span<Scalar> x) noexcept {
       for (std::size_t i = 0; i < n; ++i) p[i] = silu(p[i]);
       return;
   }
+}
+
+/// Elements below which apply_activation(a, x, pool) stays on the caller: a dispatch costs about
+/// 3 µs, and one of these activations about 5-20 ns per element.
+inline constexpr std::size_t kParallelActivationMin = 2048;
+
+/// apply_activation(a, x) split over the pool's threads in contiguous ranges, for the
+/// activations that call libm per element (ReLU stays on the caller: one vector op per element).
+/// Element-wise, so the result is the same bits on any thread count. Never allocates.
+template <class Scalar>
+inline void apply_activation(Activation a, Span<Scalar> x, ThreadPool* pool) noexcept {
+  const std::size_t n = x.size();
+  const std::size_t threads = pool ? static_cast<std::size_t>(pool->threads()) : 1;
+  if (a == Activation::none || a == Activation::relu || threads < 2 || n < kParallelActivationMin) {
+    apply_activation(a, x);
+    return;
+  }
+  pool->parallel_for(threads, [&](std::size_t begin, std::size_t end) noexcept {
+    for (std::size_t t = begin; t < end; ++t) {
+      const auto [lo, hi] = ThreadPool::partition(n, threads, t);
+      apply_activation(a, Span<Scalar>(x.data() + lo, hi - lo));
+    }
+  });
 }
 
 }  // namespace adapt3r::nn

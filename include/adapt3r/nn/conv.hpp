@@ -157,7 +157,7 @@ class Conv2d {
       }
     }
     if (act != Activation::none && act != Activation::relu) {
-      apply_activation(act, Span<Scalar>(y, to_size(batch * opt_.out_channels * Ho * Wo)));
+      apply_activation(act, Span<Scalar>(y, to_size(batch * opt_.out_channels * Ho * Wo)), pool);
     }
   }
 

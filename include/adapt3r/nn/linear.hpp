@@ -68,7 +68,7 @@ class Linear {
     epi.activation = act == Activation::relu ? GemmActivation::relu : GemmActivation::none;
     gemm<Scalar>(rows, x, ldx > 0 ? ldx : in_, Transpose::no, weight_, y, out_, epi, scratch, pool);
     if (act != Activation::none && act != Activation::relu) {
-      apply_activation(act, Span<Scalar>(y, to_size(rows * out_)));
+      apply_activation(act, Span<Scalar>(y, to_size(rows * out_)), pool);
     }
   }
 
