@@ -75,6 +75,9 @@ std::vector<Case> cases() {
       {mc + 3, 2 * nr - 1, 2 * kc + 7, Transpose::yes, Transpose::yes},
       {2 * mc + 5, 3, 17, Transpose::no, Transpose::yes},
       {3, B::NC + 2 * nr + 5, 9, Transpose::no, Transpose::no},
+      // Short products (M <= MR / 2) run half-height A panels: the prepacked comparison below
+      // checks them against full-height panels bit for bit, over several K blocks.
+      {mr / 2, 2 * nr + 3, 2 * kc + 5, Transpose::yes, Transpose::no},
   };
 }
 

@@ -344,8 +344,10 @@ template <class Scalar, class AOp, class BOp>
 void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const BOp& b, Scalar* C,
                  gidx ldc, const GemmEpilogue<Scalar>& epi, Scalar* scratch) noexcept {
   using B = GemmBlocking<Scalar>;
-  constexpr int MR = B::MR, NR = BOp::width;
-  static_assert(AOp::width == MR, "gemm: the A operand must be packed in MR-row panels");
+  // The A operand's panel height: B::MR, or B::MR / 2 for products of at most that many rows
+  // (gemm_short_rows); the per-element sums do not depend on it.
+  constexpr int MR = AOp::width, NR = BOp::width;
+  static_assert(B::MC % MR == 0 && MR <= B::MR, "gemm: MC must be a multiple of the A panel");
   static_assert(B::NC % NR == 0, "gemm: NC must be a multiple of the B panel width");
   const gidx kc_max = std::min<gidx>(B::KC, K);
   Scalar* sa = scratch;
@@ -398,14 +400,14 @@ void gemm_empty_reduction(gidx M, gidx N, Scalar* C, gidx ldc,
 template <class Scalar, class AOp, class BOp>
 void gemm_run(gidx M, gidx N, gidx K, const AOp& a, const BOp& b, Scalar* C, gidx ldc,
               const GemmEpilogue<Scalar>& epi, Span<Scalar> scratch, ThreadPool* pool) noexcept {
-  using B = GemmBlocking<Scalar>;
   if (M <= 0 || N <= 0) return;
   if (K <= 0) {
     gemm_empty_reduction(M, N, C, ldc, epi);
     return;
   }
   constexpr gidx NR = BOp::width;
-  const gidx pm = (M + B::MR - 1) / B::MR, pn = (N + NR - 1) / NR;
+  constexpr gidx MR = AOp::width;
+  const gidx pm = (M + MR - 1) / MR, pn = (N + NR - 1) / NR;
   const bool split_n = pn >= pm;
   const gidx tiles = split_n ? pn : pm;
   const gidx threads = pool ? pool->threads() : 1;
@@ -422,7 +424,7 @@ void gemm_run(gidx M, gidx N, gidx K, const AOp& a, const BOp& b, Scalar* C, gid
       if (split_n) {
         gemm_region(0, M, a0 * NR, std::min<gidx>(N, a1 * NR), K, a, b, C, ldc, epi, s);
       } else {
-        gemm_region(a0 * B::MR, std::min<gidx>(M, a1 * B::MR), 0, N, K, a, b, C, ldc, epi, s);
+        gemm_region(a0 * MR, std::min<gidx>(M, a1 * MR), 0, N, K, a, b, C, ldc, epi, s);
       }
     }
   };
@@ -431,6 +433,22 @@ void gemm_run(gidx M, gidx N, gidx K, const AOp& a, const BOp& b, Scalar* C, gid
   } else {
     pool->parallel_for(to_size(parts), region);
   }
+}
+
+/// Calls f(std::integral_constant<int, R>{}) with the A panel height for an M-row product whose
+/// A is packed on the fly: MR, or MR / 2 when M fits in that (BAKU's 4 tokens, single-row
+/// heads), so the register tile does not compute half padding. Every height runs the same
+/// per-element arithmetic, so the choice never changes a result.
+template <class Scalar, class F>
+void with_short_rows(gidx M, F&& f) {
+  constexpr int MR = GemmBlocking<Scalar>::MR;
+  if constexpr (MR % 2 == 0) {
+    if (M <= MR / 2) {
+      f(std::integral_constant<int, MR / 2>{});
+      return;
+    }
+  }
+  f(std::integral_constant<int, MR>{});
 }
 
 /// Calls f(std::integral_constant<int, R>{}) with the B panel width for an N-column product:
@@ -487,8 +505,10 @@ void gemm(std::ptrdiff_t M, std::ptrdiff_t N, std::ptrdiff_t K, const Scalar* A,
   ADAPT3R_ASSERT(M >= 0 && N >= 0 && K >= 0 && ldc >= N, "gemm: bad shape");
   ADAPT3R_ASSERT(lda >= (ta == Transpose::no ? K : M) && ldb >= (tb == Transpose::no ? N : K),
                  "gemm: leading dimension too small");
-  detail::gemm_run(M, N, K, detail::strided_a<Scalar, Bk::MR>(A, M, lda, ta),
-                   detail::strided_b<Scalar, Bk::NR>(B, N, ldb, tb), C, ldc, epi, scratch, pool);
+  detail::with_short_rows<Scalar>(M, [&](auto mr) {
+    detail::gemm_run(M, N, K, detail::strided_a<Scalar, decltype(mr)::value>(A, M, lda, ta),
+                     detail::strided_b<Scalar, Bk::NR>(B, N, ldb, tb), C, ldc, epi, scratch, pool);
+  });
 }
 
 /// C[M,N] = epilogue(op(A)[M,K] · B) with B a PackedMatrix of role b (K = B.depth(), N = B.extent()).
@@ -501,8 +521,10 @@ void gemm(std::ptrdiff_t M, const Scalar* A, std::ptrdiff_t lda, Transpose ta,
   const std::ptrdiff_t K = B.depth(), N = B.extent();
   ADAPT3R_ASSERT(B.role() == PackedMatrix<Scalar>::Role::b, "gemm: B must be packed with pack_b");
   ADAPT3R_ASSERT(M >= 0 && ldc >= N && lda >= (ta == Transpose::no ? K : M), "gemm: bad shape");
-  detail::gemm_run(M, N, K, detail::strided_a<Scalar, Bk::MR>(A, M, lda, ta),
-                   detail::prepacked<Scalar, Bk::NR>(B), C, ldc, epi, scratch, pool);
+  detail::with_short_rows<Scalar>(M, [&](auto mr) {
+    detail::gemm_run(M, N, K, detail::strided_a<Scalar, decltype(mr)::value>(A, M, lda, ta),
+                     detail::prepacked<Scalar, Bk::NR>(B), C, ldc, epi, scratch, pool);
+  });
 }
 
 /// C[M,N] = epilogue(A · op(B)[K,N]) with A a PackedMatrix of role a (M = A.extent(), K = A.depth()).
