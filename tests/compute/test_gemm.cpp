@@ -161,14 +161,17 @@ TEST_CASE_TEMPLATE("gemm: a prepacked operand gives bitwise the same result as p
 TEST_CASE_TEMPLATE("gemm: results are bitwise identical for 1, 2, 3 and 4 threads", Scalar, float,
                    double) {
   std::mt19937 rng(13);
-  // Shapes that split over rows (M large), over columns (N large), and with several K blocks.
+  // Shapes that split over rows (M large), over columns (N large), with several K blocks and
+  // with half-height panels (M = 4); all at least kGemmParallelMinMacs, so that they do split.
   const std::vector<Case> shapes = {{512, 256, 180, Transpose::no, Transpose::yes},
                                     {16, 1024, 256, Transpose::no, Transpose::yes},
                                     {64, 1000, 577, Transpose::no, Transpose::no},
-                                    {37, 41, 300, Transpose::yes, Transpose::no}};
+                                    {37, 41, 400, Transpose::yes, Transpose::no},
+                                    {4, 1024, 300, Transpose::no, Transpose::yes}};
   for (const Case& c : shapes) {
     CAPTURE(c.M);
     CAPTURE(c.N);
+    REQUIRE(c.M * c.N * c.K >= adapt3r::detail::kGemmParallelMinMacs);
     const Index lda = c.ta == Transpose::no ? c.K : c.M;
     const Index ldb = c.tb == Transpose::no ? c.N : c.K;
     const auto A = random_vector<Scalar>(static_cast<std::size_t>(c.M * c.K), rng);

@@ -394,6 +394,11 @@ void gemm_empty_reduction(gidx M, gidx N, Scalar* C, gidx ldc,
   }
 }
 
+/// Multiply-adds below which gemm_run keeps a product on the calling thread: ~6 µs of work on one
+/// core here, several dispatches' worth. Only speed depends on it (a product's result does not
+/// depend on its partition).
+inline constexpr gidx kGemmParallelMinMacs = gidx(1) << 19;
+
 /// Splits C into at most pool->threads() blocks of whole tiles along its longer tile dimension
 /// and runs gemm_region on each. Any operand type with `block()` and `needs_scratch` works (the
 /// convolutions pass an implicit im2col operand).
@@ -410,7 +415,8 @@ void gemm_run(gidx M, gidx N, gidx K, const AOp& a, const BOp& b, Scalar* C, gid
   const gidx pm = (M + MR - 1) / MR, pn = (N + NR - 1) / NR;
   const bool split_n = pn >= pm;
   const gidx tiles = split_n ? pn : pm;
-  const gidx threads = pool ? pool->threads() : 1;
+  // Products too small to pay a dispatch (about 1 µs, docs/compute.md) run on the caller.
+  const gidx threads = pool && M * N * K >= kGemmParallelMinMacs ? pool->threads() : 1;
   const gidx parts = std::min<gidx>(threads, tiles);
   const std::size_t per =
       gemm_scratch_per_thread<Scalar>(M, N, K, AOp::needs_scratch, BOp::needs_scratch);

@@ -28,6 +28,17 @@
 
 namespace adapt3r {
 
+namespace detail {
+/// One pause of a polling loop: tells the core that this is a spin.
+inline void cpu_relax() noexcept {
+#if defined(__x86_64__) || defined(__i386__)
+  __builtin_ia32_pause();
+#elif defined(__aarch64__) || (defined(__arm__) && defined(__ARM_ARCH) && __ARM_ARCH >= 7)
+  __asm__ __volatile__("yield");
+#endif
+}
+}  // namespace detail
+
 /// A fixed set of worker threads that run `parallel_for` jobs; the calling thread takes part.
 ///
 /// Partition: `parallel_for(n_tasks, fn)` gives participant p (0 = the caller) the contiguous task
@@ -37,9 +48,11 @@ namespace adapt3r {
 ///
 /// threads() == 1 creates no thread at all: jobs run inline on the caller.
 ///
-/// Waiting: after a job, workers poll (yielding the core) for up to spin_time (200 µs) before
-/// blocking on a condition variable, so the dispatches of consecutive layers do not each pay
-/// a wake-up; an idle pool sleeps. The caller waits for the workers the same way.
+/// Waiting: after a job, workers poll for up to spin_time (200 µs) before blocking on a
+/// condition variable, so the dispatches of consecutive layers do not each pay a wake-up; an
+/// idle pool sleeps. The caller waits for the workers the same way. The first spin_pauses polls
+/// only pause the core (about 5 µs); the rest yield it, a system call each, which in this VM
+/// took a third of a 2-thread ACT head's time when jobs are a few µs apart (docs/compute.md).
 ///
 /// Placement (Linux): a worker that starts a job on the CPU the dispatching thread was on moves
 /// itself to the other CPUs the process had when the pool was made (sched_setaffinity; never
@@ -131,8 +144,10 @@ class ThreadPool {
     });
   }
 
-  /// How long a waiting thread polls before it blocks.
+  /// How long a waiting thread polls before it blocks ...
   static constexpr std::chrono::microseconds spin_time{200};
+  /// ... of which this many first polls only pause the core, without a system call.
+  static constexpr int spin_pauses = 256;
 
   /// Returns participant p's range [first, second) of n_tasks split over n_parts (the rule above).
   [[nodiscard]] static std::pair<std::size_t, std::size_t> partition(std::size_t n_tasks,
@@ -208,6 +223,10 @@ class ThreadPool {
       // Spin briefly: consecutive layers dispatch within microseconds, and a condition-variable
       // wake-up costs tens of them. Then block, so idle pools do not burn a core.
       unsigned gen = s->generation.load(std::memory_order_acquire);
+      for (int i = 0; gen == seen && i < spin_pauses; ++i) {
+        detail::cpu_relax();
+        gen = s->generation.load(std::memory_order_acquire);
+      }
       if (gen == seen) {
         const auto deadline = std::chrono::steady_clock::now() + spin_time;
         do {
@@ -259,6 +278,9 @@ class ThreadPool {
     }
     s->wake.notify_all();
     run_share(s, 0);
+    for (int i = 0; s->remaining.load(std::memory_order_acquire) != 0 && i < spin_pauses; ++i) {
+      detail::cpu_relax();
+    }
     const auto deadline = std::chrono::steady_clock::now() + spin_time;
     while (s->remaining.load(std::memory_order_acquire) != 0 &&
            std::chrono::steady_clock::now() < deadline) {

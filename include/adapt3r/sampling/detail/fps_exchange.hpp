@@ -7,18 +7,10 @@
 #include <cstdint>
 #include <thread>
 
+#include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/sampling/detail/fps_kernels.hpp"
 
 namespace adapt3r::sampling::detail {
-
-/// One pause of a polling loop: tells the core that this is a spin.
-inline void cpu_relax() noexcept {
-#if defined(__x86_64__) || defined(__i386__)
-  __builtin_ia32_pause();
-#elif defined(__aarch64__) || (defined(__arm__) && defined(__ARM_ARCH) && __ARM_ARCH >= 7)
-  __asm__ __volatile__("yield");
-#endif
-}
 
 /// Per-round publication of one value per participant, by polling. Participant q publishes its
 /// round-r value into its own cache line (value first, then the round count with release);
@@ -59,7 +51,7 @@ class RoundExchange {
   [[nodiscard]] Value read(int q, std::uint64_t r, bool& stalled) const noexcept {
     const Line& line = lines_[q];
     for (int spins = 0; line.published.load(std::memory_order_acquire) <= r;) {
-      cpu_relax();
+      adapt3r::detail::cpu_relax();
       if (spins < kSpinsBeforeYield) {
         ++spins;
       } else {
