@@ -146,7 +146,11 @@ ADAPT3R_NO_FP_CONTRACT RangeMax<Scalar> update_range(const Scalar* ADAPT3R_RESTR
 /// (docs/sampling.md): 8 vectors per block at D = 30, 4 at D = 3. Only speed depends on it.
 constexpr int brute_block_vectors(std::ptrdiff_t dims) noexcept { return dims >= 8 ? 8 : 4; }
 
-#if defined(__GNUC__)
+// The vector-type pass needs the kernel vector to be a machine register: on AVX2 and SSE2 GCC
+// lowered the 64- and 32-byte selects element by element (2048 x 30: 10.2 and 9.2 ms, against
+// 2.3 and 2.9 ms for the plain loop), so those targets, NEON and other compilers run the plain
+// loop. ADAPT3R_FPS_PLAIN_KERNEL forces it everywhere (same results).
+#if defined(__GNUC__) && defined(__AVX512F__) && !defined(ADAPT3R_FPS_PLAIN_KERNEL)
 /// One kernel vector as a GCC/clang vector type (lane-wise arithmetic in the Scalar's own IEEE
 /// operations: exactly the scalar loop's rounding, lane by lane).
 template <class Scalar>
@@ -177,10 +181,10 @@ struct KernelVector<double> {
 /// counts; -1 when nothing beat it); find_value() then gives its position, which is cheaper
 /// than tracking positions lane by lane in the pass.
 ///
-/// Metrics that sum squared differences (sums_squared_differences_v) run on GCC/clang vector
-/// types: GCC vectorises the plain loop too, but pairs two coordinates' rows per iteration,
-/// which measured 35 % slower out of L2 at D = 30 (docs/sampling.md). Other metrics and
-/// compilers run the plain loop, with the same results.
+/// With AVX-512, metrics that sum squared differences (sums_squared_differences_v) run on
+/// GCC/clang vector types: GCC vectorises the plain loop too, but pairs two coordinates' rows
+/// per iteration, which measured 35 % slower out of L2 at D = 30 (docs/sampling.md). Other
+/// metrics, targets and compilers run the plain loop, with the same results.
 template <class Metric, int Dims, bool First, int BlockVectors, class Scalar>
 ADAPT3R_NO_FP_CONTRACT Scalar update_blocks(const Scalar* ADAPT3R_RESTRICT blocks,
                                             std::ptrdiff_t dims,
