@@ -345,7 +345,7 @@ void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const
                  gidx ldc, const GemmEpilogue<Scalar>& epi, Scalar* scratch) noexcept {
   using B = GemmBlocking<Scalar>;
   // The A operand's panel height: B::MR, or B::MR / 2 for products of at most that many rows
-  // (gemm_short_rows); the per-element sums do not depend on it.
+  // (with_short_rows); the per-element sums do not depend on it.
   constexpr int MR = AOp::width, NR = BOp::width;
   static_assert(B::MC % MR == 0 && MR <= B::MR, "gemm: MC must be a multiple of the A panel");
   static_assert(B::NC % NR == 0, "gemm: NC must be a multiple of the B panel width");
@@ -416,7 +416,10 @@ void gemm_run(gidx M, gidx N, gidx K, const AOp& a, const BOp& b, Scalar* C, gid
   const bool split_n = pn >= pm;
   const gidx tiles = split_n ? pn : pm;
   // Products too small to pay a dispatch (about 1 µs, docs/compute.md) run on the caller.
-  const gidx threads = pool && M * N * K >= kGemmParallelMinMacs ? pool->threads() : 1;
+  // In double: M·N·K can exceed a 32-bit gidx (armhf) where M, N and K do not.
+  const bool large = static_cast<double>(M) * static_cast<double>(N) * static_cast<double>(K) >=
+                     static_cast<double>(kGemmParallelMinMacs);
+  const gidx threads = pool && large ? pool->threads() : 1;
   const gidx parts = std::min<gidx>(threads, tiles);
   const std::size_t per =
       gemm_scratch_per_thread<Scalar>(M, N, K, AOp::needs_scratch, BOp::needs_scratch);

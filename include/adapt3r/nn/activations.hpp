@@ -109,7 +109,7 @@ inline void apply_activation(Activation a, Span<Scalar> x) noexcept {
 }
 
 /// Elements below which apply_activation(a, x, pool) stays on the caller: a dispatch costs about
-/// 3 µs, and one of these activations about 5-20 ns per element.
+/// 1 µs, and one of these activations about 5-20 ns per element.
 inline constexpr std::size_t kParallelActivationMin = 2048;
 
 /// apply_activation(a, x) split over the pool's threads in contiguous ranges, for the
@@ -123,11 +123,9 @@ inline void apply_activation(Activation a, Span<Scalar> x, ThreadPool* pool) noe
     apply_activation(a, x);
     return;
   }
-  pool->parallel_for(threads, [&](std::size_t begin, std::size_t end) noexcept {
-    for (std::size_t t = begin; t < end; ++t) {
-      const auto [lo, hi] = ThreadPool::partition(n, threads, t);
-      apply_activation(a, Span<Scalar>(x.data() + lo, hi - lo));
-    }
+  pool->for_each_task(threads, [&](std::size_t t) noexcept {
+    const auto [lo, hi] = ThreadPool::partition(n, threads, t);
+    apply_activation(a, Span<Scalar>(x.data() + lo, hi - lo));
   });
 }
 

@@ -438,8 +438,7 @@ class FarthestPointSampler {
 
   // Participants' sample rows sit on separate cache lines: each rewrites its own every round.
   [[nodiscard]] std::size_t sample_stride() const noexcept {
-    constexpr std::size_t per_line = workspace_alignment / sizeof(Scalar);
-    return (to_size(max_dims_) + per_line - 1) / per_line * per_line;
+    return align_workspace(to_size(max_dims_) * sizeof(Scalar)) / sizeof(Scalar);
   }
 
   [[nodiscard]] static std::ptrdiff_t block_points(std::ptrdiff_t dims) noexcept {
@@ -581,12 +580,9 @@ class FarthestPointSampler {
         bool split = true;
         const auto apply_part = [&](std::ptrdiff_t s, bool first) noexcept {
           const detail::RangeMax<Scalar> none{Scalar(-1), -1};
-          if (!split) {  // participant 0 alone; the others' loops just end
-            if (q != 0) return none;
-            load_sample(p, s, dims, sample);
-            return brute_range(dims, sample, n, 0, n_blk, first, highest);
-          }
+          if (!split && q != 0) return none;  // participant 0 goes on alone; the others end
           load_sample(p, s, dims, sample);
+          if (!split) return brute_range(dims, sample, n, 0, n_blk, first, highest);
           const detail::RangeMax<Scalar> mine =
               brute_range(dims, sample, n, b0, b1, first, highest);
           // Every participant decides from the same published values (a stall seen while reading
