@@ -36,8 +36,7 @@ PRECISION = {0: "float32", 1: "bf16", 2: "fp16"}
 
 def run_ours(build):
     exe = os.path.join(build, "bench", "diffusion", "bench_diffusion")
-    # The read bandwidth comes from bench_limits (bench/limits.py), not from bench_diffusion's own probe.
-    out = subprocess.run([exe, "--benchmark_format=json", "--benchmark_repetitions=5", "--benchmark_filter=-BM_read",
+    out = subprocess.run([exe, "--benchmark_format=json", "--benchmark_repetitions=5",
                           "--benchmark_report_aggregates_only=true"], check=True, capture_output=True, text=True)
     res = {}
     for b in json.loads(out.stdout)["benchmarks"]:

@@ -121,42 +121,6 @@ void BM_dp_forward(benchmark::State& state) {
            threads);
 }
 
-// Memory read bandwidth: Σ over a 1 GiB float array, split in contiguous halves per thread
-// (64 independent accumulators, four vectors on AVX-512, so neither the adds nor the
-// loads limit the rate).
-void BM_read_bandwidth(benchmark::State& state) {
-  const int threads = static_cast<int>(state.range(0));
-  constexpr std::size_t n = (std::size_t(1) << 30) / sizeof(float);
-  static std::unique_ptr<float[]> data = [] {
-    std::unique_ptr<float[]> d(new float[n]);
-    for (std::size_t i = 0; i < n; ++i) d[i] = static_cast<float>(i & 1023) * 1e-3f;
-    return d;
-  }();
-  ThreadPool pool(threads);
-  std::vector<double> partial(static_cast<std::size_t>(threads));
-  for (auto _ : state) {
-    pool.parallel_for(static_cast<std::size_t>(threads), [&](std::size_t begin, std::size_t end) {
-      for (std::size_t p = begin; p < end; ++p) {
-        const auto [a, b] = ThreadPool::partition(n, static_cast<std::size_t>(threads), p);
-        float acc[64] = {};
-        std::size_t i = a;
-        for (; i + 64 <= b; i += 64)
-          for (int k = 0; k < 64; ++k) acc[k] += data[i + static_cast<std::size_t>(k)];
-        float s = 0;
-        for (; i < b; ++i) s += data[i];
-        for (float v : acc) s += v;
-        partial[p] = s;
-      }
-    });
-    benchmark::DoNotOptimize(partial.data());
-    benchmark::ClobberMemory();
-  }
-  state.counters["GB/s"] = benchmark::Counter(static_cast<double>(n * sizeof(float)),
-                                              benchmark::Counter::kIsIterationInvariantRate,
-                                              benchmark::Counter::kIs1000);
-  state.counters["threads"] = threads;
-}
-
 }  // namespace
 
 // precision: 0 = float32, 1 = bf16, 2 = fp16 weights.
@@ -178,11 +142,5 @@ BENCHMARK(BM_dp_forward)
     ->Args({0, 2})
     ->Args({1, 2})
     ->Args({2, 2})
-    ->Unit(benchmark::kMillisecond)
-    ->UseRealTime();
-BENCHMARK(BM_read_bandwidth)
-    ->ArgNames({"threads"})
-    ->Arg(1)
-    ->Arg(2)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
