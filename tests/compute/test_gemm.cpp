@@ -225,3 +225,62 @@ TEST_CASE("gemm: PackedMatrix rejects a leading dimension smaller than the rows 
   CHECK_FALSE(bad.ok());
   CHECK(bad.error().code == ErrorCode::invalid_argument);
 }
+
+TEST_CASE_TEMPLATE(
+    "gemm: a full tile stored from registers equals an edge tile stored through acc, bit for bit",
+    Scalar, float, double) {
+  // Reversing A's rows and B's columns moves element (m, n) of an (MR + 1)×(NR + 1) product to
+  // (MR - m, NR - n): row 0 and column 0, in full tiles here (stored from registers when
+  // K <= KC / 2), land in the edge tiles there (stored by store_tile), and back.
+  using B = GemmBlocking<Scalar>;
+  std::mt19937 rng(17);
+  const Index M = B::MR + 1, N = B::NR + 1;
+  for (const Index K : {Index{3}, Index{B::KC / 2}, Index{B::KC + 5}}) {
+    CAPTURE(K);
+    const auto A = random_vector<Scalar>(static_cast<std::size_t>(M * K), rng);
+    const auto Bm = random_vector<Scalar>(static_cast<std::size_t>(K * N), rng);
+    const auto C0 = random_vector<Scalar>(static_cast<std::size_t>(M * N), rng);
+    const auto rb = random_vector<Scalar>(static_cast<std::size_t>(M), rng);
+    const auto cb = random_vector<Scalar>(static_cast<std::size_t>(N), rng);
+    std::vector<Scalar> Ar(A.size()), Br(Bm.size()), C0r(C0.size()), rbr(rb.size()), cbr(cb.size());
+    for (Index m = 0; m < M; ++m) {
+      for (Index k = 0; k < K; ++k)
+        Ar[static_cast<std::size_t>((M - 1 - m) * K + k)] = A[static_cast<std::size_t>(m * K + k)];
+      rbr[static_cast<std::size_t>(M - 1 - m)] = rb[static_cast<std::size_t>(m)];
+      for (Index n = 0; n < N; ++n) {
+        C0r[static_cast<std::size_t>((M - 1 - m) * N + (N - 1 - n))] =
+            C0[static_cast<std::size_t>(m * N + n)];
+      }
+    }
+    for (Index n = 0; n < N; ++n) {
+      for (Index k = 0; k < K; ++k)
+        Br[static_cast<std::size_t>(k * N + (N - 1 - n))] = Bm[static_cast<std::size_t>(k * N + n)];
+      cbr[static_cast<std::size_t>(N - 1 - n)] = cb[static_cast<std::size_t>(n)];
+    }
+    std::vector<Scalar> scratch(gemm_scratch_count<Scalar>(M, N, K, 1));
+    for (const bool accumulate : {false, true}) {
+      CAPTURE(accumulate);
+      GemmEpilogue<Scalar> e, er;
+      e.accumulate = er.accumulate = accumulate;
+      e.row_bias = rb.data();
+      e.col_bias = cb.data();
+      er.row_bias = rbr.data();
+      er.col_bias = cbr.data();
+      e.activation = er.activation = GemmActivation::relu;
+      auto C = C0, Cr = C0r;
+      gemm<Scalar>(M, N, K, A.data(), K, Transpose::no, Bm.data(), N, Transpose::no, C.data(), N, e,
+                   Span<Scalar>(scratch.data(), scratch.size()));
+      gemm<Scalar>(M, N, K, Ar.data(), K, Transpose::no, Br.data(), N, Transpose::no, Cr.data(), N,
+                   er, Span<Scalar>(scratch.data(), scratch.size()));
+      int differ = 0;
+      for (Index m = 0; m < M; ++m) {
+        for (Index n = 0; n < N; ++n) {
+          const Scalar a = C[static_cast<std::size_t>(m * N + n)];
+          const Scalar b = Cr[static_cast<std::size_t>((M - 1 - m) * N + (N - 1 - n))];
+          differ += std::memcmp(&a, &b, sizeof(Scalar)) != 0;
+        }
+      }
+      CHECK(differ == 0);
+    }
+  }
+}

@@ -409,3 +409,87 @@ TEST_CASE_TEMPLATE("conv2d: a batch of two images equals two single-image calls,
   }
   CHECK(std::memcmp(both.data(), one.data(), both.size() * sizeof(Scalar)) == 0);
 }
+
+TEST_CASE_TEMPLATE(
+    "conv2d: patches read in place from phase planes give the bits of packed im2col patches",
+    Scalar, float, double) {
+  // The packed reference: the [K, N] patch matrix written out, then the same GEMM (the weights
+  // packed as Conv2d packs them, the same epilogue) per group.
+  const Index NR = GemmBlocking<Scalar>::NR;
+  std::mt19937 rng(61);
+  std::uniform_int_distribution<int> pick(0, 1 << 20);
+  int in_place_cases = 0;
+  for (int trial = 0; trial < 24; ++trial) {
+    CAPTURE(trial);
+    nn::Conv2dOptions o;
+    o.groups = 1 + pick(rng) % 2;
+    o.in_channels = o.groups * (1 + pick(rng) % 4);
+    o.out_channels = o.groups * (1 + pick(rng) % 9);
+    o.kernel_h = 1 + pick(rng) % 3;
+    o.kernel_w = trial % 4 == 3 ? 1 : 2 + pick(rng) % 2;  // kw = 1: panels span output rows
+    o.stride_h = 1 + pick(rng) % 3;
+    o.stride_w = 1 + pick(rng) % 3;
+    o.dilation_h = 1 + pick(rng) % 2;
+    o.dilation_w = 1 + pick(rng) % 2;
+    o.pad_h = pick(rng) % 3;
+    o.pad_w = pick(rng) % 3;
+    // Pick the output size, then an input size that gives it.
+    const Index Ho = 1 + pick(rng) % 6;
+    const Index Wo = o.kernel_w == 1 && trial % 8 == 3 ? NR / 2 : NR * (1 + pick(rng) % 2);
+    const Index H = std::max<Index>(1, (Ho - 1) * o.stride_h + 1 + o.dilation_h * (o.kernel_h - 1) -
+                                           2 * o.pad_h) +
+                    pick(rng) % o.stride_h;
+    const Index W = std::max<Index>(1, (Wo - 1) * o.stride_w + 1 + o.dilation_w * (o.kernel_w - 1) -
+                                           2 * o.pad_w) +
+                    pick(rng) % o.stride_w;
+    if (o.out_h(H) < 1 || o.out_w(W) < 1) continue;
+    const auto x = rand_vec<Scalar>(static_cast<std::size_t>(o.in_channels * H * W), rng);
+    const auto w = rand_vec<Scalar>(static_cast<std::size_t>(o.weight_size()), rng);
+    const auto b = rand_vec<Scalar>(static_cast<std::size_t>(o.out_channels), rng);
+    auto conv = nn::Conv2d<Scalar>::create(cspan(w), cspan(b), o);
+    REQUIRE(conv.ok());
+    const bool in_place = conv.value().reads_patches_in_place(H, W);
+    in_place_cases += in_place;
+    const Index ho = o.out_h(H), wo = o.out_w(W), N = ho * wo, cin_g = o.in_channels / o.groups,
+                cout_g = o.out_channels / o.groups, K = cin_g * o.kernel_h * o.kernel_w;
+    const auto y0 = rand_vec<Scalar>(static_cast<std::size_t>(o.out_channels * N), rng);
+    for (const bool accumulate : {false, true}) {
+      CAPTURE(accumulate);
+      std::vector<Scalar> ref = y0, cols(static_cast<std::size_t>(K * N));
+      std::vector<Scalar> gs(gemm_scratch_count<Scalar>(cout_g, N, K, 1, true, false));
+      for (Index gi = 0; gi < o.groups; ++gi) {
+        for (Index k = 0; k < K; ++k) {
+          const Index c = k / (o.kernel_h * o.kernel_w), ky = k / o.kernel_w % o.kernel_h,
+                      kx = k % o.kernel_w;
+          for (Index n = 0; n < N; ++n) {
+            const Index iy = n / wo * o.stride_h - o.pad_h + ky * o.dilation_h;
+            const Index ix = n % wo * o.stride_w - o.pad_w + kx * o.dilation_w;
+            cols[static_cast<std::size_t>(k * N + n)] =
+                iy >= 0 && iy < H && ix >= 0 && ix < W
+                    ? x[static_cast<std::size_t>(((gi * cin_g + c) * H + iy) * W + ix)]
+                    : Scalar(0);
+          }
+        }
+        auto a =
+            PackedMatrix<Scalar>::pack_a(w.data() + gi * cout_g * K, cout_g, K, K, Transpose::no);
+        REQUIRE(a.ok());
+        GemmEpilogue<Scalar> epi;
+        epi.accumulate = accumulate;
+        epi.row_bias = b.data() + gi * cout_g;
+        epi.activation = GemmActivation::relu;
+        gemm<Scalar>(a.value(), N, cols.data(), N, Transpose::no, ref.data() + gi * cout_g * N, N,
+                     epi, span(gs));
+      }
+      for (int threads : {1, 3}) {
+        CAPTURE(threads);
+        ThreadPool pool(threads);
+        std::vector<Scalar> y = y0, scratch(conv.value().scratch_count(H, W, threads));
+        conv.value().forward(x.data(), 1, H, W, y.data(), span(scratch), &pool,
+                             nn::Activation::relu, accumulate);
+        CHECK(std::memcmp(ref.data(), y.data(), y.size() * sizeof(Scalar)) == 0);
+      }
+    }
+  }
+  // Most configurations take the in-place path (the others: 1×1 kernels).
+  CHECK(in_place_cases >= 12);
+}

@@ -191,6 +191,7 @@ void pack_strided(Scalar* ADAPT3R_RESTRICT dst, const Scalar* ADAPT3R_RESTRICT s
 template <class Scalar, int R>
 struct StridedOperand {
   static constexpr bool needs_scratch = true;
+  static constexpr bool row_addressed = false;
   static constexpr int width = R;
   const Scalar* src;
   gidx sx, sk, X;
@@ -204,6 +205,7 @@ struct StridedOperand {
 template <class Scalar, int R>
 struct PrepackedOperand {
   static constexpr bool needs_scratch = false;
+  static constexpr bool row_addressed = false;
   static constexpr int width = R;
   const Scalar* data;
   gidx x_pad;
@@ -233,15 +235,45 @@ inline void store_vector(T* p, V v) noexcept {
 }
 #endif
 
-/// acc = Σ_k a[k][:] ⊗ b[k][:] over one MR×kc and kc×NR micro-panel pair.
+/// Row k of a packed kc×NR panel.
+template <class Scalar, int NR>
+struct PanelRows {
+  const Scalar* b;
+  const Scalar* operator()(gidx k) const noexcept { return b + k * NR; }
+};
+
+/// Row k of a B block read in place: base + offset[k].
+template <class Scalar>
+struct OffsetRows {
+  const Scalar* base;
+  const gidx* offset;
+  const Scalar* operator()(gidx k) const noexcept { return base + offset[k]; }
+};
+
+/// Where micro_kernel puts a finished tile: into acc (c == nullptr), for store_tile to write, or
+/// for a full MR×NR tile straight into C through store_tile's epilogue, operation for operation.
+template <class Scalar>
+struct TileOut {
+  Scalar* c = nullptr;
+  gidx ldc = 0;
+  bool add_c = false;                ///< C + tile (a later K block, or an accumulating epilogue)
+  bool last = false;                 ///< the last K block: biases and activation follow
+  const Scalar* row_bias = nullptr;  ///< at the tile's first row
+  const Scalar* col_bias = nullptr;  ///< at the tile's first column
+  bool relu = false;
+};
+
+/// acc = Σ_k a[k][:] ⊗ row(k)[:] over one MR×kc micro-panel of A and kc rows of NR values of B,
+/// row(k) pointing at row k's NR consecutive values: a packed panel's row (PanelRows) or a row
+/// read in place (OffsetRows, the convolutions' patches).
 ///
 /// GCC and clang get the tile as generic vectors (vector_size: portable to every target they
 /// support, no intrinsics), so each a[k][i] is a broadcast feeding NR/lanes FMAs; left to
 /// itself GCC 12 loads the MR values of a[k] as one vector and shuffles each lane out, which
 /// costs a shuffle per broadcast. Other compilers run the plain loops.
-template <class Scalar, int MR, int NR>
-inline void micro_kernel(gidx kc, const Scalar* ADAPT3R_RESTRICT a,
-                         const Scalar* ADAPT3R_RESTRICT b, Scalar (&acc)[MR][NR]) noexcept {
+template <class Scalar, int MR, int NR, class Rows>
+inline void micro_kernel(gidx kc, const Scalar* ADAPT3R_RESTRICT a, const Rows& row,
+                         Scalar (&acc)[MR][NR], const TileOut<Scalar>& out = {}) noexcept {
 #if defined(__GNUC__) || defined(__clang__)
   // Narrow tiles (short outputs, see gemm_narrow_width) use one narrower vector.
   constexpr int bytes = NR * static_cast<int>(sizeof(Scalar)) < gemm_vector_bytes
@@ -265,14 +297,33 @@ inline void micro_kernel(gidx kc, const Scalar* ADAPT3R_RESTRICT a,
   }
   for (gidx k = 0; k < kc; ++k) {
     V bv[NV];
+    const Scalar* bk = row(k);
 #  pragma GCC unroll 8
-    for (int v = 0; v < NV; ++v) bv[v] = load_vector<V>(b + k * NR + v * L);
+    for (int v = 0; v < NV; ++v) bv[v] = load_vector<V>(bk + v * L);
 #  pragma GCC unroll 16
     for (int i = 0; i < MR; ++i) {
       const V ai = a[k * MR + i] * ones;
 #  pragma GCC unroll 8
       for (int v = 0; v < NV; ++v) c[i][v] += ai * bv[v];
     }
+  }
+  if (out.c != nullptr) {  // a full tile: store_tile's operations, in its order, on registers
+#  pragma GCC unroll 16
+    for (int i = 0; i < MR; ++i) {
+      Scalar* ci = out.c + i * out.ldc;
+#  pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) {
+        V x = c[i][v];
+        if (out.add_c) x = load_vector<V>(ci + v * L) + x;
+        if (out.last) {
+          if (out.row_bias) x = x + out.row_bias[i] * ones;
+          if (out.col_bias) x = x + load_vector<V>(out.col_bias + v * L);
+          if (out.relu) x = x > V{} ? x : V{};
+        }
+        store_vector(ci + v * L, x);
+      }
+    }
+    return;
   }
 #  pragma GCC unroll 16
   for (int i = 0; i < MR; ++i) {
@@ -285,7 +336,7 @@ inline void micro_kernel(gidx kc, const Scalar* ADAPT3R_RESTRICT a,
   }
   for (gidx k = 0; k < kc; ++k) {
     const Scalar* ak = a + k * MR;
-    const Scalar* bk = b + k * NR;
+    const Scalar* bk = row(k);
     for (int i = 0; i < MR; ++i) {
       const Scalar ai = ak[i];
       for (int j = 0; j < NR; ++j) acc[i][j] += ai * bk[j];
@@ -338,6 +389,28 @@ constexpr std::size_t gemm_scratch_per_thread(gidx M, gidx N, gidx K, bool a_nee
   return to_size((elems + align - 1) / align * align);
 }
 
+/// Returns what gemm_region reads B through: a row-addressed operand's view of columns
+/// [n0, n1), prepared in the participant's scratch; any other operand itself.
+template <class BOp, class Scalar>
+decltype(auto) bind_region(const BOp& b, Scalar* scratch, gidx n0, gidx n1) noexcept {
+  if constexpr (BOp::row_addressed) {
+    return b.bind(scratch, n0, n1);
+  } else {
+    return (b);
+  }
+}
+
+/// Elements of scratch one participant of gemm_run needs: what gemm_scratch_count() counts, or
+/// for a row-addressed B, A's packing block plus what the operand asks for.
+template <class Scalar, class AOp, class BOp>
+std::size_t gemm_participant_scratch(const BOp& b, gidx M, gidx N, gidx K) noexcept {
+  if constexpr (BOp::row_addressed) {
+    return gemm_scratch_per_thread<Scalar>(M, N, K, AOp::needs_scratch, false) + b.scratch_count();
+  } else {
+    return gemm_scratch_per_thread<Scalar>(M, N, K, AOp::needs_scratch, BOp::needs_scratch);
+  }
+}
+
 /// Computes the C block [m0, m1) × [n0, n1). m0 and n0 must be multiples of MR and the B
 /// operand's panel width.
 template <class Scalar, class AOp, class BOp>
@@ -355,23 +428,58 @@ void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const
       scratch +
       (AOp::needs_scratch ? std::min<gidx>(B::MC, (m1 - m0 + MR - 1) / MR * MR) * kc_max : 0);
   alignas(64) Scalar acc[MR][NR];
+  // A row-addressed B operand (a convolution's patches, nn/detail/im2col.hpp) is not packed: it
+  // prepares this region's columns in sb once (bind), then row k of the panel at column n is read
+  // at view.panel(n) + row_offset[k - pc], whole panels only.
+  gidx row_offset[BOp::row_addressed ? B::KC : 1];
+  const auto& view = bind_region(b, sb, n0, n1);
   for (gidx jc = n0; jc < n1; jc += B::NC) {
     const gidx nc = std::min<gidx>(B::NC, n1 - jc);
     for (gidx pc = 0; pc < K; pc += B::KC) {
       const gidx kc = std::min<gidx>(B::KC, K - pc);
       const bool first = pc == 0, last = pc + kc == K;
-      const Scalar* bp = b.block(sb, pc, kc, jc, nc);
+      const Scalar* bp = nullptr;
+      if constexpr (BOp::row_addressed) {
+        view.row_offsets(row_offset, pc, kc);
+      } else {
+        bp = b.block(sb, pc, kc, jc, nc);
+      }
       for (gidx ic = m0; ic < m1; ic += B::MC) {
         const gidx mc = std::min<gidx>(B::MC, m1 - ic);
         const Scalar* ap = a.block(sa, pc, kc, ic, mc);
         for (gidx jr = 0; jr < nc; jr += NR) {
           const int cols = static_cast<int>(std::min<gidx>(NR, nc - jr));
-          const Scalar* bpanel = bp + (jr / NR) * kc * NR;
           for (gidx ir = 0; ir < mc; ir += MR) {
             const int rows = static_cast<int>(std::min<gidx>(MR, mc - ir));
-            micro_kernel<Scalar, MR, NR>(kc, ap + (ir / MR) * kc * MR, bpanel, acc);
-            store_tile<Scalar, MR, NR>(C + (ic + ir) * ldc + jc + jr, ldc, rows, cols, acc, first,
-                                       last, epi, ic + ir, jc + jr);
+            const Scalar* apanel = ap + (ir / MR) * kc * MR;
+            Scalar* ctile = C + (ic + ir) * ldc + jc + jr;
+            // Short reductions store full tiles from registers: there the round trip through acc
+            // is a large share (stem.conv1's K = 27: 70 -> 55 µs on one thread). Elsewhere it
+            // gained nothing on one thread and lost on two, also for the short last block of a
+            // long K (2 threads: a 1×1 256 -> 64 conv 115 -> 147 µs, a 3×3 64 -> 64 at 32²
+            // 210 -> 246 µs), so it is kept to K <= KC / 2.
+            TileOut<Scalar> out;
+            if (rows == MR && cols == NR && K <= B::KC / 2) {
+              out.c = ctile;
+              out.ldc = ldc;
+              out.add_c = !first || epi.accumulate;
+              out.last = last;
+              out.row_bias = epi.row_bias ? epi.row_bias + ic + ir : nullptr;
+              out.col_bias = epi.col_bias ? epi.col_bias + jc + jr : nullptr;
+              out.relu = epi.activation == GemmActivation::relu;
+            }
+            if constexpr (BOp::row_addressed) {
+              micro_kernel<Scalar, MR, NR>(
+                  kc, apanel, OffsetRows<Scalar>{view.panel(jc + jr), row_offset}, acc, out);
+            } else {
+              micro_kernel<Scalar, MR, NR>(
+                  kc, apanel, PanelRows<Scalar, NR>{bp + (jr / NR) * kc * NR}, acc, out);
+            }
+#if defined(__GNUC__) || defined(__clang__)
+            if (out.c != nullptr) continue;  // micro_kernel stored the full tile
+#endif
+            store_tile<Scalar, MR, NR>(ctile, ldc, rows, cols, acc, first, last, epi, ic + ir,
+                                       jc + jr);
           }
         }
       }
@@ -400,8 +508,9 @@ void gemm_empty_reduction(gidx M, gidx N, Scalar* C, gidx ldc,
 inline constexpr gidx kGemmParallelMinMacs = gidx(1) << 19;
 
 /// Splits C into at most pool->threads() blocks of whole tiles along its longer tile dimension
-/// and runs gemm_region on each. Any operand type with `block()` and `needs_scratch` works (the
-/// convolutions pass an implicit im2col operand).
+/// and runs gemm_region on each. Any operand type with `block()`, `needs_scratch` and
+/// `row_addressed` works (the convolutions pass an implicit im2col operand); a row-addressed B
+/// has `bind()` and `scratch_count()` instead of `block()`.
 template <class Scalar, class AOp, class BOp>
 void gemm_run(gidx M, gidx N, gidx K, const AOp& a, const BOp& b, Scalar* C, gidx ldc,
               const GemmEpilogue<Scalar>& epi, Span<Scalar> scratch, ThreadPool* pool) noexcept {
@@ -421,8 +530,7 @@ void gemm_run(gidx M, gidx N, gidx K, const AOp& a, const BOp& b, Scalar* C, gid
                      static_cast<double>(kGemmParallelMinMacs);
   const gidx threads = pool && large ? pool->threads() : 1;
   const gidx parts = std::min<gidx>(threads, tiles);
-  const std::size_t per =
-      gemm_scratch_per_thread<Scalar>(M, N, K, AOp::needs_scratch, BOp::needs_scratch);
+  const std::size_t per = gemm_participant_scratch<Scalar, AOp>(b, M, N, K);
   ADAPT3R_ASSERT(scratch.size() >= per * to_size(parts),
                  "gemm: scratch smaller than gemm_scratch_count()");
   auto region = [&](std::size_t begin, std::size_t end) {

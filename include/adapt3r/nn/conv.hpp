@@ -108,8 +108,21 @@ class Conv2d {
   /// Returns the scratch elements forward() needs for H×W inputs on `threads` participants.
   [[nodiscard]] std::size_t scratch_count(std::ptrdiff_t H, std::ptrdiff_t W,
                                           int threads) const noexcept {
+    const detail::PhasePlanes geo = planes(H, W);
+    const std::size_t t = to_size(threads < 1 ? 1 : threads);
+    if (reads_in_place(geo)) {
+      return t * detail::PhasePlanesOperand<Scalar, GemmBlocking<Scalar>::NR>{nullptr, geo}
+                     .scratch_count();
+    }
     return gemm_scratch_count<Scalar>(opt_.out_channels / opt_.groups,
                                       opt_.out_h(H) * opt_.out_w(W), depth(), threads, true, false);
+  }
+
+  /// Whether forward() reads an H×W input's patches in place from phase planes (kernels with
+  /// several taps whose outputs fill whole GEMM panels) rather than packing them; both read the
+  /// same values in the same order, so the result does not depend on it.
+  [[nodiscard]] bool reads_patches_in_place(std::ptrdiff_t H, std::ptrdiff_t W) const noexcept {
+    return reads_in_place(planes(H, W));
   }
 
   /// y[batch, out, Ho, Wo] = act(conv(x[batch, in, H, W]) + bias (+ y if accumulate)).
@@ -119,38 +132,33 @@ class Conv2d {
                Span<Scalar> scratch, ThreadPool* pool = nullptr, Activation act = Activation::none,
                bool accumulate = false) const noexcept {
     using B = GemmBlocking<Scalar>;
-    const std::ptrdiff_t g = opt_.groups, cin_g = opt_.in_channels / g,
-                         cout_g = opt_.out_channels / g;
+    const std::ptrdiff_t groups = opt_.groups, cin_g = opt_.in_channels / groups,
+                         cout_g = opt_.out_channels / groups;
     const std::ptrdiff_t Ho = opt_.out_h(H), Wo = opt_.out_w(W), K = depth();
     ADAPT3R_ASSERT(Ho >= 1 && Wo >= 1, "nn::Conv2d::forward: input smaller than the kernel");
     GemmEpilogue<Scalar> epi;
     epi.accumulate = accumulate;
     epi.activation = act == Activation::relu ? GemmActivation::relu : GemmActivation::none;
+    const detail::PhasePlanes geo = planes(H, W);
+    const bool in_place = reads_in_place(geo);
+    ADAPT3R_ASSERT(scratch.size() >= scratch_count(H, W, pool ? pool->threads() : 1),
+                   "nn::Conv2d::forward: scratch too small");
     for (std::ptrdiff_t b = 0; b < batch; ++b) {
-      for (std::ptrdiff_t gi = 0; gi < g; ++gi) {
+      for (std::ptrdiff_t gi = 0; gi < groups; ++gi) {
         const Scalar* xg = x + (b * opt_.in_channels + gi * cin_g) * H * W;
         Scalar* yg = y + (b * opt_.out_channels + gi * cout_g) * Ho * Wo;
         epi.row_bias = bias_.empty() ? nullptr : bias_.data() + gi * cout_g;
         const auto a = adapt3r::detail::prepacked<Scalar, B::MR>(groups_[to_size(gi)]);
         adapt3r::detail::with_panel_width<Scalar>(Ho * Wo, [&](auto width) {
           constexpr int R = decltype(width)::value;
-          if (is_pointwise()) {
+          if (in_place) {
+            const detail::PhasePlanesOperand<Scalar, R> bop{xg, geo};
+            adapt3r::detail::gemm_run(cout_g, Ho * Wo, K, a, bop, yg, Ho * Wo, epi, scratch, pool);
+          } else if (is_pointwise()) {
             const adapt3r::detail::StridedOperand<Scalar, R> bop{xg, 1, H * W, H * W};
             adapt3r::detail::gemm_run(cout_g, Ho * Wo, K, a, bop, yg, Ho * Wo, epi, scratch, pool);
           } else {
-            const detail::Im2colOperand<Scalar, R> bop{xg,
-                                                       H,
-                                                       W,
-                                                       opt_.kernel_h,
-                                                       opt_.kernel_w,
-                                                       opt_.stride_h,
-                                                       opt_.stride_w,
-                                                       opt_.pad_h,
-                                                       opt_.pad_w,
-                                                       opt_.dilation_h,
-                                                       opt_.dilation_w,
-                                                       Ho,
-                                                       Wo};
+            const detail::Im2colOperand<Scalar, R> bop{xg, geo};
             adapt3r::detail::gemm_run(cout_g, Ho * Wo, K, a, bop, yg, Ho * Wo, epi, scratch, pool);
           }
         });
@@ -164,6 +172,32 @@ class Conv2d {
  private:
   [[nodiscard]] std::ptrdiff_t depth() const noexcept {
     return opt_.in_channels / opt_.groups * opt_.kernel_h * opt_.kernel_w;
+  }
+  [[nodiscard]] detail::PhasePlanes planes(std::ptrdiff_t H, std::ptrdiff_t W) const noexcept {
+    return {opt_.in_channels / opt_.groups,
+            H,
+            W,
+            opt_.kernel_h,
+            opt_.kernel_w,
+            opt_.stride_h,
+            opt_.stride_w,
+            opt_.pad_h,
+            opt_.pad_w,
+            opt_.dilation_h,
+            opt_.dilation_w,
+            opt_.out_h(H),
+            opt_.out_w(W)};
+  }
+  // Patches of kernels with several taps are read in place from phase planes (a copy of the
+  // input, without im2col's kh·kw-fold repetition) whenever whole panels of the GEMM's panel
+  // width fit them. 1×1 kernels read each input value once either way; packing them measured
+  // faster than reading the rows of a power-of-two-sized image in place (cache set conflicts).
+  [[nodiscard]] bool reads_in_place(const detail::PhasePlanes& g) const noexcept {
+    if (opt_.kernel_h * opt_.kernel_w == 1) return false;
+    bool fit = false;
+    adapt3r::detail::with_panel_width<Scalar>(
+        g.Ho * g.Wo, [&](auto width) { fit = g.panels_fit(decltype(width)::value); });
+    return fit;
   }
   [[nodiscard]] bool is_pointwise() const noexcept {
     return opt_.kernel_h == 1 && opt_.kernel_w == 1 && opt_.stride_h == 1 && opt_.stride_w == 1 &&
