@@ -3,6 +3,7 @@
 // float64.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -316,6 +317,10 @@ TEST_CASE_TEMPLATE("nn fixtures: avg_pool2d reproduces torch's AvgPool2d bit for
         static_cast<std::size_t>(planes * opt.output_extent(H) * opt.output_extent(W)));
     REQUIRE(y.size() == ref.size());
     nn::avg_pool2d(x.data(), planes, H, W, opt, y.data());
+    check_exact(name, y.data(), ref);
+    ThreadPool pool(2);  // planes split over two threads: the same bits
+    std::fill(y.begin(), y.end(), Scalar(7));
+    nn::avg_pool2d(x.data(), planes, H, W, opt, y.data(), &pool);
     check_exact(name, y.data(), ref);
   }
 }

@@ -137,6 +137,7 @@ TEST_CASE_TEMPLATE(
     CHECK(allocations_during([&] {
             st = emb.forward(cspan(idx), span(ey));
             nn::avg_pool2d(y.data(), 64, 24, 24, nn::Pool2dOptions{2, 2, 0}, py.data());
+            nn::avg_pool2d(y.data(), 64, 24, 24, nn::Pool2dOptions{2, 2, 0}, py.data(), &pool);
             (void)nn::softmax_rows(C.data(), 8, 256, 256);
           }) == 0);
     CHECK(st == Status::ok);

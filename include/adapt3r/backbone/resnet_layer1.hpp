@@ -179,7 +179,7 @@ class ResNetLayer1 {
       stem_[1].forward(s1, 1, d.h2, d.w2, s2, scratch, pool, nn::Activation::relu);
       stem_[2].forward(s2, 1, d.h2, d.w2, s3, scratch, pool, nn::Activation::relu);
       Scalar* pooled = arena.allocate<Scalar>(64 * n4).data();
-      nn::avg_pool2d<Scalar>(s3, 64, d.h2, d.w2, nn::Pool2dOptions{2, 2, 0}, pooled);
+      nn::avg_pool2d<Scalar>(s3, 64, d.h2, d.w2, nn::Pool2dOptions{2, 2, 0}, pooled, pool);
       run_layer1(pooled, d, out, arena, scratch, pool);
     } else {
       Scalar* s1 = arena.allocate<Scalar>(64 * n2).data();
