@@ -56,6 +56,25 @@ struct PhasePlanes {
     return C * sh * sw * (out_rows + halo) * cols;
   }
 
+  /// Patch row k's channel and kernel tap: k = (c·kh + ky)·kw + kx.
+  struct Tap {
+    gidx c, ky, kx;
+  };
+  [[nodiscard]] Tap tap(gidx k) const noexcept {
+    const gidx rem = k % (kh * kw);
+    return {k / (kh * kw), rem / kw, rem % kw};
+  }
+  /// Steps t to the next patch row, in the patch matrix's (c, ky, kx) order.
+  void advance(Tap& t) const noexcept {
+    if (++t.kx == kw) {
+      t.kx = 0;
+      if (++t.ky == kh) {
+        t.ky = 0;
+        ++t.c;
+      }
+    }
+  }
+
   /// Writes plane rows [i0, i0 + n) of every plane of x [C, H, W] into dst, laid out
   /// [C][sh][sw][n][cols].
   template <class Scalar>
@@ -104,10 +123,10 @@ struct Im2colOperand {
   PhasePlanes g;    // the convolution's geometry (no planes are built)
 
   const Scalar* block(Scalar* scratch, gidx k0, gidx kc, gidx x0, gidx xn) const noexcept {
-    const gidx H = g.H, W = g.W, kh = g.kh, kw = g.kw, sh = g.sh, sw = g.sw, ph = g.ph, pw = g.pw,
-               dh = g.dh, dw = g.dw, Ho = g.Ho, Wo = g.Wo;
+    const gidx H = g.H, W = g.W, kh = g.kh, sh = g.sh, sw = g.sw, ph = g.ph, pw = g.pw, dh = g.dh,
+               dw = g.dw, Ho = g.Ho, Wo = g.Wo;
     Scalar* dst = scratch;
-    const gidx N = Ho * Wo, khw = kh * kw;
+    const gidx N = Ho * Wo;
     for (gidx p0 = x0; p0 < x0 + xn; p0 += NR) {
       gidx iy0[NR], ix0[NR];
       for (int r = 0; r < NR; ++r) {
@@ -122,11 +141,11 @@ struct Im2colOperand {
       }
       // A panel within one output row with unit stride reads NR contiguous input pixels.
       const bool one_row = sw == 1 && p0 + NR <= N && (p0 % Wo) + NR <= Wo;
-      gidx c = k0 / khw, rem = k0 % khw, ky = rem / kw, kx = rem % kw;
-      for (gidx k = 0; k < kc; ++k) {
-        const Scalar* plane = x + c * H * W;
+      PhasePlanes::Tap t = g.tap(k0);
+      for (gidx k = 0; k < kc; ++k, g.advance(t)) {
+        const Scalar* plane = x + t.c * H * W;
         Scalar* d = dst + k * NR;
-        const gidx oy_off = ky * dh, ox_off = kx * dw;
+        const gidx oy_off = t.ky * dh, ox_off = t.kx * dw;
         if (one_row) {
           const gidx iy = iy0[0] + oy_off, ix = ix0[0] + ox_off;
           if (iy < 0 || iy >= H) {
@@ -146,13 +165,6 @@ struct Im2colOperand {
           for (int r = 0; r < NR; ++r) {
             const gidx iy = iy0[r] + oy_off, ix = ix0[r] + ox_off;
             d[r] = (iy >= 0 && iy < H && ix >= 0 && ix < W) ? plane[iy * W + ix] : Scalar(0);
-          }
-        }
-        if (++kx == kw) {
-          kx = 0;
-          if (++ky == kh) {
-            ky = 0;
-            ++c;
           }
         }
       }
@@ -185,19 +197,12 @@ struct PhasePlanesOperand {
 
     /// off[k] = offset of patch row k0 + k, k < kc, from panel().
     void row_offsets(gidx* off, gidx k0, gidx kc) const noexcept {
-      const gidx khw = g->kh * g->kw, pitch = n * g->cols;
-      gidx c = k0 / khw, rem = k0 % khw, ky = rem / g->kw, kx = rem % g->kw;
-      for (gidx k = 0; k < kc; ++k) {
-        const gidx ry = ky * g->dh, rx = kx * g->dw;
-        off[k] = ((c * g->sh + ry % g->sh) * g->sw + rx % g->sw) * pitch + (ry / g->sh) * g->cols +
-                 rx / g->sw;
-        if (++kx == g->kw) {
-          kx = 0;
-          if (++ky == g->kh) {
-            ky = 0;
-            ++c;
-          }
-        }
+      const gidx pitch = n * g->cols;
+      PhasePlanes::Tap t = g->tap(k0);
+      for (gidx k = 0; k < kc; ++k, g->advance(t)) {
+        const gidx ry = t.ky * g->dh, rx = t.kx * g->dw;
+        off[k] = ((t.c * g->sh + ry % g->sh) * g->sw + rx % g->sw) * pitch +
+                 (ry / g->sh) * g->cols + rx / g->sw;
       }
     }
     /// Returns where the panel of outputs [q, q + NR) reads its first tap.
