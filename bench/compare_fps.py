@@ -177,24 +177,30 @@ def main():
             p(f"| {label} | {label_case} | {ta:.3f} | {a_row['GFLOP/s']:.1f} | {tn:.3f} | {n_row['GFLOP/s']:.1f} | "
               f"**{100 * ta / tn:.1f} %** |")
         for threads in (1, 2):
-            row = rows.get(f"BM_fps_2048_512_d30_pool{threads}")
-            if row is not None:
-                pooled.setdefault(label, {})[threads] = row
+            for variant in ("", "_plain"):
+                row = rows.get(f"BM_fps_2048_512_d30_pool{threads}{variant}")
+                if row is not None:
+                    pooled.setdefault(label, {})[(threads, variant)] = row
     p("")
     p("### One cloud on one and two threads (2048 → 512, D = 30; Google Benchmark, real time)")
     p("")
-    p("`FarthestPointSampler::sample(..., pool)` with a ThreadPool of 1 and of 2 threads: the points are split "
-      "into two block ranges that exchange their maxima after every sample (511 rounds per call). The benchmark "
-      "first checks that the pooled indices equal the one-thread ones (it fails otherwise).")
+    p("`FarthestPointSampler::sample(..., pool)` with a ThreadPool of 1 and of 2 threads: on 2 the points are "
+      "split into two block ranges whose participants exchange their maxima after every pass. Look-ahead "
+      "(`FpsOptions::look_ahead`, automatic at this size) applies a guess at the next sample in the same pass, "
+      "which saves the next pass when it holds; `never` is one pass per sample, the previous algorithm. "
+      "GFLOP/s counts one sample's arithmetic per sample (3·N·count·D), whatever the passes computed. The "
+      "benchmark first checks that the pooled indices equal the one-thread ones without look-ahead (it fails "
+      "otherwise).")
     p("")
-    p("| build | pool threads | threads used | ms (real time) | GFLOP/s |")
-    p("|---|---:|---:|---:|---:|")
+    p("| build | pool threads | threads used | look-ahead | passes | ms (real time) | GFLOP/s |")
+    p("|---|---:|---:|---|---:|---:|---:|")
     for label, by_threads in pooled.items():
-        for threads, row in sorted(by_threads.items()):
-            p(f"| {label} | {threads} | {int(row.get('threads_used', 0))} | {row['real_time']:.3f} | "
-              f"{row['GFLOP/s']:.1f} |")
+        for (threads, variant), row in sorted(by_threads.items()):
+            mode = "never" if variant else "automatic"
+            p(f"| {label} | {threads} | {int(row.get('threads_used', 0))} | {mode} | "
+              f"{int(row.get('passes', 0))} | {row['real_time']:.3f} | {row['GFLOP/s']:.1f} |")
             if label == "native":
-                summary[f"pool{threads}"] = row["real_time"]
+                summary[f"pool{threads}{variant}"] = row["real_time"]
     p("")
 
     # --- 2. Peers on the same clouds --------------------------------------------------------------
@@ -253,8 +259,10 @@ def main():
     for threads, limit in ((1, 0.8), (2, 0.5)):
         if f"pool{threads}" in summary:
             t = summary[f"pool{threads}"]
-            p(f"* 2048 → 512 at D = 30 on {threads} thread{'s' if threads > 1 else ''}: {t:.3f} ms (issue 21 target "
-              f"≤ {limit} ms: {'met' if t <= limit else 'NOT met'}); indices equal to the one-thread call's.")
+            plain = summary.get(f"pool{threads}_plain")
+            without = f" (without look-ahead {plain:.3f} ms)" if plain is not None else ""
+            p(f"* 2048 → 512 at D = 30 on {threads} thread{'s' if threads > 1 else ''}: {t:.3f} ms{without} (issue 21 "
+              f"target ≤ {limit} ms: {'met' if t <= limit else 'NOT met'}); indices equal to the one-thread call's.")
     if "32768" in summary:
         r_o3, r_pcl, same_o3, same_pcl = summary["32768"]
         p(f"* 32768 → 512 at D = 3: {r_o3:.1f}× faster than Open3D, {r_pcl:.1f}× faster than PCL (target ≥ 5×: "

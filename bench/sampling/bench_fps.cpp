@@ -41,45 +41,58 @@ void set_counters(benchmark::State& state, std::ptrdiff_t n, std::ptrdiff_t coun
 
 template <class Scalar>
 void run_adapt3r(benchmark::State& state, std::ptrdiff_t n, std::ptrdiff_t count,
-                 std::ptrdiff_t dims, std::ptrdiff_t stride, FpsPath path) {
+                 std::ptrdiff_t dims, std::ptrdiff_t stride, FpsPath path,
+                 LookAhead look_ahead = LookAhead::automatic) {
   const std::vector<Scalar> pts = cloud<Scalar>(n, stride, 1234u);
   FarthestPointSampler<Scalar> fps(n, dims);
   std::vector<std::int64_t> idx(static_cast<std::size_t>(count));
   FpsOptions o;
   o.path = path;
+  o.look_ahead = look_ahead;
   const PointsView<Scalar> view(pts.data(), n, dims, stride);
+  std::ptrdiff_t passes = 0;
   for (auto _ : state) {
     const FpsResult r = fps.sample(view, count, Span<std::int64_t>(idx), o);
+    passes = r.passes;
     benchmark::DoNotOptimize(r.distinct_found);
     benchmark::DoNotOptimize(idx.data());
     benchmark::ClobberMemory();
   }
   set_counters(state, n, count, dims);
+  state.counters["passes"] = static_cast<double>(passes);
 }
 
 // One cloud split over a pool's threads (FarthestPointSampler::sample(..., pool)); the indices
 // are checked against the one-thread call before timing. Timed in real time (UseRealTime).
+// With look_ahead == never, one pass per sample (the look-ahead's effect, in the same run).
 void run_adapt3r_pool(benchmark::State& state, std::ptrdiff_t n, std::ptrdiff_t count,
-                      std::ptrdiff_t dims, std::ptrdiff_t stride, int threads) {
+                      std::ptrdiff_t dims, std::ptrdiff_t stride, int threads,
+                      LookAhead look_ahead = LookAhead::automatic) {
   const std::vector<float> pts = cloud<float>(n, stride, 1234u);
   FarthestPointSampler<float> fps(n, dims);
   adapt3r::ThreadPool pool(threads);
   std::vector<std::int64_t> idx(static_cast<std::size_t>(count)), one(idx.size());
   const PointsView<float> view(pts.data(), n, dims, stride);
-  if (!fps.sample(view, count, Span<std::int64_t>(one)).ok() ||
-      !fps.sample(view, count, Span<std::int64_t>(idx), {}, {}, &pool).ok() || idx != one) {
+  FpsOptions o, plain;
+  o.look_ahead = look_ahead;
+  plain.look_ahead = LookAhead::never;
+  if (!fps.sample(view, count, Span<std::int64_t>(one), plain).ok() ||
+      !fps.sample(view, count, Span<std::int64_t>(idx), o, {}, &pool).ok() || idx != one) {
     state.SkipWithError("the pooled sampler's indices differ from the one-thread ones");
     return;
   }
   int used = 1;
+  std::ptrdiff_t passes = 0;
   for (auto _ : state) {
-    const FpsResult r = fps.sample(view, count, Span<std::int64_t>(idx), {}, {}, &pool);
+    const FpsResult r = fps.sample(view, count, Span<std::int64_t>(idx), o, {}, &pool);
     used = r.threads;
+    passes = r.passes;
     benchmark::DoNotOptimize(idx.data());
     benchmark::ClobberMemory();
   }
   set_counters(state, n, count, dims);
   state.counters["threads_used"] = static_cast<double>(used);
+  state.counters["passes"] = static_cast<double>(passes);
 }
 
 template <class Scalar>
@@ -103,6 +116,12 @@ void BM_fps_2048_512_d30_adapt3r(benchmark::State& s) {
 void BM_fps_2048_512_d30_naive(benchmark::State& s) { run_naive<float>(s, 2048, 512, 30, 60); }
 void BM_fps_2048_512_d30_pool1(benchmark::State& s) { run_adapt3r_pool(s, 2048, 512, 30, 60, 1); }
 void BM_fps_2048_512_d30_pool2(benchmark::State& s) { run_adapt3r_pool(s, 2048, 512, 30, 60, 2); }
+void BM_fps_2048_512_d30_pool1_plain(benchmark::State& s) {
+  run_adapt3r_pool(s, 2048, 512, 30, 60, 1, LookAhead::never);
+}
+void BM_fps_2048_512_d30_pool2_plain(benchmark::State& s) {
+  run_adapt3r_pool(s, 2048, 512, 30, 60, 2, LookAhead::never);
+}
 void BM_fps_2048_512_d30_adapt3r_double(benchmark::State& s) {
   run_adapt3r<double>(s, 2048, 512, 30, 60, FpsPath::automatic);
 }
@@ -140,6 +159,8 @@ BENCHMARK(BM_fps_2048_512_d30_adapt3r)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_fps_2048_512_d30_naive)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_fps_2048_512_d30_pool1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_fps_2048_512_d30_pool2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_fps_2048_512_d30_pool1_plain)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_fps_2048_512_d30_pool2_plain)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_fps_2048_512_d30_adapt3r_double)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_fps_2048_512_d30_naive_double)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_fps_2048_512_d3_adapt3r)->Unit(benchmark::kMillisecond);

@@ -35,6 +35,8 @@ PointsView<Scalar> view(const Cloud<Scalar>& c) {
 
 // Runs FPS on a fresh sampler. By default the pruned path gets 16-32-point buckets, so that the
 // small clouds of these tests still span many buckets; small_buckets = false keeps the options'.
+// With LookAhead::automatic it also runs `always` and `never` and checks that the brute-force
+// look-ahead changes nothing: these clouds are mostly too small for automatic to use it.
 template <class Scalar, class Metric = SquaredL2>
 Indices run(const Cloud<Scalar>& c, std::ptrdiff_t count, FpsOptions o = {},
             FpsResult* result = nullptr, Metric metric = {}, bool small_buckets = true) {
@@ -43,9 +45,26 @@ Indices run(const Cloud<Scalar>& c, std::ptrdiff_t count, FpsOptions o = {},
     o.bucket_max = 32;
   }
   FarthestPointSampler<Scalar, Metric> fps(c.n, c.dims, metric);
-  Indices idx(static_cast<std::size_t>(count), -7);
-  const FpsResult r = fps.sample(view(c), count, Span<std::int64_t>(idx), o);
-  REQUIRE(r.ok());
+  const auto once = [&](const FpsOptions& opts, FpsResult& r) {
+    Indices idx(static_cast<std::size_t>(count), -7);
+    r = fps.sample(view(c), count, Span<std::int64_t>(idx), opts);
+    REQUIRE(r.ok());
+    return idx;
+  };
+  FpsResult r;
+  const Indices idx = once(o, r);
+  if (o.look_ahead == LookAhead::automatic) {
+    for (LookAhead la : {LookAhead::always, LookAhead::never}) {
+      CAPTURE(static_cast<int>(la));
+      FpsOptions other = o;
+      other.look_ahead = la;
+      FpsResult r2;
+      CHECK(once(other, r2) == idx);
+      CHECK(r2.distinct_found == r.distinct_found);
+      CHECK(r2.written == r.written);
+      CHECK(r2.path == r.path);
+    }
+  }
   if (result != nullptr) *result = r;
   return idx;
 }
@@ -538,13 +557,17 @@ TEST_CASE_TEMPLATE("fps: radii and the final distance field", Scalar, float, dou
   const Cloud<Scalar> c = fps_test::clustered<Scalar>(12000, 3, 91u);
   std::vector<std::uint8_t> mask(12000, 0);
   mask[11] = mask[500] = 1;
-  for (FpsPath path : {FpsPath::brute_force, FpsPath::pruned, FpsPath::generic}) {
-    CAPTURE(static_cast<int>(path));
+  for (int variant = 0; variant < 4; ++variant) {
+    const FpsPath path = variant == 2   ? FpsPath::pruned
+                         : variant == 3 ? FpsPath::generic
+                                        : FpsPath::brute_force;
+    CAPTURE(variant);
     FarthestPointSampler<Scalar> fps(12000, 3);
     Indices idx(64);
     std::vector<Scalar> radii(64), dist(12000);
     FpsOptions o;
     o.path = path;
+    o.look_ahead = variant == 0 ? LookAhead::never : LookAhead::always;
     o.exclude = Span<const std::uint8_t>(mask.data(), mask.size());
     FpsOutputs<Scalar> out;
     out.radii = Span<Scalar>(radii.data(), radii.size());
@@ -633,29 +656,68 @@ TEST_CASE_TEMPLATE(
       if (variant == 3) o.seeds = Span<const std::int64_t>(seeds, 2);
       const std::ptrdiff_t count = 600;
       Sampler fps(c.n, c.dims);
-      Indices one(count), two(count), three(count);
-      std::vector<Scalar> radii1(count), radii2(count), dist1(static_cast<std::size_t>(c.n)),
-          dist2(static_cast<std::size_t>(c.n));
-      const FpsResult r1 = fps.sample(view(c), count, Span<std::int64_t>(one), o,
+      // The reference: one thread, one sample per pass. Then the look-ahead on one, two and
+      // three threads, and two threads without it.
+      const std::size_t N = static_cast<std::size_t>(c.n);
+      Indices one(count);
+      std::vector<Scalar> radii1(count), dist1(N);
+      FpsOptions plain = o;
+      plain.look_ahead = LookAhead::never;
+      const FpsResult r1 = fps.sample(view(c), count, Span<std::int64_t>(one), plain,
                                       {Span<Scalar>(radii1), Span<Scalar>(dist1)});
-      const FpsResult r2 = fps.sample(view(c), count, Span<std::int64_t>(two), o,
-                                      {Span<Scalar>(radii2), Span<Scalar>(dist2)}, &pool2);
-      const FpsResult r3 = fps.sample(view(c), count, Span<std::int64_t>(three), o, {}, &pool3);
       REQUIRE(r1.ok());
-      REQUIRE(r2.ok());
-      REQUIRE(r3.ok());
       CHECK(r1.threads == 1);
-      CHECK(r2.threads == 2);
-      CHECK(r3.threads == 3);
-      CHECK(two == one);
-      CHECK(three == one);
-      CHECK(r2.distinct_found == r1.distinct_found);
-      CHECK(r3.distinct_found == r1.distinct_found);
-      CHECK(radii2 == radii1);
-      CHECK(dist2 == dist1);
+      struct Run {
+        adapt3r::ThreadPool* pool;
+        LookAhead look_ahead;
+        int threads;
+      };
+      for (const Run& run : {Run{nullptr, LookAhead::always, 1}, Run{&pool2, LookAhead::always, 2},
+                             Run{&pool3, LookAhead::always, 3}, Run{&pool2, LookAhead::never, 2}}) {
+        CAPTURE(run.threads);
+        CAPTURE(static_cast<int>(run.look_ahead));
+        FpsOptions oo = o;
+        oo.look_ahead = run.look_ahead;
+        Indices idx(count);
+        std::vector<Scalar> radii(count), dist(N);
+        const FpsResult r = fps.sample(view(c), count, Span<std::int64_t>(idx), oo,
+                                       {Span<Scalar>(radii), Span<Scalar>(dist)}, run.pool);
+        REQUIRE(r.ok());
+        CHECK(r.threads == run.threads);
+        CHECK(idx == one);
+        CHECK(r.distinct_found == r1.distinct_found);
+        CHECK(radii == radii1);
+        CHECK(dist == dist1);
+      }
       if (variant == 0) CHECK(one == dgl_fps(c, count));
     }
   }
+}
+
+TEST_CASE_TEMPLATE("fps: the look-ahead's guesses save passes, on one thread and two", Scalar,
+                   float, double) {
+  // The encoder's feat-mode size. One pass per applied sample without look-ahead: the start and
+  // the 510 samples before the last (the last sample is only applied for the distance field).
+  const Cloud<Scalar> c = fps_test::uniform<Scalar>(2048, 30, 21u);
+  FarthestPointSampler<Scalar> fps(2048, 30);
+  adapt3r::ThreadPool pool(2);
+  Indices plain_idx(512), idx(512);
+  FpsOptions never;
+  never.look_ahead = LookAhead::never;
+  const FpsResult plain = fps.sample(view(c), 512, Span<std::int64_t>(plain_idx), never);
+  REQUIRE(plain.ok());
+  CHECK(plain.passes == 511);
+  for (adapt3r::ThreadPool* p : {static_cast<adapt3r::ThreadPool*>(nullptr), &pool}) {
+    CAPTURE(p != nullptr);
+    const FpsResult r = fps.sample(view(c), 512, Span<std::int64_t>(idx), {}, {}, p);  // automatic
+    REQUIRE(r.ok());
+    CHECK(idx == plain_idx);
+    CHECK(r.passes < 511 * 6 / 10);  // about 262 here: most guesses hold
+    CHECK(r.passes >= 256);          // at most two samples a pass
+  }
+  FpsOptions generic;
+  generic.path = FpsPath::generic;
+  CHECK(fps.sample(view(c), 512, Span<std::int64_t>(idx), generic).passes == 511);
 }
 
 TEST_CASE("fps: the thread pool is not used where it cannot help or does not apply") {

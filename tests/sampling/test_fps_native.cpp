@@ -38,13 +38,15 @@ float contracted_residual() {
 }
 
 template <class Scalar>
-Indices run(const Cloud<Scalar>& c, std::ptrdiff_t count, FpsPath path) {
+Indices run(const Cloud<Scalar>& c, std::ptrdiff_t count, FpsPath path,
+            LookAhead look_ahead = LookAhead::automatic, adapt3r::ThreadPool* pool = nullptr) {
   FarthestPointSampler<Scalar> fps(c.n, c.dims);
   Indices idx(static_cast<std::size_t>(count));
   FpsOptions o;
   o.path = path;
+  o.look_ahead = look_ahead;
   const FpsResult r = fps.sample(PointsView<Scalar>(c.data.data(), c.n, c.dims, c.stride), count,
-                                 Span<std::int64_t>(idx), o);
+                                 Span<std::int64_t>(idx), o, {}, pool);
   REQUIRE(r.ok());
   return idx;
 }
@@ -71,6 +73,14 @@ TEST_CASE_TEMPLATE(
     CHECK(plain != fused);  // the cloud is sensitive: a leaked FMA would be caught
     CHECK(run(c, 512, FpsPath::automatic) == plain);
     CHECK(run(c, 512, FpsPath::brute_force) == plain);
+    // Both look-ahead settings on one and two threads: the guess's differences go through FMA
+    // units as x * 1 - s, which must round like x - s.
+    adapt3r::ThreadPool two(2);
+    for (LookAhead la : {LookAhead::always, LookAhead::never}) {
+      CAPTURE(static_cast<int>(la));
+      CHECK(run(c, 512, FpsPath::brute_force, la) == plain);
+      CHECK(run(c, 512, FpsPath::brute_force, la, &two) == plain);
+    }
     CHECK(run(c, 512, FpsPath::generic) == plain);
     if (dims == 3) CHECK(run(c, 512, FpsPath::pruned) == plain);
     if (dims == 30) {  // the cloud split over two threads (sample(..., pool))

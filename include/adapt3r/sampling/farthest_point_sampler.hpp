@@ -33,10 +33,12 @@
 //  * brute_force — separable metrics (SquaredL2, SquaredL2Prefix, L1, ...): the cloud is copied
 //    once per call into a blocked workspace (blocks of 64-128 points, column by column), then one
 //    fused pass per sample updates the distances and takes their maximum, vectorised across
-//    points by the compiler (no intrinsics), and a short scan finds where the maximum is. Given a
-//    ThreadPool, the points are split into contiguous block ranges, one per participant, which
-//    exchange their maxima after each sample and combine them in participant order, so the
-//    indices are the one-thread ones exactly.
+//    points by the compiler, and the blocks' maxima say where the maximum is. With look-ahead
+//    (FpsOptions::look_ahead; automatic for wide clouds out of L1) a pass also applies a guess at
+//    the next sample, the runner-up, which holds about 96 % of the time and then saves the next
+//    pass. Given a ThreadPool, the points are split into contiguous block ranges, one per
+//    participant, which exchange their maxima after each pass and combine them in participant
+//    order, so the indices are the one-thread ones exactly.
 //  * pruned — separable metrics at D <= 4 (automatic from 2048 points): a grid split into
 //    buckets with bounding boxes; a bucket whose largest distance cannot shrink (its box lower
 //    bound, computed in the same arithmetic, is >= that distance) is skipped. Indices identical
@@ -101,6 +103,14 @@ enum class NonFinite : std::uint8_t {
 /// Implementation choice; every path returns the same indices where it applies.
 enum class FpsPath : std::uint8_t { automatic, brute_force, pruned, generic };
 
+/// Whether the brute-force path applies a guess at the next sample in the same pass as the
+/// current one (FarthestPointSampler::kLookAheadMinBytes). Only the speed depends on it.
+enum class LookAhead : std::uint8_t {
+  automatic,  ///< from kLookAheadMinDims columns taking kLookAheadMinBytes, with scan rules
+  always,     ///< with the lowest- and highest-index rules (cuda_blocks never looks ahead)
+  never,
+};
+
 /// Options of FarthestPointSampler::sample. The defaults reproduce DGL's CPU kernel.
 struct FpsOptions {
   /// First sample (ignored when `seeds` is non-empty). @pre 0 <= start_index < N
@@ -120,6 +130,8 @@ struct FpsOptions {
   Span<const std::uint8_t> exclude{};
   NonFinite non_finite = NonFinite::as_dgl;
   FpsPath path = FpsPath::automatic;
+  /// Brute-force path tuning: one sample per pass, or the next one guessed in the same pass.
+  LookAhead look_ahead = LookAhead::automatic;
   /// Pruned path tuning: grid cells of about this many points (at least 16) ...
   std::ptrdiff_t bucket_target = 128;
   /// ... and cells above this many points are split again. Indices never depend on either.
@@ -153,6 +165,9 @@ struct [[nodiscard]] FpsResult {
   FpsPath path = FpsPath::automatic;
   /// Threads that ran the sampling loop: 1, or the participants of sample(..., pool).
   int threads = 1;
+  /// Passes over the points (the pruned path: over its buckets): one per applied sample, fewer
+  /// when the brute-force look-ahead's guesses held (FpsOptions::look_ahead).
+  std::ptrdiff_t passes = 0;
   [[nodiscard]] bool ok() const noexcept { return status == Status::ok; }
 };
 
@@ -178,11 +193,21 @@ class FarthestPointSampler {
   /// sample(..., pool) uses at most this many of the pool's threads ...
   static constexpr int kMaxParticipants = 4;
   /// ... and only for clouds of at least this many points × columns: below it, a round's
-  /// exchange (~0.1-0.3 µs) costs more than the split saves (2048 × 30 takes ~1.7 µs a sample).
+  /// exchange (~0.3 µs) costs more than the split saves (2048 × 30 takes ~1.3 µs a sample).
   static constexpr std::ptrdiff_t kParallelMinWork = 16384;
   /// ... and finishes on one thread once a participant has stalled (waited beyond a spin) in
   /// this many rounds, which is what an oversubscribed machine does to every round.
   static constexpr int kStallsBeforeOneThread = 8;
+  /// LookAhead::automatic: the brute-force path applies a guess at the next sample in the same
+  /// pass (docs/sampling.md) for clouds of at least this many columns ...
+  static constexpr std::ptrdiff_t kLookAheadMinDims = 16;
+  /// ... whose used columns take at least this many bytes. There a pass out of L1 waits on the
+  /// stream, which the second sample's arithmetic fills: 2048 x 30 floats 0.83 -> 0.68 ms, 4096 x
+  /// 16 0.92 -> 0.82, 8192 x 30 4.2 -> 3.1. With fewer columns the work per point is too small
+  /// for the guesses to pay (2048 x 8 double 0.50 -> 0.54 ms, 6000 x 3 0.41 -> 0.49), and from L1
+  /// the pass is arithmetic-bound already (512 x 16: 0.13 -> 0.15). One thread, one AVX-512
+  /// machine; indices never depend on it.
+  static constexpr std::size_t kLookAheadMinBytes = 64 * 1024;
 
   /// A sampler for clouds of up to `max_points` rows with up to `max_dims` columns used by the
   /// metric, owning its buffers (one block of workspace_size(max_points, max_dims)). Never
@@ -357,11 +382,34 @@ class FarthestPointSampler {
     };
     LoopEnd end{0, {Scalar(-1), -1}, false};
     result.threads = participants;
-    if (participants > 1) {
-      end = run_parallel(*pool, participants, points, dims, options, run_loop);
-    } else {
+    bool brute_loop = false;
+    if constexpr (kSeparable) {
+      const bool highest = options.tie_rule == TieRule::highest_index;
+      if (participants > 1) {
+        end = run_parallel(*pool, participants, points, dims, options, n_initial, result.passes,
+                           run_loop);
+        brute_loop = true;
+      } else if (path == FpsPath::brute_force) {
+        const bool cuda = options.tie_rule == TieRule::cuda_blocks;
+        BruteLoop L = whole_cloud_loop(n, dims, options);
+        end = run_loop(
+            [&](std::ptrdiff_t s, bool first) noexcept {
+              detail::RangeMax<Scalar> best =
+                  brute_step<Alone>(L, points, dims, s, first, highest, n_initial, 1, nullptr);
+              if (cuda && best.pos >= 0) best.pos = cuda_pick(best.value, n, options);
+              return best;
+            },
+            true);
+        settle(L);
+        if (L.cur == 1) std::swap(dist_, dist_alt_);  // the final distances
+        result.passes = L.passes;
+        brute_loop = true;
+      }
+    }
+    if (!brute_loop) {
       end = run_loop(
           [&](std::ptrdiff_t s, bool first) noexcept {
+            ++result.passes;
             return apply(path, points, dims, s, first, options);
           },
           true);
@@ -436,7 +484,7 @@ class FarthestPointSampler {
     }
   }
 
-  // Participants' sample rows sit on separate cache lines: each rewrites its own every round.
+  // Sample rows sit on separate cache lines.
   [[nodiscard]] std::size_t sample_stride() const noexcept {
     return align_workspace(to_size(max_dims_) * sizeof(Scalar)) / sizeof(Scalar);
   }
@@ -479,62 +527,309 @@ class FarthestPointSampler {
     load_sample(p, s, dims, sample_.data());
   }
 
-  // Returns the argmax (value, original index) after applying sample s.
+  // Returns the argmax (value, original index) after applying sample s (pruned and generic
+  // paths; brute force runs brute_step).
   detail::RangeMax<Scalar> apply(FpsPath path, const PointsView<Scalar>& p, std::ptrdiff_t dims,
                                  std::ptrdiff_t s, bool first, const FpsOptions& o) noexcept {
     if constexpr (kSeparable) {
-      if (path == FpsPath::brute_force) return apply_brute(p, dims, s, first, o);
       if (path == FpsPath::pruned) return apply_pruned(p, dims, s, first, o);
     }
     return apply_generic(p, s, first, o);
   }
 
-  template <int Dims, bool First>
-  Scalar run_blocks(std::ptrdiff_t dims, const Scalar* sample, std::ptrdiff_t blk_begin,
-                    std::ptrdiff_t blk_end) noexcept {
+  // ---- The brute-force loop, with look-ahead ----------------------------------------------
+  // A pass applies the sample s and, past the seeds, also a guess at the sample after it: the
+  // point with the largest distance other than s, which stays the argmax unless s comes closer
+  // to it than its distance. Both updates read each block once (detail::update_blocks with two
+  // samples); the distances after s alone go to the other buffer. If the argmax after s is the
+  // guess, the next call, which applies exactly that point, costs nothing: its distances and
+  // argmax are already there. Otherwise the buffers swap and the guess's work is dropped. Every
+  // distance is the one a pass of its own computes, so the indices, radii and distances are
+  // those of one sample per pass; only the time changes (docs/sampling.md: about 96 % of the
+  // guesses hold at 2048 x 30).
+
+  // A range's argmax and runner-up after a pass's first sample (ranks 0, 1) and, for a pass
+  // with a guess, after both (2, 3): what a participant publishes. With float it fits one
+  // cache line with the exchange's round count.
+  struct Published {
+    Scalar value[4];
+    std::int64_t pos[4];
+    std::int32_t stalls;
+  };
+
+  // A run of whole blocks and the two distance buffers holding its positions (index 0 = the
+  // run's first position), each with its block maxima. A participant's runs live in its own
+  // region of part_, apart from the others': with the buffers side by side, the hardware
+  // prefetching past one participant's end fetched lines the next one writes every pass, and
+  // the shared lines cost 2048 x 30 on 2 threads a third of its time (docs/sampling.md).
+  struct Run {
+    std::ptrdiff_t blk_begin = 0;
+    std::ptrdiff_t blk_end = 0;
+    Scalar* dist[2] = {nullptr, nullptr};
+    Scalar* block_max[2] = {nullptr, nullptr};
+  };
+
+  // One participant's state in the loop: its runs (one, or every participant's once participant
+  // 0 goes on alone) and what the look-ahead carries from pass to pass.
+  struct BruteLoop {
+    Run runs[kMaxParticipants];
+    int n_runs = 1;
+    Scalar* sample = nullptr;   // two rows, sample_stride() apart: the sample and the guess
+    bool look_ahead = false;    // guesses are made (scan tie rules, clouds out of L1)
+    int cur = 0;                // which buffer of every run holds the current distances
+    std::ptrdiff_t calls = 0;   // samples applied so far (the seeds come first) ...
+    std::ptrdiff_t passes = 0;  // ... and passes made for them
+    detail::RangeMax<Scalar> guess{Scalar(-1), -1};
+    bool pending = false;  // the current distances already include the guess ...
+    detail::RangeMax<Scalar> pending_best{Scalar(-1), -1};  // ... and this is their argmax
+  };
+
+  // At the end of the loop: a guess the loop never took (the last pass's, which held) is not in
+  // the final distances; they are the other buffer's, from before it.
+  static void settle(BruteLoop& L) noexcept {
+    if (L.pending) L.cur = 1 - L.cur;
+    L.pending = false;
+  }
+
+  // brute_step's `share` when a loop combines its own runs.
+  struct Alone {
+    const Published* operator()(const Published&) const noexcept { return nullptr; }
+  };
+
+  [[nodiscard]] static bool looks_ahead(const FpsOptions& o, std::ptrdiff_t n,
+                                        std::ptrdiff_t dims) noexcept {
+    if (o.tie_rule == TieRule::cuda_blocks || o.look_ahead == LookAhead::never) return false;
+    return o.look_ahead == LookAhead::always ||
+           (dims >= kLookAheadMinDims &&
+            to_size(n) * to_size(dims) * sizeof(Scalar) >= kLookAheadMinBytes);
+  }
+
+  // The one-thread loop: one run over every block, in dist_ / dist_alt_ themselves.
+  BruteLoop whole_cloud_loop(std::ptrdiff_t n, std::ptrdiff_t dims, const FpsOptions& o) noexcept {
+    BruteLoop L;
+    L.runs[0] = {0,
+                 block_count(n, dims),
+                 {dist_.data(), dist_alt_.data()},
+                 {block_max_.data(), block_max_alt_.data()}};
+    L.sample = sample_.data();
+    L.look_ahead = looks_ahead(o, n, dims);
+    return L;
+  }
+
+  // Participant q's region of part_ (regions apart by part_stride()): its run's buffers ...
+  [[nodiscard]] Run participant_run(std::size_t q, std::ptrdiff_t blk_begin,
+                                    std::ptrdiff_t blk_end) const noexcept {
+    const std::size_t points = part_points();
+    Scalar* base = part_.data() + q * part_stride();
+    Scalar* bm = base + 2 * points;
+    return {blk_begin, blk_end, {base, base + points}, {bm, bm + part_block_max()}};
+  }
+  // ... and its two sample rows, which are rewritten every pass too.
+  [[nodiscard]] Scalar* participant_sample(std::size_t q) const noexcept {
+    return part_.data() + q * part_stride() + 2 * part_points() + 2 * part_block_max();
+  }
+
+  // Positions one participant's run can hold: at most half the cloud's blocks plus one, since
+  // runs exist from 2 participants up, plus the padding.
+  [[nodiscard]] std::size_t part_points() const noexcept {
+    const std::ptrdiff_t b_max = detail::brute_block_vectors(8) * detail::kLanes<Scalar>;
+    return align_workspace(to_size(max_points_ / 2 + 2 * b_max + detail::kRangePadding<Scalar>) *
+                           sizeof(Scalar)) /
+           sizeof(Scalar);
+  }
+  // Block maxima of one buffer: kLanes per block of at least 4 kernel vectors.
+  [[nodiscard]] std::size_t part_block_max() const noexcept {
+    return align_workspace((part_points() / 4 + to_size(detail::kLanes<Scalar>)) * sizeof(Scalar)) /
+           sizeof(Scalar);
+  }
+  // One region: two buffers and their block maxima, two sample rows, then a gap of
+  // kPartGapBytes, which is what keeps the prefetchers off the next region (1 KB already did,
+  // measured).
+  static constexpr std::size_t kPartGapBytes = 4096;
+  [[nodiscard]] std::size_t part_stride() const noexcept {
+    return 2 * part_points() + 2 * part_block_max() + 2 * sample_stride() +
+           kPartGapBytes / sizeof(Scalar);
+  }
+
+  // Copies a run's positions [0, points) between its buffer `from` and dist_ at the run's place
+  // (in: from dist_ into the run's current buffer; out: back).
+  void copy_run(const Run& run, int cur, std::ptrdiff_t dims, bool in) noexcept {
+    const std::ptrdiff_t B = block_points(dims);
+    const std::size_t first = to_size(run.blk_begin * B);
+    const std::size_t count = to_size((run.blk_end - run.blk_begin) * B);
+    Scalar* global = dist_.data() + first;
+    Scalar* local = run.dist[cur];
+    for (std::size_t j = 0; j < count; ++j) {
+      if (in) {
+        local[j] = global[j];
+      } else {
+        global[j] = local[j];
+      }
+    }
+  }
+
+  template <int Dims, bool First, int Samples, bool Second>
+  detail::BlocksMax<Scalar, Samples> run_blocks(std::ptrdiff_t dims,
+                                                const Scalar* const (&samples)[Samples],
+                                                const Run& run, int cur) noexcept {
     // Only separable metrics reach the vectorised kernels; the guard keeps an explicit
     // instantiation with any other metric compiling (members are instantiated even if unused).
     if constexpr (kSeparable) {
+      const std::ptrdiff_t B = block_points(dims), nb = run.blk_end - run.blk_begin;
+      const Scalar* blocks = soa_.data() + run.blk_begin * dims * B;
+      Scalar* alt = Samples == 2 ? run.dist[1 - cur] : nullptr;
+      Scalar* alt_max = Samples == 2 ? run.block_max[1 - cur] : nullptr;
       if (Dims < 0 && detail::brute_block_vectors(dims) == 8) {
-        return detail::update_blocks<Metric, Dims, First, 8>(soa_.data(), dims, sample,
-                                                             dist_.data(), blk_begin, blk_end);
+        return detail::update_blocks<Metric, Dims, First, 8, Samples, Second>(
+            blocks, dims, samples, run.dist[cur], alt, run.block_max[cur], alt_max, 0, nb);
       }
       static_assert(detail::brute_block_vectors(3) == 4, "run_blocks: the D = 3 block width");
-      return detail::update_blocks<Metric, Dims, First, 4>(soa_.data(), dims, sample, dist_.data(),
-                                                           blk_begin, blk_end);
+      return detail::update_blocks<Metric, Dims, First, 4, Samples, Second>(
+          blocks, dims, samples, run.dist[cur], alt, run.block_max[cur], alt_max, 0, nb);
     } else {
-      return Scalar(-1);
+      return {};
     }
   }
 
-  // One brute-force pass over blocks [blk_begin, blk_end) of an n-point cloud: the updated
-  // distances' maximum there and its lowest (or highest) position.
-  detail::RangeMax<Scalar> brute_range(std::ptrdiff_t dims, const Scalar* sample, std::ptrdiff_t n,
-                                       std::ptrdiff_t blk_begin, std::ptrdiff_t blk_end, bool first,
-                                       bool highest) noexcept {
-    Scalar m;
-    if (dims == 3) {
-      m = first ? run_blocks<3, true>(dims, sample, blk_begin, blk_end)
-                : run_blocks<3, false>(dims, sample, blk_begin, blk_end);
-    } else {
-      m = first ? run_blocks<-1, true>(dims, sample, blk_begin, blk_end)
-                : run_blocks<-1, false>(dims, sample, blk_begin, blk_end);
+  // One pass over a run: the largest distances after the sample and, if `pair`, after the
+  // guess too ([1]); the runner-ups only when the loop looks ahead.
+  template <int Dims>
+  detail::BlocksMax<Scalar, 2> brute_pass(const BruteLoop& L, const Run& run, std::ptrdiff_t dims,
+                                          bool first, bool pair) noexcept {
+    if (pair) {
+      const Scalar* const samples[2] = {L.sample, L.sample + sample_stride()};
+      return run_blocks<Dims, false, 2, true>(dims, samples, run, L.cur);
     }
-    if (!(m > Scalar(-1))) return {Scalar(-1), -1};
-    const std::ptrdiff_t B = block_points(dims);
-    const std::ptrdiff_t begin = blk_begin * B, end = std::min(blk_end * B, n);
-    const std::ptrdiff_t pos = highest ? detail::find_value<true>(dist_.data(), begin, end, m)
-                                       : detail::find_value<false>(dist_.data(), begin, end, m);
-    return {m, pos};
+    const Scalar* const samples[1] = {L.sample};
+    detail::BlocksMax<Scalar, 1> m;
+    if (L.look_ahead) {
+      m = first ? run_blocks<Dims, true, 1, true>(dims, samples, run, L.cur)
+                : run_blocks<Dims, false, 1, true>(dims, samples, run, L.cur);
+    } else {
+      m = first ? run_blocks<Dims, true, 1, false>(dims, samples, run, L.cur)
+                : run_blocks<Dims, false, 1, false>(dims, samples, run, L.cur);
+    }
+    return {{m.after[0], Scalar(-1)}, {m.second[0], Scalar(-1)}};
   }
 
-  detail::RangeMax<Scalar> apply_brute(const PointsView<Scalar>& p, std::ptrdiff_t dims,
-                                       std::ptrdiff_t s, bool first, const FpsOptions& o) noexcept {
-    load_sample(p, s, dims);
-    const std::ptrdiff_t n = p.rows();
-    detail::RangeMax<Scalar> best = brute_range(dims, sample_.data(), n, 0, block_count(n, dims),
-                                                first, o.tie_rule == TieRule::highest_index);
-    if (o.tie_rule == TieRule::cuda_blocks && best.pos >= 0) best.pos = cuda_pick(best.value, n, o);
+  // One distance buffer of a run after a pass, for finding positions (relative to the run).
+  struct PassView {
+    const Scalar* dist;
+    const Scalar* block_max;
+    std::ptrdiff_t block_points, blocks, points;
+
+    template <bool Last>
+    [[nodiscard]] std::ptrdiff_t find(Scalar value, std::ptrdiff_t skip) const noexcept {
+      return detail::find_in_blocks<Last>(dist, block_max, block_points, 0, blocks, points, value,
+                                          skip);
+    }
+    // The position of the maximum m: the scan's argmax; -1 if m is -1.
+    [[nodiscard]] detail::RangeMax<Scalar> best(Scalar m, bool highest) const noexcept {
+      if (!(m > Scalar(-1))) return {Scalar(-1), -1};
+      return {m, highest ? find<true>(m, -1) : find<false>(m, -1)};
+    }
+    // Where the next largest distance `next` (from the pass) is, other than at best: the lowest
+    // such position. It only ever becomes a guess, never a result.
+    [[nodiscard]] detail::RangeMax<Scalar> runner_up(detail::RangeMax<Scalar> best,
+                                                     Scalar next) const noexcept {
+      if (best.pos < 0 || !(next > Scalar(-1))) return {Scalar(-1), -1};
+      return {next, find<false>(next, best.pos)};
+    }
+  };
+
+  // A guess is worth a pass only if its distance can still be the next radius.
+  static detail::RangeMax<Scalar> usable(detail::RangeMax<Scalar> g) noexcept {
+    return g.pos >= 0 && g.value > Scalar(0) ? g : detail::RangeMax<Scalar>{Scalar(-1), -1};
+  }
+
+  // Run order, strict `>` (`>=` for highest_index): the one-thread scan's answer, since the
+  // runs ascend.
+  static detail::RangeMax<Scalar> combine(const Published* all, int T, int rank,
+                                          bool highest) noexcept {
+    detail::RangeMax<Scalar> best{Scalar(-1), -1};
+    for (int r = 0; r < T; ++r) {
+      const Scalar v = all[r].value[rank];
+      const std::ptrdiff_t pos = static_cast<std::ptrdiff_t>(all[r].pos[rank]);
+      if (pos >= 0 && (best.pos < 0 || (highest ? v >= best.value : v > best.value))) {
+        best = {v, pos};
+      }
+    }
+    return best;
+  }
+
+  // The guess after a pass from every run's ranks `rank` (argmax) and `rank + 1` (runner-up):
+  // the largest distance other than at `best`.
+  static detail::RangeMax<Scalar> combine_guess(const Published* all, int T, int rank,
+                                                detail::RangeMax<Scalar> best) noexcept {
+    detail::RangeMax<Scalar> g{Scalar(-1), -1};
+    for (int r = 0; r < T; ++r) {
+      const int k = all[r].pos[rank] == best.pos ? rank + 1 : rank;
+      if (all[r].pos[k] >= 0 && (g.pos < 0 || all[r].value[k] > g.value)) {
+        g = {all[r].value[k], static_cast<std::ptrdiff_t>(all[r].pos[k])};
+      }
+    }
+    return usable(g);
+  }
+
+  // Ranks `rank` and `rank + 1` of a run's values, in cloud positions.
+  static void pack(Published& out, int rank, std::ptrdiff_t first, detail::RangeMax<Scalar> best,
+                   detail::RangeMax<Scalar> second) noexcept {
+    out.value[rank] = best.value;
+    out.pos[rank] = best.pos < 0 ? -1 : static_cast<std::int64_t>(first + best.pos);
+    out.value[rank + 1] = second.value;
+    out.pos[rank + 1] = second.pos < 0 ? -1 : static_cast<std::int64_t>(first + second.pos);
+  }
+
+  // Applies sample s in loop L (the seeds first, then each call's argmax, as run_loop does)
+  // and returns the argmax after it. With `share` == nullptr the loop combines its own runs;
+  // otherwise it has one, and share(mine) publishes its values and returns every participant's
+  // (T of them, in participant order).
+  template <class Share>
+  detail::RangeMax<Scalar> brute_step(BruteLoop& L, const PointsView<Scalar>& p,
+                                      std::ptrdiff_t dims, std::ptrdiff_t s, bool first,
+                                      bool highest, std::ptrdiff_t n_initial, int T,
+                                      const Share* share) noexcept {
+    const std::ptrdiff_t call = L.calls++;
+    if (L.pending) {
+      L.pending = false;
+      return L.pending_best;
+    }
+    ++L.passes;
+    // Only past the seeds is the next call's sample this pass's argmax, which a guess targets.
+    const bool pair = L.look_ahead && !first && call + 1 >= n_initial && L.guess.pos >= 0;
+    load_sample(p, s, dims, L.sample);
+    if (pair) load_sample(p, L.guess.pos, dims, L.sample + sample_stride());
+    const std::ptrdiff_t B = block_points(dims), n = p.rows();
+    Published mine[kMaxParticipants]{};
+    for (int r = 0; r < L.n_runs; ++r) {
+      const Run& run = L.runs[r];
+      const detail::BlocksMax<Scalar, 2> m = dims == 3 ? brute_pass<3>(L, run, dims, first, pair)
+                                                       : brute_pass<-1>(L, run, dims, first, pair);
+      const std::ptrdiff_t first_pos = run.blk_begin * B, blocks = run.blk_end - run.blk_begin;
+      const std::ptrdiff_t points = std::min(blocks * B, n - first_pos);
+      const PassView after_both{run.dist[L.cur], run.block_max[L.cur], B, blocks, points};
+      const PassView after_first =
+          pair ? PassView{run.dist[1 - L.cur], run.block_max[1 - L.cur], B, blocks, points}
+               : after_both;
+      const detail::RangeMax<Scalar> b0 = after_first.best(m.after[0], highest);
+      pack(mine[r], 0, first_pos, b0, after_first.runner_up(b0, m.second[0]));
+      if (pair) {
+        const detail::RangeMax<Scalar> b2 = after_both.best(m.after[1], highest);
+        pack(mine[r], 2, first_pos, b2, after_both.runner_up(b2, m.second[1]));
+      }
+    }
+    const Published* all = share == nullptr ? mine : (*share)(mine[0]);
+    const int count = share == nullptr ? L.n_runs : T;
+    const detail::RangeMax<Scalar> best = combine(all, count, 0, highest);
+    if (pair && best.pos == L.guess.pos && best.value > Scalar(0)) {
+      L.pending = true;
+      L.pending_best = combine(all, count, 2, highest);
+      L.guess = combine_guess(all, count, 2, L.pending_best);
+    } else {
+      if (pair) L.cur = 1 - L.cur;
+      L.guess = L.look_ahead ? combine_guess(all, count, 0, best)
+                             : detail::RangeMax<Scalar>{Scalar(-1), -1};
+    }
     return best;
   }
 
@@ -552,63 +847,80 @@ class FarthestPointSampler {
   }
 
   // The brute-force loop on `participants` threads of `pool`: participant q owns the block range
-  // ThreadPool::partition(blocks, participants, q) and runs the whole loop; after each sample
-  // the participants publish their range's (max, position) and all combine them in participant
-  // order, strict `>` (or `>=` for highest_index): the one-thread scan's answer, since the
-  // ranges are ascending. Once a participant has stalled in kStallsBeforeOneThread rounds (it
-  // had to yield waiting: a peer is off its core), participant 0 finishes alone on every block
-  // and the others stop; each point's arithmetic is the same on any split, so the results are.
+  // ThreadPool::partition(blocks, participants, q), in its own region, and runs the whole loop
+  // (brute_step); after each pass the participants publish their ranges' values and all combine
+  // them alike, so they take the same decisions. Once a participant has stalled in
+  // kStallsBeforeOneThread rounds (it had to yield waiting: a peer is off its core), participant
+  // 0 goes on alone with every range (the others have published their last pass, so their
+  // regions are complete) and the others stop; each point's arithmetic is the same on any split,
+  // so the results are. At the end the distances go back to dist_; `passes` gets participant
+  // 0's count.
   template <class RunLoop>
   LoopEnd run_parallel(ThreadPool& pool, int participants, const PointsView<Scalar>& p,
-                       std::ptrdiff_t dims, const FpsOptions& o, const RunLoop& run_loop) noexcept {
-    using Exchange = detail::RoundExchange<Scalar, kMaxParticipants>;
+                       std::ptrdiff_t dims, const FpsOptions& o, std::ptrdiff_t n_initial,
+                       std::ptrdiff_t& passes, const RunLoop& run_loop) noexcept {
+    using Exchange = detail::RoundExchange<Published, kMaxParticipants>;
     Exchange exchange;
     const bool highest = o.tie_rule == TieRule::highest_index;
     const std::ptrdiff_t n = p.rows(), n_blk = block_count(n, dims);
     const auto T = to_size(participants);
+    Run runs[kMaxParticipants];
+    for (std::size_t q = 0; q < T; ++q) {
+      const auto range = ThreadPool::partition(to_size(n_blk), T, q);
+      runs[q] = participant_run(q, static_cast<std::ptrdiff_t>(range.first),
+                                static_cast<std::ptrdiff_t>(range.second));
+    }
     LoopEnd end0{0, {Scalar(-1), -1}, false};
     pool.parallel_for(T, [&](std::size_t q_begin, std::size_t q_end) noexcept {
       for (std::size_t q = q_begin; q < q_end; ++q) {  // one participant per task: T <= threads
-        const auto range =
-            ThreadPool::partition(to_size(n_blk), T, q);  // C++17: no binding capture
-        const auto b0 = static_cast<std::ptrdiff_t>(range.first);
-        const auto b1 = static_cast<std::ptrdiff_t>(range.second);
-        Scalar* sample = sample_.data() + q * sample_stride();
-        fill_blocks(p, dims, b0, b1);
+        BruteLoop L;
+        L.runs[0] = runs[q];
+        L.sample = participant_sample(q);
+        L.look_ahead = looks_ahead(o, n, dims);
+        fill_blocks(p, dims, runs[q].blk_begin, runs[q].blk_end);
+        copy_run(runs[q], 0, dims, true);
         std::uint64_t round = 0;
         int stalls = 0;
         bool split = true;
-        const auto apply_part = [&](std::ptrdiff_t s, bool first) noexcept {
-          const detail::RangeMax<Scalar> none{Scalar(-1), -1};
-          if (!split && q != 0) return none;  // participant 0 goes on alone; the others end
-          load_sample(p, s, dims, sample);
-          if (!split) return brute_range(dims, sample, n, 0, n_blk, first, highest);
-          const detail::RangeMax<Scalar> mine =
-              brute_range(dims, sample, n, b0, b1, first, highest);
-          // Every participant decides from the same published values (a stall seen while reading
-          // this round is published with the next one), so all switch in the same round.
-          const typename Exchange::Value published{mine, stalls};
-          exchange.publish(static_cast<int>(q), round, published);
-          detail::RangeMax<Scalar> best = none;
+        Published all[kMaxParticipants];
+        const auto share = [&](Published mine) noexcept -> const Published* {
+          mine.stalls = stalls;
+          exchange.publish(static_cast<int>(q), round, mine);
           int most_stalls = 0;
           bool stalled = false;
           for (std::size_t r = 0; r < T; ++r) {
-            const typename Exchange::Value c =
-                r == q ? published : exchange.read(static_cast<int>(r), round, stalled);
-            most_stalls = std::max(most_stalls, c.stalls);
-            if (c.max.pos >= 0 && (best.pos < 0 || (highest ? c.max.value >= best.value
-                                                            : c.max.value > best.value))) {
-              best = c.max;
-            }
+            all[r] = r == q ? mine : exchange.read(static_cast<int>(r), round, stalled);
+            most_stalls = std::max(most_stalls, all[r].stalls);
           }
-          // Round 0's wait includes the pool waking its workers: not a stall.
+          // Every participant decides from the same published values (a stall seen while reading
+          // this round is published with the next one), so all switch in the same round. Round
+          // 0's wait includes the pool waking its workers: not a stall.
           if (stalled && round > 0) ++stalls;
           ++round;
           split = most_stalls < kStallsBeforeOneThread;
-          return best;
+          if (!split && q == 0) {
+            for (std::size_t r = 0; r < T; ++r) L.runs[r] = runs[r];
+            L.n_runs = participants;
+          }
+          return all;
+        };
+        const auto apply_part = [&](std::ptrdiff_t s, bool first) noexcept {
+          if (!split) {
+            if (q != 0) return detail::RangeMax<Scalar>{Scalar(-1), -1};  // 0 goes on alone
+            return brute_step<Alone>(L, p, dims, s, first, highest, n_initial, 1, nullptr);
+          }
+          return brute_step(L, p, dims, s, first, highest, n_initial, participants, &share);
         };
         const LoopEnd e = run_loop(apply_part, q == 0);
-        if (q == 0) end0 = e;
+        settle(L);
+        // After a switch, participant 0 alone owns every region.
+        if (split || q == 0) {
+          for (int r = 0; r < L.n_runs; ++r) copy_run(L.runs[r], L.cur, dims, false);
+        }
+        if (q == 0) {
+          end0 = e;
+          passes = L.passes;
+        }
       }
     });
     return end0;
@@ -680,7 +992,11 @@ class FarthestPointSampler {
     dist_ = layout.take<Scalar>(n + pad);
     if constexpr (kSeparable) {
       soa_ = layout.take<Scalar>((n + pad) * d);  // whole blocks of at most `pad` points
-      sample_ = layout.take<Scalar>(sample_stride() * to_size(kMaxParticipants));
+      dist_alt_ = layout.take<Scalar>(n + pad);
+      block_max_ = layout.take<Scalar>(n + pad);  // at most one lane maximum per point
+      block_max_alt_ = layout.take<Scalar>(n + pad);
+      part_ = layout.take<Scalar>(part_stride() * to_size(kMaxParticipants));
+      sample_ = layout.take<Scalar>(2 * sample_stride());
       buckets_.carve(layout, max_points_, std::min(max_dims_, kPrunedMaxDims));
     }
   }
@@ -690,8 +1006,12 @@ class FarthestPointSampler {
   std::ptrdiff_t max_points_ = 0;
   std::ptrdiff_t max_dims_ = 0;
   Span<Scalar> dist_;
-  Span<Scalar> soa_;     // the blocked layout of fill_blocks
-  Span<Scalar> sample_;  // the current sample's coordinates, one row per participant
+  Span<Scalar> dist_alt_;       // brute force: a pass's distances after its first sample
+  Span<Scalar> block_max_;      // brute force: the block maxima of dist_ ...
+  Span<Scalar> block_max_alt_;  // ... and of dist_alt_
+  Span<Scalar> part_;           // brute force on several threads: each participant's region
+  Span<Scalar> soa_;            // the blocked layout of fill_blocks
+  Span<Scalar> sample_;         // one thread: the sample's and the guess's coordinates
   struct NoBuckets {};
   std::conditional_t<kSeparable, detail::BucketIndex<Scalar, Metric>, NoBuckets> buckets_;
 };

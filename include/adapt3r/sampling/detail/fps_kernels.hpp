@@ -7,6 +7,9 @@
 #include <cstring>
 #include <limits>
 #include <type_traits>
+#if defined(__GNUC__) && defined(__AVX512F__)
+#  include <immintrin.h>
+#endif
 
 #include "adapt3r/config.hpp"
 #include "adapt3r/core/index.hpp"
@@ -165,9 +168,52 @@ struct KernelVector<double> {
 };
 
 #  define ADAPT3R_FPS_VECTOR_TYPES 1
+
+/// x - s lane by lane, computed as fma(x, 1, -s): the same value and rounding (x * 1 is exact),
+/// but issued to the FMA units instead of the adders. The asm keeps the compiler from folding
+/// the multiplication by 1 back into a subtraction.
+template <class V, class Scalar>
+inline V subtract_on_fma_units(V x, Scalar s) noexcept {
+  V one = V{} + Scalar(1);
+  const V minus_s = V{} - s;
+  __asm__("" : "+v"(one));
+  if constexpr (sizeof(Scalar) == 4) {
+    return reinterpret_cast<V>(_mm512_fmadd_ps(reinterpret_cast<__m512>(x),
+                                               reinterpret_cast<__m512>(one),
+                                               reinterpret_cast<__m512>(minus_s)));
+  } else {
+    return reinterpret_cast<V>(_mm512_fmadd_pd(reinterpret_cast<__m512d>(x),
+                                               reinterpret_cast<__m512d>(one),
+                                               reinterpret_cast<__m512d>(minus_s)));
+  }
+}
 #else
 #  define ADAPT3R_FPS_VECTOR_TYPES 0
 #endif
+
+/// The largest distances of each sample's update in a pass of update_blocks.
+template <class Scalar, int Samples>
+struct BlocksMax {
+  Scalar after[Samples];   ///< after[i]: the largest distance once samples 0..i are applied
+  Scalar second[Samples];  ///< the next largest (the largest again if it occurs twice); -1
+                           ///< when there is none or the pass did not track it
+};
+
+/// Running top two of a stream, lane by lane for vector types: `x > m ? x : m` never takes a
+/// NaN, so neither keeps one, and neither depends on the order of the stream.
+template <class T>
+inline void push_top2(T& top, T& next, T v) noexcept {
+  const T lower = v > top ? top : v;
+  next = lower > next ? lower : next;
+  top = v > top ? v : top;
+}
+template <class T>
+inline void merge_top2(T& top, T& next, T other_top, T other_next) noexcept {
+  const T lower = other_top > top ? top : other_top;
+  next = other_next > next ? other_next : next;
+  next = lower > next ? lower : next;
+  top = other_top > top ? other_top : top;
+}
 
 /// The brute-force path's pass over whole blocks [blk_begin, blk_end) of a blocked layout: B =
 /// BlockVectors * kLanes positions per block, coordinate k of position blk * B + b at
@@ -177,84 +223,167 @@ struct KernelVector<double> {
 ///   First:  dist[j] = d, except where dist[j] is NaN (excluded rows and the padding of the
 ///           last block, which are never assigned and so never win);
 ///   !First: if (dist[j] > d) dist[j] = d.
-/// Returns the largest updated dist over the blocks (scanning with `>` from -1, so NaN never
-/// counts; -1 when nothing beat it); find_value() then gives its position, which is cheaper
-/// than tracking positions lane by lane in the pass.
+/// With Samples == 2 (never First) the pass applies samples[0] and then samples[1] while each
+/// block is loaded once: the distances after samples[0] alone go to dist_after_first, those after
+/// both to dist, each exactly what a pass of its own would write. Each block's lane-wise
+/// maxima (lane l: the largest of its positions b with b mod kLanes == l; -1 if none) go to
+/// block_max (and block_max_after_first) at blk * kLanes, for find_in_blocks.
+/// Returns the largest updated dist over the blocks per sample (scanning with `>` from -1, so
+/// NaN never counts; -1 when nothing beat it) and, if Second, the next largest; find_in_blocks()
+/// then gives their positions, which is cheaper than tracking positions lane by lane.
 ///
 /// With AVX-512, metrics that sum squared differences (sums_squared_differences_v) run on
 /// GCC/clang vector types: GCC vectorises the plain loop too, but pairs two coordinates' rows
 /// per iteration, which measured 35 % slower out of L2 at D = 30 (docs/sampling.md). Other
 /// metrics, targets and compilers run the plain loop, with the same results.
-template <class Metric, int Dims, bool First, int BlockVectors, class Scalar>
-ADAPT3R_NO_FP_CONTRACT Scalar update_blocks(const Scalar* ADAPT3R_RESTRICT blocks,
-                                            std::ptrdiff_t dims,
-                                            const Scalar* ADAPT3R_RESTRICT sample,
-                                            Scalar* ADAPT3R_RESTRICT dist, std::ptrdiff_t blk_begin,
-                                            std::ptrdiff_t blk_end) noexcept {
+template <class Metric, int Dims, bool First, int BlockVectors, int Samples = 1,
+          bool Second = false, class Scalar>
+ADAPT3R_NO_FP_CONTRACT BlocksMax<Scalar, Samples> update_blocks(
+    const Scalar* ADAPT3R_RESTRICT blocks, std::ptrdiff_t dims,
+    const Scalar* const (&samples)[Samples], Scalar* ADAPT3R_RESTRICT dist,
+    Scalar* ADAPT3R_RESTRICT dist_after_first, Scalar* ADAPT3R_RESTRICT block_max,
+    Scalar* ADAPT3R_RESTRICT block_max_after_first, std::ptrdiff_t blk_begin,
+    std::ptrdiff_t blk_end) noexcept {
   ADAPT3R_FP_CONTRACT_OFF_SCOPE
+  static_assert(Samples == 1 || (Samples == 2 && !First), "update_blocks: one sample, or two");
   constexpr std::ptrdiff_t L = kLanes<Scalar>, B = BlockVectors * L;
+  constexpr auto kS = to_size(Samples);
   const std::ptrdiff_t n_dims = Dims > 0 ? Dims : dims;
+  // Where the distances after sample i go: the last sample's to dist.
+  Scalar* out[kS];
+  Scalar* out_max[kS];
+  for (std::size_t i = 0; i < kS; ++i) {
+    out[i] = i + 1 == kS ? dist : dist_after_first;
+    out_max[i] = i + 1 == kS ? block_max : block_max_after_first;
+  }
+  BlocksMax<Scalar, Samples> result;
 #if ADAPT3R_FPS_VECTOR_TYPES
   if constexpr (sums_squared_differences_v<Metric>) {
     using V = typename KernelVector<Scalar>::type;
     constexpr auto kV = to_size(BlockVectors);
     constexpr std::size_t kBytes = sizeof(V);
-    V lane_max[kV];
-    for (std::size_t i = 0; i < kV; ++i) lane_max[i] = V{} - Scalar(1);
+    V lane_max[kS][kV], lane_next[kS][kV];
+    for (std::size_t i = 0; i < kS; ++i) {
+      for (std::size_t v = 0; v < kV; ++v) lane_max[i][v] = lane_next[i][v] = V{} - Scalar(1);
+    }
     for (std::ptrdiff_t blk = blk_begin; blk < blk_end; ++blk) {
       const Scalar* x = blocks + blk * n_dims * B;
-      V acc[kV];
-      for (std::size_t i = 0; i < kV; ++i) acc[i] = V{};
+      V acc[kS][kV];
+      for (std::size_t i = 0; i < kS; ++i) {
+        for (std::size_t v = 0; v < kV; ++v) acc[i][v] = V{};
+      }
       for (std::ptrdiff_t k = 0; k < n_dims; ++k, x += B) {
-        const Scalar s = sample[k];
-        for (std::size_t i = 0; i < kV; ++i) {
+        Scalar s[kS];
+        for (std::size_t i = 0; i < kS; ++i) s[i] = samples[i][k];
+        for (std::size_t v = 0; v < kV; ++v) {
           V xv;
-          std::memcpy(&xv, x + i * to_size(L), kBytes);
-          const V d = xv - s;
-          acc[i] = acc[i] + d * d;  // SquaredL2's accumulate, lane by lane
+          std::memcpy(&xv, x + v * to_size(L), kBytes);
+          for (std::size_t i = 0; i < kS; ++i) {
+            // The second sample's difference goes to the FMA units (x * 1 - s rounds once, to
+            // x - s): two samples' subtractions and additions would otherwise queue on the adders.
+            const V d = i == 1 ? subtract_on_fma_units(xv, s[i]) : xv - s[i];
+            acc[i][v] = acc[i][v] + d * d;  // SquaredL2's accumulate, lane by lane
+          }
         }
       }
-      Scalar* dj = dist + blk * B;
-      for (std::size_t i = 0; i < kV; ++i) {
+      V blk_max[kS];
+      for (std::size_t i = 0; i < kS; ++i) blk_max[i] = V{} - Scalar(1);
+      for (std::size_t v = 0; v < kV; ++v) {
         V old;
-        std::memcpy(&old, dj + i * to_size(L), kBytes);
-        const V v = First ? (old == old ? acc[i] : old) : (old > acc[i] ? acc[i] : old);
-        std::memcpy(dj + i * to_size(L), &v, kBytes);
-        lane_max[i] = v > lane_max[i] ? v : lane_max[i];
+        std::memcpy(&old, dist + blk * B + v * to_size(L), kBytes);
+        for (std::size_t i = 0; i < kS; ++i) {
+          const V a = acc[i][v];
+          const V nv = First ? (old == old ? a : old) : (old > a ? a : old);
+          std::memcpy(out[i] + blk * B + v * to_size(L), &nv, kBytes);
+          if constexpr (Second) {
+            push_top2(lane_max[i][v], lane_next[i][v], nv);
+          } else {
+            lane_max[i][v] = nv > lane_max[i][v] ? nv : lane_max[i][v];
+          }
+          blk_max[i] = nv > blk_max[i] ? nv : blk_max[i];
+          old = nv;
+        }
+      }
+      for (std::size_t i = 0; i < kS; ++i) {
+        std::memcpy(out_max[i] + blk * L, &blk_max[i], kBytes);
       }
     }
-    Scalar best = Scalar(-1);
-    for (std::size_t i = 0; i < kV; ++i) {
-      for (std::ptrdiff_t l = 0; l < L; ++l) best = lane_max[i][l] > best ? lane_max[i][l] : best;
+    // Vectors first, then lanes.
+    for (std::size_t i = 0; i < kS; ++i) {
+      for (std::size_t w = kV / 2; w >= 1; w /= 2) {
+        for (std::size_t v = 0; v < w; ++v) {
+          merge_top2(lane_max[i][v], lane_next[i][v], lane_max[i][v + w], lane_next[i][v + w]);
+        }
+      }
+      Scalar top = Scalar(-1), next = Scalar(-1);
+      for (std::ptrdiff_t l = 0; l < L; ++l) {
+        merge_top2(top, next, lane_max[i][0][l], lane_next[i][0][l]);
+      }
+      result.after[i] = top;
+      result.second[i] = Second ? next : Scalar(-1);
     }
-    return best;
+    return result;
   } else
 #endif
   {
     constexpr auto kB = to_size(B);  // array bounds are unsigned
-    Scalar lane_max[kB];
-    for (std::ptrdiff_t b = 0; b < B; ++b) lane_max[b] = Scalar(-1);
+    Scalar lane_max[kS][kB], lane_next[kS][kB];
+    for (std::size_t i = 0; i < kS; ++i) {
+      for (std::ptrdiff_t b = 0; b < B; ++b) lane_max[i][b] = lane_next[i][b] = Scalar(-1);
+    }
     for (std::ptrdiff_t blk = blk_begin; blk < blk_end; ++blk) {
-      const Scalar* x = blocks + blk * n_dims * B;
-      Scalar acc[kB];
-      for (std::ptrdiff_t b = 0; b < B; ++b) acc[b] = Scalar(0);
-      for (std::ptrdiff_t k = 0; k < n_dims; ++k, x += B) {
-        const Scalar s = sample[k];
-        for (std::ptrdiff_t b = 0; b < B; ++b) acc[b] = Metric::accumulate(acc[b], x[b] - s);
+      Scalar acc[kS][kB];
+      for (std::size_t i = 0; i < kS; ++i) {
+        const Scalar* x = blocks + blk * n_dims * B;
+        for (std::ptrdiff_t b = 0; b < B; ++b) acc[i][b] = Scalar(0);
+        for (std::ptrdiff_t k = 0; k < n_dims; ++k, x += B) {
+          const Scalar s = samples[i][k];
+          for (std::ptrdiff_t b = 0; b < B; ++b)
+            acc[i][b] = Metric::accumulate(acc[i][b], x[b] - s);
+        }
       }
-      Scalar* dj = dist + blk * B;
+      Scalar blk_max[kS][to_size(L)];
+      for (std::size_t i = 0; i < kS; ++i) {
+        for (std::ptrdiff_t l = 0; l < L; ++l) blk_max[i][l] = Scalar(-1);
+      }
       for (std::ptrdiff_t b = 0; b < B; ++b) {
-        const Scalar old = dj[b];
-        const Scalar v = First ? ((old == old) ? acc[b] : old) : ((old > acc[b]) ? acc[b] : old);
-        dj[b] = v;
-        lane_max[b] = v > lane_max[b] ? v : lane_max[b];
+        Scalar old = dist[blk * B + b];
+        for (std::size_t i = 0; i < kS; ++i) {
+          const Scalar a = acc[i][b];
+          const Scalar nv = First ? ((old == old) ? a : old) : ((old > a) ? a : old);
+          out[i][blk * B + b] = nv;
+          if constexpr (Second) {
+            push_top2(lane_max[i][b], lane_next[i][b], nv);
+          } else {
+            lane_max[i][b] = nv > lane_max[i][b] ? nv : lane_max[i][b];
+          }
+          Scalar& m = blk_max[i][b % L];
+          m = nv > m ? nv : m;
+          old = nv;
+        }
+      }
+      for (std::size_t i = 0; i < kS; ++i) {
+        for (std::ptrdiff_t l = 0; l < L; ++l) out_max[i][blk * L + l] = blk_max[i][l];
       }
     }
-    Scalar best = Scalar(-1);
-    for (std::ptrdiff_t b = 0; b < B; ++b) best = lane_max[b] > best ? lane_max[b] : best;
-    return best;
+    for (std::size_t i = 0; i < kS; ++i) {
+      Scalar top = Scalar(-1), next = Scalar(-1);
+      for (std::ptrdiff_t b = 0; b < B; ++b) merge_top2(top, next, lane_max[i][b], lane_next[i][b]);
+      result.after[i] = top;
+      result.second[i] = Second ? next : Scalar(-1);
+    }
+    return result;
   }
 }
+
+/// The lowest (or, if Last, the highest) position j != skip of blocks [blk_begin, blk_end)
+/// (positions below n only) with v[j] == value, or -1; block_max holds each block's lane-wise
+/// maxima as update_blocks stores them, so only blocks with a lane maximum >= value are read.
+template <bool Last, class Scalar>
+std::ptrdiff_t find_in_blocks(const Scalar* ADAPT3R_RESTRICT v,
+                              const Scalar* ADAPT3R_RESTRICT block_max, std::ptrdiff_t block_points,
+                              std::ptrdiff_t blk_begin, std::ptrdiff_t blk_end, std::ptrdiff_t n,
+                              Scalar value, std::ptrdiff_t skip) noexcept;
 
 /// The lowest (or, if Last, the highest) position j in [begin, end) with v[j] == value, or -1.
 /// With the largest value of a scan this is the scan's argmax under strict `>` (or `>=`).
@@ -306,6 +435,27 @@ ADAPT3R_NO_FP_CONTRACT Scalar box_lower_bound(const Scalar* ADAPT3R_RESTRICT lo,
     d = Metric::accumulate(d, g);
   }
   return d;
+}
+
+template <bool Last, class Scalar>
+std::ptrdiff_t find_in_blocks(const Scalar* ADAPT3R_RESTRICT v,
+                              const Scalar* ADAPT3R_RESTRICT block_max, std::ptrdiff_t block_points,
+                              std::ptrdiff_t blk_begin, std::ptrdiff_t blk_end, std::ptrdiff_t n,
+                              Scalar value, std::ptrdiff_t skip) noexcept {
+  using Int = std::conditional_t<sizeof(Scalar) == 4, std::int32_t, std::int64_t>;
+  constexpr std::ptrdiff_t L = kLanes<Scalar>;
+  for (std::ptrdiff_t c = 0; c < blk_end - blk_begin; ++c) {
+    const std::ptrdiff_t blk = Last ? blk_end - 1 - c : blk_begin + c;
+    Int may = 0;  // same-width integers, so that the compiler vectorises the test
+    for (std::ptrdiff_t l = 0; l < L; ++l) may += block_max[blk * L + l] >= value ? Int(1) : Int(0);
+    if (may == 0) continue;
+    const std::ptrdiff_t j0 = blk * block_points, j1 = std::min(j0 + block_points, n);
+    std::ptrdiff_t j = find_value<Last>(v, j0, j1, value);
+    if (j == skip)
+      j = Last ? find_value<true>(v, j0, skip, value) : find_value<false>(v, skip + 1, j1, value);
+    if (j >= 0) return j;
+  }
+  return -1;
 }
 
 }  // namespace adapt3r::sampling::detail
