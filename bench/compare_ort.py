@@ -143,10 +143,12 @@ def pipeline_section(build, ort_build, rec):
     sys.path.insert(0, HERE)
     from compare_encoder import run_ours as encoder_stages  # bench_encoder, median of 5
     from compare_policy import CHUNK, run_ours as policy_runs  # bench_policy, median of 3
+    import limits
     demo_dir = os.path.join(build, "bench", "policy")
     load0 = open("/proc/loadavg").read().split()[:3]
     pipe = policy_runs(build, demo_dir)
     enc = encoder_stages(build)
+    fma = limits.measure(build)["fma_gflops"]
     load1 = open("/proc/loadavg").read().split()[:3]
     lines, bad, n_cam = check_configs(demo_dir, ort_build)
     rest = {t: enc[("encode", t)] - (enc[("deproject_crop", t)] + enc[("fps", t)] + enc[("pooling", t)]
@@ -176,7 +178,7 @@ def pipeline_section(build, ort_build, rec):
           "2048 points either way); ORT's ACT graph runs all 7 decoder layers as PyTorch does, adapt3r's pipeline "
           "skips the 6 whose output is unused; ORT has no bfloat16-weight DP, so that variant is not compared.")
     print()
-    rows, parts = [], []
+    rows, parts, ceilings = [], [], []
     for head, module in PIPELINE_HEADS:
         ours_ms = {t: pipe[(head, t)][0] for t in (1, 2)}
         comp = {}
@@ -191,6 +193,14 @@ def pipeline_section(build, ort_build, rec):
             parts.append([head, t, f"{n_cam} × {nn['backbone_fpn']:.3f}", f"{nn['pooling']:.3f}",
                           f"{module} {nn[module]:.3f}", f"{geo:.3f}", f"{fps:.3f}", f"{comp[t]:.2f}",
                           f"{ours_ms[t]:.2f}", f"{comp[t] / ours_ms[t]:.2f}×"])
+            # The best adapt3r could do: every FLOP of its pipeline at the FMA peak, nothing else.
+            gflop = pipe[(head, t)][1]
+            if fma.get(t):
+                floor_ms = 1e3 * gflop / fma[t]
+                ceilings.append([head, t, f"{1e3 * gflop:.0f}", f"{fma[t]:.1f}", f"{floor_ms:.2f}",
+                                 f"{ours_ms[t]:.2f}", f"{floor_ms / ours_ms[t]:.0%}".replace("%", " %"),
+                                 f"{comp[t]:.2f}", f"{comp[t] / ours_ms[t]:.2f}×", f"{comp[t] / floor_ms:.2f}×",
+                                 "yes" if comp[t] / floor_ms >= 1.5 else "**no**"])
         if len(comp) < 2:
             continue
         rows.append([head, CHUNK[head], n_cam, f"{ours_ms[1]:.2f}", f"{ours_ms[2]:.2f}", f"{comp[1]:.2f}",
@@ -209,6 +219,19 @@ def pipeline_section(build, ort_build, rec):
           "adapt3r FPS | ORT composite | adapt3r whole pipeline | ORT composite / adapt3r |")
     print("|---|---:|---:|---:|---|---:|---:|---:|---:|---:|")
     for r in parts:
+        print("| " + " | ".join(str(c) for c in r) + " |")
+    print()
+    print("How far the whole-pipeline ratio can go: if every FLOP of adapt3r's pipeline ran at the FMA peak "
+          "measured in this run (bench_limits, register-resident FMA loop) and its geometry, FPS and memory traffic "
+          "cost nothing, the pipeline would take its FLOPs over that peak; the ORT composite over that time is the "
+          "largest ratio adapt3r could reach against it. Where that ceiling is below 1.5×, issue 21's ≥ 1.5× is out "
+          "of reach at that thread count whatever adapt3r does (unless the composite itself slows down).")
+    print()
+    print("| pipeline | threads | adapt3r MFLOP | FMA peak GFLOP/s | at the peak, ms | adapt3r ms | adapt3r at "
+          "% of peak | ORT composite ms | ORT composite / adapt3r | ceiling: ORT composite / time at the peak | "
+          "1.5× reachable |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+    for r in ceilings:
         print("| " + " | ".join(str(c) for c in r) + " |")
     if bad:
         print()
