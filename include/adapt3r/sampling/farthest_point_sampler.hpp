@@ -575,7 +575,7 @@ class FarthestPointSampler {
     Run runs[kMaxParticipants];
     int n_runs = 1;
     Scalar* sample = nullptr;   // two rows, sample_stride() apart: the sample and the guess
-    bool look_ahead = false;    // guesses are made (scan tie rules, clouds out of L1)
+    bool look_ahead = false;    // guesses are made (looks_ahead(): the options and the cloud)
     int cur = 0;                // which buffer of every run holds the current distances
     std::ptrdiff_t calls = 0;   // samples applied so far (the seeds come first) ...
     std::ptrdiff_t passes = 0;  // ... and passes made for them
