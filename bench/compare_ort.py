@@ -144,6 +144,7 @@ def pipeline_section(build, ort_build, rec):
     from compare_encoder import run_ours as encoder_stages  # bench_encoder, median of 5
     from compare_policy import CHUNK, run_ours as policy_runs  # bench_policy, median of 3
     import limits
+    import peer_torch
     demo_dir = os.path.join(build, "bench", "policy")
     load0 = open("/proc/loadavg").read().split()[:3]
     pipe = policy_runs(build, demo_dir)
@@ -206,35 +207,25 @@ def pipeline_section(build, ort_build, rec):
         rows.append([head, CHUNK[head], n_cam, f"{ours_ms[1]:.2f}", f"{ours_ms[2]:.2f}", f"{comp[1]:.2f}",
                      f"{comp[2]:.2f}", f"{comp[1] / ours_ms[1]:.2f}×", f"{comp[2] / ours_ms[2]:.2f}×",
                      f"**{min(comp.values()) / min(ours_ms.values()):.2f}×**"])
-    print("| pipeline (RGB-D → chunk) | chunk | cameras | adapt3r 1 thr ms | adapt3r 2 thr ms | ORT composite 1 thr ms | "
-          "ORT composite 2 thr ms | ORT composite / adapt3r, 1 thr | ORT composite / adapt3r, 2 thr | "
-          "ORT composite best / adapt3r best |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for r in rows:
-        print("| " + " | ".join(str(c) for c in r) + " |")
-    print()
+    peer_torch.table(["pipeline (RGB-D → chunk)", "chunk", "cameras", "adapt3r 1 thr ms", "adapt3r 2 thr ms",
+                      "ORT composite 1 thr ms", "ORT composite 2 thr ms", "ORT composite / adapt3r, 1 thr",
+                      "ORT composite / adapt3r, 2 thr", "ORT composite best / adapt3r best"], rows)
     print("What each composite is made of (ms; ORT medians, adapt3r medians):")
     print()
-    print("| pipeline | threads | ORT backbone + FPN × cameras | ORT pooling | ORT head | adapt3r deproject_crop | "
-          "adapt3r FPS | ORT composite | adapt3r whole pipeline | ORT composite / adapt3r |")
-    print("|---|---:|---:|---:|---|---:|---:|---:|---:|---:|")
-    for r in parts:
-        print("| " + " | ".join(str(c) for c in r) + " |")
-    print()
+    peer_torch.table(["pipeline", "threads", "ORT backbone + FPN × cameras", "ORT pooling", "ORT head",
+                      "adapt3r deproject_crop", "adapt3r FPS", "ORT composite", "adapt3r whole pipeline",
+                      "ORT composite / adapt3r"], parts, align="lrrrlrrrrr")
     print("How far the whole-pipeline ratio can go: if every FLOP of adapt3r's pipeline ran at the FMA peak "
           "measured in this run (bench_limits, register-resident FMA loop) and its geometry, FPS and memory traffic "
           "cost nothing, the pipeline would take its FLOPs over that peak; the ORT composite over that time is the "
           "largest ratio adapt3r could reach against it. Where that ceiling is below 1.5×, issue 21's ≥ 1.5× is out "
           "of reach at that thread count whatever adapt3r does (unless the composite itself slows down).")
     print()
-    print("| pipeline | threads | adapt3r MFLOP | FMA peak GFLOP/s | at the peak, ms | adapt3r ms | adapt3r at "
-          "% of peak | ORT composite ms | ORT composite / adapt3r | ceiling: ORT composite / time at the peak | "
-          "1.5× reachable |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
-    for r in ceilings:
-        print("| " + " | ".join(str(c) for c in r) + " |")
+    peer_torch.table(["pipeline", "threads", "adapt3r MFLOP", "FMA peak GFLOP/s", "at the peak, ms", "adapt3r ms",
+                      "adapt3r at % of peak", "ORT composite ms", "ORT composite / adapt3r",
+                      "ceiling: ORT composite / time at the peak", "1.5× reachable"], ceilings,
+                     align="l" + "r" * 9 + "l")
     if bad:
-        print()
         print("**FAILED: " + "; ".join(bad) + ".**")
     return 1 if bad else 0
 

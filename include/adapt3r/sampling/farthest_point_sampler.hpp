@@ -395,7 +395,7 @@ class FarthestPointSampler {
         end = run_loop(
             [&](std::ptrdiff_t s, bool first) noexcept {
               detail::RangeMax<Scalar> best =
-                  brute_step<Alone>(L, points, dims, s, first, highest, n_initial, 1, nullptr);
+                  brute_step(L, points, dims, s, first, highest, n_initial, Alone{});
               if (cuda && best.pos >= 0) best.pos = cuda_pick(best.value, n, options);
               return best;
             },
@@ -591,9 +591,15 @@ class FarthestPointSampler {
     L.pending = false;
   }
 
-  // brute_step's `share` when a loop combines its own runs.
+  // What a pass's values are combined over: every participant's, in participant order, or a
+  // lone loop's own runs.
+  struct Shared {
+    const Published* all;
+    int count;
+  };
+  // brute_step's `share` for a loop alone: its own runs' values.
   struct Alone {
-    const Published* operator()(const Published&) const noexcept { return nullptr; }
+    Shared operator()(const Published* mine, int n_runs) const noexcept { return {mine, n_runs}; }
   };
 
   [[nodiscard]] static bool looks_ahead(const FpsOptions& o, std::ptrdiff_t n,
@@ -651,20 +657,16 @@ class FarthestPointSampler {
            kPartGapBytes / sizeof(Scalar);
   }
 
-  // Copies a run's positions [0, points) between its buffer `from` and dist_ at the run's place
-  // (in: from dist_ into the run's current buffer; out: back).
+  // Copies a run's distances between its buffer `cur` and dist_ at the run's place (in: from
+  // dist_; out: back).
   void copy_run(const Run& run, int cur, std::ptrdiff_t dims, bool in) noexcept {
     const std::ptrdiff_t B = block_points(dims);
-    const std::size_t first = to_size(run.blk_begin * B);
-    const std::size_t count = to_size((run.blk_end - run.blk_begin) * B);
-    Scalar* global = dist_.data() + first;
-    Scalar* local = run.dist[cur];
-    for (std::size_t j = 0; j < count; ++j) {
-      if (in) {
-        local[j] = global[j];
-      } else {
-        global[j] = local[j];
-      }
+    Scalar* global = dist_.data() + run.blk_begin * B;
+    const std::ptrdiff_t count = (run.blk_end - run.blk_begin) * B;
+    if (in) {
+      std::copy_n(global, count, run.dist[cur]);
+    } else {
+      std::copy_n(run.dist[cur], count, global);
     }
   }
 
@@ -781,14 +783,14 @@ class FarthestPointSampler {
   }
 
   // Applies sample s in loop L (the seeds first, then each call's argmax, as run_loop does)
-  // and returns the argmax after it. With `share` == nullptr the loop combines its own runs;
-  // otherwise it has one, and share(mine) publishes its values and returns every participant's
-  // (T of them, in participant order).
+  // and returns the argmax after it. share(mine, n_runs) returns the values to combine: the
+  // loop's own (Alone), or, for a participant with one run, every participant's once it has
+  // published its own.
   template <class Share>
   detail::RangeMax<Scalar> brute_step(BruteLoop& L, const PointsView<Scalar>& p,
                                       std::ptrdiff_t dims, std::ptrdiff_t s, bool first,
-                                      bool highest, std::ptrdiff_t n_initial, int T,
-                                      const Share* share) noexcept {
+                                      bool highest, std::ptrdiff_t n_initial,
+                                      const Share& share) noexcept {
     const std::ptrdiff_t call = L.calls++;
     if (L.pending) {
       L.pending = false;
@@ -818,8 +820,9 @@ class FarthestPointSampler {
         pack(mine[r], 2, first_pos, b2, after_both.runner_up(b2, m.second[1]));
       }
     }
-    const Published* all = share == nullptr ? mine : (*share)(mine[0]);
-    const int count = share == nullptr ? L.n_runs : T;
+    const Shared shared = share(mine, L.n_runs);
+    const Published* all = shared.all;
+    const int count = shared.count;
     const detail::RangeMax<Scalar> best = combine(all, count, 0, highest);
     if (pair && best.pos == L.guess.pos && best.value > Scalar(0)) {
       L.pending = true;
@@ -883,7 +886,8 @@ class FarthestPointSampler {
         int stalls = 0;
         bool split = true;
         Published all[kMaxParticipants];
-        const auto share = [&](Published mine) noexcept -> const Published* {
+        const auto share = [&](const Published* mine_runs, int) noexcept -> Shared {
+          Published mine = mine_runs[0];
           mine.stalls = stalls;
           exchange.publish(static_cast<int>(q), round, mine);
           int most_stalls = 0;
@@ -902,14 +906,14 @@ class FarthestPointSampler {
             for (std::size_t r = 0; r < T; ++r) L.runs[r] = runs[r];
             L.n_runs = participants;
           }
-          return all;
+          return {all, participants};
         };
         const auto apply_part = [&](std::ptrdiff_t s, bool first) noexcept {
           if (!split) {
             if (q != 0) return detail::RangeMax<Scalar>{Scalar(-1), -1};  // 0 goes on alone
-            return brute_step<Alone>(L, p, dims, s, first, highest, n_initial, 1, nullptr);
+            return brute_step(L, p, dims, s, first, highest, n_initial, Alone{});
           }
-          return brute_step(L, p, dims, s, first, highest, n_initial, participants, &share);
+          return brute_step(L, p, dims, s, first, highest, n_initial, share);
         };
         const LoopEnd e = run_loop(apply_part, q == 0);
         settle(L);
