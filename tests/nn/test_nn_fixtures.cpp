@@ -4,7 +4,9 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <vector>
 
 #include "adapt3r/compute/thread_pool.hpp"
@@ -207,6 +209,71 @@ TEST_CASE_TEMPLATE("nn fixtures: activations match torch (ReLU exact; GELU erf/t
     }
     for (const Scalar v : y) CHECK(std::isfinite(v));
   }
+}
+
+namespace {
+bool same_float(float a, float b) {
+  return std::memcmp(&a, &b, sizeof a) == 0 || (std::isnan(a) && std::isnan(b));
+}
+}  // namespace
+
+TEST_CASE("tanh in float gives fdlibm's tanhf bits (glibc 2.36's) one at a time and in blocks") {
+  fixture::File f("nn/fdlibm_tanhf.safetensors");
+  const auto x = f.get<float>("x");
+  const auto want = f.get<float>("y");
+  REQUIRE(x.size() == want.size());
+  std::size_t wrong = 0;
+  for (std::size_t i = 0; i < x.size(); ++i) wrong += !same_float(nn::tanh(x[i]), want[i]);
+  CHECK(wrong == 0);
+
+  // Every block length up to three vectors, at every offset within one: the tails included.
+  const std::size_t lanes = nn::detail::kTanhLanes;
+  std::vector<float> y(x.size());
+  nn::detail::fdlibm_tanh(x.data(), y.data(), x.size());
+  for (std::size_t i = 0; i < x.size(); ++i) wrong += !same_float(y[i], want[i]);
+  for (std::size_t n = 1; n <= 3 * lanes; ++n) {
+    for (std::size_t at = 0; at < lanes; ++at) {
+      std::vector<float> in(x.begin() + static_cast<std::ptrdiff_t>(at * 97),
+                            x.begin() + static_cast<std::ptrdiff_t>(at * 97 + n + 1));
+      const float guard = in.back();
+      nn::detail::fdlibm_tanh(in.data(), in.data(), n);  // in place
+      for (std::size_t i = 0; i < n; ++i) wrong += !same_float(in[i], want[at * 97 + i]);
+      wrong += !same_float(in[n], guard);  // nothing written past n
+    }
+  }
+  CHECK(wrong == 0);
+
+  // Where the platform's tanhf is fdlibm's too (glibc up to 2.40), one float in 251 of all 2^32.
+  bool libm_is_fdlibm = true;
+  for (std::size_t i = 0; i < x.size(); ++i) libm_is_fdlibm &= same_float(std::tanh(x[i]), want[i]);
+  if (!libm_is_fdlibm) {
+    MESSAGE("this platform's tanhf is not fdlibm's: the sweep against it is skipped");
+    return;
+  }
+  std::vector<float> sweep(1 << 16), got(sweep.size());
+  for (std::uint64_t base = 0; base < (std::uint64_t{1} << 32); base += 251 * sweep.size()) {
+    for (std::size_t j = 0; j < sweep.size(); ++j) {
+      const auto bits = static_cast<std::uint32_t>(base + 251 * j);
+      std::memcpy(&sweep[j], &bits, sizeof bits);
+    }
+    nn::detail::fdlibm_tanh(sweep.data(), got.data(), sweep.size());
+    for (std::size_t j = 0; j < sweep.size(); ++j)
+      wrong += !same_float(got[j], std::tanh(sweep[j]));
+  }
+  CHECK(wrong == 0);
+}
+
+TEST_CASE("gelu_tanh over a span has the bits of gelu_tanh element by element") {
+  fixture::File f("nn/activations.safetensors");
+  auto x = f.get<float>("x");
+  for (float v : {-1e30f, -30.0f, -5.0f, -1e-30f, 0.0f, 1e-30f, 3.0f, 40.0f, 1e30f}) x.push_back(v);
+  std::vector<float> want(x.size());
+  for (std::size_t i = 0; i < x.size(); ++i) want[i] = nn::gelu_tanh(x[i]);
+  auto y = x;
+  nn::apply_activation(nn::Activation::gelu_tanh, span(y));
+  std::size_t wrong = 0;
+  for (std::size_t i = 0; i < x.size(); ++i) wrong += !same_float(y[i], want[i]);
+  CHECK(wrong == 0);
 }
 
 TEST_CASE_TEMPLATE(

@@ -21,6 +21,7 @@
 #include "adapt3r/heads/head_inputs.hpp"
 #include "adapt3r/model/config_reader.hpp"
 #include "adapt3r/model/weight_store.hpp"
+#include "adapt3r/nn/activations.hpp"
 #include "adapt3r/nn/linear.hpp"
 #include "adapt3r/nn/norms.hpp"
 
@@ -221,7 +222,7 @@ class BakuHead {
     for (std::size_t i = 0; i < n_out; ++i) {
       ok = ok && std::isfinite(actions[i]);
       // tanh, then the reference's clamp to [-1, 1] (a no-op after tanh, kept for NaN-free bounds).
-      actions[i] = std::clamp(std::tanh(actions[i]), Scalar(-1), Scalar(1));
+      actions[i] = std::clamp(nn::tanh(actions[i]), Scalar(-1), Scalar(1));
     }
     if (!ok) {
       std::memset(actions, 0, n_out * sizeof(Scalar));

@@ -5,9 +5,11 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <type_traits>
 
 #include "adapt3r/compute/thread_pool.hpp"
 #include "adapt3r/core/span.hpp"
+#include "adapt3r/nn/detail/fdlibm_tanh.hpp"
 
 namespace adapt3r::nn {
 
@@ -34,13 +36,48 @@ template <class Scalar>
   return x * Scalar(0.5) * (Scalar(1) + std::erf(x * inv_sqrt2));
 }
 
+/// tanh with the same bits on every platform for float: fdlibm's tanhf (what glibc up to 2.40
+/// returns), vectorised in detail/fdlibm_tanh.hpp; the platform's std::tanh for other types.
+template <class Scalar>
+[[nodiscard]] inline Scalar tanh(Scalar x) noexcept {
+  if constexpr (std::is_same_v<Scalar, float>) {
+    detail::fdlibm_tanh(&x, &x, 1);
+    return x;
+  } else {
+    return std::tanh(x);
+  }
+}
+
+/// β(x + κx³), the argument of gelu_tanh's tanh.
+template <class Scalar>
+[[nodiscard]] inline Scalar gelu_tanh_argument(Scalar x) noexcept {
+  const Scalar beta = static_cast<Scalar>(1.41421356237309504880 * 1.12837916709551257390 * 0.5);
+  const Scalar kappa = static_cast<Scalar>(0.044715);
+  return beta * (x + kappa * x * x * x);
+}
+
 /// Returns ½x(1 + tanh(β(x + κx³))), β = √2·(2/√π)·½ = √(2/π), κ = 0.044715 (PyTorch's constants).
 template <class Scalar>
 [[nodiscard]] inline Scalar gelu_tanh(Scalar x) noexcept {
-  const Scalar beta = static_cast<Scalar>(1.41421356237309504880 * 1.12837916709551257390 * 0.5);
-  const Scalar kappa = static_cast<Scalar>(0.044715);
-  const Scalar inner = beta * (x + kappa * x * x * x);
-  return Scalar(0.5) * x * (Scalar(1) + std::tanh(inner));
+  return Scalar(0.5) * x * (Scalar(1) + nn::tanh(gelu_tanh_argument(x)));
+}
+
+/// gelu_tanh over x in place, for float in chunks: the arguments, then the vector tanh over the
+/// chunk, then ½x(1 + t) (each element's operations and bits as gelu_tanh(x)).
+template <class Scalar>
+inline void apply_gelu_tanh(Scalar* p, std::size_t n) noexcept {
+  if constexpr (std::is_same_v<Scalar, float>) {
+    constexpr std::size_t kChunk = 256;
+    float t[kChunk];
+    for (std::size_t i = 0; i < n; i += kChunk) {
+      const std::size_t m = n - i < kChunk ? n - i : kChunk;
+      for (std::size_t j = 0; j < m; ++j) t[j] = gelu_tanh_argument(p[i + j]);
+      detail::fdlibm_tanh(t, t, m);
+      for (std::size_t j = 0; j < m; ++j) p[i + j] = 0.5f * p[i + j] * (1.0f + t[j]);
+    }
+  } else {
+    for (std::size_t i = 0; i < n; ++i) p[i] = gelu_tanh(p[i]);
+  }
 }
 
 /// Returns x·tanh(log1p(eˣ)) with one exponential instead of three transcendental calls (Diffusion
@@ -86,7 +123,8 @@ template <class Scalar>
 inline void apply_activation(Activation a, Span<Scalar> x) noexcept {
   Scalar* p = x.data();
   const std::size_t n = x.size();
-  // One loop per case so each is a tight, vectorisable (relu) or call-only (others) loop.
+  // One loop per case so each is a tight, vectorisable (relu, gelu_tanh in float) or call-only
+  // (others) loop.
   switch (a) {
     case Activation::none:
       return;
@@ -97,7 +135,7 @@ inline void apply_activation(Activation a, Span<Scalar> x) noexcept {
       for (std::size_t i = 0; i < n; ++i) p[i] = gelu_erf(p[i]);
       return;
     case Activation::gelu_tanh:
-      for (std::size_t i = 0; i < n; ++i) p[i] = gelu_tanh(p[i]);
+      apply_gelu_tanh(p, n);
       return;
     case Activation::mish:
       for (std::size_t i = 0; i < n; ++i) p[i] = mish(p[i]);
@@ -109,7 +147,7 @@ inline void apply_activation(Activation a, Span<Scalar> x) noexcept {
 }
 
 /// Elements below which apply_activation(a, x, pool) stays on the caller: a dispatch costs about
-/// 1 µs, and one of these activations about 5-20 ns per element.
+/// 1 µs, and one of these activations about 2 (gelu_tanh in float) to 20 ns per element.
 inline constexpr std::size_t kParallelActivationMin = 2048;
 
 /// apply_activation(a, x) split over the pool's threads in contiguous ranges, for the
