@@ -133,6 +133,10 @@ inline void streamed_slice(const streamed_storage_t<Scalar, F>* ADAPT3R_RESTRICT
 #if defined(__GNUC__) || defined(__clang__)
   constexpr int L = P / 2;
   typedef Scalar V __attribute__((vector_size(L * sizeof(Scalar))));
+  // B's splat is `x * ones`, one broadcast load (as in gemm.hpp's tile): `V{} + x` kept a scalar
+  // add of 0 per column and k. Same sums: a sum that starts at +0 (the tile) is never -0, so a
+  // -0 product adds the same as +0.
+  const V ones = V{} + Scalar(1);
   V acc[NB][2];
 #  pragma GCC unroll 8
   for (int j = 0; j < NB; ++j) {
@@ -145,7 +149,7 @@ inline void streamed_slice(const streamed_storage_t<Scalar, F>* ADAPT3R_RESTRICT
     const Scalar* bk = b + k * ldb;
 #  pragma GCC unroll 8
     for (int j = 0; j < NB; ++j) {
-      const V bj = V{} + bk[j];
+      const V bj = bk[j] * ones;
       acc[j][0] += a0 * bj;
       acc[j][1] += a1 * bj;
     }
