@@ -141,6 +141,28 @@ TEST_CASE_TEMPLATE(
         ++differ;
     CHECK_MESSAGE(differ == 0, "column " << n);
   }
+  // A few columns (two panels side by side, paired_group) on any thread count: the same bits as
+  // those columns of the one-panel-at-a-time run of all 37. 8 panels: the threads' ranges pair
+  // them differently (odd ranges end on a single panel).
+  for (const Index n : {Index(2), Index(3), Index(4)}) {
+    std::vector<Scalar> bn(static_cast<std::size_t>(K * n));
+    for (Index k = 0; k < K; ++k) {
+      for (Index j = 0; j < n; ++j)
+        bn[static_cast<std::size_t>(k * n + j)] = b[static_cast<std::size_t>(k * N + 5 + j)];
+    }
+    const std::vector<Scalar> zero_n(static_cast<std::size_t>(M * n));
+    for (const int t : {1, 3}) {
+      ThreadPool pool(t);
+      const auto cn = run(w.value(), padded_b(bn, K, n), n, epi, &pool, zero_n);
+      int differ = 0;
+      for (Index m = 0; m < M; ++m) {
+        for (Index j = 0; j < n; ++j)
+          differ += std::memcmp(&cn[static_cast<std::size_t>(m * n + j)],
+                                &one[static_cast<std::size_t>(m * N + 5 + j)], sizeof(Scalar)) != 0;
+      }
+      CHECK_MESSAGE(differ == 0, n << " columns, threads " << t);
+    }
+  }
 }
 
 TEST_CASE_TEMPLATE("streamed gemm: Transpose::yes packs the transpose of the stored matrix", Scalar,

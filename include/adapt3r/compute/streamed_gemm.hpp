@@ -66,6 +66,17 @@ struct StreamedBlocking {
   static constexpr int max_group = 8;     ///< columns per register tile (2·8 accumulators)
   static constexpr int max_columns = 32;  ///< columns per pass over W (more re-stream W)
   static constexpr sidx KS = 128;         ///< reduction slice between tile spills (W slice in L1)
+  /// Vector registers of the target: 32 with AVX-512 and on AArch64, 16 on the others.
+#if defined(__AVX512F__) || defined(__aarch64__)
+  static constexpr int registers = 32;
+#else
+  static constexpr int registers = 16;
+#endif
+  /// The widest column group run on two panels side by side: their 2 × 2 × NB sums, 4 loads and a
+  /// broadcast stay in registers. Few columns leave one panel's sums a chain of one FMA per k
+  /// (latency-bound, ~38 GB/s of bfloat16 at N = 2 on one core here); two panels are two streams
+  /// and twice the independent sums (~44 GB/s), each sum still in its own k order.
+  static constexpr int paired_group = registers >= 32 ? 4 : 2;
 };
 
 #if defined(__GNUC__) || defined(__clang__)
@@ -124,11 +135,12 @@ inline Scalar streamed_widen(streamed_storage_t<Scalar, F> e) noexcept {
   }
 }
 
-/// tile[j][0:P] += Σ_{k<kn} a[k][0:P] · b[k·ldb + j] for j < NB (one panel slice).
-template <class Scalar, StreamedFormat F, int NB>
-inline void streamed_slice(const streamed_storage_t<Scalar, F>* ADAPT3R_RESTRICT a, sidx kn,
-                           const Scalar* ADAPT3R_RESTRICT b, sidx ldb,
-                           Scalar* ADAPT3R_RESTRICT tile) noexcept {
+/// tile[r·ts + j·P + 0:P] += Σ_{k<kn} a[r·ps + k·P + 0:P] · b[k·ldb + j] for j < NB and each of R
+/// panels r side by side (panel stride ps, tile stride ts): one slice of each panel.
+template <class Scalar, StreamedFormat F, int NB, int R>
+inline void streamed_slice(const streamed_storage_t<Scalar, F>* ADAPT3R_RESTRICT a, sidx ps,
+                           sidx kn, const Scalar* ADAPT3R_RESTRICT b, sidx ldb,
+                           Scalar* ADAPT3R_RESTRICT tile, sidx ts) noexcept {
   constexpr int P = StreamedBlocking<Scalar>::P;
 #if defined(__GNUC__) || defined(__clang__)
   constexpr int L = P / 2;
@@ -137,33 +149,46 @@ inline void streamed_slice(const streamed_storage_t<Scalar, F>* ADAPT3R_RESTRICT
   // add of 0 per column and k. Same sums: a sum that starts at +0 (the tile) is never -0, so a
   // -0 product adds the same as +0.
   const V ones = V{} + Scalar(1);
-  V acc[NB][2];
+  V acc[NB][2 * R];
 #  pragma GCC unroll 8
   for (int j = 0; j < NB; ++j) {
-    acc[j][0] = load_vector<V>(tile + j * P);
-    acc[j][1] = load_vector<V>(tile + j * P + L);
+#  pragma GCC unroll 2
+    for (int r = 0; r < R; ++r) {
+      acc[j][2 * r] = load_vector<V>(tile + r * ts + j * P);
+      acc[j][2 * r + 1] = load_vector<V>(tile + r * ts + j * P + L);
+    }
   }
   for (sidx k = 0; k < kn; ++k) {
-    const V a0 = streamed_load<Scalar, F, V>(a + k * P);
-    const V a1 = streamed_load<Scalar, F, V>(a + k * P + L);
+    V av[2 * R];
+#  pragma GCC unroll 2
+    for (int r = 0; r < R; ++r) {
+      av[2 * r] = streamed_load<Scalar, F, V>(a + r * ps + k * P);
+      av[2 * r + 1] = streamed_load<Scalar, F, V>(a + r * ps + k * P + L);
+    }
     const Scalar* bk = b + k * ldb;
 #  pragma GCC unroll 8
     for (int j = 0; j < NB; ++j) {
       const V bj = bk[j] * ones;
-      acc[j][0] += a0 * bj;
-      acc[j][1] += a1 * bj;
+#  pragma GCC unroll 4
+      for (int v = 0; v < 2 * R; ++v) acc[j][v] += av[v] * bj;
     }
   }
 #  pragma GCC unroll 8
   for (int j = 0; j < NB; ++j) {
-    store_vector(tile + j * P, acc[j][0]);
-    store_vector(tile + j * P + L, acc[j][1]);
+#  pragma GCC unroll 2
+    for (int r = 0; r < R; ++r) {
+      store_vector(tile + r * ts + j * P, acc[j][2 * r]);
+      store_vector(tile + r * ts + j * P + L, acc[j][2 * r + 1]);
+    }
   }
 #else
-  for (sidx k = 0; k < kn; ++k) {
-    for (int j = 0; j < NB; ++j) {
-      const Scalar bj = b[k * ldb + j];
-      for (int r = 0; r < P; ++r) tile[j * P + r] += streamed_widen<Scalar, F>(a[k * P + r]) * bj;
+  for (int q = 0; q < R; ++q) {
+    for (sidx k = 0; k < kn; ++k) {
+      for (int j = 0; j < NB; ++j) {
+        const Scalar bj = b[k * ldb + j];
+        for (int r = 0; r < P; ++r)
+          tile[q * ts + j * P + r] += streamed_widen<Scalar, F>(a[q * ps + k * P + r]) * bj;
+      }
     }
   }
 #endif
@@ -275,8 +300,12 @@ class StreamedMatrix {
     auto region = [&](std::size_t begin, std::size_t end) {
       for (std::size_t q = begin; q < end; ++q) {
         const auto [p0, p1] = ThreadPool::partition(to_size(panels), to_size(parts), q);
-        for (auto p = static_cast<Index>(p0); p < static_cast<Index>(p1); ++p)
-          panel<F>(a, p, N, B, ldb, C, ldc, epi);
+        const auto last = static_cast<Index>(p1);
+        auto p = static_cast<Index>(p0);
+        if (N <= Blocking::paired_group) {
+          for (; p + 1 < last; p += 2) panel<F, 2>(a, p, N, B, ldb, C, ldc, epi);
+        }
+        for (; p < last; ++p) panel<F, 1>(a, p, N, B, ldb, C, ldc, epi);
       }
     };
     if (parts <= 1 || pool == nullptr)
@@ -285,57 +314,63 @@ class StreamedMatrix {
       pool->parallel_for(to_size(parts), region);
   }
 
-  template <StreamedFormat F, int NB>
+  template <StreamedFormat F, int NB, int R>
   static void slices(const detail::streamed_storage_t<Scalar, F>* a, Index K, const Scalar* b,
-                     Index ldb, Index groups, Scalar* tile) noexcept {
+                     Index ldb, Index groups, Scalar* tile, Index tile_stride) noexcept {
     constexpr int P = Blocking::P;
     for (Index k0 = 0; k0 < K; k0 += Blocking::KS) {
       const Index kn = std::min<Index>(Blocking::KS, K - k0);
       for (Index g = 0; g < groups; ++g)
-        detail::streamed_slice<Scalar, F, NB>(a + k0 * P, kn, b + k0 * ldb + g * NB, ldb,
-                                              tile + g * NB * P);
+        detail::streamed_slice<Scalar, F, NB, R>(a + k0 * P, K * P, kn, b + k0 * ldb + g * NB, ldb,
+                                                 tile + g * NB * P, tile_stride);
     }
   }
 
-  // Rows [p·P, p·P + P) of C, column block by column block.
-  template <StreamedFormat F>
+  // Rows [p·P, (p + R)·P) of C (R panels side by side), column block by column block.
+  template <StreamedFormat F, int R>
   void panel(const detail::streamed_storage_t<Scalar, F>* a_all, Index p, Index N, const Scalar* B,
              Index ldb, Scalar* C, Index ldc, const GemmEpilogue<Scalar>& epi) const noexcept {
     constexpr int P = Blocking::P;
-    constexpr Index max_cols = Blocking::max_columns;
+    constexpr Index max_cols = R == 1 ? Blocking::max_columns : Blocking::paired_group;
+    constexpr Index ts = max_cols * P;
     const auto* a = a_all + p * K_ * P;
-    const Index m0 = p * P;
-    const int rows = static_cast<int>(std::min<Index>(P, M_ - m0));
-    alignas(64) Scalar tile[max_cols * P];
+    alignas(64) Scalar tile[R * ts];
     for (Index c0 = 0; c0 < N; c0 += max_cols) {
       const Index nc = std::min<Index>(max_cols, N - c0);
       const Index width = padded_columns(nc);
-      for (Index i = 0; i < width * P; ++i) tile[i] = Scalar(0);
+      for (int q = 0; q < R; ++q) {
+        for (Index i = 0; i < width * P; ++i) tile[q * ts + i] = Scalar(0);
+      }
       const Scalar* b = K_ > 0 ? B + c0 : B;  // K = 0: B may be empty (null)
       switch (std::min<Index>(width, Blocking::max_group)) {
         case 1:
-          slices<F, 1>(a, K_, b, ldb, 1, tile);
+          slices<F, 1, R>(a, K_, b, ldb, 1, tile, ts);
           break;
         case 2:
-          slices<F, 2>(a, K_, b, ldb, 1, tile);
+          slices<F, 2, R>(a, K_, b, ldb, 1, tile, ts);
           break;
         case 4:
-          slices<F, 4>(a, K_, b, ldb, 1, tile);
+          if constexpr (R == 1 || Blocking::paired_group >= 4)
+            slices<F, 4, R>(a, K_, b, ldb, 1, tile, ts);
           break;
         default:
-          slices<F, 8>(a, K_, b, ldb, width / 8, tile);
+          if constexpr (R == 1) slices<F, 8, 1>(a, K_, b, ldb, width / 8, tile, ts);
           break;
       }
       const bool add_c = epi.accumulate;
-      for (int r = 0; r < rows; ++r) {
-        Scalar* cr = C + (m0 + r) * ldc + c0;
-        for (Index j = 0; j < nc; ++j) {
-          Scalar v = tile[j * P + r];
-          if (add_c) v = cr[j] + v;
-          if (epi.row_bias) v = v + epi.row_bias[m0 + r];
-          if (epi.col_bias) v = v + epi.col_bias[c0 + j];
-          if (epi.activation == GemmActivation::relu) v = v > Scalar(0) ? v : Scalar(0);
-          cr[j] = v;
+      for (int q = 0; q < R; ++q) {
+        const Index m0 = (p + q) * P;
+        const int rows = static_cast<int>(std::min<Index>(P, M_ - m0));
+        for (int r = 0; r < rows; ++r) {
+          Scalar* cr = C + (m0 + r) * ldc + c0;
+          for (Index j = 0; j < nc; ++j) {
+            Scalar v = tile[q * ts + j * P + r];
+            if (add_c) v = cr[j] + v;
+            if (epi.row_bias) v = v + epi.row_bias[m0 + r];
+            if (epi.col_bias) v = v + epi.col_bias[c0 + j];
+            if (epi.activation == GemmActivation::relu) v = v > Scalar(0) ? v : Scalar(0);
+            cr[j] = v;
+          }
         }
       }
     }
