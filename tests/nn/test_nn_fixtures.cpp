@@ -243,7 +243,7 @@ TEST_CASE("tanh in float gives fdlibm's tanhf bits (glibc 2.36's) one at a time 
   }
   CHECK(wrong == 0);
 
-  // Where the platform's tanhf is fdlibm's too (glibc up to 2.40), one float in 251 of all 2^32.
+  // Where the platform's tanhf is fdlibm's too (glibc 2.36 on x86-64), one float in 251 of all 2^32.
   bool libm_is_fdlibm = true;
   for (std::size_t i = 0; i < x.size(); ++i) libm_is_fdlibm &= same_float(std::tanh(x[i]), want[i]);
   if (!libm_is_fdlibm) {

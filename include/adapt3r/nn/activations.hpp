@@ -36,8 +36,8 @@ template <class Scalar>
   return x * Scalar(0.5) * (Scalar(1) + std::erf(x * inv_sqrt2));
 }
 
-/// tanh with the same bits on every platform for float: fdlibm's tanhf (what glibc up to 2.40
-/// returns), vectorised in detail/fdlibm_tanh.hpp; the platform's std::tanh for other types.
+/// tanh; for float with the same bits on every platform (GCC and clang): fdlibm's tanhf, which
+/// glibc 2.36 returns, vectorised in detail/fdlibm_tanh.hpp. Other types: the platform's std::tanh.
 template <class Scalar>
 [[nodiscard]] inline Scalar tanh(Scalar x) noexcept {
   if constexpr (std::is_same_v<Scalar, float>) {

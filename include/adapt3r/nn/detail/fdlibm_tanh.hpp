@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: MIT
-// float tanh, many lanes at a time, with the bits of fdlibm's tanhf (glibc's up to 2.40, musl's
-// predecessor, newlib's, FreeBSD's): BAKU's tanh-GELU spent ~40 % of its time in scalar libm calls.
+// float tanh, a vector register at a time, with the bits of fdlibm's tanhf (the one glibc 2.36,
+// Debian 12, ships): BAKU's tanh-GELU spent ~40 % of its time in scalar libm calls.
 #pragma once
 
 #include <cmath>
@@ -19,7 +19,6 @@ namespace adapt3r::nn::detail {
 // branches become per-lane selects, and only the argument domains tanh reaches are kept
 // (expm1 of [2, 44) and of (−2, 0)). Contraction must stay off: one fused a·b + c changes bits.
 #if defined(__GNUC__) || defined(__clang__)
-#  define ADAPT3R_FDLIBM_TANH_VECTORS 1
 
 // One machine register per vector (wider generic vectors change the ABI of the helpers).
 #  if defined(__AVX512F__)
@@ -124,7 +123,6 @@ ADAPT3R_NO_FP_CONTRACT inline void fdlibm_tanh(const float* in, float* out,
 }
 
 #else
-#  define ADAPT3R_FDLIBM_TANH_VECTORS 0
 
 /// Without GCC/clang vector types: the platform's tanhf (its bits, not fdlibm's where they differ).
 inline void fdlibm_tanh(const float* in, float* out, std::size_t n) noexcept {
