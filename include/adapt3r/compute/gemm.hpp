@@ -173,13 +173,17 @@ void pack_strided(Scalar* ADAPT3R_RESTRICT dst, const Scalar* ADAPT3R_RESTRICT s
           for (int r = 0; r < R; ++r) d[r] = r < valid ? s[r] : Scalar(0);
         }
       }
-    } else {  // each x is a contiguous run over k (sk == 1 in practice): scatter it
-      for (int r = 0; r < R; ++r) {
-        if (r < valid) {
-          const Scalar* s = src + (p0 + r) * sx + k0 * sk;
-          for (gidx k = 0; k < kc; ++k) dst[k * R + r] = s[k * sk];
-        } else {
-          for (gidx k = 0; k < kc; ++k) dst[k * R + r] = Scalar(0);
+    } else {  // each x is a contiguous run over k (sk == 1 in practice): the R runs side by side,
+      // k by k, so that both reads and writes are sequential (run by run, the writes were R apart:
+      // 2.6x slower for the pooling MLP's 512 x 180 activations)
+      const Scalar* s = src + p0 * sx + k0 * sk;
+      if (valid == R) {
+        for (gidx k = 0; k < kc; ++k) {
+          for (int r = 0; r < R; ++r) dst[k * R + r] = s[r * sx + k * sk];
+        }
+      } else {
+        for (gidx k = 0; k < kc; ++k) {
+          for (int r = 0; r < R; ++r) dst[k * R + r] = r < valid ? s[r * sx + k * sk] : Scalar(0);
         }
       }
     }
