@@ -218,16 +218,14 @@ class BakuHead {
       cur = dst;
     }
     net_.back().forward(cur, 1, actions, s, pool);
-    bool ok = true;
-    for (std::size_t i = 0; i < n_out; ++i) {
-      ok = ok && std::isfinite(actions[i]);
-      // tanh, then the reference's clamp to [-1, 1] (a no-op after tanh, kept for NaN-free bounds).
-      actions[i] = std::clamp(nn::tanh(actions[i]), Scalar(-1), Scalar(1));
-    }
-    if (!ok) {
+    if (!all_finite(actions, n_out)) {
       std::memset(actions, 0, n_out * sizeof(Scalar));
       return Status::non_finite_output;
     }
+    // tanh, then the reference's clamp to [-1, 1] (a no-op after tanh, kept for NaN-free bounds).
+    nn::tanh_in_place(actions, n_out);
+    for (std::size_t i = 0; i < n_out; ++i)
+      actions[i] = std::clamp(actions[i], Scalar(-1), Scalar(1));
     return Status::ok;
   }
 

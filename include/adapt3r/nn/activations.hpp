@@ -36,16 +36,23 @@ template <class Scalar>
   return x * Scalar(0.5) * (Scalar(1) + std::erf(x * inv_sqrt2));
 }
 
-/// tanh; for float with the same bits on every platform (GCC and clang): fdlibm's tanhf, which
-/// glibc 2.36 returns, vectorised in detail/fdlibm_tanh.hpp. Other types: the platform's std::tanh.
+/// x[i] = tanh(x[i]) for i < n; for float with the same bits on every platform (GCC and clang):
+/// fdlibm's tanhf, which glibc 2.36 returns, vectorised in detail/fdlibm_tanh.hpp. Other types:
+/// the platform's std::tanh. Never allocates.
+template <class Scalar>
+inline void tanh_in_place(Scalar* x, std::size_t n) noexcept {
+  if constexpr (std::is_same_v<Scalar, float>) {
+    detail::fdlibm_tanh(x, x, n);
+  } else {
+    for (std::size_t i = 0; i < n; ++i) x[i] = std::tanh(x[i]);
+  }
+}
+
+/// tanh(x), as tanh_in_place.
 template <class Scalar>
 [[nodiscard]] inline Scalar tanh(Scalar x) noexcept {
-  if constexpr (std::is_same_v<Scalar, float>) {
-    detail::fdlibm_tanh(&x, &x, 1);
-    return x;
-  } else {
-    return std::tanh(x);
-  }
+  tanh_in_place(&x, 1);
+  return x;
 }
 
 /// β(x + κx³), the argument of gelu_tanh's tanh.
@@ -56,27 +63,29 @@ template <class Scalar>
   return beta * (x + kappa * x * x * x);
 }
 
+/// ½x(1 + t), gelu_tanh from t = tanh(gelu_tanh_argument(x)).
+template <class Scalar>
+[[nodiscard]] inline Scalar gelu_tanh_from_tanh(Scalar x, Scalar t) noexcept {
+  return Scalar(0.5) * x * (Scalar(1) + t);
+}
+
 /// Returns ½x(1 + tanh(β(x + κx³))), β = √2·(2/√π)·½ = √(2/π), κ = 0.044715 (PyTorch's constants).
 template <class Scalar>
 [[nodiscard]] inline Scalar gelu_tanh(Scalar x) noexcept {
-  return Scalar(0.5) * x * (Scalar(1) + nn::tanh(gelu_tanh_argument(x)));
+  return gelu_tanh_from_tanh(x, nn::tanh(gelu_tanh_argument(x)));
 }
 
-/// gelu_tanh over x in place, for float in chunks: the arguments, then the vector tanh over the
-/// chunk, then ½x(1 + t) (each element's operations and bits as gelu_tanh(x)).
+/// gelu_tanh over x in place, in chunks: the arguments, then tanh_in_place over the chunk (the
+/// vector tanh in float), then ½x(1 + t); each element's operations and bits as gelu_tanh(x).
 template <class Scalar>
 inline void apply_gelu_tanh(Scalar* p, std::size_t n) noexcept {
-  if constexpr (std::is_same_v<Scalar, float>) {
-    constexpr std::size_t kChunk = 256;
-    float t[kChunk];
-    for (std::size_t i = 0; i < n; i += kChunk) {
-      const std::size_t m = n - i < kChunk ? n - i : kChunk;
-      for (std::size_t j = 0; j < m; ++j) t[j] = gelu_tanh_argument(p[i + j]);
-      detail::fdlibm_tanh(t, t, m);
-      for (std::size_t j = 0; j < m; ++j) p[i + j] = 0.5f * p[i + j] * (1.0f + t[j]);
-    }
-  } else {
-    for (std::size_t i = 0; i < n; ++i) p[i] = gelu_tanh(p[i]);
+  constexpr std::size_t kChunk = 256;
+  Scalar t[kChunk];
+  for (std::size_t i = 0; i < n; i += kChunk) {
+    const std::size_t m = n - i < kChunk ? n - i : kChunk;
+    for (std::size_t j = 0; j < m; ++j) t[j] = gelu_tanh_argument(p[i + j]);
+    tanh_in_place(t, m);
+    for (std::size_t j = 0; j < m; ++j) p[i + j] = gelu_tanh_from_tanh(p[i + j], t[j]);
   }
 }
 
