@@ -127,40 +127,34 @@ TEST_CASE_TEMPLATE(
   // Garbage (even NaN) in the padding never reaches C.
   const auto nan = std::numeric_limits<Scalar>::quiet_NaN();
   CHECK(bitwise_equal(run(w.value(), padded_b(b, K, N, nan), N, epi, nullptr, zero), one));
-  // Column n alone (other register-tile widths, one column block) gives the same bits.
-  for (const Index n : {Index(0), Index(9), Index(36)}) {
-    std::vector<Scalar> bn(static_cast<std::size_t>(K));
-    for (Index k = 0; k < K; ++k)
-      bn[static_cast<std::size_t>(k)] = b[static_cast<std::size_t>(k * N + n)];
-    const std::vector<Scalar> zero_n(static_cast<std::size_t>(M));
-    const auto cn = run(w.value(), padded_b(bn, K, 1), 1, epi, nullptr, zero_n);
-    int differ = 0;
-    for (Index m = 0; m < M; ++m)
-      if (std::memcmp(&cn[static_cast<std::size_t>(m)], &one[static_cast<std::size_t>(m * N + n)],
-                      sizeof(Scalar)) != 0)
-        ++differ;
-    CHECK_MESSAGE(differ == 0, "column " << n);
-  }
-  // A few columns (two panels side by side, paired_group) on any thread count: the same bits as
-  // those columns of the one-panel-at-a-time run of all 37. 8 panels: the threads' ranges pair
-  // them differently (odd ranges end on a single panel).
-  for (const Index n : {Index(2), Index(3), Index(4)}) {
-    std::vector<Scalar> bn(static_cast<std::size_t>(K * n));
+  // Columns [first, first + count) alone give the same bits as in the run of all 37.
+  const auto differing = [&](Index first, Index count, ThreadPool* pool) {
+    std::vector<Scalar> bn(static_cast<std::size_t>(K * count));
     for (Index k = 0; k < K; ++k) {
-      for (Index j = 0; j < n; ++j)
-        bn[static_cast<std::size_t>(k * n + j)] = b[static_cast<std::size_t>(k * N + 5 + j)];
+      for (Index j = 0; j < count; ++j)
+        bn[static_cast<std::size_t>(k * count + j)] =
+            b[static_cast<std::size_t>(k * N + first + j)];
     }
-    const std::vector<Scalar> zero_n(static_cast<std::size_t>(M * n));
+    const std::vector<Scalar> zero_n(static_cast<std::size_t>(M * count));
+    const auto cn = run(w.value(), padded_b(bn, K, count), count, epi, pool, zero_n);
+    int differ = 0;
+    for (Index m = 0; m < M; ++m) {
+      for (Index j = 0; j < count; ++j)
+        differ +=
+            std::memcmp(&cn[static_cast<std::size_t>(m * count + j)],
+                        &one[static_cast<std::size_t>(m * N + first + j)], sizeof(Scalar)) != 0;
+    }
+    return differ;
+  };
+  // One column (other register-tile widths, one column block).
+  for (const Index n : {Index(0), Index(9), Index(36)})
+    CHECK_MESSAGE(differing(n, 1, nullptr) == 0, "column " << n);
+  // A few columns (two panels side by side, paired_group) on any thread count. 8 panels: the
+  // threads' ranges pair them differently (odd ranges end on a single panel).
+  for (const Index n : {Index(2), Index(3), Index(4)}) {
     for (const int t : {1, 3}) {
       ThreadPool pool(t);
-      const auto cn = run(w.value(), padded_b(bn, K, n), n, epi, &pool, zero_n);
-      int differ = 0;
-      for (Index m = 0; m < M; ++m) {
-        for (Index j = 0; j < n; ++j)
-          differ += std::memcmp(&cn[static_cast<std::size_t>(m * n + j)],
-                                &one[static_cast<std::size_t>(m * N + 5 + j)], sizeof(Scalar)) != 0;
-      }
-      CHECK_MESSAGE(differ == 0, n << " columns, threads " << t);
+      CHECK_MESSAGE(differing(5, n, &pool) == 0, n << " columns, threads " << t);
     }
   }
 }
