@@ -457,14 +457,14 @@ void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const
             const int rows = static_cast<int>(std::min<gidx>(MR, mc - ir));
             const Scalar* apanel = ap + (ir / MR) * kc * MR;
             Scalar* ctile = C + (ic + ir) * ldc + jc + jr;
-            // Short reductions store full tiles from registers: there the round trip through acc
-            // is a large share (one thread: stem.conv1's K = 27 70 -> 55 µs, prepacked
-            // 64×1024×64 44 -> 41 µs). On two threads it is mixed (stem.conv1 faster, that GEMM
-            // 26 -> 32 µs, cause not found), and for longer K, the short last block included,
-            // it gained nothing on one thread and lost on two (a 1×1 256 -> 64 conv 115 -> 147
-            // µs, a 3×3 64 -> 64 at 32² 210 -> 246 µs), so it is kept to K <= KC / 2.
+            // Full tiles are stored from registers, through store_tile's arithmetic, when A is
+            // packed on the fly (activations times prepacked weights: the round trip through acc
+            // cost the pooling MLP 5 % on one thread and 15 % on two) or K is short (one thread:
+            // stem.conv1's K = 27 70 -> 55 µs). For the convolutions' longer K it gained 3-6 %
+            // on one thread and lost 3-25 % on two (a 1×1 256 -> 64 conv 115 -> 147 µs), cause
+            // not found.
             TileOut<Scalar> out;
-            if (rows == MR && cols == NR && K <= B::KC / 2) {
+            if (rows == MR && cols == NR && (AOp::needs_scratch || K <= B::KC / 2)) {
               out.c = ctile;
               out.ldc = ldc;
               out.add_c = !first || epi.accumulate;
