@@ -457,14 +457,15 @@ void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const
             const int rows = static_cast<int>(std::min<gidx>(MR, mc - ir));
             const Scalar* apanel = ap + (ir / MR) * kc * MR;
             Scalar* ctile = C + (ic + ir) * ldc + jc + jr;
-            // Full tiles are stored from registers, through store_tile's arithmetic, when A is
-            // packed on the fly (activations times prepacked weights: the round trip through acc
-            // cost the pooling MLP 5 % on one thread and 15 % on two) or K is short (one thread:
-            // stem.conv1's K = 27 70 -> 55 µs). For the convolutions' longer K it gained 3-6 %
-            // on one thread and lost 3-25 % on two (a 1×1 256 -> 64 conv 115 -> 147 µs), cause
-            // not found.
+            // Full tiles are stored from registers, through store_tile's arithmetic, when B is
+            // prepacked (activations times weights: the round trip through acc cost the pooling
+            // MLP 5 % on one thread and 15 % on two) or K is short (one thread: stem.conv1's
+            // K = 27 70 -> 55 µs). Where B is packed or built per participant (the convolutions,
+            // products of two activations) it gained 3-6 % on one core alone and lost 3-25 %
+            // whenever both cores ran (a 1×1 256 -> 64 conv 115 -> 144 µs; 1024³ 5.6 -> 5.9 ms),
+            // cause not found.
             TileOut<Scalar> out;
-            if (rows == MR && cols == NR && (AOp::needs_scratch || K <= B::KC / 2)) {
+            if (rows == MR && cols == NR && (!BOp::needs_scratch || K <= B::KC / 2)) {
               out.c = ctile;
               out.ldc = ldc;
               out.add_c = !first || epi.accumulate;
