@@ -136,11 +136,18 @@ TEST_CASE_TEMPLATE("gemm: a prepacked operand gives bitwise the same result as p
     const auto A = random_vector<Scalar>(static_cast<std::size_t>(c.M * c.K), rng);
     const auto B = random_vector<Scalar>(static_cast<std::size_t>(c.K * c.N), rng);
     const auto cb = random_vector<Scalar>(static_cast<std::size_t>(c.N), rng);
+    const auto rb = random_vector<Scalar>(static_cast<std::size_t>(c.M), rng);
+    const auto C0 = random_vector<Scalar>(static_cast<std::size_t>(c.M * c.N), rng);
+    // The whole epilogue: prepacked B stores full tiles from registers, the other forms through
+    // the acc buffer, and both must do the same operations in the same order.
     GemmEpilogue<Scalar> epi;
+    epi.accumulate = true;
+    epi.row_bias = rb.data();
     epi.col_bias = cb.data();
+    epi.activation = GemmActivation::relu;
     std::vector<Scalar> scratch(gemm_scratch_count<Scalar>(c.M, c.N, c.K, 1));
     const Span<Scalar> s(scratch.data(), scratch.size());
-    std::vector<Scalar> ref(static_cast<std::size_t>(c.M * c.N)), pa(ref.size()), pb(ref.size());
+    std::vector<Scalar> ref(C0), pa(C0), pb(C0);
     gemm<Scalar>(c.M, c.N, c.K, A.data(), lda, c.ta, B.data(), ldb, c.tb, ref.data(), c.N, epi, s);
 
     auto packed_a = PackedMatrix<Scalar>::pack_a(A.data(), c.M, c.K, lda, c.ta);
