@@ -418,12 +418,14 @@ TEST_CASE_TEMPLATE(
   const Index NR = GemmBlocking<Scalar>::NR;
   std::mt19937 rng(61);
   std::uniform_int_distribution<int> pick(0, 1 << 20);
-  int in_place_cases = 0;
+  int in_place_cases = 0, multi_block_cases = 0;
   for (int trial = 0; trial < 24; ++trial) {
     CAPTURE(trial);
     nn::Conv2dOptions o;
     o.groups = 1 + pick(rng) % 2;
-    o.in_channels = o.groups * (1 + pick(rng) % 4);
+    // Every third trial has enough channels for a reduction of several K blocks, some past the
+    // longest one run tile by tile (kTileOrderMaxK).
+    o.in_channels = o.groups * (trial % 3 == 1 ? 30 + pick(rng) % 90 : 1 + pick(rng) % 4);
     o.out_channels = o.groups * (1 + pick(rng) % 9);
     o.kernel_h = 1 + pick(rng) % 3;
     o.kernel_w = trial % 4 == 3 ? 1 : 2 + pick(rng) % 2;  // kw = 1: panels span output rows
@@ -452,6 +454,7 @@ TEST_CASE_TEMPLATE(
     in_place_cases += in_place;
     const Index ho = o.out_h(H), wo = o.out_w(W), N = ho * wo, cin_g = o.in_channels / o.groups,
                 cout_g = o.out_channels / o.groups, K = cin_g * o.kernel_h * o.kernel_w;
+    multi_block_cases += in_place && K > GemmBlocking<Scalar>::KC;
     const auto y0 = rand_vec<Scalar>(static_cast<std::size_t>(o.out_channels * N), rng);
     for (const bool accumulate : {false, true}) {
       CAPTURE(accumulate);
@@ -490,6 +493,9 @@ TEST_CASE_TEMPLATE(
       }
     }
   }
-  // Most configurations take the in-place path (the others: 1×1 kernels).
+  // Most configurations take the in-place path (the others: 1×1 kernels), some of them with
+  // several K blocks per tile.
   CHECK(in_place_cases >= 12);
+  CHECK(multi_block_cases >= 3);
+  MESSAGE("in place: ", in_place_cases, ", of which several K blocks: ", multi_block_cases);
 }

@@ -267,6 +267,22 @@ struct TileOut {
   bool relu = false;
 };
 
+/// Returns the TileOut that stores the full tile at c, rows from m0 and columns from n0, the way
+/// store_tile would.
+template <class Scalar>
+TileOut<Scalar> tile_out(Scalar* c, gidx ldc, bool first, bool last,
+                         const GemmEpilogue<Scalar>& epi, gidx m0, gidx n0) noexcept {
+  TileOut<Scalar> out;
+  out.c = c;
+  out.ldc = ldc;
+  out.add_c = !first || epi.accumulate;
+  out.last = last;
+  out.row_bias = epi.row_bias ? epi.row_bias + m0 : nullptr;
+  out.col_bias = epi.col_bias ? epi.col_bias + n0 : nullptr;
+  out.relu = epi.activation == GemmActivation::relu;
+  return out;
+}
+
 /// acc = Σ_k a[k][:] ⊗ row(k)[:] over one MR×kc micro-panel of A and kc rows of NR values of B,
 /// row(k) pointing at row k's NR consecutive values: a packed panel's row (PanelRows) or a row
 /// read in place (OffsetRows, the convolutions' patches).
@@ -415,6 +431,55 @@ std::size_t gemm_participant_scratch(const BOp& b, gidx M, gidx N, gidx K) noexc
   }
 }
 
+/// The longest reduction gemm_region runs tile by tile (gemm_region_tile_order): the offsets of
+/// all its patch rows stay on the stack (8 KiB).
+inline constexpr gidx kTileOrderMaxK = 1024;
+
+/// gemm_region for a prepacked A and a row-addressed B (convolution patches read in place) with
+/// K <= kTileOrderMaxK: each tile runs its K blocks back to back, so its C stays in L1 between
+/// them, where the block-outer order writes and re-reads all of C once per K block. Every
+/// element sees the same block sums, combined in the same order, so the bits are the same.
+/// Full tiles are stored from registers: in this order that measured faster on one and on two
+/// threads (stem.conv3 one thread 770 -> 740 µs from the order, -> 710 with the register store).
+template <class Scalar, int NR, class AOp, class View>
+void gemm_region_tile_order(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a,
+                            const View& view, gidx* row_offset, Scalar* C, gidx ldc,
+                            const GemmEpilogue<Scalar>& epi, Scalar* sa) noexcept {
+  using B = GemmBlocking<Scalar>;
+  constexpr int MR = AOp::width;
+  alignas(64) Scalar acc[MR][NR];
+  view.row_offsets(row_offset, 0, K);
+  for (gidx jc = n0; jc < n1; jc += B::NC) {
+    const gidx nc = std::min<gidx>(B::NC, n1 - jc);
+    for (gidx ic = m0; ic < m1; ic += B::MC) {
+      const gidx mc = std::min<gidx>(B::MC, m1 - ic);
+      for (gidx jr = 0; jr < nc; jr += NR) {
+        const int cols = static_cast<int>(std::min<gidx>(NR, nc - jr));
+        const Scalar* panel = view.panel(jc + jr);
+        for (gidx ir = 0; ir < mc; ir += MR) {
+          const int rows = static_cast<int>(std::min<gidx>(MR, mc - ir));
+          Scalar* ctile = C + (ic + ir) * ldc + jc + jr;
+          for (gidx pc = 0; pc < K; pc += B::KC) {
+            const gidx kc = std::min<gidx>(B::KC, K - pc);
+            const Scalar* apanel = a.block(sa, pc, kc, ic, mc) + (ir / MR) * kc * MR;
+            const bool first = pc == 0, last = pc + kc == K;
+            const TileOut<Scalar> out =
+                rows == MR && cols == NR ? tile_out(ctile, ldc, first, last, epi, ic + ir, jc + jr)
+                                         : TileOut<Scalar>{};
+            micro_kernel<Scalar, MR, NR>(kc, apanel, OffsetRows<Scalar>{panel, row_offset + pc},
+                                         acc, out);
+#if defined(__GNUC__) || defined(__clang__)
+            if (out.c != nullptr) continue;
+#endif
+            store_tile<Scalar, MR, NR>(ctile, ldc, rows, cols, acc, first, last, epi, ic + ir,
+                                       jc + jr);
+          }
+        }
+      }
+    }
+  }
+}
+
 /// Computes the C block [m0, m1) × [n0, n1). m0 and n0 must be multiples of MR and the B
 /// operand's panel width.
 template <class Scalar, class AOp, class BOp>
@@ -435,8 +500,14 @@ void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const
   // A row-addressed B operand (a convolution's patches, nn/detail/im2col.hpp) is not packed: it
   // prepares this region's columns in sb once (bind), then row k of the panel at column n is read
   // at view.panel(n) + row_offset[k - pc], whole panels only.
-  gidx row_offset[BOp::row_addressed ? B::KC : 1];
+  gidx row_offset[BOp::row_addressed ? kTileOrderMaxK : 1];
   const auto& view = bind_region(b, sb, n0, n1);
+  if constexpr (BOp::row_addressed && !AOp::needs_scratch) {
+    if (K <= kTileOrderMaxK) {
+      gemm_region_tile_order<Scalar, NR>(m0, m1, n0, n1, K, a, view, row_offset, C, ldc, epi, sa);
+      return;
+    }
+  }
   for (gidx jc = n0; jc < n1; jc += B::NC) {
     const gidx nc = std::min<gidx>(B::NC, n1 - jc);
     for (gidx pc = 0; pc < K; pc += B::KC) {
@@ -464,16 +535,10 @@ void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const
             // products of two activations) it gained 3-6 % on one core alone and lost 3-25 %
             // whenever both cores ran (a 1×1 256 -> 64 conv 115 -> 144 µs; 1024³ 5.6 -> 5.9 ms),
             // cause not found.
-            TileOut<Scalar> out;
-            if (rows == MR && cols == NR && (!BOp::needs_scratch || K <= B::KC / 2)) {
-              out.c = ctile;
-              out.ldc = ldc;
-              out.add_c = !first || epi.accumulate;
-              out.last = last;
-              out.row_bias = epi.row_bias ? epi.row_bias + ic + ir : nullptr;
-              out.col_bias = epi.col_bias ? epi.col_bias + jc + jr : nullptr;
-              out.relu = epi.activation == GemmActivation::relu;
-            }
+            const TileOut<Scalar> out =
+                rows == MR && cols == NR && (!BOp::needs_scratch || K <= B::KC / 2)
+                    ? tile_out(ctile, ldc, first, last, epi, ic + ir, jc + jr)
+                    : TileOut<Scalar>{};
             if constexpr (BOp::row_addressed) {
               micro_kernel<Scalar, MR, NR>(
                   kc, apanel, OffsetRows<Scalar>{view.panel(jc + jr), row_offset}, acc, out);
