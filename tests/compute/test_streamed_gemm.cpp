@@ -181,28 +181,33 @@ TEST_CASE_TEMPLATE("streamed gemm: Transpose::yes packs the transpose of the sto
 TEST_CASE_TEMPLATE(
     "streamed gemm: 16-bit storage equals full storage of the rounded weights, bit for bit", Scalar,
     float, double) {
+  // N = 1, 2 and 4 run pairs of panels side by side, 5 and 16 one panel at a time; M = 70 leaves
+  // a partial panel.
   std::mt19937 rng(23);
-  const Index M = 70, K = 300, N = 5;
+  const Index M = 70, K = 300;
   const auto W = random_vector<Scalar>(static_cast<std::size_t>(M * K), rng);
-  const auto b = padded_b(random_vector<Scalar>(static_cast<std::size_t>(K * N), rng), K, N);
-  const std::vector<Scalar> zero(static_cast<std::size_t>(M * N));
-  for (const StreamedFormat f : {StreamedFormat::bfloat16, StreamedFormat::float16}) {
-    const bool brain = f == StreamedFormat::bfloat16;
-    std::vector<Scalar> rounded(W.size());
-    for (std::size_t i = 0; i < W.size(); ++i) {
-      const auto v = static_cast<float>(W[i]);
-      rounded[i] = static_cast<Scalar>(brain ? bfloat16_bits_to_float(float_to_bfloat16_bits(v))
-                                             : half_bits_to_float(float_to_half_bits(v)));
+  for (const Index N : {1, 2, 4, 5, 16}) {
+    CAPTURE(N);
+    const auto b = padded_b(random_vector<Scalar>(static_cast<std::size_t>(K * N), rng), K, N);
+    const std::vector<Scalar> zero(static_cast<std::size_t>(M * N));
+    for (const StreamedFormat f : {StreamedFormat::bfloat16, StreamedFormat::float16}) {
+      const bool brain = f == StreamedFormat::bfloat16;
+      std::vector<Scalar> rounded(W.size());
+      for (std::size_t i = 0; i < W.size(); ++i) {
+        const auto v = static_cast<float>(W[i]);
+        rounded[i] = static_cast<Scalar>(brain ? bfloat16_bits_to_float(float_to_bfloat16_bits(v))
+                                               : half_bits_to_float(float_to_half_bits(v)));
+      }
+      auto h = StreamedMatrix<Scalar>::create(W.data(), M, K, K, Transpose::no, f);
+      auto r = StreamedMatrix<Scalar>::create(rounded.data(), M, K, K, Transpose::no,
+                                              StreamedFormat::full);
+      REQUIRE(h.ok());
+      REQUIRE(r.ok());
+      CHECK(h.value().bytes() * sizeof(Scalar) == r.value().bytes() * sizeof(std::uint16_t));
+      CHECK_MESSAGE(bitwise_equal(run(h.value(), b, N, {}, nullptr, zero),
+                                  run(r.value(), b, N, {}, nullptr, zero)),
+                    (brain ? "bfloat16" : "float16"));
     }
-    auto h = StreamedMatrix<Scalar>::create(W.data(), M, K, K, Transpose::no, f);
-    auto r = StreamedMatrix<Scalar>::create(rounded.data(), M, K, K, Transpose::no,
-                                            StreamedFormat::full);
-    REQUIRE(h.ok());
-    REQUIRE(r.ok());
-    CHECK(h.value().bytes() * sizeof(Scalar) == r.value().bytes() * sizeof(std::uint16_t));
-    CHECK_MESSAGE(bitwise_equal(run(h.value(), b, N, {}, nullptr, zero),
-                                run(r.value(), b, N, {}, nullptr, zero)),
-                  (brain ? "bfloat16" : "float16"));
   }
 }
 

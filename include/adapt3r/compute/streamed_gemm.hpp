@@ -60,6 +60,26 @@ using streamed_storage_t = std::conditional_t<F == StreamedFormat::full, Scalar,
 
 /// Compile-time shape of the streaming kernel for Scalar on this target.
 template <class Scalar>
+struct StreamedBlocking;
+
+/// Where row r of a panel's k-th P elements is stored: in place, except in bfloat16, where
+/// 32-bit word i holds rows i (low half) and i + P/2 (high half), so that one shift and one AND
+/// widen the two vectors of rows (rather than two zero-extensions and two shifts). The low half
+/// is the word's first element on little-endian targets and its second on big-endian ones (s390x).
+template <class Scalar>
+constexpr int streamed_position(StreamedFormat f, int r) noexcept {
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_BIG_ENDIAN__
+  constexpr int low = 1;
+#else
+  constexpr int low = 0;
+#endif
+  constexpr int half = StreamedBlocking<Scalar>::P / 2;
+  if (f != StreamedFormat::bfloat16) return r;
+  return r < half ? 2 * r + low : 2 * (r - half) + 1 - low;
+}
+
+/// Compile-time shape of the streaming kernel for Scalar on this target.
+template <class Scalar>
 struct StreamedBlocking {
   static constexpr int lanes = gemm_vector_bytes / static_cast<int>(sizeof(Scalar));
   static constexpr int P = 2 * lanes;     ///< rows per panel (two vectors)
@@ -88,6 +108,16 @@ struct simd {
   typedef T type __attribute__((vector_size(Bytes)));
 };
 
+/// Returns a vector of floats as the same lanes of Scalar (float: itself).
+template <class V, class Fv>
+inline V widen_floats(Fv f) noexcept {
+  if constexpr (sizeof(V) == sizeof(Fv)) {
+    return reinterpret_cast<V>(f);
+  } else {
+    return __builtin_convertvector(f, V);
+  }
+}
+
 /// Loads `lanes` consecutive stored elements as one Scalar vector, widening 16-bit formats.
 template <class Scalar, StreamedFormat F, class V>
 inline V streamed_load(const streamed_storage_t<Scalar, F>* p) noexcept {
@@ -113,12 +143,7 @@ inline V streamed_load(const streamed_storage_t<Scalar, F>* p) noexcept {
       const U is_special = reinterpret_cast<U>(em >= (U{} + 0x7c00u));  // all-ones lanes
       u = (special & is_special) | (fin_bits & ~is_special) | sign;
     }
-    const Fv f = reinterpret_cast<Fv>(u);
-    if constexpr (sizeof(Scalar) == sizeof(float)) {
-      return reinterpret_cast<V>(f);
-    } else {
-      return __builtin_convertvector(f, V);
-    }
+    return widen_floats<V>(reinterpret_cast<Fv>(u));
   }
 }
 #endif
@@ -162,8 +187,16 @@ inline void streamed_slice(const streamed_storage_t<Scalar, F>* ADAPT3R_RESTRICT
     V av[2 * R];
 #  pragma GCC unroll 2
     for (int r = 0; r < R; ++r) {
-      av[2 * r] = streamed_load<Scalar, F, V>(a + r * ps + k * P);
-      av[2 * r + 1] = streamed_load<Scalar, F, V>(a + r * ps + k * P + L);
+      if constexpr (F == StreamedFormat::bfloat16) {
+        using U = typename simd<std::uint32_t, L * 4>::type;
+        using Fv = typename simd<float, L * 4>::type;
+        const U u = load_vector<U>(a + r * ps + k * P);
+        av[2 * r] = widen_floats<V>(reinterpret_cast<Fv>(u << 16));
+        av[2 * r + 1] = widen_floats<V>(reinterpret_cast<Fv>(u & 0xffff0000u));
+      } else {
+        av[2 * r] = streamed_load<Scalar, F, V>(a + r * ps + k * P);
+        av[2 * r + 1] = streamed_load<Scalar, F, V>(a + r * ps + k * P + L);
+      }
     }
     const Scalar* bk = b + k * ldb;
 #  pragma GCC unroll 8
@@ -187,7 +220,8 @@ inline void streamed_slice(const streamed_storage_t<Scalar, F>* ADAPT3R_RESTRICT
       for (int j = 0; j < NB; ++j) {
         const Scalar bj = b[k * ldb + j];
         for (int r = 0; r < P; ++r)
-          tile[q * ts + j * P + r] += streamed_widen<Scalar, F>(a[q * ps + k * P + r]) * bj;
+          tile[q * ts + j * P + r] +=
+              streamed_widen<Scalar, F>(a[q * ps + k * P + streamed_position<Scalar>(F, r)]) * bj;
       }
     }
   }
@@ -233,7 +267,7 @@ class StreamedMatrix {
           const Index m = p * P + r;
           if (m >= M) continue;
           const Scalar v = t == Transpose::no ? src[m * ld + k] : src[k * ld + m];
-          const auto i = to_size((p * K + k) * P + r);
+          const auto i = to_size((p * K + k) * P + detail::streamed_position<Scalar>(format, r));
           if (format == StreamedFormat::full) {
             full[i] = v;
           } else {
