@@ -98,7 +98,7 @@ stage_gcc17() {
     -DADAPT3R_BUILD_EXAMPLES=ON -DADAPT3R_BUILD_BENCHMARKS=ON "${subset[@]}" && build "$builds/test" &&
     run_ctest "$builds/test" -E '_fixtures_up_to_date$'
 }
-gcc17_tests="test_geometry_exact;test_sampling_native;test_nn_native;test_heads_native;test_diffusion_native"
+gcc17_tests="test_geometry_exact;test_sampling_native;test_nn_native;test_heads_native;test_diffusion_native;test_compute_native"
 gcc17_tests+=";test_temporal_aggregation_native;test_policy_no_alloc;test_sim;test_sim_closed_loop"
 
 stage_fixtures() {

@@ -149,8 +149,9 @@ TEST_CASE_TEMPLATE(
   // One column (other register-tile widths, one column block).
   for (const Index n : {Index(0), Index(9), Index(36)})
     CHECK_MESSAGE(differing(n, 1, nullptr) == 0, "column " << n);
-  // A few columns (two panels side by side, paired_group) on any thread count. 8 panels: the
-  // threads' ranges pair them differently (odd ranges end on a single panel).
+  // A few columns (four or two panels side by side, quad_group and paired_group) on any thread
+  // count. 8 panels: the threads' ranges group them differently (odd ranges end on a single
+  // panel).
   for (const Index n : {Index(2), Index(3), Index(4)}) {
     for (const int t : {1, 3}) {
       ThreadPool pool(t);
@@ -181,10 +182,10 @@ TEST_CASE_TEMPLATE("streamed gemm: Transpose::yes packs the transpose of the sto
 TEST_CASE_TEMPLATE(
     "streamed gemm: 16-bit storage equals full storage of the rounded weights, bit for bit", Scalar,
     float, double) {
-  // N = 1, 2 and 4 run pairs of panels side by side, 5 and 16 one panel at a time; M = 70 leaves
-  // a partial panel.
+  // N = 1 and 2 run four panels side by side, then two, then one; N = 4 pairs; 5 and 16 one panel
+  // at a time. M = 200 is 7 panels of 32 rows (13 of 16), the last one partial.
   std::mt19937 rng(23);
-  const Index M = 70, K = 300;
+  const Index M = 200, K = 300;
   const auto W = random_vector<Scalar>(static_cast<std::size_t>(M * K), rng);
   for (const Index N : {1, 2, 4, 5, 16}) {
     CAPTURE(N);

@@ -97,6 +97,11 @@ struct StreamedBlocking {
   /// (latency-bound, ~38 GB/s of bfloat16 at N = 2 on one core here); two panels are two streams
   /// and twice the independent sums (~44 GB/s), each sum still in its own k order.
   static constexpr int paired_group = registers >= 32 ? 4 : 2;
+  /// The widest column group run on four panels side by side (26 registers at N = 2). At N = 2
+  /// (most of Diffusion Policy's per-step weight bytes) the loads, widening and broadcasts of
+  /// a pair still bound bfloat16 on one core; four panels share each broadcast: the 10-step
+  /// loop 25.0 -> 22.3 ms on one thread, float32 (bound by DRAM there) unchanged.
+  static constexpr int quad_group = registers >= 32 ? 2 : 0;
 };
 
 #if defined(__GNUC__) || defined(__clang__)
@@ -177,7 +182,7 @@ inline void streamed_slice(const streamed_storage_t<Scalar, F>* ADAPT3R_RESTRICT
   V acc[NB][2 * R];
 #  pragma GCC unroll 8
   for (int j = 0; j < NB; ++j) {
-#  pragma GCC unroll 2
+#  pragma GCC unroll 4
     for (int r = 0; r < R; ++r) {
       acc[j][2 * r] = load_vector<V>(tile + r * ts + j * P);
       acc[j][2 * r + 1] = load_vector<V>(tile + r * ts + j * P + L);
@@ -185,7 +190,7 @@ inline void streamed_slice(const streamed_storage_t<Scalar, F>* ADAPT3R_RESTRICT
   }
   for (sidx k = 0; k < kn; ++k) {
     V av[2 * R];
-#  pragma GCC unroll 2
+#  pragma GCC unroll 4
     for (int r = 0; r < R; ++r) {
       if constexpr (F == StreamedFormat::bfloat16) {
         using U = typename simd<std::uint32_t, L * 4>::type;
@@ -202,13 +207,13 @@ inline void streamed_slice(const streamed_storage_t<Scalar, F>* ADAPT3R_RESTRICT
 #  pragma GCC unroll 8
     for (int j = 0; j < NB; ++j) {
       const V bj = bk[j] * ones;
-#  pragma GCC unroll 4
+#  pragma GCC unroll 8
       for (int v = 0; v < 2 * R; ++v) acc[j][v] += av[v] * bj;
     }
   }
 #  pragma GCC unroll 8
   for (int j = 0; j < NB; ++j) {
-#  pragma GCC unroll 2
+#  pragma GCC unroll 4
     for (int r = 0; r < R; ++r) {
       store_vector(tile + r * ts + j * P, acc[j][2 * r]);
       store_vector(tile + r * ts + j * P + L, acc[j][2 * r + 1]);
@@ -336,6 +341,11 @@ class StreamedMatrix {
         const auto [p0, p1] = ThreadPool::partition(to_size(panels), to_size(parts), q);
         const auto last = static_cast<Index>(p1);
         auto p = static_cast<Index>(p0);
+        if constexpr (Blocking::quad_group > 0) {
+          if (N <= Blocking::quad_group) {
+            for (; p + 3 < last; p += 4) panel<F, 4>(a, p, N, B, ldb, C, ldc, epi);
+          }
+        }
         if (N <= Blocking::paired_group) {
           for (; p + 1 < last; p += 2) panel<F, 2>(a, p, N, B, ldb, C, ldc, epi);
         }
@@ -365,7 +375,9 @@ class StreamedMatrix {
   void panel(const detail::streamed_storage_t<Scalar, F>* a_all, Index p, Index N, const Scalar* B,
              Index ldb, Scalar* C, Index ldc, const GemmEpilogue<Scalar>& epi) const noexcept {
     constexpr int P = Blocking::P;
-    constexpr Index max_cols = R == 1 ? Blocking::max_columns : Blocking::paired_group;
+    constexpr Index max_cols = R == 1   ? Blocking::max_columns
+                               : R == 2 ? Blocking::paired_group
+                                        : Blocking::quad_group;
     constexpr Index ts = max_cols * P;
     const auto* a = a_all + p * K_ * P;
     alignas(64) Scalar tile[R * ts];
@@ -384,7 +396,7 @@ class StreamedMatrix {
           slices<F, 2, R>(a, K_, b, ldb, 1, tile, ts);
           break;
         case 4:
-          if constexpr (R == 1 || Blocking::paired_group >= 4)
+          if constexpr (R == 1 || (R == 2 && Blocking::paired_group >= 4))
             slices<F, 4, R>(a, K_, b, ldb, 1, tile, ts);
           break;
         default:
