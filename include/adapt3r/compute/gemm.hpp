@@ -291,7 +291,9 @@ TileOut<Scalar> tile_out(Scalar* c, gidx ldc, bool first, bool last,
 /// support, no intrinsics), so each a[k][i] is a broadcast feeding NR/lanes FMAs; left to
 /// itself GCC 12 loads the MR values of a[k] as one vector and shuffles each lane out, which
 /// costs a shuffle per broadcast. Other compilers run the plain loops.
-template <class Scalar, int MR, int NR, class Rows>
+/// `AS` is the A panel's stride per k: MR, or a taller panel's height when only its first MR
+/// rows are computed (gemm_region_tile_order's short last panel).
+template <class Scalar, int MR, int NR, class Rows, int AS = MR>
 inline void micro_kernel(gidx kc, const Scalar* ADAPT3R_RESTRICT a, const Rows& row,
                          Scalar (&acc)[MR][NR], const TileOut<Scalar>& out = {}) noexcept {
 #if defined(__GNUC__) || defined(__clang__)
@@ -322,7 +324,7 @@ inline void micro_kernel(gidx kc, const Scalar* ADAPT3R_RESTRICT a, const Rows& 
     for (int v = 0; v < NV; ++v) bv[v] = load_vector<V>(bk + v * L);
 #  pragma GCC unroll 16
     for (int i = 0; i < MR; ++i) {
-      const V ai = a[k * MR + i] * ones;
+      const V ai = a[k * AS + i] * ones;
 #  pragma GCC unroll 8
       for (int v = 0; v < NV; ++v) c[i][v] += ai * bv[v];
     }
@@ -355,7 +357,7 @@ inline void micro_kernel(gidx kc, const Scalar* ADAPT3R_RESTRICT a, const Rows& 
     for (int j = 0; j < NR; ++j) acc[i][j] = Scalar(0);
   }
   for (gidx k = 0; k < kc; ++k) {
-    const Scalar* ak = a + k * MR;
+    const Scalar* ak = a + k * AS;
     const Scalar* bk = row(k);
     for (int i = 0; i < MR; ++i) {
       const Scalar ai = ak[i];
@@ -463,11 +465,28 @@ void gemm_region_tile_order(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AO
             const gidx kc = std::min<gidx>(B::KC, K - pc);
             const Scalar* apanel = a.block(sa, pc, kc, ic, mc) + (ir / MR) * kc * MR;
             const bool first = pc == 0, last = pc + kc == K;
+            const OffsetRows<Scalar> brows{panel, row_offset + pc};
+            if constexpr (MR % 2 == 0) {
+              if (rows <= MR / 2) {  // a short last panel (60 channels: 7 panels and 4 rows)
+                constexpr int H = MR / 2;
+                alignas(64) Scalar half[H][NR];
+                const TileOut<Scalar> out =
+                    rows == H && cols == NR
+                        ? tile_out(ctile, ldc, first, last, epi, ic + ir, jc + jr)
+                        : TileOut<Scalar>{};
+                micro_kernel<Scalar, H, NR, OffsetRows<Scalar>, MR>(kc, apanel, brows, half, out);
+#if defined(__GNUC__) || defined(__clang__)
+                if (out.c != nullptr) continue;
+#endif
+                store_tile<Scalar, H, NR>(ctile, ldc, rows, cols, half, first, last, epi, ic + ir,
+                                          jc + jr);
+                continue;
+              }
+            }
             const TileOut<Scalar> out =
                 rows == MR && cols == NR ? tile_out(ctile, ldc, first, last, epi, ic + ir, jc + jr)
                                          : TileOut<Scalar>{};
-            micro_kernel<Scalar, MR, NR>(kc, apanel, OffsetRows<Scalar>{panel, row_offset + pc},
-                                         acc, out);
+            micro_kernel<Scalar, MR, NR>(kc, apanel, brows, acc, out);
 #if defined(__GNUC__) || defined(__clang__)
             if (out.c != nullptr) continue;
 #endif
