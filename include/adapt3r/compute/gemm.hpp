@@ -550,10 +550,10 @@ void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const
             // Full tiles are stored from registers, through store_tile's arithmetic, when B is
             // prepacked (activations times weights: the round trip through acc cost the pooling
             // MLP 5 % on one thread and 15 % on two) or K is short (one thread: stem.conv1's
-            // K = 27 70 -> 55 µs). Where B is packed or built per participant (the convolutions,
-            // products of two activations) it gained 3-6 % on one core alone and lost 3-25 %
-            // whenever both cores ran (a 1×1 256 -> 64 conv 115 -> 144 µs; 1024³ 5.6 -> 5.9 ms),
-            // cause not found.
+            // K = 27 70 -> 55 µs). Where B is packed or built per participant in this order (1×1
+            // and packed convolution patches, products of two activations) it gained 3-6 % on one
+            // core alone and lost 3-25 % whenever both cores ran (a 1×1 256 -> 64 conv 115 -> 144
+            // µs; 1024³ 5.6 -> 5.9 ms), cause not found. In-place patches run tile by tile above.
             const TileOut<Scalar> out =
                 rows == MR && cols == NR && (!BOp::needs_scratch || K <= B::KC / 2)
                     ? tile_out(ctile, ldc, first, last, epi, ic + ir, jc + jr)

@@ -58,7 +58,6 @@ using sidx = std::ptrdiff_t;
 template <class Scalar, StreamedFormat F>
 using streamed_storage_t = std::conditional_t<F == StreamedFormat::full, Scalar, std::uint16_t>;
 
-/// Compile-time shape of the streaming kernel for Scalar on this target.
 template <class Scalar>
 struct StreamedBlocking;
 
