@@ -449,7 +449,11 @@ void gemm_region_tile_order(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AO
                             const GemmEpilogue<Scalar>& epi, Scalar* sa) noexcept {
   using B = GemmBlocking<Scalar>;
   constexpr int MR = AOp::width;
+  // A last panel of at most MR/2 rows (60 channels: 7 panels and 4 rows) runs an MR/2-row tile
+  // on the same packed panel (A stride MR) instead of computing rows of zeros.
+  constexpr int H = MR % 2 == 0 ? MR / 2 : MR;
   alignas(64) Scalar acc[MR][NR];
+  alignas(64) Scalar acc_half[H][NR];
   view.row_offsets(row_offset, 0, K);
   for (gidx jc = n0; jc < n1; jc += B::NC) {
     const gidx nc = std::min<gidx>(B::NC, n1 - jc);
@@ -465,33 +469,25 @@ void gemm_region_tile_order(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AO
             const gidx kc = std::min<gidx>(B::KC, K - pc);
             const Scalar* apanel = a.block(sa, pc, kc, ic, mc) + (ir / MR) * kc * MR;
             const bool first = pc == 0, last = pc + kc == K;
-            const OffsetRows<Scalar> brows{panel, row_offset + pc};
-            if constexpr (MR % 2 == 0) {
-              if (rows <= MR / 2) {  // a short last panel (60 channels: 7 panels and 4 rows)
-                constexpr int H = MR / 2;
-                alignas(64) Scalar half[H][NR];
-                const TileOut<Scalar> out =
-                    rows == H && cols == NR
-                        ? tile_out(ctile, ldc, first, last, epi, ic + ir, jc + jr)
-                        : TileOut<Scalar>{};
-                micro_kernel<Scalar, H, NR, OffsetRows<Scalar>, MR>(kc, apanel, brows, half, out);
+            // One tile of `height` rows through `buf`: full tiles from registers, others via buf.
+            const auto tile = [&](auto height, auto& buf) {
+              constexpr int T = decltype(height)::value;
+              const TileOut<Scalar> out =
+                  rows == T && cols == NR ? tile_out(ctile, ldc, first, last, epi, ic + ir, jc + jr)
+                                          : TileOut<Scalar>{};
+              micro_kernel<Scalar, T, NR, OffsetRows<Scalar>, MR>(
+                  kc, apanel, OffsetRows<Scalar>{panel, row_offset + pc}, buf, out);
 #if defined(__GNUC__) || defined(__clang__)
-                if (out.c != nullptr) continue;
+              if (out.c != nullptr) return;
 #endif
-                store_tile<Scalar, H, NR>(ctile, ldc, rows, cols, half, first, last, epi, ic + ir,
-                                          jc + jr);
-                continue;
-              }
+              store_tile<Scalar, T, NR>(ctile, ldc, rows, cols, buf, first, last, epi, ic + ir,
+                                        jc + jr);
+            };
+            if (H < MR && rows <= H) {
+              tile(std::integral_constant<int, H>{}, acc_half);
+            } else {
+              tile(std::integral_constant<int, MR>{}, acc);
             }
-            const TileOut<Scalar> out =
-                rows == MR && cols == NR ? tile_out(ctile, ldc, first, last, epi, ic + ir, jc + jr)
-                                         : TileOut<Scalar>{};
-            micro_kernel<Scalar, MR, NR>(kc, apanel, brows, acc, out);
-#if defined(__GNUC__) || defined(__clang__)
-            if (out.c != nullptr) continue;
-#endif
-            store_tile<Scalar, MR, NR>(ctile, ldc, rows, cols, acc, first, last, epi, ic + ir,
-                                       jc + jr);
           }
         }
       }

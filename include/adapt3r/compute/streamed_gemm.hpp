@@ -122,21 +122,25 @@ inline V widen_floats(Fv f) noexcept {
   }
 }
 
-/// Loads `lanes` consecutive stored elements as one Scalar vector, widening 16-bit formats.
+/// Loads the P = 2·lanes stored elements of one k of a panel as Scalar vectors of rows [0, P/2)
+/// (lo) and [P/2, P) (hi), widening 16-bit formats. bfloat16 words pair rows i and i + P/2
+/// (streamed_position): one shift and one AND widen both.
 template <class Scalar, StreamedFormat F, class V>
-inline V streamed_load(const streamed_storage_t<Scalar, F>* p) noexcept {
+inline void streamed_load_rows(const streamed_storage_t<Scalar, F>* p, V& lo, V& hi) noexcept {
   constexpr int L = static_cast<int>(sizeof(V) / sizeof(Scalar));
+  using U = typename simd<std::uint32_t, L * 4>::type;
+  using Fv = typename simd<float, L * 4>::type;
   if constexpr (F == StreamedFormat::full) {
-    return load_vector<V>(p);
+    lo = load_vector<V>(p);
+    hi = load_vector<V>(p + L);
+  } else if constexpr (F == StreamedFormat::bfloat16) {
+    const U u = load_vector<U>(p);
+    lo = widen_floats<V>(reinterpret_cast<Fv>(u << 16));
+    hi = widen_floats<V>(reinterpret_cast<Fv>(u & 0xffff0000u));
   } else {
     using H = typename simd<std::uint16_t, L * 2>::type;
-    using U = typename simd<std::uint32_t, L * 4>::type;
-    using Fv = typename simd<float, L * 4>::type;
-    const H h = load_vector<H>(p);
-    U u = __builtin_convertvector(h, U);
-    if constexpr (F == StreamedFormat::bfloat16) {
-      u = u << 16;
-    } else {
+    const auto widen = [](const std::uint16_t* q) {
+      const U u = __builtin_convertvector(load_vector<H>(q), U);
       const U em = u & 0x7fffu;
       const U sign = (u & 0x8000u) << 16;
       const U shifted = em << 13;
@@ -145,9 +149,11 @@ inline V streamed_load(const streamed_storage_t<Scalar, F>* p) noexcept {
       const U fin_bits = reinterpret_cast<U>(fin);
       const U special = 0x7f800000u | ((em & 0x3ffu) << 13);
       const U is_special = reinterpret_cast<U>(em >= (U{} + 0x7c00u));  // all-ones lanes
-      u = (special & is_special) | (fin_bits & ~is_special) | sign;
-    }
-    return widen_floats<V>(reinterpret_cast<Fv>(u));
+      return widen_floats<V>(
+          reinterpret_cast<Fv>((special & is_special) | (fin_bits & ~is_special) | sign));
+    };
+    lo = widen(p);
+    hi = widen(p + L);
   }
 }
 #endif
@@ -190,18 +196,8 @@ inline void streamed_slice(const streamed_storage_t<Scalar, F>* ADAPT3R_RESTRICT
   for (sidx k = 0; k < kn; ++k) {
     V av[2 * R];
 #  pragma GCC unroll 4
-    for (int r = 0; r < R; ++r) {
-      if constexpr (F == StreamedFormat::bfloat16) {
-        using U = typename simd<std::uint32_t, L * 4>::type;
-        using Fv = typename simd<float, L * 4>::type;
-        const U u = load_vector<U>(a + r * ps + k * P);
-        av[2 * r] = widen_floats<V>(reinterpret_cast<Fv>(u << 16));
-        av[2 * r + 1] = widen_floats<V>(reinterpret_cast<Fv>(u & 0xffff0000u));
-      } else {
-        av[2 * r] = streamed_load<Scalar, F, V>(a + r * ps + k * P);
-        av[2 * r + 1] = streamed_load<Scalar, F, V>(a + r * ps + k * P + L);
-      }
-    }
+    for (int r = 0; r < R; ++r)
+      streamed_load_rows<Scalar, F>(a + r * ps + k * P, av[2 * r], av[2 * r + 1]);
     const Scalar* bk = b + k * ldb;
 #  pragma GCC unroll 8
     for (int j = 0; j < NB; ++j) {
