@@ -68,12 +68,17 @@ void BM_backbone(benchmark::State& state) {
   (void)adapt3r::backbone::clip_normalize<float>(adapt3r::Span<const std::uint8_t>(rgb), H, W,
                                                  adapt3r::Span<float>(x));
   const auto& norm = adapt3r::backbone::input_normalization(b.resnet.type());
+  // The whole stage hands layer1 to the FPN as the encoder does (panels where they fit); either
+  // stage alone takes or gives planes, what a caller of one module gets.
+  const adapt3r::nn::FeatureLayout l1_layout = stage == 2 && b.fpn.accepts_panels(h, w)
+                                                   ? adapt3r::nn::FeatureLayout::panels
+                                                   : adapt3r::nn::FeatureLayout::planes;
   for (auto _ : state) {
     if (stage == 2)
       (void)adapt3r::backbone::normalize_input<float>(adapt3r::Span<const std::uint8_t>(rgb), H, W,
                                                       adapt3r::Span<float>(x), norm);
-    if (stage != 1) b.resnet.forward(x.data(), H, W, l1.data(), memory, &pool);
-    if (stage != 0) b.fpn.forward(l1.data(), h, w, out.data(), memory, &pool);
+    if (stage != 1) b.resnet.forward(x.data(), H, W, l1.data(), memory, &pool, l1_layout);
+    if (stage != 0) b.fpn.forward(l1.data(), h, w, out.data(), memory, &pool, l1_layout);
     benchmark::DoNotOptimize(out.data());
     benchmark::DoNotOptimize(l1.data());
     benchmark::ClobberMemory();

@@ -94,6 +94,7 @@
 #include "adapt3r/nn/attention.hpp"
 #include "adapt3r/nn/conv.hpp"
 #include "adapt3r/nn/embedding.hpp"
+#include "adapt3r/nn/feature_layout.hpp"
 #include "adapt3r/nn/linear.hpp"
 #include "adapt3r/nn/norms.hpp"
 #include "adapt3r/nn/pooling.hpp"

@@ -14,6 +14,7 @@
 #include "adapt3r/compute/workspace.hpp"
 #include "adapt3r/io/safetensors.hpp"
 #include "adapt3r/model/weight_store.hpp"
+#include "adapt3r/nn/feature_layout.hpp"
 #include "support/allocation_counter.hpp"
 
 using adapt3r::Span;
@@ -62,6 +63,17 @@ double rel_error(const std::vector<A>& a, const std::vector<B>& b) {
   return err / scale;
 }
 
+// Runs f(case, its file name, its fixture) for each backbone, the name captured for failures.
+template <class F>
+void for_each_case(F&& f) {
+  for (const Case& k : kCases) {
+    const std::string name = k.file;
+    CAPTURE(name);
+    auto ws = fixture(k);
+    f(k, name, ws);
+  }
+}
+
 struct Net {
   adapt3r::backbone::ResNetLayer1<float> resnet;
   adapt3r::backbone::FeaturePyramid<float> fpn;
@@ -71,7 +83,8 @@ template <class Scalar>
 void run_case(adapt3r::model::WeightStore& ws, BackboneType type, const std::string& prefix,
               std::ptrdiff_t H, std::ptrdiff_t W, std::ptrdiff_t cameras,
               std::vector<Scalar>& layer1, std::vector<Scalar>& fpn_out,
-              adapt3r::ThreadPool* pool = nullptr) {
+              adapt3r::ThreadPool* pool = nullptr,
+              adapt3r::nn::FeatureLayout layout = adapt3r::nn::FeatureLayout::planes) {
   auto resnet = adapt3r::backbone::ResNetLayer1<Scalar>::load(ws, "encoder.backbone.", type);
   REQUIRE_MESSAGE(resnet.ok(), (resnet.ok() ? "" : resnet.error().what()));
   auto fpn =
@@ -97,8 +110,8 @@ void run_case(adapt3r::model::WeightStore& ws, BackboneType type, const std::str
                 adapt3r::backbone::input_normalization(type)) == adapt3r::Status::ok);
     Scalar* l1 = layer1.data() + c * 256 * h * w;
     const long allocations = adapt3r::test::allocation_count();
-    resnet.value().forward(x.data(), H, W, l1, memory, pool);
-    fpn.value().forward(l1, h, w, fpn_out.data() + c * 60 * h * w, memory, pool);
+    resnet.value().forward(x.data(), H, W, l1, memory, pool, layout);
+    fpn.value().forward(l1, h, w, fpn_out.data() + c * 60 * h * w, memory, pool, layout);
     CHECK(adapt3r::test::allocation_count() == allocations);  // the forward passes allocate nothing
   }
 }
@@ -106,10 +119,7 @@ void run_case(adapt3r::model::WeightStore& ws, BackboneType type, const std::str
 }  // namespace
 
 TEST_CASE("normalize_input: equals PyTorch's (u8/255 - mean)/std bit for bit, per backbone") {
-  for (const Case& k : kCases) {
-    const std::string name = k.file;
-    CAPTURE(name);
-    auto ws = fixture(k);
+  for_each_case([&](const Case& k, const std::string&, adapt3r::model::WeightStore& ws) {
     const auto rgb = tensor<std::uint8_t>(ws, "small.rgb");
     const auto expected = tensor<float>(ws, "small.input_normalized");
     const std::size_t per = rgb.size() / 2;
@@ -128,7 +138,7 @@ TEST_CASE("normalize_input: equals PyTorch's (u8/255 - mean)/std bit for bit, pe
               Span<const std::uint8_t>(rgb.data(), per), k.small_h, k.small_w,
               Span<float>(wrong.data(), wrong.size()),
               adapt3r::backbone::input_normalization(k.type)) == adapt3r::Status::invalid_argument);
-  }
+  });
 }
 
 // The small cameras in Scalar against the fixture's outputs of that precision (`suffix`).
@@ -146,20 +156,14 @@ void check_small(adapt3r::model::WeightStore& ws, const Case& k, const char* suf
 
 TEST_CASE(
     "backbone: stem + layer1 + FPN match PyTorch in float32 and float64 (two small cameras)") {
-  for (const Case& k : kCases) {
-    const std::string name = k.file;
-    CAPTURE(name);
-    auto ws = fixture(k);
+  for_each_case([&](const Case& k, const std::string&, adapt3r::model::WeightStore& ws) {
     check_small<float>(ws, k, "", 1e-5);
     check_small<double>(ws, k, "_f64", 1e-12);
-  }
+  });
 }
 
 TEST_CASE("backbone: the reference size 128x128 matches PyTorch, on 1 and 2 threads identically") {
-  for (const Case& k : kCases) {
-    const std::string name = k.file;
-    CAPTURE(name);
-    auto ws = fixture(k);
+  for_each_case([&](const Case& k, const std::string& name, adapt3r::model::WeightStore& ws) {
     std::vector<float> l1, out, l1_2, out_2;
     run_case<float>(ws, k.type, "large", 128, 128, 1, l1, out);
     const double e = rel_error(out, tensor<float>(ws, "large.fpn"));
@@ -168,7 +172,45 @@ TEST_CASE("backbone: the reference size 128x128 matches PyTorch, on 1 and 2 thre
     adapt3r::ThreadPool pool(2);
     run_case<float>(ws, k.type, "large", 128, 128, 1, l1_2, out_2, &pool);
     CHECK(out_2 == out);  // bitwise: the work split does not change any reduction order
-  }
+  });
+}
+
+TEST_CASE(
+    "backbone: layer1 handed to the FPN as panels holds layer1's values, and the FPN gives the "
+    "same bits") {
+  using adapt3r::nn::FeatureLayout;
+  const std::ptrdiff_t P = adapt3r::GemmBlocking<float>::NR, C = 256, N = 32 * 32;
+  for_each_case([&](const Case& k, const std::string&, adapt3r::model::WeightStore& ws) {
+    std::vector<float> l1, out, l1_panels, out_panels;
+    run_case<float>(ws, k.type, "large", 128, 128, 1, l1, out);
+    for (int threads : {1, 2}) {
+      CAPTURE(threads);
+      adapt3r::ThreadPool pool(threads);
+      run_case<float>(ws, k.type, "large", 128, 128, 1, l1_panels, out_panels, &pool,
+                      FeatureLayout::panels);
+      CHECK(out_panels == out);
+      // Element (c, n) of the panels is at (n / P)·C·P + c·P + n % P (nn/feature_layout.hpp).
+      std::size_t moved = 0;
+      for (std::ptrdiff_t c = 0; c < C; ++c) {
+        for (std::ptrdiff_t n = 0; n < N; ++n) {
+          moved += l1_panels[static_cast<std::size_t>(n / P * C * P + c * P + n % P)] ==
+                   l1[static_cast<std::size_t>(c * N + n)];
+        }
+      }
+      CHECK(moved == l1.size());
+    }
+  });
+}
+
+TEST_CASE("backbone: features that fit no GEMM panel (36x44 in, 9x11 out) match PyTorch") {
+  CHECK_FALSE(adapt3r::nn::panels_fit<float>(9 * 11));  // so every activation stays planes
+  for_each_case([&](const Case& k, const std::string& name, adapt3r::model::WeightStore& ws) {
+    std::vector<float> l1, out;
+    run_case<float>(ws, k.type, "odd", 36, 44, 1, l1, out);
+    const double e = rel_error(out, tensor<float>(ws, "odd.fpn"));
+    MESSAGE(name << " float32 36x44 fpn max abs error / max abs: " << e);
+    CHECK(e <= 1e-5);
+  });
 }
 
 TEST_CASE("backbone: a checkpoint with a misshaped or missing tensor is rejected naming it") {

@@ -14,6 +14,7 @@
 #include "adapt3r/nn/attention.hpp"
 #include "adapt3r/nn/conv.hpp"
 #include "adapt3r/nn/embedding.hpp"
+#include "adapt3r/nn/feature_layout.hpp"
 #include "adapt3r/nn/linear.hpp"
 #include "adapt3r/nn/norms.hpp"
 #include "adapt3r/nn/softmax.hpp"
@@ -498,4 +499,118 @@ TEST_CASE_TEMPLATE(
   CHECK(in_place_cases >= 12);
   CHECK(multi_block_cases >= 3);
   MESSAGE("in place: ", in_place_cases, ", of which several K blocks: ", multi_block_cases);
+}
+
+namespace {
+// [C][N] planes ↔ panels of width P: element (c, n) at (n / P)·C·P + c·P + n % P, per image.
+template <class Scalar>
+std::vector<Scalar> planes_to_panels(const std::vector<Scalar>& x, Index batch, Index C, Index N,
+                                     Index P, bool back = false) {
+  std::vector<Scalar> y(x.size());
+  for (Index b = 0; b < batch; ++b) {
+    for (Index c = 0; c < C; ++c) {
+      for (Index n = 0; n < N; ++n) {
+        const auto planes = static_cast<std::size_t>(b * C * N + c * N + n),
+                   panels = static_cast<std::size_t>(b * C * N + n / P * C * P + c * P + n % P);
+        if (back) {
+          y[planes] = x[panels];
+        } else {
+          y[panels] = x[planes];
+        }
+      }
+    }
+  }
+  return y;
+}
+}  // namespace
+
+TEST_CASE_TEMPLATE(
+    "conv2d: inputs read as panels and outputs written as panels give the bits of planes", Scalar,
+    float, double) {
+  using nn::FeatureLayout;
+  const Index P = GemmBlocking<Scalar>::NR, KC = GemmBlocking<Scalar>::KC;
+  std::mt19937 rng(67);
+  std::uniform_int_distribution<int> pick(0, 1 << 20);
+  int panel_inputs = 0, in_place_outputs = 0;
+  for (int trial = 0; trial < 16; ++trial) {
+    CAPTURE(trial);
+    nn::Conv2dOptions o;
+    // Even trials: 1×1 convolutions (panels in and out), up to exactly KC input channels; odd
+    // trials: 3×3, 2×2-stride-2 (panels out only, in place or packed).
+    const bool pointwise = trial % 2 == 0;
+    o.in_channels =
+        trial % 4 == 0 ? KC - pick(rng) % 2 * (1 + pick(rng) % 200) : 1 + pick(rng) % 40;
+    o.out_channels = 1 + pick(rng) % 70;
+    if (!pointwise) {
+      const bool strided = trial % 4 == 3;
+      o.kernel_h = o.kernel_w = strided ? 2 : 3;
+      o.stride_h = o.stride_w = strided ? 2 : 1;
+      o.pad_h = o.pad_w = strided ? 0 : 1;
+    }
+    // An output of a whole number of panels: Wo = P or P/2, Ho even.
+    const Index Wo = pick(rng) % 2 ? P : P / 2, Ho = 2 * (1 + pick(rng) % 3);
+    const Index H = Ho * o.stride_h, W = Wo * o.stride_w, N = Ho * Wo, batch = 1 + trial % 3 / 2;
+    const auto x = rand_vec<Scalar>(static_cast<std::size_t>(batch * o.in_channels * H * W), rng);
+    const auto w = rand_vec<Scalar>(static_cast<std::size_t>(o.weight_size()), rng);
+    const auto b = rand_vec<Scalar>(static_cast<std::size_t>(o.out_channels), rng);
+    auto made = nn::Conv2d<Scalar>::create(cspan(w), cspan(b), o);
+    REQUIRE(made.ok());
+    const nn::Conv2d<Scalar>& conv = made.value();
+    REQUIRE(conv.writes_panels(H, W));
+    CHECK(conv.accepts_panels(H, W) == pointwise);
+    panel_inputs += conv.accepts_panels(H, W);
+    in_place_outputs += conv.reads_patches_in_place(H, W);
+    const auto y0 = rand_vec<Scalar>(static_cast<std::size_t>(batch * o.out_channels * N), rng);
+    for (const bool accumulate : {false, true}) {
+      CAPTURE(accumulate);
+      std::vector<Scalar> ref = y0, scratch(conv.scratch_count(H, W, 3));
+      conv.forward(x.data(), batch, H, W, ref.data(), span(scratch), nullptr, nn::Activation::relu,
+                   accumulate);
+      for (const FeatureLayout in : {FeatureLayout::planes, FeatureLayout::panels}) {
+        if (in == FeatureLayout::panels && !pointwise) continue;
+        for (const FeatureLayout out : {FeatureLayout::planes, FeatureLayout::panels}) {
+          for (int threads : {1, 3}) {
+            CAPTURE(static_cast<int>(in));
+            CAPTURE(static_cast<int>(out));
+            CAPTURE(threads);
+            ThreadPool pool(threads);
+            const bool pin = in == FeatureLayout::panels, pout = out == FeatureLayout::panels;
+            const auto xi = pin ? planes_to_panels(x, batch, o.in_channels, H * W, P) : x;
+            auto y = pout ? planes_to_panels(y0, batch, o.out_channels, N, P) : y0;
+            conv.forward(xi.data(), batch, H, W, y.data(), span(scratch), &pool,
+                         nn::Activation::relu, accumulate, in, out);
+            if (pout) y = planes_to_panels(y, batch, o.out_channels, N, P, /*back=*/true);
+            CHECK(std::memcmp(ref.data(), y.data(), y.size() * sizeof(Scalar)) == 0);
+          }
+        }
+      }
+    }
+  }
+  CHECK(panel_inputs == 8);
+  CHECK(in_place_outputs >= 4);
+}
+
+TEST_CASE_TEMPLATE("conv2d: panels are offered only where their layout holds", Scalar, float,
+                   double) {
+  const Index P = GemmBlocking<Scalar>::NR, KC = GemmBlocking<Scalar>::KC;
+  const auto make = [](Index in, Index out, Index k, Index groups) {
+    nn::Conv2dOptions o;
+    o.in_channels = in;
+    o.out_channels = out;
+    o.kernel_h = o.kernel_w = k;
+    o.pad_h = o.pad_w = k / 2;
+    o.groups = groups;
+    const std::vector<Scalar> w(static_cast<std::size_t>(o.weight_size()), Scalar(0));
+    auto c = nn::Conv2d<Scalar>::create(cspan(w), {}, o);
+    REQUIRE(c.ok());
+    return std::move(c).value();
+  };
+  CHECK(make(KC, 8, 1, 1).accepts_panels(2, P));
+  CHECK_FALSE(make(KC + 1, 8, 1, 1).accepts_panels(2, P));  // more than one K block
+  CHECK_FALSE(make(8, 8, 3, 1).accepts_panels(2, P));       // patches, not a plain matrix
+  CHECK_FALSE(make(8, 8, 1, 2).accepts_panels(2, P));       // groups interleave channels
+  CHECK_FALSE(make(8, 8, 1, 1).accepts_panels(3, P / 2 + 1));
+  CHECK(make(8, 8, 3, 1).writes_panels(2, P));
+  CHECK_FALSE(make(8, 8, 3, 1).writes_panels(1, P / 2));
+  CHECK_FALSE(make(8, 8, 3, 2).writes_panels(2, P));
 }

@@ -20,6 +20,7 @@
 #include "adapt3r/model/torch_modules.hpp"
 #include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/nn/conv.hpp"
+#include "adapt3r/nn/feature_layout.hpp"
 
 namespace adapt3r::backbone {
 
@@ -43,6 +44,10 @@ class FeaturePyramid {
 
   [[nodiscard]] std::ptrdiff_t in_channels() const noexcept { return in_; }
   [[nodiscard]] std::ptrdiff_t out_channels() const noexcept { return hidden_; }
+  /// Returns whether forward() reads an h×w input stored as panels (in_channels ≤ GEMM's KC).
+  [[nodiscard]] bool accepts_panels(std::ptrdiff_t h, std::ptrdiff_t w) const noexcept {
+    return inner_.accepts_panels(h, w);
+  }
 
   /// Returns the workspace forward() needs for h×w inputs on `threads` participants.
   [[nodiscard]] WorkspaceSize workspace_size(std::ptrdiff_t h, std::ptrdiff_t w,
@@ -54,10 +59,12 @@ class FeaturePyramid {
     return s;
   }
 
-  /// out[hidden, h, w] = layer(inner(x[in, h, w])). @pre workspace holds workspace_size(h, w,
-  /// threads). No allocation, no exception.
+  /// out[hidden, h, w] = layer(inner(x[in, h, w])), x stored as `layout` (out as planes).
+  /// @pre workspace holds workspace_size(h, w, threads); panels only where
+  /// accepts_panels(h, w). No allocation, no exception.
   void forward(const Scalar* x, std::ptrdiff_t h, std::ptrdiff_t w, Scalar* out,
-               Span<std::byte> workspace, ThreadPool* pool = nullptr) const noexcept {
+               Span<std::byte> workspace, ThreadPool* pool = nullptr,
+               nn::FeatureLayout layout = nn::FeatureLayout::planes) const noexcept {
     ADAPT3R_ASSERT(workspace.size() >= workspace_size(h, w, pool ? pool->threads() : 1).bytes(),
                    "FeaturePyramid::forward: workspace smaller than workspace_size()");
     Arena arena(workspace);
@@ -65,7 +72,7 @@ class FeaturePyramid {
     Span<Scalar> scratch = arena.allocate<Scalar>(
         std::max(inner_.scratch_count(h, w, threads), layer_.scratch_count(h, w, threads)));
     Scalar* mid = arena.allocate<Scalar>(to_size(hidden_ * h * w)).data();
-    inner_.forward(x, 1, h, w, mid, scratch, pool);
+    inner_.forward(x, 1, h, w, mid, scratch, pool, nn::Activation::none, false, layout);
     layer_.forward(mid, 1, h, w, out, scratch, pool);
   }
 

@@ -15,7 +15,9 @@
 //                     compute the same block.
 // BatchNorm uses the checkpoint's running statistics (neither CLIP's nor torchvision's defaults:
 // encoder.md §3.4, configs.md §4.1) and is folded into the preceding convolution at load; the
-// shortcut add and the final ReLU are fused into conv3's GEMM epilogue. Weights are read under the
+// shortcut add and the final ReLU are fused into conv3's GEMM epilogue. Where H/4·W/4 fits
+// panels (nn/feature_layout.hpp), each block's conv2 → conv3 activation is stored as panels, and so
+// is the output if the caller asks: the 1×1 convolutions that read them need no packing. Weights are read under the
 // authors' names (`<prefix>conv1.weight`, `<prefix>layer1.0.downsample.1.running_var`, ...);
 // layers 2–4, CLIP's attention pool and torchvision's fc are marked as ignored.
 //
@@ -36,6 +38,7 @@
 #include "adapt3r/model/torch_modules.hpp"
 #include "adapt3r/model/weight_store.hpp"
 #include "adapt3r/nn/conv.hpp"
+#include "adapt3r/nn/feature_layout.hpp"
 #include "adapt3r/nn/pooling.hpp"
 
 namespace adapt3r::backbone {
@@ -158,12 +161,17 @@ class ResNetLayer1 {
     return s;
   }
 
-  /// out[256, H/4, W/4] = layer1(stem(x[3, H, W])). @pre H, W multiples of 4, ≥ 8; `workspace` holds
+  /// out[256, H/4, W/4] = layer1(stem(x[3, H, W])), stored as `layout` (FeaturePyramid reads
+  /// panels without packing them); the values do not depend on it.
+  /// @pre H, W multiples of 4, ≥ 8; panels only if nn::panels_fit(H/4·W/4); `workspace` holds
   /// workspace_size(H, W, threads). No allocation, no exception.
   void forward(const Scalar* x, std::ptrdiff_t H, std::ptrdiff_t W, Scalar* out,
-               Span<std::byte> workspace, ThreadPool* pool = nullptr) const noexcept {
+               Span<std::byte> workspace, ThreadPool* pool = nullptr,
+               nn::FeatureLayout layout = nn::FeatureLayout::planes) const noexcept {
     ADAPT3R_ASSERT(H % 4 == 0 && W % 4 == 0 && H >= 8 && W >= 8,
                    "ResNetLayer1::forward: H and W must be multiples of 4, at least 8");
+    ADAPT3R_ASSERT(layout == nn::FeatureLayout::planes || nn::panels_fit<Scalar>((H / 4) * (W / 4)),
+                   "ResNetLayer1::forward: H/4 x W/4 does not fit panels");
     ADAPT3R_ASSERT(workspace.size() >= workspace_size(H, W, pool ? pool->threads() : 1).bytes(),
                    "ResNetLayer1::forward: workspace smaller than workspace_size()");
     Arena arena(workspace);
@@ -180,13 +188,13 @@ class ResNetLayer1 {
       stem_[2].forward(s2, 1, d.h2, d.w2, s3, scratch, pool, nn::Activation::relu);
       Scalar* pooled = arena.allocate<Scalar>(64 * n4).data();
       nn::avg_pool2d<Scalar>(s3, 64, d.h2, d.w2, nn::Pool2dOptions{2, 2, 0}, pooled, pool);
-      run_layer1(pooled, d, out, arena, scratch, pool);
+      run_layer1(pooled, d, out, layout, arena, scratch, pool);
     } else {
       Scalar* s1 = arena.allocate<Scalar>(64 * n2).data();
       stem_[0].forward(x, 1, H, W, s1, scratch, pool, nn::Activation::relu);
       Scalar* pooled = arena.allocate<Scalar>(64 * n4).data();
       nn::max_pool2d<Scalar>(s1, 64, d.h2, d.w2, nn::Pool2dOptions{3, 2, 1}, pooled);
-      run_layer1(pooled, d, out, arena, scratch, pool);
+      run_layer1(pooled, d, out, layout, arena, scratch, pool);
     }
   }
 
@@ -215,23 +223,32 @@ class ResNetLayer1 {
     return {H / 2, W / 2, H / 4, W / 4};
   }
 
-  void run_layer1(const Scalar* pooled, const Dims& d, Scalar* out, Arena& arena,
-                  Span<Scalar> scratch, ThreadPool* pool) const noexcept {
+  void run_layer1(const Scalar* pooled, const Dims& d, Scalar* out, nn::FeatureLayout out_layout,
+                  Arena& arena, Span<Scalar> scratch, ThreadPool* pool) const noexcept {
+    using nn::Activation;
+    using nn::FeatureLayout;
     const auto n4 = to_size(d.h4 * d.w4);
+    const FeatureLayout mid = nn::fastest_layout<Scalar>(d.h4 * d.w4);
     Scalar* a = arena.allocate<Scalar>(64 * n4).data();
     Scalar* b = arena.allocate<Scalar>(64 * n4).data();
     // Every block's output lands in `out`: block 0's shortcut (the downsample) is written there
     // first; later blocks' shortcut is `out` itself, and conv3 accumulates onto it in place
     // (its input is `b`, so nothing it reads is overwritten).
     const Scalar* in = pooled;
+    FeatureLayout in_layout = FeatureLayout::planes;
     for (int i = 0; i < n_blocks_; ++i) {
       const Block& blk = blocks_[i];
-      blk.conv1.forward(in, 1, d.h4, d.w4, a, scratch, pool, nn::Activation::relu);
-      blk.conv2.forward(a, 1, d.h4, d.w4, b, scratch, pool, nn::Activation::relu);
-      if (i == 0) downsample_.forward(in, 1, d.h4, d.w4, out, scratch, pool, nn::Activation::none);
-      blk.conv3.forward(b, 1, d.h4, d.w4, out, scratch, pool, nn::Activation::relu,
-                        /*accumulate=*/true);
+      blk.conv1.forward(in, 1, d.h4, d.w4, a, scratch, pool, Activation::relu, false, in_layout);
+      blk.conv2.forward(a, 1, d.h4, d.w4, b, scratch, pool, Activation::relu, false,
+                        FeatureLayout::planes, mid);
+      if (i == 0) {
+        downsample_.forward(in, 1, d.h4, d.w4, out, scratch, pool, Activation::none, false,
+                            FeatureLayout::planes, out_layout);
+      }
+      blk.conv3.forward(b, 1, d.h4, d.w4, out, scratch, pool, Activation::relu,
+                        /*accumulate=*/true, mid, out_layout);
       in = out;
+      in_layout = out_layout;
     }
   }
 

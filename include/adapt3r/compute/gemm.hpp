@@ -445,7 +445,7 @@ inline constexpr gidx kTileOrderMaxK = 1024;
 /// threads (stem.conv3 one thread 770 -> 740 µs from the order, -> 710 with the register store).
 template <class Scalar, int NR, class AOp, class View>
 void gemm_region_tile_order(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a,
-                            const View& view, gidx* row_offset, Scalar* C, gidx ldc,
+                            const View& view, gidx* row_offset, Scalar* C, gidx ldc, gidx cps,
                             const GemmEpilogue<Scalar>& epi, Scalar* sa) noexcept {
   using B = GemmBlocking<Scalar>;
   constexpr int MR = AOp::width;
@@ -464,7 +464,7 @@ void gemm_region_tile_order(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AO
         const Scalar* panel = view.panel(jc + jr);
         for (gidx ir = 0; ir < mc; ir += MR) {
           const int rows = static_cast<int>(std::min<gidx>(MR, mc - ir));
-          Scalar* ctile = C + (ic + ir) * ldc + jc + jr;
+          Scalar* ctile = C + (ic + ir) * ldc + (jc + jr) / NR * cps;
           for (gidx pc = 0; pc < K; pc += B::KC) {
             const gidx kc = std::min<gidx>(B::KC, K - pc);
             const Scalar* apanel = a.block(sa, pc, kc, ic, mc) + (ir / MR) * kc * MR;
@@ -480,8 +480,10 @@ void gemm_region_tile_order(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AO
 #if defined(__GNUC__) || defined(__clang__)
               if (out.c != nullptr) return;
 #endif
-              store_tile<Scalar, T, NR>(ctile, ldc, rows, cols, buf, first, last, epi, ic + ir,
-                                        jc + jr);
+              // rows <= T here; min() says so to GCC 12, whose -Warray-bounds otherwise flags
+              // the MR/2-row buffer with the MR-row tile's bound.
+              store_tile<Scalar, T, NR>(ctile, ldc, std::min(rows, T), cols, buf, first, last, epi,
+                                        ic + ir, jc + jr);
             };
             if (H < MR && rows <= H) {
               tile(std::integral_constant<int, H>{}, acc_half);
@@ -496,10 +498,11 @@ void gemm_region_tile_order(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AO
 }
 
 /// Computes the C block [m0, m1) × [n0, n1). m0 and n0 must be multiples of MR and the B
-/// operand's panel width.
+/// operand's panel width NR. C's element (m, n) is at C[m·ldc + (n / NR)·cps + n % NR]: cps = NR
+/// is row-major, ldc = NR with cps = NR·rows is C in column panels (gemm_run's c_panel_stride).
 template <class Scalar, class AOp, class BOp>
 void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const BOp& b, Scalar* C,
-                 gidx ldc, const GemmEpilogue<Scalar>& epi, Scalar* scratch) noexcept {
+                 gidx ldc, gidx cps, const GemmEpilogue<Scalar>& epi, Scalar* scratch) noexcept {
   using B = GemmBlocking<Scalar>;
   // The A operand's panel height: B::MR, or B::MR / 2 for products of at most that many rows
   // (with_short_rows); the per-element sums do not depend on it.
@@ -519,7 +522,8 @@ void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const
   const auto& view = bind_region(b, sb, n0, n1);
   if constexpr (BOp::row_addressed && !AOp::needs_scratch) {
     if (K <= kTileOrderMaxK) {
-      gemm_region_tile_order<Scalar, NR>(m0, m1, n0, n1, K, a, view, row_offset, C, ldc, epi, sa);
+      gemm_region_tile_order<Scalar, NR>(m0, m1, n0, n1, K, a, view, row_offset, C, ldc, cps, epi,
+                                         sa);
       return;
     }
   }
@@ -542,7 +546,7 @@ void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const
           for (gidx ir = 0; ir < mc; ir += MR) {
             const int rows = static_cast<int>(std::min<gidx>(MR, mc - ir));
             const Scalar* apanel = ap + (ir / MR) * kc * MR;
-            Scalar* ctile = C + (ic + ir) * ldc + jc + jr;
+            Scalar* ctile = C + (ic + ir) * ldc + (jc + jr) / NR * cps;
             // Full tiles are stored from registers, through store_tile's arithmetic, when B is
             // prepacked (activations times weights: the round trip through acc cost the pooling
             // MLP 5 % on one thread and 15 % on two) or K is short (one thread: stem.conv1's
@@ -573,17 +577,18 @@ void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const
   }
 }
 
-/// C = epilogue(0) for an empty reduction (K == 0).
+/// C = epilogue(0) for an empty reduction (K == 0), C addressed as in gemm_region.
 template <class Scalar>
-void gemm_empty_reduction(gidx M, gidx N, Scalar* C, gidx ldc,
+void gemm_empty_reduction(gidx M, gidx N, Scalar* C, gidx ldc, gidx NR, gidx cps,
                           const GemmEpilogue<Scalar>& epi) noexcept {
   for (gidx m = 0; m < M; ++m) {
     for (gidx n = 0; n < N; ++n) {
-      Scalar v = epi.accumulate ? C[m * ldc + n] : Scalar(0);
+      Scalar& c = C[m * ldc + n / NR * cps + n % NR];
+      Scalar v = epi.accumulate ? c : Scalar(0);
       if (epi.row_bias) v = v + epi.row_bias[m];
       if (epi.col_bias) v = v + epi.col_bias[n];
       if (epi.activation == GemmActivation::relu) v = v > Scalar(0) ? v : Scalar(0);
-      C[m * ldc + n] = v;
+      c = v;
     }
   }
 }
@@ -597,16 +602,22 @@ inline constexpr gidx kGemmParallelMinMacs = gidx(1) << 19;
 /// and runs gemm_region on each. Any operand type with `block()`, `needs_scratch` and
 /// `row_addressed` works (the convolutions pass an implicit im2col operand); a row-addressed B
 /// has `bind()` and `scratch_count()` instead of `block()`.
+/// `c_panel_stride` 0: C is row-major with leading dimension ldc. Otherwise C is stored in column
+/// panels of B's panel width W (ldc = W): element (m, n) at C[(n / W)·c_panel_stride + m·W + n % W],
+/// the layout a PrepackedOperand of that width reads (nn::FeatureLayout::panels).
 template <class Scalar, class AOp, class BOp>
 void gemm_run(gidx M, gidx N, gidx K, const AOp& a, const BOp& b, Scalar* C, gidx ldc,
-              const GemmEpilogue<Scalar>& epi, Span<Scalar> scratch, ThreadPool* pool) noexcept {
-  if (M <= 0 || N <= 0) return;
-  if (K <= 0) {
-    gemm_empty_reduction(M, N, C, ldc, epi);
-    return;
-  }
+              const GemmEpilogue<Scalar>& epi, Span<Scalar> scratch, ThreadPool* pool,
+              gidx c_panel_stride = 0) noexcept {
   constexpr gidx NR = BOp::width;
   constexpr gidx MR = AOp::width;
+  ADAPT3R_ASSERT(c_panel_stride == 0 || ldc == NR, "gemm: column panels need ldc == panel width");
+  const gidx cps = c_panel_stride == 0 ? NR : c_panel_stride;
+  if (M <= 0 || N <= 0) return;
+  if (K <= 0) {
+    gemm_empty_reduction(M, N, C, ldc, NR, cps, epi);
+    return;
+  }
   const gidx pm = (M + MR - 1) / MR, pn = (N + NR - 1) / NR;
   const bool split_n = pn >= pm;
   const gidx tiles = split_n ? pn : pm;
@@ -625,9 +636,9 @@ void gemm_run(gidx M, gidx N, gidx K, const AOp& a, const BOp& b, Scalar* C, gid
       Scalar* s = scratch.data() + per * p;
       const gidx a0 = static_cast<gidx>(t0), a1 = static_cast<gidx>(t1);
       if (split_n) {
-        gemm_region(0, M, a0 * NR, std::min<gidx>(N, a1 * NR), K, a, b, C, ldc, epi, s);
+        gemm_region(0, M, a0 * NR, std::min<gidx>(N, a1 * NR), K, a, b, C, ldc, cps, epi, s);
       } else {
-        gemm_region(a0 * MR, std::min<gidx>(M, a1 * MR), 0, N, K, a, b, C, ldc, epi, s);
+        gemm_region(a0 * MR, std::min<gidx>(M, a1 * MR), 0, N, K, a, b, C, ldc, cps, epi, s);
       }
     }
   };

@@ -42,6 +42,7 @@
 #include "adapt3r/geometry/rigid_transform.hpp"
 #include "adapt3r/model/config_reader.hpp"
 #include "adapt3r/model/weight_store.hpp"
+#include "adapt3r/nn/feature_layout.hpp"
 #include "adapt3r/observation/observation.hpp"
 #include "adapt3r/sampling/farthest_point_sampler.hpp"
 
@@ -552,6 +553,10 @@ class Adapt3REncoder {
     const EncoderConfig& c = cfg_;
     const Index H = c.height, W = c.width, hw = c.feature_height() * c.feature_width();
     const auto n = [](Index v) { return to_size(v); };
+    // layer1 → FPN as panels where they fit: the FPN's 1×1 then reads them without packing.
+    const nn::FeatureLayout l1_layout = fpn_.accepts_panels(c.feature_height(), c.feature_width())
+                                            ? nn::FeatureLayout::panels
+                                            : nn::FeatureLayout::planes;
     const auto one = [&](Index cam, Index buf, ThreadPool* p) noexcept {
       Scalar* image = w.image_.data() + buf * 3 * H * W;
       Scalar* l1 = w.layer1_.data() + buf * backbone::ResNetLayer1<Scalar>::out_channels * hw;
@@ -561,9 +566,9 @@ class Adapt3REncoder {
           opt_.rgb_division);
       const Span<std::byte> scratch =
           w.scratch_.subspan(n(buf) * w.camera_scratch_bytes_, w.camera_scratch_bytes_);
-      backbone_.forward(image, H, W, l1, scratch, p);
+      backbone_.forward(image, H, W, l1, scratch, p, l1_layout);
       fpn_.forward(l1, c.feature_height(), c.feature_width(),
-                   w.fpn_.data() + cam * c.hidden_dim * hw, scratch, p);
+                   w.fpn_.data() + cam * c.hidden_dim * hw, scratch, p, l1_layout);
     };
     if (w.camera_parallel_) {
       pool->for_each_task(n(c.n_cam()), [&](std::size_t cam) {

@@ -4,7 +4,8 @@
 // Conv2d and Conv1d run as GEMMs: y_g[Cout_g, Ho·Wo] = W_g[Cout_g, Cin_g·kh·kw] · patches, with
 // the weights packed once at load and the patch matrix packed on the fly from the image
 // (implicit im2col, nn/detail/im2col.hpp): no im2col buffer. 1×1 stride-1 convolutions read
-// the image directly as the B operand. The bias, an optional ReLU and an optional residual
+// the image directly as the B operand, packed on the fly from planes or in place from panels
+// (nn/feature_layout.hpp); any convolution can write its output as panels. The bias, an optional ReLU and an optional residual
 // (accumulate into y) are fused into the GEMM's epilogue, so a CLIP bottleneck's
 // relu(bn3(conv3(x)) + identity) is one call with BatchNorm folded at load.
 #pragma once
@@ -20,6 +21,7 @@
 #include "adapt3r/core/span.hpp"
 #include "adapt3r/nn/activations.hpp"
 #include "adapt3r/nn/detail/im2col.hpp"
+#include "adapt3r/nn/feature_layout.hpp"
 #include "adapt3r/nn/norms.hpp"
 
 namespace adapt3r::nn {
@@ -125,17 +127,41 @@ class Conv2d {
     return reads_in_place(planes(H, W));
   }
 
-  /// y[batch, out, Ho, Wo] = act(conv(x[batch, in, H, W]) + bias (+ y if accumulate)).
-  /// ReLU is fused; other activations run as a second pass over y.
-  /// @pre y does not alias x; scratch.size() >= scratch_count(H, W, threads). No allocation.
+  /// Returns whether forward() accepts an H×W input stored as panels: a 1×1 stride-1 unpadded
+  /// ungrouped convolution of at most GemmBlocking::KC input channels, and panels_fit(H·W).
+  [[nodiscard]] bool accepts_panels(std::ptrdiff_t H, std::ptrdiff_t W) const noexcept {
+    return is_pointwise() && opt_.groups == 1 && opt_.in_channels <= GemmBlocking<Scalar>::KC &&
+           panels_fit<Scalar>(H * W);
+  }
+  /// Returns whether forward() can write the output of an H×W input as panels: an ungrouped
+  /// convolution with panels_fit(Ho·Wo).
+  [[nodiscard]] bool writes_panels(std::ptrdiff_t H, std::ptrdiff_t W) const noexcept {
+    return opt_.groups == 1 && panels_fit<Scalar>(opt_.out_h(H) * opt_.out_w(W));
+  }
+
+  /// y[batch, out, Ho, Wo] = act(conv(x[batch, in, H, W]) + bias (+ y if accumulate)), x and y
+  /// stored in the given layouts (each image of a batch on its own). ReLU is fused; other
+  /// activations run as a second pass over y. The values do not depend on the layouts.
+  /// @pre y does not alias x; scratch.size() >= scratch_count(H, W, threads); panels only where
+  /// accepts_panels() / writes_panels() say. No allocation.
   void forward(const Scalar* x, std::ptrdiff_t batch, std::ptrdiff_t H, std::ptrdiff_t W, Scalar* y,
                Span<Scalar> scratch, ThreadPool* pool = nullptr, Activation act = Activation::none,
-               bool accumulate = false) const noexcept {
+               bool accumulate = false, FeatureLayout in_layout = FeatureLayout::planes,
+               FeatureLayout out_layout = FeatureLayout::planes) const noexcept {
     using B = GemmBlocking<Scalar>;
     const std::ptrdiff_t groups = opt_.groups, cin_g = opt_.in_channels / groups,
                          cout_g = opt_.out_channels / groups;
     const std::ptrdiff_t Ho = opt_.out_h(H), Wo = opt_.out_w(W), K = depth();
     ADAPT3R_ASSERT(Ho >= 1 && Wo >= 1, "nn::Conv2d::forward: input smaller than the kernel");
+    const bool panels_in = in_layout == FeatureLayout::panels,
+               panels_out = out_layout == FeatureLayout::panels;
+    ADAPT3R_ASSERT(!panels_in || accepts_panels(H, W),
+                   "nn::Conv2d::forward: this convolution cannot read its input as panels");
+    ADAPT3R_ASSERT(!panels_out || writes_panels(H, W),
+                   "nn::Conv2d::forward: this convolution cannot write its output as panels");
+    // Panels: ldc is the panel width and panel p of y starts at p·cout·NR (gemm_run).
+    const std::ptrdiff_t ldc = panels_out ? B::NR : Ho * Wo,
+                         c_panel_stride = panels_out ? cout_g * B::NR : 0;
     GemmEpilogue<Scalar> epi;
     epi.accumulate = accumulate;
     epi.activation = act == Activation::relu ? GemmActivation::relu : GemmActivation::none;
@@ -151,15 +177,20 @@ class Conv2d {
         const auto a = adapt3r::detail::prepacked<Scalar, B::MR>(groups_[to_size(gi)]);
         adapt3r::detail::with_panel_width<Scalar>(Ho * Wo, [&](auto width) {
           constexpr int R = decltype(width)::value;
-          if (in_place) {
-            const detail::PhasePlanesOperand<Scalar, R> bop{xg, geo};
-            adapt3r::detail::gemm_run(cout_g, Ho * Wo, K, a, bop, yg, Ho * Wo, epi, scratch, pool);
+          const auto run = [&](const auto& bop) {
+            adapt3r::detail::gemm_run(cout_g, Ho * Wo, K, a, bop, yg, ldc, epi, scratch, pool,
+                                      c_panel_stride);
+          };
+          if (panels_in) {
+            // panels_fit makes H·W >= NR, so the width is NR; K <= KC makes the panels one
+            // K block, as a PackedMatrix's.
+            if constexpr (R == B::NR) run(adapt3r::detail::PrepackedOperand<Scalar, R>{xg, H * W});
+          } else if (in_place) {
+            run(detail::PhasePlanesOperand<Scalar, R>{xg, geo});
           } else if (is_pointwise()) {
-            const adapt3r::detail::StridedOperand<Scalar, R> bop{xg, 1, H * W, H * W};
-            adapt3r::detail::gemm_run(cout_g, Ho * Wo, K, a, bop, yg, Ho * Wo, epi, scratch, pool);
+            run(adapt3r::detail::StridedOperand<Scalar, R>{xg, 1, H * W, H * W});
           } else {
-            const detail::Im2colOperand<Scalar, R> bop{xg, geo};
-            adapt3r::detail::gemm_run(cout_g, Ho * Wo, K, a, bop, yg, Ho * Wo, epi, scratch, pool);
+            run(detail::Im2colOperand<Scalar, R>{xg, geo});
           }
         });
       }
