@@ -438,11 +438,14 @@ std::size_t gemm_participant_scratch(const BOp& b, gidx M, gidx N, gidx K) noexc
 inline constexpr gidx kTileOrderMaxK = 1024;
 
 /// gemm_region for a prepacked A and a row-addressed B (convolution patches read in place) with
-/// K <= kTileOrderMaxK: each tile runs its K blocks back to back, so its C stays in L1 between
-/// them, where the block-outer order writes and re-reads all of C once per K block. Every
-/// element sees the same block sums, combined in the same order, so the bits are the same.
-/// Full tiles are stored from registers: in this order that measured faster on one and on two
-/// threads (stem.conv3 one thread 770 -> 740 µs from the order, -> 710 with the register store).
+/// K <= kTileOrderMaxK: each column panel runs its K blocks back to back over its MC rows of
+/// tiles, so their C (≤ 16 KB) stays in L1 between blocks, where the block-outer order writes
+/// and re-reads all of C once per K block; and the panel's block of B (≤ 32 KB) stays in L1
+/// across the row tiles (tile after tile, each running all of K, read all of B from L2 per
+/// tile: layer1 3×3 360 -> 356 µs, fpn 3×3 327 -> 318 on one thread). Every element sees the
+/// same block sums, combined in the same order, so the bits are the same. Full tiles are stored
+/// from registers: in this order that measured faster on one and on two threads (stem.conv3 one
+/// thread 770 -> 740 µs from the order, -> 710 with the register store).
 template <class Scalar, int NR, class AOp, class View>
 void gemm_region_tile_order(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a,
                             const View& view, gidx* row_offset, Scalar* C, gidx ldc, gidx cps,
@@ -462,13 +465,13 @@ void gemm_region_tile_order(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AO
       for (gidx jr = 0; jr < nc; jr += NR) {
         const int cols = static_cast<int>(std::min<gidx>(NR, nc - jr));
         const Scalar* panel = view.panel(jc + jr);
-        for (gidx ir = 0; ir < mc; ir += MR) {
-          const int rows = static_cast<int>(std::min<gidx>(MR, mc - ir));
-          Scalar* ctile = C + (ic + ir) * ldc + (jc + jr) / NR * cps;
-          for (gidx pc = 0; pc < K; pc += B::KC) {
-            const gidx kc = std::min<gidx>(B::KC, K - pc);
+        for (gidx pc = 0; pc < K; pc += B::KC) {
+          const gidx kc = std::min<gidx>(B::KC, K - pc);
+          const bool first = pc == 0, last = pc + kc == K;
+          for (gidx ir = 0; ir < mc; ir += MR) {
+            const int rows = static_cast<int>(std::min<gidx>(MR, mc - ir));
+            Scalar* ctile = C + (ic + ir) * ldc + (jc + jr) / NR * cps;
             const Scalar* apanel = a.block(sa, pc, kc, ic, mc) + (ir / MR) * kc * MR;
-            const bool first = pc == 0, last = pc + kc == K;
             // One tile of `height` rows through `buf`: full tiles from registers, others via buf.
             const auto tile = [&](auto height, auto& buf) {
               constexpr int T = decltype(height)::value;
