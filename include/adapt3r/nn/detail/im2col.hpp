@@ -99,6 +99,9 @@ struct PhasePlanes {
             for (gidx j = 0; j < j_lo; ++j) di[j] = Scalar(0);
             if (sw == 1) {
               std::memcpy(di + j_lo, s + j_lo, to_size(j_hi - j_lo) * sizeof(Scalar));
+            } else if (sw == 2) {  // a constant stride vectorises (stem.conv1: 2 values per
+              // iteration with the stride a variable, a fifth of the layer's time)
+              for (gidx j = j_lo; j < j_hi; ++j) di[j] = s[j * 2];
             } else {
               for (gidx j = j_lo; j < j_hi; ++j) di[j] = s[j * sw];
             }
