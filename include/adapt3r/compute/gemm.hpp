@@ -317,6 +317,9 @@ inline void micro_kernel(gidx kc, const Scalar* ADAPT3R_RESTRICT a, const Rows& 
 #  pragma GCC unroll 8
     for (int v = 0; v < NV; ++v) c[i][v] = V{};
   }
+  // Four k per iteration (the same operations per accumulator, in the same order): the ACT and
+  // BAKU heads 12 % faster, the backbone's convolutions about 1 %.
+#  pragma GCC unroll 4
   for (gidx k = 0; k < kc; ++k) {
     V bv[NV];
     const Scalar* bk = row(k);
