@@ -100,7 +100,10 @@ def main():
     peak = gemm_peak(build)
     torch_runs = {kind: peer_torch.run(__file__, [kind]) for kind in KINDS}
     report.header(best_gemm=peak)
-    names = {0: "stem+layer1", 1: "FPN", 2: "norm+stem+layer1+FPN"}
+    names = {0: "stem+layer1", 1: "FPN", 2: "stem+layer1+FPN"}
+    # torch's stage 2 runs both modules on a float image, as bench_backbone's stage 3 does
+    # (its stage 2 also normalises the u8 image, the encoder's work).
+    our_stage = {0: 0, 1: 1, 2: 3}
     headers = (["stage", "adapt3r 1 thr ms", "adapt3r 2 thr ms"] + peer_torch.time_headers("ms")
                + ["speed-up (torch best / adapt3r best)", "adapt3r GFLOP/s (1, 2 thr)", "of FMA peak (1, 2 thr)",
                   "of best GEMM measured (1, 2 thr)"])
@@ -108,7 +111,7 @@ def main():
         m = macs(kind)
         rows = []
         for stage in (0, 1, 2):
-            o = {t: ours[(kind, stage, t)] for t in (1, 2)}
+            o = {t: ours[(kind, our_stage[stage], t)] for t in (1, 2)}
             _, best_t = peer_torch.best(torch_runs[kind], lambda r: r[str(stage)])
             gf = {t: 2 * m[stage] / (o[t] * 1e-3) / 1e9 for t in (1, 2)}
             rows.append([names[stage], f"{o[1]:.3f}", f"{o[2]:.3f}"]

@@ -36,8 +36,8 @@ ROOT = os.path.dirname(HERE)
 STAGES = [
     ("stem_layer1", "CLIP RN50 stem + layer1, 128² camera", "backbone/bench_backbone", "BM_backbone/stage:0/threads:{t}/kind:0"),
     ("fpn", "FPN 256 → 60 at 32²", "backbone/bench_backbone", "BM_backbone/stage:1/threads:{t}/kind:0"),
-    ("backbone_fpn", "stem + layer1 + FPN (ours also normalises the u8 image)", "backbone/bench_backbone",
-     "BM_backbone/stage:2/threads:{t}/kind:0"),
+    ("backbone_fpn", "stem + layer1 + FPN from the CLIP-normalised image", "backbone/bench_backbone",
+     "BM_backbone/stage:3/threads:{t}/kind:0"),
     ("pooling", "attention pooling 512 × 180 → 256, 4 heads", "encoder/bench_pooling", "BM_pooling_reference<float>/{t}"),
     ("act_c10", "ACT head, chunk 10", "heads/bench_heads", "BM_act_c10/threads:{t}"),
     ("baku_c15", "BAKU head, chunk 15", "heads/bench_heads", "BM_baku_c15/threads:{t}"),

@@ -48,7 +48,8 @@ const Backbone& backbone(int kind) {
   return b[kind];
 }
 
-// stage: 0 = stem + layer1, 1 = FPN, 2 = normalisation + stem + layer1 + FPN.
+// stage: 0 = stem + layer1, 1 = FPN, 2 = normalisation + stem + layer1 + FPN (the encoder's
+// work per camera), 3 = stem + layer1 + FPN from the normalised image (the ORT graph's work).
 void BM_backbone(benchmark::State& state) {
   const int stage = static_cast<int>(state.range(0));
   const int threads = static_cast<int>(state.range(1));
@@ -70,7 +71,7 @@ void BM_backbone(benchmark::State& state) {
   const auto& norm = adapt3r::backbone::input_normalization(b.resnet.type());
   // The whole stage hands layer1 to the FPN as the encoder does (panels where they fit); either
   // stage alone takes or gives planes, what a caller of one module gets.
-  const adapt3r::nn::FeatureLayout l1_layout = stage == 2 && b.fpn.accepts_panels(h, w)
+  const adapt3r::nn::FeatureLayout l1_layout = stage >= 2 && b.fpn.accepts_panels(h, w)
                                                    ? adapt3r::nn::FeatureLayout::panels
                                                    : adapt3r::nn::FeatureLayout::planes;
   for (auto _ : state) {
@@ -95,6 +96,6 @@ void BM_backbone(benchmark::State& state) {
 
 BENCHMARK(BM_backbone)
     ->ArgNames({"stage", "threads", "kind"})
-    ->ArgsProduct({{0, 1, 2}, {1, 2}, {0, 1, 2}})
+    ->ArgsProduct({{0, 1, 2, 3}, {1, 2}, {0, 1, 2}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
