@@ -502,20 +502,45 @@ TEST_CASE_TEMPLATE(
 }
 
 namespace {
-// [C][N] planes ↔ panels of width P: element (c, n) at (n / P)·C·P + c·P + n % P, per image.
+// A batch of [C, H, W] planes in another layout, and back (`back`), with the index maps written
+// out here: panels of width P put (c, n) at (n / P)·C·P + c·P + n % P, padded puts (c, y, x) at
+// c·(H + 2)·(W + 2) + (y + 1)·(W + 2) + x + 1 (a border of `fill`, which `back` checks is 0).
 template <class Scalar>
-std::vector<Scalar> planes_to_panels(const std::vector<Scalar>& x, Index batch, Index C, Index N,
-                                     Index P, bool back = false) {
-  std::vector<Scalar> y(x.size());
+std::vector<Scalar> relayout(const std::vector<Scalar>& x, nn::FeatureLayout layout, Index batch,
+                             Index C, Index H, Index W, bool back = false,
+                             Scalar fill = Scalar(0)) {
+  const Index P = GemmBlocking<Scalar>::NR, N = H * W;
+  const Index image = layout == nn::FeatureLayout::padded ? C * (H + 2) * (W + 2) : C * N;
+  std::vector<Scalar> y(static_cast<std::size_t>(back ? batch * C * N : batch * image), fill);
+  if (back && layout == nn::FeatureLayout::padded) {
+    Index border_nonzero = 0;
+    for (Index b = 0; b < batch; ++b) {
+      for (Index c = 0; c < C; ++c) {
+        for (Index r = 0; r < H + 2; ++r) {
+          for (Index q = 0; q < W + 2; ++q) {
+            const bool border = r == 0 || r == H + 1 || q == 0 || q == W + 1;
+            border_nonzero +=
+                border &&
+                x[static_cast<std::size_t>(b * image + (c * (H + 2) + r) * (W + 2) + q)] !=
+                    Scalar(0);
+          }
+        }
+      }
+    }
+    CHECK(border_nonzero == 0);
+  }
   for (Index b = 0; b < batch; ++b) {
     for (Index c = 0; c < C; ++c) {
       for (Index n = 0; n < N; ++n) {
-        const auto planes = static_cast<std::size_t>(b * C * N + c * N + n),
-                   panels = static_cast<std::size_t>(b * C * N + n / P * C * P + c * P + n % P);
+        Index at = b * C * N + c * N + n;
+        if (layout == nn::FeatureLayout::panels) at = b * image + n / P * C * P + c * P + n % P;
+        if (layout == nn::FeatureLayout::padded)
+          at = b * image + (c * (H + 2) + n / W + 1) * (W + 2) + n % W + 1;
+        const auto planes = static_cast<std::size_t>(b * C * N + c * N + n);
         if (back) {
-          y[planes] = x[panels];
+          y[planes] = x[static_cast<std::size_t>(at)];
         } else {
-          y[panels] = x[planes];
+          y[static_cast<std::size_t>(at)] = x[planes];
         }
       }
     }
@@ -525,31 +550,31 @@ std::vector<Scalar> planes_to_panels(const std::vector<Scalar>& x, Index batch, 
 }  // namespace
 
 TEST_CASE_TEMPLATE(
-    "conv2d: inputs read as panels and outputs written as panels give the bits of planes", Scalar,
+    "conv2d: inputs and outputs as panels or padded give the bits of planes, borders zero", Scalar,
     float, double) {
   using nn::FeatureLayout;
   const Index P = GemmBlocking<Scalar>::NR, KC = GemmBlocking<Scalar>::KC;
   std::mt19937 rng(67);
   std::uniform_int_distribution<int> pick(0, 1 << 20);
-  int panel_inputs = 0, in_place_outputs = 0;
+  int panel_inputs = 0, padded_inputs = 0, padded_outputs = 0;
   for (int trial = 0; trial < 16; ++trial) {
     CAPTURE(trial);
     nn::Conv2dOptions o;
-    // Even trials: 1×1 convolutions (panels in and out), up to exactly KC input channels; odd
-    // trials: 3×3, 2×2-stride-2 (panels out only, in place or packed).
-    const bool pointwise = trial % 2 == 0;
+    // Even trials: 1×1 convolutions (panels in), up to exactly KC input channels; odd trials:
+    // 3×3 pad 1 (padded in) and 2×2 stride 2 (packed patches). Every output is written in every
+    // layout that fits it.
+    const bool pointwise = trial % 2 == 0, strided = trial % 4 == 3;
     o.in_channels =
         trial % 4 == 0 ? KC - pick(rng) % 2 * (1 + pick(rng) % 200) : 1 + pick(rng) % 40;
     o.out_channels = 1 + pick(rng) % 70;
     if (!pointwise) {
-      const bool strided = trial % 4 == 3;
       o.kernel_h = o.kernel_w = strided ? 2 : 3;
       o.stride_h = o.stride_w = strided ? 2 : 1;
       o.pad_h = o.pad_w = strided ? 0 : 1;
     }
-    // An output of a whole number of panels: Wo = P or P/2, Ho even.
+    // An output of a whole number of panels: Wo = P (padded fits) or P/2, Ho even.
     const Index Wo = pick(rng) % 2 ? P : P / 2, Ho = 2 * (1 + pick(rng) % 3);
-    const Index H = Ho * o.stride_h, W = Wo * o.stride_w, N = Ho * Wo, batch = 1 + trial % 3 / 2;
+    const Index H = Ho * o.stride_h, W = Wo * o.stride_w, batch = 1 + trial % 3 / 2;
     const auto x = rand_vec<Scalar>(static_cast<std::size_t>(batch * o.in_channels * H * W), rng);
     const auto w = rand_vec<Scalar>(static_cast<std::size_t>(o.weight_size()), rng);
     const auto b = rand_vec<Scalar>(static_cast<std::size_t>(o.out_channels), rng);
@@ -558,36 +583,49 @@ TEST_CASE_TEMPLATE(
     const nn::Conv2d<Scalar>& conv = made.value();
     REQUIRE(conv.writes_panels(H, W));
     CHECK(conv.accepts_panels(H, W) == pointwise);
-    panel_inputs += conv.accepts_panels(H, W);
-    in_place_outputs += conv.reads_patches_in_place(H, W);
-    const auto y0 = rand_vec<Scalar>(static_cast<std::size_t>(batch * o.out_channels * N), rng);
+    CHECK(conv.accepts_padded(H, W) ==
+          (!pointwise && !strided && conv.reads_patches_in_place(H, W)));
+    CHECK(conv.writes_padded(H, W) == (Wo == P));
+    const auto y0 =
+        rand_vec<Scalar>(static_cast<std::size_t>(batch * o.out_channels * Ho * Wo), rng);
     for (const bool accumulate : {false, true}) {
       CAPTURE(accumulate);
       std::vector<Scalar> ref = y0, scratch(conv.scratch_count(H, W, 3));
       conv.forward(x.data(), batch, H, W, ref.data(), span(scratch), nullptr, nn::Activation::relu,
                    accumulate);
-      for (const FeatureLayout in : {FeatureLayout::planes, FeatureLayout::panels}) {
-        if (in == FeatureLayout::panels && !pointwise) continue;
-        for (const FeatureLayout out : {FeatureLayout::planes, FeatureLayout::panels}) {
+      for (const FeatureLayout in :
+           {FeatureLayout::planes, FeatureLayout::panels, FeatureLayout::padded}) {
+        if (in == FeatureLayout::panels && !conv.accepts_panels(H, W)) continue;
+        if (in == FeatureLayout::padded && !conv.accepts_padded(H, W)) continue;
+        for (const FeatureLayout out :
+             {FeatureLayout::planes, FeatureLayout::panels, FeatureLayout::padded}) {
+          if (out == FeatureLayout::padded && !conv.writes_padded(H, W)) continue;
+          panel_inputs += in == FeatureLayout::panels && !accumulate;
+          padded_inputs += in == FeatureLayout::padded && !accumulate;
+          padded_outputs += out == FeatureLayout::padded && !accumulate;
           for (int threads : {1, 3}) {
             CAPTURE(static_cast<int>(in));
             CAPTURE(static_cast<int>(out));
             CAPTURE(threads);
             ThreadPool pool(threads);
-            const bool pin = in == FeatureLayout::panels, pout = out == FeatureLayout::panels;
-            const auto xi = pin ? planes_to_panels(x, batch, o.in_channels, H * W, P) : x;
-            auto y = pout ? planes_to_panels(y0, batch, o.out_channels, N, P) : y0;
+            // A border that is not zero (NaN) must come out zero: forward writes it.
+            const auto xi = relayout(x, in, batch, o.in_channels, H, W);
+            auto y = relayout(y0, out, batch, o.out_channels, Ho, Wo, false,
+                              std::numeric_limits<Scalar>::quiet_NaN());
             conv.forward(xi.data(), batch, H, W, y.data(), span(scratch), &pool,
                          nn::Activation::relu, accumulate, in, out);
-            if (pout) y = planes_to_panels(y, batch, o.out_channels, N, P, /*back=*/true);
+            y = relayout(y, out, batch, o.out_channels, Ho, Wo, /*back=*/true);
             CHECK(std::memcmp(ref.data(), y.data(), y.size() * sizeof(Scalar)) == 0);
           }
         }
       }
     }
   }
-  CHECK(panel_inputs == 8);
-  CHECK(in_place_outputs >= 4);
+  CHECK(panel_inputs >= 8 * 2);
+  CHECK(padded_inputs >= 2);
+  CHECK(padded_outputs >= 4);
+  MESSAGE("panels in: ", panel_inputs, ", padded in: ", padded_inputs,
+          ", padded out: ", padded_outputs);
 }
 
 TEST_CASE_TEMPLATE("conv2d: panels are offered only where their layout holds", Scalar, float,
@@ -613,4 +651,11 @@ TEST_CASE_TEMPLATE("conv2d: panels are offered only where their layout holds", S
   CHECK(make(8, 8, 3, 1).writes_panels(2, P));
   CHECK_FALSE(make(8, 8, 3, 1).writes_panels(1, P / 2));
   CHECK_FALSE(make(8, 8, 3, 2).writes_panels(2, P));
+  CHECK(make(8, 8, 3, 1).accepts_padded(2, P));
+  CHECK_FALSE(make(8, 8, 1, 1).accepts_padded(2, P));  // pad 0: its planes are the image itself
+  CHECK_FALSE(make(8, 8, 5, 1).accepts_padded(4, P));  // pad 2
+  CHECK_FALSE(make(8, 8, 3, 2).accepts_padded(2, P));
+  CHECK(make(8, 8, 1, 1).writes_padded(3, 2 * P));
+  CHECK_FALSE(make(8, 8, 1, 1).writes_padded(2 * P, P / 2));  // rows are not whole panels
+  CHECK_FALSE(make(8, 8, 1, 2).writes_padded(2, P));
 }

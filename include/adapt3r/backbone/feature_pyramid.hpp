@@ -55,7 +55,7 @@ class FeaturePyramid {
     WorkspaceSize s;
     s.add<Scalar>(
         std::max(inner_.scratch_count(h, w, threads), layer_.scratch_count(h, w, threads)));
-    s.add<Scalar>(to_size(hidden_ * h * w));
+    s.add<Scalar>(to_size(nn::layout_size(nn::FeatureLayout::padded, hidden_, h, w)));
     return s;
   }
 
@@ -71,9 +71,12 @@ class FeaturePyramid {
     const int threads = pool ? pool->threads() : 1;
     Span<Scalar> scratch = arena.allocate<Scalar>(
         std::max(inner_.scratch_count(h, w, threads), layer_.scratch_count(h, w, threads)));
-    Scalar* mid = arena.allocate<Scalar>(to_size(hidden_ * h * w)).data();
-    inner_.forward(x, 1, h, w, mid, scratch, pool, nn::Activation::none, false, layout);
-    layer_.forward(mid, 1, h, w, out, scratch, pool);
+    const nn::FeatureLayout m = mid_layout(h, w, threads);
+    Scalar* mid =
+        arena.allocate<Scalar>(to_size(nn::layout_size(nn::FeatureLayout::padded, hidden_, h, w)))
+            .data();
+    inner_.forward(x, 1, h, w, mid, scratch, pool, nn::Activation::none, false, layout, m);
+    layer_.forward(mid, 1, h, w, out, scratch, pool, nn::Activation::none, false, m);
   }
 
   /// Multiply-accumulates of one forward pass at h×w.
@@ -93,6 +96,15 @@ class FeaturePyramid {
     o.kernel_h = o.kernel_w = k;
     o.pad_h = o.pad_w = k / 2;
     return model::load_conv2d<Scalar>(ws, name + ".", o);
+  }
+
+  // inner → layer padded where the rows are whole GEMM panels, on one thread (as layer1's, see
+  // resnet_layer1.hpp): the 3×3 then copies nothing.
+  [[nodiscard]] nn::FeatureLayout mid_layout(std::ptrdiff_t h, std::ptrdiff_t w,
+                                             int threads) const noexcept {
+    return threads == 1 && inner_.writes_padded(h, w) && layer_.accepts_padded(h, w)
+               ? nn::FeatureLayout::padded
+               : nn::FeatureLayout::planes;
   }
 
   nn::Conv2d<Scalar> inner_, layer_;

@@ -17,7 +17,9 @@
 // encoder.md §3.4, configs.md §4.1) and is folded into the preceding convolution at load; the
 // shortcut add and the final ReLU are fused into conv3's GEMM epilogue. Where H/4·W/4 fits
 // panels (nn/feature_layout.hpp), each block's conv2 → conv3 activation is stored as panels, and so
-// is the output if the caller asks: the 1×1 convolutions that read them need no packing. Weights are read under the
+// is the output if the caller asks: the 1×1 convolutions that read them need no packing. Where the
+// rows are whole GEMM panels, the inputs of the stride-1 3×3 convolutions (CLIP's stem.conv2 and
+// conv3, each block's conv2) are written padded, so those read them without a copy. Weights are read under the
 // authors' names (`<prefix>conv1.weight`, `<prefix>layer1.0.downsample.1.running_var`, ...);
 // layers 2–4, CLIP's attention pool and torchvision's fc are marked as ignored.
 //
@@ -148,16 +150,22 @@ class ResNetLayer1 {
   /// Returns the workspace forward() needs for an H×W input on `threads` participants.
   [[nodiscard]] WorkspaceSize workspace_size(std::ptrdiff_t H, std::ptrdiff_t W,
                                              int threads) const noexcept {
+    // The buffers that may be padded are sized padded whatever the thread count, so that a
+    // workspace for more threads also holds one thread's.
     const Dims d = dims(H, W);
     WorkspaceSize s;
     s.add<Scalar>(scratch_count(H, W, threads));
     const auto n2 = to_size(d.h2 * d.w2), n4 = to_size(d.h4 * d.w4);
     if (type_ == BackboneType::clip) {
-      for (std::size_t n : {32 * n2, 32 * n2, 64 * n2}) s.add<Scalar>(n);
+      s.add<Scalar>(padded_count(32, d.h2, d.w2));
+      s.add<Scalar>(padded_count(32, d.h2, d.w2));
+      s.add<Scalar>(64 * n2);
     } else {
       s.add<Scalar>(64 * n2);
     }
-    for (std::size_t n : {64 * n4, 64 * n4, 64 * n4}) s.add<Scalar>(n);
+    s.add<Scalar>(64 * n4);
+    s.add<Scalar>(padded_count(64, d.h4, d.w4));
+    s.add<Scalar>(64 * n4);
     return s;
   }
 
@@ -179,22 +187,26 @@ class ResNetLayer1 {
     const Dims d = dims(H, W);
     const auto n2 = to_size(d.h2 * d.w2), n4 = to_size(d.h4 * d.w4);
     Span<Scalar> scratch = arena.allocate<Scalar>(scratch_count(H, W, threads));
+    const Layouts l = layouts(H, W, threads);
     if (type_ == BackboneType::clip) {
-      Scalar* s1 = arena.allocate<Scalar>(32 * n2).data();
-      Scalar* s2 = arena.allocate<Scalar>(32 * n2).data();
+      using nn::Activation;
+      using nn::FeatureLayout;
+      Scalar* s1 = arena.allocate<Scalar>(padded_count(32, d.h2, d.w2)).data();
+      Scalar* s2 = arena.allocate<Scalar>(padded_count(32, d.h2, d.w2)).data();
       Scalar* s3 = arena.allocate<Scalar>(64 * n2).data();
-      stem_[0].forward(x, 1, H, W, s1, scratch, pool, nn::Activation::relu);
-      stem_[1].forward(s1, 1, d.h2, d.w2, s2, scratch, pool, nn::Activation::relu);
-      stem_[2].forward(s2, 1, d.h2, d.w2, s3, scratch, pool, nn::Activation::relu);
+      stem_[0].forward(x, 1, H, W, s1, scratch, pool, Activation::relu, false,
+                       FeatureLayout::planes, l.s1);
+      stem_[1].forward(s1, 1, d.h2, d.w2, s2, scratch, pool, Activation::relu, false, l.s1, l.s2);
+      stem_[2].forward(s2, 1, d.h2, d.w2, s3, scratch, pool, Activation::relu, false, l.s2);
       Scalar* pooled = arena.allocate<Scalar>(64 * n4).data();
       nn::avg_pool2d<Scalar>(s3, 64, d.h2, d.w2, nn::Pool2dOptions{2, 2, 0}, pooled, pool);
-      run_layer1(pooled, d, out, layout, arena, scratch, pool);
+      run_layer1(pooled, d, l, out, layout, arena, scratch, pool);
     } else {
       Scalar* s1 = arena.allocate<Scalar>(64 * n2).data();
       stem_[0].forward(x, 1, H, W, s1, scratch, pool, nn::Activation::relu);
       Scalar* pooled = arena.allocate<Scalar>(64 * n4).data();
       nn::max_pool2d<Scalar>(s1, 64, d.h2, d.w2, nn::Pool2dOptions{3, 2, 1}, pooled);
-      run_layer1(pooled, d, out, layout, arena, scratch, pool);
+      run_layer1(pooled, d, l, out, layout, arena, scratch, pool);
     }
   }
 
@@ -219,17 +231,45 @@ class ResNetLayer1 {
   struct Dims {
     std::ptrdiff_t h2, w2, h4, w4;
   };
+  // Elements of a [C, h, w] buffer that may be stored padded (sized so whatever the layout).
+  static std::size_t padded_count(std::ptrdiff_t C, std::ptrdiff_t h, std::ptrdiff_t w) noexcept {
+    return to_size(nn::layout_size(nn::FeatureLayout::padded, C, h, w));
+  }
   static Dims dims(std::ptrdiff_t H, std::ptrdiff_t W) noexcept {
     return {H / 2, W / 2, H / 4, W / 4};
   }
+  // How the inputs of the stride-1 3×3 convolutions are stored: padded where the producer can
+  // write and the consumer read that (nn/feature_layout.hpp), else planes. Layer1's only on one
+  // thread: split over two, reading the 32×32 planes in place rather than copying each
+  // participant's rows was slower (bench_backbone 2.04 → 2.11 ms; 3.58 → 3.53 on one thread).
+  struct Layouts {
+    nn::FeatureLayout s1, s2, a;
+  };
+  [[nodiscard]] Layouts layouts(std::ptrdiff_t H, std::ptrdiff_t W, int threads) const noexcept {
+    const Dims d = dims(H, W);
+    const auto pick = [](const nn::Conv2d<Scalar>& from, std::ptrdiff_t h_in, std::ptrdiff_t w_in,
+                         const nn::Conv2d<Scalar>& to, std::ptrdiff_t h, std::ptrdiff_t w) {
+      return from.writes_padded(h_in, w_in) && to.accepts_padded(h, w) ? nn::FeatureLayout::padded
+                                                                       : nn::FeatureLayout::planes;
+    };
+    Layouts l{nn::FeatureLayout::planes, nn::FeatureLayout::planes, nn::FeatureLayout::planes};
+    if (type_ == BackboneType::clip) {
+      l.s1 = pick(stem_[0], H, W, stem_[1], d.h2, d.w2);
+      l.s2 = pick(stem_[1], d.h2, d.w2, stem_[2], d.h2, d.w2);
+    }
+    // Every block's conv1 and conv2 have the same shapes, so block 0's choice holds for all.
+    if (threads == 1) l.a = pick(blocks_[0].conv1, d.h4, d.w4, blocks_[0].conv2, d.h4, d.w4);
+    return l;
+  }
 
-  void run_layer1(const Scalar* pooled, const Dims& d, Scalar* out, nn::FeatureLayout out_layout,
-                  Arena& arena, Span<Scalar> scratch, ThreadPool* pool) const noexcept {
+  void run_layer1(const Scalar* pooled, const Dims& d, const Layouts& l, Scalar* out,
+                  nn::FeatureLayout out_layout, Arena& arena, Span<Scalar> scratch,
+                  ThreadPool* pool) const noexcept {
     using nn::Activation;
     using nn::FeatureLayout;
     const auto n4 = to_size(d.h4 * d.w4);
     const FeatureLayout mid = nn::fastest_layout<Scalar>(d.h4 * d.w4);
-    Scalar* a = arena.allocate<Scalar>(64 * n4).data();
+    Scalar* a = arena.allocate<Scalar>(padded_count(64, d.h4, d.w4)).data();
     Scalar* b = arena.allocate<Scalar>(64 * n4).data();
     // Every block's output lands in `out`: block 0's shortcut (the downsample) is written there
     // first; later blocks' shortcut is `out` itself, and conv3 accumulates onto it in place
@@ -238,9 +278,9 @@ class ResNetLayer1 {
     FeatureLayout in_layout = FeatureLayout::planes;
     for (int i = 0; i < n_blocks_; ++i) {
       const Block& blk = blocks_[i];
-      blk.conv1.forward(in, 1, d.h4, d.w4, a, scratch, pool, Activation::relu, false, in_layout);
-      blk.conv2.forward(a, 1, d.h4, d.w4, b, scratch, pool, Activation::relu, false,
-                        FeatureLayout::planes, mid);
+      blk.conv1.forward(in, 1, d.h4, d.w4, a, scratch, pool, Activation::relu, false, in_layout,
+                        l.a);
+      blk.conv2.forward(a, 1, d.h4, d.w4, b, scratch, pool, Activation::relu, false, l.a, mid);
       if (i == 0) {
         downsample_.forward(in, 1, d.h4, d.w4, out, scratch, pool, Activation::none, false,
                             FeatureLayout::planes, out_layout);

@@ -440,6 +440,22 @@ std::size_t gemm_participant_scratch(const BOp& b, gidx M, gidx N, gidx K) noexc
 /// all its patch rows stay on the stack (8 KiB).
 inline constexpr gidx kTileOrderMaxK = 1024;
 
+/// Where C's columns are: column n of row m at C[m·ldc + (n / row)·pitch + n % row], `row` a
+/// multiple of the B operand's panel width so that no tile straddles two runs. Row-major C is
+/// row = pitch = any such multiple (gemm_run's default); C in column panels
+/// (nn::FeatureLayout::panels) is row = the panel width, pitch = M·row, ldc = row; a zero-padded
+/// image (nn::FeatureLayout::padded) is row = W, pitch = W + 2, ldc = its plane.
+struct CColumns {
+  gidx row = 0, pitch = 0;  ///< 0: row-major
+  /// Returns column n's offset; NR is the panel width (divisions by it are shifts).
+  template <int NR>
+  [[nodiscard]] gidx offset(gidx n) const noexcept {
+    if (row == pitch) return n;
+    if (row == NR) return n / NR * pitch + n % NR;
+    return n / row * pitch + n % row;
+  }
+};
+
 /// gemm_region for a prepacked A and a row-addressed B (convolution patches read in place) with
 /// K <= kTileOrderMaxK: each column panel runs its K blocks back to back over its MC rows of
 /// tiles, so their C (≤ 16 KB) stays in L1 between blocks, where the block-outer order writes
@@ -451,7 +467,7 @@ inline constexpr gidx kTileOrderMaxK = 1024;
 /// thread 770 -> 740 µs from the order, -> 710 with the register store).
 template <class Scalar, int NR, class AOp, class View>
 void gemm_region_tile_order(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a,
-                            const View& view, gidx* row_offset, Scalar* C, gidx ldc, gidx cps,
+                            const View& view, gidx* row_offset, Scalar* C, gidx ldc, CColumns cc,
                             const GemmEpilogue<Scalar>& epi, Scalar* sa) noexcept {
   using B = GemmBlocking<Scalar>;
   constexpr int MR = AOp::width;
@@ -473,7 +489,7 @@ void gemm_region_tile_order(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AO
           const bool first = pc == 0, last = pc + kc == K;
           for (gidx ir = 0; ir < mc; ir += MR) {
             const int rows = static_cast<int>(std::min<gidx>(MR, mc - ir));
-            Scalar* ctile = C + (ic + ir) * ldc + (jc + jr) / NR * cps;
+            Scalar* ctile = C + (ic + ir) * ldc + cc.template offset<NR>(jc + jr);
             const Scalar* apanel = a.block(sa, pc, kc, ic, mc) + (ir / MR) * kc * MR;
             // One tile of `height` rows through `buf`: full tiles from registers, others via buf.
             const auto tile = [&](auto height, auto& buf) {
@@ -504,11 +520,10 @@ void gemm_region_tile_order(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AO
 }
 
 /// Computes the C block [m0, m1) × [n0, n1). m0 and n0 must be multiples of MR and the B
-/// operand's panel width NR. C's element (m, n) is at C[m·ldc + (n / NR)·cps + n % NR]: cps = NR
-/// is row-major, ldc = NR with cps = NR·rows is C in column panels (gemm_run's c_panel_stride).
+/// operand's panel width NR; C's columns are where `cc` says.
 template <class Scalar, class AOp, class BOp>
 void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const BOp& b, Scalar* C,
-                 gidx ldc, gidx cps, const GemmEpilogue<Scalar>& epi, Scalar* scratch) noexcept {
+                 gidx ldc, CColumns cc, const GemmEpilogue<Scalar>& epi, Scalar* scratch) noexcept {
   using B = GemmBlocking<Scalar>;
   // The A operand's panel height: B::MR, or B::MR / 2 for products of at most that many rows
   // (with_short_rows); the per-element sums do not depend on it.
@@ -528,7 +543,7 @@ void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const
   const auto& view = bind_region(b, sb, n0, n1);
   if constexpr (BOp::row_addressed && !AOp::needs_scratch) {
     if (K <= kTileOrderMaxK) {
-      gemm_region_tile_order<Scalar, NR>(m0, m1, n0, n1, K, a, view, row_offset, C, ldc, cps, epi,
+      gemm_region_tile_order<Scalar, NR>(m0, m1, n0, n1, K, a, view, row_offset, C, ldc, cc, epi,
                                          sa);
       return;
     }
@@ -552,7 +567,7 @@ void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const
           for (gidx ir = 0; ir < mc; ir += MR) {
             const int rows = static_cast<int>(std::min<gidx>(MR, mc - ir));
             const Scalar* apanel = ap + (ir / MR) * kc * MR;
-            Scalar* ctile = C + (ic + ir) * ldc + (jc + jr) / NR * cps;
+            Scalar* ctile = C + (ic + ir) * ldc + cc.template offset<NR>(jc + jr);
             // Full tiles are stored from registers, through store_tile's arithmetic, when B is
             // prepacked (activations times weights: the round trip through acc cost the pooling
             // MLP 5 % on one thread and 15 % on two) or K is short (one thread: stem.conv1's
@@ -585,11 +600,11 @@ void gemm_region(gidx m0, gidx m1, gidx n0, gidx n1, gidx K, const AOp& a, const
 
 /// C = epilogue(0) for an empty reduction (K == 0), C addressed as in gemm_region.
 template <class Scalar>
-void gemm_empty_reduction(gidx M, gidx N, Scalar* C, gidx ldc, gidx NR, gidx cps,
+void gemm_empty_reduction(gidx M, gidx N, Scalar* C, gidx ldc, CColumns cc,
                           const GemmEpilogue<Scalar>& epi) noexcept {
   for (gidx m = 0; m < M; ++m) {
     for (gidx n = 0; n < N; ++n) {
-      Scalar& c = C[m * ldc + n / NR * cps + n % NR];
+      Scalar& c = C[m * ldc + cc.offset<1>(n)];
       Scalar v = epi.accumulate ? c : Scalar(0);
       if (epi.row_bias) v = v + epi.row_bias[m];
       if (epi.col_bias) v = v + epi.col_bias[n];
@@ -608,20 +623,19 @@ inline constexpr gidx kGemmParallelMinMacs = gidx(1) << 19;
 /// and runs gemm_region on each. Any operand type with `block()`, `needs_scratch` and
 /// `row_addressed` works (the convolutions pass an implicit im2col operand); a row-addressed B
 /// has `bind()` and `scratch_count()` instead of `block()`.
-/// `c_panel_stride` 0: C is row-major with leading dimension ldc. Otherwise C is stored in column
-/// panels of B's panel width W (ldc = W): element (m, n) at C[(n / W)·c_panel_stride + m·W + n % W],
-/// the layout a PrepackedOperand of that width reads (nn::FeatureLayout::panels).
+/// `columns`: where C's columns are (CColumns); the default is row-major C with leading dimension
+/// ldc.
 template <class Scalar, class AOp, class BOp>
 void gemm_run(gidx M, gidx N, gidx K, const AOp& a, const BOp& b, Scalar* C, gidx ldc,
               const GemmEpilogue<Scalar>& epi, Span<Scalar> scratch, ThreadPool* pool,
-              gidx c_panel_stride = 0) noexcept {
+              CColumns columns = {}) noexcept {
   constexpr gidx NR = BOp::width;
   constexpr gidx MR = AOp::width;
-  ADAPT3R_ASSERT(c_panel_stride == 0 || ldc == NR, "gemm: column panels need ldc == panel width");
-  const gidx cps = c_panel_stride == 0 ? NR : c_panel_stride;
+  ADAPT3R_ASSERT(columns.row % NR == 0, "gemm: C's column runs must hold whole panels");
+  const CColumns cc = columns.row == 0 ? CColumns{NR, NR} : columns;
   if (M <= 0 || N <= 0) return;
   if (K <= 0) {
-    gemm_empty_reduction(M, N, C, ldc, NR, cps, epi);
+    gemm_empty_reduction(M, N, C, ldc, cc, epi);
     return;
   }
   const gidx pm = (M + MR - 1) / MR, pn = (N + NR - 1) / NR;
@@ -642,9 +656,9 @@ void gemm_run(gidx M, gidx N, gidx K, const AOp& a, const BOp& b, Scalar* C, gid
       Scalar* s = scratch.data() + per * p;
       const gidx a0 = static_cast<gidx>(t0), a1 = static_cast<gidx>(t1);
       if (split_n) {
-        gemm_region(0, M, a0 * NR, std::min<gidx>(N, a1 * NR), K, a, b, C, ldc, cps, epi, s);
+        gemm_region(0, M, a0 * NR, std::min<gidx>(N, a1 * NR), K, a, b, C, ldc, cc, epi, s);
       } else {
-        gemm_region(a0 * MR, std::min<gidx>(M, a1 * MR), 0, N, K, a, b, C, ldc, cps, epi, s);
+        gemm_region(a0 * MR, std::min<gidx>(M, a1 * MR), 0, N, K, a, b, C, ldc, cc, epi, s);
       }
     }
   };

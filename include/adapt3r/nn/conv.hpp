@@ -138,12 +138,26 @@ class Conv2d {
   [[nodiscard]] bool writes_panels(std::ptrdiff_t H, std::ptrdiff_t W) const noexcept {
     return opt_.groups == 1 && panels_fit<Scalar>(opt_.out_h(H) * opt_.out_w(W));
   }
+  /// Returns whether forward() accepts an H×W input stored padded: an ungrouped stride-1,
+  /// dilation-1, pad-1 convolution that reads its patches in place (reads_patches_in_place).
+  [[nodiscard]] bool accepts_padded(std::ptrdiff_t H, std::ptrdiff_t W) const noexcept {
+    const Conv2dOptions& o = opt_;
+    return o.groups == 1 && o.stride_h == 1 && o.stride_w == 1 && o.dilation_h == 1 &&
+           o.dilation_w == 1 && o.pad_h == 1 && o.pad_w == 1 && reads_in_place(planes(H, W));
+  }
+  /// Returns whether forward() can write the output of an H×W input padded: an ungrouped
+  /// convolution whose output rows are whole GEMM panels (Wo a multiple of NR).
+  [[nodiscard]] bool writes_padded(std::ptrdiff_t, std::ptrdiff_t W) const noexcept {
+    return opt_.groups == 1 && opt_.out_w(W) % GemmBlocking<Scalar>::NR == 0;
+  }
 
   /// y[batch, out, Ho, Wo] = act(conv(x[batch, in, H, W]) + bias (+ y if accumulate)), x and y
   /// stored in the given layouts (each image of a batch on its own). ReLU is fused; other
   /// activations run as a second pass over y. The values do not depend on the layouts.
-  /// @pre y does not alias x; scratch.size() >= scratch_count(H, W, threads); panels only where
-  /// accepts_panels() / writes_panels() say. No allocation.
+  /// A padded y gets its border of zeros written too.
+  /// @pre y does not alias x; scratch.size() >= scratch_count(H, W, threads); panels and padded
+  /// only where accepts_panels() / writes_panels() / accepts_padded() / writes_padded() say.
+  /// No allocation.
   void forward(const Scalar* x, std::ptrdiff_t batch, std::ptrdiff_t H, std::ptrdiff_t W, Scalar* y,
                Span<Scalar> scratch, ThreadPool* pool = nullptr, Activation act = Activation::none,
                bool accumulate = false, FeatureLayout in_layout = FeatureLayout::planes,
@@ -154,14 +168,29 @@ class Conv2d {
     const std::ptrdiff_t Ho = opt_.out_h(H), Wo = opt_.out_w(W), K = depth();
     ADAPT3R_ASSERT(Ho >= 1 && Wo >= 1, "nn::Conv2d::forward: input smaller than the kernel");
     const bool panels_in = in_layout == FeatureLayout::panels,
-               panels_out = out_layout == FeatureLayout::panels;
+               padded_in = in_layout == FeatureLayout::padded;
     ADAPT3R_ASSERT(!panels_in || accepts_panels(H, W),
                    "nn::Conv2d::forward: this convolution cannot read its input as panels");
-    ADAPT3R_ASSERT(!panels_out || writes_panels(H, W),
+    ADAPT3R_ASSERT(!padded_in || accepts_padded(H, W),
+                   "nn::Conv2d::forward: this convolution cannot read its input padded");
+    ADAPT3R_ASSERT(out_layout != FeatureLayout::panels || writes_panels(H, W),
                    "nn::Conv2d::forward: this convolution cannot write its output as panels");
-    // Panels: ldc is the panel width and panel p of y starts at p·cout·NR (gemm_run).
-    const std::ptrdiff_t ldc = panels_out ? B::NR : Ho * Wo,
-                         c_panel_stride = panels_out ? cout_g * B::NR : 0;
+    ADAPT3R_ASSERT(out_layout != FeatureLayout::padded || writes_padded(H, W),
+                   "nn::Conv2d::forward: this convolution cannot write its output padded");
+    // Where the GEMM puts y's columns (CColumns): panels are runs of NR, panel p at p·cout·NR;
+    // padded rows are runs of Wo, Wo + 2 apart, from the first interior element.
+    std::ptrdiff_t ldc = Ho * Wo, y_first = 0;
+    adapt3r::detail::CColumns columns;
+    if (out_layout == FeatureLayout::panels) {
+      ldc = B::NR;
+      columns = {B::NR, cout_g * B::NR};
+    } else if (out_layout == FeatureLayout::padded) {
+      ldc = (Ho + 2) * (Wo + 2);
+      columns = {Wo, Wo + 2};
+      y_first = Wo + 3;
+    }
+    const std::ptrdiff_t x_image = layout_size(in_layout, opt_.in_channels, H, W),
+                         y_image = layout_size(out_layout, opt_.out_channels, Ho, Wo);
     GemmEpilogue<Scalar> epi;
     epi.accumulate = accumulate;
     epi.activation = act == Activation::relu ? GemmActivation::relu : GemmActivation::none;
@@ -170,23 +199,26 @@ class Conv2d {
     ADAPT3R_ASSERT(scratch.size() >= scratch_count(H, W, pool ? pool->threads() : 1),
                    "nn::Conv2d::forward: scratch too small");
     for (std::ptrdiff_t b = 0; b < batch; ++b) {
+      if (out_layout == FeatureLayout::padded)
+        zero_border(y + b * y_image, opt_.out_channels, Ho, Wo);
       for (std::ptrdiff_t gi = 0; gi < groups; ++gi) {
-        const Scalar* xg = x + (b * opt_.in_channels + gi * cin_g) * H * W;
-        Scalar* yg = y + (b * opt_.out_channels + gi * cout_g) * Ho * Wo;
+        // Groups (planes only) start cin_g·H·W / cout_g·Ho·Wo apart; other layouts have one.
+        const Scalar* xg = x + b * x_image + gi * cin_g * H * W;
+        Scalar* yg = y + b * y_image + gi * cout_g * Ho * Wo + y_first;
         epi.row_bias = bias_.empty() ? nullptr : bias_.data() + gi * cout_g;
         const auto a = adapt3r::detail::prepacked<Scalar, B::MR>(groups_[to_size(gi)]);
         adapt3r::detail::with_panel_width<Scalar>(Ho * Wo, [&](auto width) {
           constexpr int R = decltype(width)::value;
           const auto run = [&](const auto& bop) {
             adapt3r::detail::gemm_run(cout_g, Ho * Wo, K, a, bop, yg, ldc, epi, scratch, pool,
-                                      c_panel_stride);
+                                      columns);
           };
           if (panels_in) {
             // panels_fit makes H·W >= NR, so the width is NR; K <= KC makes the panels one
             // K block, as a PackedMatrix's.
             if constexpr (R == B::NR) run(adapt3r::detail::PrepackedOperand<Scalar, R>{xg, H * W});
           } else if (in_place) {
-            run(detail::PhasePlanesOperand<Scalar, R>{xg, geo});
+            run(detail::PhasePlanesOperand<Scalar, R>{xg, geo, padded_in});
           } else if (is_pointwise()) {
             run(adapt3r::detail::StridedOperand<Scalar, R>{xg, 1, H * W, H * W});
           } else {
@@ -195,8 +227,8 @@ class Conv2d {
         });
       }
     }
-    if (act != Activation::none && act != Activation::relu) {
-      apply_activation(act, Span<Scalar>(y, to_size(batch * opt_.out_channels * Ho * Wo)), pool);
+    if (act != Activation::none && act != Activation::relu) {  // each maps a border's 0 to 0
+      apply_activation(act, Span<Scalar>(y, to_size(batch * y_image)), pool);
     }
   }
 
@@ -229,6 +261,16 @@ class Conv2d {
     adapt3r::detail::with_panel_width<Scalar>(
         g.Ho * g.Wo, [&](auto width) { fit = g.panels_fit(decltype(width)::value); });
     return fit;
+  }
+  // The border of each of C padded (H + 2)×(W + 2) planes: rows 0 and H + 1, columns 0, W + 1.
+  static void zero_border(Scalar* y, std::ptrdiff_t C, std::ptrdiff_t H,
+                          std::ptrdiff_t W) noexcept {
+    const std::ptrdiff_t pitch = W + 2;
+    for (std::ptrdiff_t c = 0; c < C; ++c) {
+      Scalar* p = y + c * (H + 2) * pitch;
+      for (std::ptrdiff_t x = 0; x < pitch; ++x) p[x] = p[(H + 1) * pitch + x] = Scalar(0);
+      for (std::ptrdiff_t r = 1; r <= H; ++r) p[r * pitch] = p[r * pitch + W + 1] = Scalar(0);
+    }
   }
   [[nodiscard]] bool is_pointwise() const noexcept {
     return opt_.kernel_h == 1 && opt_.kernel_w == 1 && opt_.stride_h == 1 && opt_.stride_w == 1 &&

@@ -191,6 +191,9 @@ struct PhasePlanesOperand {
   using gidx = std::ptrdiff_t;
   const Scalar* x;  // first channel of the group, [C, H, W]
   PhasePlanes g;
+  /// x is already its phase planes (a stride-1 convolution's input stored padded,
+  /// nn::FeatureLayout::padded): bind copies nothing.
+  bool prepadded = false;
 
   /// The planes of one participant's outputs: plane rows [row0, row0 + n) of every plane.
   struct View {
@@ -220,6 +223,7 @@ struct PhasePlanesOperand {
   }
   /// Fills scratch with the plane rows that outputs [n0, n1) read and returns their view.
   [[nodiscard]] View bind(Scalar* scratch, gidx n0, gidx n1) const noexcept {
+    if (prepadded) return View{x, &g, 0, g.Ho + g.halo};
     const gidx row0 = n0 / g.Wo, n = (n1 - 1) / g.Wo + 1 - row0 + g.halo;
     g.fill(scratch, x, row0, n);
     return View{scratch, &g, row0, n};
