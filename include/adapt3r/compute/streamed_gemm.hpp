@@ -193,6 +193,9 @@ inline void streamed_slice(const streamed_storage_t<Scalar, F>* ADAPT3R_RESTRICT
       acc[j][2 * r + 1] = load_vector<V>(tile + r * ts + j * P + L);
     }
   }
+  // Four k per iteration, as gemm.hpp's tile (same operations per accumulator, same order):
+  // the DP UNet pass 5.09 → 4.71 ms in float32, 2.78 → 2.63 with bfloat16 weights, one thread.
+#  pragma GCC unroll 4
   for (sidx k = 0; k < kn; ++k) {
     V av[2 * R];
 #  pragma GCC unroll 4
