@@ -16,10 +16,11 @@
 // BatchNorm uses the checkpoint's running statistics (neither CLIP's nor torchvision's defaults:
 // encoder.md §3.4, configs.md §4.1) and is folded into the preceding convolution at load; the
 // shortcut add and the final ReLU are fused into conv3's GEMM epilogue. Where H/4·W/4 fits
-// panels (nn/feature_layout.hpp), each block's conv2 → conv3 activation is stored as panels, and so
-// is the output if the caller asks: the 1×1 convolutions that read them need no packing. Where the
-// rows are whole GEMM panels, the inputs of the stride-1 3×3 convolutions (CLIP's stem.conv2 and
-// conv3, each block's conv2) are written padded, so those read them without a copy. Weights are read under the
+// panels (nn/feature_layout.hpp), each block's conv2 → conv3 activation is stored as panels, and
+// so is the output if the caller asks: the 1×1 convolutions that read them need no packing.
+// Where the rows are whole GEMM panels, the inputs of the stride-1 3×3 convolutions (CLIP's
+// stem.conv2 and conv3; on one thread each block's conv2) are written padded, so those read them
+// without a copy. The values do not depend on any of this. Weights are read under the
 // authors' names (`<prefix>conv1.weight`, `<prefix>layer1.0.downsample.1.running_var`, ...);
 // layers 2–4, CLIP's attention pool and torchvision's fc are marked as ignored.
 //

@@ -4,10 +4,11 @@
 // Conv2d and Conv1d run as GEMMs: y_g[Cout_g, Ho·Wo] = W_g[Cout_g, Cin_g·kh·kw] · patches, with
 // the weights packed once at load and the patch matrix packed on the fly from the image
 // (implicit im2col, nn/detail/im2col.hpp): no im2col buffer. 1×1 stride-1 convolutions read
-// the image directly as the B operand, packed on the fly from planes or in place from panels
-// (nn/feature_layout.hpp); any convolution can write its output as panels. The bias, an optional ReLU and an optional residual
-// (accumulate into y) are fused into the GEMM's epilogue, so a CLIP bottleneck's
-// relu(bn3(conv3(x)) + identity) is one call with BatchNorm folded at load.
+// the image directly as the B operand, packed on the fly from planes or in place from panels;
+// stride-1 pad-1 convolutions read a padded input's phase planes in place; any convolution can
+// write its output as panels or padded (nn/feature_layout.hpp). The bias, an optional ReLU and
+// an optional residual (accumulate into y) are fused into the GEMM's epilogue, so a CLIP
+// bottleneck's relu(bn3(conv3(x)) + identity) is one call with BatchNorm folded at load.
 #pragma once
 
 #include <cstddef>
