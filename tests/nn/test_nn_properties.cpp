@@ -658,4 +658,11 @@ TEST_CASE_TEMPLATE("conv2d: panels are offered only where their layout holds", S
   CHECK(make(8, 8, 1, 1).writes_padded(3, 2 * P));
   CHECK_FALSE(make(8, 8, 1, 1).writes_padded(2 * P, P / 2));  // rows are not whole panels
   CHECK_FALSE(make(8, 8, 1, 2).writes_padded(2, P));
+  // Between two layers: panels where both can, else padded where both can, else planes.
+  using nn::FeatureLayout;
+  CHECK(nn::handover_layout(make(8, 8, 3, 1), 2, P, make(8, 8, 1, 1)) == FeatureLayout::panels);
+  CHECK(nn::handover_layout(make(8, 8, 1, 1), 2, P, make(8, 8, 3, 1)) == FeatureLayout::padded);
+  CHECK(nn::handover_layout(make(8, 8, 1, 1), 4, P / 2, make(8, 8, 3, 1)) == FeatureLayout::planes);
+  CHECK(nn::handover_layout(make(8, 8, 1, 1), 3, P / 2 + 1, make(8, 8, 1, 1)) ==
+        FeatureLayout::planes);
 }

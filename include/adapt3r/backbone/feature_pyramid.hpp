@@ -102,9 +102,7 @@ class FeaturePyramid {
   // resnet_layer1.hpp): the 3×3 then copies nothing.
   [[nodiscard]] nn::FeatureLayout mid_layout(std::ptrdiff_t h, std::ptrdiff_t w,
                                              int threads) const noexcept {
-    return threads == 1 && inner_.writes_padded(h, w) && layer_.accepts_padded(h, w)
-               ? nn::FeatureLayout::padded
-               : nn::FeatureLayout::planes;
+    return threads == 1 ? nn::handover_layout(inner_, h, w, layer_) : nn::FeatureLayout::planes;
   }
 
   nn::Conv2d<Scalar> inner_, layer_;

@@ -179,8 +179,10 @@ class ResNetLayer1 {
                nn::FeatureLayout layout = nn::FeatureLayout::planes) const noexcept {
     ADAPT3R_ASSERT(H % 4 == 0 && W % 4 == 0 && H >= 8 && W >= 8,
                    "ResNetLayer1::forward: H and W must be multiples of 4, at least 8");
-    ADAPT3R_ASSERT(layout == nn::FeatureLayout::planes || nn::panels_fit<Scalar>((H / 4) * (W / 4)),
-                   "ResNetLayer1::forward: H/4 x W/4 does not fit panels");
+    ADAPT3R_ASSERT(
+        layout == nn::FeatureLayout::planes ||
+            (layout == nn::FeatureLayout::panels && nn::panels_fit<Scalar>((H / 4) * (W / 4))),
+        "ResNetLayer1::forward: the output is planes, or panels where H/4 x W/4 fits them");
     ADAPT3R_ASSERT(workspace.size() >= workspace_size(H, W, pool ? pool->threads() : 1).bytes(),
                    "ResNetLayer1::forward: workspace smaller than workspace_size()");
     Arena arena(workspace);
@@ -239,27 +241,26 @@ class ResNetLayer1 {
   static Dims dims(std::ptrdiff_t H, std::ptrdiff_t W) noexcept {
     return {H / 2, W / 2, H / 4, W / 4};
   }
-  // How the inputs of the stride-1 3×3 convolutions are stored: padded where the producer can
-  // write and the consumer read that (nn/feature_layout.hpp), else planes. Layer1's only on one
-  // thread: split over two, reading the 32×32 planes in place rather than copying each
-  // participant's rows was slower (bench_backbone 2.04 → 2.11 ms; 3.58 → 3.53 on one thread).
+  // How the activations between layers are stored (nn::handover_layout): the stem's, a = conv1 →
+  // conv2 and b = conv2 → conv3. a stays planes on two threads: split over two, reading the 32×32
+  // planes in place rather than copying each participant's rows was slower (bench_backbone 2.04
+  // → 2.11 ms; 3.58 → 3.53 on one thread).
   struct Layouts {
-    nn::FeatureLayout s1, s2, a;
+    nn::FeatureLayout s1, s2, a, b;
   };
   [[nodiscard]] Layouts layouts(std::ptrdiff_t H, std::ptrdiff_t W, int threads) const noexcept {
+    using nn::FeatureLayout;
     const Dims d = dims(H, W);
-    const auto pick = [](const nn::Conv2d<Scalar>& from, std::ptrdiff_t h_in, std::ptrdiff_t w_in,
-                         const nn::Conv2d<Scalar>& to, std::ptrdiff_t h, std::ptrdiff_t w) {
-      return from.writes_padded(h_in, w_in) && to.accepts_padded(h, w) ? nn::FeatureLayout::padded
-                                                                       : nn::FeatureLayout::planes;
-    };
-    Layouts l{nn::FeatureLayout::planes, nn::FeatureLayout::planes, nn::FeatureLayout::planes};
+    Layouts l{FeatureLayout::planes, FeatureLayout::planes, FeatureLayout::planes,
+              FeatureLayout::planes};
     if (type_ == BackboneType::clip) {
-      l.s1 = pick(stem_[0], H, W, stem_[1], d.h2, d.w2);
-      l.s2 = pick(stem_[1], d.h2, d.w2, stem_[2], d.h2, d.w2);
+      l.s1 = nn::handover_layout(stem_[0], H, W, stem_[1]);
+      l.s2 = nn::handover_layout(stem_[1], d.h2, d.w2, stem_[2]);
     }
-    // Every block's conv1 and conv2 have the same shapes, so block 0's choice holds for all.
-    if (threads == 1) l.a = pick(blocks_[0].conv1, d.h4, d.w4, blocks_[0].conv2, d.h4, d.w4);
+    // Every block's convolutions have the same shapes, so block 0's choices hold for all.
+    const Block& b0 = blocks_[0];
+    if (threads == 1) l.a = nn::handover_layout(b0.conv1, d.h4, d.w4, b0.conv2);
+    l.b = nn::handover_layout(b0.conv2, d.h4, d.w4, b0.conv3);
     return l;
   }
 
@@ -269,7 +270,6 @@ class ResNetLayer1 {
     using nn::Activation;
     using nn::FeatureLayout;
     const auto n4 = to_size(d.h4 * d.w4);
-    const FeatureLayout mid = nn::fastest_layout<Scalar>(d.h4 * d.w4);
     Scalar* a = arena.allocate<Scalar>(padded_count(64, d.h4, d.w4)).data();
     Scalar* b = arena.allocate<Scalar>(64 * n4).data();
     // Every block's output lands in `out`: block 0's shortcut (the downsample) is written there
@@ -281,13 +281,13 @@ class ResNetLayer1 {
       const Block& blk = blocks_[i];
       blk.conv1.forward(in, 1, d.h4, d.w4, a, scratch, pool, Activation::relu, false, in_layout,
                         l.a);
-      blk.conv2.forward(a, 1, d.h4, d.w4, b, scratch, pool, Activation::relu, false, l.a, mid);
+      blk.conv2.forward(a, 1, d.h4, d.w4, b, scratch, pool, Activation::relu, false, l.a, l.b);
       if (i == 0) {
         downsample_.forward(in, 1, d.h4, d.w4, out, scratch, pool, Activation::none, false,
                             FeatureLayout::planes, out_layout);
       }
       blk.conv3.forward(b, 1, d.h4, d.w4, out, scratch, pool, Activation::relu,
-                        /*accumulate=*/true, mid, out_layout);
+                        /*accumulate=*/true, l.b, out_layout);
       in = out;
       in_layout = out_layout;
     }

@@ -283,6 +283,18 @@ class Conv2d {
   std::vector<Scalar> bias_;
 };
 
+/// Returns the layout `from` hands the output of an H×W input to `to` in: panels where `from`
+/// can write and `to` read them, else padded where both can, else planes. The values do not
+/// depend on it; panels save `to` its packing, padded its copy into phase planes.
+template <class Scalar>
+[[nodiscard]] FeatureLayout handover_layout(const Conv2d<Scalar>& from, std::ptrdiff_t H,
+                                            std::ptrdiff_t W, const Conv2d<Scalar>& to) noexcept {
+  const std::ptrdiff_t Ho = from.options().out_h(H), Wo = from.options().out_w(W);
+  if (from.writes_panels(H, W) && to.accepts_panels(Ho, Wo)) return FeatureLayout::panels;
+  if (from.writes_padded(H, W) && to.accepts_padded(Ho, Wo)) return FeatureLayout::padded;
+  return FeatureLayout::planes;
+}
+
 /// torch.nn.Conv1d hyper-parameters.
 struct Conv1dOptions {
   std::ptrdiff_t in_channels = 1, out_channels = 1, kernel = 1, stride = 1, padding = 0,

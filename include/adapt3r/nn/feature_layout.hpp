@@ -37,10 +37,4 @@ template <class Scalar>
   return hw > 0 && hw % GemmBlocking<Scalar>::NR == 0;
 }
 
-/// Returns panels where they fit `hw` columns, else planes.
-template <class Scalar>
-[[nodiscard]] constexpr FeatureLayout fastest_layout(std::ptrdiff_t hw) noexcept {
-  return panels_fit<Scalar>(hw) ? FeatureLayout::panels : FeatureLayout::planes;
-}
-
 }  // namespace adapt3r::nn
