@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <random>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -226,6 +227,68 @@ TEST_CASE("noise: a seed gives one reproducible stream with standard-normal mome
   float first = 0;
   r.fill(Span<float>(&first, 1));
   CHECK(first == fa[0]);
+}
+
+// ------------------------------------------------------------------------------ layers
+
+TEST_CASE_TEMPLATE(
+    "dp conv1d: im2col + the streamed GEMM is the direct convolution for random kernel, stride, "
+    "padding and length, and 2 threads give 1 thread's bits",
+    Scalar, float, double) {
+  std::mt19937 rng(5);
+  ThreadPool pool(2);
+  for (int trial = 0; trial < 40; ++trial) {
+    CAPTURE(trial);
+    // The last trials are wide enough (cin·k·ld >= 8192) for the im2col to be split over threads.
+    const Index cin = trial < 36 ? 1 + static_cast<Index>(rng() % 7) : 400 + trial;
+    const Index cout = 1 + static_cast<Index>(rng() % 40), k = 1 + static_cast<Index>(rng() % 5),
+                stride = 1 + static_cast<Index>(rng() % 2),
+                pad = static_cast<Index>(rng() % static_cast<unsigned>(k + 2)),
+                T = 1 + static_cast<Index>(rng() % 17);
+    const Index To = (T + 2 * pad - k) / stride + 1;
+    if (T + 2 * pad < k) continue;
+    CAPTURE(cin);
+    CAPTURE(k);
+    CAPTURE(stride);
+    CAPTURE(pad);
+    CAPTURE(T);
+    std::uniform_real_distribution<double> u(-1, 1);
+    auto draw = [&](Index n) {
+      std::vector<Scalar> v(static_cast<std::size_t>(n));
+      for (auto& e : v) e = static_cast<Scalar>(u(rng));
+      return v;
+    };
+    const auto w = draw(cout * cin * k), b = draw(cout), x = draw(cin * T);
+    auto conv = heads::detail::DiffusionConv1d<Scalar>::create(w, b, cin, cout, k, stride, pad,
+                                                               WeightPrecision::full);
+    REQUIRE(conv.ok());
+    REQUIRE(conv.value().out_length(T) == To);
+    std::vector<Scalar> scratch(conv.value().scratch_count(T, 2) + 64, Scalar(7));
+    std::vector<Scalar> y1(static_cast<std::size_t>(cout * To)), y2(y1.size());
+    conv.value().forward(x.data(), T, y1.data(), Span<Scalar>(scratch.data(), scratch.size()),
+                         nullptr);
+    std::fill(scratch.begin(), scratch.end(), Scalar(-3));  // stale im2col values must not show
+    conv.value().forward(x.data(), T, y2.data(), Span<Scalar>(scratch.data(), scratch.size()),
+                         &pool);
+    CHECK(std::memcmp(y1.data(), y2.data(), y1.size() * sizeof(Scalar)) == 0);
+    for (Index o = 0; o < cout; ++o) {
+      for (Index t = 0; t < To; ++t) {
+        long double r = b[static_cast<std::size_t>(o)];
+        for (Index i = 0; i < cin; ++i) {
+          for (Index kk = 0; kk < k; ++kk) {
+            const Index s = t * stride + kk - pad;
+            if (s < 0 || s >= T) continue;
+            r += static_cast<long double>(w[static_cast<std::size_t>((o * cin + i) * k + kk)]) *
+                 x[static_cast<std::size_t>(i * T + s)];
+          }
+        }
+        const long double tol =
+            8.0L * std::numeric_limits<Scalar>::epsilon() * static_cast<long double>(cin * k + 1);
+        CHECK(std::fabs(static_cast<long double>(y1[static_cast<std::size_t>(o * To + t)]) - r) <=
+              tol);
+      }
+    }
+  }
 }
 
 // ------------------------------------------------------------------------------------ parity

@@ -2,6 +2,7 @@
 // The UNet's GEMM-shaped layers: weights packed once as the GEMM's A operand, optionally in bf16/fp16.
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -132,19 +133,41 @@ class DiffusionConv1d : public DiffusionConvBase<Scalar> {
     GemmEpilogue<Scalar> epi;
     epi.accumulate = accumulate;
     epi.row_bias = bias_.data();
-    // im2col, k-major: B[ci·k + kk][t] = x[ci, t·stride + kk − pad] (zero outside and in padding).
     Scalar* b = scratch.data();
-    for (didx ci = 0; ci < cin_; ++ci) {
-      const Scalar* xc = x + ci * T;
-      for (didx kk = 0; kk < k_; ++kk) {
-        Scalar* row = b + (ci * k_ + kk) * ld;
+    const auto rows = [&](std::size_t c0, std::size_t c1) {
+      im2col(x, T, To, ld, static_cast<didx>(c0), static_cast<didx>(c1), b);
+    };
+    if (pool != nullptr && pool->threads() > 1 && to_size(cin_ * k_ * ld) >= kParallelIm2colMin)
+      pool->parallel_for(to_size(cin_), rows);
+    else
+      rows(0, to_size(cin_));
+    w_.run(To, b, y, To, epi, pool);
+  }
+
+ private:
+  /// Elements of B below which im2col stays on the caller (a dispatch costs about 1 µs).
+  static constexpr std::size_t kParallelIm2colMin = 8192;
+
+  /// im2col of input channels [c0, c1), k-major: B[ci·k + kk][t] = x[ci, t·stride + kk − pad] for
+  /// t < To, zero outside x, in the padding and in the columns [To, ld).
+  void im2col(const Scalar* x, didx T, didx To, didx ld, didx c0, didx c1,
+              Scalar* b) const noexcept {
+    for (didx kk = 0; kk < k_; ++kk) {
+      // The t whose source s = t·stride + kk − pad lies in [0, T): [lo, hi).
+      const didx lo = kk >= pad_ ? 0 : std::min(To, (pad_ - kk + stride_ - 1) / stride_);
+      const didx last = T - 1 - kk + pad_;  // s <= T − 1  <=>  t·stride <= last
+      const didx hi = std::max(lo, last < 0 ? didx(0) : std::min(To, last / stride_ + 1));
+      for (didx ci = c0; ci < c1; ++ci) {
+        const Scalar* ADAPT3R_RESTRICT xc = x + ci * T;
+        Scalar* ADAPT3R_RESTRICT row = b + (ci * k_ + kk) * ld;
+        // Rows are a few values long: one branch-free pass (a clamped read, then a select)
+        // rather than three short loops, which GCC turns into memset calls.
         for (didx t = 0; t < ld; ++t) {
-          const didx s = t * stride_ + kk - pad_;
-          row[t] = t < To && s >= 0 && s < T ? xc[s] : Scalar(0);
+          const Scalar v = xc[std::min(std::max(t * stride_ + kk - pad_, didx(0)), T - 1)];
+          row[t] = t >= lo && t < hi ? v : Scalar(0);
         }
       }
     }
-    w_.run(To, b, y, To, epi, pool);
   }
 };
 
