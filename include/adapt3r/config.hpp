@@ -108,12 +108,15 @@ inline AssertHandler set_assert_handler(AssertHandler handler) noexcept {
 #  define ADAPT3R_RESTRICT __restrict__
 #  define ADAPT3R_LIKELY(x) __builtin_expect(!!(x), 1)
 #  define ADAPT3R_UNLIKELY(x) __builtin_expect(!!(x), 0)
+#  define ADAPT3R_NOINLINE __attribute__((noinline))
 #elif defined(_MSC_VER)
 #  define ADAPT3R_RESTRICT __restrict
 #  define ADAPT3R_LIKELY(x) (x)
 #  define ADAPT3R_UNLIKELY(x) (x)
+#  define ADAPT3R_NOINLINE __declspec(noinline)
 #else
 #  define ADAPT3R_RESTRICT
 #  define ADAPT3R_LIKELY(x) (x)
 #  define ADAPT3R_UNLIKELY(x) (x)
+#  define ADAPT3R_NOINLINE
 #endif

@@ -202,6 +202,75 @@ TEST_CASE_TEMPLATE(
         std::string::npos);
 }
 
+namespace {
+// One compiled copy for every call, as ConditionalUnet1D::norm_groups runs it: under FMA
+// contraction two inlined copies of the same source may round differently.
+template <class Scalar, class Post>
+ADAPT3R_NOINLINE void groups_once(const nn::GroupNorm<Scalar>& gn, Scalar* v, Index T, Index g0,
+                                  Index g1, const Post& post) {
+  gn.forward_groups(v, T, v, g0, g1, post);
+}
+}  // namespace
+
+TEST_CASE_TEMPLATE(
+    "group_norm: any split of the groups gives the whole call's bits, and post sees each channel "
+    "once, in order, right after its norm",
+    Scalar, float, double) {
+  std::mt19937 rng(19);
+  for (const Index groups : {1, 2, 3, 8, 9, 20}) {
+    CAPTURE(groups);
+    const Index cg = 1 + static_cast<Index>(rng() % 4), C = groups * cg,
+                T = 1 + static_cast<Index>(rng() % 9);
+    const auto x = rand_vec<Scalar>(static_cast<std::size_t>(C * T), rng);
+    const auto gamma = rand_vec<Scalar>(static_cast<std::size_t>(C), rng);
+    const auto beta = rand_vec<Scalar>(static_cast<std::size_t>(C), rng);
+    auto gn = nn::GroupNorm<Scalar>::create(groups, C, cspan(gamma), cspan(beta));
+    REQUIRE(gn.ok());
+    // post doubles each channel and records it; what it saw is kept to compare.
+    std::vector<Scalar> y, saw(x.size());
+    std::vector<Index> order;
+    const auto post = [&](Index c, Scalar* yc) {
+      CHECK(yc == y.data() + c * T);
+      order.push_back(c);
+      for (Index t = 0; t < T; ++t) {
+        saw[static_cast<std::size_t>(c * T + t)] = yc[t];
+        yc[t] *= 2;
+      }
+    };
+    y = x;
+    groups_once(gn.value(), y.data(), T, 0, groups, post);
+    const std::vector<Scalar> whole = y, whole_saw = saw;
+    REQUIRE(order.size() == static_cast<std::size_t>(C));
+    for (Index c = 0; c < C; ++c) CHECK(order[static_cast<std::size_t>(c)] == c);
+    for (std::size_t i = 0; i < y.size(); ++i) CHECK(whole[i] == 2 * whole_saw[i]);
+    // The norm itself: the formula with a two-pass mean and biased variance per group.
+    for (Index g = 0; g < groups; ++g) {
+      long double mean = 0, var = 0;
+      const auto n = static_cast<std::size_t>(cg * T), off = static_cast<std::size_t>(g) * n;
+      for (std::size_t i = 0; i < n; ++i) mean += x[off + i];
+      mean /= static_cast<long double>(n);
+      for (std::size_t i = 0; i < n; ++i) var += (x[off + i] - mean) * (x[off + i] - mean);
+      var /= static_cast<long double>(n);
+      for (std::size_t i = 0; i < n; ++i) {
+        const std::size_t c = off / static_cast<std::size_t>(T) + i / static_cast<std::size_t>(T);
+        const long double want = (x[off + i] - mean) / std::sqrt(var + 1e-5L) * gamma[c] + beta[c];
+        CHECK(std::fabs(static_cast<long double>(whole_saw[off + i]) - want) <=
+              64 * std::numeric_limits<Scalar>::epsilon() * (1 + std::fabs(want)));
+      }
+    }
+    // Split at each point: the same bits.
+    for (Index cut = 0; cut <= groups; ++cut) {
+      y = x;
+      order.clear();
+      groups_once(gn.value(), y.data(), T, 0, cut, post);
+      groups_once(gn.value(), y.data(), T, cut, groups, post);
+      CHECK(std::memcmp(y.data(), whole.data(), y.size() * sizeof(Scalar)) == 0);
+      CHECK(std::memcmp(saw.data(), whole_saw.data(), y.size() * sizeof(Scalar)) == 0);
+      CHECK(order.size() == static_cast<std::size_t>(C));
+    }
+  }
+}
+
 TEST_CASE_TEMPLATE(
     "attention: a query with every key masked gives zeros and Status::fully_masked, never NaN",
     Scalar, float, double) {

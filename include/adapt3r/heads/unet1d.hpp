@@ -301,8 +301,9 @@ class ConditionalUnet1D {
     }
     Scalar* y = free_buf(cur);
     final_conv_.forward(cur, T, y, scratch, pool);
-    final_gn_.forward(y, 1, T, y);
-    for (Index i = 0; i < cfg_.down_dims.front() * T; ++i) y[i] = nn::mish(y[i]);
+    norm_then(final_gn_, y, cfg_.down_dims.front(), T, pool, [T](Index, Scalar* yc) {
+      for (Index t = 0; t < T; ++t) yc[t] = nn::mish(yc[t]);
+    });
     Scalar* out = free_buf(y);
     final_out_.forward(y, T, out, scratch, pool);
     for (Index t = 0; t < C; ++t)
@@ -481,20 +482,42 @@ class ConditionalUnet1D {
                  Span<Scalar> scratch, ThreadPool* pool) const noexcept {
     const Index out = b.out;
     b.conv0.forward(x, T, h, scratch, pool);
-    b.gn0.forward(h, 1, T, h);
-    for (Index c = 0; c < out; ++c) {
+    norm_then(b.gn0, h, out, T, pool, [&](Index c, Scalar* hc) {
       const Scalar scale = film.at(b.film_offset + c), bias = film.at(b.film_offset + out + c);
-      Scalar* hc = h + c * T;
       for (Index t = 0; t < T; ++t) hc[t] = scale * nn::mish(hc[t]) + bias;
-    }
+    });
     b.conv1.forward(h, T, y, scratch, pool);
-    b.gn1.forward(y, 1, T, y);
-    for (Index i = 0; i < out * T; ++i) y[i] = nn::mish(y[i]);
-    if (b.has_residual) {
-      b.residual.forward(x, T, y, scratch, pool, true);
+    const bool add_x = !b.has_residual;
+    norm_then(b.gn1, y, out, T, pool, [&](Index c, Scalar* yc) {
+      for (Index t = 0; t < T; ++t) yc[t] = nn::mish(yc[t]);
+      if (add_x) {  // a loop of its own: Mish is rounded before x is added, as before
+        const Scalar* xc = x + c * T;
+        for (Index t = 0; t < T; ++t) yc[t] += xc[t];
+      }
+    });
+    if (b.has_residual) b.residual.forward(x, T, y, scratch, pool, true);
+  }
+
+  /// GroupNorm `gn` of v [C, T] in place, then post(c, v + c·T) per channel, split by groups
+  /// over the pool where a dispatch (~1 µs) is small against the work (~10 ns per element of
+  /// Mish). Every part, on any thread count, runs the one compiled copy in norm_groups, so the
+  /// bits cannot depend on the split even where the compiler contracts a·b + c into FMAs.
+  template <class Post>
+  static void norm_then(const nn::GroupNorm<Scalar>& gn, Scalar* v, Index C, Index T,
+                        ThreadPool* pool, const Post& post) noexcept {
+    if (pool != nullptr && pool->threads() > 1 && to_size(C * T) >= nn::kParallelActivationMin) {
+      pool->parallel_for(to_size(gn.groups()), [&](std::size_t g0, std::size_t g1) {
+        norm_groups(gn, v, T, static_cast<Index>(g0), static_cast<Index>(g1), post);
+      });
     } else {
-      for (Index i = 0; i < out * T; ++i) y[i] += x[i];
+      norm_groups(gn, v, T, 0, gn.groups(), post);
     }
+  }
+
+  template <class Post>
+  ADAPT3R_NOINLINE static void norm_groups(const nn::GroupNorm<Scalar>& gn, Scalar* v, Index T,
+                                           Index g0, Index g1, const Post& post) noexcept {
+    gn.forward_groups(v, T, v, g0, g1, post);
   }
 
   Unet1dConfig cfg_;

@@ -119,24 +119,38 @@ class GroupNorm {
   /// Normalises x [batch, channels, spatial] into y (y == x allowed). No allocation.
   void forward(const Scalar* x, std::ptrdiff_t batch, std::ptrdiff_t spatial,
                Scalar* y) const noexcept {
+    const auto n = to_size(channels_) * to_size(spatial);
+    for (std::ptrdiff_t b = 0; b < batch; ++b)
+      forward_groups(x + to_size(b) * n, spatial, y + to_size(b) * n, 0, groups_,
+                     [](std::ptrdiff_t, Scalar*) {});
+  }
+
+  /// Normalises groups [g_begin, g_end) of one sample x [channels, spatial] into y (y == x
+  /// allowed) and calls post(c, y + c·spatial) after each of their channels, in channel order,
+  /// so that elementwise work after the norm finds the values in L1. The groups are independent,
+  /// so splitting [0, groups()) gives the same bits where the same code runs every part. No
+  /// allocation.
+  template <class Post>
+  void forward_groups(const Scalar* x, std::ptrdiff_t spatial, Scalar* y, std::ptrdiff_t g_begin,
+                      std::ptrdiff_t g_end, Post&& post) const noexcept {
     const auto cg = to_size(channels_ / groups_);
     const auto t = to_size(spatial);
-    for (std::ptrdiff_t b = 0; b < batch; ++b) {
-      for (std::ptrdiff_t g = 0; g < groups_; ++g) {
-        const std::size_t c0 = to_size(g) * cg;
-        const std::size_t off = (to_size(b) * to_size(channels_) + c0) * t;
-        Scalar mean, rstd;
-        // The group's channels are contiguous, so its cg·t values are one run.
-        detail::moments(x + off, cg * t, 1, cg * t, 0, eps_, mean, rstd);
-        for (std::size_t c = 0; c < cg; ++c) {
-          const Scalar a = gamma_[c0 + c], bta = beta_[c0 + c];
-          const Scalar* xc = x + off + c * t;
-          Scalar* yc = y + off + c * t;
-          for (std::size_t i = 0; i < t; ++i) yc[i] = (xc[i] - mean) * rstd * a + bta;
-        }
+    for (auto g = to_size(g_begin); g < to_size(g_end); ++g) {
+      const std::size_t c0 = g * cg;
+      Scalar mean, rstd;
+      // The group's channels are contiguous, so its cg·t values are one run.
+      detail::moments(x + c0 * t, cg * t, 1, cg * t, 0, eps_, mean, rstd);
+      for (std::size_t c = c0; c < c0 + cg; ++c) {
+        const Scalar a = gamma_[c], bta = beta_[c];
+        const Scalar* xc = x + c * t;
+        Scalar* yc = y + c * t;
+        for (std::size_t i = 0; i < t; ++i) yc[i] = (xc[i] - mean) * rstd * a + bta;
+        post(static_cast<std::ptrdiff_t>(c), yc);
       }
     }
   }
+
+  [[nodiscard]] std::ptrdiff_t groups() const noexcept { return groups_; }
 
  private:
   std::vector<Scalar> gamma_, beta_;
