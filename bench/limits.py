@@ -3,7 +3,9 @@
 """The machine's limits, measured in the same run as a comparison: the float32 FMA peak (GFLOP/s,
 2 per FMA) and the memory read bandwidth (GB/s) on 1 and 2 threads, from
 BUILD_DIR/bench/compute/bench_limits (bench/compute/bench_limits.cpp says what it runs). A limit is
-the best repetition, not the median: whatever disturbs a run only ever lowers it.
+the best repetition, not the median: whatever disturbs a run only ever lowers it. The spread of the
+FMA loop over its repetitions is printed too (stability_text): the loop touches no memory, so a
+spread beyond a few percent says the host moved under the run, and so did every timing in it.
 
   /usr/bin/python3 bench/limits.py BUILD_DIR      (a Release -DADAPT3R_NATIVE=ON build with bench_limits)
 
@@ -81,11 +83,12 @@ def iterations(data):
 
 
 def measure(build_dir, repetitions=5, min_time=0.2):
-    """{"fma_gflops": {1: .., 2: ..}, "read_gbs": {1: .., 2: ..}, "cpu": .., "build": .., "kernel": ..}:
+    """{"fma_gflops": {1: .., 2: ..}, "read_gbs": {1: .., 2: ..}, "fma_slowest": {1: .., 2: ..}, "cpu": ..,
+    "build": .., "kernel": ..}:
     the best of `repetitions` runs of bench_limits per benchmark and thread count (read_gbs: the
     1 GiB array, DRAM)."""
     data = run_limits(build_dir, "^BM_fma_peak/|^BM_read_bandwidth/", repetitions, min_time)
-    res = {"fma_gflops": {}, "read_gbs": {}}
+    res = {"fma_gflops": {}, "read_gbs": {}, "fma_slowest": {}}
     kernel = ""
     for name, args, seconds, b in iterations(data):
         threads = args["threads"]
@@ -93,6 +96,8 @@ def measure(build_dir, repetitions=5, min_time=0.2):
         res[key][threads] = max(res[key].get(threads, 0.0), amount / seconds)
         if name == "BM_fma_peak":
             kernel = f"{int(b['vectors'])} independent {int(b['lanes'])}-float vectors"
+            slowest = res["fma_slowest"]
+            slowest[threads] = min(slowest.get(threads, float("inf")), amount / seconds)
     res["cpu"] = cpu_description()
     res["build"] = build_description(data.get("context", {}))
     res["kernel"] = kernel
@@ -198,6 +203,21 @@ CACHED_TEXT = ("Read bandwidth with a W-byte working set (bench_limits BM_read_c
                "pass left it. Caches as the system reports them: {caches}.")
 
 
+def stability_text(lim):
+    """How steady the FMA loop was over its repetitions. The loop touches no memory, so on an idle
+    core its rate varies by a few percent at most; more means the host itself (frequency, a busy
+    sibling thread or another guest) moved under the run, and every timing below moved with it."""
+    parts, worst = [], 0.0
+    for t in sorted(lim["fma_gflops"]):
+        best, slow = lim["fma_gflops"][t], lim["fma_slowest"][t]
+        spread = (best / slow - 1.0) * 100.0
+        worst = max(worst, spread)
+        parts.append(f"{t} thr {slow:.1f}–{best:.1f} GFLOP/s ({spread:.0f} %)")
+    verdict = ("steady: the host held still" if worst <= 5.0 else
+               "**unsteady: the host's speed moved during the run, and the timings below will have moved with it**")
+    return "Steadiness of the FMA loop over its 5 repetitions (slowest–fastest): " + ", ".join(parts) + f"; {verdict}."
+
+
 def main():
     if len(sys.argv) != 2:
         print(__doc__)
@@ -216,6 +236,7 @@ def main():
           "threads.\n")
     print_table(lim)
     print()
+    print(stability_text(lim) + "\n")
     print(CACHED_TEXT.format(caches=cache_description()) + "\n")
     print_cached_table(cached, labels)
     return 0
