@@ -8,6 +8,7 @@ FMA loop over its repetitions is printed too (stability_text): the loop touches 
 spread beyond a few percent says the host moved under the run, and so did every timing in it.
 
   /usr/bin/python3 bench/limits.py BUILD_DIR      (a Release -DADAPT3R_NATIVE=ON build with bench_limits)
+  /usr/bin/python3 bench/limits.py --across FILE  (how far the FMA loop moved between a run's sections)
 
 The compare_*.py scripts call measure() and report their rates as fractions of these. The read
 bandwidth of measure() is DRAM's (a 1 GiB array); measure_cached() is the same read at a given
@@ -218,7 +219,40 @@ def stability_text(lim):
     return "Steadiness of the FMA loop over its 5 repetitions (slowest–fastest): " + ", ".join(parts) + f"; {verdict}."
 
 
+def across_text(markdown):
+    """A bullet on how far the FMA loop moved between the sections of one run: every table headed
+    "| threads | FMA peak GFLOP/s" in `markdown` (each compare script measures the limits again)."""
+    rates, tables = {}, 0
+    lines = markdown.splitlines()
+    for i, line in enumerate(lines):
+        if not line.startswith("| threads | FMA peak GFLOP/s"):
+            continue
+        tables += 1
+        for row in lines[i + 2:]:
+            if not row.startswith("|"):
+                break
+            cells = [c.strip() for c in row.strip().strip("|").split("|")]
+            rates.setdefault(int(cells[0]), []).append(float(cells[1]))
+    if not rates:
+        return "* Steadiness across the run: no section measured the FMA loop."
+    parts, worst = [], 0.0
+    for t in sorted(rates):
+        lo, hi = min(rates[t]), max(rates[t])
+        spread = (hi / lo - 1.0) * 100.0
+        worst = max(worst, spread)
+        parts.append(f"{t} thr {lo:.1f}–{hi:.1f} GFLOP/s ({spread:.0f} %)")
+    verdict = ("steady" if worst <= 5.0 else
+               "**unsteady: the host's speed moved between sections, so ratios taken across sections "
+               "(the whole-pipeline composite) and comparisons with other runs are unreliable**")
+    return (f"* Steadiness across the run: the FMA loop as the {tables} sections that measure it found it, "
+            "slowest–fastest: " + ", ".join(parts) + f"; {verdict}.")
+
+
 def main():
+    if len(sys.argv) == 3 and sys.argv[1] == "--across":
+        with open(sys.argv[2], encoding="utf-8") as f:
+            print(across_text(f.read()))
+        return 0
     if len(sys.argv) != 2:
         print(__doc__)
         return 2

@@ -46,8 +46,9 @@ py=/usr/bin/python3
   echo "* Compiler and flags: $(c++ --version | head -1); CMake Release (-O3 -DNDEBUG) with -march=native (ADAPT3R_NATIVE=ON)."
   echo "* Peers: PyTorch $($py -c 'import torch; print(torch.__version__)') (Debian python3-torch, oneDNN convolutions); ONNX Runtime $(node -p "require('$root/bench/peers/ort/node_modules/onnxruntime-node/package.json').version") (npm onnxruntime-node, its prebuilt libonnxruntime, through Node $(node --version)); Open3D and PCL from Debian."
   echo "* Load average at the start: $(cut -d' ' -f1-3 /proc/loadavg)."
-  echo
 } > "$out"
+body=$(mktemp)
+trap 'rm -f "$out" "$body"' EXIT
 for s in $sections; do
   echo "bench/run_all.sh: $s ($(date -u +%H:%M:%S) UTC, load $(cut -d' ' -f1 /proc/loadavg))" >&2
   case "$s" in
@@ -56,9 +57,13 @@ for s in $sections; do
     fps) echo "## Farthest point sampling (bench/compare_fps.py)"; echo; $py bench/compare_fps.py ;;
     scaling) $py bench/scaling.py "$build" ;;
     *) $py "bench/compare_$s.py" "$build" ;;
-  esac >> "$out"
-  echo >> "$out"
+  esac >> "$body"
+  echo >> "$body"
 done
+# Every section measures the limits again; how far they moved says whether the host held still.
+$py bench/limits.py --across "$body" >> "$out"
+echo >> "$out"
+cat "$body" >> "$out"
 echo "Load average at the end: $(cut -d' ' -f1-3 /proc/loadavg)." >> "$out"
 cp "$out" "$target"
 echo "bench/run_all.sh: wrote $target" >&2
