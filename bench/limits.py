@@ -244,7 +244,8 @@ def across_text(markdown):
     verdict = ("steady" if worst <= 5.0 else
                "**unsteady: the host's speed moved between sections, so ratios taken across sections "
                "(the whole-pipeline composite) and comparisons with other runs are unreliable**")
-    return (f"* Steadiness across the run: the FMA loop as the {tables} sections that measure it found it, "
+    sections = "the 1 section that measures it" if tables == 1 else f"the {tables} sections that measure it"
+    return (f"* Steadiness across the run: the FMA loop as {sections} found it, "
             "slowest–fastest: " + ", ".join(parts) + f"; {verdict}.")
 
 
