@@ -19,6 +19,7 @@
 #include "adapt3r/heads/diffusion_policy.hpp"
 #include "adapt3r/policy/noise.hpp"
 #include "diffusion_test_support.hpp"
+#include "support/vectors.hpp"
 
 using namespace adapt3r;
 using heads::DiffusionPolicyHead;
@@ -252,11 +253,8 @@ TEST_CASE_TEMPLATE(
     CAPTURE(stride);
     CAPTURE(pad);
     CAPTURE(T);
-    std::uniform_real_distribution<double> u(-1, 1);
-    auto draw = [&](Index n) {
-      std::vector<Scalar> v(static_cast<std::size_t>(n));
-      for (auto& e : v) e = static_cast<Scalar>(u(rng));
-      return v;
+    const auto draw = [&rng](Index n) {
+      return test::random_vector<Scalar>(static_cast<std::size_t>(n), rng);
     };
     const auto w = draw(cout * cin * k), b = draw(cout), x = draw(cin * T);
     auto conv = heads::detail::DiffusionConv1d<Scalar>::create(w, b, cin, cout, k, stride, pad,
@@ -265,11 +263,9 @@ TEST_CASE_TEMPLATE(
     REQUIRE(conv.value().out_length(T) == To);
     std::vector<Scalar> scratch(conv.value().scratch_count(T, 2) + 64, Scalar(7));
     std::vector<Scalar> y1(static_cast<std::size_t>(cout * To)), y2(y1.size());
-    conv.value().forward(x.data(), T, y1.data(), Span<Scalar>(scratch.data(), scratch.size()),
-                         nullptr);
+    conv.value().forward(x.data(), T, y1.data(), test::span(scratch), nullptr);
     std::fill(scratch.begin(), scratch.end(), Scalar(-3));  // stale im2col values must not show
-    conv.value().forward(x.data(), T, y2.data(), Span<Scalar>(scratch.data(), scratch.size()),
-                         &pool);
+    conv.value().forward(x.data(), T, y2.data(), test::span(scratch), &pool);
     CHECK(std::memcmp(y1.data(), y2.data(), y1.size() * sizeof(Scalar)) == 0);
     for (Index o = 0; o < cout; ++o) {
       for (Index t = 0; t < To; ++t) {

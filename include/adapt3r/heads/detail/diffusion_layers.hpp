@@ -152,19 +152,16 @@ class DiffusionConv1d : public DiffusionConvBase<Scalar> {
   /// t < To, zero outside x, in the padding and in the columns [To, ld).
   void im2col(const Scalar* x, didx T, didx To, didx ld, didx c0, didx c1,
               Scalar* b) const noexcept {
-    for (didx kk = 0; kk < k_; ++kk) {
-      // The t whose source s = t·stride + kk − pad lies in [0, T): [lo, hi).
-      const didx lo = kk >= pad_ ? 0 : std::min(To, (pad_ - kk + stride_ - 1) / stride_);
-      const didx last = T - 1 - kk + pad_;  // s <= T − 1  <=>  t·stride <= last
-      const didx hi = std::max(lo, last < 0 ? didx(0) : std::min(To, last / stride_ + 1));
-      for (didx ci = c0; ci < c1; ++ci) {
-        const Scalar* ADAPT3R_RESTRICT xc = x + ci * T;
+    for (didx ci = c0; ci < c1; ++ci) {
+      const Scalar* ADAPT3R_RESTRICT xc = x + ci * T;
+      for (didx kk = 0; kk < k_; ++kk) {
         Scalar* ADAPT3R_RESTRICT row = b + (ci * k_ + kk) * ld;
-        // Rows are a few values long: one branch-free pass (a clamped read, then a select)
-        // rather than three short loops, which GCC turns into memset calls.
+        // Rows are a few values long: a clamped read and a select, branch-free, rather than a
+        // test and a load per element (or short loops, which GCC turns into memset calls).
         for (didx t = 0; t < ld; ++t) {
-          const Scalar v = xc[std::min(std::max(t * stride_ + kk - pad_, didx(0)), T - 1)];
-          row[t] = t >= lo && t < hi ? v : Scalar(0);
+          const didx s = t * stride_ + kk - pad_;
+          const Scalar v = xc[std::min(std::max(s, didx(0)), T - 1)];
+          row[t] = t < To && s >= 0 && s < T ? v : Scalar(0);
         }
       }
     }
