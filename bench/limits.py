@@ -204,19 +204,30 @@ CACHED_TEXT = ("Read bandwidth with a W-byte working set (bench_limits BM_read_c
                "pass left it. Caches as the system reports them: {caches}.")
 
 
-def stability_text(lim):
-    """How steady the FMA loop was over its repetitions. The loop touches no memory, so on an idle
-    core its rate varies by a few percent at most; more means the host itself (frequency, a busy
-    sibling thread or another guest) moved under the run, and every timing below moved with it."""
+STEADY_SPREAD = 5.0  # percent: the FMA loop touches no memory, so an idle core varies less
+
+
+def spread_text(rates):
+    """(text, steady) for {threads: [GFLOP/s, ...]} of the FMA loop: each thread count's
+    slowest–fastest rate and spread, and whether every spread is within STEADY_SPREAD. A larger
+    spread means the host itself (frequency, a busy sibling thread or another guest) moved, and
+    every timing taken meanwhile moved with it."""
     parts, worst = [], 0.0
-    for t in sorted(lim["fma_gflops"]):
-        best, slow = lim["fma_gflops"][t], lim["fma_slowest"][t]
-        spread = (best / slow - 1.0) * 100.0
+    for t in sorted(rates):
+        lo, hi = min(rates[t]), max(rates[t])
+        spread = (hi / lo - 1.0) * 100.0
         worst = max(worst, spread)
-        parts.append(f"{t} thr {slow:.1f}–{best:.1f} GFLOP/s ({spread:.0f} %)")
-    verdict = ("steady: the host held still" if worst <= 5.0 else
+        parts.append(f"{t} thr {lo:.1f}–{hi:.1f} GFLOP/s ({spread:.0f} %)")
+    return ", ".join(parts), worst <= STEADY_SPREAD
+
+
+def stability_text(lim):
+    """How steady the FMA loop was over the repetitions measure() ran."""
+    rates = {t: [lim["fma_slowest"][t], lim["fma_gflops"][t]] for t in lim["fma_gflops"]}
+    text, steady = spread_text(rates)
+    verdict = ("steady: the host held still" if steady else
                "**unsteady: the host's speed moved during the run, and the timings below will have moved with it**")
-    return "Steadiness of the FMA loop over its 5 repetitions (slowest–fastest): " + ", ".join(parts) + f"; {verdict}."
+    return f"Steadiness of the FMA loop over its 5 repetitions (slowest–fastest): {text}; {verdict}."
 
 
 def across_text(markdown):
@@ -235,18 +246,12 @@ def across_text(markdown):
             rates.setdefault(int(cells[0]), []).append(float(cells[1]))
     if not rates:
         return "* Steadiness across the run: no section measured the FMA loop."
-    parts, worst = [], 0.0
-    for t in sorted(rates):
-        lo, hi = min(rates[t]), max(rates[t])
-        spread = (hi / lo - 1.0) * 100.0
-        worst = max(worst, spread)
-        parts.append(f"{t} thr {lo:.1f}–{hi:.1f} GFLOP/s ({spread:.0f} %)")
-    verdict = ("steady" if worst <= 5.0 else
+    text, steady = spread_text(rates)
+    verdict = ("steady" if steady else
                "**unsteady: the host's speed moved between sections, so ratios taken across sections "
                "(the whole-pipeline composite) and comparisons with other runs are unreliable**")
     sections = "the 1 section that measures it" if tables == 1 else f"the {tables} sections that measure it"
-    return (f"* Steadiness across the run: the FMA loop as {sections} found it, "
-            "slowest–fastest: " + ", ".join(parts) + f"; {verdict}.")
+    return f"* Steadiness across the run: the FMA loop as {sections} found it, slowest–fastest: {text}; {verdict}."
 
 
 def main():
