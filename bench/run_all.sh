@@ -30,8 +30,9 @@ cmake --build "$build" -j"$(nproc)" >/dev/null
 sections=${BENCH_ONLY:-limits compute backbone pooling encoder heads diffusion policy ort fps scaling}
 target=bench/RESULTS.md
 [ -n "${BENCH_ONLY:-}" ] && target=bench/RESULTS.partial.md
-out=$(mktemp)
-trap 'rm -f "$out"' EXIT
+out=$(mktemp)   # the header, then the sections (body) behind it
+body=$(mktemp)
+trap 'rm -f "$out" "$body"' EXIT
 py=/usr/bin/python3
 {
   echo "# Benchmark results"
@@ -47,8 +48,6 @@ py=/usr/bin/python3
   echo "* Peers: PyTorch $($py -c 'import torch; print(torch.__version__)') (Debian python3-torch, oneDNN convolutions); ONNX Runtime $(node -p "require('$root/bench/peers/ort/node_modules/onnxruntime-node/package.json').version") (npm onnxruntime-node, its prebuilt libonnxruntime, through Node $(node --version)); Open3D and PCL from Debian."
   echo "* Load average at the start: $(cut -d' ' -f1-3 /proc/loadavg)."
 } > "$out"
-body=$(mktemp)
-trap 'rm -f "$out" "$body"' EXIT
 for s in $sections; do
   echo "bench/run_all.sh: $s ($(date -u +%H:%M:%S) UTC, load $(cut -d' ' -f1 /proc/loadavg))" >&2
   case "$s" in
