@@ -126,9 +126,11 @@ class DiffusionConv1d : public DiffusionConvBase<Scalar> {
            static_cast<double>(out_length(T));
   }
 
-  /// y [Cout, T_out] = conv(x [Cin, T]) + bias (+ y when accumulate). @pre y does not alias x.
+  /// y [Cout, T_out] = conv(x [Cin, T]) + bias (+ y when accumulate). @pre y does not alias x;
+  /// T >= 1 (the UNet's lengths are: its config requires horizon >= 1, a multiple of 2^(levels-1)).
   void forward(const Scalar* x, didx T, Scalar* y, Span<Scalar> scratch, ThreadPool* pool,
                bool accumulate = false) const noexcept {
+    ADAPT3R_ASSERT(T >= 1, "DiffusionConv1d::forward: T must be at least 1 (im2col reads x[0..T))");
     const didx To = out_length(T), ld = PackedWeights<Scalar>::ldb(To);
     GemmEpilogue<Scalar> epi;
     epi.accumulate = accumulate;
