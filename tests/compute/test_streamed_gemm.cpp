@@ -58,7 +58,7 @@ TEST_CASE_TEMPLATE("streamed gemm: every shape and epilogue matches a long-doubl
   constexpr int P = StreamedMatrix<Scalar>::Blocking::P;
   const Index Ms[] = {1, P - 1, P, P + 1, 3 * P + 5};
   const Index Ks[] = {0, 1, 3, 127, 128, 129, 300};
-  const Index Ns[] = {1, 2, 3, 5, 8, 9, 16, 17, 33, 40};
+  const Index Ns[] = {1, 2, 3, 5, 8, 9, 10, 12, 16, 17, 19, 33, 40};
   for (const Index M : Ms)
     for (const Index K : Ks)
       for (const Index N : Ns)
@@ -149,6 +149,9 @@ TEST_CASE_TEMPLATE(
   // One column (other register-tile widths, one column block).
   for (const Index n : {Index(0), Index(9), Index(36)})
     CHECK_MESSAGE(differing(n, 1, nullptr) == 0, "column " << n);
+  // Past 8 columns, the last 1 to 4 in a narrower tile (9 to 12: 8 + 1, 2, 4, 4).
+  for (const Index n : {Index(9), Index(10), Index(11), Index(12)})
+    CHECK_MESSAGE(differing(3, n, nullptr) == 0, n << " columns");
   // A few columns (four or two panels side by side, quad_group and paired_group) on any thread
   // count. 8 panels: the threads' ranges group them differently (odd ranges end on a single
   // panel).

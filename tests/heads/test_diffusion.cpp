@@ -234,18 +234,24 @@ TEST_CASE("noise: a seed gives one reproducible stream with standard-normal mome
 
 TEST_CASE_TEMPLATE(
     "dp conv1d: im2col + the streamed GEMM is the direct convolution for random kernel, stride, "
-    "padding and length, and 2 threads give 1 thread's bits",
+    "padding and length, the UNet's \"same\" convolutions at power-of-two lengths included, and "
+    "2 threads give 1 thread's bits",
     Scalar, float, double) {
   std::mt19937 rng(5);
   ThreadPool pool(2);
-  for (int trial = 0; trial < 40; ++trial) {
+  for (int trial = 0; trial < 60; ++trial) {
     CAPTURE(trial);
-    // The last trials are wide enough (cin·k·ld >= 8192) for the im2col to be split over threads.
-    const Index cin = trial < 36 ? 1 + static_cast<Index>(rng() % 7) : 400 + trial;
-    const Index cout = 1 + static_cast<Index>(rng() % 40), k = 1 + static_cast<Index>(rng() % 5),
-                stride = 1 + static_cast<Index>(rng() % 2),
-                pad = static_cast<Index>(rng() % static_cast<unsigned>(k + 2)),
-                T = 1 + static_cast<Index>(rng() % 17);
+    // Every other trial is a "same" convolution (stride 1, 2·pad = k − 1) at T = 1, 2, 4, 8 or 16,
+    // the UNet's shapes, which take their own im2col (and k = 1 none). The last trials are wide
+    // enough (cin·k·ld >= 8192) for the im2col to be split over threads.
+    const bool same = trial % 2 == 0;
+    const Index cin = trial < 54 ? 1 + static_cast<Index>(rng() % 7) : 400 + trial;
+    const Index cout = 1 + static_cast<Index>(rng() % 40);
+    const Index k =
+        same ? 1 + 2 * static_cast<Index>(rng() % 5) : 1 + static_cast<Index>(rng() % 5);
+    const Index stride = same ? 1 : 1 + static_cast<Index>(rng() % 2);
+    const Index pad = same ? (k - 1) / 2 : static_cast<Index>(rng() % static_cast<unsigned>(k + 2));
+    const Index T = same ? Index(1) << (rng() % 5) : 1 + static_cast<Index>(rng() % 17);
     const Index To = (T + 2 * pad - k) / stride + 1;
     if (T + 2 * pad < k) continue;
     CAPTURE(cin);

@@ -356,7 +356,9 @@ class StreamedMatrix {
       pool->parallel_for(to_size(parts), region);
   }
 
-  template <StreamedFormat F, int NB, int R>
+  // `groups` register tiles of NB columns, then (NR > 0) one of NR columns after them, each slice
+  // of W read from memory once and from L1 by the other tiles.
+  template <StreamedFormat F, int NB, int R, int NR = 0>
   static void slices(const detail::streamed_storage_t<Scalar, F>* a, Index K, const Scalar* b,
                      Index ldb, Index groups, Scalar* tile, Index tile_stride) noexcept {
     constexpr int P = Blocking::P;
@@ -365,6 +367,9 @@ class StreamedMatrix {
       for (Index g = 0; g < groups; ++g)
         detail::streamed_slice<Scalar, F, NB, R>(a + k0 * P, K * P, kn, b + k0 * ldb + g * NB, ldb,
                                                  tile + g * NB * P, tile_stride);
+      if constexpr (NR > 0)
+        detail::streamed_slice<Scalar, F, NR, R>(a + k0 * P, K * P, kn, b + k0 * ldb + groups * NB,
+                                                 ldb, tile + groups * NB * P, tile_stride);
     }
   }
 
@@ -398,7 +403,20 @@ class StreamedMatrix {
             slices<F, 4, R>(a, K_, b, ldb, 1, tile, ts);
           break;
         default:
-          if constexpr (R == 1) slices<F, 8, 1>(a, K_, b, ldb, width / 8, tile, ts);
+          // More than 8 columns: tiles of 8, and the last 1, 2 or 4 in a tile of that width rather
+          // than of 8 (Diffusion Policy's FiLM rows for 10 timesteps: 10 columns of products,
+          // not 16). Every C[m, n] is the same sum either way.
+          if constexpr (R == 1) {
+            const Index full = nc / 8, rest = nc % 8;
+            if (rest == 1)
+              slices<F, 8, 1, 1>(a, K_, b, ldb, full, tile, ts);
+            else if (rest == 2)
+              slices<F, 8, 1, 2>(a, K_, b, ldb, full, tile, ts);
+            else if (rest == 3 || rest == 4)
+              slices<F, 8, 1, 4>(a, K_, b, ldb, full, tile, ts);
+            else
+              slices<F, 8, 1>(a, K_, b, ldb, width / 8, tile, ts);
+          }
           break;
       }
       const bool add_c = epi.accumulate;

@@ -135,6 +135,11 @@ class DiffusionConv1d : public DiffusionConvBase<Scalar> {
     GemmEpilogue<Scalar> epi;
     epi.accumulate = accumulate;
     epi.row_bias = bias_.data();
+    // A 1×1 convolution over rows already ld apart is the GEMM of x itself: no copy.
+    if (k_ == 1 && stride_ == 1 && pad_ == 0 && ld == T) {
+      w_.run(To, x, y, To, epi, pool);
+      return;
+    }
     Scalar* b = scratch.data();
     const auto rows = [&](std::size_t c0, std::size_t c1) {
       im2col(x, T, To, ld, static_cast<didx>(c0), static_cast<didx>(c1), b);
@@ -149,11 +154,53 @@ class DiffusionConv1d : public DiffusionConvBase<Scalar> {
  private:
   /// Elements of B below which im2col stays on the caller (a dispatch costs about 1 µs).
   static constexpr std::size_t kParallelIm2colMin = 8192;
+  /// The widest padding im2col_same handles (kernels up to 9).
+  static constexpr didx kMaxSamePad = 4;
+
+  /// im2col dispatch: the UNet's "same" convolutions (stride 1, 2·pad = k − 1, so T_out = T) at
+  /// lengths where ld == T take im2col_same; the rest (strided, other paddings) the general rows.
+  void im2col(const Scalar* x, didx T, didx To, didx ld, didx c0, didx c1,
+              Scalar* b) const noexcept {
+    if (stride_ == 1 && 2 * pad_ == k_ - 1 && pad_ <= kMaxSamePad && ld == T) {
+      switch (T) {
+        case 1:
+          return im2col_same<1>(x, c0, c1, b);
+        case 2:
+          return im2col_same<2>(x, c0, c1, b);
+        case 4:
+          return im2col_same<4>(x, c0, c1, b);
+        case 8:
+          return im2col_same<8>(x, c0, c1, b);
+        case 16:
+          return im2col_same<16>(x, c0, c1, b);
+        default:
+          break;
+      }
+    }
+    im2col_rows(x, T, To, ld, c0, c1, b);
+  }
+
+  /// im2col_rows for a "same" convolution over N = T = ld values: channel ci's k rows are the k
+  /// windows line[kk, kk + N) of x[ci] with pad zeros on each side, written as fixed-length copies
+  /// (at N = 2 a row is two values, and a loop per row cost more than the values).
+  template <int N>
+  void im2col_same(const Scalar* x, didx c0, didx c1, Scalar* b) const noexcept {
+    Scalar line[N + 2 * kMaxSamePad] = {};
+    const didx k = k_, pad = pad_;
+    for (didx ci = c0; ci < c1; ++ci) {
+      const Scalar* ADAPT3R_RESTRICT xc = x + ci * N;
+      for (int t = 0; t < N; ++t) line[pad + t] = xc[t];
+      Scalar* ADAPT3R_RESTRICT rows = b + ci * k * N;
+      for (didx kk = 0; kk < k; ++kk) {
+        for (int t = 0; t < N; ++t) rows[kk * N + t] = line[kk + t];
+      }
+    }
+  }
 
   /// im2col of input channels [c0, c1), k-major: B[ci·k + kk][t] = x[ci, t·stride + kk − pad] for
   /// t < To, zero outside x, in the padding and in the columns [To, ld).
-  void im2col(const Scalar* x, didx T, didx To, didx ld, didx c0, didx c1,
-              Scalar* b) const noexcept {
+  void im2col_rows(const Scalar* x, didx T, didx To, didx ld, didx c0, didx c1,
+                   Scalar* b) const noexcept {
     for (didx ci = c0; ci < c1; ++ci) {
       const Scalar* ADAPT3R_RESTRICT xc = x + ci * T;
       for (didx kk = 0; kk < k_; ++kk) {
@@ -208,10 +255,13 @@ class DiffusionConvTranspose1d : public DiffusionConvBase<Scalar> {
     Scalar* cols = scratch.data();
     Scalar* b = scratch.data() + cols_size(T);
     const didx ld = PackedWeights<Scalar>::ldb(T);
-    for (didx i = 0; i < cin_; ++i)
-      for (didx t = 0; t < ld; ++t) b[i * ld + t] = t < T ? x[i * T + t] : Scalar(0);
+    // B is x with rows ld apart: x itself where T already is a padded width.
+    if (ld != T) {
+      for (didx i = 0; i < cin_; ++i)
+        for (didx t = 0; t < ld; ++t) b[i * ld + t] = t < T ? x[i * T + t] : Scalar(0);
+    }
     const GemmEpilogue<Scalar> epi;
-    w_.run(T, b, cols, T, epi, pool);
+    w_.run(T, ld == T ? x : b, cols, T, epi, pool);
     for (didx o = 0; o < cout_; ++o) {
       Scalar* yo = y + o * To;
       for (didx t = 0; t < To; ++t) yo[t] = bias_[to_size(o)];
