@@ -143,6 +143,7 @@ def pipeline_section(build, ort_build, rec):
     sys.path.insert(0, HERE)
     from compare_encoder import run_ours as encoder_stages  # bench_encoder, median of 5
     from compare_policy import CHUNK, run_ours as policy_runs  # bench_policy, median of 3
+    from compare_backbone import gemm_peak  # bench_gemm at 1024³, best of ours / Eigen / OpenBLAS
     import limits
     import peer_torch
     demo_dir = os.path.join(build, "bench", "policy")
@@ -150,6 +151,7 @@ def pipeline_section(build, ort_build, rec):
     pipe = policy_runs(build, demo_dir)
     enc = encoder_stages(build)
     fma = limits.measure(build)["fma_gflops"]
+    gemm = gemm_peak(build)
     load1 = open("/proc/loadavg").read().split()[:3]
     lines, bad, n_cam = check_configs(demo_dir, ort_build)
     rest = {t: enc[("encode", t)] - (enc[("deproject_crop", t)] + enc[("fps", t)] + enc[("pooling", t)]
@@ -194,14 +196,19 @@ def pipeline_section(build, ort_build, rec):
             parts.append([head, t, f"{n_cam} × {nn['backbone_fpn']:.3f}", f"{nn['pooling']:.3f}",
                           f"{module} {nn[module]:.3f}", f"{geo:.3f}", f"{fps:.3f}", f"{comp[t]:.2f}",
                           f"{ours_ms[t]:.2f}", f"{comp[t] / ours_ms[t]:.2f}×"])
-            # The best adapt3r could do: every FLOP of its pipeline at the FMA peak, nothing else.
+            # The best adapt3r could do: every FLOP of its pipeline at the FMA peak, nothing else (the
+            # physical ceiling), or at the fastest GEMM measured in this run (the practical one).
             gflop = pipe[(head, t)][1]
             if fma.get(t):
                 floor_ms = 1e3 * gflop / fma[t]
+                gemm_ms = 1e3 * gflop / gemm[t] if gemm.get(t) else None
                 ceilings.append([head, t, f"{1e3 * gflop:.0f}", f"{fma[t]:.1f}", f"{floor_ms:.2f}",
                                  f"{ours_ms[t]:.2f}", f"{floor_ms / ours_ms[t]:.0%}".replace("%", " %"),
                                  f"{comp[t]:.2f}", f"{comp[t] / ours_ms[t]:.2f}×", f"{comp[t] / floor_ms:.2f}×",
-                                 "yes" if comp[t] / floor_ms >= 1.5 else "**no**"])
+                                 "yes" if comp[t] / floor_ms >= 1.5 else "**no**",
+                                 f"{gemm[t]:.1f}" if gemm_ms else "–",
+                                 f"{comp[t] / gemm_ms:.2f}×" if gemm_ms else "–",
+                                 ("yes" if comp[t] / gemm_ms >= 1.5 else "**no**") if gemm_ms else "–"])
         if len(comp) < 2:
             continue
         rows.append([head, CHUNK[head], n_cam, f"{ours_ms[1]:.2f}", f"{ours_ms[2]:.2f}", f"{comp[1]:.2f}",
@@ -219,12 +226,18 @@ def pipeline_section(build, ort_build, rec):
           "measured in this run (bench_limits, register-resident FMA loop) and its geometry, FPS and memory traffic "
           "cost nothing, the pipeline would take its FLOPs over that peak; the ORT composite over that time is the "
           "largest ratio adapt3r could reach against it. Where that ceiling is below 1.5×, issue 21's ≥ 1.5× is out "
-          "of reach at that thread count whatever adapt3r does (unless the composite itself slows down).")
+          "of reach at that thread count whatever adapt3r does (unless the composite itself slows down). The last "
+          "three columns do the same at the fastest GEMM measured in this run (bench_gemm at 1024³, the best of "
+          "adapt3r's, Eigen's and OpenBLAS's, same threads), a practical ceiling: a few of the pipeline's own GEMM "
+          "shapes run a little faster than that square product, most run slower, and its geometry, FPS and memory "
+          "traffic only add time; a ceiling below 1.5× there means the target needs the whole pipeline, on average, "
+          "faster than the fastest 1024³ GEMM measured.")
     print()
     peer_torch.table(["pipeline", "threads", "adapt3r MFLOP", "FMA peak GFLOP/s", "at the peak, ms", "adapt3r ms",
                       "adapt3r at % of peak", "ORT composite ms", "ORT composite / adapt3r",
-                      "ceiling: ORT composite / time at the peak", "1.5× reachable"], ceilings,
-                     align="l" + "r" * 9 + "l")
+                      "ceiling: ORT composite / time at the peak", "1.5× reachable", "best GEMM measured GFLOP/s",
+                      "ceiling: ORT composite / time at the best GEMM", "1.5× reachable at the best GEMM"], ceilings,
+                     align="l" + "r" * 9 + "lrrl")
     if bad:
         print("**FAILED: " + "; ".join(bad) + ".**")
     return 1 if bad else 0
