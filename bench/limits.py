@@ -211,13 +211,22 @@ def spread_text(rates):
     """(text, steady) for {threads: [GFLOP/s, ...]} of the FMA loop: each thread count's
     slowest–fastest rate and spread, and whether every spread is within STEADY_SPREAD. A larger
     spread means the host itself (frequency, a busy sibling thread or another guest) moved, and
-    every timing taken meanwhile moved with it."""
+    every timing taken meanwhile moved with it. With t > 1 threads, also the slowest t-thread rate
+    over t times the fastest 1-thread one: each thread runs the loop on its own registers, so on t
+    cores of its own that is 1; more than STEADY_SPREAD below it, a core was not the run's alone
+    (seen here: both thread counts at 202–207 GFLOP/s, each spread 2 %)."""
     parts, worst = [], 0.0
     for t in sorted(rates):
         lo, hi = min(rates[t]), max(rates[t])
         spread = (hi / lo - 1.0) * 100.0
         worst = max(worst, spread)
         parts.append(f"{t} thr {lo:.1f}–{hi:.1f} GFLOP/s ({spread:.0f} %)")
+    if 1 in rates:
+        for t in sorted(rates):
+            if t > 1:
+                scale = min(rates[t]) / (t * max(rates[1]))
+                worst = max(worst, (1.0 - scale) * 100.0)
+                parts.append(f"{t} thr's slowest at {scale:.2f} of {t} × 1 thr's fastest")
     return ", ".join(parts), worst <= STEADY_SPREAD
 
 
@@ -226,7 +235,8 @@ def stability_text(lim):
     rates = {t: [lim["fma_slowest"][t], lim["fma_gflops"][t]] for t in lim["fma_gflops"]}
     text, steady = spread_text(rates)
     verdict = ("steady: the host held still" if steady else
-               "**unsteady: the host's speed moved during the run, and the timings below will have moved with it**")
+               "**unsteady: the host's speed moved during the run (or a core was not the run's alone), and the "
+               "timings below will have moved with it**")
     return f"Steadiness of the FMA loop over its 5 repetitions (slowest–fastest): {text}; {verdict}."
 
 
@@ -248,7 +258,8 @@ def across_text(markdown):
         return "* Steadiness across the run: no section measured the FMA loop."
     text, steady = spread_text(rates)
     verdict = ("steady" if steady else
-               "**unsteady: the host's speed moved between sections, so ratios taken across sections "
+               "**unsteady: the host's speed moved between sections (or a core was not the run's alone), so ratios "
+               "taken across sections "
                "(the whole-pipeline composite) and comparisons with other runs are unreliable**")
     sections = "the 1 section that measures it" if tables == 1 else f"the {tables} sections that measure it"
     return f"* Steadiness across the run: the FMA loop as {sections} found it, slowest–fastest: {text}; {verdict}."
