@@ -242,15 +242,20 @@ TEST_CASE_TEMPLATE(
   for (int trial = 0; trial < 60; ++trial) {
     CAPTURE(trial);
     // Every other trial is a "same" convolution (stride 1, 2·pad = k − 1) at T = 1, 2, 4, 8 or 16,
-    // the UNet's shapes, which take their own im2col (and k = 1 none). The last trials are wide
-    // enough (cin·k·ld >= 8192) for the im2col to be split over threads.
-    const bool same = trial % 2 == 0;
-    const Index cin = trial < 54 ? 1 + static_cast<Index>(rng() % 7) : 400 + trial;
+    // the UNet's shapes, which take their own im2col (and k = 1 none); every sixth a 1×1 of
+    // several channels at any length (x itself, or x copied to rows ld apart). The last trials are
+    // wide enough (cin·k·ld >= 8192) for the im2col to be split over threads.
+    const bool same = trial % 2 == 0, pointwise = trial % 6 == 1;
+    const Index cin =
+        trial < 54 ? 1 + static_cast<Index>(rng() % 7) + (pointwise ? 1 : 0) : 400 + trial;
     const Index cout = 1 + static_cast<Index>(rng() % 40);
-    const Index k =
-        same ? 1 + 2 * static_cast<Index>(rng() % 5) : 1 + static_cast<Index>(rng() % 5);
-    const Index stride = same ? 1 : 1 + static_cast<Index>(rng() % 2);
-    const Index pad = same ? (k - 1) / 2 : static_cast<Index>(rng() % static_cast<unsigned>(k + 2));
+    const Index k = same        ? 1 + 2 * static_cast<Index>(rng() % 5)
+                    : pointwise ? 1
+                                : 1 + static_cast<Index>(rng() % 5);
+    const Index stride = same || pointwise ? 1 : 1 + static_cast<Index>(rng() % 2);
+    const Index pad = same        ? (k - 1) / 2
+                      : pointwise ? 0
+                                  : static_cast<Index>(rng() % static_cast<unsigned>(k + 2));
     const Index T = same ? Index(1) << (rng() % 5) : 1 + static_cast<Index>(rng() % 17);
     const Index To = (T + 2 * pad - k) / stride + 1;
     if (T + 2 * pad < k) continue;

@@ -79,6 +79,15 @@ class DiffusionConvBase {
   }
 
  protected:
+  /// The GEMM's B for x [rows, T] itself: x where its rows already are ld apart, else x copied
+  /// into b with rows ld apart (padding columns zero).
+  static const Scalar* rows_at_ld(const Scalar* x, didx rows, didx T, didx ld, Scalar* b) noexcept {
+    if (ld == T) return x;
+    for (didx i = 0; i < rows; ++i)
+      for (didx t = 0; t < ld; ++t) b[i * ld + t] = t < T ? x[i * T + t] : Scalar(0);
+    return b;
+  }
+
   [[nodiscard]] VoidResult init(Result<PackedWeights<Scalar>> w, std::vector<Scalar> bias, didx cin,
                                 didx cout, didx kernel, didx stride, didx pad) {
     ADAPT3R_TRY(w_, std::move(w));
@@ -135,12 +144,12 @@ class DiffusionConv1d : public DiffusionConvBase<Scalar> {
     GemmEpilogue<Scalar> epi;
     epi.accumulate = accumulate;
     epi.row_bias = bias_.data();
-    // A 1×1 convolution over rows already ld apart is the GEMM of x itself: no copy.
-    if (k_ == 1 && stride_ == 1 && pad_ == 0 && ld == T) {
-      w_.run(To, x, y, To, epi, pool);
+    Scalar* b = scratch.data();
+    // A 1×1 convolution is the GEMM of x itself (no copy where T is already a padded width).
+    if (k_ == 1 && stride_ == 1 && pad_ == 0) {
+      w_.run(To, Base::rows_at_ld(x, cin_, T, ld, b), y, To, epi, pool);
       return;
     }
-    Scalar* b = scratch.data();
     const auto rows = [&](std::size_t c0, std::size_t c1) {
       im2col(x, T, To, ld, static_cast<didx>(c0), static_cast<didx>(c1), b);
     };
@@ -255,13 +264,8 @@ class DiffusionConvTranspose1d : public DiffusionConvBase<Scalar> {
     Scalar* cols = scratch.data();
     Scalar* b = scratch.data() + cols_size(T);
     const didx ld = PackedWeights<Scalar>::ldb(T);
-    // B is x with rows ld apart: x itself where T already is a padded width.
-    if (ld != T) {
-      for (didx i = 0; i < cin_; ++i)
-        for (didx t = 0; t < ld; ++t) b[i * ld + t] = t < T ? x[i * T + t] : Scalar(0);
-    }
     const GemmEpilogue<Scalar> epi;
-    w_.run(T, ld == T ? x : b, cols, T, epi, pool);
+    w_.run(T, Base::rows_at_ld(x, cin_, T, ld, b), cols, T, epi, pool);
     for (didx o = 0; o < cout_; ++o) {
       Scalar* yo = y + o * To;
       for (didx t = 0; t < To; ++t) yo[t] = bias_[to_size(o)];
