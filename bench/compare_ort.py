@@ -199,16 +199,17 @@ def pipeline_section(build, ort_build, rec):
             # The best adapt3r could do: every FLOP of its pipeline at the FMA peak, nothing else (the
             # physical ceiling), or at the fastest GEMM measured in this run (the practical one).
             gflop = pipe[(head, t)][1]
+
+            def reach(rate):  # the ceiling at `rate` GFLOP/s and whether it allows 1.5×
+                ratio = comp[t] / (1e3 * gflop / rate)
+                return [f"{ratio:.2f}×", "yes" if ratio >= 1.5 else "**no**"]
+
             if fma.get(t):
                 floor_ms = 1e3 * gflop / fma[t]
-                gemm_ms = 1e3 * gflop / gemm[t] if gemm.get(t) else None
                 ceilings.append([head, t, f"{1e3 * gflop:.0f}", f"{fma[t]:.1f}", f"{floor_ms:.2f}",
                                  f"{ours_ms[t]:.2f}", f"{floor_ms / ours_ms[t]:.0%}".replace("%", " %"),
-                                 f"{comp[t]:.2f}", f"{comp[t] / ours_ms[t]:.2f}×", f"{comp[t] / floor_ms:.2f}×",
-                                 "yes" if comp[t] / floor_ms >= 1.5 else "**no**",
-                                 f"{gemm[t]:.1f}" if gemm_ms else "–",
-                                 f"{comp[t] / gemm_ms:.2f}×" if gemm_ms else "–",
-                                 ("yes" if comp[t] / gemm_ms >= 1.5 else "**no**") if gemm_ms else "–"])
+                                 f"{comp[t]:.2f}", f"{comp[t] / ours_ms[t]:.2f}×"] + reach(fma[t])
+                                + ([f"{gemm[t]:.1f}"] + reach(gemm[t]) if gemm.get(t) else ["–"] * 3))
         if len(comp) < 2:
             continue
         rows.append([head, CHUNK[head], n_cam, f"{ours_ms[1]:.2f}", f"{ours_ms[2]:.2f}", f"{comp[1]:.2f}",
