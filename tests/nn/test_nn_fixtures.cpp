@@ -7,6 +7,8 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <limits>
+#include <utility>
 #include <vector>
 
 #include "adapt3r/compute/thread_pool.hpp"
@@ -263,17 +265,37 @@ TEST_CASE("tanh in float gives fdlibm's tanhf bits (glibc 2.36's) one at a time 
   CHECK(wrong == 0);
 }
 
-TEST_CASE("gelu_tanh over a span has the bits of gelu_tanh element by element") {
+TEST_CASE(
+    "gelu_tanh and mish over a span have the bits of the scalar function element by element, "
+    "at every length across their chunk boundaries") {
   fixture::File f("nn/activations.safetensors");
   auto x = f.get<float>("x");
-  for (float v : {-1e30f, -30.0f, -5.0f, -1e-30f, 0.0f, 1e-30f, 3.0f, 40.0f, 1e30f}) x.push_back(v);
-  std::vector<float> want(x.size());
-  for (std::size_t i = 0; i < x.size(); ++i) want[i] = nn::gelu_tanh(x[i]);
-  auto y = x;
-  nn::apply_activation(nn::Activation::gelu_tanh, span(y));
-  std::size_t wrong = 0;
-  for (std::size_t i = 0; i < x.size(); ++i) wrong += !same_float(y[i], want[i]);
-  CHECK(wrong == 0);
+  const float inf = std::numeric_limits<float>::infinity();
+  for (float v : {-1e30f, -30.0f, -5.0f, -1e-30f, 0.0f, 1e-30f, 3.0f, 19.999998f, 20.0f, 20.000002f,
+                  40.0f, 88.8f, 1e30f, inf, -inf, std::nanf("")})
+    x.push_back(v);
+  const std::pair<nn::Activation, float (*)(float)> acts[] = {
+      {nn::Activation::gelu_tanh, [](float v) { return nn::gelu_tanh(v); }},
+      {nn::Activation::mish, [](float v) { return nn::mish(v); }}};
+  for (const auto& [act, scalar] : acts) {
+    CAPTURE(static_cast<int>(act));
+    std::vector<float> want(x.size());
+    for (std::size_t i = 0; i < x.size(); ++i) want[i] = scalar(x[i]);
+    auto y = x;
+    nn::apply_activation(act, span(y));
+    std::size_t wrong = 0;
+    for (std::size_t i = 0; i < x.size(); ++i) wrong += !same_float(y[i], want[i]);
+    // Spans from the specials backwards, of every length to two chunks and one more.
+    const std::size_t longest = 2 * nn::detail::kActivationChunk + 1;
+    REQUIRE(x.size() >= longest);
+    for (std::size_t n = 1; n <= longest; ++n) {
+      const std::size_t at = x.size() - n;
+      std::vector<float> part(x.begin() + static_cast<std::ptrdiff_t>(at), x.end());
+      nn::apply_activation(act, span(part));
+      for (std::size_t i = 0; i < n; ++i) wrong += !same_float(part[i], want[at + i]);
+    }
+    CHECK(wrong == 0);
+  }
 }
 
 TEST_CASE_TEMPLATE(

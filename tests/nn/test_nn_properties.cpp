@@ -213,7 +213,7 @@ ADAPT3R_NOINLINE void groups_once(const nn::GroupNorm<Scalar>& gn, Scalar* v, In
 }  // namespace
 
 TEST_CASE_TEMPLATE(
-    "group_norm: any split of the groups gives the whole call's bits, and post sees each channel "
+    "group_norm: any split of the groups gives the whole call's bits, and post sees each group "
     "once, in order, right after its norm",
     Scalar, float, double) {
   std::mt19937 rng(19);
@@ -226,22 +226,23 @@ TEST_CASE_TEMPLATE(
     const auto beta = rand_vec<Scalar>(static_cast<std::size_t>(C), rng);
     auto gn = nn::GroupNorm<Scalar>::create(groups, C, cspan(gamma), cspan(beta));
     REQUIRE(gn.ok());
-    // post doubles each channel and records it; what it saw is kept to compare.
+    // post doubles each group's values and records them; what it saw is kept to compare.
     std::vector<Scalar> y, saw(x.size());
     std::vector<Index> order;
-    const auto post = [&](Index c, Scalar* yc) {
-      CHECK(yc == y.data() + c * T);
-      order.push_back(c);
-      for (Index t = 0; t < T; ++t) {
-        saw[static_cast<std::size_t>(c * T + t)] = yc[t];
-        yc[t] *= 2;
+    const auto post = [&](Index c0, Index c1, Scalar* v) {
+      CHECK(v == y.data() + c0 * T);
+      CHECK(c1 - c0 == cg);
+      order.push_back(c0);
+      for (Index i = 0; i < (c1 - c0) * T; ++i) {
+        saw[static_cast<std::size_t>(c0 * T + i)] = v[i];
+        v[i] *= 2;
       }
     };
     y = x;
     groups_once(gn.value(), y.data(), T, 0, groups, post);
     const std::vector<Scalar> whole = y, whole_saw = saw;
-    REQUIRE(order.size() == static_cast<std::size_t>(C));
-    for (Index c = 0; c < C; ++c) CHECK(order[static_cast<std::size_t>(c)] == c);
+    REQUIRE(order.size() == static_cast<std::size_t>(groups));
+    for (Index g = 0; g < groups; ++g) CHECK(order[static_cast<std::size_t>(g)] == g * cg);
     for (std::size_t i = 0; i < y.size(); ++i) CHECK(whole[i] == 2 * whole_saw[i]);
     // The norm itself: the formula with a two-pass mean and biased variance per group.
     for (Index g = 0; g < groups; ++g) {
@@ -266,7 +267,7 @@ TEST_CASE_TEMPLATE(
       groups_once(gn.value(), y.data(), T, cut, groups, post);
       CHECK(std::memcmp(y.data(), whole.data(), y.size() * sizeof(Scalar)) == 0);
       CHECK(std::memcmp(saw.data(), whole_saw.data(), y.size() * sizeof(Scalar)) == 0);
-      CHECK(order.size() == static_cast<std::size_t>(C));
+      CHECK(order.size() == static_cast<std::size_t>(groups));
     }
   }
 }

@@ -157,7 +157,7 @@ class DiffusionPolicyHead {
     Scalar* obs = arena.allocate<Scalar>(to_size(embed_ + lowdim_)).data();
     Scalar* cond = arena.allocate<Scalar>(to_size(unet_.config().global_cond_dim)).data();
     Scalar* g = arena.allocate<Scalar>(to_size(S * gd)).data();
-    Scalar* film_t = arena.allocate<Scalar>(to_size(unet_.film_size() * S)).data();
+    Scalar* film_rows = arena.allocate<Scalar>(to_size(S * unet_.film_size())).data();
     Scalar* eps = arena.allocate<Scalar>(to_size(n)).data();
     const std::size_t used = align_workspace(arena.mark());
     const Span<std::byte> rest = workspace.subspan(used, workspace.size() - used);
@@ -173,11 +173,11 @@ class DiffusionPolicyHead {
     unet_.step_embedding(ddim_.timesteps().data(), S, g, gd, rest, pool);
     for (Index s = 0; s < S; ++s)
       for (Index i = 0; i < unet_.config().global_cond_dim; ++i) g[s * gd + dsed + i] = cond[i];
-    unet_.film(g, S, film_t, rest, pool);
+    unet_.film(g, S, film_rows, rest, pool);
 
     for (Index i = 0; i < n; ++i) actions[i] = noise[to_size(i)];
     for (Index s = 0; s < S; ++s) {
-      unet_.forward_with_film(actions, film_t, S, s, eps, rest, pool);
+      unet_.forward_with_film(actions, film_rows + s * unet_.film_size(), eps, rest, pool);
       ddim_.step(static_cast<int>(s), eps, actions, to_size(n));
     }
     if (!all_finite(actions, n)) {

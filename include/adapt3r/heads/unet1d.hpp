@@ -204,12 +204,15 @@ class ConditionalUnet1D {
   [[nodiscard]] WorkspaceSize film_workspace_size(Index rows, int /*threads*/) const noexcept {
     WorkspaceSize s;
     s.add<Scalar>(film_.scratch_count(rows));
+    s.add<Scalar>(to_size(film_size_ * rows));
     return s;
   }
 
-  /// film_t [film_size(), rows] (column r for global feature r) = the stacked FiLM Linears
-  /// applied to Mish(g [rows, global_feature_dim()]).
-  void film(const Scalar* g, Index rows, Scalar* film_t, Span<std::byte> workspace,
+  /// film_rows [rows, film_size()] (row r for global feature r) = the stacked FiLM Linears applied to
+  /// Mish(g [rows, global_feature_dim()]). Row-major, so that a pass reads its block's scales
+  /// and biases in order: read with a stride of `rows`, they missed the caches between the
+  /// weight streams (~3 % of the bf16 loop, one thread).
+  void film(const Scalar* g, Index rows, Scalar* film_rows, Span<std::byte> workspace,
             ThreadPool* pool) const noexcept {
     const int threads = pool ? pool->threads() : 1;
     ADAPT3R_ASSERT(workspace.size() >= film_workspace_size(rows, threads).bytes(),
@@ -220,9 +223,12 @@ class ConditionalUnet1D {
         arena.allocate<Scalar>(film_.scratch_count(rows)).data();  // B[k][r] = Mish(g[r, k])
     for (Index k = 0; k < gd; ++k)
       for (Index r = 0; r < ld; ++r) b[k * ld + r] = r < rows ? nn::mish(g[r * gd + k]) : Scalar(0);
+    Scalar* film_t = arena.allocate<Scalar>(to_size(film_size_ * rows)).data();
     GemmEpilogue<Scalar> epi;
     epi.row_bias = film_bias_.data();
     film_.run(rows, b, film_t, rows, epi, pool);
+    for (Index r = 0; r < rows; ++r)
+      for (Index i = 0; i < film_size_; ++i) film_rows[r * film_size_ + i] = film_t[i * rows + r];
   }
 
   /// Workspace of forward_with_film().
@@ -234,10 +240,10 @@ class ConditionalUnet1D {
     return s;
   }
 
-  /// eps [C, A] = UNet(x [C, A]) using column `col` of film_t [film_size(), ld_film].
+  /// eps [C, A] = UNet(x [C, A]) using one row of film() (film_size() values).
   /// @pre eps does not alias x. No allocation; non-finite values propagate (the caller checks).
-  void forward_with_film(const Scalar* x, const Scalar* film_t, Index ld_film, Index col,
-                         Scalar* eps, Span<std::byte> workspace, ThreadPool* pool) const noexcept {
+  void forward_with_film(const Scalar* x, const Scalar* film_row, Scalar* eps,
+                         Span<std::byte> workspace, ThreadPool* pool) const noexcept {
     const int threads = pool ? pool->threads() : 1;
     ADAPT3R_ASSERT(workspace.size() >= pass_workspace_size(threads).bytes(),
                    "ConditionalUnet1D::forward_with_film: workspace too small");
@@ -248,7 +254,6 @@ class ConditionalUnet1D {
     for (std::size_t k = 0; k < skip_elems_.size(); ++k)
       skips[k] = arena.allocate<Scalar>(skip_elems_[k]).data();
     const Span<Scalar> scratch = arena.allocate<Scalar>(max_scratch(threads));
-    const Film film{film_t, ld_film, col};
     // A buffer of the three that is neither `a` nor `b` (the skips live outside them).
     auto free_buf = [&buf](const Scalar* a, const Scalar* b = nullptr) {
       return buf[0] != a && buf[0] != b ? buf[0] : buf[1] != a && buf[1] != b ? buf[1] : buf[2];
@@ -263,9 +268,9 @@ class ConditionalUnet1D {
     Index T = C;
     for (Index k = 0; k < levels; ++k) {
       Scalar* y1 = free_buf(cur);
-      run_block(blocks_[bi++], cur, T, y1, free_buf(cur, y1), film, scratch, pool);
+      run_block(blocks_[bi++], cur, T, y1, free_buf(cur, y1), film_row, scratch, pool);
       Scalar* dst = k >= 1 ? skips[k - 1] : free_buf(y1);  // level 0's output is not a used skip
-      run_block(blocks_[bi++], y1, T, dst, free_buf(y1, dst), film, scratch, pool);
+      run_block(blocks_[bi++], y1, T, dst, free_buf(y1, dst), film_row, scratch, pool);
       if (k + 1 < levels) {
         const auto& down = down_[to_size(k)];
         Scalar* next = free_buf(dst);
@@ -278,7 +283,7 @@ class ConditionalUnet1D {
     }
     for (int m = 0; m < 2; ++m) {
       Scalar* y = free_buf(cur);
-      run_block(blocks_[bi++], cur, T, y, free_buf(cur, y), film, scratch, pool);
+      run_block(blocks_[bi++], cur, T, y, free_buf(cur, y), film_row, scratch, pool);
       cur = y;
     }
     for (Index j = 0; j + 1 < levels; ++j) {
@@ -290,9 +295,9 @@ class ConditionalUnet1D {
       for (Index i = 0; i < n; ++i) cat[i] = cur[i];  // x first, then the skip (torch.cat order)
       for (Index i = 0; i < n; ++i) cat[n + i] = skip[i];
       Scalar* y1 = free_buf(cat);
-      run_block(blocks_[bi++], cat, T, y1, free_buf(cat, y1), film, scratch, pool);
+      run_block(blocks_[bi++], cat, T, y1, free_buf(cat, y1), film_row, scratch, pool);
       Scalar* y2 = free_buf(y1);
-      run_block(blocks_[bi++], y1, T, y2, free_buf(y1, y2), film, scratch, pool);
+      run_block(blocks_[bi++], y1, T, y2, free_buf(y1, y2), film_row, scratch, pool);
       const auto& up = up_[to_size(j)];
       Scalar* next = free_buf(y2);
       up.forward(y2, T, next, scratch, pool);
@@ -301,9 +306,8 @@ class ConditionalUnet1D {
     }
     Scalar* y = free_buf(cur);
     final_conv_.forward(cur, T, y, scratch, pool);
-    norm_then(final_gn_, y, cfg_.down_dims.front(), T, pool, [T](Index, Scalar* yc) {
-      for (Index t = 0; t < T; ++t) yc[t] = nn::mish(yc[t]);
-    });
+    norm_then(final_gn_, y, cfg_.down_dims.front(), T, pool,
+              [T](Index c0, Index c1, Scalar* v) { nn::mish_in_place(v, to_size((c1 - c0) * T)); });
     Scalar* out = free_buf(y);
     final_out_.forward(y, T, out, scratch, pool);
     for (Index t = 0; t < C; ++t)
@@ -331,14 +335,14 @@ class ConditionalUnet1D {
     Arena arena(workspace);
     const Index gd = global_feature_dim();
     Scalar* g = arena.allocate<Scalar>(to_size(gd)).data();
-    Scalar* film_t = arena.allocate<Scalar>(to_size(film_size_)).data();
+    Scalar* film_row = arena.allocate<Scalar>(to_size(film_size_)).data();
     const std::size_t mark = arena.mark();
     const Span<std::byte> rest =
         workspace.subspan(align_workspace(mark), workspace.size() - align_workspace(mark));
     step_embedding(&t, 1, g, gd, rest, pool);
     for (Index i = 0; i < cfg_.global_cond_dim; ++i) g[cfg_.step_embed_dim + i] = cond[i];
-    film(g, 1, film_t, rest, pool);
-    forward_with_film(x, film_t, 1, 0, eps, rest, pool);
+    film(g, 1, film_row, rest, pool);
+    forward_with_film(x, film_row, eps, rest, pool);
   }
 
   /// Multiply-accumulates of one pass (convolutions and FiLM; GroupNorm/Mish not counted).
@@ -363,12 +367,6 @@ class ConditionalUnet1D {
 
  private:
   static constexpr std::size_t max_levels = 16;
-
-  struct Film {
-    const Scalar* data;
-    Index ld, col;
-    Scalar at(Index row) const noexcept { return data[row * ld + col]; }
-  };
 
   struct Block {
     detail::DiffusionConv1d<Scalar> conv0, conv1, residual;
@@ -478,27 +476,32 @@ class ConditionalUnet1D {
     return m;
   }
 
-  void run_block(const Block& b, const Scalar* x, Index T, Scalar* y, Scalar* h, const Film& film,
-                 Span<Scalar> scratch, ThreadPool* pool) const noexcept {
+  void run_block(const Block& b, const Scalar* x, Index T, Scalar* y, Scalar* h,
+                 const Scalar* film_row, Span<Scalar> scratch, ThreadPool* pool) const noexcept {
     const Index out = b.out;
     b.conv0.forward(x, T, h, scratch, pool);
-    norm_then(b.gn0, h, out, T, pool, [&](Index c, Scalar* hc) {
-      const Scalar scale = film.at(b.film_offset + c), bias = film.at(b.film_offset + out + c);
-      for (Index t = 0; t < T; ++t) hc[t] = scale * nn::mish(hc[t]) + bias;
+    norm_then(b.gn0, h, out, T, pool, [&](Index c0, Index c1, Scalar* v) {
+      nn::mish_in_place(v, to_size((c1 - c0) * T));
+      for (Index c = c0; c < c1; ++c) {
+        const Scalar scale = film_row[b.film_offset + c], bias = film_row[b.film_offset + out + c];
+        Scalar* hc = v + (c - c0) * T;
+        for (Index t = 0; t < T; ++t) hc[t] = scale * hc[t] + bias;
+      }
     });
     b.conv1.forward(h, T, y, scratch, pool);
     const bool add_x = !b.has_residual;
-    norm_then(b.gn1, y, out, T, pool, [&](Index c, Scalar* yc) {
-      for (Index t = 0; t < T; ++t) yc[t] = nn::mish(yc[t]);
+    norm_then(b.gn1, y, out, T, pool, [&](Index c0, Index c1, Scalar* v) {
+      const auto n = to_size((c1 - c0) * T);
+      nn::mish_in_place(v, n);
       if (add_x) {  // a loop of its own: Mish is rounded before x is added, as before
-        const Scalar* xc = x + c * T;
-        for (Index t = 0; t < T; ++t) yc[t] += xc[t];
+        const Scalar* xg = x + c0 * T;
+        for (std::size_t i = 0; i < n; ++i) v[i] += xg[i];
       }
     });
     if (b.has_residual) b.residual.forward(x, T, y, scratch, pool, true);
   }
 
-  /// GroupNorm `gn` of v [C, T] in place, then post(c, v + c·T) per channel, split by groups
+  /// GroupNorm `gn` of v [C, T] in place, then post(c0, c1, v + c0·T) per group, split by groups
   /// over the pool where a dispatch (~1 µs) is small against the work (~10 ns per element of
   /// Mish). Every part, on any thread count, runs the one compiled copy in norm_groups, so the
   /// bits cannot depend on the split even where the compiler contracts a·b + c into FMAs.

@@ -75,30 +75,67 @@ template <class Scalar>
   return gelu_tanh_from_tanh(x, nn::tanh(gelu_tanh_argument(x)));
 }
 
-/// gelu_tanh over x in place, in chunks: the arguments, then tanh_in_place over the chunk (the
-/// vector tanh in float), then ½x(1 + t); each element's operations and bits as gelu_tanh(x).
-template <class Scalar>
-inline void apply_gelu_tanh(Scalar* p, std::size_t n) noexcept {
-  constexpr std::size_t kChunk = 256;
-  Scalar t[kChunk];
-  for (std::size_t i = 0; i < n; i += kChunk) {
-    const std::size_t m = n - i < kChunk ? n - i : kChunk;
-    for (std::size_t j = 0; j < m; ++j) t[j] = gelu_tanh_argument(p[i + j]);
-    tanh_in_place(t, m);
-    for (std::size_t j = 0; j < m; ++j) p[i + j] = gelu_tanh_from_tanh(p[i + j], t[j]);
+namespace detail {
+/// Elements per chunk of chunked_in_place (its stack buffer: 1 KiB in float).
+inline constexpr std::size_t kActivationChunk = 256;
+
+/// p[i] = finish(p[i], t[i]) for i < n, chunk by chunk, where fill(p + i, t, m) first writes the
+/// chunk's m intermediates t: the transcendental part runs as a loop of its own (a vector routine
+/// or a run of calls) and the rest stays vectorisable. Each element's operations as the scalar form.
+template <class Scalar, class Fill, class Finish>
+inline void chunked_in_place(Scalar* p, std::size_t n, const Fill& fill,
+                             const Finish& finish) noexcept {
+  Scalar t[kActivationChunk];
+  for (std::size_t i = 0; i < n; i += kActivationChunk) {
+    const std::size_t m = n - i < kActivationChunk ? n - i : kActivationChunk;
+    fill(p + i, t, m);
+    for (std::size_t j = 0; j < m; ++j) p[i + j] = finish(p[i + j], t[j]);
   }
 }
+}  // namespace detail
 
-/// Returns x·tanh(log1p(eˣ)) with one exponential instead of three transcendental calls (Diffusion
-/// Policy evaluates ~50 000 per UNet pass): tanh(log(1 + u)) = ((1+u)² − 1)/((1+u)² + 1) = n/(n + 2)
-/// with n = u(u + 2), u = eˣ, which has no cancellation for either sign of x. For x > 20 the tanh
-/// is 1 in float and double (and n would overflow float from x ≈ 44). Finite for every finite x.
+/// gelu_tanh over x in place: the arguments and tanh_in_place (the vector tanh in float) per chunk,
+/// then ½x(1 + t); each element's operations and bits as gelu_tanh(x).
+template <class Scalar>
+inline void apply_gelu_tanh(Scalar* p, std::size_t n) noexcept {
+  detail::chunked_in_place(
+      p, n,
+      [](const Scalar* x, Scalar* t, std::size_t m) {
+        for (std::size_t j = 0; j < m; ++j) t[j] = gelu_tanh_argument(x[j]);
+        tanh_in_place(t, m);
+      },
+      [](Scalar x, Scalar t) { return gelu_tanh_from_tanh(x, t); });
+}
+
+/// Returns x·tanh(log1p(eˣ)) from x and u = eˣ: one exponential instead of three transcendental
+/// calls (Diffusion Policy evaluates ~50 000 per UNet pass): tanh(log(1 + u)) = ((1+u)² − 1)/((1+u)²
+/// + 1) = n/(n + 2) with n = u(u + 2), which has no cancellation for either sign of x. For x > 20
+/// the tanh is 1 in float and double (and n would overflow float from x ≈ 44). Finite for every
+/// finite x.
+template <class Scalar>
+[[nodiscard]] inline Scalar mish_from_exp(Scalar x, Scalar u) noexcept {
+  const Scalar n = u * (u + Scalar(2));
+  const Scalar m = x * (n / (n + Scalar(2)));
+  return x > Scalar(20) ? x : m;
+}
+
+/// mish(x) = mish_from_exp(x, eˣ): see above.
 template <class Scalar>
 [[nodiscard]] inline Scalar mish(Scalar x) noexcept {
-  if (x > Scalar(20)) return x;
-  const Scalar u = std::exp(x);
-  const Scalar n = u * (u + Scalar(2));
-  return x * (n / (n + Scalar(2)));
+  return x > Scalar(20) ? x : mish_from_exp(x, std::exp(x));
+}
+
+/// p[i] = mish(p[i]) for i < n, bit for bit, with each chunk's exponentials taken first: a call
+/// clobbers every vector register, so Mish's arithmetic beside it ran scalar between spills (the
+/// Diffusion Policy UNet's GroupNorm + Mish, ~10 % of its bf16 loop, was mostly that).
+template <class Scalar>
+inline void mish_in_place(Scalar* p, std::size_t n) noexcept {
+  detail::chunked_in_place(
+      p, n,
+      [](const Scalar* x, Scalar* u, std::size_t m) {
+        for (std::size_t j = 0; j < m; ++j) u[j] = std::exp(x[j]);
+      },
+      [](Scalar x, Scalar u) { return mish_from_exp(x, u); });
 }
 
 /// Returns x/(1 + e⁻ˣ); -0 for very negative x, never NaN for finite x.
@@ -147,7 +184,7 @@ inline void apply_activation(Activation a, Span<Scalar> x) noexcept {
       apply_gelu_tanh(p, n);
       return;
     case Activation::mish:
-      for (std::size_t i = 0; i < n; ++i) p[i] = mish(p[i]);
+      mish_in_place(p, n);
       return;
     case Activation::silu:
       for (std::size_t i = 0; i < n; ++i) p[i] = silu(p[i]);

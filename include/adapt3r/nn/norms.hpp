@@ -122,14 +122,15 @@ class GroupNorm {
     const auto n = to_size(channels_) * to_size(spatial);
     for (std::ptrdiff_t b = 0; b < batch; ++b)
       forward_groups(x + to_size(b) * n, spatial, y + to_size(b) * n, 0, groups_,
-                     [](std::ptrdiff_t, Scalar*) {});
+                     [](std::ptrdiff_t, std::ptrdiff_t, Scalar*) {});
   }
 
   /// Normalises groups [g_begin, g_end) of one sample x [channels, spatial] into y (y == x
-  /// allowed) and calls post(c, y + c·spatial) after each of their channels, in channel order,
-  /// so that elementwise work after the norm finds the values in L1. The groups are independent,
-  /// so splitting [0, groups()) gives the same bits where the same code runs every part. No
-  /// allocation.
+  /// allowed) and calls post(c0, c1, y + c0·spatial) after each group, with its channels
+  /// [c0, c1), in group order, so that elementwise work after the norm finds the values in L1
+  /// and runs over the whole group (one channel's values are few: 2 to 16 in Diffusion Policy).
+  /// The groups are independent, so splitting [0, groups()) gives the same bits where the same
+  /// code runs every part. No allocation.
   template <class Post>
   void forward_groups(const Scalar* x, std::ptrdiff_t spatial, Scalar* y, std::ptrdiff_t g_begin,
                       std::ptrdiff_t g_end, Post&& post) const noexcept {
@@ -145,8 +146,8 @@ class GroupNorm {
         const Scalar* xc = x + c * t;
         Scalar* yc = y + c * t;
         for (std::size_t i = 0; i < t; ++i) yc[i] = (xc[i] - mean) * rstd * a + bta;
-        post(static_cast<std::ptrdiff_t>(c), yc);
       }
+      post(static_cast<std::ptrdiff_t>(c0), static_cast<std::ptrdiff_t>(c0 + cg), y + c0 * t);
     }
   }
 
