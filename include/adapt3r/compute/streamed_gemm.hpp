@@ -101,6 +101,12 @@ struct StreamedBlocking {
   /// a pair still bound bfloat16 on one core; four panels share each broadcast: the 10-step
   /// loop 25.0 -> 22.3 ms on one thread, float32 (bound by DRAM there) unchanged.
   static constexpr int quad_group = registers >= 32 ? 2 : 0;
+  /// Software prefetch distance along a panel's stream, in bytes, for tiles of 4 or more columns.
+  /// There each k's FMAs take long enough that the hardware prefetcher alone left DRAM idle
+  /// between them: bf16 at N = 4 on one core, 1024 × 5120 weights from DRAM, 23–26 → 32–35 GB/s
+  /// at 4–8 KiB ahead; N = 8 17–20 → 21 GB/s. With 1–2 columns the loads alone keep DRAM busy
+  /// (no gain measured, 0.5–4 KiB ahead).
+  static constexpr sidx prefetch_bytes = 4096;
 };
 
 #if defined(__GNUC__) || defined(__clang__)
@@ -195,9 +201,22 @@ inline void streamed_slice(const streamed_storage_t<Scalar, F>* ADAPT3R_RESTRICT
   }
   // Four k per iteration, as gemm.hpp's tile (same operations per accumulator, same order):
   // the DP UNet pass 5.09 → 4.71 ms in float32, 2.78 → 2.63 with bfloat16 weights, one thread.
+  constexpr auto elem = static_cast<std::uintptr_t>(sizeof(streamed_storage_t<Scalar, F>));
+  constexpr std::uintptr_t row_bytes = P * elem;
+  constexpr auto ahead = static_cast<std::uintptr_t>(StreamedBlocking<Scalar>::prefetch_bytes);
 #  pragma GCC unroll 4
   for (sidx k = 0; k < kn; ++k) {
     V av[2 * R];
+    if constexpr (NB >= 4) {
+      // An address, not a pointer: past the panel's end it is the next panel's start or nothing
+      // of ours, and a prefetch never faults.
+#  pragma GCC unroll 4
+      for (int r = 0; r < R; ++r) {
+        const auto at = reinterpret_cast<std::uintptr_t>(a + r * ps + k * P) + ahead;
+        for (std::uintptr_t l = 0; l < row_bytes; l += 64)
+          __builtin_prefetch(reinterpret_cast<const void*>(at + l), 0, 0);
+      }
+    }
 #  pragma GCC unroll 4
     for (int r = 0; r < R; ++r)
       streamed_load_rows<Scalar, F>(a + r * ps + k * P, av[2 * r], av[2 * r + 1]);
