@@ -208,10 +208,10 @@ class ConditionalUnet1D {
     return s;
   }
 
-  /// film_rows [rows, film_size()] (row r for global feature r) = the stacked FiLM Linears applied to
-  /// Mish(g [rows, global_feature_dim()]). Row-major, so that a pass reads its block's scales
-  /// and biases in order: read with a stride of `rows`, they missed the caches between the
-  /// weight streams (~3 % of the bf16 loop, one thread).
+  /// film_rows [rows, film_size()] (row r for global feature r) = the stacked FiLM Linears
+  /// applied to Mish(g [rows, global_feature_dim()]). Row-major, so that a pass reads its blocks'
+  /// scales and biases in order: read with a stride of `rows`, between the weight streams, those
+  /// loads were the hottest instructions of the GroupNorm's post in perf.
   void film(const Scalar* g, Index rows, Scalar* film_rows, Span<std::byte> workspace,
             ThreadPool* pool) const noexcept {
     const int threads = pool ? pool->threads() : 1;
