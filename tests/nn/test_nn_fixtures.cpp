@@ -277,7 +277,10 @@ TEST_CASE(
   const std::pair<nn::Activation, float (*)(float)> acts[] = {
       {nn::Activation::gelu_tanh, [](float v) { return nn::gelu_tanh(v); }},
       {nn::Activation::mish, [](float v) { return nn::mish(v); }}};
-  for (const auto& [act, scalar] : acts) {
+  for (const auto& entry : acts) {
+    // Not a structured binding: C++17 lambdas (doctest's CAPTURE) cannot capture one.
+    const nn::Activation act = entry.first;
+    float (*const scalar)(float) = entry.second;
     CAPTURE(static_cast<int>(act));
     std::vector<float> want(x.size());
     for (std::size_t i = 0; i < x.size(); ++i) want[i] = scalar(x[i]);
