@@ -103,9 +103,10 @@ struct StreamedBlocking {
   static constexpr int quad_group = registers >= 32 ? 2 : 0;
   /// Software prefetch distance along a panel's stream, in bytes, for tiles of 4 or more columns.
   /// There each k's FMAs take long enough that the hardware prefetcher alone left DRAM idle
-  /// between them: bf16 at N = 4 on one core, 1024 × 5120 weights from DRAM, 23–26 → 32–35 GB/s
-  /// at 4–8 KiB ahead; N = 8 17–20 → 21 GB/s. With 1–2 columns the loads alone keep DRAM busy
-  /// (no gain measured, 0.5–4 KiB ahead).
+  /// between them: bf16, one core, 10 × 1024 × 5120 weights from DRAM, N = 4 23–26 → 32–35 GB/s at
+  /// 4–8 KiB ahead, N = 8 11–17 → 16–21 GB/s at 8–16 KiB; in the DP loop at 4 KiB perf put its
+  /// N = 8 and FiLM tiles at 3.8 → 2.5 ms. With 1–2 columns the loads alone keep DRAM busy (no
+  /// clear gain, standalone at 2–16 KiB ahead or in the DP loop).
   static constexpr sidx prefetch_bytes = 4096;
 };
 
