@@ -2,7 +2,9 @@
 # SPDX-License-Identifier: MIT
 """Diffusion Policy head at paper size (down_dims 256/512/1024, chunk 8) in adapt3r and in PyTorch
 (CPU), with the same weights (tools/fixtures/diffusion.py::lattice_tensor) and the same inputs, in
-the same run: one UNet pass and the 10-step DDIM loop (float32, and adapt3r's bf16/fp16 weights).
+the same run: one UNet pass and the 10-step DDIM loop (float32, and adapt3r's bf16/fp16 weights),
+and adapt3r's convolutions of one pass alone (bench_diffusion BM_unet_convs: the pass's im2col and
+weight-streaming GEMMs in its order and shapes, nothing else), to show how much of a loop step they are.
 adapt3r: bench_diffusion on 1 and 2 threads (median of 5). PyTorch: each configuration in its own
 process (bench/peer_torch.py: 1 thread; 2 threads with OMP_WAIT_POLICY unset and PASSIVE); ratios
 are against the fastest of them. adapt3r's GFLOP/s are shown against the FMA peak and its weight
@@ -108,6 +110,7 @@ def torch_worker():
 
 
 WHAT = (("BM_unet_pass", "one UNet pass"), ("BM_dp_forward", "10-step DDIM loop"))
+CONVS = ("BM_unet_convs", "one pass's convolutions alone")
 
 
 def main():
@@ -121,8 +124,13 @@ def main():
     report = peer_torch.Report("Diffusion Policy head (paper size, chunk 8): adapt3r vs PyTorch", build)
     ours = run_ours(build)
     # The read bandwidth at each precision's weight working set, right after our timings.
-    weight_bytes = {p: r[3] for (_, p, _), r in ours.items()}
-    cached = limits.measure_cached(build, weight_bytes.values())
+    kinds = {}  # working set (bytes) -> {what it is: [precisions]}
+    for (name, p, _), r in ours.items():
+        kind = "convolution weights" if name == CONVS[0] else "weights"
+        precisions = kinds.setdefault(r[3], {}).setdefault(kind, [])
+        if PRECISION[p] not in precisions:
+            precisions.append(PRECISION[p])
+    cached = limits.measure_cached(build, kinds.keys())
     torch_runs = peer_torch.run(__file__)
     report.header()
     rows = []
@@ -135,30 +143,32 @@ def main():
     peer_torch.table(["what", "adapt3r 1 thr ms", "adapt3r 2 thr ms"] + peer_torch.time_headers("ms")
                      + ["speed-up (torch best / adapt3r best)"], rows)
     rows = []
-    for name, label in WHAT:
-        _, best_ms = peer_torch.best(torch_runs, lambda r: r[name])
+    for name, label in (WHAT[0], CONVS, WHAT[1]):
+        best_ms = peer_torch.best(torch_runs, lambda r: r[name])[1] if name != CONVS[0] else None
         for t in (1, 2):
             for p in (0, 1, 2):
                 if (name, p, t) not in ours:
                     continue
                 ms, gbs, gf, nbytes = ours[(name, p, t)]
-                ratio = f"{best_ms / ms:.2f}×" if p == 0 else "–"  # PyTorch has no bf16/fp16-weight float32 path
+                # PyTorch has no bf16/fp16-weight float32 path (nor a convolutions-only pass).
+                ratio = f"{best_ms / ms:.2f}×" if p == 0 and best_ms is not None else "–"
                 rows.append([label, PRECISION[p], t, f"{ms:.2f}", f"{1e3 / ms:.1f}", ratio, f"{gf:.1f}",
                              report.of_fma(gf, t), f"{nbytes / 1e6:.1f}", f"{gbs:.1f}",
                              peer_torch.fraction(gbs, limits.cached_at(cached, nbytes, t)), report.of_read(gbs, t)])
-    labels = {}
-    for p, nbytes in sorted(weight_bytes.items()):
-        labels[nbytes] = (labels[nbytes] + " / " if nbytes in labels else "weights, ") + PRECISION[p]
+    labels = {nbytes: "; ".join(f"{kind}, {' / '.join(ps)}" for kind, ps in k.items())
+              for nbytes, k in kinds.items()}
     print("Read bandwidth at the weights' working sets, measured in this run right after adapt3r's timings "
           "(bench_limits BM_read_cached, best of 5): the same sum as the 1 GiB read above, over an array of each "
-          "precision's weight bytes (the head's weight_bytes()), split between the threads and repeated after "
+          "precision's weight bytes (the head's weight_bytes(); for the convolutions alone, the UNet's "
+          "conv_weight_bytes()), split between the threads and repeated after "
           "one untimed pass, so that whatever part of it the caches can hold between passes is warm, as the "
           f"weights are between denoising steps. Caches as the system reports them: {limits.cache_description()}."
           "\n")
     limits.print_cached_table(cached, labels)
     print()
     print("adapt3r per weight precision and thread count. \"weight GB/s\": the weight bytes one UNet pass / one "
-          "forward reads (convolution weights once per step, FiLM weights once) over its time. \"of read "
+          "forward reads (convolution weights once per step, FiLM weights once; the convolutions alone: their "
+          "weights) over its time. \"of read "
           "bandwidth (same working set)\": against the read bandwidth above at that row's weight bytes, with "
           "the row's thread count, the limit for weights that are re-read every step; \"of DRAM read "
           "bandwidth\": against the 1 GiB read in the limits table, for comparison only. \"of FMA peak\": "
@@ -166,6 +176,23 @@ def main():
     peer_torch.table(["what", "weights", "threads", "adapt3r ms", "adapt3r Hz", "torch best / adapt3r", "GFLOP/s",
                       "of FMA peak", "weight MB", "weight GB/s", "of read bandwidth (same working set)",
                       "of DRAM read bandwidth (1 GiB)"], rows)
+    print()
+    print("Where a loop step's time goes: the 10-step loop over 10 (each step's share of the forward, its "
+          "conditioning and the one FiLM GEMM included) against one pass's convolutions alone, same run. The "
+          "rest is what the step does besides its convolutions: GroupNorm, Mish, the FiLM affine, the skips "
+          "and residual adds, the DDIM update (a negative value: the host's speed moved between the two "
+          "timings).\n")
+    rows = []
+    for t in (1, 2):
+        for p in (0, 1, 2):
+            if (WHAT[1][0], p, t) not in ours or (CONVS[0], p, t) not in ours:
+                continue
+            step = ours[(WHAT[1][0], p, t)][0] / 10
+            convs = ours[(CONVS[0], p, t)][0]
+            rows.append([PRECISION[p], t, f"{step:.3f}", f"{convs:.3f}", f"{100 * convs / step:.0f} %",
+                         f"{step - convs:.3f}"])
+    peer_torch.table(["weights", "threads", "loop step ms (loop / 10)", "convolutions alone ms",
+                      "convolutions' share", "the rest ms"], rows)
     return 0
 
 

@@ -1,13 +1,15 @@
 // SPDX-License-Identifier: MIT
 // Diffusion Policy head at paper size (down_dims 256/512/1024, cond 512, step embedding 256,
-// chunk 8): one UNet pass and the 10-step DDIM loop, float32 and bf16/fp16 weights, 1 and 2
-// threads; and the machine's memory read bandwidth (summing a 1 GiB float array), since the loop
+// chunk 8): one UNet pass, its convolutions alone and the 10-step DDIM loop, float32 and
+// bf16/fp16 weights, 1 and 2 threads; and the machine's memory read bandwidth (summing a 1 GiB float array), since the loop
 // streams ~1.6 GB of float32 weights per forward. Weights: the lattice of
 // tools/fixtures/diffusion.py::lattice_tensor (names/shapes from tests/data/diffusion/
 // dp_paper_pass.safetensors), the same values bench/compare_diffusion.py gives PyTorch.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <cstdlib>
 #include <memory>
@@ -100,6 +102,43 @@ void BM_unet_pass(benchmark::State& state) {
   counters(state, h, h.flops_per_step(), bytes, threads);
 }
 
+// One pass's convolutions alone, in the pass's order and shapes (im2col, weight-streaming GEMM,
+// bias; no GroupNorm, Mish, FiLM or skips): what the loop's step would take if the rest were free.
+void BM_unet_convs(benchmark::State& state) {
+  const int precision = static_cast<int>(state.range(0)),
+            threads = static_cast<int>(state.range(1));
+  const auto& unet = head(precision).unet();
+  ThreadPool pool(threads);
+  std::size_t x_elems = 0, y_elems = 0, scratch_elems = 0;
+  double macs = 0;
+  unet.for_each_convolution([&](const auto& conv, std::ptrdiff_t T) {
+    x_elems = std::max(x_elems, static_cast<std::size_t>(conv.in_channels() * T));
+    y_elems = std::max(y_elems, static_cast<std::size_t>(conv.out_channels() * conv.out_length(T)));
+    scratch_elems = std::max(scratch_elems, conv.scratch_count(T, threads));
+    macs += conv.macs(T);
+  });
+  // Every buffer from one workspace, 64-byte aligned as the pass's own are.
+  const std::size_t floats = align_workspace(x_elems * sizeof(float)) / sizeof(float) +
+                             align_workspace(y_elems * sizeof(float)) / sizeof(float) +
+                             scratch_elems;
+  auto ws = Workspace::create(floats * sizeof(float));
+  if (!ws) std::abort();
+  float* x = reinterpret_cast<float*>(ws.value().memory().data());
+  float* y = x + align_workspace(x_elems * sizeof(float)) / sizeof(float);
+  float* scratch = y + align_workspace(y_elems * sizeof(float)) / sizeof(float);
+  for (std::size_t i = 0; i < x_elems; ++i) x[i] = 0.25f;
+  for (auto _ : state) {
+    unet.for_each_convolution([&](const auto& conv, std::ptrdiff_t T) {
+      conv.forward(x, T, y, Span<float>(scratch, scratch_elems), &pool);
+    });
+    benchmark::DoNotOptimize(y);
+    benchmark::ClobberMemory();
+  }
+  const double bytes = static_cast<double>(unet.conv_weight_bytes());
+  counters(state, head(precision), 2 * macs, bytes, threads);
+  state.counters["weight_MB"] = bytes / 1e6;
+}
+
 void BM_dp_forward(benchmark::State& state) {
   const int precision = static_cast<int>(state.range(0)),
             threads = static_cast<int>(state.range(1));
@@ -123,24 +162,13 @@ void BM_dp_forward(benchmark::State& state) {
 
 }  // namespace
 
-// precision: 0 = float32, 1 = bf16, 2 = fp16 weights.
-BENCHMARK(BM_unet_pass)
-    ->ArgNames({"precision", "threads"})
-    ->Args({0, 1})
-    ->Args({1, 1})
-    ->Args({2, 1})
-    ->Args({0, 2})
-    ->Args({1, 2})
-    ->Args({2, 2})
-    ->Unit(benchmark::kMillisecond)
-    ->UseRealTime();
-BENCHMARK(BM_dp_forward)
-    ->ArgNames({"precision", "threads"})
-    ->Args({0, 1})
-    ->Args({1, 1})
-    ->Args({2, 1})
-    ->Args({0, 2})
-    ->Args({1, 2})
-    ->Args({2, 2})
-    ->Unit(benchmark::kMillisecond)
-    ->UseRealTime();
+// precision: 0 = float32, 1 = bf16, 2 = fp16 weights; each on 1 and 2 threads.
+void precisions_and_threads(benchmark::internal::Benchmark* b) {
+  b->ArgNames({"precision", "threads"});
+  for (int threads : {1, 2})
+    for (int precision : {0, 1, 2}) b->Args({precision, threads});
+  b->Unit(benchmark::kMillisecond)->UseRealTime();
+}
+BENCHMARK(BM_unet_pass)->Apply(precisions_and_threads);
+BENCHMARK(BM_unet_convs)->Apply(precisions_and_threads);
+BENCHMARK(BM_dp_forward)->Apply(precisions_and_threads);

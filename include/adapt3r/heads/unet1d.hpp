@@ -350,19 +350,52 @@ class ConditionalUnet1D {
     double m = static_cast<double>(film_size_) * static_cast<double>(global_feature_dim());
     const double dsed = static_cast<double>(cfg_.step_embed_dim);
     m += 2 * dsed * 4 * dsed;
-    walk([&](const auto& conv, Index T) { m += conv.macs(T); });
+    for_each_convolution([&](const auto& conv, Index T) { m += conv.macs(T); });
     return m;
   }
 
   /// Bytes of the convolution weights one pass streams (the FiLM rows excluded).
   [[nodiscard]] std::size_t conv_weight_bytes() const noexcept {
     std::size_t b = 0;
-    walk([&](const auto& conv, Index) { b += conv.weight_bytes(); });
+    for_each_convolution([&](const auto& conv, Index) { b += conv.weight_bytes(); });
     return b;
   }
   /// Bytes of the stacked FiLM weights (streamed once per film() call).
   [[nodiscard]] std::size_t film_weight_bytes() const noexcept {
     return film_.bytes() + film_bias_.size() * sizeof(Scalar);
+  }
+
+  /// Calls f(conv, T_in) for every convolution of one pass, in execution order, with the length of
+  /// its input (conv: a detail::DiffusionConv1d or detail::DiffusionConvTranspose1d). For
+  /// accounting and benchmarks: bench_diffusion times the convolutions alone through it.
+  template <class F>
+  void for_each_convolution(F&& f) const {
+    const Index levels = static_cast<Index>(cfg_.down_dims.size());
+    Index T = cfg_.horizon;
+    std::size_t bi = 0;
+    auto block = [&](const Block& b) {
+      f(b.conv0, T);
+      f(b.conv1, T);
+      if (b.has_residual) f(b.residual, T);
+    };
+    for (Index k = 0; k < levels; ++k) {
+      block(blocks_[bi++]);
+      block(blocks_[bi++]);
+      if (k + 1 < levels) {
+        f(down_[to_size(k)], T);
+        T = down_[to_size(k)].out_length(T);
+      }
+    }
+    block(blocks_[bi++]);
+    block(blocks_[bi++]);
+    for (Index j = 0; j + 1 < levels; ++j) {
+      block(blocks_[bi++]);
+      block(blocks_[bi++]);
+      f(up_[to_size(j)], T);
+      T = up_[to_size(j)].out_length(T);
+    }
+    f(final_conv_, T);
+    f(final_out_, T);
   }
 
  private:
@@ -409,37 +442,6 @@ class ConditionalUnet1D {
     return b;
   }
 
-  // Calls f(conv, T_in) for every convolution of one pass, in execution order.
-  template <class F>
-  void walk(F&& f) const {
-    const Index levels = static_cast<Index>(cfg_.down_dims.size());
-    Index T = cfg_.horizon;
-    std::size_t bi = 0;
-    auto block = [&](const Block& b) {
-      f(b.conv0, T);
-      f(b.conv1, T);
-      if (b.has_residual) f(b.residual, T);
-    };
-    for (Index k = 0; k < levels; ++k) {
-      block(blocks_[bi++]);
-      block(blocks_[bi++]);
-      if (k + 1 < levels) {
-        f(down_[to_size(k)], T);
-        T = down_[to_size(k)].out_length(T);
-      }
-    }
-    block(blocks_[bi++]);
-    block(blocks_[bi++]);
-    for (Index j = 0; j + 1 < levels; ++j) {
-      block(blocks_[bi++]);
-      block(blocks_[bi++]);
-      f(up_[to_size(j)], T);
-      T = up_[to_size(j)].out_length(T);
-    }
-    f(final_conv_, T);
-    f(final_out_, T);
-  }
-
   // Sizes the activation buffers (the largest [channels, T] tensor, concatenations included)
   // and the skips of levels 1..L-1.
   void plan() {
@@ -472,7 +474,8 @@ class ConditionalUnet1D {
 
   [[nodiscard]] std::size_t max_scratch(int threads) const noexcept {
     std::size_t m = 0;
-    walk([&](const auto& conv, Index T) { m = std::max(m, conv.scratch_count(T, threads)); });
+    for_each_convolution(
+        [&](const auto& conv, Index T) { m = std::max(m, conv.scratch_count(T, threads)); });
     return m;
   }
 

@@ -77,6 +77,8 @@ class DiffusionConvBase {
   [[nodiscard]] std::size_t weight_bytes() const noexcept {
     return w_.bytes() + bias_.size() * sizeof(Scalar);
   }
+  [[nodiscard]] didx in_channels() const noexcept { return cin_; }
+  [[nodiscard]] didx out_channels() const noexcept { return cout_; }
 
  protected:
   /// The GEMM's B for x [rows, T] itself: x where its rows already are ld apart, else x copied
@@ -126,7 +128,6 @@ class DiffusionConv1d : public DiffusionConvBase<Scalar> {
   }
 
   [[nodiscard]] didx out_length(didx T) const noexcept { return (T + 2 * pad_ - k_) / stride_ + 1; }
-  [[nodiscard]] didx out_channels() const noexcept { return cout_; }
   [[nodiscard]] std::size_t scratch_count(didx T, int /*threads*/) const noexcept {
     return w_.scratch_count(out_length(T));
   }
