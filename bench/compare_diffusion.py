@@ -5,7 +5,8 @@
 the same run: one UNet pass and the 10-step DDIM loop (float32, and adapt3r's bf16/fp16 weights),
 and adapt3r's convolutions of one pass alone (bench_diffusion BM_unet_convs: the pass's im2col and
 weight-streaming GEMMs in its order and shapes, nothing else), to show how much of a loop step they are.
-adapt3r: bench_diffusion on 1 and 2 threads (median of 5). PyTorch: each configuration in its own
+adapt3r: bench_diffusion on 1 and 2 threads (median of 5, repetitions of all its benchmarks randomly
+interleaved). PyTorch: each configuration in its own
 process (bench/peer_torch.py: 1 thread; 2 threads with OMP_WAIT_POLICY unset and PASSIVE); ratios
 are against the fastest of them. adapt3r's GFLOP/s are shown against the FMA peak and its weight
 traffic (GB/s; the loop streams every weight once per step) against the read bandwidth with the same
@@ -38,7 +39,10 @@ PRECISION = {0: "float32", 1: "bf16", 2: "fp16"}
 
 def run_ours(build):
     exe = os.path.join(build, "bench", "diffusion", "bench_diffusion")
+    # Repetitions of all benchmarks randomly interleaved: this host's speed drifts within minutes,
+    # and the step breakdown below divides one benchmark's median by another's.
     out = subprocess.run([exe, "--benchmark_format=json", "--benchmark_repetitions=5",
+                          "--benchmark_enable_random_interleaving=true",
                           "--benchmark_report_aggregates_only=true"], check=True, capture_output=True, text=True)
     res = {}
     for b in json.loads(out.stdout)["benchmarks"]:
@@ -125,7 +129,7 @@ def main():
     ours = run_ours(build)
     # The read bandwidth at each precision's weight working set, right after our timings.
     kinds = {}  # working set (bytes) -> {what it is: [precisions]}
-    for (name, p, _), r in ours.items():
+    for (name, p, _), r in sorted(ours.items(), key=lambda item: item[0][1]):
         kind = "convolution weights" if name == CONVS[0] else "weights"
         precisions = kinds.setdefault(r[3], {}).setdefault(kind, [])
         if PRECISION[p] not in precisions:
