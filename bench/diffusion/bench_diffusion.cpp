@@ -1,8 +1,8 @@
 // SPDX-License-Identifier: MIT
 // Diffusion Policy head at paper size (down_dims 256/512/1024, cond 512, step embedding 256,
 // chunk 8): one UNet pass, its convolutions alone and the 10-step DDIM loop, float32 and
-// bf16/fp16 weights, 1 and 2 threads; and the machine's memory read bandwidth (summing a 1 GiB float array), since the loop
-// streams ~1.6 GB of float32 weights per forward. Weights: the lattice of
+// bf16/fp16 weights, 1 and 2 threads; and the machine's memory read bandwidth (summing a 1 GiB
+// float array), since the loop streams ~1.6 GB of float32 weights per forward. Weights: the lattice of
 // tools/fixtures/diffusion.py::lattice_tensor (names/shapes from tests/data/diffusion/
 // dp_paper_pass.safetensors), the same values bench/compare_diffusion.py gives PyTorch.
 #include <benchmark/benchmark.h>
@@ -118,20 +118,25 @@ void BM_unet_convs(benchmark::State& state) {
     macs += conv.macs(T);
   });
   // Every buffer from one workspace, 64-byte aligned as the pass's own are.
-  const std::size_t floats = align_workspace(x_elems * sizeof(float)) / sizeof(float) +
-                             align_workspace(y_elems * sizeof(float)) / sizeof(float) +
-                             scratch_elems;
-  auto ws = Workspace::create(floats * sizeof(float));
+  const auto lay_out = [&](BufferLayout& layout) {
+    struct {
+      Span<float> x, y, scratch;
+    } b{layout.take<float>(x_elems), layout.take<float>(y_elems),
+        layout.take<float>(scratch_elems)};
+    return b;
+  };
+  BufferLayout measure;
+  lay_out(measure);
+  auto ws = Workspace::create(measure.size_bytes());
   if (!ws) std::abort();
-  float* x = reinterpret_cast<float*>(ws.value().memory().data());
-  float* y = x + align_workspace(x_elems * sizeof(float)) / sizeof(float);
-  float* scratch = y + align_workspace(y_elems * sizeof(float)) / sizeof(float);
-  for (std::size_t i = 0; i < x_elems; ++i) x[i] = 0.25f;
+  BufferLayout carve(ws.value().memory());
+  const auto b = lay_out(carve);
+  for (float& v : b.x) v = 0.25f;
   for (auto _ : state) {
     unet.for_each_convolution([&](const auto& conv, std::ptrdiff_t T) {
-      conv.forward(x, T, y, Span<float>(scratch, scratch_elems), &pool);
+      conv.forward(b.x.data(), T, b.y.data(), b.scratch, &pool);
     });
-    benchmark::DoNotOptimize(y);
+    benchmark::DoNotOptimize(b.y.data());
     benchmark::ClobberMemory();
   }
   const double bytes = static_cast<double>(unet.conv_weight_bytes());
