@@ -196,20 +196,27 @@ def pipeline_section(build, ort_build, rec):
             parts.append([head, t, f"{n_cam} × {nn['backbone_fpn']:.3f}", f"{nn['pooling']:.3f}",
                           f"{module} {nn[module]:.3f}", f"{geo:.3f}", f"{fps:.3f}", f"{comp[t]:.2f}",
                           f"{ours_ms[t]:.2f}", f"{comp[t] / ours_ms[t]:.2f}×"])
-            # The best adapt3r could do: every FLOP of its pipeline at the FMA peak, nothing else (the
-            # physical ceiling), or at the fastest GEMM measured in this run (the practical one).
+            # The best adapt3r could do. The composite borrows adapt3r's geometry and FPS (G), so the
+            # ratio is at most (ORT NN + G) / (FLOPs at `rate` + G), which only grows as G shrinks:
+            # its bound whatever G becomes is ORT NN / (FLOPs at `rate`), the FMA peak (physical) or
+            # the fastest GEMM measured in this run (practical).
             gflop = pipe[(head, t)][1]
+            shared = geo + fps
+            ort_nn = comp[t] - shared
 
             def reach(rate):  # the ceiling at `rate` GFLOP/s and whether it allows 1.5×
-                ratio = comp[t] / (1e3 * gflop / rate)
+                ratio = ort_nn / (1e3 * gflop / rate)
                 return [f"{ratio:.2f}×", "yes" if ratio >= 1.5 else "**no**"]
 
             if fma.get(t):
                 floor_ms = 1e3 * gflop / fma[t]
+                # 1.5× with this run's G: everything else in at most comp / 1.5 - G.
+                budget = comp[t] / 1.5 - shared
+                need = f"{1e3 * gflop / budget / fma[t]:.0%}".replace("%", " %") if budget > 0 else "∞"
                 ceilings.append([head, t, f"{1e3 * gflop:.0f}", f"{fma[t]:.1f}", f"{floor_ms:.2f}",
-                                 f"{ours_ms[t]:.2f}", f"{floor_ms / ours_ms[t]:.0%}".replace("%", " %"),
-                                 f"{comp[t]:.2f}", f"{comp[t] / ours_ms[t]:.2f}×"] + reach(fma[t])
-                                + ([f"{gemm[t]:.1f}"] + reach(gemm[t]) if gemm.get(t) else ["–"] * 3))
+                                 f"{ours_ms[t]:.2f}", f"{floor_ms / (ours_ms[t] - shared):.0%}".replace("%", " %"),
+                                 f"{comp[t]:.2f}", f"{ort_nn:.2f}", f"{comp[t] / ours_ms[t]:.2f}×", need]
+                                + reach(fma[t]) + ([f"{gemm[t]:.1f}"] + reach(gemm[t]) if gemm.get(t) else ["–"] * 3))
         if len(comp) < 2:
             continue
         rows.append([head, CHUNK[head], n_cam, f"{ours_ms[1]:.2f}", f"{ours_ms[2]:.2f}", f"{comp[1]:.2f}",
@@ -223,22 +230,27 @@ def pipeline_section(build, ort_build, rec):
     peer_torch.table(["pipeline", "threads", "ORT backbone + FPN × cameras", "ORT pooling", "ORT head",
                       "adapt3r deproject_crop", "adapt3r FPS", "ORT composite", "adapt3r whole pipeline",
                       "ORT composite / adapt3r"], parts, align="lrrrlrrrrr")
-    print("How far the whole-pipeline ratio can go: if every FLOP of adapt3r's pipeline ran at the FMA peak "
-          "measured in this run (bench_limits, register-resident FMA loop) and its geometry, FPS and memory traffic "
-          "cost nothing, the pipeline would take its FLOPs over that peak; the ORT composite over that time is the "
-          "largest ratio adapt3r could reach against it. Where that ceiling is below 1.5×, issue 21's ≥ 1.5× is out "
-          "of reach at that thread count whatever adapt3r does (unless the composite itself slows down). The last "
-          "three columns do the same at the fastest GEMM measured in this run (bench_gemm at 1024³, the best of "
-          "adapt3r's, Eigen's and OpenBLAS's, same threads), a practical ceiling: a few of the pipeline's own GEMM "
-          "shapes run a little faster than that square product, most run slower, and its geometry, FPS and memory "
-          "traffic only add time; a ceiling below 1.5× there means the target needs the whole pipeline, on average, "
-          "faster than the fastest 1024³ GEMM measured.")
+    print("How far the whole-pipeline ratio can go. The composite is ORT's NN stages plus adapt3r's own geometry "
+          "and FPS (G above: deproject_crop + fps), and adapt3r's pipeline runs the same G, so the ratio is at most "
+          "(ORT NN stages + G) / (adapt3r's FLOPs at the FMA peak + G), which only grows as G shrinks (ORT's stages "
+          "take longer than adapt3r's FLOPs at the peak): however fast adapt3r's geometry and FPS became, and "
+          "however fast everything else, the ratio cannot pass ORT's NN stages over adapt3r's FLOPs at the FMA "
+          "peak measured in this run (bench_limits, register-resident FMA loop). That is the ceiling below; where "
+          "it is under 1.5×, issue 21's ≥ 1.5× is out of reach at that thread count whatever adapt3r does (unless "
+          "ORT's stages themselves slow down). \"needed for 1.5×\": with this run's G, the rate everything but G "
+          "(backbone, FPN, pooling, head, gathers, encodings, token MLPs) would have to reach, as a fraction of the "
+          "FMA peak, beside the rate it reaches (\"adapt3r at % of peak\", FLOPs over the pipeline's time minus G). "
+          "The last three columns take the same ceiling at the fastest GEMM measured in this run (bench_gemm at "
+          "1024³, the best of adapt3r's, Eigen's and OpenBLAS's, same threads), a practical ceiling: a few of the "
+          "pipeline's own GEMM shapes run a little faster than that square product, most run slower, and memory "
+          "traffic only adds time.")
     print()
     peer_torch.table(["pipeline", "threads", "adapt3r MFLOP", "FMA peak GFLOP/s", "at the peak, ms", "adapt3r ms",
-                      "adapt3r at % of peak", "ORT composite ms", "ORT composite / adapt3r",
-                      "ceiling: ORT composite / time at the peak", "1.5× reachable", "best GEMM measured GFLOP/s",
-                      "ceiling: ORT composite / time at the best GEMM", "1.5× reachable at the best GEMM"], ceilings,
-                     align="l" + "r" * 9 + "lrrl")
+                      "adapt3r at % of peak (without G)", "ORT composite ms", "ORT NN stages ms (composite − G)",
+                      "ORT composite / adapt3r", "needed for 1.5× (of peak, without G)",
+                      "ceiling: ORT NN stages / time at the peak", "1.5× reachable", "best GEMM measured GFLOP/s",
+                      "ceiling: ORT NN stages / time at the best GEMM", "1.5× reachable at the best GEMM"], ceilings,
+                     align="l" + "r" * 11 + "lrrl")
     if bad:
         print("**FAILED: " + "; ".join(bad) + ".**")
     return 1 if bad else 0
