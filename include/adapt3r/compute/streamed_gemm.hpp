@@ -99,7 +99,9 @@ struct StreamedBlocking {
   /// The widest column group run on four panels side by side (26 registers at N = 2). At N = 2
   /// (most of Diffusion Policy's per-step weight bytes) the loads, widening and broadcasts of
   /// a pair still bound bfloat16 on one core; four panels share each broadcast: the 10-step
-  /// loop 25.0 -> 22.3 ms on one thread, float32 (bound by DRAM there) unchanged.
+  /// loop 25.0 -> 22.3 ms on one thread, float32 (bound by DRAM there) unchanged. The four stay
+  /// four streams: packed as one (each k's 4 × P rows adjacent) they read 9–27 % slower (bf16,
+  /// one core, 22 and 73 MB of weights, four runs); a plain sum also reads 4 streams faster than 1.
   static constexpr int quad_group = registers >= 32 ? 2 : 0;
   /// Software prefetch distance along a panel's stream, in bytes, for tiles of 4 or more columns.
   /// There each k's FMAs take long enough that the hardware prefetcher alone left DRAM idle
