@@ -192,17 +192,16 @@ def pipeline_section(build, ort_build, rec):
                 continue
             nn = {r["module"]: r["ms"]["median"] for r in used}
             geo, fps = enc[("deproject_crop", t)], enc[("fps", t)]
-            comp[t] = n_cam * nn["backbone_fpn"] + nn["pooling"] + nn[module] + geo + fps
+            shared = geo + fps  # G: adapt3r's own stages, in the composite and in adapt3r's pipeline
+            ort_nn = n_cam * nn["backbone_fpn"] + nn["pooling"] + nn[module]
+            comp[t] = ort_nn + shared
             parts.append([head, t, f"{n_cam} × {nn['backbone_fpn']:.3f}", f"{nn['pooling']:.3f}",
                           f"{module} {nn[module]:.3f}", f"{geo:.3f}", f"{fps:.3f}", f"{comp[t]:.2f}",
                           f"{ours_ms[t]:.2f}", f"{comp[t] / ours_ms[t]:.2f}×"])
-            # The best adapt3r could do. The composite borrows adapt3r's geometry and FPS (G), so the
-            # ratio is at most (ORT NN + G) / (FLOPs at `rate` + G), which only grows as G shrinks:
-            # its bound whatever G becomes is ORT NN / (FLOPs at `rate`), the FMA peak (physical) or
-            # the fastest GEMM measured in this run (practical).
+            # The best adapt3r could do. The ratio is at most (ORT NN + G) / (FLOPs at `rate` + G),
+            # which only grows as G shrinks: its bound whatever G becomes is ORT NN / (FLOPs at
+            # `rate`), the FMA peak (physical) or the fastest GEMM measured in this run (practical).
             gflop = pipe[(head, t)][1]
-            shared = geo + fps
-            ort_nn = comp[t] - shared
 
             def reach(rate):  # the ceiling at `rate` GFLOP/s and whether it allows 1.5×
                 ratio = ort_nn / (1e3 * gflop / rate)
@@ -212,9 +211,9 @@ def pipeline_section(build, ort_build, rec):
                 floor_ms = 1e3 * gflop / fma[t]
                 # 1.5× with this run's G: everything else in at most comp / 1.5 - G.
                 budget = comp[t] / 1.5 - shared
-                need = f"{1e3 * gflop / budget / fma[t]:.0%}".replace("%", " %") if budget > 0 else "∞"
+                need = peer_torch.fraction(1e3 * gflop / budget, fma[t]) if budget > 0 else "∞"
                 ceilings.append([head, t, f"{1e3 * gflop:.0f}", f"{fma[t]:.1f}", f"{floor_ms:.2f}",
-                                 f"{ours_ms[t]:.2f}", f"{floor_ms / (ours_ms[t] - shared):.0%}".replace("%", " %"),
+                                 f"{ours_ms[t]:.2f}", peer_torch.fraction(floor_ms, ours_ms[t] - shared),
                                  f"{comp[t]:.2f}", f"{ort_nn:.2f}", f"{comp[t] / ours_ms[t]:.2f}×", need]
                                 + reach(fma[t]) + ([f"{gemm[t]:.1f}"] + reach(gemm[t]) if gemm.get(t) else ["–"] * 3))
         if len(comp) < 2:
