@@ -11,7 +11,8 @@ Google Benchmark repetitions. "ORT best / adapt3r best" compares each side's fas
 Then the whole pipeline (RGB-D -> action chunk) per head. FPS (a data-dependent sequential loop) and
 the geometry (depth decoding, deprojection, crops, frame transforms) cannot be exported to ONNX, so
 an ORT deployment runs the NN stages in ORT and the rest in its own code. The ORT column is a
-composite: ORT's medians of the NN stages the pipeline runs (backbone + FPN once per camera,
+composite: ORT's medians of the NN stages the pipeline runs (backbone + FPN over the cameras, as
+one camera per session.run or all of them in one batch, whichever is faster at that thread count;
 pooling, the head; for Diffusion Policy the conditioning + 10-step DDIM loop) PLUS adapt3r's own
 medians of the non-NN stages (bench_encoder's deproject_crop and fps, as bench/compare_encoder.py
 runs it), at the same thread count: a lower bound on an ORT deployment, which would have to supply
@@ -102,6 +103,9 @@ def check_configs(demo_dir, ort_build):
     bad = []
     if bb[0] != 1:
         bad.append(f"ORT backbone_fpn is exported with batch {bb[0]}, not one camera")
+    bb2 = shape("backbone_fpn_b2", "inputs", "x") if "backbone_fpn_b2" in mods else None
+    if bb2 is not None and bb2[1:] != bb[1:]:
+        bad.append(f"ORT backbone_fpn_b2 takes {bb2[1:]} per camera, backbone_fpn {bb[1:]}")
     fixture = _encoder_shape(_config(ENCODER_MODEL)["encoder"])
     lines = []
     for head, module in PIPELINE_HEADS:
@@ -128,7 +132,10 @@ def check_configs(demo_dir, ort_build):
         lines.append(f"{head}: {enc['cameras']} cameras {enc['image_size'][0]}×{enc['image_size'][1]}, hidden "
                      f"{enc['hidden_dim']}, {enc['num_points']} points ({enc['downsample_mode']} FPS), pooling "
                      f"{enc['pooling_in']} → {enc['pooling_out']} ({enc['pooling_heads']} heads), chunk {chunk}")
-    lines.append(f"ORT exports: backbone_fpn {bb} → {bb_out} (one camera: counted once per camera), pooling "
+    if bb2 is not None and bb2[0] != enc["cameras"]:
+        bad.append(f"ORT backbone_fpn_b2 is a batch of {bb2[0]} cameras, the pipeline has {enc['cameras']}")
+    lines.append(f"ORT exports: backbone_fpn {bb} → {bb_out} (one camera: counted once per camera)"
+                 + (f" and backbone_fpn_b2 {bb2} (all cameras in one run)" if bb2 else "") + ", pooling "
                  f"{pts} → {ort_side['pooling_out']}, act_c10 → {shape('act_c10', 'outputs', 'output')}, baku_c15 → "
                  f"{shape('baku_c15', 'outputs', 'output')}, dp_unet sample "
                  f"{shape('dp_unet', 'inputs', 'sample')} × 10 DDIM steps")
@@ -161,7 +168,8 @@ def pipeline_section(build, ort_build, rec):
     print("adapt3r: the whole pipeline, `Policy::predict_chunk` on `data/sample` (bench/policy/bench_policy as "
           "bench/compare_policy.py runs it, median of 3). ORT composite: **ORT NN stages + adapt3r's own geometry "
           "and FPS: a lower bound on an ORT deployment, which would have to supply those stages itself.** Per thread "
-          f"count t: ORT's median of backbone + FPN (one [1,3,128,128] camera per session.run) × {n_cam} cameras + "
+          f"count t: ORT's median of backbone + FPN over the {n_cam} cameras (the faster of {n_cam} session.runs of one "
+          f"[1,3,128,128] camera and one run of the batch [{n_cam},3,128,128]) + "
           "ORT pooling + ORT head (ACT / BAKU; for Diffusion Policy the conditioning + 10-step DDIM loop driven "
           "from JS) + adapt3r's bench_encoder medians of `deproject_crop` (depth decoding, deprojection of both "
           "cameras, resize, world and hand crops, hand frame) and `fps` (512 of 2048 points), all at t threads. "
@@ -193,9 +201,19 @@ def pipeline_section(build, ort_build, rec):
             nn = {r["module"]: r["ms"]["median"] for r in used}
             geo, fps = enc[("deproject_crop", t)], enc[("fps", t)]
             shared = geo + fps  # G: adapt3r's own stages, in the composite and in adapt3r's pipeline
-            ort_nn = n_cam * nn["backbone_fpn"] + nn["pooling"] + nn[module]
+            # ORT at its best over the cameras: one camera per run, or all of them as one batch.
+            per_cam = n_cam * nn["backbone_fpn"]
+            batch = rec.get(("backbone_fpn_b2", t))
+            if batch is not None and not batch["ok"]:
+                bad.append(f"ORT backbone_fpn_b2 failed its check at {t} thread(s)")
+                batch = None
+            backbone = per_cam if batch is None else min(per_cam, batch["ms"]["median"])
+            backbone_cell = f"{n_cam} × {nn['backbone_fpn']:.3f}" + (
+                "" if batch is None else
+                f" = {per_cam:.3f}; batch {n_cam}: {batch['ms']['median']:.3f}; used {backbone:.3f}")
+            ort_nn = backbone + nn["pooling"] + nn[module]
             comp[t] = ort_nn + shared
-            parts.append([head, t, f"{n_cam} × {nn['backbone_fpn']:.3f}", f"{nn['pooling']:.3f}",
+            parts.append([head, t, backbone_cell, f"{nn['pooling']:.3f}",
                           f"{module} {nn[module]:.3f}", f"{geo:.3f}", f"{fps:.3f}", f"{comp[t]:.2f}",
                           f"{ours_ms[t]:.2f}", f"{comp[t] / ours_ms[t]:.2f}×"])
             # The best adapt3r could do. The ratio is at most (ORT NN + G) / (FLOPs at `rate` + G),
@@ -226,7 +244,7 @@ def pipeline_section(build, ort_build, rec):
                       "ORT composite / adapt3r, 2 thr", "ORT composite best / adapt3r best"], rows)
     print("What each composite is made of (ms; ORT medians, adapt3r medians):")
     print()
-    peer_torch.table(["pipeline", "threads", "ORT backbone + FPN × cameras", "ORT pooling", "ORT head",
+    peer_torch.table(["pipeline", "threads", "ORT backbone + FPN, all cameras", "ORT pooling", "ORT head",
                       "adapt3r deproject_crop", "adapt3r FPS", "ORT composite", "adapt3r whole pipeline",
                       "ORT composite / adapt3r"], parts, align="lrrrlrrrrr")
     print("How far the whole-pipeline ratio can go. The composite is ORT's NN stages plus adapt3r's own geometry "
@@ -307,6 +325,17 @@ def main():
         print(f"| {label} | {agree:.1e}{'' if ok else ' FAILED'} | {ort_ms[0]:.3f} | {ort_ms[1]:.3f} | "
               f"{ours_ms[0]:.3f} | {ours_ms[1]:.3f} | {ratio:.2f}× |")
     print()
+    b2 = [rec.get(("backbone_fpn_b2", t)) for t in (1, 2)]
+    b1 = [rec.get(("backbone_fpn", t)) for t in (1, 2)]
+    if all(b2) and all(b1):
+        with open(os.path.join(ort_build, "manifest.json")) as f:
+            n = json.load(f)["modules"]["backbone_fpn_b2"]["inputs"][0]["shape"][0]
+        print(f"ORT's stem + layer1 + FPN on {n} cameras in one session.run (batch {n}; agreement with PyTorch "
+              f"{b2[0]['check']['output']['rel_err']:.1e}{'' if all(r['ok'] for r in b2) else ', FAILED'}): "
+              + ", ".join(f"{b2[i]['ms']['median']:.3f} ms at {t} thr ({n} runs of one camera: "
+                          f"{n * b1[i]['ms']['median']:.3f})" for i, t in enumerate((1, 2)))
+              + ". The whole-pipeline composite below charges ORT the faster of the two.")
+        print()
     return pipeline_section(build, ort_build, rec)
 
 

@@ -17,6 +17,9 @@ Modules (same weights, sizes and seeds as the comparison scripts):
                 [1, 3, 128, 128] (CLIP-normalised) -> [1, 256, 32, 32]
   fpn           stage 1: torchvision FeaturePyramidNetwork([256], 60), [1, 256, 32, 32] -> [1, 60, 32, 32]
   backbone_fpn  stage 2: both in one graph, [1, 3, 128, 128] -> [1, 60, 32, 32]
+  backbone_fpn_b2  the same graph on the pipeline's two cameras at once, [2, 3, 128, 128] ->
+                [2, 60, 32, 32] (the fixture camera and its mirror image): whichever of one batch-2
+                run and two batch-1 runs is faster is what the whole-pipeline composite charges ORT
   pooling       compare_pooling.py: authors_format.AttentionExtractor(180 -> hidden 256, 4 heads -> 256),
                 torch.manual_seed(0), x [1, 1, 512, 180], mask [1, 1, 512] (every 4th point off)
   act_c10       compare_heads.py: authors_heads ACT (paper size, all 7 decoder layers as PyTorch runs
@@ -243,6 +246,11 @@ def export_backbone(w):
     w.module("backbone_fpn", BackboneFpn(net, fpn), OrderedDict(x=x),
              "stem + layer1 + FPN in one graph (compare_backbone stage 2, without the CLIP normalisation)",
              check=check)
+    # Both cameras in one session.run: ORT may parallelise a batch better than one camera (the
+    # mirror image only makes the two items differ; no cost depends on the values).
+    x2 = torch.cat([x, torch.flip(x, dims=[3])])
+    w.module("backbone_fpn_b2", BackboneFpn(net, fpn), OrderedDict(x=x2),
+             "stem + layer1 + FPN on two cameras in one session.run (batch 2: the fixture camera and its mirror)")
 
 
 def export_pooling(w):
