@@ -325,16 +325,12 @@ def main():
         print(f"| {label} | {agree:.1e}{'' if ok else ' FAILED'} | {ort_ms[0]:.3f} | {ort_ms[1]:.3f} | "
               f"{ours_ms[0]:.3f} | {ours_ms[1]:.3f} | {ratio:.2f}× |")
     print()
+    # Timed only for the composite below (its parts table shows both ways); its agreement here.
     b2 = [rec.get(("backbone_fpn_b2", t)) for t in (1, 2)]
-    b1 = [rec.get(("backbone_fpn", t)) for t in (1, 2)]
-    if all(b2) and all(b1):
-        with open(os.path.join(ort_build, "manifest.json")) as f:
-            n = json.load(f)["modules"]["backbone_fpn_b2"]["inputs"][0]["shape"][0]
-        print(f"ORT's stem + layer1 + FPN on {n} cameras in one session.run (batch {n}; agreement with PyTorch "
-              f"{b2[0]['check']['output']['rel_err']:.1e}{'' if all(r['ok'] for r in b2) else ', FAILED'}): "
-              + ", ".join(f"{b2[i]['ms']['median']:.3f} ms at {t} thr ({n} runs of one camera: "
-                          f"{n * b1[i]['ms']['median']:.3f})" for i, t in enumerate((1, 2)))
-              + ". The whole-pipeline composite below charges ORT the faster of the two.")
+    if all(b2):
+        print("ORT's stem + layer1 + FPN on all cameras in one session.run (backbone_fpn_b2), agreement with "
+              f"PyTorch (max rel.): {max(r['check']['output']['rel_err'] for r in b2):.1e}"
+              f"{'' if all(r['ok'] for r in b2) else ' FAILED'}; its times are in the whole-pipeline composite.")
         print()
     return pipeline_section(build, ort_build, rec)
 
