@@ -19,6 +19,8 @@ runs it), at the same thread count: a lower bound on an ORT deployment, which wo
 those stages itself. adapt3r: bench_policy's whole pipeline, as bench/compare_policy.py runs it
 (its run_ours). The configurations (cameras, image size, points, pooling width, chunk) are read from
 the pipeline's model files, the encoder benchmark's fixture and ORT's manifest and checked to match.
+The section ends with the limits (bench/limits.py) before ORT's runs and after adapt3r's, so that
+bench/run_all.sh's steadiness check covers the minutes between the two sides.
 
   /usr/bin/python3 bench/compare_ort.py BUILD_DIR [--reuse ORT_BUILD]
 
@@ -145,7 +147,7 @@ def check_configs(demo_dir, ort_build):
     return lines, bad, enc["cameras"]
 
 
-def pipeline_section(build, ort_build, rec):
+def pipeline_section(build, ort_build, rec, lim_before):
     """The whole-pipeline rows: adapt3r's bench_policy against ORT's NN stages + adapt3r's geometry and FPS."""
     sys.path.insert(0, HERE)
     from compare_encoder import run_ours as encoder_stages  # bench_encoder, median of 5
@@ -157,7 +159,8 @@ def pipeline_section(build, ort_build, rec):
     load0 = open("/proc/loadavg").read().split()[:3]
     pipe = policy_runs(build, demo_dir)
     enc = encoder_stages(build)
-    fma = limits.measure(build)["fma_gflops"]
+    lim_after = limits.measure(build)
+    fma = lim_after["fma_gflops"]
     gemm = gemm_peak(build)
     load1 = open("/proc/loadavg").read().split()[:3]
     lines, bad, n_cam = check_configs(demo_dir, ort_build)
@@ -268,6 +271,12 @@ def pipeline_section(build, ort_build, rec):
                       "ceiling: ORT NN stages / time at the peak", "1.5× reachable", "best GEMM measured GFLOP/s",
                       "ceiling: ORT NN stages / time at the best GEMM", "1.5× reachable at the best GEMM"], ceilings,
                      align="l" + "r" * 11 + "lrrl")
+    # Both tables feed run_all.sh's steadiness check: ORT ran minutes before adapt3r in this section.
+    for when, lim in (("before ORT's runs", lim_before), ("after adapt3r's pipeline and encoder runs", lim_after)):
+        print(f"The limits {when} (bench/limits.py):")
+        print()
+        limits.print_table(lim)
+        print()
     if bad:
         print("**FAILED: " + "; ".join(bad) + ".**")
     return 1 if bad else 0
@@ -280,6 +289,9 @@ def main():
     build = sys.argv[1]
     ort_build = os.path.join(ROOT, "build", "ort-peer")
     load0 = open("/proc/loadavg").read().split()[:3]
+    sys.path.insert(0, HERE)
+    import limits
+    lim_before = limits.measure(build)
     if "--reuse" in sys.argv:
         ort_build = sys.argv[sys.argv.index("--reuse") + 1]
         log = "(reused)"
@@ -332,7 +344,7 @@ def main():
               f"PyTorch (max rel.): {max(r['check']['output']['rel_err'] for r in b2):.1e}"
               f"{'' if all(r['ok'] for r in b2) else ' FAILED'}; its times are in the whole-pipeline composite.")
         print()
-    return pipeline_section(build, ort_build, rec)
+    return pipeline_section(build, ort_build, rec, lim_before)
 
 
 if __name__ == "__main__":

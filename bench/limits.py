@@ -9,6 +9,7 @@ spread beyond a few percent says the host moved under the run, and so did every 
 
   /usr/bin/python3 bench/limits.py BUILD_DIR      (a Release -DADAPT3R_NATIVE=ON build with bench_limits)
   /usr/bin/python3 bench/limits.py --across FILE  (how far the FMA loop moved between a run's sections)
+  /usr/bin/python3 bench/limits.py --joins RUN SECTION  (exit 0 if SECTION's FMA tables keep RUN's steady)
 
 The compare_*.py scripts call measure() and report their rates as fractions of these. The read
 bandwidth of measure() is DRAM's (a 1 GiB array); measure_cached() is the same read at a given
@@ -240,9 +241,9 @@ def stability_text(lim):
     return f"Steadiness of the FMA loop over its 5 repetitions (slowest–fastest): {text}; {verdict}."
 
 
-def across_text(markdown):
-    """A bullet on how far the FMA loop moved between the sections of one run: every table headed
-    "| threads | FMA peak GFLOP/s" in `markdown` (each compare script measures the limits again)."""
+def section_rates(markdown):
+    """({threads: [GFLOP/s, ...]}, tables): the FMA peak of every table headed "| threads | FMA peak
+    GFLOP/s" in `markdown` (each compare script measures the limits again and prints such a table)."""
     rates, tables = {}, 0
     lines = markdown.splitlines()
     for i, line in enumerate(lines):
@@ -254,6 +255,12 @@ def across_text(markdown):
                 break
             cells = [c.strip() for c in row.strip().strip("|").split("|")]
             rates.setdefault(int(cells[0]), []).append(float(cells[1]))
+    return rates, tables
+
+
+def across_text(markdown):
+    """A bullet on how far the FMA loop moved between the sections of one run (section_rates)."""
+    rates, tables = section_rates(markdown)
     if not rates:
         return "* Steadiness across the run: no section measured the FMA loop."
     text, steady = spread_text(rates)
@@ -265,11 +272,28 @@ def across_text(markdown):
     return f"* Steadiness across the run: the FMA loop as {sections} found it, slowest–fastest: {text}; {verdict}."
 
 
+def joins_steadily(accepted, section):
+    """Whether a new section's FMA tables keep the run steady: spread_text over the tables of the
+    sections that measure it so far and those of `section` (markdown both). A section without a table
+    says nothing about the host, so it always joins; so does any section once the run is unsteady
+    already, since running it again cannot make the run steady."""
+    new, tables = section_rates(section)
+    rates, _ = section_rates(accepted)
+    if not tables or (rates and not spread_text(rates)[1]):
+        return True
+    for t, v in new.items():
+        rates.setdefault(t, []).extend(v)
+    return spread_text(rates)[1]
+
+
 def main():
     if len(sys.argv) == 3 and sys.argv[1] == "--across":
         with open(sys.argv[2], encoding="utf-8") as f:
             print(across_text(f.read()))
         return 0
+    if len(sys.argv) == 4 and sys.argv[1] == "--joins":
+        with open(sys.argv[2], encoding="utf-8") as f, open(sys.argv[3], encoding="utf-8") as g:
+            return 0 if joins_steadily(f.read(), g.read()) else 1
     if len(sys.argv) != 2:
         print(__doc__)
         return 2

@@ -32,7 +32,8 @@ target=bench/RESULTS.md
 [ -n "${BENCH_ONLY:-}" ] && target=bench/RESULTS.partial.md
 out=$(mktemp)   # the header, then the sections (body) behind it
 body=$(mktemp)
-trap 'rm -f "$out" "$body"' EXIT
+sec=$(mktemp)   # one attempt at one section
+trap 'rm -f "$out" "$body" "$sec"' EXIT
 py=/usr/bin/python3
 {
   echo "# Benchmark results"
@@ -48,17 +49,34 @@ py=/usr/bin/python3
   echo "* Peers: PyTorch $($py -c 'import torch; print(torch.__version__)') (Debian python3-torch, oneDNN convolutions); ONNX Runtime $(node -p "require('$root/bench/peers/ort/node_modules/onnxruntime-node/package.json').version") (npm onnxruntime-node, its prebuilt libonnxruntime, through Node $(node --version)); Open3D and PCL from Debian."
   echo "* Load average at the start: $(cut -d' ' -f1-3 /proc/loadavg)."
 } > "$out"
+# A section whose FMA probe moved the run's spread beyond limits.py's STEADY_SPREAD is run again
+# (up to BENCH_RETRIES times, default 2, after a minute's pause): the host, not the code, moved.
+# The header names every re-run; a section still unsteady after its retries is kept and flagged.
+retries=${BENCH_RETRIES:-2}
+reruns=()
 for s in $sections; do
-  echo "bench/run_all.sh: $s ($(date -u +%H:%M:%S) UTC, load $(cut -d' ' -f1 /proc/loadavg))" >&2
-  case "$s" in
-    limits) $py bench/limits.py "$build" ;;
-    ort) $py bench/compare_ort.py "$build" ;;
-    fps) echo "## Farthest point sampling (bench/compare_fps.py)"; echo; $py bench/compare_fps.py ;;
-    scaling) $py bench/scaling.py "$build" ;;
-    *) $py "bench/compare_$s.py" "$build" ;;
-  esac >> "$body"
+  for attempt in $(seq 0 "$retries"); do
+    echo "bench/run_all.sh: $s ($(date -u +%H:%M:%S) UTC, load $(cut -d' ' -f1 /proc/loadavg))" >&2
+    case "$s" in
+      limits) $py bench/limits.py "$build" ;;
+      ort) $py bench/compare_ort.py "$build" ;;
+      fps) echo "## Farthest point sampling (bench/compare_fps.py)"; echo; $py bench/compare_fps.py ;;
+      scaling) $py bench/scaling.py "$build" ;;
+      *) $py "bench/compare_$s.py" "$build" ;;
+    esac > "$sec"
+    if $py bench/limits.py --joins "$body" "$sec" || [ "$attempt" -eq "$retries" ]; then break; fi
+    reruns+=("$s")
+    echo "bench/run_all.sh: $s moved the FMA probe beyond the run's spread; running it again" >&2
+    sleep 60
+  done
+  cat "$sec" >> "$body"
   echo >> "$body"
 done
+if [ ${#reruns[@]} -gt 0 ]; then
+  echo "* Sections run again because their FMA probe left the run's spread (the earlier attempt discarded): ${reruns[*]}." >> "$out"
+else
+  echo "* No section had to be run again (each section's FMA probe kept the run within its spread)." >> "$out"
+fi
 # Every section measures the limits again; how far they moved says whether the host held still.
 $py bench/limits.py --across "$body" >> "$out"
 echo >> "$out"
