@@ -10,7 +10,8 @@
 # hardware limits (bench/limits.py: FMA peak and read bandwidth per thread count), GEMM and
 # convolutions, the backbones, pooling, encoder, heads, Diffusion Policy and the whole pipeline
 # against PyTorch at its best (1 thread, 2 threads, 2 threads with OMP_WAIT_POLICY=PASSIVE, each in
-# its own process), every NN stage against ONNX Runtime (bench/peers/ort), FPS against the
+# its own process), every NN stage against ONNX Runtime (bench/peers/ort; the closest stages again
+# in interleaved rounds, bench/interleave_ort.py), FPS against the
 # same-semantics compiled loop, Open3D and PCL, and the scaling sweeps (bench/scaling.py). Each
 # script writes one markdown section; this script concatenates them under a header with the
 # machine, compiler, flags and load. Run it on an otherwise idle machine: every section prints the
@@ -27,7 +28,7 @@ cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DADAPT3R_NATIVE=ON -DADAPT3R_
       -DADAPT3R_BUILD_SIM=OFF >/dev/null
 cmake --build "$build" -j"$(nproc)" >/dev/null
 
-sections=${BENCH_ONLY:-limits compute backbone pooling encoder heads diffusion policy ort fps scaling}
+sections=${BENCH_ONLY:-limits compute backbone pooling encoder heads diffusion policy ort interleaved fps scaling}
 target=bench/RESULTS.md
 [ -n "${BENCH_ONLY:-}" ] && target=bench/RESULTS.partial.md
 out=$(mktemp)   # the header, then the sections (body) behind it
@@ -60,6 +61,7 @@ for s in $sections; do
     case "$s" in
       limits) $py bench/limits.py "$build" ;;
       ort) $py bench/compare_ort.py "$build" ;;
+      interleaved) $py bench/interleave_ort.py "$build" ;;
       fps) echo "## Farthest point sampling (bench/compare_fps.py)"; echo; $py bench/compare_fps.py ;;
       scaling) $py bench/scaling.py "$build" ;;
       *) $py "bench/compare_$s.py" "$build" ;;
