@@ -34,6 +34,8 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+import limits  # noqa: E402
 
 # ORT module: (label, our benchmark binary, our benchmark name pattern with {t} for threads)
 STAGES = [
@@ -50,19 +52,25 @@ STAGES = [
 ]
 
 
+def medians(build, binary, repetitions, benchmark_filter=None):
+    """{benchmark name: median ms} of one Google benchmark binary under bench/ in `build`. Google
+    Benchmark reports no median for a single repetition, hence repetitions >= 2."""
+    if repetitions < 2:
+        raise ValueError(f"medians: repetitions must be >= 2, got {repetitions}")
+    cmd = [os.path.join(build, "bench", binary), "--benchmark_format=json",
+           f"--benchmark_repetitions={repetitions}", "--benchmark_report_aggregates_only=true"]
+    if benchmark_filter:
+        cmd.append(f"--benchmark_filter={benchmark_filter}")
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    scale = {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}
+    return {b["run_name"].replace("/real_time", ""): b["real_time"] * scale[b["time_unit"]]
+            for b in json.loads(out)["benchmarks"] if b.get("aggregate_name") == "median"}
+
+
 def ours(build):
-    """{(binary, benchmark name): median ms}."""
-    res = {}
-    for binary in sorted({s[2] for s in STAGES}):
-        out = subprocess.run([os.path.join(build, "bench", binary), "--benchmark_format=json",
-                              "--benchmark_repetitions=5", "--benchmark_report_aggregates_only=true"],
-                             check=True, capture_output=True, text=True).stdout
-        for b in json.loads(out)["benchmarks"]:
-            if b.get("aggregate_name") != "median":
-                continue
-            scale = {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}[b["time_unit"]]
-            res[(binary, b["run_name"].replace("/real_time", ""))] = b["real_time"] * scale
-    return res
+    """{(binary, benchmark name): median ms} of every STAGES binary, 5 repetitions."""
+    return {(binary, name): ms for binary in sorted({s[2] for s in STAGES})
+            for name, ms in medians(build, binary, 5).items()}
 
 
 # The whole pipeline: (head, the ORT module that runs that head)
@@ -147,13 +155,11 @@ def check_configs(demo_dir, ort_build):
     return lines, bad, enc["cameras"]
 
 
-def pipeline_section(build, ort_build, rec, lim_before):
+def pipeline_section(build, ort_build, rec, lim_before, reused):
     """The whole-pipeline rows: adapt3r's bench_policy against ORT's NN stages + adapt3r's geometry and FPS."""
-    sys.path.insert(0, HERE)
     from compare_encoder import run_ours as encoder_stages  # bench_encoder, median of 5
     from compare_policy import CHUNK, run_ours as policy_runs  # bench_policy, median of 3
     from compare_backbone import gemm_peak  # bench_gemm at 1024³, best of ours / Eigen / OpenBLAS
-    import limits
     import peer_torch
     demo_dir = os.path.join(build, "bench", "policy")
     load0 = open("/proc/loadavg").read().split()[:3]
@@ -272,7 +278,8 @@ def pipeline_section(build, ort_build, rec, lim_before):
                       "ceiling: ORT NN stages / time at the best GEMM", "1.5× reachable at the best GEMM"], ceilings,
                      align="l" + "r" * 11 + "lrrl")
     # Both tables feed run_all.sh's steadiness check: ORT ran minutes before adapt3r in this section.
-    for when, lim in (("before ORT's runs", lim_before), ("after adapt3r's pipeline and encoder runs", lim_after)):
+    for when, lim in ((f"at the start of this section ({'ORT reused' if reused else 'before ORT ran'})", lim_before),
+                      ("after adapt3r's pipeline and encoder runs", lim_after)):
         print(f"The limits {when} (bench/limits.py):")
         print()
         limits.print_table(lim)
@@ -289,8 +296,6 @@ def main():
     build = sys.argv[1]
     ort_build = os.path.join(ROOT, "build", "ort-peer")
     load0 = open("/proc/loadavg").read().split()[:3]
-    sys.path.insert(0, HERE)
-    import limits
     lim_before = limits.measure(build)
     if "--reuse" in sys.argv:
         ort_build = sys.argv[sys.argv.index("--reuse") + 1]
@@ -344,7 +349,7 @@ def main():
               f"PyTorch (max rel.): {max(r['check']['output']['rel_err'] for r in b2):.1e}"
               f"{'' if all(r['ok'] for r in b2) else ' FAILED'}; its times are in the whole-pipeline composite.")
         print()
-    return pipeline_section(build, ort_build, rec, lim_before)
+    return pipeline_section(build, ort_build, rec, lim_before, "--reuse" in sys.argv)
 
 
 if __name__ == "__main__":

@@ -29,7 +29,7 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
-from compare_ort import STAGES  # noqa: E402  (module, label, our binary, our benchmark pattern)
+from compare_ort import STAGES, medians  # noqa: E402  (STAGES: module, label, our binary, our pattern)
 
 ORT_DIR = os.path.join(HERE, "peers", "ort")
 
@@ -48,15 +48,10 @@ def ort_once(ort_build, module, threads):
 
 def ours_once(build, binary, name):
     """adapt3r's median ms of the one Google benchmark called `name` (3 repetitions)."""
-    flt = "^" + re.escape(name) + "(/real_time)?$"
-    out = subprocess.run([os.path.join(build, "bench", binary), f"--benchmark_filter={flt}",
-                          "--benchmark_format=json", "--benchmark_repetitions=3",
-                          "--benchmark_report_aggregates_only=true"],
-                         check=True, capture_output=True, text=True).stdout
-    for b in json.loads(out)["benchmarks"]:
-        if b.get("aggregate_name") == "median":
-            return b["real_time"] * {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}[b["time_unit"]]
-    raise RuntimeError(f"{binary}: no benchmark matches {flt}")
+    got = medians(build, binary, 3, "^" + re.escape(name) + "(/real_time)?$")
+    if name not in got:
+        raise RuntimeError(f"{binary}: no benchmark called {name}")
+    return got[name]
 
 
 def main():

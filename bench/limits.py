@@ -277,13 +277,10 @@ def joins_steadily(accepted, section):
     sections that measure it so far and those of `section` (markdown both). A section without a table
     says nothing about the host, so it always joins; so does any section once the run is unsteady
     already, since running it again cannot make the run steady."""
-    new, tables = section_rates(section)
     rates, _ = section_rates(accepted)
-    if not tables or (rates and not spread_text(rates)[1]):
+    if not section_rates(section)[1] or (rates and not spread_text(rates)[1]):
         return True
-    for t, v in new.items():
-        rates.setdefault(t, []).extend(v)
-    return spread_text(rates)[1]
+    return spread_text(section_rates(accepted + "\n" + section)[0])[1]
 
 
 def main():
