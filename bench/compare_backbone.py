@@ -26,6 +26,7 @@ ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 sys.path.insert(0, HERE)
 
+import gbench  # noqa: E402
 import peer_torch  # noqa: E402
 
 KINDS = ["clip_rn50", "resnet50", "resnet18"]          # bench_backbone's `kind` argument, in order
@@ -33,12 +34,8 @@ KINDS = ["clip_rn50", "resnet50", "resnet18"]          # bench_backbone's `kind`
 
 def run_ours(build):
     exe = os.path.join(build, "bench", "backbone", "bench_backbone")
-    out = subprocess.run([exe, "--benchmark_format=json", "--benchmark_repetitions=5",
-                          "--benchmark_report_aggregates_only=true"], check=True, capture_output=True, text=True)
     res = {}
-    for b in json.loads(out.stdout)["benchmarks"]:
-        if b.get("aggregate_name") != "median":
-            continue
+    for b in gbench.median_records(exe, 5):
         fields = dict(part.split(":") for part in b["run_name"].split("/") if ":" in part)
         res[(KINDS[int(fields["kind"])], int(fields["stage"]), int(fields["threads"]))] = b["real_time"]  # ms
     return res

@@ -22,7 +22,6 @@ not comparable).
 import json
 import os
 import statistics
-import subprocess
 import sys
 import time
 
@@ -31,6 +30,7 @@ ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 sys.path.insert(0, HERE)
 
+import gbench  # noqa: E402
 import limits  # noqa: E402
 import peer_torch  # noqa: E402
 
@@ -41,13 +41,8 @@ def run_ours(build):
     exe = os.path.join(build, "bench", "diffusion", "bench_diffusion")
     # Repetitions of all benchmarks randomly interleaved: this host's speed drifts within minutes,
     # and the step breakdown below divides one benchmark's median by another's.
-    out = subprocess.run([exe, "--benchmark_format=json", "--benchmark_repetitions=5",
-                          "--benchmark_enable_random_interleaving=true",
-                          "--benchmark_report_aggregates_only=true"], check=True, capture_output=True, text=True)
     res = {}
-    for b in json.loads(out.stdout)["benchmarks"]:
-        if b.get("aggregate_name") != "median":
-            continue
+    for b in gbench.median_records(exe, 5, args=["--benchmark_enable_random_interleaving=true"]):
         name = b["run_name"].split("/")[0]
         fields = dict(part.split(":") for part in b["run_name"].split("/") if ":" in part)
         res[(name, int(fields["precision"]), int(fields["threads"]))] = (

@@ -43,7 +43,6 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
 import sys
 import time
 from collections import OrderedDict
@@ -56,6 +55,7 @@ STAGES = ("deproject_crop", "backbone_camera", "fpn_camera", "fps", "pooling", "
 THREADS = (1, 2)
 
 sys.path.insert(0, HERE)
+import gbench  # noqa: E402
 import peer_torch  # noqa: E402
 
 
@@ -127,19 +127,13 @@ def run_ours(build):
     exe = os.path.join(build, "bench", "encoder", "bench_encoder")
     if not os.path.exists(exe):
         raise SystemExit(f"{exe} does not exist: build the bench_encoder target (or pass --torch-only)")
-    out = subprocess.run([exe, "--benchmark_format=json", "--benchmark_repetitions=5",
-                          "--benchmark_report_aggregates_only=true"], check=True, capture_output=True, text=True,
-                         cwd=ROOT)
-    unit = {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}
     res = {}
-    for b in json.loads(out.stdout)["benchmarks"]:
-        if b.get("aggregate_name", "median") != "median":
-            continue
-        parts = b.get("run_name", b["name"]).split("/")
+    for b in gbench.median_records(exe, 5, cwd=ROOT):
+        parts = b["run_name"].split("/")
         if len(parts) < 3 or parts[0] != "encoder":
             continue
         fields = dict(p.split(":") for p in parts if ":" in p)
-        res[(parts[1], int(fields["threads"]))] = b["real_time"] * unit[b["time_unit"]]
+        res[(parts[1], int(fields["threads"]))] = gbench.real_ms(b)
     return res
 
 

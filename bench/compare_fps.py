@@ -37,6 +37,9 @@ import time
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, "bench"))
+import gbench  # noqa: E402
+
 BUILD = os.path.join(ROOT, "build-fps-native")      # -DADAPT3R_NATIVE=ON (-march=native)
 BUILD_PORTABLE = os.path.join(ROOT, "build-fps-portable")  # default flags (x86-64: SSE2)
 CASES = [(2048, 512), (32768, 512), (131072, 4096)]
@@ -149,17 +152,7 @@ def main():
         if not os.path.exists(exe):
             p(f"| {label} | (not built) | | | | | |")
             continue
-        with tempfile.TemporaryDirectory() as tmp:
-            out_json = os.path.join(tmp, "bench.json")
-            sh([exe, "--benchmark_out=" + out_json, "--benchmark_out_format=json",
-                "--benchmark_repetitions=3", "--benchmark_report_aggregates_only=true"])
-            with open(out_json) as f:
-                data = json.load(f)
-        rows = {}
-        for bm in data["benchmarks"]:
-            if bm.get("aggregate_name") != "median":
-                continue
-            rows[bm["run_name"].split("/")[0]] = bm
+        rows = {bm["run_name"].split("/")[0]: bm for bm in gbench.median_records(exe, 3)}
         for case in ["2048_512_d30", "2048_512_d30@double", "2048_512_d3", "2048_512_d3@brute",
                      "32768_512_d3", "32768_512_d3@brute", "131072_4096_d3", "131072_4096_d3@brute"]:
             base, _, variant = case.partition("@")

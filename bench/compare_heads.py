@@ -14,10 +14,8 @@ GFLOP/s counts what each side computes: adapt3r's head.flops() (ACT: decoder lay
 GFLOP/s are shown against the FMA peak measured in the same run (bench/limits.py) and the best GEMM
 measured (bench_gemm at 1024³); its weight streaming (GB/s) against the measured read bandwidth.
 """
-import json
 import os
 import statistics
-import subprocess
 import sys
 import time
 
@@ -26,6 +24,7 @@ ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 sys.path.insert(0, HERE)
 
+import gbench  # noqa: E402
 import peer_torch  # noqa: E402
 from compare_backbone import gemm_peak  # noqa: E402
 
@@ -34,12 +33,8 @@ CASES = {"act_c10": "BM_act_c10", "baku_c15": "BM_baku_c15"}
 
 def run_ours(build):
     exe = os.path.join(build, "bench", "heads", "bench_heads")
-    out = subprocess.run([exe, "--benchmark_format=json", "--benchmark_repetitions=5",
-                          "--benchmark_report_aggregates_only=true"], check=True, capture_output=True, text=True)
     res = {}
-    for b in json.loads(out.stdout)["benchmarks"]:
-        if b.get("aggregate_name") != "median":
-            continue
+    for b in gbench.median_records(exe, 5):
         parts = b["run_name"].split("/")
         fields = dict(part.split(":") for part in parts if ":" in part)
         name, threads = parts[0], int(fields["threads"])

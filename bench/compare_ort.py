@@ -35,6 +35,7 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
+import gbench  # noqa: E402
 import limits  # noqa: E402
 
 # ORT module: (label, our benchmark binary, our benchmark name pattern with {t} for threads)
@@ -53,18 +54,9 @@ STAGES = [
 
 
 def medians(build, binary, repetitions, benchmark_filter=None):
-    """{benchmark name: median ms} of one Google benchmark binary under bench/ in `build`. Google
-    Benchmark reports no median for a single repetition, hence repetitions >= 2."""
-    if repetitions < 2:
-        raise ValueError(f"medians: repetitions must be >= 2, got {repetitions}")
-    cmd = [os.path.join(build, "bench", binary), "--benchmark_format=json",
-           f"--benchmark_repetitions={repetitions}", "--benchmark_report_aggregates_only=true"]
-    if benchmark_filter:
-        cmd.append(f"--benchmark_filter={benchmark_filter}")
-    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
-    scale = {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}
-    return {b["run_name"].replace("/real_time", ""): b["real_time"] * scale[b["time_unit"]]
-            for b in json.loads(out)["benchmarks"] if b.get("aggregate_name") == "median"}
+    """{benchmark name: median ms} of one Google benchmark binary under bench/ in `build`."""
+    return {b["run_name"].replace("/real_time", ""): gbench.real_ms(b)
+            for b in gbench.median_records(os.path.join(build, "bench", binary), repetitions, benchmark_filter)}
 
 
 def ours(build):

@@ -18,7 +18,6 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
 import sys
 import time
 
@@ -29,6 +28,7 @@ ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 sys.path.insert(0, HERE)
 
+import gbench  # noqa: E402
 import peer_torch  # noqa: E402
 from compare_backbone import gemm_peak  # noqa: E402
 from reference import st_io  # noqa: E402
@@ -39,13 +39,8 @@ CHUNK = {"act": 10, "baku": 15, "diffusion_policy": 8}
 def run_ours(build, demo_dir):
     exe = os.path.join(build, "bench", "policy", "bench_policy")
     env = dict(os.environ, ADAPT3R_DEMO_DIR=demo_dir)
-    out = subprocess.run([exe, "--benchmark_format=json", "--benchmark_repetitions=3",
-                          "--benchmark_report_aggregates_only=true"], check=True, capture_output=True, text=True,
-                         env=env)
     res = {}
-    for b in json.loads(out.stdout)["benchmarks"]:
-        if b.get("aggregate_name") != "median":
-            continue
+    for b in gbench.median_records(exe, 3, env=env):
         parts = b["run_name"].split("/")
         head, threads = parts[1], int(parts[2].split(":")[1])
         res[(head, threads)] = (b["real_time"], b["GFLOP"])

@@ -21,18 +21,17 @@ printed before and after; figures taken with a 1-minute load >= 0.5 are marked a
 Needs Debian's python3-torch and Google Benchmark (libbenchmark-dev).
 """
 import argparse
-import json
 import os
 import statistics
 import subprocess
 import sys
-import tempfile
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 
+import gbench  # noqa: E402
 import peer_torch  # noqa: E402
 
 IN, HIDDEN, HEADS, OUT, POINTS = 180, 256, 4, 256, 512
@@ -65,21 +64,12 @@ def torch_worker(min_time, repetitions):
 
 
 def run_bench(binary, flt, min_time, repetitions):
-    with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as f:
-        path = f.name
-    subprocess.run([binary, f"--benchmark_filter={flt}", f"--benchmark_min_time={min_time}",
-                    f"--benchmark_repetitions={repetitions}", "--benchmark_report_aggregates_only=true",
-                    f"--benchmark_out={path}", "--benchmark_out_format=json"], check=True,
-                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    with open(path) as f:
-        data = json.load(f)
-    os.unlink(path)
-    return {b["run_name"]: b for b in data["benchmarks"] if b.get("aggregate_name", "median") == "median"}
+    return {b["run_name"]: b for b in gbench.median_records(binary, repetitions, flt,
+                                                             args=[f"--benchmark_min_time={min_time}"])}
 
 
 def seconds(b):
-    scale = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}[b["time_unit"]]
-    return b["real_time"] * scale
+    return gbench.real_ms(b) * 1e-3
 
 
 def main():
